@@ -1,0 +1,42 @@
+//! What every fluid actuator model offers a controller: the fluid spring's
+//! stiffness, the valve's velocity gains and the spring's storage, all as
+//! functions of one axis' sampled measurements. Hydraulic (eq. 5-10) and
+//! pneumatic (eq. 11-23) models implement it; controllers are generic over it.
+
+/// One axis' sampled measurements, SI. Fields a rig does not have are NaN
+/// and a model that needs them must not be used with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensed {
+    /// Plant position x_p [m] (encoder).
+    pub x_p: f64,
+    /// Actuator force F_a [N] (load cell, or from chamber pressures).
+    pub f_a: f64,
+    /// Human force F_h [N] (handle load cell).
+    pub f_h: f64,
+    /// Cap-chamber pressure p1 [Pa], absolute for pneumatics, gauge for hydraulics.
+    pub p1: f64,
+    /// Rod-chamber pressure p2 [Pa].
+    pub p2: f64,
+    /// Supply pressure p_s [Pa], where a supply sensor exists.
+    pub p_s: f64,
+}
+
+impl Sensed {
+    /// Measurements of a rig that has only an encoder and two load cells.
+    pub const fn new(x_p: f64, f_a: f64, f_h: f64) -> Self {
+        Self { x_p, f_a, f_h, p1: f64::NAN, p2: f64::NAN, p_s: f64::NAN }
+    }
+}
+
+/// The fluid spring and valve of one actuator, as the controller models it.
+pub trait ActuatorModel {
+    /// Fluid-spring stiffness K [N/m] at the measured state (eq. 7 or 19).
+    fn stiffness(&self, s: &Sensed) -> f64;
+    /// Loaded velocity gain γ_q [m/s per unit command]: ẋ_I = γ_q u (eq. 9, 22).
+    fn gamma_q(&self, u_nonneg: bool, s: &Sensed) -> f64;
+    /// Valve-port gain γ1 of the spring's power balance
+    /// dW/dt = F_a(γ1 u − v_p) (eq. 27, 31).
+    fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64;
+    /// Stored energy of the fluid spring W = ½ K Δ² [J] (eq. 24, 28).
+    fn storage(&self, s: &Sensed) -> f64;
+}

@@ -1,0 +1,187 @@
+//! The paper's passive virtual-coordination controller (eq. 32-49) with an
+//! energy-consistent backstepping shape law (docs/theory.md §3).
+//!
+//! A virtual mass M_v is pushed by F_d = ρ F_h and pulled back by the
+//! measured actuator force (eq. 32). The valve is commanded so the ideal
+//! actuator moves with the virtual mass plus a shape correction:
+//!   u = v_v/γ1 + u1/γ_q                                   (eq. 32)
+//!   u1 = λ v_E − (k_f/K)(F_a − F_a*),  F_a* = F_d − b v_E
+//! with v_E = v̂_p − v_v (eq. 37). In continuous time, with
+//! z = F_a − F_a*, the storage W = ½M_p ẋ_p² + ½M_v ẋ_v² + z²/(2K(1−λ))
+//! obeys dW/dt ≤ P_total − b v_E² − k_f z²/(K(1−λ)) (theory.md): passive.
+//! λ ∈ [0, 1) lowers the shape stiffness the valve must control from K to
+//! (1 − λ)K; λ = 1 would be plain force tracking with velocity positive
+//! feedback, which the paper replaces.
+
+use super::{status, Output};
+use crate::actuator::{ActuatorModel, Sensed};
+use crate::error::{in_range, non_negative, positive, ParamError};
+use crate::estimator::{ObserverParams, ObserverState};
+
+/// How the virtual mass is advanced between samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Discretisation {
+    /// Forward Euler with the measured force: the textbook version; it
+    /// loses stability once √(K/M_v)·T_s approaches 2.
+    Explicit,
+    /// Backward Euler on the virtual mass *and* the fluid spring it drives:
+    /// the force it will feel at the next sample is predicted from this
+    /// sample's command, F_a⁺ = F_a + K T_s (ẋ_I,cmd − v̂_p), and the update
+    /// is solved in closed form. Unconditionally stable for the ideal valve
+    /// and dissipative (backward Euler removes energy, never adds it).
+    Implicit,
+}
+
+/// Parameters of the coordination controller for one axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoordinationParams<A> {
+    /// Actuator model (fluid spring and valve gains).
+    pub actuator: A,
+    /// Amplification ρ: desired actuator force F_d = ρ F_h [-].
+    pub rho: f64,
+    /// Virtual inertia M_v [kg].
+    pub m_v: f64,
+    /// Coordination damper b of F_a* = F_d − b v_E [N·s/m].
+    pub b: f64,
+    /// Force-loop rate k_f of the backstepping step [1/s].
+    pub k_f: f64,
+    /// Share λ of the measured plant velocity in the feedforward [-], 0 ≤ λ < 1.
+    pub lambda: f64,
+    /// Velocity observer.
+    pub observer: ObserverParams,
+    /// Nominal controller period T_s [s], used when a measured dt is bad.
+    pub ts: f64,
+    /// Virtual-mass discretisation.
+    pub discretisation: Discretisation,
+    /// Command sent when a measurement is not finite [-].
+    pub u_safe: f64,
+}
+
+impl<A: ActuatorModel> CoordinationParams<A> {
+    /// Validates ρ ≥ 0, M_v > 0, b ≥ 0, k_f ≥ 0, 0 ≤ λ < 1, T_s > 0, |u_safe| ≤ 1.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        actuator: A,
+        rho: f64,
+        m_v: f64,
+        b: f64,
+        k_f: f64,
+        lambda: f64,
+        observer: ObserverParams,
+        ts: f64,
+        discretisation: Discretisation,
+    ) -> Result<Self, ParamError> {
+        non_negative("rho", rho)?;
+        positive("m_v", m_v)?;
+        non_negative("b", b)?;
+        non_negative("k_f", k_f)?;
+        in_range("lambda", lambda, 0.0, 0.999, "in [0, 0.999]")?;
+        positive("ts", ts)?;
+        Ok(Self { actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation, u_safe: 0.0 })
+    }
+}
+
+/// Controller state: virtual mass and velocity observer.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CoordinationState {
+    /// Virtual-mass position x_v [m] and velocity v_v [m/s].
+    pub x_v: f64,
+    pub v_v: f64,
+    /// Velocity observer.
+    pub obs: ObserverState,
+}
+
+/// The controller: parameters plus the update law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coordination<A> {
+    pub p: CoordinationParams<A>,
+}
+
+impl<A: ActuatorModel> Coordination<A> {
+    pub fn new(p: CoordinationParams<A>) -> Self {
+        Self { p }
+    }
+}
+
+impl<A: ActuatorModel> super::Controller for Coordination<A> {
+    type State = CoordinationState;
+
+    fn rho(&self) -> f64 {
+        self.p.rho
+    }
+    fn m_v(&self) -> f64 {
+        self.p.m_v
+    }
+    fn fluid_storage(&self, s: &Sensed) -> f64 {
+        self.p.actuator.storage(s)
+    }
+    fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.p.actuator.gamma_1(u_nonneg, s)
+    }
+
+    /// State for a tool at rest at the first sample: x_v(0) = x_p(0), v_v = 0.
+    fn init(&self, s: &Sensed) -> CoordinationState {
+        CoordinationState {
+            x_v: s.x_p,
+            v_v: 0.0,
+            obs: ObserverState::at_rest(&self.p.observer, s.x_p, s.f_h + s.f_a),
+        }
+    }
+
+    /// One control period: new measurements in, valve command out.
+    /// `dt` is the time since the previous update [s].
+    fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
+        let p = &self.p;
+        let mut flags = status::OK;
+        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite()) {
+            // Safe state: valve to u_safe, virtual state frozen.
+            return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
+        }
+        let ts = if dt.is_finite() && dt > 0.0 {
+            dt
+        } else {
+            flags |= status::BAD_PERIOD;
+            p.ts
+        };
+
+        let v_hat = p.observer.update(&mut st.obs, s.x_p, s.f_h + s.f_a, ts);
+        let f_d = p.rho * s.f_h;
+        let k = p.actuator.stiffness(s).max(1.0);
+        // γ1/γ_q does not depend on sgn u (eq. 27): one value serves both.
+        let gq_pos = p.actuator.gamma_q(true, s);
+        let ratio = p.actuator.gamma_1(true, s) / gq_pos;
+        let c_g = 1.0 / ratio; // ẋ_I = (γ_q/γ1) v_v + u1   (eq. 33)
+
+        // Ideal-actuator speed as an affine function of the new v_v:
+        //   ẋ_I = c_g v_v + λ(v̂ − v_v) − (k_f/K)(F_a − F_d + b(v̂ − v_v)) = c0 + c1 v_v
+        let kk = p.k_f / k;
+        let c1 = c_g - p.lambda + kk * p.b;
+        let c0 = p.lambda * v_hat - kk * (s.f_a - f_d + p.b * v_hat);
+
+        let mut v_v = match p.discretisation {
+            Discretisation::Explicit => st.v_v + ts / p.m_v * (f_d - s.f_a),
+            Discretisation::Implicit => {
+                // M_v(v⁺ − v) = T_s (F_d − F_a − K T_s (c0 + c1 v⁺ − v̂))
+                (p.m_v * st.v_v + ts * (f_d - s.f_a) - k * ts * ts * (c0 - v_hat)) / (p.m_v + k * ts * ts * c1)
+            }
+        };
+        // Anti-windup that cannot add energy: the virtual mass may not outrun
+        // the speed the valve can give at full opening; clipping |v_v| only
+        // ever removes virtual kinetic energy (an inelastic stop).
+        let gq_neg = p.actuator.gamma_q(false, s);
+        v_v = v_v.clamp(-gq_neg / c_g, gq_pos / c_g);
+
+        let xdot_i = c0 + c1 * v_v;
+        let gq = if xdot_i >= 0.0 { gq_pos } else { gq_neg };
+        let mut u = xdot_i / gq;
+        if !(-1.0..=1.0).contains(&u) {
+            flags |= status::SATURATED;
+            u = u.clamp(-1.0, 1.0);
+        }
+        st.v_v = v_v;
+        st.x_v += ts * v_v;
+        // The shape term actually applied, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
+        let u1 = gq * u - c_g * v_v;
+        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k }
+    }
+}

@@ -1,0 +1,222 @@
+//! Hydraulic actuator as an ideal kinematic actuator plus a fluid spring
+//! (paper eq. 5-10 and 24-27).
+//!
+//! The cylinder has cap area `a1` and rod-side area `a2`; `x_i` is where the
+//! piston would be if the oil were incompressible, `x_p` where it is, and
+//! the compression `delta = x_i - x_p` (eq. 5) stores the actuator force
+//! `f_a = K(x_i) delta` (eq. 8).
+
+use crate::actuator::{ActuatorModel, Sensed};
+use crate::error::{non_negative, positive, ParamError};
+
+/// Parameters of a valve-controlled hydraulic cylinder as the controller
+/// sees it. Construct with [`HydraulicModel::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HydraulicModel {
+    /// Cap-side piston area A1 [m²].
+    pub a1: f64,
+    /// Rod-side annulus area A2 [m²].
+    pub a2: f64,
+    /// Effective cap-chamber length at x = 0, dead volume included, L10 = V10/A1 [m].
+    pub l10: f64,
+    /// Effective rod-chamber length at x = 0, dead volume included, L20 = V20/A2 [m].
+    pub l20: f64,
+    /// Effective bulk modulus β [Pa].
+    pub beta: f64,
+    /// Supply pressure P_s [Pa].
+    pub p_s: f64,
+    /// Tank pressure P_t [Pa] (the paper takes 0).
+    pub p_t: f64,
+    /// Valve flow gain per land at full opening, Q = k_v u √Δp [m³/(s·√Pa)]
+    /// (the paper's area gradient `w` with the orifice coefficient folded in).
+    pub k_v: f64,
+}
+
+impl HydraulicModel {
+    /// Validates every field (areas, lengths, bulk modulus, valve gain > 0;
+    /// supply above tank).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(a1: f64, a2: f64, l10: f64, l20: f64, beta: f64, p_s: f64, p_t: f64, k_v: f64) -> Result<Self, ParamError> {
+        positive("a1", a1)?;
+        positive("a2", a2)?;
+        positive("l10", l10)?;
+        positive("l20", l20)?;
+        positive("beta", beta)?;
+        positive("p_s", p_s)?;
+        non_negative("p_t", p_t)?;
+        positive("k_v", k_v)?;
+        if p_t >= p_s {
+            return Err(ParamError { field: "p_t", requirement: "below the supply pressure p_s", value: p_t });
+        }
+        Ok(Self { a1, a2, l10, l20, beta, p_s, p_t, k_v })
+    }
+
+    /// Area ratio r = A1/A2.
+    pub fn r(&self) -> f64 {
+        self.a1 / self.a2
+    }
+
+    /// Position-dependent fluid-spring stiffness, eq. 7:
+    /// K(x_I) = β (A1/(L10 + x_I) + A2/(L20 − x_I)) [N/m].
+    pub fn stiffness(&self, x_i: f64) -> f64 {
+        let (c1, c2) = self.chamber_lengths(x_i);
+        self.beta * (self.a1 / c1 + self.a2 / c2)
+    }
+
+    /// ∂K/∂x_I [N/m²], used by γ1 (eq. 27).
+    pub fn dstiffness_dx(&self, x_i: f64) -> f64 {
+        let (c1, c2) = self.chamber_lengths(x_i);
+        self.beta * (-self.a1 / (c1 * c1) + self.a2 / (c2 * c2))
+    }
+
+    /// Chamber lengths L10 + x, L20 − x, kept at least 1 % of their nominal
+    /// value so that a wild sample cannot divide by zero.
+    fn chamber_lengths(&self, x: f64) -> (f64, f64) {
+        let c1 = (self.l10 + x).max(0.01 * self.l10);
+        let c2 = (self.l20 - x).max(0.01 * self.l20);
+        (c1, c2)
+    }
+
+    /// Ideal actuator position x_I that explains a measured force at a
+    /// measured position: solves f_a = K(x_I)(x_I − x_p) (eq. 5, 8) by Newton
+    /// from x_I = x_p + f_a/K(x_p). |delta| is well under a millimetre, so
+    /// three iterations reach rounding.
+    pub fn x_i_from(&self, f_a: f64, x_p: f64) -> f64 {
+        let mut x_i = x_p + f_a / self.stiffness(x_p);
+        for _ in 0..3 {
+            let k = self.stiffness(x_i);
+            let g = k * (x_i - x_p) - f_a;
+            let dg = k + self.dstiffness_dx(x_i) * (x_i - x_p);
+            x_i -= g / dg;
+        }
+        x_i
+    }
+
+    /// Loaded velocity gain γ_q(sgn u, F_a), eq. 10, generalised to a tank
+    /// pressure P_t: the steady piston speed per unit command of a matched,
+    /// critically lapped 4-way valve. Derivation: Q1 = A1 v = k_v u √(P_s − p1),
+    /// Q2 = A2 v = k_v u √(p2 − P_t) and F_a = p1 A1 − p2 A2 give
+    /// v = k_v u √((A1 P_s − A2 P_t − F_a)/(A1³ + A2³)) for u ≥ 0, which is the
+    /// paper's (w/A1)(r³/(r³+1))^½ (P_s − F_a/A1)^½ when P_t = 0; the u < 0
+    /// branch follows the same way. [m/s per unit u]. The argument is floored
+    /// at 1 % of the unloaded value so that a stalled actuator still has a
+    /// finite, positive gain (the command then saturates instead of dividing
+    /// by zero).
+    pub fn gamma_q(&self, u_nonneg: bool, f_a: f64) -> f64 {
+        let a1 = self.a1;
+        let a2 = self.a2;
+        let den = a1 * a1 * a1 + a2 * a2 * a2;
+        let (load, unloaded) = if u_nonneg {
+            (a1 * self.p_s - a2 * self.p_t - f_a, a1 * self.p_s - a2 * self.p_t)
+        } else {
+            (a2 * self.p_s - a1 * self.p_t + f_a, a2 * self.p_s - a1 * self.p_t)
+        };
+        let arg = load.max(0.01 * unloaded.abs());
+        self.k_v * libm::sqrt(arg / den)
+    }
+
+    /// γ1 = [1 + Δ/(2K) ∂K/∂x_I] γ_q, eq. 27: the valve-port gain of the fluid
+    /// spring's power balance dW/dt = F_a(γ1 u − v_p).
+    pub fn gamma_1(&self, u_nonneg: bool, f_a: f64, x_p: f64) -> f64 {
+        let x_i = self.x_i_from(f_a, x_p);
+        let k = self.stiffness(x_i);
+        let delta = x_i - x_p;
+        (1.0 + delta / (2.0 * k) * self.dstiffness_dx(x_i)) * self.gamma_q(u_nonneg, f_a)
+    }
+
+    /// Fluid-spring storage W_hyd = ½ K(x_I) Δ², eq. 24 [J].
+    pub fn storage(&self, f_a: f64, x_p: f64) -> f64 {
+        let x_i = self.x_i_from(f_a, x_p);
+        0.5 * self.stiffness(x_i) * (x_i - x_p) * (x_i - x_p)
+    }
+}
+
+impl ActuatorModel for HydraulicModel {
+    fn stiffness(&self, s: &Sensed) -> f64 {
+        HydraulicModel::stiffness(self, self.x_i_from(s.f_a, s.x_p))
+    }
+    fn gamma_q(&self, u_nonneg: bool, s: &Sensed) -> f64 {
+        HydraulicModel::gamma_q(self, u_nonneg, s.f_a)
+    }
+    fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
+        HydraulicModel::gamma_1(self, u_nonneg, s.f_a, s.x_p)
+    }
+    fn storage(&self, s: &Sensed) -> f64 {
+        HydraulicModel::storage(self, s.f_a, s.x_p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn rig() -> HydraulicModel {
+        HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1.0e9, 6.895e6, 0.0, 8.9e-8).unwrap()
+    }
+
+    #[test]
+    fn stiffness_mid_stroke_matches_hand_value() {
+        // β (A1 + A2)/L at mid stroke = 1e9 · 8.69e-4 / 0.12 = 7.242e6 N/m (DESIGN §4: ≈ 7e6).
+        assert_relative_eq!(rig().stiffness(0.0), 1.0e9 * (4.91e-4 + 3.78e-4) / 0.12, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn dk_dx_matches_finite_difference() {
+        let m = rig();
+        for &x in &[-0.08, -0.02, 0.0, 0.05, 0.09] {
+            let h = 1e-6;
+            let fd = (m.stiffness(x + h) - m.stiffness(x - h)) / (2.0 * h);
+            assert_relative_eq!(m.dstiffness_dx(x), fd, max_relative = 1e-6);
+        }
+    }
+
+    #[test]
+    fn x_i_recovers_force() {
+        let m = rig();
+        for &(f, x) in &[(2000.0, 0.03), (-1500.0, -0.07), (0.0, 0.01), (3300.0, 0.095)] {
+            let x_i = m.x_i_from(f, x);
+            assert_relative_eq!(m.stiffness(x_i) * (x_i - x), f, epsilon = 1e-9, max_relative = 1e-12);
+        }
+    }
+
+    #[test]
+    fn gamma_q_reduces_to_paper_eq10_with_zero_tank() {
+        let m = rig();
+        let r: f64 = m.r();
+        let f = 800.0;
+        let paper_pos = m.k_v / m.a1 * libm::sqrt(r.powi(3) / (r.powi(3) + 1.0)) * libm::sqrt(m.p_s - f / m.a1);
+        let paper_neg = m.k_v / m.a1 * libm::sqrt(r.powi(2) / (r.powi(3) + 1.0)) * libm::sqrt(m.p_s + r * f / m.a1);
+        assert_relative_eq!(m.gamma_q(true, f), paper_pos, max_relative = 1e-12);
+        assert_relative_eq!(m.gamma_q(false, f), paper_neg, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn gamma_q_falls_with_opposing_load() {
+        let m = rig();
+        // Pushing against a load (F_a > 0) slows extension and speeds retraction.
+        assert!(m.gamma_q(true, 1000.0) < m.gamma_q(true, 0.0));
+        assert!(m.gamma_q(false, 1000.0) > m.gamma_q(false, 0.0));
+        // Beyond stall the gain stays finite and positive.
+        assert!(m.gamma_q(true, 1e9) > 0.0);
+    }
+
+    #[test]
+    fn gamma_1_is_gamma_q_at_zero_compression() {
+        let m = rig();
+        assert_relative_eq!(m.gamma_1(true, 0.0, 0.02), m.gamma_q(true, 0.0), max_relative = 1e-12);
+    }
+
+    #[test]
+    fn storage_derivative_is_eq25() {
+        // d/dt ½KΔ² along ẋ_I, ẋ_p equals eq. 25; check by finite differences.
+        let m = rig();
+        let (x_i0, x_p0, vi, vp, dt) = (0.0302, 0.03, 0.1, 0.05, 1e-7);
+        let w = |xi: f64, xp: f64| 0.5 * m.stiffness(xi) * (xi - xp) * (xi - xp);
+        let fd = (w(x_i0 + vi * dt, x_p0 + vp * dt) - w(x_i0 - vi * dt, x_p0 - vp * dt)) / (2.0 * dt);
+        let d = x_i0 - x_p0;
+        let f_a = m.stiffness(x_i0) * d;
+        let eq25 = f_a * (vi - vp) + 0.5 * m.dstiffness_dx(x_i0) * d * d * vi;
+        assert_relative_eq!(fd, eq25, max_relative = 1e-5);
+    }
+}

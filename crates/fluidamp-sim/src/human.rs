@@ -1,0 +1,121 @@
+//! Human operators: an open-loop force profile, or an arm impedance that
+//! tracks an intended motion (a real operator reacts to the load).
+
+/// Intended hand motion x_h(t) = offset + ramp(t) + A sin(2π f (t − t0)) for t ≥ t0 [m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    /// Constant part [m].
+    pub offset: f64,
+    /// Linear ramp by `ramp_delta` [m] between `ramp_start` and `ramp_end` [s].
+    pub ramp_delta: f64,
+    pub ramp_start: f64,
+    pub ramp_end: f64,
+    /// Sine amplitude [m], frequency [Hz] and start time [s].
+    pub amplitude: f64,
+    pub frequency_hz: f64,
+    pub sine_start: f64,
+}
+
+impl Motion {
+    /// (x_h, ẋ_h) at time t.
+    #[inline]
+    pub fn at(&self, t: f64) -> (f64, f64) {
+        let mut x = self.offset;
+        let mut v = 0.0;
+        if self.ramp_delta != 0.0 && t > self.ramp_start {
+            let span = (self.ramp_end - self.ramp_start).max(1e-12);
+            if t >= self.ramp_end {
+                x += self.ramp_delta;
+            } else {
+                x += self.ramp_delta * (t - self.ramp_start) / span;
+                v += self.ramp_delta / span;
+            }
+        }
+        if self.amplitude != 0.0 && t >= self.sine_start {
+            let w = 2.0 * core::f64::consts::PI * self.frequency_hz;
+            let ph = w * (t - self.sine_start);
+            x += self.amplitude * libm::sin(ph);
+            v += self.amplitude * w * libm::cos(ph);
+        }
+        (x, v)
+    }
+}
+
+/// Largest force-profile table.
+pub const MAX_PROFILE: usize = 32;
+
+/// A human operator model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Human {
+    /// Open loop: F_h(t) piecewise linear through (times [s], forces [N]),
+    /// held constant outside the table.
+    Force { times: [f64; MAX_PROFILE], forces: [f64; MAX_PROFILE], n: usize },
+    /// Arm impedance: F_h = preload + k (x_h − x_p) + b (ẋ_h − ẋ_p).
+    Impedance {
+        /// Arm stiffness [N/m] and damping [N·s/m].
+        stiffness: f64,
+        damping: f64,
+        /// Muscle-tone bias force [N], set so the tool starts at rest in equilibrium.
+        preload: f64,
+        motion: Motion,
+    },
+}
+
+impl Human {
+    /// Human force on the tool [N] at time t, tool position x [m], velocity v [m/s].
+    #[inline]
+    pub fn force(&self, t: f64, x: f64, v: f64) -> f64 {
+        match self {
+            Human::Force { times, forces, n } => {
+                let (ts, fs) = (&times[..*n], &forces[..*n]);
+                if t <= ts[0] {
+                    return fs[0];
+                }
+                for i in 1..*n {
+                    if t < ts[i] {
+                        let s = (t - ts[i - 1]) / (ts[i] - ts[i - 1]);
+                        return fs[i - 1] + s * (fs[i] - fs[i - 1]);
+                    }
+                }
+                fs[*n - 1]
+            }
+            Human::Impedance { stiffness, damping, preload, motion } => {
+                let (xh, vh) = motion.at(t);
+                preload + stiffness * (xh - x) + damping * (vh - v)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn profile_interpolates_and_holds() {
+        let mut times = [0.0; MAX_PROFILE];
+        let mut forces = [0.0; MAX_PROFILE];
+        times[..3].copy_from_slice(&[0.0, 1.0, 2.0]);
+        forces[..3].copy_from_slice(&[0.0, 10.0, -10.0]);
+        let h = Human::Force { times, forces, n: 3 };
+        assert_eq!(h.force(0.5, 0.0, 0.0), 5.0);
+        assert_eq!(h.force(1.5, 0.0, 0.0), 0.0);
+        assert_eq!(h.force(9.0, 0.0, 0.0), -10.0);
+    }
+
+    #[test]
+    fn impedance_pulls_towards_intended_motion() {
+        let m = Motion { offset: 0.01, ramp_delta: 0.0, ramp_start: 0.0, ramp_end: 0.0, amplitude: 0.0, frequency_hz: 0.0, sine_start: 0.0 };
+        let h = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 0.0, motion: m };
+        assert!((h.force(0.0, 0.0, 0.0) - 20.0).abs() < 1e-12);
+        assert!((h.force(0.0, 0.01, 0.1) + 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ramp_then_sine() {
+        let m = Motion { offset: 0.0, ramp_delta: 0.04, ramp_start: 0.0, ramp_end: 2.0, amplitude: 0.02, frequency_hz: 0.5, sine_start: 2.0 };
+        assert!((m.at(1.0).0 - 0.02).abs() < 1e-12);
+        assert!((m.at(2.5).0 - 0.06).abs() < 1e-12); // sin(π/2)
+        assert!((m.at(1.0).1 - 0.02).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,15 @@
+//! fluidamp-sim: truth plants, operators, sensors, the sampled-data runner,
+//! the energy ledger and scenario files.
+
+pub mod human;
+pub mod integrate;
+pub mod ledger;
+pub mod mechanics;
+pub mod plant;
+pub mod runner;
+pub mod scenario;
+pub mod sensors;
+pub mod summary;
+pub mod trace;
+
+pub use scenario::{Scenario, ScenarioError};

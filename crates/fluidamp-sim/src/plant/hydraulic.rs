@@ -1,0 +1,120 @@
+//! Valve-controlled hydraulic cylinder, the truth model.
+//!
+//! Two chamber pressures with position-dependent volumes,
+//!   ṗ1 = β(p1)/V1 (q1 − A1 ẋ_p),  ṗ2 = β(p2)/V2 (q2 + A2 ẋ_p),
+//!   V1 = A1 (L10 + x_p),  V2 = A2 (L20 − x_p),
+//! turbulent orifice flow through a critically lapped matched 4-way valve
+//! (regularised near Δp = 0), second-order spool, pressures floored at
+//! cavitation, and optionally entrained air that softens the oil at low
+//! pressure. Actuator force F_a = p1 A1 − p2 A2. This is not the
+//! controller's model (ideal actuator + linear spring, eq. 5-10): the
+//! controller never sees these equations.
+
+use super::valve::{four_way, Spool};
+use super::{ActuatorPlant, ActuatorReadout};
+
+/// Parameters of the hydraulic truth plant (pressures gauge) [SI].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HydraulicPlant {
+    /// Cap-side area A1 [m²].
+    pub a1: f64,
+    /// Rod-side area A2 [m²].
+    pub a2: f64,
+    /// Effective chamber lengths at x_p = 0, dead volume included [m].
+    pub l10: f64,
+    pub l20: f64,
+    /// Bulk modulus of the oil [Pa].
+    pub beta: f64,
+    /// Entrained-air volume fraction at atmospheric pressure [-] (0: none).
+    pub air_fraction: f64,
+    /// Supply and tank pressure [Pa, gauge].
+    pub p_s: f64,
+    pub p_t: f64,
+    /// Valve flow gain per land at full opening [m³/(s·√Pa)].
+    pub k_v: f64,
+    /// Pressure drop below which orifice flow is regularised [Pa].
+    pub dp_reg: f64,
+    /// Cavitation floor [Pa, gauge].
+    pub p_cav: f64,
+    /// Spool dynamics.
+    pub spool: Spool,
+    /// Rod-chamber pressure at rest at t = 0 [Pa, gauge]; p1 follows from F_a(0).
+    pub p2_init: f64,
+}
+
+/// Atmospheric pressure [Pa], to turn gauge into absolute for the air model.
+const P_ATM: f64 = 101_325.0;
+
+impl HydraulicPlant {
+    /// Effective bulk modulus with entrained air (isothermal):
+    /// β_e = β / (1 + ε β p_atm / p_abs²).
+    #[inline]
+    fn beta_eff(&self, p: f64) -> f64 {
+        if self.air_fraction == 0.0 {
+            return self.beta;
+        }
+        let p_abs = (p + P_ATM).max(1e3);
+        self.beta / (1.0 + self.air_fraction * self.beta * P_ATM / (p_abs * p_abs))
+    }
+
+    /// Spool position from the actuator state (ideal spool: the command).
+    #[inline]
+    fn spool_pos(&self, xa: &[f64], u: f64) -> f64 {
+        match self.spool.omega {
+            Some(_) => xa[2].clamp(-1.0, 1.0),
+            None => u,
+        }
+    }
+}
+
+impl ActuatorPlant for HydraulicPlant {
+    // p1, p2, spool position, spool velocity
+    const N: usize = 4;
+
+    fn init(&self, _x_p: f64, f_a: f64, xa: &mut [f64]) {
+        xa[1] = self.p2_init;
+        xa[0] = (f_a + self.p2_init * self.a2) / self.a1;
+        xa[2] = 0.0;
+        xa[3] = 0.0;
+    }
+
+    #[inline]
+    fn force(&self, _x_p: f64, xa: &[f64]) -> f64 {
+        xa[0] * self.a1 - xa[1] * self.a2
+    }
+
+    fn readout(&self, x_p: f64, xa: &[f64], u: f64) -> ActuatorReadout {
+        let s = self.spool_pos(xa, u);
+        let (q1, _) = four_way(self.k_v, s, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg);
+        ActuatorReadout { f_a: self.force(x_p, xa), p1: xa[0], p2: xa[1], q1 }
+    }
+
+    #[inline]
+    fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
+        let (p1, p2) = (xa[0], xa[1]);
+        let s = self.spool_pos(xa, u);
+        let (q1, q2) = four_way(self.k_v, s, p1, p2, self.p_s, self.p_t, self.dp_reg);
+        // Volumes never below 1 % of dead volume: end stops keep x_p inside.
+        let v1 = self.a1 * (self.l10 + x_p).max(0.01 * self.l10);
+        let v2 = self.a2 * (self.l20 - x_p).max(0.01 * self.l20);
+        let mut dp1 = self.beta_eff(p1) / v1 * (q1 - self.a1 * v_p);
+        let mut dp2 = self.beta_eff(p2) / v2 * (q2 + self.a2 * v_p);
+        // At the cavitation floor a chamber cannot fall further: vapour fills it.
+        if p1 <= self.p_cav && dp1 < 0.0 {
+            dp1 = 0.0;
+        }
+        if p2 <= self.p_cav && dp2 < 0.0 {
+            dp2 = 0.0;
+        }
+        d[0] = dp1;
+        d[1] = dp2;
+        let (ds, dsd) = self.spool.derivatives(xa[2], xa[3], u);
+        d[2] = ds;
+        d[3] = dsd;
+    }
+
+    fn project(&self, xa: &mut [f64]) {
+        xa[0] = xa[0].max(self.p_cav);
+        xa[1] = xa[1].max(self.p_cav);
+    }
+}

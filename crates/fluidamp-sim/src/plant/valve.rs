@@ -1,0 +1,71 @@
+//! Servo-valve models: turbulent orifice flow and second-order spool.
+
+/// Turbulent orifice flow q = k·sgn(Δp)·√|Δp|, regularised below `dp_reg`
+/// [Pa] as q = k Δp/(Δp² + dp_reg²)^¼ so that dq/dΔp stays finite at zero
+/// pressure drop (a real orifice turns laminar there). Exact to 0.01 % for
+/// |Δp| > 70 dp_reg.
+#[inline]
+pub fn orifice(k: f64, dp: f64, dp_reg: f64) -> f64 {
+    k * dp / libm::sqrt(libm::sqrt(dp * dp + dp_reg * dp_reg))
+}
+
+/// Flows into the cap (q1) and rod (q2) chambers of a matched, symmetric,
+/// critically lapped 4-way valve at spool opening `s` ∈ [−1, 1] [m³/s].
+/// s > 0 connects supply→cap and rod→tank; s < 0 the other way round.
+#[inline]
+pub fn four_way(k_v: f64, s: f64, p1: f64, p2: f64, p_s: f64, p_t: f64, dp_reg: f64) -> (f64, f64) {
+    if s >= 0.0 {
+        let k = k_v * s;
+        (orifice(k, p_s - p1, dp_reg), -orifice(k, p2 - p_t, dp_reg))
+    } else {
+        let k = -k_v * s;
+        (-orifice(k, p1 - p_t, dp_reg), orifice(k, p_s - p2, dp_reg))
+    }
+}
+
+/// Second-order spool: s̈ = ω²(u − s) − 2ζω ṡ, position limited to ±1 by
+/// the sleeve (the command is already within ±1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spool {
+    /// Natural frequency ω [rad/s]; `None` is an ideal spool (s = u).
+    pub omega: Option<f64>,
+    /// Damping ratio ζ [-].
+    pub zeta: f64,
+}
+
+impl Spool {
+    /// (ṡ, s̈) for spool position `s`, velocity `sd`, command `u`.
+    #[inline]
+    pub fn derivatives(&self, s: f64, sd: f64, u: f64) -> (f64, f64) {
+        match self.omega {
+            Some(w) => (sd, w * w * (u - s) - 2.0 * self.zeta * w * sd),
+            None => (0.0, 0.0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orifice_is_sqrt_law_away_from_zero_and_odd() {
+        let (k, reg) = (8.9e-8, 1e3);
+        for &dp in &[1e5, 2e6, 6.8e6] {
+            let q = orifice(k, dp, reg);
+            assert!((q / (k * dp.sqrt()) - 1.0).abs() < 1e-4);
+            assert_eq!(orifice(k, -dp, reg), -q);
+        }
+        assert_eq!(orifice(k, 0.0, reg), 0.0);
+    }
+
+    #[test]
+    fn valve_signs() {
+        // Opening positively feeds the cap and drains the rod side.
+        let (q1, q2) = four_way(8.9e-8, 0.5, 3e6, 3e6, 6.9e6, 0.0, 1e3);
+        assert!(q1 > 0.0 && q2 < 0.0);
+        let (q1, q2) = four_way(8.9e-8, -0.5, 3e6, 3e6, 6.9e6, 0.0, 1e3);
+        assert!(q1 < 0.0 && q2 > 0.0);
+        assert_eq!(four_way(8.9e-8, 0.0, 3e6, 3e6, 6.9e6, 0.0, 1e3), (0.0, 0.0));
+    }
+}

@@ -1,0 +1,672 @@
+//! Scenario files: TOML (or JSON) → validated parameters → a runnable rig.
+//!
+//! Every table rejects unknown keys, every value is checked, and every
+//! error names the file and the key path (`plant.valve.k_v`). Omitted keys
+//! take the reference rig's values (DESIGN §5); the shipped scenarios write
+//! everything out. Units are SI throughout; docs/scenarios.md lists them.
+
+use crate::human::{Human, Motion, MAX_PROFILE};
+use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
+use crate::plant::valve::Spool;
+use crate::plant::{HydraulicPlant, IdealHydraulicPlant};
+use crate::runner::{run, Rig, RunConfig, RunResult};
+use crate::sensors::{Channel, Sensors};
+use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation};
+use fluidamp_core::estimator::ObserverParams;
+use fluidamp_core::hydraulic::HydraulicModel;
+use serde::{Deserialize, Serialize};
+
+/// A scenario error: the file, the key path and what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{source_name}: `{key}`: {message}")]
+pub struct ScenarioError {
+    pub source_name: String,
+    pub key: String,
+    pub message: String,
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short identifier; results go to `<out>/<name>/`.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Simulated time [s].
+    pub duration: f64,
+    /// Seed of the sensor noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// Metrics ignore the first `metric_start` seconds [s].
+    #[serde(default = "default_metric_start")]
+    pub metric_start: f64,
+    pub plant: PlantSpec,
+    pub human: HumanSpec,
+    pub controller: ControllerSpec,
+    #[serde(default)]
+    pub sensors: SensorSpec,
+    #[serde(default)]
+    pub sim: SimSpec,
+    /// Payloads attached and detached during the run.
+    #[serde(default)]
+    pub payload: Vec<PayloadSpec>,
+    /// Walls (one-sided contacts).
+    #[serde(default)]
+    pub wall: Vec<WallSpec>,
+}
+
+fn default_metric_start() -> f64 {
+    0.5
+}
+
+/// Which actuator plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantKind {
+    /// Truth plant: chamber pressures, orifice valve, spool (plant/hydraulic.rs).
+    Hydraulic,
+    /// The controller's own model, lossless (plant/ideal.rs).
+    HydraulicIdeal,
+}
+
+/// Plant: mechanics and actuator of one axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSpec {
+    pub kind: PlantKind,
+    /// Moving mass M_p [kg].
+    pub m_p: f64,
+    /// Gravity along −x [m/s²]: 9.81 for a vertical axis, 0 for horizontal.
+    pub gravity: f64,
+    /// Start position [m] (at rest, in equilibrium).
+    pub x0: f64,
+    pub cylinder: CylinderSpec,
+    pub fluid: FluidSpec,
+    pub valve: ValveSpec,
+    pub friction: FrictionSpec,
+    pub end_stops: EndStopSpec,
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        Self {
+            kind: PlantKind::Hydraulic,
+            m_p: 20.0,
+            gravity: 0.0,
+            x0: 0.0,
+            cylinder: CylinderSpec::default(),
+            fluid: FluidSpec::default(),
+            valve: ValveSpec::default(),
+            friction: FrictionSpec::default(),
+            end_stops: EndStopSpec::default(),
+        }
+    }
+}
+
+/// Cylinder geometry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CylinderSpec {
+    /// Cap-side area A1 [m²].
+    pub a1: f64,
+    /// Rod-side area A2 [m²].
+    pub a2: f64,
+    /// Effective chamber lengths at x = 0, dead volume included [m].
+    pub l10: f64,
+    pub l20: f64,
+    /// Usable stroke, centred on x = 0 [m].
+    pub stroke: f64,
+}
+
+impl Default for CylinderSpec {
+    fn default() -> Self {
+        Self { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, stroke: 0.2 }
+    }
+}
+
+/// Oil.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FluidSpec {
+    /// Bulk modulus [Pa].
+    pub beta: f64,
+    /// Entrained-air volume fraction at atmospheric pressure [-].
+    pub air_fraction: f64,
+    /// Cavitation floor [Pa gauge].
+    pub p_cav: f64,
+}
+
+impl Default for FluidSpec {
+    fn default() -> Self {
+        Self { beta: 1.0e9, air_fraction: 0.0, p_cav: -0.95e5 }
+    }
+}
+
+/// Servo valve and supply.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValveSpec {
+    /// Flow gain per land at full opening [m³/(s·√Pa)].
+    pub k_v: f64,
+    /// Supply pressure [Pa gauge].
+    pub p_s: f64,
+    /// Tank pressure [Pa gauge].
+    pub p_t: f64,
+    /// Spool natural frequency [Hz]; 0 for an ideal spool.
+    pub spool_bandwidth_hz: f64,
+    /// Spool damping ratio [-].
+    pub spool_damping: f64,
+    /// Orifice regularisation pressure drop [Pa].
+    pub dp_reg: f64,
+    /// Rod-chamber pressure at t = 0 [Pa gauge].
+    pub p2_init: f64,
+}
+
+impl Default for ValveSpec {
+    fn default() -> Self {
+        Self { k_v: 8.9e-8, p_s: 6.895e6, p_t: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7, dp_reg: 1.0e3, p2_init: 3.5e6 }
+    }
+}
+
+/// Friction on the moving mass (part of F_env).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrictionSpec {
+    /// Viscous coefficient [N·s/m].
+    pub viscous: f64,
+    /// Coulomb level [N].
+    pub coulomb: f64,
+    /// tanh smoothing velocity of the Coulomb term [m/s].
+    pub coulomb_velocity: f64,
+}
+
+impl Default for FrictionSpec {
+    fn default() -> Self {
+        Self { viscous: 50.0, coulomb: 20.0, coulomb_velocity: 1e-3 }
+    }
+}
+
+/// End stops at ±stroke/2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EndStopSpec {
+    /// [N/m]
+    pub stiffness: f64,
+    /// [N·s/m]
+    pub damping: f64,
+}
+
+impl Default for EndStopSpec {
+    fn default() -> Self {
+        Self { stiffness: 1.0e8, damping: 1.0e4 }
+    }
+}
+
+/// A payload attached over [attach, detach).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadSpec {
+    /// [kg]
+    pub mass: f64,
+    /// [s]
+    pub attach: f64,
+    /// [s]
+    pub detach: f64,
+}
+
+/// Which way a wall blocks motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallSide {
+    /// The wall stands at +x of the tool and blocks extension.
+    Above,
+    /// The wall stands at −x of the tool and blocks retraction.
+    Below,
+}
+
+/// A wall.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// Surface position [m].
+    pub position: f64,
+    /// [N/m]
+    pub stiffness: f64,
+    /// [N·s/m]
+    #[serde(default)]
+    pub damping: f64,
+    pub side: WallSide,
+}
+
+/// Human operator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+pub enum HumanSpec {
+    /// Arm impedance tracking an intended motion.
+    Impedance {
+        /// Arm stiffness [N/m].
+        stiffness: f64,
+        /// Arm damping [N·s/m].
+        damping: f64,
+        #[serde(default)]
+        motion: MotionSpec,
+    },
+    /// Open-loop force profile, piecewise linear.
+    Force {
+        /// [s], increasing
+        times: Vec<f64>,
+        /// [N]
+        forces: Vec<f64>,
+    },
+}
+
+/// Intended hand motion: offset + ramp + sine.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionSpec {
+    /// [m]
+    pub offset: f64,
+    /// Ramp by `ramp_delta` [m] from `ramp_start` to `ramp_end` [s].
+    pub ramp_delta: f64,
+    pub ramp_start: f64,
+    pub ramp_end: f64,
+    /// Sine amplitude [m], frequency [Hz], start [s].
+    pub amplitude: f64,
+    pub frequency_hz: f64,
+    pub sine_start: f64,
+}
+
+/// Controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+pub enum ControllerSpec {
+    /// The paper's passive virtual-coordination controller.
+    Coordination(CoordinationSpec),
+}
+
+/// Gains of the coordination controller (control/coordination.rs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoordinationSpec {
+    /// Controller rate [Hz]; T_s must be a whole number of plant steps.
+    pub rate_hz: f64,
+    /// Amplification ρ [-].
+    pub rho: f64,
+    /// Virtual inertia M_v [kg].
+    pub m_v: f64,
+    /// Coordination damper b [N·s/m].
+    pub b: f64,
+    /// Force-loop rate k_f [1/s].
+    pub k_f: f64,
+    /// Share of measured velocity in the feedforward λ [-].
+    pub lambda: f64,
+    /// Velocity-observer bandwidth [rad/s].
+    pub observer_bandwidth: f64,
+    /// "implicit" or "explicit".
+    pub discretisation: DiscretisationSpec,
+}
+
+/// Virtual-mass discretisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DiscretisationSpec {
+    Implicit,
+    Explicit,
+}
+
+impl Default for CoordinationSpec {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            rho: 3.0,
+            m_v: 2.0,
+            b: 400.0,
+            k_f: 100.0,
+            lambda: 0.0,
+            observer_bandwidth: 300.0,
+            discretisation: DiscretisationSpec::Implicit,
+        }
+    }
+}
+
+/// One sensor channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChannelSpec {
+    /// White-noise standard deviation [channel unit].
+    pub noise_std: f64,
+    /// Quantisation step [channel unit].
+    pub quantum: f64,
+}
+
+/// Sensors and loop timing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Sampling-to-actuation delay [s]; a whole number of plant steps.
+    pub loop_delay: f64,
+    /// Encoder [m].
+    pub x_p: ChannelSpec,
+    /// Actuator load cell [N].
+    pub f_a: ChannelSpec,
+    /// Handle load cell [N].
+    pub f_h: ChannelSpec,
+    /// Pressure transducers [Pa].
+    pub pressure: ChannelSpec,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self {
+            loop_delay: 1.0e-4,
+            x_p: ChannelSpec { noise_std: 0.0, quantum: 1.0e-6 },
+            f_a: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
+            f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
+            pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
+        }
+    }
+}
+
+/// Numerics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSpec {
+    /// Plant integration step h [s] (RK4).
+    pub step: f64,
+    /// Trace rows per second of simulated time [Hz].
+    pub record_rate_hz: f64,
+}
+
+impl Default for SimSpec {
+    fn default() -> Self {
+        Self { step: 1.0e-5, record_rate_hz: 1000.0 }
+    }
+}
+
+impl Scenario {
+    /// Parses TOML text; `source_name` (a path) goes into every error.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
+            source_name: source_name.into(),
+            key: String::from("<file>"),
+            message: e.to_string().trim().to_string(),
+        })?;
+        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| path_error(source_name, e))?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// Parses JSON text (what the Python API sends after overrides).
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let s: Scenario = serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// The scenario with every default filled in, as JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a scenario always serialises")
+    }
+
+    fn validate(&self, src: &str) -> Result<(), ScenarioError> {
+        let mut v = Validator { src };
+        v.pos("duration", self.duration)?;
+        v.nonneg("metric_start", self.metric_start)?;
+        let p = &self.plant;
+        v.pos("plant.m_p", p.m_p)?;
+        v.finite("plant.gravity", p.gravity)?;
+        v.finite("plant.x0", p.x0)?;
+        v.pos("plant.cylinder.a1", p.cylinder.a1)?;
+        v.pos("plant.cylinder.a2", p.cylinder.a2)?;
+        v.pos("plant.cylinder.l10", p.cylinder.l10)?;
+        v.pos("plant.cylinder.l20", p.cylinder.l20)?;
+        v.pos("plant.cylinder.stroke", p.cylinder.stroke)?;
+        if p.cylinder.stroke / 2.0 >= p.cylinder.l10.min(p.cylinder.l20) {
+            return v.err("plant.cylinder.stroke", "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
+        }
+        if p.x0.abs() >= p.cylinder.stroke / 2.0 {
+            return v.err("plant.x0", "must lie inside the stroke");
+        }
+        v.pos("plant.fluid.beta", p.fluid.beta)?;
+        v.range("plant.fluid.air_fraction", p.fluid.air_fraction, 0.0, 0.5)?;
+        v.finite("plant.fluid.p_cav", p.fluid.p_cav)?;
+        v.pos("plant.valve.k_v", p.valve.k_v)?;
+        v.pos("plant.valve.p_s", p.valve.p_s)?;
+        v.nonneg("plant.valve.p_t", p.valve.p_t)?;
+        if p.valve.p_t >= p.valve.p_s {
+            return v.err("plant.valve.p_t", "must be below plant.valve.p_s");
+        }
+        v.nonneg("plant.valve.spool_bandwidth_hz", p.valve.spool_bandwidth_hz)?;
+        v.pos("plant.valve.spool_damping", p.valve.spool_damping)?;
+        v.pos("plant.valve.dp_reg", p.valve.dp_reg)?;
+        v.range("plant.valve.p2_init", p.valve.p2_init, p.fluid.p_cav, p.valve.p_s)?;
+        v.nonneg("plant.friction.viscous", p.friction.viscous)?;
+        v.nonneg("plant.friction.coulomb", p.friction.coulomb)?;
+        v.pos("plant.friction.coulomb_velocity", p.friction.coulomb_velocity)?;
+        v.pos("plant.end_stops.stiffness", p.end_stops.stiffness)?;
+        v.nonneg("plant.end_stops.damping", p.end_stops.damping)?;
+        if self.payload.len() > MAX_PAYLOADS {
+            return v.err("payload", "at most 4 payloads");
+        }
+        for (i, pl) in self.payload.iter().enumerate() {
+            v.pos(&format!("payload[{i}].mass"), pl.mass)?;
+            v.nonneg(&format!("payload[{i}].attach"), pl.attach)?;
+            if !(pl.detach > pl.attach) {
+                return v.err(&format!("payload[{i}].detach"), "must be after attach");
+            }
+        }
+        if self.wall.len() > MAX_WALLS {
+            return v.err("wall", "at most 4 walls");
+        }
+        for (i, w) in self.wall.iter().enumerate() {
+            v.finite(&format!("wall[{i}].position"), w.position)?;
+            v.pos(&format!("wall[{i}].stiffness"), w.stiffness)?;
+            v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
+            let s = if w.side == WallSide::Above { 1.0 } else { -1.0 };
+            if s * (p.x0 - w.position) >= 0.0 {
+                return v.err(&format!("wall[{i}].position"), "the tool would start inside the wall");
+            }
+        }
+        match &self.human {
+            HumanSpec::Impedance { stiffness, damping, motion } => {
+                v.pos("human.stiffness", *stiffness)?;
+                v.nonneg("human.damping", *damping)?;
+                for (k, x) in [
+                    ("offset", motion.offset),
+                    ("ramp_delta", motion.ramp_delta),
+                    ("ramp_start", motion.ramp_start),
+                    ("ramp_end", motion.ramp_end),
+                    ("amplitude", motion.amplitude),
+                    ("frequency_hz", motion.frequency_hz),
+                    ("sine_start", motion.sine_start),
+                ] {
+                    v.finite(&format!("human.motion.{k}"), x)?;
+                }
+                if motion.ramp_delta != 0.0 && !(motion.ramp_end > motion.ramp_start) {
+                    return v.err("human.motion.ramp_end", "must be after ramp_start");
+                }
+            }
+            HumanSpec::Force { times, forces } => {
+                if times.is_empty() || times.len() != forces.len() || times.len() > MAX_PROFILE {
+                    return v.err("human.times", "times and forces need the same length, 1 to 32 points");
+                }
+                if times.windows(2).any(|w| !(w[1] > w[0])) {
+                    return v.err("human.times", "must be strictly increasing");
+                }
+                for (i, f) in forces.iter().enumerate() {
+                    v.finite(&format!("human.forces[{i}]"), *f)?;
+                }
+            }
+        }
+        let h = self.sim.step;
+        v.pos("sim.step", h)?;
+        if h > 1e-3 {
+            return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
+        }
+        v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
+        match &self.controller {
+            ControllerSpec::Coordination(c) => {
+                v.pos("controller.rate_hz", c.rate_hz)?;
+                v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
+                v.nonneg("controller.rho", c.rho)?;
+                v.pos("controller.m_v", c.m_v)?;
+                v.nonneg("controller.b", c.b)?;
+                v.nonneg("controller.k_f", c.k_f)?;
+                v.range("controller.lambda", c.lambda, 0.0, 0.999)?;
+                v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
+            }
+        }
+        let s = &self.sensors;
+        v.nonneg("sensors.loop_delay", s.loop_delay)?;
+        v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
+        for (k, c) in [("x_p", &s.x_p), ("f_a", &s.f_a), ("f_h", &s.f_h), ("pressure", &s.pressure)] {
+            v.nonneg(&format!("sensors.{k}.noise_std"), c.noise_std)?;
+            v.nonneg(&format!("sensors.{k}.quantum"), c.quantum)?;
+        }
+        Ok(())
+    }
+
+    /// Builds and runs the scenario.
+    pub fn run(&self) -> RunResult {
+        let p = &self.plant;
+        let h = self.sim.step;
+        let half = p.cylinder.stroke / 2.0;
+        let mut walls = [None; MAX_WALLS];
+        for (slot, w) in walls.iter_mut().zip(&self.wall) {
+            let side = if w.side == WallSide::Above { 1.0 } else { -1.0 };
+            *slot = Some(Wall { position: w.position, side, stiffness: w.stiffness, damping: w.damping });
+        }
+        let mut payloads = [None; MAX_PAYLOADS];
+        for (slot, pl) in payloads.iter_mut().zip(&self.payload) {
+            *slot = Some(Payload { mass: pl.mass, attach: pl.attach, detach: pl.detach });
+        }
+        let axis = Axis {
+            m_p: p.m_p,
+            gravity: p.gravity,
+            viscous: p.friction.viscous,
+            coulomb: p.friction.coulomb,
+            coulomb_v: p.friction.coulomb_velocity,
+            x_min: -half,
+            x_max: half,
+            stop_stiffness: p.end_stops.stiffness,
+            stop_damping: p.end_stops.damping,
+            walls,
+            payloads,
+        };
+        let human = match &self.human {
+            HumanSpec::Impedance { stiffness, damping, motion: m } => Human::Impedance {
+                stiffness: *stiffness,
+                damping: *damping,
+                preload: 0.0,
+                motion: Motion {
+                    offset: m.offset,
+                    ramp_delta: m.ramp_delta,
+                    ramp_start: m.ramp_start,
+                    ramp_end: m.ramp_end,
+                    amplitude: m.amplitude,
+                    frequency_hz: m.frequency_hz,
+                    sine_start: m.sine_start,
+                },
+            },
+            HumanSpec::Force { times, forces } => {
+                let mut ts = [0.0; MAX_PROFILE];
+                let mut fs = [0.0; MAX_PROFILE];
+                ts[..times.len()].copy_from_slice(times);
+                fs[..forces.len()].copy_from_slice(forces);
+                Human::Force { times: ts, forces: fs, n: times.len() }
+            }
+        };
+        let ch = |c: &ChannelSpec| Channel { noise_std: c.noise_std, quantum: c.quantum };
+        let sensors = Sensors { x_p: ch(&self.sensors.x_p), f_a: ch(&self.sensors.f_a), f_h: ch(&self.sensors.f_h), pressure: ch(&self.sensors.pressure) };
+        let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .expect("validated");
+        let ControllerSpec::Coordination(c) = &self.controller;
+        let ts = 1.0 / c.rate_hz;
+        let ctrl_every = (ts / h).round() as usize;
+        let cfg = RunConfig {
+            duration: self.duration,
+            h,
+            ctrl_every,
+            delay_ticks: (self.sensors.loop_delay / h).round() as usize,
+            record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
+            seed: self.seed,
+            metric_start: self.metric_start,
+            x0: p.x0,
+        };
+        let obs = ObserverParams::new(p.m_p, c.observer_bandwidth).expect("validated");
+        let disc = match c.discretisation {
+            DiscretisationSpec::Implicit => Discretisation::Implicit,
+            DiscretisationSpec::Explicit => Discretisation::Explicit,
+        };
+        let ctrl = Coordination::new(
+            CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ctrl_every as f64 * h, disc).expect("validated"),
+        );
+        match p.kind {
+            PlantKind::Hydraulic => {
+                let actuator = HydraulicPlant {
+                    a1: p.cylinder.a1,
+                    a2: p.cylinder.a2,
+                    l10: p.cylinder.l10,
+                    l20: p.cylinder.l20,
+                    beta: p.fluid.beta,
+                    air_fraction: p.fluid.air_fraction,
+                    p_s: p.valve.p_s,
+                    p_t: p.valve.p_t,
+                    k_v: p.valve.k_v,
+                    dp_reg: p.valve.dp_reg,
+                    p_cav: p.fluid.p_cav,
+                    spool: Spool {
+                        omega: (p.valve.spool_bandwidth_hz > 0.0).then(|| 2.0 * core::f64::consts::PI * p.valve.spool_bandwidth_hz),
+                        zeta: p.valve.spool_damping,
+                    },
+                    p2_init: p.valve.p2_init,
+                };
+                run(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, &ctrl, &cfg)
+            }
+            PlantKind::HydraulicIdeal => {
+                run(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, &ctrl, &cfg)
+            }
+        }
+    }
+}
+
+fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
+    let path = e.path().to_string();
+    let inner = e.into_inner().to_string();
+    // toml appends the offending line; keep the first line of its message.
+    let message = inner.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
+    let message = if message.starts_with("TOML parse error") { inner.lines().last().unwrap_or("").trim().to_string() } else { message };
+    ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
+}
+
+struct Validator<'a> {
+    src: &'a str,
+}
+
+impl Validator<'_> {
+    fn err<T>(&mut self, key: &str, message: &str) -> Result<T, ScenarioError> {
+        Err(ScenarioError { source_name: self.src.into(), key: key.into(), message: message.into() })
+    }
+    fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {x}")) }
+    }
+    fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {x}")) }
+    }
+    fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
+    }
+    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }
+    }
+    fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
+        let n = period / h;
+        if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
+            return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,61 @@
+"""Figures in the layout of the paper's Figs. 5-8, plus the energy ledger."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def plot_result(res, path: str | Path | None = None):
+    """Four panels: actuator force vs. ρ F_h, force error, motion, energy ledger."""
+    tr, s = res.trace, res.summary
+    t = tr["t"].to_numpy()
+    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
+    rho = s["rho"]
+
+    ax[0].plot(t, tr["rho_f_h"], color="C1", lw=1.2, label=rf"$\rho F_h$ ($\rho$ = {rho:g})")
+    ax[0].plot(t, tr["f_a"], color="C0", lw=0.9, label=r"$F_a$ actuator")
+    ax[0].set_ylabel("force [N]")
+    ax[0].legend(loc="upper right", fontsize=8)
+    ax[0].set_title(
+        f"{s['scenario']}: {s['controller']} at {s['control_rate_hz']:g} Hz, $m_v$ = {s['m_v']:g} kg — "
+        f"rms(F_a − ρF_h)/rms(ρF_h) = {s['force_tracking_rms_ratio']:.3f}",
+        fontsize=9,
+    )
+
+    ax[1].plot(t, tr["f_a"] - tr["rho_f_h"], color="C3", lw=0.8)
+    ax[1].set_ylabel(r"$F_a - \rho F_h$ [N]")
+    ax[1].axhline(0, color="k", lw=0.5)
+
+    ax[2].plot(t, 1e3 * tr["x_p"], color="C0", lw=1.0, label=r"$x_p$ plant")
+    ax[2].plot(t, 1e3 * tr["x_v"], color="C2", lw=0.8, ls="--", label=r"$x_v$ virtual mass")
+    walls = res.scenario.data.get("wall", [])
+    for w in walls:
+        ax[2].axhline(1e3 * w["position"], color="k", lw=1.0, ls=":", label="wall")
+    pl = tr["m_payload"].to_numpy() > 0
+    if pl.any():
+        lo, hi = ax[2].get_ylim()
+        ax[2].fill_between(t, lo, hi, where=pl, color="0.85", step="mid", label="payload attached")
+        ax[2].set_ylim(lo, hi)
+    ax[2].set_ylabel("position [mm]")
+    ax[2].legend(loc="upper right", fontsize=8)
+
+    w0 = s["initial_storage_j"]
+    ax[3].plot(t, tr["supply_j"], color="C0", lw=1.2, label=r"$\int P_{total}\,dt$ (eq. 3)")
+    ax[3].plot(t, tr["storage_j"], color="C1", lw=0.9, label=r"$W - W(0)$ (eq. 34)")
+    ax[3].plot(t, tr["controller_j"] + tr["discretisation_j"], color="C2", lw=0.9, label=r"$D + E_{disc}$")
+    ax[3].axhline(-w0 - s["passivity_tolerance_j"], color="C3", lw=1.0, ls="--", label=r"$-W(0)$ − tol (passivity bound)")
+    verdict = "passive" if s["passive"] else "NOT passive"
+    ax[3].set_title(f"energy ledger: min ∫P_total = {s['supply_energy_min_j']:.4g} J, {verdict}", fontsize=9)
+    ax[3].set_ylabel("energy [J]")
+    ax[3].set_xlabel("time [s]")
+    ax[3].legend(loc="upper left", fontsize=8)
+    for a in ax:
+        a.grid(True, lw=0.3)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig

@@ -1,0 +1,96 @@
+"""Scenario files: TOML on disk, validated by the Rust core.
+
+Validation (unknown keys, bad values, non-integer tick ratios) happens in
+one place, ``fluidamp-sim/src/scenario.rs``; every error is a
+:class:`fluidamp.ScenarioError` whose message names the file and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from fluidamp import _fluidamp
+
+#: Folder of the shipped scenarios (the repository's ``scenarios/``).
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+
+#: The paper's experiments that ``fluidamp reproduce`` runs, in figure order.
+PAPER_SCENARIOS = ("hydraulic_free_load", "hydraulic_wall")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    data : dict
+        The full scenario with every default filled in (SI units).
+    source : str
+        Where it came from (a path), used in error messages.
+    """
+
+    data: dict
+    source: str
+
+    @property
+    def name(self) -> str:
+        return self.data["name"]
+
+    def to_json(self) -> str:
+        return json.dumps(self.data)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+        """A copy with values replaced by dotted key path, re-validated.
+
+        >>> sc2 = sc.with_overrides({"controller.m_v": 3.0, "sensors.loop_delay": 2e-4})
+        """
+        data = copy.deepcopy(self.data)
+        for path, value in overrides.items():
+            node = data
+            parts = path.split(".")
+            for p in parts[:-1]:
+                node = _child(node, p, path, self.source)
+            last = _index(parts[-1])
+            if isinstance(node, dict) and last not in node:
+                raise _fluidamp.ScenarioError(f"{self.source}: `{path}`: no such key")
+            node[last] = value
+        text = json.dumps(data)
+        return Scenario(json.loads(_fluidamp.validate_scenario(text, "json", self.source)), self.source)
+
+
+def _index(p: str):
+    return int(p) if p.isdigit() else p
+
+
+def _child(node, p, path, source):
+    key = _index(p)
+    try:
+        return node[key]
+    except (KeyError, IndexError, TypeError):
+        raise _fluidamp.ScenarioError(f"{source}: `{path}`: no such key") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Reads and validates a TOML scenario file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    fluidamp.ScenarioError
+        If a key is unknown or a value is out of range; the message names both.
+    """
+    path = Path(path)
+    text = path.read_text()
+    data = json.loads(_fluidamp.validate_scenario(text, "toml", str(path)))
+    return Scenario(data, str(path))
+
+
+def paper_scenarios() -> list[Scenario]:
+    """The shipped reproductions of the paper's figures."""
+    return [load_scenario(SCENARIO_DIR / f"{n}.toml") for n in PAPER_SCENARIOS]

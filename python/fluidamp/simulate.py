@@ -1,0 +1,80 @@
+"""Running scenarios and what a run returns."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from fluidamp import _fluidamp
+from fluidamp.scenario import Scenario
+
+
+class DivergenceError(RuntimeError):
+    """The simulation left the plausible state space; ``.result`` holds the run up to then."""
+
+    def __init__(self, message: str, result: "Result"):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class Result:
+    """One run.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    trace : pandas.DataFrame
+        One row per recorded instant; columns and units in :data:`COLUMNS`.
+    summary : dict
+        The figures written to ``summary.json`` (see docs/scenarios.md).
+    """
+
+    scenario: Scenario
+    trace: pd.DataFrame
+    summary: dict
+
+    def plot(self, path: str | Path | None = None):
+        """Figure: forces, motion, energy ledger, valve. Saves to ``path`` if given."""
+        from fluidamp.plotting import plot_result
+
+        return plot_result(self, path)
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Writes ``trace.csv``, ``summary.json`` and ``figure.png`` under ``out_dir/<name>/``."""
+        d = Path(out_dir) / self.scenario.name
+        d.mkdir(parents=True, exist_ok=True)
+        self.trace.to_csv(d / "trace.csv", index=False, float_format="%.9g")
+        (d / "summary.json").write_text(json.dumps(self.summary, indent=2) + "\n")
+        (d / "scenario.json").write_text(json.dumps(self.scenario.data, indent=2) + "\n")
+        fig = self.plot(d / "figure.png")
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        return d
+
+
+#: Trace column names and unit descriptions.
+COLUMNS = dict(_fluidamp.trace_columns())
+
+
+def simulate(scenario: Scenario, *, allow_divergence: bool = False) -> Result:
+    """Runs a scenario.
+
+    Raises
+    ------
+    DivergenceError
+        If the state diverged (unless ``allow_divergence``); the message says
+        when, and ``.result`` has the trace up to that time.
+    """
+    cols, summary_json = _fluidamp.run_scenario(scenario.to_json(), "json", scenario.source)
+    trace = pd.DataFrame({k: np.asarray(v) for k, v in cols.items()})
+    res = Result(scenario, trace, json.loads(summary_json))
+    t_div = res.summary.get("diverged_at_s")
+    if t_div is not None and not allow_divergence:
+        raise DivergenceError(f"{scenario.source}: simulation of {scenario.name!r} diverged at t = {t_div:.6g} s", res)
+    return res
