@@ -1,7 +1,7 @@
 //! Fixed-step integrators over a fixed-size state (no allocation).
 
 /// Largest plant state any model here uses.
-pub const NX: usize = 8;
+pub const NX: usize = 14;
 /// Plant state vector; models use the first `n` entries.
 pub type State = [f64; NX];
 

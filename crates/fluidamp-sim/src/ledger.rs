@@ -17,6 +17,7 @@
 
 use fluidamp_core::energy::PowerIntegral;
 
+
 /// Physical signals at one instant (true values, held controller outputs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LedgerSample {
@@ -41,24 +42,6 @@ pub struct LedgerSample {
     pub m_v: f64,
     /// Fluid-spring storage by the controller's model [J].
     pub w_fluid: f64,
-    /// γ1 at this state for the applied command's sign.
-    pub gamma_1: f64,
-}
-
-impl LedgerSample {
-    /// Supply rate, eq. 3 [W].
-    pub fn p_total(&self) -> f64 {
-        fluidamp_core::energy::supply_rate(self.rho, self.f_h, self.f_env, self.v_p)
-    }
-    /// Controller power of eq. 35: γ1 F_a u − F_a v_v − F_d v_E [W].
-    pub fn controller_rate(&self) -> f64 {
-        let f_d = self.rho * self.f_h;
-        self.gamma_1 * self.f_a * self.u - self.f_a * self.v_v - f_d * (self.v_p - self.v_v)
-    }
-    /// Power the virtual mass's forces deliver to it: (F_d − F_a) v_v [W].
-    pub fn virtual_rate(&self) -> f64 {
-        (self.rho * self.f_h - self.f_a) * self.v_v
-    }
 }
 
 /// Running energy accounts [J].
@@ -67,25 +50,25 @@ pub struct Ledger {
     /// Plant inertia whose kinetic energy is stored [kg] (payloads are environment).
     pub m_p: f64,
     pub m_v: f64,
-    /// ∫P_total and its running minimum.
+    /// ∫P_total and its running minimum (checked every plant step).
     pub supply: PowerIntegral,
     /// ∫|P_total|: energy throughput, the scale of the tolerance.
     pub throughput: f64,
     /// D(t).
     pub controller: f64,
-    /// E_disc(t).
+    /// E_disc(t): virtual-mass jumps at samples plus the continuous part.
     pub discretisation: f64,
+    jumps: f64,
     /// ∫ −F_friction ẋ_p ≥ 0: energy friction removed (it is part of F_env).
     pub friction: f64,
-    /// W(0) and W(t).
+    /// W(0) and W(t) (W updated wherever the runner evaluates it).
     pub w0: f64,
     pub w: f64,
-    /// Closure residual S − (W − W0 − D − E_disc) now and its largest magnitude.
+    /// Closure residual S − (W − W0 − D − E_disc) at the last check and its largest magnitude.
     pub closure: f64,
     pub max_abs_closure: f64,
     /// Largest magnitudes of S, W − W0, D, E_disc (the scale of the closure).
     pub scale: f64,
-    last_p_abs: f64,
 }
 
 impl Ledger {
@@ -101,42 +84,38 @@ impl Ledger {
     pub fn start(&mut self, s: &LedgerSample) {
         self.w0 = self.storage(s);
         self.w = self.w0;
-        self.supply.push(s.p_total(), 0.0);
-        self.last_p_abs = s.p_total().abs();
     }
 
     /// The controller changed v_v at a sample.
     pub fn virtual_jump(&mut self, v_before: f64, v_after: f64) {
-        self.discretisation += 0.5 * self.m_v * (v_after * v_after - v_before * v_before);
+        self.jumps += 0.5 * self.m_v * (v_after * v_after - v_before * v_before);
     }
 
-    /// Accounts the plant step from `a` to `b` (same held controller outputs).
-    pub fn step(&mut self, a: &LedgerSample, b: &LedgerSample, h: f64) {
-        let pb = b.p_total();
-        self.supply.push(pb, h);
-        self.throughput += 0.5 * (self.last_p_abs + pb.abs()) * h;
-        self.last_p_abs = pb.abs();
-        self.controller += 0.5 * (a.controller_rate() + b.controller_rate()) * h;
-        self.discretisation -= 0.5 * (a.virtual_rate() + b.virtual_rate()) * h;
-        self.friction -= 0.5 * (a.f_friction * a.v_p + b.f_friction * b.v_p) * h;
-        self.w = self.storage(b);
-        let dw = self.w - self.w0;
-        self.closure = self.supply.energy - (dw - self.controller - self.discretisation);
-        self.max_abs_closure = self.max_abs_closure.max(self.closure.abs());
-        self.scale = self
-            .scale
-            .max(self.supply.energy.abs())
-            .max(dw.abs())
-            .max(self.controller.abs())
-            .max(self.discretisation.abs());
+    /// New integral values [∫P, D, E_disc continuous part, friction, ∫|P|]
+    /// after a plant step; `s`, where given, updates W and the closure.
+    pub fn update(&mut self, integrals: &[f64; 5], s: Option<&LedgerSample>) {
+        let e = integrals[0];
+        self.supply.energy = e;
+        if e < self.supply.min_energy {
+            self.supply.min_energy = e;
+        }
+        self.controller = integrals[1];
+        self.discretisation = self.jumps + integrals[2];
+        self.friction = integrals[3];
+        self.throughput = integrals[4];
+        if let Some(s) = s {
+            self.w = self.storage(s);
+            let dw = self.w - self.w0;
+            self.closure = e - (dw - self.controller - self.discretisation);
+            self.max_abs_closure = self.max_abs_closure.max(self.closure.abs());
+            self.scale = self.scale.max(e.abs()).max(dw.abs()).max(self.controller.abs()).max(self.discretisation.abs());
+        }
     }
 
-    /// Numerical allowance of the passivity verdict [J]: 1e-4 of the energy
-    /// throughput. The trapezoidal supply integral is accurate to ~1e-8
-    /// relative at the plant step used; the rest covers Coulomb-friction
-    /// smoothing and contact events within one step.
+    /// Numerical allowance of the passivity verdict [J]: 1e-6 of the energy
+    /// throughput ∫|P_total| (the integrals are RK4-accurate to far better).
     pub fn tolerance(&self) -> f64 {
-        1e-4 * self.throughput + 1e-9
+        1e-6 * self.throughput + 1e-9
     }
 
     /// Eq. 4 with c² = W(0): min_t ∫P_total ≥ −W(0) − tol.

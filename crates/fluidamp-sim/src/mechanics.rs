@@ -79,9 +79,12 @@ pub struct EnvForces {
 }
 
 impl Axis {
-    /// Environment forces at time t, position x, velocity v.
+    /// Environment forces at time t, position x, velocity v. Payloads are
+    /// switched by `t_event`, the start of the current plant step, so that a
+    /// mass never changes inside an integration step (events land on ticks).
     #[inline]
-    pub fn env(&self, t: f64, x: f64, v: f64) -> EnvForces {
+    pub fn env(&self, t_event: f64, x: f64, v: f64) -> EnvForces {
+        let t = t_event;
         let f_friction = -(self.viscous * v + self.coulomb * libm::tanh(v / self.coulomb_v));
         let mut f_wall = 0.0;
         for w in self.walls.iter().flatten() {

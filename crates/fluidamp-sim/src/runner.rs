@@ -80,17 +80,43 @@ pub struct RunResult {
     pub ctrl_rate_hz: f64,
 }
 
-/// Human force at `t` given the state.
+/// Held controller outputs the plant and the ledger see during a step.
+#[derive(Debug, Clone, Copy)]
+struct Held {
+    u: f64,
+    v_v: f64,
+    /// Start of the step + h/2: payload switching time (events land on ticks).
+    t_event: f64,
+}
+
+/// Ledger integrals carried in the ODE state after the plant states, so
+/// they are integrated to RK4 accuracy: ∫P_total, D, the continuous part of
+/// E_disc, friction loss, ∫|P_total|.
+const N_INT: usize = 5;
+
+/// Plant and ledger derivatives.
 #[inline]
-fn derivs<P: ActuatorPlant>(rig: &Rig<P>, t: f64, x: &State, u: f64, d: &mut State) {
+fn derivs<P: ActuatorPlant, C: Controller>(rig: &Rig<P>, ctrl: &C, t: f64, x: &State, held: &Held, d: &mut State) {
     let (x_p, v_p) = (x[0], x[1]);
     let f_a = rig.actuator.force(x_p, &x[2..]);
     let f_h = rig.human.force(t, x_p, v_p);
-    let e = rig.axis.env(t, x_p, v_p);
-    let (a, _) = rig.axis.accel(&e, f_h, f_a);
+    let e = rig.axis.env(held.t_event, x_p, v_p);
+    let (a, f_env) = rig.axis.accel(&e, f_h, f_a);
     d[0] = v_p;
     d[1] = a;
-    rig.actuator.derivatives(x_p, v_p, &x[2..], u, &mut d[2..]);
+    rig.actuator.derivatives(x_p, v_p, &x[2..], held.u, &mut d[2..]);
+    let i = 2 + P::N;
+    let rho = ctrl.rho();
+    let f_d = rho * f_h;
+    let sensed = Sensed::new(x_p, f_a, f_h);
+    let gamma_1 = ctrl.gamma_1(held.u >= 0.0, &sensed);
+    let p_total = fluidamp_core::energy::supply_rate(rho, f_h, f_env, v_p);
+    d[i] = p_total;
+    // eq. 35 with the shape term the applied command implies (ledger.rs)
+    d[i + 1] = gamma_1 * f_a * held.u - f_a * held.v_v - f_d * (v_p - held.v_v);
+    d[i + 2] = -(f_d - f_a) * held.v_v;
+    d[i + 3] = -e.f_friction * v_p;
+    d[i + 4] = p_total.abs();
 }
 
 /// Sets the human preload and actuator states so that the tool starts at
@@ -139,28 +165,29 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
     let mut diverged_at = None;
     let x_span = (rig.axis.x_max - rig.axis.x_min).abs().max(1e-3);
 
-    // Evaluates the physical signals at (t, x) with the held command.
-    let sample = |rig: &Rig<P>, t: f64, x: &State, u: f64, out: &Output| -> LedgerSample {
+    let n_int0 = n_state;
+    let n_all = n_state + N_INT;
+    // Physical signals at (t, x) with the held outputs, for the trace and W.
+    let sample = |rig: &Rig<P>, t: f64, x: &State, held: &Held, out: &Output| -> LedgerSample {
         let (x_p, v_p) = (x[0], x[1]);
-        let ro = rig.actuator.readout(x_p, &x[2..], u);
+        let ro = rig.actuator.readout(x_p, &x[2..], held.u);
         let f_h = rig.human.force(t, x_p, v_p);
-        let e = rig.axis.env(t, x_p, v_p);
+        let e = rig.axis.env(held.t_event, x_p, v_p);
         let (_, f_env) = rig.axis.accel(&e, f_h, ro.f_a);
         let sensed = Sensed { x_p, f_a: ro.f_a, f_h, p1: ro.p1, p2: ro.p2, p_s: rig.p_s };
-        let w_fluid = ctrl.fluid_storage(&sensed);
-        let gamma_1 = ctrl.gamma_1(u >= 0.0, &sensed);
         LedgerSample {
             t, x_p, v_p, f_a: ro.f_a, f_h, f_env, f_friction: e.f_friction, f_wall: e.f_wall, m_payload: e.m_payload,
-            p1: ro.p1, p2: ro.p2, q1: ro.q1, spool: if n_state > 4 { x[4] } else { u },
-            u, v_v: out.v_v, x_v: out.x_v, rho, m_v, w_fluid, gamma_1,
+            p1: ro.p1, p2: ro.p2, q1: ro.q1, spool: if n_state > 4 { x[4] } else { held.u },
+            u: held.u, v_v: out.v_v, x_v: out.x_v, rho, m_v, w_fluid: ctrl.fluid_storage(&sensed),
         }
     };
 
-    let mut cur = sample(&rig, 0.0, &x, u_applied, &out);
+    let mut held = Held { u: u_applied, v_v: out.v_v, t_event: 0.5 * cfg.h };
+    let mut cur = sample(&rig, 0.0, &x, &held, &out);
     ledger.start(&cur);
     for n in 0..n_steps {
         let t = n as f64 * cfg.h;
-        let mut held_changed = false;
+        held.t_event = t + 0.5 * cfg.h;
         if n % cfg.ctrl_every == 0 {
             let ro = rig.actuator.readout(x[0], &x[2..], u_applied);
             let f_h = rig.human.force(t, x[0], x[1]);
@@ -169,7 +196,6 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
             out = ctrl.update(&mut cst, &s, ts);
             ledger.virtual_jump(v_before, out.v_v);
             queue.push_back((n + cfg.delay_ticks, out.u));
-            held_changed = true;
             if t >= cfg.metric_start {
                 metrics.ctrl_ticks += 1;
                 if out.status & status::SATURATED != 0 {
@@ -185,36 +211,46 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
                 break;
             }
             u_applied = u;
-            held_changed = true;
             queue.pop_front();
         }
-        if held_changed {
-            cur = sample(&rig, t, &x, u_applied, &out);
-        }
+        held.u = u_applied;
+        held.v_v = out.v_v;
         if n % cfg.record_every == 0 {
+            cur = sample(&rig, t, &x, &held, &out);
             trace.push(&cur, &ledger, out.f_d, out.v_p_hat, out.status);
         }
-        rk4(|tt, xx, dd| derivs(&rig, tt, xx, u_applied, dd), t, &mut x, cfg.h, n_state);
+        rk4(|tt, xx, dd| derivs(&rig, ctrl, tt, xx, &held, dd), t, &mut x, cfg.h, n_all);
         rig.actuator.project(&mut x[2..]);
         let t1 = t + cfg.h;
-        let next = sample(&rig, t1, &x, u_applied, &out);
-        ledger.step(&cur, &next, cfg.h);
+        let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];
+        // W(t) needs the fluid storage; evaluate it only where it is used
+        // (closure check every controller tick and at recorded rows).
+        let need_w = (n + 1) % cfg.ctrl_every == 0 || (n + 1) % cfg.record_every == 0 || n + 1 == n_steps;
+        let (x_p, v_p) = (x[0], x[1]);
+        if need_w {
+            cur = sample(&rig, t1, &x, &held, &out);
+            ledger.update(&integrals, Some(&cur));
+        } else {
+            ledger.update(&integrals, None);
+        }
         if t1 > cfg.metric_start {
-            let e = next.f_a - rho * next.f_h;
+            let f_a = rig.actuator.force(x_p, &x[2..]);
+            let f_h = rig.human.force(t1, x_p, v_p);
+            let e = f_a - rho * f_h;
             metrics.err_sq += e * e * cfg.h;
-            metrics.ref_sq += (rho * next.f_h) * (rho * next.f_h) * cfg.h;
-            let c = next.x_p - next.x_v;
+            metrics.ref_sq += (rho * f_h) * (rho * f_h) * cfg.h;
+            let c = x_p - out.x_v;
             metrics.coord_sq += c * c * cfg.h;
             metrics.time += cfg.h;
-            metrics.max_abs_v_e = metrics.max_abs_v_e.max((next.v_p - next.v_v).abs());
+            metrics.max_abs_v_e = metrics.max_abs_v_e.max((v_p - out.v_v).abs());
         }
-        cur = next;
         let bad = x[..n_state].iter().any(|v| !v.is_finite()) || (x[0] - cfg.x0).abs() > 10.0 * x_span || x[1].abs() > 100.0;
         if bad {
             diverged_at = Some(t1);
             break;
         }
     }
+    cur = sample(&rig, cur.t.max(0.0), &x, &held, &out);
     trace.push(&cur, &ledger, out.f_d, out.v_p_hat, out.status);
     RunResult {
         trace,

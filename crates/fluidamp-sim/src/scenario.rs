@@ -306,6 +306,8 @@ pub struct CoordinationSpec {
     pub observer_bandwidth: f64,
     /// "implicit" or "explicit".
     pub discretisation: DiscretisationSpec,
+    /// Lead time compensating spool lag and loop delay [s] (≈ 2ζ_s/ω_s + delay + T_s/2).
+    pub lead: f64,
 }
 
 /// Virtual-mass discretisation.
@@ -327,6 +329,7 @@ impl Default for CoordinationSpec {
             lambda: 0.0,
             observer_bandwidth: 300.0,
             discretisation: DiscretisationSpec::Implicit,
+            lead: 0.0,
         }
     }
 }
@@ -517,6 +520,7 @@ impl Scenario {
                 v.nonneg("controller.k_f", c.k_f)?;
                 v.range("controller.lambda", c.lambda, 0.0, 0.999)?;
                 v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
+                v.range("controller.lead", c.lead, 0.0, 0.1)?;
             }
         }
         let s = &self.sensors;
@@ -602,7 +606,9 @@ impl Scenario {
             DiscretisationSpec::Explicit => Discretisation::Explicit,
         };
         let ctrl = Coordination::new(
-            CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ctrl_every as f64 * h, disc).expect("validated"),
+            CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ctrl_every as f64 * h, disc)
+                .and_then(|p| p.with_lead(c.lead))
+                .expect("validated"),
         );
         match p.kind {
             PlantKind::Hydraulic => {

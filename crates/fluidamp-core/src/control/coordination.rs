@@ -55,6 +55,13 @@ pub struct CoordinationParams<A> {
     pub discretisation: Discretisation,
     /// Command sent when a measurement is not finite [-].
     pub u_safe: f64,
+    /// Lead time τ_c [s] that compensates the spool lag and the loop delay:
+    /// the valve is commanded ẋ_I,des + τ_c d/dt ẋ_I,des. For a spool of
+    /// natural frequency ω_s and damping ζ_s, τ_c ≈ 2ζ_s/ω_s + delay + T_s/2.
+    /// The derivative needs no differentiation of a measurement: the virtual
+    /// mass knows its own acceleration (F_d − F_a)/M_v, and the observer
+    /// knows the plant's.
+    pub lead: f64,
 }
 
 impl<A: ActuatorModel> CoordinationParams<A> {
@@ -77,7 +84,13 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         non_negative("k_f", k_f)?;
         in_range("lambda", lambda, 0.0, 0.999, "in [0, 0.999]")?;
         positive("ts", ts)?;
-        Ok(Self { actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation, u_safe: 0.0 })
+        Ok(Self { actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation, u_safe: 0.0, lead: 0.0 })
+    }
+
+    /// Sets the spool/delay lead time τ_c [s] (≥ 0).
+    pub fn with_lead(mut self, lead: f64) -> Result<Self, ParamError> {
+        self.lead = non_negative("lead", lead)?;
+        Ok(self)
     }
 }
 
@@ -172,15 +185,21 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         v_v = v_v.clamp(-gq_neg / c_g, gq_pos / c_g);
 
         let xdot_i = c0 + c1 * v_v;
-        let gq = if xdot_i >= 0.0 { gq_pos } else { gq_neg };
-        let mut u = xdot_i / gq;
+        // Lead: d/dt ẋ_I,des from the virtual mass's own acceleration and
+        // the observer's plant acceleration (the force-loop term's rate is left out).
+        let a_v = (v_v - st.v_v) / ts;
+        let a_p = st.obs.a_known + st.obs.bias;
+        let xddot_i = (c_g - p.lambda) * a_v + p.lambda * a_p;
+        let cmd = xdot_i + p.lead * xddot_i;
+        let gq = if cmd >= 0.0 { gq_pos } else { gq_neg };
+        let mut u = cmd / gq;
         if !(-1.0..=1.0).contains(&u) {
             flags |= status::SATURATED;
             u = u.clamp(-1.0, 1.0);
         }
         st.v_v = v_v;
         st.x_v += ts * v_v;
-        // The shape term actually applied, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
+        // The shape term of the command, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
         let u1 = gq * u - c_g * v_v;
         Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k }
     }

@@ -1,0 +1,211 @@
+//! Physics tests of the truth plant, the ledger and the scenario loader.
+
+use fluidamp_core::hydraulic::HydraulicModel;
+use fluidamp_sim::integrate::{rk4, NX};
+use fluidamp_sim::plant::valve::Spool;
+use fluidamp_sim::plant::{ActuatorPlant, HydraulicPlant};
+use fluidamp_sim::summary::Summary;
+use fluidamp_sim::Scenario;
+
+const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_free_load.toml");
+
+fn rig_plant(spool: Option<f64>) -> HydraulicPlant {
+    HydraulicPlant {
+        a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1e9, air_fraction: 0.0,
+        p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8, dp_reg: 1e3, p_cav: -0.95e5,
+        spool: Spool { omega: spool, zeta: 0.7 }, p2_init: 3.5e6,
+    }
+}
+
+fn model() -> HydraulicModel {
+    HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap()
+}
+
+/// Open loop: mass m with viscous damping c and a constant load force, valve at u.
+fn open_loop(p: &HydraulicPlant, u: f64, f_load: f64, c: f64, t_end: f64) -> ([f64; NX], f64) {
+    let m = 20.0;
+    let mut x = [0.0; NX];
+    p.init(0.0, -f_load, &mut x[2..]);
+    let h = 1e-5;
+    let n = (t_end / h) as usize;
+    for k in 0..n {
+        rk4(
+            |_, s, d| {
+                let f_a = p.force(s[0], &s[2..]);
+                d[0] = s[1];
+                d[1] = (f_a + f_load - c * s[1]) / m;
+                p.derivatives(s[0], s[1], &s[2..], u, &mut d[2..]);
+            },
+            k as f64 * h,
+            &mut x,
+            h,
+            2 + HydraulicPlant::N,
+        );
+        p.project(&mut x[2..]);
+    }
+    let f_a = p.force(x[0], &x[2..]);
+    (x, f_a)
+}
+
+#[test]
+fn gamma_q_eq10_matches_truth_steady_velocity() {
+    // Constant command and load: the truth plant settles to the speed eq. 10 predicts.
+    let p = rig_plant(None);
+    let m = model();
+    for &(u, f_load) in &[(0.3, -800.0), (0.5, 400.0), (-0.4, -600.0), (-0.2, 300.0)] {
+        let (x, f_a) = open_loop(&p, u, f_load, 3000.0, 0.3);
+        let predicted = m.gamma_q(u >= 0.0, f_a) * u;
+        let rel = (x[1] - predicted).abs() / predicted.abs();
+        assert!(rel < 2e-3, "u={u} load={f_load}: v={} predicted {predicted} (rel {rel})", x[1]);
+    }
+}
+
+#[test]
+fn valve_opens_cap_pressure_rises_rod_extends() {
+    let p = rig_plant(Some(2.0 * std::f64::consts::PI * 100.0));
+    // First the cap pressure rises (within the first milliseconds, before
+    // the mass has moved much), then the rod extends.
+    let (x0, _) = open_loop(&p, 0.0, 0.0, 50.0, 0.002);
+    let (x1, _) = open_loop(&p, 0.2, 0.0, 50.0, 0.002);
+    assert!(x1[2] > x0[2] + 1e5, "cap pressure must rise: {} vs {}", x1[2], x0[2]);
+    assert!(x1[3] < x0[3], "rod pressure must fall");
+    let (x2, _) = open_loop(&p, 0.2, 0.0, 50.0, 0.05);
+    assert!(x2[0] > 1e-3 && x2[1] > 0.0, "rod must extend: x={} v={}", x2[0], x2[1]);
+    let (xr, _) = open_loop(&p, -0.2, 0.0, 50.0, 0.002);
+    assert!(xr[2] < x0[2] - 1e5, "negative command drains the cap side");
+    let (xr, _) = open_loop(&p, -0.2, 0.0, 50.0, 0.05);
+    assert!(xr[0] < -1e-3, "negative command retracts");
+}
+
+#[test]
+fn hydraulic_mode_matches_fluid_spring_stiffness() {
+    // Closed valve: the mass rings on K(x_I) of eq. 7 at √(K/m) (≈ 96 Hz).
+    let p = rig_plant(None);
+    let m = 20.0;
+    let mut x = [0.0; NX];
+    p.init(0.0, 0.0, &mut x[2..]);
+    x[1] = 0.01;
+    let h = 1e-6;
+    let mut crossings = vec![];
+    let mut last = x[1];
+    for k in 0..200_000 {
+        rk4(|_, s, d| { d[0] = s[1]; d[1] = p.force(s[0], &s[2..]) / m; p.derivatives(s[0], s[1], &s[2..], 0.0, &mut d[2..]); }, k as f64 * h, &mut x, h, 6);
+        if last > 0.0 && x[1] <= 0.0 {
+            crossings.push(k as f64 * h);
+        }
+        last = x[1];
+    }
+    let period = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
+    let expected = 2.0 * std::f64::consts::PI / (model().stiffness(0.0) / m).sqrt();
+    assert!((period / expected - 1.0).abs() < 2e-3, "period {period} vs {expected}");
+}
+
+fn scenario(overrides: &[(&str, serde_json::Value)]) -> Scenario {
+    let sc = Scenario::from_toml(FREE_LOAD, "hydraulic_free_load.toml").unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&sc.to_json()).unwrap();
+    for (path, val) in overrides {
+        let mut node = &mut v;
+        for part in path.split('.') {
+            node = node.get_mut(part).unwrap();
+        }
+        *node = val.clone();
+    }
+    Scenario::from_json(&v.to_string(), "test").unwrap()
+}
+
+#[test]
+fn ledger_closes_on_model_consistent_lossless_plant() {
+    // Plant = the controller's model (ideal actuator + linear spring, no spool,
+    // no friction): S = W − W0 − D − E_disc must close to integration accuracy,
+    // with sampling, noise, gravity and the payload events all on.
+    use serde_json::json;
+    let sc = scenario(&[
+        ("plant.kind", json!("hydraulic_ideal")),
+        ("plant.friction.viscous", json!(0.0)),
+        ("plant.friction.coulomb", json!(0.0)),
+        ("duration", json!(4.0)),
+    ]);
+    let r = sc.run();
+    let s = Summary::new(&sc, &r);
+    assert!(s.diverged_at_s.is_none());
+    assert!(s.ledger_closure_rel_error <= 1e-6, "closure {}", s.ledger_closure_rel_error);
+    // and the terms are not trivially zero
+    assert!(r.ledger.supply.energy.abs() > 1e-3 && r.ledger.discretisation.abs() > 1e-4);
+}
+
+#[test]
+fn implicit_virtual_mass_is_stable_where_explicit_is_not() {
+    // √(K/m_v)·T_s ≈ 1.9 at 1 kHz with m_v = 2 kg: forward Euler is at its
+    // stability edge, backward Euler on the mass + spring is not.
+    use serde_json::json;
+    let base = [
+        ("plant.kind", json!("hydraulic_ideal")),
+        ("duration", json!(3.0)),
+        ("payload", json!([])),
+        ("controller.lambda", json!(0.0)),
+        ("controller.lead", json!(0.0)),
+    ];
+    let run = |disc: &str| {
+        let mut o = base.to_vec();
+        o.push(("controller.discretisation", json!(disc)));
+        let sc = scenario(&o);
+        Summary::new(&sc, &sc.run())
+    };
+    let imp = run("implicit");
+    let exp = run("explicit");
+    assert!(imp.force_tracking_rms_ratio < 0.06, "implicit {}", imp.force_tracking_rms_ratio);
+    assert!(exp.force_tracking_rms_ratio > 10.0 * imp.force_tracking_rms_ratio, "explicit {} vs implicit {}", exp.force_tracking_rms_ratio, imp.force_tracking_rms_ratio);
+}
+
+#[test]
+fn runs_are_deterministic_for_a_seed() {
+    use serde_json::json;
+    let a = scenario(&[("duration", json!(0.5))]).run();
+    let b = scenario(&[("duration", json!(0.5))]).run();
+    let c = scenario(&[("duration", json!(0.5)), ("seed", json!(99))]).run();
+    assert_eq!(a.trace.f_a, b.trace.f_a);
+    assert_ne!(a.trace.f_a, c.trace.f_a);
+}
+
+#[test]
+fn unknown_key_is_named_with_its_path() {
+    let bad = FREE_LOAD.replace("k_v = 8.9e-8", "k_vv = 8.9e-8");
+    let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "plant.valve.k_vv");
+    assert!(e.message.contains("unknown field `k_vv`"), "{e}");
+    assert!(e.to_string().starts_with("rig.toml"), "{e}");
+}
+
+#[test]
+fn bad_value_is_named() {
+    let bad = FREE_LOAD.replace("m_p = 20.0", "m_p = -20.0");
+    let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "plant.m_p");
+    let bad = FREE_LOAD.replace("rate_hz = 1000.0", "rate_hz = 3000.0");
+    let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "controller.rate_hz", "{e}");
+    let bad = FREE_LOAD.replace("beta = 1.0e9", "beta = \"stiff\"");
+    let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "plant.fluid.beta", "{e}");
+}
+
+#[test]
+fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
+    // The measured limit of the paper's structure (λ = 0, no lead) at 1 kHz:
+    // the implicit virtual mass tracks within 5 % on the truth plant when the
+    // spool is ideal; the 100 Hz spool of the reference rig destabilises it.
+    use serde_json::json;
+    let o = |bw: f64| {
+        let sc = scenario(&[
+            ("controller.lambda", json!(0.0)),
+            ("controller.lead", json!(0.0)),
+            ("plant.valve.spool_bandwidth_hz", json!(bw)),
+        ]);
+        Summary::new(&sc, &sc.run())
+    };
+    let ideal = o(0.0);
+    let real = o(100.0);
+    assert!(ideal.force_tracking_rms_ratio < 0.05, "ideal spool {}", ideal.force_tracking_rms_ratio);
+    assert!(ideal.max_abs_v_e_m_s < 0.02, "ideal spool v_e {}", ideal.max_abs_v_e_m_s);
+    assert!(real.force_tracking_rms_ratio > 1.0, "100 Hz spool {}", real.force_tracking_rms_ratio);
+}
