@@ -29,11 +29,30 @@ def _run_one(sc: fluidamp.Scenario, out: Path) -> dict:
     return res.summary
 
 
+def _parse_sets(sets: list[str]) -> dict:
+    out = {}
+    for kv in sets:
+        if "=" not in kv:
+            raise fluidamp.ScenarioError(f"--set {kv!r}: expected KEY=VALUE, e.g. controller.rate_hz=2000")
+        k, v = kv.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
 @app.command()
-def run(scenario: Path = typer.Argument(..., help="scenario TOML file"), out: Path = typer.Option(Path("results"), help="output folder")):
+def run(
+    scenario: Path = typer.Argument(..., help="scenario TOML file"),
+    out: Path = typer.Option(Path("results"), help="output folder"),
+    set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE by dotted path, e.g. controller.rate_hz=2000 (repeatable)"),
+):
     """Run one scenario; writes OUT/<name>/{trace.csv, summary.json, figure.png}."""
     try:
         sc = fluidamp.load_scenario(scenario)
+        if set_:
+            sc = sc.with_overrides(_parse_sets(set_))
     except (fluidamp.ScenarioError, FileNotFoundError) as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2)
