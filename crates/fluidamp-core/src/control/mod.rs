@@ -3,8 +3,11 @@
 //! returns a finite command in [−1, 1] and reports trouble in `status`.
 
 pub mod coordination;
+mod reenable;
+pub mod supervisor;
 
 pub use coordination::{Coordination, CoordinationParams, CoordinationState, Discretisation};
+pub use supervisor::{ForceCheck, Range, Reenable, Supervised, SupervisedState, SupervisorParams};
 
 use crate::actuator::Sensed;
 
@@ -36,6 +39,43 @@ pub mod status {
     pub const NONFINITE_INPUT: u32 = 1 << 1;
     /// The period `dt` was not finite and positive: the nominal one was used.
     pub const BAD_PERIOD: u32 = 1 << 2;
+
+    // Set by the fault supervisor (supervisor.rs). FAULT means a fault is
+    // latched: the safe valve command is being sent and the virtual state is
+    // frozen until an explicit re-enable. The cause bits below say why; they
+    // stay set, with FAULT, for as long as the fault is latched.
+    /// A fault is latched; the command is the configured safe one.
+    pub const FAULT: u32 = 1 << 3;
+    /// A measurement left its configured range.
+    pub const OUT_OF_RANGE: u32 = 1 << 4;
+    /// A measurement changed faster than physically plausible.
+    pub const RATE: u32 = 1 << 5;
+    /// A sensor repeated itself bit for bit (stale), or the encoder stood
+    /// still while the commanded actuator motion says it should not (stuck).
+    pub const STUCK: u32 = 1 << 6;
+    /// The period `dt` was far from the nominal T_s (missed deadline, late sample).
+    pub const DEADLINE: u32 = 1 << 7;
+    /// The supply pressure fell below its configured minimum.
+    pub const SUPPLY_LOST: u32 = 1 << 8;
+    /// Load cell and chamber-pressure force disagree (redundant measurements).
+    pub const FORCE_MISMATCH: u32 = 1 << 9;
+    /// The wrapped controller returned a command that was not finite or not in [−1, 1].
+    pub const INVALID_OUTPUT: u32 = 1 << 10;
+    /// Not a fault: ρ is ramping up after a re-enable.
+    pub const RAMPING: u32 = 1 << 11;
+    /// The controller memory was never initialised (C ABI): safe command sent.
+    pub const NOT_INITIALISED: u32 = 1 << 12;
+    /// Every bit that means the command is the safe one or an input was bad.
+    pub const FAULTS: u32 = NONFINITE_INPUT
+        | FAULT
+        | OUT_OF_RANGE
+        | RATE
+        | STUCK
+        | DEADLINE
+        | SUPPLY_LOST
+        | FORCE_MISMATCH
+        | INVALID_OUTPUT
+        | NOT_INITIALISED;
 }
 
 /// What a controller update returns: the valve command, status bits and

@@ -1,0 +1,27 @@
+//! What the supervisor needs from the coordination controller
+//! (supervisor.rs): a restart from measured values and a scaled ρ.
+
+use super::supervisor::Reenable;
+use super::{Controller, Coordination, CoordinationState, Output};
+use crate::actuator::{ActuatorModel, Sensed};
+
+impl<A: ActuatorModel + Copy> Reenable for Coordination<A> {
+    /// The state a fresh start gives (virtual mass on the tool, filters at
+    /// the measured force), with the virtual mass and the observer moving
+    /// at the measured velocity: v_E = 0, so the virtual mass brings no
+    /// kinetic energy of its own relative to the tool.
+    fn reset_to(&self, st: &mut CoordinationState, s: &Sensed, v_p: f64) {
+        *st = self.init(s);
+        st.v_v = v_p;
+        st.obs.v = v_p;
+    }
+
+    /// The same law with F_d = rho_scale·ρ·F_h. The observer still sees the
+    /// true F_h (scaling the measurement instead would corrupt its force
+    /// model), so the scale goes into a copy of the parameters.
+    fn update_scaled(&self, st: &mut CoordinationState, s: &Sensed, dt: f64, rho_scale: f64) -> Output {
+        let mut c = *self;
+        c.p.rho *= rho_scale;
+        c.update(st, s, dt)
+    }
+}

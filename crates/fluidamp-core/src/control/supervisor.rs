@@ -1,0 +1,742 @@
+//! Fault supervision around any controller: every sample is checked before
+//! the control law sees it, and a single sensor, timing or supply fault
+//! brings the valve to a safe state within the same update.
+//!
+//! Checks, each on every sample (all configurable, most off by default):
+//! - non-finite measurements (always on for x_p, F_a, F_h; for p1, p2 and
+//!   p_s where the configuration says the rig has those sensors);
+//! - configured ranges of x_p, F_a, F_h and the chamber pressures;
+//! - implausible rate of change |Δy|/dt of each channel;
+//! - a stale sensor: a noisy channel (load cell, pressure) that repeats
+//!   its reading bit for bit for `stale_samples` samples (a frozen ADC or a
+//!   dead bus delivers the same word again and again);
+//! - a stuck encoder: while the encoder reading stands still, the ideal
+//!   actuator has moved by ∫ẋ_I,cmd dt (what the valve was commanded), so
+//!   the fluid spring must have compressed by as much: Δx_I = Δx_p + ΔF_a/K
+//!   (eq. 5, 8) with Δx_p = 0. A residual |∫ẋ_I,cmd dt − ΔF_a/K| beyond
+//!   `stuck_displacement` means the tool moved and the encoder did not.
+//!   A tool at rest or pressed against a wall passes: there ∫ẋ_I,cmd dt is
+//!   explained by the force change;
+//! - a missed deadline: |dt − T_s| > `deadline_tolerance`·T_s;
+//! - loss of supply pressure, where a supply sensor is configured;
+//! - disagreement between the load cell and the chamber-pressure force
+//!   (p1 − p_ref)A1 − (p2 − p_ref)A2, where both exist;
+//! - a command from the wrapped controller that is not finite or not in
+//!   [−1, 1] (a numerical failure inside the law).
+//!
+//! A fault latches. From that update on the command is `u_safe` (for a
+//! critically lapped hydraulic valve, 0 locks the cylinder: no flow, the
+//! load is held by the oil and no supply energy enters), the wrapped
+//! controller is not called (its virtual state is frozen, so no stored
+//! virtual energy is released), and `Output::status` carries
+//! `status::FAULT` plus the cause bits. Leaving the safe state is explicit
+//! ([`Supervised::reenable`]): refused while the latest sample still fails a
+//! check; otherwise the wrapped state restarts from the measured position
+//! and velocity ([`Reenable::reset_to`]) and ρ ramps from `rho_start`·ρ to ρ
+//! over `ramp_time`. A time-varying ρ(t) ≥ 0 keeps eq. 4's passivity (the
+//! storage W of eq. 34 does not depend on ρ), so the ramp adds no energy;
+//! it only spares the operator a step in the amplified force.
+
+use super::{status, Controller, Output};
+use crate::actuator::Sensed;
+use crate::error::{in_range, non_negative, positive, ParamError};
+
+/// What a controller must offer to be supervised: a restart from measured
+/// values, and an update with ρ scaled down (the re-enable ramp).
+pub trait Reenable: Controller {
+    /// Restarts the state from a sample `s` and a measured plant velocity
+    /// `v_p` [m/s]: the virtual mass is put where the tool is and moving
+    /// with it (v_E = 0), so it carries no energy of its own into the loop.
+    fn reset_to(&self, st: &mut Self::State, s: &Sensed, v_p: f64);
+    /// One update with the amplification scaled: F_d = `rho_scale`·ρ·F_h,
+    /// `rho_scale` ∈ [0, 1].
+    fn update_scaled(&self, st: &mut Self::State, s: &Sensed, dt: f64, rho_scale: f64) -> Output;
+}
+
+/// A closed interval a measurement must stay in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Range {
+    /// No limit.
+    pub const ANY: Range = Range { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+
+    pub const fn new(lo: f64, hi: f64) -> Self {
+        Self { lo, hi }
+    }
+
+    #[inline]
+    fn contains(&self, x: f64) -> bool {
+        x >= self.lo && x <= self.hi
+    }
+
+    fn validate(&self, field: &'static str) -> Result<(), ParamError> {
+        if self.lo.is_nan() || self.hi.is_nan() || self.lo > self.hi {
+            return Err(ParamError { field, requirement: "an interval with lo <= hi", value: self.hi });
+        }
+        Ok(())
+    }
+}
+
+/// Redundant force measurement: actuator load cell against the chamber
+/// pressures, F_p = (p1 − p_ref) A1 − (p2 − p_ref) A2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceCheck {
+    /// Cap-side area A1 [m²].
+    pub a1: f64,
+    /// Rod-side area A2 [m²].
+    pub a2: f64,
+    /// Pressure reference [Pa]: 0 for gauge transducers (hydraulics),
+    /// atmospheric for absolute ones (pneumatics, eq. 11).
+    pub p_ref: f64,
+    /// Largest accepted |F_a − F_p| [N]: seal friction between piston and
+    /// load cell, transducer error and noise belong in it.
+    pub tolerance: f64,
+    /// Consecutive samples beyond the tolerance before the fault latches
+    /// (noise must not trip it) [-], ≥ 1.
+    pub samples: u32,
+}
+
+/// Supervisor configuration. Every check can be switched off: ranges by
+/// [`Range::ANY`], rates and the stuck-encoder displacement by +∞, stale
+/// detection by 0 samples, supply and force checks by `None`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisorParams {
+    /// Nominal controller period T_s [s].
+    pub ts: f64,
+    /// Valve command sent while a fault is latched [-], in [−1, 1].
+    pub u_safe: f64,
+    /// Largest accepted |dt − T_s| as a fraction of T_s [-], in (0, 1].
+    pub deadline_tolerance: f64,
+    /// Ranges of encoder [m], load cells [N] and chamber pressures [Pa].
+    pub x_p: Range,
+    pub f_a: Range,
+    pub f_h: Range,
+    pub pressure: Range,
+    /// Largest plausible |dy/dt| of each channel [m/s, N/s, N/s, Pa/s].
+    pub max_rate_x_p: f64,
+    pub max_rate_f_a: f64,
+    pub max_rate_f_h: f64,
+    pub max_rate_pressure: f64,
+    /// Bit-identical consecutive readings of a noisy channel (load cells,
+    /// pressures) that make it stale [-]; 0 = off. Only meaningful where the
+    /// channel's noise exceeds its resolution.
+    pub stale_samples: u32,
+    /// Stuck-encoder residual limit [m] (see the module notes); +∞ = off.
+    /// Must exceed what spool lag and valve-model error can explain, a few
+    /// tenths of a millimetre on the reference rig.
+    pub stuck_displacement: f64,
+    /// The rig has chamber-pressure transducers: check p1, p2 for finiteness,
+    /// range and rate.
+    pub pressures: bool,
+    /// Minimum supply pressure [Pa] where a supply sensor exists.
+    pub p_s_min: Option<f64>,
+    /// Load cell against chamber pressures, where both exist.
+    pub force_check: Option<ForceCheck>,
+    /// Time constant of the differenced-encoder velocity that a re-enable
+    /// restarts the virtual mass with [s] (0: raw difference).
+    pub velocity_tau: f64,
+    /// Duration of the ρ ramp after a re-enable [s] (0: none).
+    pub ramp_time: f64,
+    /// ρ scale at the start of the ramp [-], in [0, 1].
+    pub rho_start: f64,
+}
+
+impl SupervisorParams {
+    /// Only the checks that need no rig data: non-finite measurements,
+    /// a deadline tolerance of 50 % of T_s, and an invalid inner command.
+    /// Safe command 0, ρ ramp from 0 over 0.5 s.
+    pub fn new(ts: f64) -> Self {
+        Self {
+            ts,
+            u_safe: 0.0,
+            deadline_tolerance: 0.5,
+            x_p: Range::ANY,
+            f_a: Range::ANY,
+            f_h: Range::ANY,
+            pressure: Range::ANY,
+            max_rate_x_p: f64::INFINITY,
+            max_rate_f_a: f64::INFINITY,
+            max_rate_f_h: f64::INFINITY,
+            max_rate_pressure: f64::INFINITY,
+            stale_samples: 0,
+            stuck_displacement: f64::INFINITY,
+            pressures: false,
+            p_s_min: None,
+            force_check: None,
+            velocity_tau: 5e-3,
+            ramp_time: 0.5,
+            rho_start: 0.0,
+        }
+    }
+
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        positive("ts", self.ts)?;
+        in_range("u_safe", self.u_safe, -1.0, 1.0, "in [-1, 1]")?;
+        if !(self.deadline_tolerance > 0.0 && self.deadline_tolerance <= 1.0) {
+            return Err(ParamError { field: "deadline_tolerance", requirement: "in (0, 1]", value: self.deadline_tolerance });
+        }
+        self.x_p.validate("x_p")?;
+        self.f_a.validate("f_a")?;
+        self.f_h.validate("f_h")?;
+        self.pressure.validate("pressure")?;
+        for (field, v) in [
+            ("max_rate_x_p", self.max_rate_x_p),
+            ("max_rate_f_a", self.max_rate_f_a),
+            ("max_rate_f_h", self.max_rate_f_h),
+            ("max_rate_pressure", self.max_rate_pressure),
+            ("stuck_displacement", self.stuck_displacement),
+        ] {
+            // +∞ is allowed: it switches the check off.
+            if !(v > 0.0) {
+                return Err(ParamError { field, requirement: "> 0 (+inf = off)", value: v });
+            }
+        }
+        if let Some(p) = self.p_s_min {
+            positive("p_s_min", p)?;
+        }
+        if let Some(fc) = self.force_check {
+            positive("force_check.a1", fc.a1)?;
+            positive("force_check.a2", fc.a2)?;
+            in_range("force_check.p_ref", fc.p_ref, -1e9, 1e9, "finite")?;
+            positive("force_check.tolerance", fc.tolerance)?;
+            if fc.samples == 0 {
+                return Err(ParamError { field: "force_check.samples", requirement: ">= 1", value: 0.0 });
+            }
+        }
+        non_negative("velocity_tau", self.velocity_tau)?;
+        non_negative("ramp_time", self.ramp_time)?;
+        in_range("rho_start", self.rho_start, 0.0, 1.0, "in [0, 1]")?;
+        Ok(())
+    }
+}
+
+/// Bits of [`SupervisedState::channels`]: which measurement tripped.
+pub mod channel {
+    pub const X_P: u8 = 1 << 0;
+    pub const F_A: u8 = 1 << 1;
+    pub const F_H: u8 = 1 << 2;
+    pub const P1: u8 = 1 << 3;
+    pub const P2: u8 = 1 << 4;
+    pub const P_S: u8 = 1 << 5;
+}
+
+/// Number of channels tracked for staleness: F_a, F_h, p1, p2, p_s.
+const N_STALE: usize = 5;
+
+/// Supervisor state around the wrapped controller's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisedState<S> {
+    /// The wrapped controller's state (frozen while a fault is latched).
+    pub inner: S,
+    /// Latched cause bits (0: running). Kept until a re-enable.
+    pub cause: u32,
+    /// Channels that caused the latched fault ([`channel`] bits).
+    pub channels: u8,
+    /// Violations found in the latest sample (what a re-enable is judged on).
+    pub last_violations: u32,
+    /// Time since the last re-enable while ρ ramps [s]; ≥ ramp_time when done.
+    pub ramp: f64,
+    /// Differenced-encoder velocity [m/s].
+    pub v_meas: f64,
+    /// Last output of the wrapped controller (x_v, v_v are the frozen values).
+    pub last: Output,
+    prev: Sensed,
+    prev_ok: bool,
+    stale: [u32; N_STALE],
+    // Stuck-encoder window: reading, F_a and ∫ẋ_I,cmd dt since the encoder last moved.
+    enc_x: f64,
+    enc_f_a: f64,
+    enc_disp: f64,
+    /// Ideal-actuator speed the last command asked for [m/s].
+    xdot_i_cmd: f64,
+    mismatch: u32,
+}
+
+/// A controller with fault supervision. Implements [`Controller`] itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Supervised<C> {
+    inner: C,
+    p: SupervisorParams,
+}
+
+#[inline]
+fn finite3(s: &Sensed) -> bool {
+    s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite()
+}
+
+impl<C: Reenable> Supervised<C> {
+    /// Validates the supervisor parameters.
+    pub fn new(inner: C, p: SupervisorParams) -> Result<Self, ParamError> {
+        p.validate()?;
+        Ok(Self { inner, p })
+    }
+
+    pub fn inner(&self) -> &C {
+        &self.inner
+    }
+
+    pub fn params(&self) -> &SupervisorParams {
+        &self.p
+    }
+
+    /// Is a fault latched?
+    pub fn faulted(&self, st: &SupervisedState<C::State>) -> bool {
+        st.cause != 0
+    }
+
+    /// Leaves the safe state, if the latest sample `s` (the one the last
+    /// update saw) passes every check: the wrapped controller restarts from
+    /// `s` and the measured velocity, and ρ ramps up. Returns the violations
+    /// that refuse it otherwise. Nothing happens when no fault is latched.
+    pub fn reenable(&self, st: &mut SupervisedState<C::State>, s: &Sensed) -> Result<(), u32> {
+        if st.cause == 0 {
+            return Ok(());
+        }
+        if !finite3(s) {
+            return Err(st.last_violations | status::NONFINITE_INPUT);
+        }
+        if st.last_violations != 0 {
+            return Err(st.last_violations);
+        }
+        let v = if st.v_meas.is_finite() { st.v_meas } else { 0.0 };
+        self.inner.reset_to(&mut st.inner, s, v);
+        st.cause = 0;
+        st.channels = 0;
+        st.ramp = 0.0;
+        st.mismatch = 0;
+        st.enc_x = s.x_p;
+        st.enc_f_a = s.f_a;
+        st.enc_disp = 0.0;
+        st.xdot_i_cmd = 0.0;
+        st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
+        Ok(())
+    }
+
+    /// Every check on one sample; updates the history it needs. Returns the
+    /// violated cause bits and the channels involved.
+    fn check(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> (u32, u8) {
+        use channel::*;
+        let p = &self.p;
+        let mut v = 0u32;
+        let mut ch = 0u8;
+
+        // Timing first: the rate checks need a usable dt.
+        let dt_ok = dt.is_finite() && dt > 0.0;
+        if !dt_ok {
+            v |= status::DEADLINE | status::BAD_PERIOD;
+        } else if (dt - p.ts).abs() > p.deadline_tolerance * p.ts {
+            v |= status::DEADLINE;
+        }
+        let h = if dt_ok { dt } else { p.ts };
+
+        let pressures = p.pressures || p.force_check.is_some();
+        let supply = p.p_s_min.is_some();
+        // (channel, value, checked, range, max rate, stale slot)
+        let chans: [(u8, f64, bool, Range, f64, usize); 6] = [
+            (X_P, s.x_p, true, p.x_p, p.max_rate_x_p, usize::MAX),
+            (F_A, s.f_a, true, p.f_a, p.max_rate_f_a, 0),
+            (F_H, s.f_h, true, p.f_h, p.max_rate_f_h, 1),
+            (P1, s.p1, pressures, p.pressure, p.max_rate_pressure, 2),
+            (P2, s.p2, pressures, p.pressure, p.max_rate_pressure, 3),
+            (P_S, s.p_s, supply, Range::ANY, f64::INFINITY, 4),
+        ];
+        let prev = [st.prev.x_p, st.prev.f_a, st.prev.f_h, st.prev.p1, st.prev.p2, st.prev.p_s];
+        let mut all_finite = true;
+        for (i, &(bit, y, on, range, rate, slot)) in chans.iter().enumerate() {
+            if !on {
+                continue;
+            }
+            if !y.is_finite() {
+                v |= status::NONFINITE_INPUT;
+                ch |= bit;
+                all_finite = false;
+                continue;
+            }
+            if !range.contains(y) {
+                v |= status::OUT_OF_RANGE;
+                ch |= bit;
+            }
+            let y0 = prev[i];
+            if st.prev_ok && y0.is_finite() && (y - y0).abs() > rate * h {
+                v |= status::RATE;
+                ch |= bit;
+            }
+            if slot < N_STALE {
+                // Bit-identical repeats: a live noisy channel never does this for long.
+                st.stale[slot] = if y.to_bits() == y0.to_bits() { st.stale[slot].saturating_add(1) } else { 0 };
+                if p.stale_samples > 0 && st.stale[slot] >= p.stale_samples {
+                    v |= status::STUCK;
+                    ch |= bit;
+                }
+            }
+        }
+
+        if let Some(p_min) = p.p_s_min {
+            if s.p_s.is_finite() && s.p_s < p_min {
+                v |= status::SUPPLY_LOST;
+                ch |= P_S;
+            }
+        }
+
+        if let Some(fc) = p.force_check {
+            if s.p1.is_finite() && s.p2.is_finite() && s.f_a.is_finite() {
+                let f_p = (s.p1 - fc.p_ref) * fc.a1 - (s.p2 - fc.p_ref) * fc.a2;
+                st.mismatch = if (s.f_a - f_p).abs() > fc.tolerance { st.mismatch.saturating_add(1) } else { 0 };
+                if st.mismatch >= fc.samples {
+                    v |= status::FORCE_MISMATCH;
+                    ch |= F_A | P1 | P2;
+                }
+            }
+        }
+
+        // Stuck encoder: the valve moved the ideal actuator by enc_disp since
+        // the encoder last changed; the fluid spring must account for it.
+        if s.x_p.is_finite() && s.f_a.is_finite() {
+            if s.x_p.to_bits() == st.enc_x.to_bits() {
+                st.enc_disp += st.xdot_i_cmd * h;
+                let k = st.last.stiffness;
+                if k.is_finite() && k > 0.0 {
+                    let r = st.enc_disp - (s.f_a - st.enc_f_a) / k;
+                    if r.abs() > p.stuck_displacement {
+                        v |= status::STUCK;
+                        ch |= X_P;
+                    }
+                }
+            } else {
+                st.enc_x = s.x_p;
+                st.enc_f_a = s.f_a;
+                st.enc_disp = 0.0;
+            }
+        }
+
+        // Differenced-encoder velocity for a re-enable.
+        if st.prev_ok && s.x_p.is_finite() {
+            let raw = (s.x_p - st.prev.x_p) / h;
+            let a = h / (p.velocity_tau + h);
+            st.v_meas += a * (raw - st.v_meas);
+        }
+        if all_finite {
+            st.prev = *s;
+            st.prev_ok = true;
+        } else {
+            st.prev_ok = false;
+        }
+        (v, ch)
+    }
+
+    #[inline]
+    fn safe(&self, st: &SupervisedState<C::State>) -> Output {
+        Output {
+            u: self.p.u_safe,
+            status: status::FAULT | st.cause,
+            f_d: 0.0,
+            x_v: st.last.x_v,
+            v_v: st.last.v_v,
+            v_p_hat: st.v_meas,
+            u1: 0.0,
+            gamma_ratio: st.last.gamma_ratio,
+            stiffness: st.last.stiffness,
+        }
+    }
+}
+
+impl<C: Reenable> Controller for Supervised<C> {
+    type State = SupervisedState<C::State>;
+
+    /// Starts running if the first sample is finite; otherwise starts with
+    /// the fault latched (a re-enable is then needed).
+    fn init(&self, s: &Sensed) -> Self::State {
+        let ok = finite3(s);
+        let inner = self.inner.init(&if ok { *s } else { Sensed::new(0.0, 0.0, 0.0) });
+        SupervisedState {
+            inner,
+            cause: if ok { 0 } else { status::NONFINITE_INPUT },
+            channels: 0,
+            last_violations: if ok { 0 } else { status::NONFINITE_INPUT },
+            ramp: self.p.ramp_time,
+            v_meas: 0.0,
+            last: Output { x_v: if ok { s.x_p } else { 0.0 }, gamma_ratio: 1.0, ..Output::default() },
+            prev: *s,
+            prev_ok: ok,
+            stale: [0; N_STALE],
+            enc_x: s.x_p,
+            enc_f_a: s.f_a,
+            enc_disp: 0.0,
+            xdot_i_cmd: 0.0,
+            mismatch: 0,
+        }
+    }
+
+    fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
+        let (viol, ch) = self.check(st, s, dt);
+        st.last_violations = viol;
+        if st.cause != 0 {
+            // Latched: the valve stays safe and the law is not run.
+            st.xdot_i_cmd = 0.0;
+            return self.safe(st);
+        }
+        if viol != 0 {
+            st.cause = viol;
+            st.channels = ch;
+            st.xdot_i_cmd = 0.0;
+            return self.safe(st);
+        }
+        // ρ scale of the re-enable ramp (1 once it is over).
+        let k = if st.ramp < self.p.ramp_time {
+            st.ramp += dt;
+            self.p.rho_start + (1.0 - self.p.rho_start) * (st.ramp / self.p.ramp_time).min(1.0)
+        } else {
+            1.0
+        };
+        let ramping = k < 1.0;
+        let mut out = if ramping { self.inner.update_scaled(&mut st.inner, s, dt, k) } else { self.inner.update(&mut st.inner, s, dt) };
+        if !(out.u.is_finite() && (-1.0..=1.0).contains(&out.u)) {
+            st.cause = status::INVALID_OUTPUT;
+            st.channels = 0;
+            st.xdot_i_cmd = 0.0;
+            return self.safe(st);
+        }
+        // ẋ_I the command implies: γ_q u = u1 + (γ_q/γ1) v_v (eq. 32).
+        let xd = out.u1 + out.v_v / out.gamma_ratio;
+        st.xdot_i_cmd = if xd.is_finite() { xd } else { 0.0 };
+        st.last = out;
+        if ramping {
+            out.status |= status::RAMPING;
+        }
+        out
+    }
+
+    fn rho(&self) -> f64 {
+        self.inner.rho()
+    }
+    fn m_v(&self) -> f64 {
+        self.inner.m_v()
+    }
+    fn fluid_storage(&self, s: &Sensed) -> f64 {
+        self.inner.fluid_storage(s)
+    }
+    fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.inner.gamma_1(u_nonneg, s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{Coordination, CoordinationParams, Discretisation};
+    use crate::estimator::ObserverParams;
+    use crate::hydraulic::HydraulicModel;
+
+    const TS: f64 = 1e-3;
+    const A1: f64 = 4.91e-4;
+    const A2: f64 = 3.78e-4;
+
+    fn law() -> Coordination<HydraulicModel> {
+        let m = HydraulicModel::new(A1, A2, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
+        let obs = ObserverParams::new(20.0, 300.0).unwrap();
+        Coordination::new(CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, TS, Discretisation::Implicit).unwrap())
+    }
+
+    fn rig_params() -> SupervisorParams {
+        let mut p = SupervisorParams::new(TS);
+        p.deadline_tolerance = 0.25;
+        p.x_p = Range::new(-0.11, 0.11);
+        p.f_a = Range::new(-4000.0, 4000.0);
+        p.f_h = Range::new(-500.0, 500.0);
+        p.pressure = Range::new(-1e5, 8e6);
+        p.max_rate_x_p = 2.0;
+        p.max_rate_f_a = 5e6;
+        p.max_rate_f_h = 2e5;
+        p.max_rate_pressure = 1e10;
+        p.stale_samples = 20;
+        p.stuck_displacement = 2e-3;
+        p.pressures = true;
+        p.p_s_min = Some(5e6);
+        p.force_check = Some(ForceCheck { a1: A1, a2: A2, p_ref: 0.0, tolerance: 100.0, samples: 3 });
+        p
+    }
+
+    /// A healthy sample at step k: slow motion, noisy forces, consistent pressures.
+    fn healthy(k: u32) -> Sensed {
+        let t = k as f64 * TS;
+        let noise = |seed: u32| (((seed.wrapping_mul(2654435761)) >> 8) as f64 / (1u32 << 24) as f64 - 0.5) * 0.2;
+        let x_p = (libm::sin(t) * 1e-2 * 1e6).round() / 1e6;
+        let f_a = 150.0 + noise(k);
+        let p2 = 3.5e6 + noise(k + 7) * 10.0;
+        let p1 = (f_a + p2 * A2) / A1;
+        Sensed { x_p, f_a, f_h: 50.0 + noise(k + 3), p1, p2, p_s: 6.895e6 + noise(k + 11) * 1e3 }
+    }
+
+    fn run_to(sup: &Supervised<Coordination<HydraulicModel>>, n: u32, st: &mut SupervisedState<crate::control::CoordinationState>) {
+        for k in 1..=n {
+            let o = sup.update(st, &healthy(k), TS);
+            assert_eq!(o.status & status::FAULTS, 0, "healthy sample {k} tripped: {:#x}", o.status);
+        }
+    }
+
+    fn trips(mutate: impl Fn(&mut Sensed, &mut f64), want: u32) {
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        let mut st = sup.init(&healthy(0));
+        run_to(&sup, 100, &mut st);
+        let before = st.inner;
+        let mut s = healthy(101);
+        let mut dt = TS;
+        mutate(&mut s, &mut dt);
+        let o = sup.update(&mut st, &s, dt);
+        assert_eq!(o.u, 0.0, "safe command in the same update");
+        assert!(o.status & status::FAULT != 0 && o.status & want != 0, "status {:#x}, wanted {want:#x}", o.status);
+        assert_eq!(st.inner, before, "virtual state must be frozen");
+        // Latched: healthy samples keep the safe command until re-enable.
+        for k in 102..110 {
+            let o = sup.update(&mut st, &healthy(k), TS);
+            assert!(o.status & status::FAULT != 0 && o.status & want != 0 && o.u == 0.0);
+        }
+        assert_eq!(st.inner, before);
+    }
+
+    #[test]
+    fn every_fault_class_latches_the_safe_command() {
+        trips(|s, _| s.f_a = f64::NAN, status::NONFINITE_INPUT);
+        trips(|s, _| s.x_p = f64::INFINITY, status::NONFINITE_INPUT);
+        trips(|s, _| s.p_s = f64::NAN, status::NONFINITE_INPUT);
+        trips(|s, _| s.f_h = 900.0, status::OUT_OF_RANGE);
+        trips(|s, _| s.x_p = 0.2, status::OUT_OF_RANGE);
+        trips(|s, _| s.x_p += 5e-3, status::RATE); // 5 m/s for one sample
+        trips(|_, dt| *dt = 2.0 * TS, status::DEADLINE);
+        trips(|_, dt| *dt = f64::NAN, status::DEADLINE);
+        trips(|s, _| s.p_s = 2.0e6, status::SUPPLY_LOST);
+    }
+
+    #[test]
+    fn force_mismatch_needs_consecutive_samples() {
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        let mut st = sup.init(&healthy(0));
+        run_to(&sup, 50, &mut st);
+        // Two samples off, then back: noise, not a fault.
+        for k in 51..53 {
+            let mut s = healthy(k);
+            s.f_a += 500.0;
+            s.p1 = healthy(k).p1; // pressures disagree with the load cell
+            assert_eq!(sup.update(&mut st, &s, TS).status & status::FAULT, 0);
+        }
+        run_to(&sup, 60, &mut st);
+        for k in 61..64 {
+            let mut s = healthy(k);
+            s.p1 -= 1000.0 / A1; // pressure transducer drifts by 1 kN equivalent
+            let o = sup.update(&mut st, &s, TS);
+            assert_eq!(o.status & status::FORCE_MISMATCH != 0, k == 63, "k={k} {:#x}", o.status);
+        }
+    }
+
+    #[test]
+    fn stale_load_cell_is_detected() {
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        let mut st = sup.init(&healthy(0));
+        run_to(&sup, 30, &mut st);
+        let frozen = healthy(30).f_h;
+        let mut tripped_at = None;
+        for k in 31..80 {
+            let mut s = healthy(k);
+            s.f_h = frozen;
+            let o = sup.update(&mut st, &s, TS);
+            if o.status & status::STUCK != 0 {
+                tripped_at = Some(k);
+                break;
+            }
+        }
+        assert_eq!(tripped_at, Some(30 + 20), "stale after stale_samples repeats");
+        assert!(st.channels & channel::F_H != 0);
+    }
+
+    #[test]
+    fn stuck_encoder_is_detected_while_the_valve_drives_and_not_at_rest() {
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        // At rest with constant forces: the encoder stands still legitimately.
+        let rest = |k: u32| Sensed { x_p: 0.01, ..healthy(k) };
+        let mut st = sup.init(&rest(0));
+        for k in 1..2000 {
+            let o = sup.update(&mut st, &rest(k), TS);
+            assert_eq!(o.status & status::FAULTS, 0, "k={k} {:#x}", o.status);
+        }
+        // The operator pushes (F_h up): the law opens the valve, the tool
+        // would move, the encoder does not; the force stays (no wall).
+        let mut tripped = false;
+        for k in 2000..2400 {
+            let s = Sensed { f_h: 100.0 + healthy(k).f_h, ..rest(k) };
+            let o = sup.update(&mut st, &s, TS);
+            if o.status & status::STUCK != 0 {
+                tripped = true;
+                assert!(st.channels & channel::X_P != 0);
+                break;
+            }
+        }
+        assert!(tripped, "stuck encoder not detected");
+    }
+
+    #[test]
+    fn reenable_is_refused_while_faulty_then_resets_and_ramps_rho() {
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        let mut st = sup.init(&healthy(0));
+        run_to(&sup, 100, &mut st);
+        let mut bad = healthy(101);
+        bad.f_a = f64::NAN;
+        sup.update(&mut st, &bad, TS);
+        assert!(sup.faulted(&st));
+        assert!(sup.reenable(&mut st, &bad).is_err(), "refused on a bad sample");
+        let good = healthy(102);
+        sup.update(&mut st, &good, TS);
+        assert!(sup.reenable(&mut st, &good).is_ok());
+        assert!(!sup.faulted(&st));
+        // Reset: the virtual mass sits on the tool, moving with the measured velocity.
+        assert_eq!(st.inner.x_v, good.x_p);
+        assert!((st.inner.v_v - st.v_meas).abs() < 1e-15);
+        // F_d ramps from 0 to ρ F_h over ramp_time.
+        let n_ramp = (sup.params().ramp_time / TS).round() as u32;
+        let mut last_ratio = -1.0;
+        for k in 103..103 + n_ramp + 5 {
+            let s = healthy(k);
+            let o = sup.update(&mut st, &s, TS);
+            assert_eq!(o.status & status::FAULTS, 0);
+            let ratio = o.f_d / (3.0 * s.f_h);
+            assert!(ratio >= last_ratio - 1e-12 && ratio <= 1.0 + 1e-12, "k={k} ratio {ratio}");
+            assert_eq!(o.status & status::RAMPING != 0, ratio < 1.0 - 1e-12, "k={k}");
+            last_ratio = ratio;
+        }
+        assert!((last_ratio - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_first_sample_starts_latched() {
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        let mut st = sup.init(&Sensed::new(f64::NAN, 0.0, 0.0));
+        let o = sup.update(&mut st, &healthy(1), TS);
+        assert!(o.status & status::FAULT != 0 && o.u == 0.0);
+        assert!(sup.reenable(&mut st, &healthy(1)).is_ok());
+        let o = sup.update(&mut st, &healthy(2), TS);
+        assert!(o.u.is_finite() && o.status & status::FAULTS == 0);
+    }
+
+    #[test]
+    fn parameters_are_validated() {
+        let bad = |f: fn(&mut SupervisorParams), field: &str| {
+            let mut p = rig_params();
+            f(&mut p);
+            let e = Supervised::new(law(), p).unwrap_err();
+            assert_eq!(e.field, field);
+        };
+        bad(|p| p.ts = 0.0, "ts");
+        bad(|p| p.u_safe = 1.5, "u_safe");
+        bad(|p| p.deadline_tolerance = 0.0, "deadline_tolerance");
+        bad(|p| p.f_a = Range::new(1.0, -1.0), "f_a");
+        bad(|p| p.max_rate_x_p = f64::NAN, "max_rate_x_p");
+        bad(|p| p.p_s_min = Some(-1.0), "p_s_min");
+        bad(|p| p.force_check = Some(ForceCheck { a1: 0.0, a2: A2, p_ref: 0.0, tolerance: 1.0, samples: 1 }), "force_check.a1");
+        bad(|p| p.rho_start = 2.0, "rho_start");
+        assert!(Supervised::new(law(), SupervisorParams::new(TS)).is_ok());
+    }
+}
