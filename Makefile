@@ -25,7 +25,22 @@ run: build
 
 test: build
 	cargo test --release
+	$(MAKE) --no-print-directory realtime-check
 	$(PY) -m pytest -q tests
 
 clean:
 	rm -rf $(VENV) target results
+
+# --- real-time core (fluidamp-core, fluidamp-ffi) ---------------------------
+.PHONY: realtime-check nostd-check
+
+realtime-check: nostd-check
+
+# fluidamp-core links neither std nor alloc: this no_std staticlib with its
+# own panic handler fails to build otherwise (crates/fluidamp-nostd-check);
+# the symbol scan is a second, independent look at the same fact.
+nostd-check:
+	cd crates/fluidamp-nostd-check && CARGO_TARGET_DIR=$(abspath target)/nostd-check cargo build --release -q
+	@! nm target/nostd-check/release/libfluidamp_nostd_check.a 2>/dev/null | grep -qE '_ZN3std|_ZN5alloc|__rust_alloc|__rdl_alloc' \
+		|| { echo "fluidamp-core pulled std or alloc" >&2; exit 1; }
+	@echo "no_std check: fluidamp-core builds without std and alloc"
