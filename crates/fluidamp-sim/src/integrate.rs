@@ -31,6 +31,153 @@ pub fn rk4<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h
     }
 }
 
+/// Which fixed-step integrator advances the plant (docs/numerics.md
+/// compares them against converged reference solutions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical Runge-Kutta 4: four derivative evaluations per step,
+    /// fourth order, stable for |λh| ≲ 2.8 (the rig's 96 Hz fluid-spring
+    /// mode has |λ| ≈ 600 1/s, so up to h ≈ 4 ms).
+    Rk4,
+    /// Implicit trapezoid (Crank-Nicolson), second order and A-stable, no
+    /// numerical damping of the lightly damped fluid-spring mode. Solved by
+    /// simplified Newton with a forward-difference Jacobian taken once per
+    /// step: n + 1 evaluations for the Jacobian, one per iteration, and an
+    /// n×n LU. For stiff regimes (valve port near zero pressure drop).
+    Trapezoid,
+}
+
+/// An integrator with whatever scratch it needs between steps (none for
+/// the explicit ones), so that stepping never allocates.
+#[derive(Debug, Clone)]
+pub struct Stepper {
+    pub integrator: Integrator,
+    /// Newton iterations of the last implicit step (diagnostics).
+    pub newton_iters: u32,
+}
+
+impl Stepper {
+    pub fn new(integrator: Integrator) -> Self {
+        Self { integrator, newton_iters: 0 }
+    }
+
+    /// One step of `dx/dt = f(t, x)` over `h` on the first `n` states, in place.
+    #[inline(always)]
+    pub fn step<F: FnMut(f64, &State, &mut State)>(&mut self, f: F, t: f64, x: &mut State, h: f64, n: usize) {
+        match self.integrator {
+            Integrator::Rk4 => rk4(f, t, x, h, n),
+            Integrator::Trapezoid => self.newton_iters = trapezoid(f, t, x, h, n),
+        }
+    }
+}
+
+/// Largest Newton iteration count of the trapezoid step.
+const TRAPEZOID_MAX_ITERS: u32 = 4;
+
+/// One implicit-trapezoid step, y = x + h/2 (f(t, x) + f(t + h, y)), in
+/// place; returns the Newton iterations used.
+///
+/// Newton on G(y) = y − x − h/2 (f0 + f(y)) with J_G = I − h/2 ∂f/∂x taken
+/// at (t, x) by forward differences (simplified Newton: the Jacobian of the
+/// start of the step serves all iterations, which converges linearly at a
+/// rate O(h) and costs one evaluation per iteration). The difference
+/// increment of state j is 1.5e-8·max(|x_j|, 1e-3): √ε relative, with a
+/// floor that suits SI states (m, m/s, Pa, J) starting at zero. Iterations
+/// stop when every update is below 1e-13 of max(|y_j|, 1e-3).
+pub fn trapezoid<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) -> u32 {
+    let mut f0 = [0.0; NX];
+    f(t, x, &mut f0);
+    // Jacobian of G at the start of the step, J_G = I − h/2 ∂f/∂x (row-major).
+    let mut jg = [[0.0; NX]; NX];
+    let mut xp = *x;
+    let mut fp = [0.0; NX];
+    for j in 0..n {
+        let dx = 1.5e-8 * x[j].abs().max(1e-3);
+        xp[j] = x[j] + dx;
+        f(t, &xp, &mut fp);
+        xp[j] = x[j];
+        for i in 0..n {
+            jg[i][j] = -0.5 * h * (fp[i] - f0[i]) / dx;
+        }
+        jg[j][j] += 1.0;
+    }
+    let mut piv = [0usize; NX];
+    lu_factor(&mut jg, &mut piv, n);
+    // Predictor: explicit Euler.
+    let mut y = *x;
+    for i in 0..n {
+        y[i] = x[i] + h * f0[i];
+    }
+    let mut fy = [0.0; NX];
+    let mut iters = 0;
+    while iters < TRAPEZOID_MAX_ITERS {
+        iters += 1;
+        f(t + h, &y, &mut fy);
+        let mut r = [0.0; NX];
+        for i in 0..n {
+            r[i] = -(y[i] - x[i] - 0.5 * h * (f0[i] + fy[i]));
+        }
+        lu_solve(&jg, &piv, &mut r, n);
+        let mut done = true;
+        for i in 0..n {
+            y[i] += r[i];
+            if r[i].abs() > 1e-13 * y[i].abs().max(1e-3) {
+                done = false;
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    x[..n].copy_from_slice(&y[..n]);
+    iters
+}
+
+/// In-place LU factorisation with partial pivoting of the leading n×n block.
+fn lu_factor(a: &mut [[f64; NX]; NX], piv: &mut [usize; NX], n: usize) {
+    for k in 0..n {
+        let mut p = k;
+        for i in k + 1..n {
+            if a[i][k].abs() > a[p][k].abs() {
+                p = i;
+            }
+        }
+        piv[k] = p;
+        a.swap(k, p);
+        let d = a[k][k];
+        if d == 0.0 {
+            continue; // singular column: leave it, the solve then yields inf and the step is flagged by the caller
+        }
+        for i in k + 1..n {
+            let l = a[i][k] / d;
+            a[i][k] = l;
+            for j in k + 1..n {
+                a[i][j] -= l * a[k][j];
+            }
+        }
+    }
+}
+
+/// Solves A z = b with the factors of [`lu_factor`], b overwritten by z.
+fn lu_solve(lu: &[[f64; NX]; NX], piv: &[usize; NX], b: &mut State, n: usize) {
+    // The factors' rows are in the final pivot order: permute b first.
+    for k in 0..n {
+        b.swap(k, piv[k]);
+    }
+    for k in 0..n {
+        for i in k + 1..n {
+            b[i] -= lu[i][k] * b[k];
+        }
+    }
+    for k in (0..n).rev() {
+        let mut s = b[k];
+        for j in k + 1..n {
+            s -= lu[k][j] * b[j];
+        }
+        b[k] = s / lu[k][k];
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -48,5 +195,61 @@ mod tests {
         };
         let ratio = err(0.02) / err(0.01);
         assert!((14.0..18.0).contains(&ratio), "error ratio {ratio}, 16 expected for 4th order");
+    }
+
+    #[test]
+    fn lu_solves_a_system_that_needs_pivoting() {
+        let mut a = [[0.0; NX]; NX];
+        let m = [[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 1.0]];
+        for i in 0..3 {
+            a[i][..3].copy_from_slice(&m[i]);
+        }
+        let z = [1.0, -2.0, 0.5];
+        let mut b = [0.0; NX];
+        for i in 0..3 {
+            b[i] = (0..3).map(|j| m[i][j] * z[j]).sum();
+        }
+        let mut piv = [0; NX];
+        lu_factor(&mut a, &mut piv, 3);
+        lu_solve(&a, &piv, &mut b, 3);
+        for i in 0..3 {
+            assert!((b[i] - z[i]).abs() < 1e-14, "{:?}", &b[..3]);
+        }
+    }
+
+    #[test]
+    fn trapezoid_is_second_order_and_keeps_oscillator_amplitude() {
+        let run = |h: f64| {
+            let mut x = [0.0; NX];
+            x[0] = 1.0;
+            let n = (1.0 / h).round() as usize;
+            for k in 0..n {
+                trapezoid(|_, x, d| { d[0] = x[1]; d[1] = -x[0]; }, k as f64 * h, &mut x, h, 2);
+            }
+            x
+        };
+        let err = |h: f64| (run(h)[0] - 1.0f64.cos()).abs();
+        let ratio = err(0.02) / err(0.01);
+        assert!((3.6..4.4).contains(&ratio), "error ratio {ratio}, 4 expected for 2nd order");
+        // A-stable without damping: the energy of an undamped oscillator stays.
+        let x = run(0.3);
+        assert!((x[0] * x[0] + x[1] * x[1] - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn trapezoid_is_stable_far_beyond_rk4_on_a_stiff_decay() {
+        // λh = −50: RK4 explodes, the trapezoid decays (|R| = 24/26 < 1).
+        let lam = -5e4;
+        let h = 1e-3;
+        let mut a = [0.0; NX];
+        let mut b = [0.0; NX];
+        a[0] = 1.0;
+        b[0] = 1.0;
+        for k in 0..20 {
+            trapezoid(|_, x, d| d[0] = lam * x[0], k as f64 * h, &mut a, h, 1);
+            rk4(|_, x, d| d[0] = lam * x[0], k as f64 * h, &mut b, h, 1);
+        }
+        assert!(a[0].abs() < 1.0);
+        assert!(b[0].abs() > 1e10);
     }
 }

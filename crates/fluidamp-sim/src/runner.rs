@@ -11,7 +11,7 @@
 //! 4. accumulate the energy ledger over the step (trapezoid) and check for
 //!    divergence.
 
-use crate::integrate::{rk4, State, NX};
+use crate::integrate::{Integrator, State, Stepper, NX};
 use crate::ledger::{Ledger, LedgerSample};
 use crate::mechanics::Axis;
 use crate::human::Human;
@@ -40,6 +40,8 @@ pub struct RunConfig {
     pub duration: f64,
     /// Plant integration step h [s].
     pub h: f64,
+    /// Plant integrator.
+    pub integrator: Integrator,
     /// Controller period in plant ticks, T_s = N h.
     pub ctrl_every: usize,
     /// Loop delay from sampling to applying the command, in plant ticks.
@@ -182,6 +184,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         }
     };
 
+    let mut stepper = Stepper::new(cfg.integrator);
     let mut held = Held { u: u_applied, v_v: out.v_v, t_event: 0.5 * cfg.h };
     let mut cur = sample(&rig, 0.0, &x, &held, &out);
     ledger.start(&cur);
@@ -219,7 +222,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
             cur = sample(&rig, t, &x, &held, &out);
             trace.push(&cur, &ledger, out.f_d, out.v_p_hat, out.status);
         }
-        rk4(|tt, xx, dd| derivs(&rig, ctrl, tt, xx, &held, dd), t, &mut x, cfg.h, n_all);
+        stepper.step(|tt, xx, dd| derivs(&rig, ctrl, tt, xx, &held, dd), t, &mut x, cfg.h, n_all);
         rig.actuator.project(&mut x[2..]);
         let t1 = t + cfg.h;
         let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];

@@ -6,6 +6,7 @@
 //! everything out. Units are SI throughout; docs/scenarios.md lists them.
 
 use crate::human::{Human, Motion, MAX_PROFILE};
+use crate::integrate::Integrator;
 use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{HydraulicPlant, IdealHydraulicPlant};
@@ -372,19 +373,43 @@ impl Default for SensorSpec {
     }
 }
 
-/// Numerics.
+/// Numerics (docs/numerics.md has the measurements behind the defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSpec {
-    /// Plant integration step h [s] (RK4).
+    /// Plant integration step h [s]; controller period and loop delay must
+    /// be whole multiples of it.
     pub step: f64,
+    /// "rk4" (default) or "trapezoid" (implicit, for stiff variants).
+    pub integrator: IntegratorSpec,
     /// Trace rows per second of simulated time [Hz].
     pub record_rate_hz: f64,
 }
 
+/// Plant integrator (integrate.rs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorSpec {
+    #[default]
+    Rk4,
+    Trapezoid,
+}
+
+impl IntegratorSpec {
+    pub fn integrator(self) -> Integrator {
+        match self {
+            IntegratorSpec::Rk4 => Integrator::Rk4,
+            IntegratorSpec::Trapezoid => Integrator::Trapezoid,
+        }
+    }
+}
+
 impl Default for SimSpec {
     fn default() -> Self {
-        Self { step: 1.0e-5, record_rate_hz: 1000.0 }
+        // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
+        // solution (tests/fidelity.rs), and a divisor of the 1 ms control
+        // period and of the 0.1 ms loop delay.
+        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0 }
     }
 }
 
@@ -593,6 +618,7 @@ impl Scenario {
         let cfg = RunConfig {
             duration: self.duration,
             h,
+            integrator: self.sim.integrator.integrator(),
             ctrl_every,
             delay_ticks: (self.sensors.loop_delay / h).round() as usize,
             record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,

@@ -1,0 +1,89 @@
+//! The open-loop reference cases of the hydraulic rig (DESIGN §5), as
+//! simulated by Hopsan 2.24 and by a converged Modelica solution (rumoca,
+//! BDF 1e-9) in `tests/data/hydraulic-open-loop/` (its README has the
+//! provenance). Shared by the fidelity tests and the benchmark so that both
+//! drive the plant with exactly the same inputs.
+
+use crate::openloop::{OpenLoopInput, OpenLoopRig};
+use crate::plant::valve::Spool;
+use crate::plant::HydraulicPlant;
+
+/// Moving mass [kg] and viscous friction [N·s/m] of the reference cases.
+pub const MASS: f64 = 20.0;
+pub const VISCOUS: f64 = 50.0;
+/// Simulated time [s] and the data's sample interval [s].
+pub const DURATION: f64 = 2.0;
+pub const SAMPLE: f64 = 1e-4;
+/// Initial cap pressure [Pa]; p2 = p1 A1/A2 so that F_a(0) = 0.
+pub const P1_INIT: f64 = 2.9e6;
+
+/// Case A: ideal spool; case B: 100 Hz, ζ = 0.7 second-order spool.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Case {
+    A,
+    B,
+}
+
+impl Case {
+    pub fn name(self) -> &'static str {
+        match self {
+            Case::A => "A",
+            Case::B => "B",
+        }
+    }
+
+    /// The rig of DESIGN §5 with this case's spool, from the README's
+    /// initial state (spool closed, f_a = 0, p1 = 2.9 MPa).
+    pub fn rig(self) -> OpenLoopRig<HydraulicPlant> {
+        let (a1, a2) = (4.91e-4, 3.78e-4);
+        let omega = match self {
+            Case::A => None,
+            Case::B => Some(2.0 * core::f64::consts::PI * 100.0),
+        };
+        let actuator = HydraulicPlant {
+            a1,
+            a2,
+            l10: 0.12,
+            l20: 0.12,
+            beta: 1.0e9,
+            air_fraction: 0.0,
+            p_s: 6.895e6,
+            p_t: 0.0,
+            k_v: 8.9e-8,
+            dp_reg: 1.0e3,
+            // No cavitation occurs in the data (11.5–49.1 bar); keep the
+            // floor where it would not act.
+            p_cav: -0.95e5,
+            spool: Spool { omega, zeta: 0.7 },
+            p2_init: P1_INIT * a1 / a2,
+        };
+        OpenLoopRig { actuator, m: MASS, viscous: VISCOUS }
+    }
+}
+
+/// u(t) = 0 (t < 0.1), 0.2 (0.1 ≤ t < 0.6), 0.3 sin(2π·2·(t − 0.6)) (t ≥ 0.6);
+/// f_ext(t) = 0 (t < 1), −300 N (t ≥ 1). Both cases use the same input.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ReferenceInput;
+
+impl ReferenceInput {
+    /// The command alone (the external force is cheaper to keep apart).
+    #[inline(always)]
+    pub fn u(t: f64, t_event: f64) -> f64 {
+        if t_event < 0.1 {
+            0.0
+        } else if t_event < 0.6 {
+            0.2
+        } else {
+            0.3 * libm::sin(2.0 * core::f64::consts::PI * 2.0 * (t - 0.6))
+        }
+    }
+}
+
+impl OpenLoopInput for ReferenceInput {
+    #[inline(always)]
+    fn at(&self, t: f64, t_event: f64) -> (f64, f64) {
+        let f = if t_event < 1.0 { 0.0 } else { -300.0 };
+        (Self::u(t, t_event), f)
+    }
+}
