@@ -32,9 +32,9 @@ clean:
 	rm -rf $(VENV) target results
 
 # --- real-time core (fluidamp-core, fluidamp-ffi) ---------------------------
-.PHONY: realtime-check nostd-check
+.PHONY: realtime-check nostd-check c-example header
 
-realtime-check: nostd-check
+realtime-check: nostd-check c-example
 
 # fluidamp-core links neither std nor alloc: this no_std staticlib with its
 # own panic handler fails to build otherwise (crates/fluidamp-nostd-check);
@@ -44,3 +44,16 @@ nostd-check:
 	@! nm target/nostd-check/release/libfluidamp_nostd_check.a 2>/dev/null | grep -qE '_ZN3std|_ZN5alloc|__rust_alloc|__rdl_alloc' \
 		|| { echo "fluidamp-core pulled std or alloc" >&2; exit 1; }
 	@echo "no_std check: fluidamp-core builds without std and alloc"
+
+# The C ABI from C: examples/c/ against the static library and the committed
+# header (whose drift from the sources `cargo test` checks).
+FFI_LIBS := -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc
+c-example:
+	cargo build --release -q -p fluidamp-ffi
+	cc -std=c11 -O2 -Wall -Wextra -Werror -pedantic -I crates/fluidamp-ffi/include \
+		examples/c/hydraulic_plant.c target/release/libfluidamp_ffi.a $(FFI_LIBS) -o target/c-example
+	./target/c-example
+
+# Regenerates crates/fluidamp-ffi/include/fluidamp.h with cbindgen.
+header:
+	FLUIDAMP_WRITE_HEADER=1 cargo build --release -q -p fluidamp-ffi
