@@ -19,20 +19,36 @@ def test_reproductions_run_to_the_end(runs):
     for name, s in runs.items():
         assert s["diverged_at_s"] is None, name
         assert s["sim_time_s"] == pytest.approx(10.0)
+    assert set(runs) == {*REFERENCE_RIG, *IDEAL_VALVE}
 
 
-def test_free_load_tracks_within_7_percent(runs):
-    # Measured 0.064 at 1 kHz with the 100 Hz spool (README); guards against regressions.
-    assert runs["hydraulic_free_load"]["force_tracking_rms_ratio"] < 0.07
+REFERENCE_RIG = ("hydraulic_free_load", "hydraulic_wall")
+IDEAL_VALVE = ("hydraulic_free_load_ideal_valve_5khz", "hydraulic_wall_ideal_valve_5khz")
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met: measured 0.064 (free load), 7.5 (wall) at 1 kHz with the 100 Hz spool")
-def test_force_tracking_target_1khz(runs):
-    for s in runs.values():
-        assert s["force_tracking_rms_ratio"] <= 0.05
+def test_free_load_reference_rig_tracks_within_7_percent_and_is_passive(runs):
+    # Measured 0.0635 and passive at 1 kHz with the 100 Hz spool (README); guards against regressions.
+    s = runs["hydraulic_free_load"]
+    assert s["force_tracking_rms_ratio"] < 0.07
+    assert s["passive"]
 
 
-@pytest.mark.xfail(strict=True, reason="not passive by eq. 4 with c^2 = W(0): min ∫P_total = -0.16 J (free load), -178 J (wall)")
-def test_reproductions_passive(runs):
-    for s in runs.values():
-        assert s["passive"]
+def test_ideal_valve_reproductions_meet_targets(runs):
+    # Where the valve is not the limit, the paper's lambda = 0 law meets the
+    # issue's targets: <= 5 % force error and passive in both figures.
+    for name in IDEAL_VALVE:
+        s = runs[name]
+        assert s["force_tracking_rms_ratio"] <= 0.05, name
+        assert s["passive"], name
+        assert s["coordination_rms_m"] < 1e-3, name
+
+
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.0635 (free load), 2.2 (wall, contact limit cycle)")
+def test_force_tracking_target_reference_rig_1khz(runs):
+    for name in REFERENCE_RIG:
+        assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name
+
+
+@pytest.mark.xfail(strict=True, reason="wall scenario not passive with the 100 Hz spool: min ∫P_total = -31 J (growing contact oscillation)")
+def test_reference_rig_wall_passive(runs):
+    assert runs["hydraulic_wall"]["passive"]

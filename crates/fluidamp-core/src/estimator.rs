@@ -18,6 +18,12 @@ pub struct ObserverParams {
     pub m_p: f64,
     /// Error-dynamics bandwidth ω_o [rad/s].
     pub bandwidth: f64,
+    /// Share of the measured forces fed in as known acceleration [-], 0..1.
+    /// 1 removes the filter lag in free space, but against an unmeasured
+    /// stiff contact it predicts motion the wall prevents: F_a → v̂ → ẋ_I → F_a
+    /// becomes a positive force feedback of gain ≈ K λ/(M_p s) that
+    /// destabilises contact. 0 is a plain kinematic α-β-γ filter.
+    pub force_weight: f64,
 }
 
 impl ObserverParams {
@@ -25,7 +31,13 @@ impl ObserverParams {
     pub fn new(m_p: f64, bandwidth: f64) -> Result<Self, ParamError> {
         positive("m_p", m_p)?;
         positive("observer_bandwidth", bandwidth)?;
-        Ok(Self { m_p, bandwidth })
+        Ok(Self { m_p, bandwidth, force_weight: 1.0 })
+    }
+
+    /// Sets the share of measured force fed to the observer (0..1).
+    pub fn with_force_weight(mut self, w: f64) -> Result<Self, ParamError> {
+        self.force_weight = crate::error::in_range("observer_force_weight", w, 0.0, 1.0, "in [0, 1]")?;
+        Ok(self)
     }
 }
 
@@ -43,7 +55,7 @@ impl ObserverState {
     /// At rest at a measured position, with the bias explaining the
     /// measured forces (a tool held still).
     pub fn at_rest(p: &ObserverParams, x_p: f64, f_known: f64) -> Self {
-        let a_known = f_known / p.m_p;
+        let a_known = p.force_weight * f_known / p.m_p;
         Self { x: x_p, v: 0.0, bias: -a_known, a_known }
     }
 }
@@ -63,7 +75,7 @@ impl ObserverParams {
         st.x = x_pred + alpha * e;
         st.v = v_pred + beta * e / dt;
         st.bias += gamma * e / (dt * dt);
-        st.a_known = f_known / self.m_p;
+        st.a_known = self.force_weight * f_known / self.m_p;
         st.v
     }
 }

@@ -304,10 +304,22 @@ pub struct CoordinationSpec {
     pub lambda: f64,
     /// Velocity-observer bandwidth [rad/s].
     pub observer_bandwidth: f64,
+    /// Share of measured forces the observer uses as known acceleration [-].
+    pub observer_force_weight: f64,
     /// "implicit" or "explicit".
     pub discretisation: DiscretisationSpec,
     /// Lead time compensating spool lag and loop delay [s] (≈ 2ζ_s/ω_s + delay + T_s/2).
     pub lead: f64,
+    /// Low-pass on the lead's acceleration [rad/s] (0 = none).
+    pub lead_bandwidth: f64,
+    /// Band-limited positive force feedback gain [1/s] (0 = off) and band [Hz].
+    pub resonance_gain: f64,
+    pub bp_lo_hz: f64,
+    pub bp_hi_hz: f64,
+    /// Virtual damper from the virtual mass to ground [N·s/m].
+    pub c_v: f64,
+    /// Prediction horizon of the implicit update [s] (0 = one period).
+    pub horizon: f64,
 }
 
 /// Virtual-mass discretisation.
@@ -328,8 +340,15 @@ impl Default for CoordinationSpec {
             k_f: 100.0,
             lambda: 0.0,
             observer_bandwidth: 300.0,
+            observer_force_weight: 1.0,
             discretisation: DiscretisationSpec::Implicit,
             lead: 0.0,
+            lead_bandwidth: 0.0,
+            resonance_gain: 0.0,
+            bp_lo_hz: 5.0,
+            bp_hi_hz: 40.0,
+            c_v: 0.0,
+            horizon: 0.0,
         }
     }
 }
@@ -520,7 +539,17 @@ impl Scenario {
                 v.nonneg("controller.k_f", c.k_f)?;
                 v.range("controller.lambda", c.lambda, 0.0, 0.999)?;
                 v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
+                v.range("controller.observer_force_weight", c.observer_force_weight, 0.0, 1.0)?;
                 v.range("controller.lead", c.lead, 0.0, 0.1)?;
+                v.nonneg("controller.lead_bandwidth", c.lead_bandwidth)?;
+                v.range("controller.resonance_gain", c.resonance_gain, -1e4, 1e4)?;
+                v.pos("controller.bp_lo_hz", c.bp_lo_hz)?;
+                v.nonneg("controller.c_v", c.c_v)?;
+                v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
+                v.pos("controller.bp_hi_hz", c.bp_hi_hz)?;
+                if c.bp_hi_hz <= c.bp_lo_hz {
+                    return v.err("controller.bp_hi_hz", "must be above controller.bp_lo_hz");
+                }
             }
         }
         let s = &self.sensors;
@@ -600,14 +629,19 @@ impl Scenario {
             metric_start: self.metric_start,
             x0: p.x0,
         };
-        let obs = ObserverParams::new(p.m_p, c.observer_bandwidth).expect("validated");
+        let obs = ObserverParams::new(p.m_p, c.observer_bandwidth)
+            .and_then(|o| o.with_force_weight(c.observer_force_weight))
+            .expect("validated");
         let disc = match c.discretisation {
             DiscretisationSpec::Implicit => Discretisation::Implicit,
             DiscretisationSpec::Explicit => Discretisation::Explicit,
         };
         let ctrl = Coordination::new(
             CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ctrl_every as f64 * h, disc)
-                .and_then(|p| p.with_lead(c.lead))
+                .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
+                .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
+                .and_then(|p| p.with_virtual_damping(c.c_v))
+                .and_then(|p| p.with_horizon(c.horizon))
                 .expect("validated"),
         );
         match p.kind {

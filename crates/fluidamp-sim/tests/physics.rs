@@ -144,6 +144,11 @@ fn implicit_virtual_mass_is_stable_where_explicit_is_not() {
         ("payload", json!([])),
         ("controller.lambda", json!(0.0)),
         ("controller.lead", json!(0.0)),
+        ("controller.b", json!(400.0)),
+        ("controller.k_f", json!(100.0)),
+        ("controller.c_v", json!(0.0)),
+        ("controller.observer_bandwidth", json!(300.0)),
+        ("controller.observer_force_weight", json!(1.0)),
     ];
     let run = |disc: &str| {
         let mut o = base.to_vec();
@@ -199,6 +204,11 @@ fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
         let sc = scenario(&[
             ("controller.lambda", json!(0.0)),
             ("controller.lead", json!(0.0)),
+            ("controller.b", json!(400.0)),
+            ("controller.k_f", json!(100.0)),
+            ("controller.c_v", json!(0.0)),
+            ("controller.observer_bandwidth", json!(300.0)),
+            ("controller.observer_force_weight", json!(1.0)),
             ("plant.valve.spool_bandwidth_hz", json!(bw)),
         ]);
         Summary::new(&sc, &sc.run())

@@ -62,6 +62,28 @@ pub struct CoordinationParams<A> {
     /// mass knows its own acceleration (F_d − F_a)/M_v, and the observer
     /// knows the plant's.
     pub lead: f64,
+    /// Bandwidth of the first-order low-pass on the lead's acceleration
+    /// [rad/s]; 0 = unfiltered. Filtering keeps the lead out of the ≈ 96 Hz
+    /// hydraulic mode, where the uncompensated lag of the velocity
+    /// feed-forward is what damps it (docs/theory.md §4).
+    pub lead_bandwidth: f64,
+    /// Gain h [1/s] of band-limited positive force feedback,
+    /// ẋ_I += (h/K)·BP(F_a), that damps the hydraulic mode through the
+    /// lagging valve; band edges `bp_lo_hz`, `bp_hi_hz` [Hz]. 0 = off.
+    pub resonance_gain: f64,
+    pub bp_lo_hz: f64,
+    pub bp_hi_hz: f64,
+    /// Virtual damper from the virtual mass to ground c_v [N·s/m]: passive
+    /// by construction (it only removes virtual kinetic energy); it damps the
+    /// virtual mass ringing on a contact stiffness, at the price of a felt
+    /// viscous drag c_v ẋ_p in free motion.
+    pub c_v: f64,
+    /// Prediction horizon T_p [s] of the implicit update: the virtual mass
+    /// is pushed by the force predicted T_p ahead, F_a + K T_p (ẋ_I,cmd − v̂),
+    /// i.e. F_a + T_p Ḟ_a computed from the command rather than by
+    /// differentiating the load cell. T_p = T_s is backward Euler; a longer
+    /// horizon adds phase lead that compensates the spool lag. 0 = T_s.
+    pub horizon: f64,
 }
 
 impl<A: ActuatorModel> CoordinationParams<A> {
@@ -84,12 +106,39 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         non_negative("k_f", k_f)?;
         in_range("lambda", lambda, 0.0, 0.999, "in [0, 0.999]")?;
         positive("ts", ts)?;
-        Ok(Self { actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation, u_safe: 0.0, lead: 0.0 })
+        Ok(Self {
+            actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation,
+            u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0, resonance_gain: 0.0, bp_lo_hz: 5.0, bp_hi_hz: 40.0, c_v: 0.0, horizon: 0.0,
+        })
     }
 
-    /// Sets the spool/delay lead time τ_c [s] (≥ 0).
-    pub fn with_lead(mut self, lead: f64) -> Result<Self, ParamError> {
+    /// Sets the spool/delay lead time τ_c [s] (≥ 0) and its filter bandwidth [rad/s] (≥ 0, 0 = none).
+    pub fn with_lead(mut self, lead: f64, lead_bandwidth: f64) -> Result<Self, ParamError> {
         self.lead = non_negative("lead", lead)?;
+        self.lead_bandwidth = non_negative("lead_bandwidth", lead_bandwidth)?;
+        Ok(self)
+    }
+
+    /// Sets the prediction horizon T_p [s] (≥ 0; 0 means T_s).
+    pub fn with_horizon(mut self, horizon: f64) -> Result<Self, ParamError> {
+        self.horizon = non_negative("horizon", horizon)?;
+        Ok(self)
+    }
+
+    /// Sets the virtual damper to ground c_v [N·s/m] (≥ 0).
+    pub fn with_virtual_damping(mut self, c_v: f64) -> Result<Self, ParamError> {
+        self.c_v = non_negative("c_v", c_v)?;
+        Ok(self)
+    }
+
+    /// Sets band-limited positive force feedback: gain h [1/s], band [Hz].
+    pub fn with_resonance_damping(mut self, h: f64, lo_hz: f64, hi_hz: f64) -> Result<Self, ParamError> {
+        self.resonance_gain = crate::error::in_range("resonance_gain", h, -1e4, 1e4, "in [-1e4, 1e4]")?;
+        self.bp_lo_hz = positive("bp_lo_hz", lo_hz)?;
+        self.bp_hi_hz = positive("bp_hi_hz", hi_hz)?;
+        if hi_hz <= lo_hz {
+            return Err(ParamError { field: "bp_hi_hz", requirement: "above bp_lo_hz", value: hi_hz });
+        }
         Ok(self)
     }
 }
@@ -102,6 +151,11 @@ pub struct CoordinationState {
     pub v_v: f64,
     /// Velocity observer.
     pub obs: ObserverState,
+    /// Filtered lead acceleration [m/s²].
+    pub lead_acc: f64,
+    /// Band-pass filter states of the resonance damping [N].
+    pub bp_low: f64,
+    pub bp_out: f64,
 }
 
 /// The controller: parameters plus the update law.
@@ -138,6 +192,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             x_v: s.x_p,
             v_v: 0.0,
             obs: ObserverState::at_rest(&self.p.observer, s.x_p, s.f_h + s.f_a),
+            lead_acc: 0.0,
+            bp_low: s.f_a,
+            bp_out: 0.0,
         }
     }
 
@@ -172,10 +229,12 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let c0 = p.lambda * v_hat - kk * (s.f_a - f_d + p.b * v_hat);
 
         let mut v_v = match p.discretisation {
-            Discretisation::Explicit => st.v_v + ts / p.m_v * (f_d - s.f_a),
+            // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
+            Discretisation::Explicit => (p.m_v * st.v_v + ts * (f_d - s.f_a)) / (p.m_v + ts * p.c_v),
             Discretisation::Implicit => {
-                // M_v(v⁺ − v) = T_s (F_d − F_a − K T_s (c0 + c1 v⁺ − v̂))
-                (p.m_v * st.v_v + ts * (f_d - s.f_a) - k * ts * ts * (c0 - v_hat)) / (p.m_v + k * ts * ts * c1)
+                // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + c1 v⁺ − v̂))
+                let tp = if p.horizon > 0.0 { p.horizon } else { ts };
+                (p.m_v * st.v_v + ts * (f_d - s.f_a) - k * ts * tp * (c0 - v_hat)) / (p.m_v + ts * p.c_v + k * ts * tp * c1)
             }
         };
         // Anti-windup that cannot add energy: the virtual mass may not outrun
@@ -190,7 +249,21 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let a_v = (v_v - st.v_v) / ts;
         let a_p = st.obs.a_known + st.obs.bias;
         let xddot_i = (c_g - p.lambda) * a_v + p.lambda * a_p;
-        let cmd = xdot_i + p.lead * xddot_i;
+        st.lead_acc = if p.lead_bandwidth > 0.0 {
+            let a = 1.0 - libm::exp(-p.lead_bandwidth * ts);
+            st.lead_acc + a * (xddot_i - st.lead_acc)
+        } else {
+            xddot_i
+        };
+        let mut cmd = xdot_i + p.lead * st.lead_acc;
+        if p.resonance_gain != 0.0 {
+            let two_pi = 2.0 * core::f64::consts::PI;
+            let a_lo = 1.0 - libm::exp(-two_pi * p.bp_lo_hz * ts);
+            let a_hi = 1.0 - libm::exp(-two_pi * p.bp_hi_hz * ts);
+            st.bp_low += a_lo * (s.f_a - st.bp_low);
+            st.bp_out += a_hi * ((s.f_a - st.bp_low) - st.bp_out);
+            cmd += p.resonance_gain / k * st.bp_out;
+        }
         let gq = if cmd >= 0.0 { gq_pos } else { gq_neg };
         let mut u = cmd / gq;
         if !(-1.0..=1.0).contains(&u) {
