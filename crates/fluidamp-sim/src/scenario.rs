@@ -9,7 +9,8 @@ use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::integrate::Integrator;
 use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
-use crate::plant::{HydraulicPlant, IdealHydraulicPlant};
+use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
+use fluidamp_core::actuator::ActuatorModel;
 use crate::runner::{run, Rig, RunConfig, RunResult};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation};
@@ -587,10 +588,94 @@ impl Scenario {
         Ok(())
     }
 
-    /// Builds and runs the scenario.
+    /// Builds and runs the scenario: plant kind → (truth plant, the
+    /// controller's model of its actuator) → `run_with` builds the
+    /// controller. A new plant adds one arm here, a new controller one arm
+    /// in `run_with`.
     pub fn run(&self) -> RunResult {
         let p = &self.plant;
+        let (axis, human, sensors) = self.mechanics();
+        let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .expect("validated");
+        match p.kind {
+            PlantKind::Hydraulic => {
+                let actuator = HydraulicPlant {
+                    a1: p.cylinder.a1,
+                    a2: p.cylinder.a2,
+                    l10: p.cylinder.l10,
+                    l20: p.cylinder.l20,
+                    beta: p.fluid.beta,
+                    air_fraction: p.fluid.air_fraction,
+                    p_s: p.valve.p_s,
+                    p_t: p.valve.p_t,
+                    k_v: p.valve.k_v,
+                    dp_reg: p.valve.dp_reg,
+                    p_cav: p.fluid.p_cav,
+                    spool: Spool {
+                        omega: (p.valve.spool_bandwidth_hz > 0.0).then(|| 2.0 * core::f64::consts::PI * p.valve.spool_bandwidth_hz),
+                        zeta: p.valve.spool_damping,
+                    },
+                    p2_init: p.valve.p2_init,
+                };
+                self.run_with(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model)
+            }
+            PlantKind::HydraulicIdeal => self.run_with(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
+        }
+    }
+
+    /// Controller period in plant ticks.
+    fn ctrl_every(&self) -> usize {
+        let rate_hz = match &self.controller {
+            ControllerSpec::Coordination(c) => c.rate_hz,
+        };
+        ((1.0 / rate_hz) / self.sim.step).round() as usize
+    }
+
+    /// Timing and bookkeeping of the run.
+    fn run_config(&self) -> RunConfig {
         let h = self.sim.step;
+        RunConfig {
+            duration: self.duration,
+            h,
+            integrator: self.sim.integrator.integrator(),
+            ctrl_every: self.ctrl_every(),
+            delay_ticks: (self.sensors.loop_delay / h).round() as usize,
+            record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
+            seed: self.seed,
+            metric_start: self.metric_start,
+            x0: self.plant.x0,
+        }
+    }
+
+    /// Builds the controller for the actuator model `model` and runs it on `rig`.
+    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: Rig<P>, model: A) -> RunResult {
+        let cfg = self.run_config();
+        let ts = cfg.ctrl_every as f64 * cfg.h;
+        match &self.controller {
+            ControllerSpec::Coordination(c) => {
+                let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
+                    .and_then(|o| o.with_force_weight(c.observer_force_weight))
+                    .expect("validated");
+                let disc = match c.discretisation {
+                    DiscretisationSpec::Implicit => Discretisation::Implicit,
+                    DiscretisationSpec::Explicit => Discretisation::Explicit,
+                };
+                let ctrl = Coordination::new(
+                    CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ts, disc)
+                        .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
+                        .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
+                        .and_then(|p| p.with_virtual_damping(c.c_v))
+                        .and_then(|p| p.with_horizon(c.horizon))
+                        .expect("validated"),
+                );
+                run(rig, &ctrl, &cfg)
+            }
+        }
+    }
+
+    /// The axis mechanics, the operator and the sensors: everything but the actuator.
+    fn mechanics(&self) -> (Axis, Human, Sensors) {
+        let p = &self.plant;
         let half = p.cylinder.stroke / 2.0;
         let mut walls = [None; MAX_WALLS];
         for (slot, w) in walls.iter_mut().zip(&self.wall) {
@@ -639,63 +724,7 @@ impl Scenario {
         };
         let ch = |c: &ChannelSpec| Channel { noise_std: c.noise_std, quantum: c.quantum };
         let sensors = Sensors { x_p: ch(&self.sensors.x_p), f_a: ch(&self.sensors.f_a), f_h: ch(&self.sensors.f_h), pressure: ch(&self.sensors.pressure) };
-        let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
-            .expect("validated");
-        let ControllerSpec::Coordination(c) = &self.controller;
-        let ts = 1.0 / c.rate_hz;
-        let ctrl_every = (ts / h).round() as usize;
-        let cfg = RunConfig {
-            duration: self.duration,
-            h,
-            integrator: self.sim.integrator.integrator(),
-            ctrl_every,
-            delay_ticks: (self.sensors.loop_delay / h).round() as usize,
-            record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
-            seed: self.seed,
-            metric_start: self.metric_start,
-            x0: p.x0,
-        };
-        let obs = ObserverParams::new(p.m_p, c.observer_bandwidth)
-            .and_then(|o| o.with_force_weight(c.observer_force_weight))
-            .expect("validated");
-        let disc = match c.discretisation {
-            DiscretisationSpec::Implicit => Discretisation::Implicit,
-            DiscretisationSpec::Explicit => Discretisation::Explicit,
-        };
-        let ctrl = Coordination::new(
-            CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ctrl_every as f64 * h, disc)
-                .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
-                .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
-                .and_then(|p| p.with_virtual_damping(c.c_v))
-                .and_then(|p| p.with_horizon(c.horizon))
-                .expect("validated"),
-        );
-        match p.kind {
-            PlantKind::Hydraulic => {
-                let actuator = HydraulicPlant {
-                    a1: p.cylinder.a1,
-                    a2: p.cylinder.a2,
-                    l10: p.cylinder.l10,
-                    l20: p.cylinder.l20,
-                    beta: p.fluid.beta,
-                    air_fraction: p.fluid.air_fraction,
-                    p_s: p.valve.p_s,
-                    p_t: p.valve.p_t,
-                    k_v: p.valve.k_v,
-                    dp_reg: p.valve.dp_reg,
-                    p_cav: p.fluid.p_cav,
-                    spool: Spool {
-                        omega: (p.valve.spool_bandwidth_hz > 0.0).then(|| 2.0 * core::f64::consts::PI * p.valve.spool_bandwidth_hz),
-                        zeta: p.valve.spool_damping,
-                    },
-                    p2_init: p.valve.p2_init,
-                };
-                run(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, &ctrl, &cfg)
-            }
-            PlantKind::HydraulicIdeal => {
-                run(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, &ctrl, &cfg)
-            }
-        }
+        (axis, human, sensors)
     }
 }
 
