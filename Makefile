@@ -32,7 +32,7 @@ clean:
 	rm -rf $(VENV) target results
 
 # --- real-time core (fluidamp-core, fluidamp-ffi) ---------------------------
-.PHONY: realtime-check nostd-check c-example header
+.PHONY: realtime-check nostd-check c-example header fuzz
 
 realtime-check: nostd-check c-example
 
@@ -57,3 +57,12 @@ c-example:
 # Regenerates crates/fluidamp-ffi/include/fluidamp.h with cbindgen.
 header:
 	FLUIDAMP_WRITE_HEADER=1 cargo build --release -q -p fluidamp-ffi
+
+# Long fuzzing of the controller update (crates/fluidamp-core/tests/fuzz.rs):
+# the random driver for FUZZ_UPDATES updates, then the proptest properties
+# with FUZZ_CASES cases each. `cargo test` runs a bounded version of both.
+FUZZ_UPDATES ?= 100000000
+FUZZ_CASES ?= 20000
+fuzz:
+	FLUIDAMP_FUZZ_UPDATES=$(FUZZ_UPDATES) cargo test --release -q -p fluidamp-core --test fuzz random_driver_long -- --ignored --nocapture
+	PROPTEST_CASES=$(FUZZ_CASES) cargo test --release -q -p fluidamp-core --test fuzz update_is_total

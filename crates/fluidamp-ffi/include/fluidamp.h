@@ -161,8 +161,9 @@ extern "C" {
 #endif // __cplusplus
 
 // Fills `cfg` with the reference rig (DESIGN §5): 25/12 mm cylinder,
-// 6.895 MPa supply, rho = 3, 1 kHz, supervisor with every check that
-// needs no further rig data on.
+// 6.895 MPa supply, rho = 3, 1 kHz; the supervisor checks non-finite
+// values, the +/-0.1 m stroke and the deadline (50 % of T_s), the other
+// checks need rig data and are off.
 void fluidamp_hydraulic_config_default(FaHydraulicConfig *cfg);
 
 // Validates `cfg` and initialises the caller's block `ctrl` for a tool at

@@ -216,8 +216,9 @@ fn slot<'a>(c: *mut FaController) -> Option<&'a mut Slot> {
 }
 
 /// Fills `cfg` with the reference rig (DESIGN §5): 25/12 mm cylinder,
-/// 6.895 MPa supply, rho = 3, 1 kHz, supervisor with every check that
-/// needs no further rig data on.
+/// 6.895 MPa supply, rho = 3, 1 kHz; the supervisor checks non-finite
+/// values, the +/-0.1 m stroke and the deadline (50 % of T_s), the other
+/// checks need rig data and are off.
 #[no_mangle]
 pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig) {
     if cfg.is_null() {
@@ -244,8 +245,9 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         lead: 1e-3,
         u_safe: 0.0,
         deadline_tolerance: 0.5,
-        x_p_min: -inf,
-        x_p_max: inf,
+        // The reference stroke: the law's model is meaningless outside it.
+        x_p_min: -0.1,
+        x_p_max: 0.1,
         f_a_min: -inf,
         f_a_max: inf,
         f_h_min: -inf,

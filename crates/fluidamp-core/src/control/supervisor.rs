@@ -5,7 +5,8 @@
 //! Checks, each on every sample (all configurable, most off by default):
 //! - non-finite measurements (always on for x_p, F_a, F_h; for p1, p2 and
 //!   p_s where the configuration says the rig has those sensors);
-//! - configured ranges of x_p, F_a, F_h and the chamber pressures;
+//! - configured ranges of x_p, F_a, F_h and the chamber pressures (and,
+//!   always, sanity limits no rig comes near: 1 km, 10⁸ N, 10¹⁰ Pa);
 //! - implausible rate of change |Δy|/dt of each channel;
 //! - a stale sensor: a noisy channel (load cell, pressure) that repeats
 //!   its reading bit for bit for `stale_samples` samples (a frozen ADC or a
@@ -228,6 +229,14 @@ pub mod channel {
 /// Number of channels tracked for staleness: F_a, F_h, p1, p2, p_s.
 const N_STALE: usize = 5;
 
+/// Limits no human power amplifier comes near, applied whatever the
+/// configured ranges: a reading beyond them is a broken sensor, and keeping
+/// the wrapped law's arithmetic far from overflow (K·T_s² terms, squares of
+/// forces) is what lets it stay total. Position [m], force [N], pressure [Pa].
+const SANE_X: f64 = 1e3;
+const SANE_F: f64 = 1e8;
+const SANE_P: f64 = 1e10;
+
 /// Supervisor state around the wrapped controller's state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SupervisedState<S> {
@@ -336,18 +345,18 @@ impl<C: Reenable> Supervised<C> {
 
         let pressures = p.pressures || p.force_check.is_some();
         let supply = p.p_s_min.is_some();
-        // (channel, value, checked, range, max rate, stale slot)
-        let chans: [(u8, f64, bool, Range, f64, usize); 6] = [
-            (X_P, s.x_p, true, p.x_p, p.max_rate_x_p, usize::MAX),
-            (F_A, s.f_a, true, p.f_a, p.max_rate_f_a, 0),
-            (F_H, s.f_h, true, p.f_h, p.max_rate_f_h, 1),
-            (P1, s.p1, pressures, p.pressure, p.max_rate_pressure, 2),
-            (P2, s.p2, pressures, p.pressure, p.max_rate_pressure, 3),
-            (P_S, s.p_s, supply, Range::ANY, f64::INFINITY, 4),
+        // (channel, value, checked, range, sanity limit, max rate, stale slot)
+        let chans: [(u8, f64, bool, Range, f64, f64, usize); 6] = [
+            (X_P, s.x_p, true, p.x_p, SANE_X, p.max_rate_x_p, usize::MAX),
+            (F_A, s.f_a, true, p.f_a, SANE_F, p.max_rate_f_a, 0),
+            (F_H, s.f_h, true, p.f_h, SANE_F, p.max_rate_f_h, 1),
+            (P1, s.p1, pressures, p.pressure, SANE_P, p.max_rate_pressure, 2),
+            (P2, s.p2, pressures, p.pressure, SANE_P, p.max_rate_pressure, 3),
+            (P_S, s.p_s, supply, Range::ANY, SANE_P, f64::INFINITY, 4),
         ];
         let prev = [st.prev.x_p, st.prev.f_a, st.prev.f_h, st.prev.p1, st.prev.p2, st.prev.p_s];
         let mut all_finite = true;
-        for (i, &(bit, y, on, range, rate, slot)) in chans.iter().enumerate() {
+        for (i, &(bit, y, on, range, sane, rate, slot)) in chans.iter().enumerate() {
             if !on {
                 continue;
             }
@@ -357,7 +366,7 @@ impl<C: Reenable> Supervised<C> {
                 all_finite = false;
                 continue;
             }
-            if !range.contains(y) {
+            if !range.contains(y) || y.abs() > sane {
                 v |= status::OUT_OF_RANGE;
                 ch |= bit;
             }
