@@ -23,7 +23,7 @@ def test_reproductions_run_to_the_end(runs):
 
 
 REFERENCE_RIG = ("hydraulic_free_load", "hydraulic_wall")
-IDEAL_VALVE = ("hydraulic_free_load_ideal_valve_5khz", "hydraulic_wall_ideal_valve_5khz")
+IDEAL_VALVE = ("hydraulic_free_load_ideal_valve", "hydraulic_wall_ideal_valve")
 
 
 def test_free_load_reference_rig_tracks_within_7_percent_and_is_passive(runs):
@@ -35,7 +35,8 @@ def test_free_load_reference_rig_tracks_within_7_percent_and_is_passive(runs):
 
 def test_ideal_valve_reproductions_meet_targets(runs):
     # Where the valve is not the limit, the paper's lambda = 0 law meets the
-    # issue's targets: <= 5 % force error and passive in both figures.
+    # issue's targets at 1 kHz with m_v = 2 kg: <= 5 % force error and
+    # passive in both figures (measured 0.045 and 0.049).
     for name in IDEAL_VALVE:
         s = runs[name]
         assert s["force_tracking_rms_ratio"] <= 0.05, name
@@ -52,3 +53,12 @@ def test_force_tracking_target_reference_rig_1khz(runs):
 @pytest.mark.xfail(strict=True, reason="wall scenario not passive with the 100 Hz spool: min ∫P_total = -31 J (growing contact oscillation)")
 def test_reference_rig_wall_passive(runs):
     assert runs["hydraulic_wall"]["passive"]
+
+
+def test_implicit_virtual_mass_is_what_makes_1khz_work(runs):
+    # Same ideal-valve scenarios with forward Euler on the virtual mass:
+    # sqrt(K/m_v) T_s ~ 1.9, the sampled virtual mass rings (measured 5.7, 10.2).
+    for name in IDEAL_VALVE:
+        sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
+        s = fluidamp.simulate(sc.with_overrides({"controller.discretisation": "explicit"}), allow_divergence=True).summary
+        assert s["force_tracking_rms_ratio"] > 10 * runs[name]["force_tracking_rms_ratio"], name

@@ -22,8 +22,8 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 PAPER_SCENARIOS = (
     "hydraulic_free_load",  # Fig. 5, reference rig (100 Hz spool), 1 kHz
     "hydraulic_wall",  # Fig. 6, reference rig (100 Hz spool), 1 kHz
-    "hydraulic_free_load_ideal_valve_5khz",  # Fig. 5 where the valve is not the limit
-    "hydraulic_wall_ideal_valve_5khz",  # Fig. 6 where the valve is not the limit
+    "hydraulic_free_load_ideal_valve",  # Fig. 5 where the valve is not the limit
+    "hydraulic_wall_ideal_valve",  # Fig. 6 where the valve is not the limit
 )
 
 
