@@ -32,7 +32,7 @@ clean:
 	rm -rf $(VENV) target results
 
 # --- real-time core (fluidamp-core, fluidamp-ffi) ---------------------------
-.PHONY: realtime-check nostd-check c-example header fuzz
+.PHONY: realtime-check nostd-check c-example header fuzz bench-controller
 
 realtime-check: nostd-check c-example
 
@@ -66,3 +66,9 @@ FUZZ_CASES ?= 20000
 fuzz:
 	FLUIDAMP_FUZZ_UPDATES=$(FUZZ_UPDATES) cargo test --release -q -p fluidamp-core --test fuzz random_driver_long -- --ignored --nocapture
 	PROPTEST_CASES=$(FUZZ_CASES) cargo test --release -q -p fluidamp-core --test fuzz update_is_total
+
+# Controller update latency: median and maximum over 1e6 updates, merged
+# into results/bench.json (controller_update_median_ns, _max_ns, ...).
+bench: bench-controller
+bench-controller:
+	FLUIDAMP_BENCH_JSON=$(abspath results/bench.json) cargo bench -q -p fluidamp-core --bench controller_update

@@ -78,10 +78,35 @@ impl HydraulicModel {
     }
 
     /// Ideal actuator position x_I that explains a measured force at a
-    /// measured position: solves f_a = K(x_I)(x_I − x_p) (eq. 5, 8) by Newton
-    /// from x_I = x_p + f_a/K(x_p). |delta| is well under a millimetre, so
-    /// three iterations reach rounding.
+    /// measured position: solves f_a = K(x_I)(x_I − x_p) (eq. 5, 8).
+    ///
+    /// With chamber lengths A = L10 + x_p, B = L20 − x_p and δ = x_I − x_p,
+    /// eq. 7 times (A + δ)(B − δ) turns it into a quadratic,
+    ///   [β(A2 − A1) + f] δ² + [β(A1 B + A2 A) − f(B − A)] δ − f A B = 0,
+    /// whose small root, in the cancellation-free form
+    /// δ = 2fAB / (q_b + sgn(q_b)·√(q_b² + 4 q_a f A B)), costs one square
+    /// root and one division (this runs twice per controller update).
+    /// Where the chambers would come within 1 % of vanishing (a wild
+    /// sample), the floored stiffness of [`Self::stiffness`] applies and
+    /// Newton's method from δ = f/K(x_p) solves that instead.
     pub fn x_i_from(&self, f_a: f64, x_p: f64) -> f64 {
+        let (a, b) = (self.l10 + x_p, self.l20 - x_p);
+        let qa = self.beta * (self.a2 - self.a1) + f_a;
+        let qb = self.beta * (self.a1 * b + self.a2 * a) - f_a * (b - a);
+        let fab = f_a * a * b;
+        let disc = qb * qb + 4.0 * qa * fab;
+        let den = qb + libm::copysign(libm::sqrt(disc), qb);
+        let delta = if den != 0.0 { 2.0 * fab / den } else { 0.0 };
+        let (lo1, lo2) = (0.01 * self.l10, 0.01 * self.l20);
+        if disc >= 0.0 && delta.is_finite() && a >= lo1 && b >= lo2 && a + delta >= lo1 && b - delta >= lo2 {
+            return x_p + delta;
+        }
+        self.x_i_newton(f_a, x_p)
+    }
+
+    /// Newton's method on f_a = K(x_I)(x_I − x_p) with the floored chamber
+    /// lengths, from x_I = x_p + f_a/K(x_p): the fallback of [`Self::x_i_from`].
+    fn x_i_newton(&self, f_a: f64, x_p: f64) -> f64 {
         let mut x_i = x_p + f_a / self.stiffness(x_p);
         for _ in 0..3 {
             let k = self.stiffness(x_i);
@@ -119,9 +144,13 @@ impl HydraulicModel {
     /// spring's power balance dW/dt = F_a(γ1 u − v_p).
     pub fn gamma_1(&self, u_nonneg: bool, f_a: f64, x_p: f64) -> f64 {
         let x_i = self.x_i_from(f_a, x_p);
-        let k = self.stiffness(x_i);
+        // K and ∂K/∂x_I from shared reciprocals of the chamber lengths.
+        let (c1, c2) = self.chamber_lengths(x_i);
+        let (r1, r2) = (1.0 / c1, 1.0 / c2);
+        let k = self.beta * (self.a1 * r1 + self.a2 * r2);
+        let dk = self.beta * (self.a2 * r2 * r2 - self.a1 * r1 * r1);
         let delta = x_i - x_p;
-        (1.0 + delta / (2.0 * k) * self.dstiffness_dx(x_i)) * self.gamma_q(u_nonneg, f_a)
+        (1.0 + delta / (2.0 * k) * dk) * self.gamma_q(u_nonneg, f_a)
     }
 
     /// Fluid-spring storage W_hyd = ½ K(x_I) Δ², eq. 24 [J].
@@ -178,6 +207,23 @@ mod tests {
             let x_i = m.x_i_from(f, x);
             assert_relative_eq!(m.stiffness(x_i) * (x_i - x), f, epsilon = 1e-9, max_relative = 1e-12);
         }
+    }
+
+    #[test]
+    fn closed_form_x_i_matches_newton() {
+        // The quadratic's root and Newton's iteration agree to rounding
+        // over the stroke and well past stall in both directions.
+        let m = rig();
+        for i in 0..=40 {
+            let x = -0.1 + 0.2 * i as f64 / 40.0;
+            for j in 0..=40 {
+                let f = -2e4 + 4e4 * j as f64 / 40.0;
+                let (q, n) = (m.x_i_from(f, x), m.x_i_newton(f, x));
+                assert!((q - n).abs() <= 1e-15 * (1.0 + x.abs()), "x={x} f={f}: {q} vs {n}");
+            }
+        }
+        // Zero force: no compression, exactly.
+        assert_eq!(m.x_i_from(0.0, 0.03), 0.03);
     }
 
     #[test]
