@@ -2,7 +2,9 @@
 //! tracks an intended motion (a real operator reacts to the load).
 
 /// Intended hand motion x_h(t) = offset + ramp(t) + A sin(2π f (t − t0)) for t ≥ t0 [m].
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// It is also the `[human.motion]` table of a scenario (omitted keys are 0).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Motion {
     /// Constant part [m].
     pub offset: f64,

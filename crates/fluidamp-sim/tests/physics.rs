@@ -113,6 +113,20 @@ fn scenario(overrides: &[(&str, serde_json::Value)]) -> Scenario {
     Scenario::from_json(&v.to_string(), "test").unwrap()
 }
 
+/// The paper's structure (λ = 0, no lead, no virtual damper) with plain gains.
+fn paper_law_gains() -> Vec<(&'static str, serde_json::Value)> {
+    use serde_json::json;
+    vec![
+        ("controller.lambda", json!(0.0)),
+        ("controller.lead", json!(0.0)),
+        ("controller.b", json!(400.0)),
+        ("controller.k_f", json!(100.0)),
+        ("controller.c_v", json!(0.0)),
+        ("controller.observer_bandwidth", json!(300.0)),
+        ("controller.observer_force_weight", json!(1.0)),
+    ]
+}
+
 #[test]
 fn ledger_closes_on_model_consistent_lossless_plant() {
     // Plant = the controller's model (ideal actuator + linear spring, no spool,
@@ -138,20 +152,9 @@ fn implicit_virtual_mass_is_stable_where_explicit_is_not() {
     // √(K/m_v)·T_s ≈ 1.9 at 1 kHz with m_v = 2 kg: forward Euler is at its
     // stability edge, backward Euler on the mass + spring is not.
     use serde_json::json;
-    let base = [
-        ("plant.kind", json!("hydraulic_ideal")),
-        ("duration", json!(3.0)),
-        ("payload", json!([])),
-        ("controller.lambda", json!(0.0)),
-        ("controller.lead", json!(0.0)),
-        ("controller.b", json!(400.0)),
-        ("controller.k_f", json!(100.0)),
-        ("controller.c_v", json!(0.0)),
-        ("controller.observer_bandwidth", json!(300.0)),
-        ("controller.observer_force_weight", json!(1.0)),
-    ];
     let run = |disc: &str| {
-        let mut o = base.to_vec();
+        let mut o = paper_law_gains();
+        o.extend([("plant.kind", json!("hydraulic_ideal")), ("duration", json!(3.0)), ("payload", json!([]))]);
         o.push(("controller.discretisation", json!(disc)));
         let sc = scenario(&o);
         Summary::new(&sc, &sc.run())
@@ -201,16 +204,9 @@ fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
     // spool is ideal; the 100 Hz spool of the reference rig destabilises it.
     use serde_json::json;
     let o = |bw: f64| {
-        let sc = scenario(&[
-            ("controller.lambda", json!(0.0)),
-            ("controller.lead", json!(0.0)),
-            ("controller.b", json!(400.0)),
-            ("controller.k_f", json!(100.0)),
-            ("controller.c_v", json!(0.0)),
-            ("controller.observer_bandwidth", json!(300.0)),
-            ("controller.observer_force_weight", json!(1.0)),
-            ("plant.valve.spool_bandwidth_hz", json!(bw)),
-        ]);
+        let mut o = paper_law_gains();
+        o.push(("plant.valve.spool_bandwidth_hz", json!(bw)));
+        let sc = scenario(&o);
         Summary::new(&sc, &sc.run())
     };
     let ideal = o(0.0);
