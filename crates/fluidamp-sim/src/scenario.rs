@@ -13,7 +13,7 @@ use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
 use fluidamp_core::actuator::ActuatorModel;
 use crate::runner::{run, Rig, RunConfig, RunResult};
 use crate::sensors::{Channel, Sensors};
-use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation};
+use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
@@ -286,6 +286,49 @@ pub struct MotionSpec {
 pub enum ControllerSpec {
     /// The paper's passive virtual-coordination controller.
     Coordination(CoordinationSpec),
+    /// The baseline: force tracking with velocity positive feedback.
+    ForceTracking(ForceTrackingSpec),
+}
+
+/// Gains of the force-tracking baseline (control/force_tracking.rs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForceTrackingSpec {
+    /// Controller rate [Hz]; T_s must be a whole number of plant steps.
+    pub rate_hz: f64,
+    /// Amplification ρ [-].
+    pub rho: f64,
+    /// Proportional force-loop rate k_p [1/s].
+    pub k_p: f64,
+    /// Integral gain k_i [1/s²].
+    pub k_i: f64,
+    /// Gain of the velocity positive feedback g_v [-].
+    pub velocity_gain: f64,
+    /// Velocity-observer bandwidth [rad/s].
+    pub observer_bandwidth: f64,
+    /// Share of measured forces the observer uses as known acceleration [-].
+    pub observer_force_weight: f64,
+    /// Lead on the velocity feed-forward [s].
+    pub lead: f64,
+    /// Low-pass on the lead's acceleration [rad/s] (0 = none).
+    pub lead_bandwidth: f64,
+}
+
+impl Default for ForceTrackingSpec {
+    /// The tuning of docs/theory.md §6 for the reference rig at 1 kHz.
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            rho: 3.0,
+            k_p: 100.0,
+            k_i: 0.0,
+            velocity_gain: 1.0,
+            observer_bandwidth: 1000.0,
+            observer_force_weight: 0.3,
+            lead: 0.0,
+            lead_bandwidth: 0.0,
+        }
+    }
 }
 
 /// Gains of the coordination controller (control/coordination.rs).
@@ -577,6 +620,18 @@ impl Scenario {
                     return v.err("controller.bp_hi_hz", "must be above controller.bp_lo_hz");
                 }
             }
+            ControllerSpec::ForceTracking(c) => {
+                v.pos("controller.rate_hz", c.rate_hz)?;
+                v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
+                v.nonneg("controller.rho", c.rho)?;
+                v.nonneg("controller.k_p", c.k_p)?;
+                v.nonneg("controller.k_i", c.k_i)?;
+                v.range("controller.velocity_gain", c.velocity_gain, 0.0, 2.0)?;
+                v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
+                v.range("controller.observer_force_weight", c.observer_force_weight, 0.0, 1.0)?;
+                v.range("controller.lead", c.lead, 0.0, 0.1)?;
+                v.nonneg("controller.lead_bandwidth", c.lead_bandwidth)?;
+            }
         }
         let s = &self.sensors;
         v.nonneg("sensors.loop_delay", s.loop_delay)?;
@@ -627,6 +682,7 @@ impl Scenario {
     fn ctrl_every(&self) -> usize {
         let rate_hz = match &self.controller {
             ControllerSpec::Coordination(c) => c.rate_hz,
+            ControllerSpec::ForceTracking(c) => c.rate_hz,
         };
         ((1.0 / rate_hz) / self.sim.step).round() as usize
     }
@@ -666,6 +722,17 @@ impl Scenario {
                         .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
                         .and_then(|p| p.with_virtual_damping(c.c_v))
                         .and_then(|p| p.with_horizon(c.horizon))
+                        .expect("validated"),
+                );
+                run(rig, &ctrl, &cfg)
+            }
+            ControllerSpec::ForceTracking(c) => {
+                let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
+                    .and_then(|o| o.with_force_weight(c.observer_force_weight))
+                    .expect("validated");
+                let ctrl = ForceTracking::new(
+                    ForceTrackingParams::new(model, c.rho, c.k_p, c.k_i, c.velocity_gain, obs, ts)
+                        .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
                         .expect("validated"),
                 );
                 run(rig, &ctrl, &cfg)

@@ -54,6 +54,7 @@ impl Summary {
         let l = &r.ledger;
         let (controller, rho, m_v) = match &sc.controller {
             ControllerSpec::Coordination(c) => ("coordination", c.rho, c.m_v),
+            ControllerSpec::ForceTracking(c) => ("force_tracking", c.rho, 0.0),
         };
         let rms = |sq: f64| if m.time > 0.0 { (sq / m.time).sqrt() } else { f64::NAN };
         let err = rms(m.err_sq);

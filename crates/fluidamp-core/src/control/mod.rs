@@ -3,10 +3,12 @@
 //! returns a finite command in [−1, 1] and reports trouble in `status`.
 
 pub mod coordination;
+pub mod force_tracking;
 mod reenable;
 pub mod supervisor;
 
 pub use coordination::{Coordination, CoordinationParams, CoordinationState, Discretisation};
+pub use force_tracking::{ForceTracking, ForceTrackingParams, ForceTrackingState};
 pub use supervisor::{ForceCheck, Range, Reenable, Supervised, SupervisedState, SupervisorParams};
 
 use crate::actuator::Sensed;
