@@ -1,4 +1,5 @@
-"""Command line: ``fluidamp run SCENARIO.toml --out DIR`` and ``fluidamp reproduce --out DIR``."""
+"""Command line: ``fluidamp run SCENARIO.toml --out DIR``, ``fluidamp reproduce --out DIR``,
+``fluidamp sweep SPEC.toml --out DIR`` and ``fluidamp study NAME --out DIR``."""
 
 from __future__ import annotations
 
@@ -68,6 +69,58 @@ def reproduce(out: Path = typer.Option(Path("results"), help="output folder")):
         summaries[name] = _run_one(sc, out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
+
+
+@app.command()
+def sweep(
+    spec: Path = typer.Argument(..., help="sweep spec TOML (docs/sweeps.md)"),
+    out: Path = typer.Option(..., "--out", help="output folder"),
+    workers: int = typer.Option(None, "--workers", help="local cluster size (default: one per CPU)"),
+    scheduler: str = typer.Option(None, "--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786"),
+    no_plots: bool = typer.Option(False, "--no-plots", help="skip the heatmap PNGs"),
+):
+    """Run a parameter sweep on Dask; writes OUT/{rows.parquet, rows.csv, failed.csv, sweep.json, *.png} (and study.json)."""
+    _sweep(spec, out, workers, scheduler, not no_plots)
+
+
+@app.command()
+def study(
+    name: str = typer.Argument(..., help="a shipped study: sweeps/NAME.toml, e.g. robustness"),
+    out: Path = typer.Option(..., "--out", help="output folder"),
+    workers: int = typer.Option(None, "--workers", help="local cluster size (default: one per CPU)"),
+    scheduler: str = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
+):
+    """Run a shipped study (sweeps/NAME.toml), e.g. `fluidamp study robustness --out DIR`."""
+    from fluidamp.sweep import SWEEP_DIR
+
+    path = SWEEP_DIR / f"{name}.toml"
+    if not path.exists():
+        known = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
+        typer.echo(f"error: no study {name!r}; shipped: {', '.join(known)}", err=True)
+        raise typer.Exit(2)
+    _sweep(path, out, workers, scheduler, True)
+
+
+def _sweep(spec: Path, out: Path, workers, scheduler, plots: bool) -> None:
+    from fluidamp.sweep import SweepSpecError, run_sweep
+
+    try:
+        res = run_sweep(spec, out, workers=workers, scheduler=scheduler, progress=True, plots=plots)
+    except (SweepSpecError, fluidamp.ScenarioError, FileNotFoundError) as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2)
+    i = res.info
+    typer.echo(f"{i['rows']} runs in {i['elapsed_s']:.1f} s on {i['workers']} workers ({i['runs_per_s']:.1f} runs/s) -> {out}")
+    if len(res.rows):
+        counts = res.rows.groupby(["map", "controller"])["stability"].value_counts().unstack(fill_value=0)
+        typer.echo(counts.to_string())
+    if i["failed"]:
+        typer.echo(f"{i['failed']} samples failed (see {out / 'failed.csv'}): {i['failed_samples'][:20]}{' ...' if i['failed'] > 20 else ''}", err=True)
+    if res.study is not None:
+        s = res.study
+        typer.echo(f"max stable loop delay at {s['nominal']}: {s['max_stable_delay_s']}; delay_margin_ratio = {s['delay_margin_ratio']} ({s['delay_margin_note']})")
+    if i["failed"]:
+        raise typer.Exit(1)
 
 
 def main():
