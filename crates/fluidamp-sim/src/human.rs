@@ -43,6 +43,48 @@ impl Motion {
     }
 }
 
+impl Motion {
+    /// (x_h, ẋ_h) at t, t + h/2 and t + h, the three stage times of an RK4
+    /// step. Past the sine's start the sine is evaluated once and rotated
+    /// by ω h/2 and ω h (sin(a + b) = sin a cos b + cos a sin b): equal to
+    /// [`Motion::at`] to rounding, at a third of the cost; any step that
+    /// straddles a corner of the ramp or the sine's start takes `at` three
+    /// times.
+    #[inline]
+    pub fn at_stages(&self, t: f64, h: f64) -> [(f64, f64); 3] {
+        let (tm, t1) = (t + 0.5 * h, t + h);
+        let corner = |c: f64| t < c && c <= t1;
+        let ramp_corner = self.ramp_delta != 0.0 && (corner(self.ramp_start) || corner(self.ramp_end));
+        if self.amplitude == 0.0 || t < self.sine_start || ramp_corner {
+            return [self.at(t), self.at(tm), self.at(t1)];
+        }
+        let ramp_only = Motion { amplitude: 0.0, ..*self };
+        let w = 2.0 * core::f64::consts::PI * self.frequency_hz;
+        let (s0, c0) = libm::sincos(w * (t - self.sine_start));
+        let (sh, ch) = libm::sincos(0.5 * w * h);
+        // sin/cos of ω h from those of ω h/2 (double angle): one sincos less.
+        let (s1, c1) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
+        let mut out = [ramp_only.at(t), ramp_only.at(tm), ramp_only.at(t1)];
+        let (a, aw) = (self.amplitude, self.amplitude * w);
+        for (o, (s, c)) in out.iter_mut().zip([(s0, c0), (s0 * ch + c0 * sh, c0 * ch - s0 * sh), (s0 * c1 + c0 * s1, c0 * c1 - s0 * s1)]) {
+            o.0 += a * s;
+            o.1 += aw * c;
+        }
+        out
+    }
+}
+
+/// What drives the human force at one instant, apart from the tool's own
+/// motion: the intended hand motion (impedance) or the profile's value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Drive {
+    /// Intended hand position [m] and velocity [m/s] (impedance operator).
+    pub x_h: f64,
+    pub v_h: f64,
+    /// Profile force [N] (force operator).
+    pub f: f64,
+}
+
 /// Largest force-profile table.
 pub const MAX_PROFILE: usize = 32;
 
@@ -87,6 +129,27 @@ impl Human {
             }
         }
     }
+
+    /// The drive at t, t + h/2 and t + h (one RK4 step's stage times).
+    #[inline]
+    pub fn drive_stages(&self, t: f64, h: f64) -> [Drive; 3] {
+        match self {
+            Human::Force { .. } => {
+                let f = |tt: f64| Drive { f: self.force(tt, 0.0, 0.0), ..Drive::default() };
+                [f(t), f(t + 0.5 * h), f(t + h)]
+            }
+            Human::Impedance { motion, .. } => motion.at_stages(t, h).map(|(x_h, v_h)| Drive { x_h, v_h, f: 0.0 }),
+        }
+    }
+
+    /// [`Human::force`] from a precomputed drive: the same value.
+    #[inline(always)]
+    pub fn force_with(&self, d: &Drive, x: f64, v: f64) -> f64 {
+        match self {
+            Human::Force { .. } => d.f,
+            Human::Impedance { stiffness, damping, preload, .. } => preload + stiffness * (d.x_h - x) + damping * (d.v_h - v),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -119,5 +182,22 @@ mod tests {
         assert!((m.at(1.0).0 - 0.02).abs() < 1e-12);
         assert!((m.at(2.5).0 - 0.06).abs() < 1e-12); // sin(π/2)
         assert!((m.at(1.0).1 - 0.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stage_drives_equal_direct_evaluation() {
+        let m = Motion { offset: 0.01, ramp_delta: 0.04, ramp_start: 0.0, ramp_end: 2.0, amplitude: 0.02, frequency_hz: 0.5, sine_start: 2.0 };
+        let h = 1e-4;
+        // plain steps, a step across the sine's start, one across the ramp's end, late times
+        for &t in &[0.3, 2.0 - 0.5e-4, 2.0, 2.00005, 5.0, 9.9999] {
+            let st = m.at_stages(t, h);
+            for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
+                let (x, v) = m.at(tt);
+                assert!((st[i].0 - x).abs() < 1e-15 && (st[i].1 - v).abs() < 1e-15, "t={tt}: {:?} vs {:?}", st[i], (x, v));
+            }
+        }
+        let hu = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 3.0, motion: m };
+        let d = hu.drive_stages(3.0, h);
+        assert!((hu.force_with(&d[2], 0.01, 0.1) - hu.force(3.0 + h, 0.01, 0.1)).abs() < 1e-9);
     }
 }

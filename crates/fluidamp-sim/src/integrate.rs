@@ -5,9 +5,31 @@ pub const NX: usize = 14;
 /// Plant state vector; models use the first `n` entries.
 pub type State = [f64; NX];
 
+/// A right-hand side dx/dt = f(t, x). Closures are one; a struct that
+/// implements it with `#[inline(always)]` gets its body inlined into every
+/// stage of the integrator (a closure body called four times is usually
+/// left out of line, and its stage states then go through memory).
+pub trait Rhs {
+    fn eval(&mut self, t: f64, x: &State, d: &mut State);
+}
+
+impl<F: FnMut(f64, &State, &mut State)> Rhs for F {
+    #[inline(always)]
+    fn eval(&mut self, t: f64, x: &State, d: &mut State) {
+        self(t, x, d)
+    }
+}
+
 /// One classical Runge-Kutta 4 step of `dx/dt = f(t, x)` over `h`, in place.
 #[inline]
 pub fn rk4<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
+    rk4_rhs(&mut f, t, x, h, n)
+}
+
+/// [`rk4`] for any [`Rhs`].
+#[inline(always)]
+pub fn rk4_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) {
+    let mut f = move |t: f64, x: &State, d: &mut State| f.eval(t, x, d);
     let mut k1 = [0.0; NX];
     let mut k2 = [0.0; NX];
     let mut k3 = [0.0; NX];
@@ -64,9 +86,15 @@ impl Stepper {
     /// One step of `dx/dt = f(t, x)` over `h` on the first `n` states, in place.
     #[inline(always)]
     pub fn step<F: FnMut(f64, &State, &mut State)>(&mut self, f: F, t: f64, x: &mut State, h: f64, n: usize) {
+        self.step_rhs(f, t, x, h, n)
+    }
+
+    /// [`Stepper::step`] for any [`Rhs`].
+    #[inline(always)]
+    pub fn step_rhs<F: Rhs>(&mut self, mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
         match self.integrator {
-            Integrator::Rk4 => rk4(f, t, x, h, n),
-            Integrator::Trapezoid => self.newton_iters = trapezoid(f, t, x, h, n),
+            Integrator::Rk4 => rk4_rhs(&mut f, t, x, h, n),
+            Integrator::Trapezoid => self.newton_iters = trapezoid_rhs(&mut f, t, x, h, n),
         }
     }
 }
@@ -85,6 +113,12 @@ const TRAPEZOID_MAX_ITERS: u32 = 4;
 /// floor that suits SI states (m, m/s, Pa, J) starting at zero. Iterations
 /// stop when every update is below 1e-13 of max(|y_j|, 1e-3).
 pub fn trapezoid<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) -> u32 {
+    trapezoid_rhs(&mut f, t, x, h, n)
+}
+
+/// [`trapezoid`] for any [`Rhs`].
+pub fn trapezoid_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) -> u32 {
+    let mut f = move |t: f64, x: &State, d: &mut State| f.eval(t, x, d);
     let mut f0 = [0.0; NX];
     f(t, x, &mut f0);
     // Jacobian of G at the start of the step, J_G = I − h/2 ∂f/∂x (row-major).

@@ -2,6 +2,17 @@
 //! gravity, end stops, walls and payloads. Everything here except F_h and
 //! F_a is the paper's F_env (eq. 1), friction included.
 
+/// tanh(z), skipping the call where the result is exactly ±1 in f64
+/// (|z| > 19.06; the usual case while moving, v ≫ coulomb_v): same values.
+#[inline(always)]
+fn tanh_smooth(z: f64) -> f64 {
+    if z.abs() > 20.0 {
+        1.0f64.copysign(z)
+    } else {
+        libm::tanh(z)
+    }
+}
+
 /// A wall (one-sided contact): penetration beyond `position` on `side`
 /// pushes back with stiffness and damping; it never pulls.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,7 +96,7 @@ impl Axis {
     #[inline]
     pub fn env(&self, t_event: f64, x: f64, v: f64) -> EnvForces {
         let t = t_event;
-        let f_friction = -(self.viscous * v + self.coulomb * libm::tanh(v / self.coulomb_v));
+        let f_friction = -(self.viscous * v + self.coulomb * tanh_smooth(v / self.coulomb_v));
         let mut f_wall = 0.0;
         for w in self.walls.iter().flatten() {
             f_wall += w.force(x, v);
@@ -125,6 +136,13 @@ mod tests {
             m_p: 20.0, gravity: 9.81, viscous: 50.0, coulomb: 0.0, coulomb_v: 1e-3,
             x_min: -0.1, x_max: 0.1, stop_stiffness: 1e8, stop_damping: 1e4,
             walls: [None; MAX_WALLS], payloads: [None; MAX_PAYLOADS],
+        }
+    }
+
+    #[test]
+    fn tanh_shortcut_is_exact() {
+        for z in [20.0f64, 20.0001, 25.0, 1e3, -20.0001, -1e6] {
+            assert_eq!(libm::tanh(z), tanh_smooth(z));
         }
     }
 

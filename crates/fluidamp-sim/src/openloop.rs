@@ -7,7 +7,7 @@
 //! no end stops: the reference data never reach them). State layout as
 //! everywhere: `x[0] = x_p`, `x[1] = v_p`, actuator states from `x[2]`.
 
-use crate::integrate::{Integrator, State, Stepper, NX};
+use crate::integrate::{Integrator, Rhs, State, Stepper, NX};
 use crate::plant::ActuatorPlant;
 
 /// A prescribed input. `t` is the evaluation time (an integrator stage),
@@ -18,6 +18,27 @@ use crate::plant::ActuatorPlant;
 pub trait OpenLoopInput {
     /// (valve command u [-], external force on the mass f_ext [N, +x_p]).
     fn at(&self, t: f64, t_event: f64) -> (f64, f64);
+}
+
+/// The right-hand side during one step (input branch fixed by `t_event`).
+struct StepRhs<'a, P, I> {
+    rig: &'a OpenLoopRig<P>,
+    input: &'a I,
+    t_event: f64,
+    inv_m: f64,
+    /// The input at the last stage time: RK4's two midpoint stages share it.
+    memo: (f64, f64, f64),
+}
+
+impl<P: ActuatorPlant, I: OpenLoopInput> Rhs for StepRhs<'_, P, I> {
+    #[inline(always)]
+    fn eval(&mut self, t: f64, x: &State, d: &mut State) {
+        if t != self.memo.0 {
+            let (u, f) = self.input.at(t, self.t_event);
+            self.memo = (t, u, f);
+        }
+        self.rig.derivatives_inv_m(x, self.memo.1, self.memo.2, self.inv_m, d)
+    }
 }
 
 /// An actuator plant moving a mass with viscous friction.
@@ -44,27 +65,25 @@ impl<P: ActuatorPlant> OpenLoopRig<P> {
     /// dx/dt at state `x` with command `u` and external force `f_ext`.
     #[inline(always)]
     pub fn derivatives(&self, x: &State, u: f64, f_ext: f64, d: &mut State) {
+        self.derivatives_inv_m(x, u, f_ext, 1.0 / self.m, d)
+    }
+
+    /// The same with 1/m given: a multiplication instead of a division on
+    /// the velocity's chain of every stage.
+    #[inline(always)]
+    fn derivatives_inv_m(&self, x: &State, u: f64, f_ext: f64, inv_m: f64, d: &mut State) {
         let (x_p, v_p) = (x[0], x[1]);
         let f_a = self.actuator.force(x_p, &x[2..]);
         d[0] = v_p;
-        d[1] = (f_a + f_ext - self.viscous * v_p) / self.m;
+        d[1] = (f_a + f_ext - self.viscous * v_p) * inv_m;
         self.actuator.derivatives(x_p, v_p, &x[2..], u, &mut d[2..]);
     }
 
     /// Advances `x` from `t` by one step `h` with `integrator`.
     #[inline(always)]
     pub fn step<I: OpenLoopInput>(&self, input: &I, stepper: &mut Stepper, t: f64, x: &mut State, h: f64) {
-        let t_event = t + 0.5 * h;
-        stepper.step(
-            |tt, xx, dd| {
-                let (u, f) = input.at(tt, t_event);
-                self.derivatives(xx, u, f, dd)
-            },
-            t,
-            x,
-            h,
-            Self::N,
-        );
+        let rhs = StepRhs { rig: self, input, t_event: t + 0.5 * h, inv_m: 1.0 / self.m, memo: (f64::NAN, 0.0, 0.0) };
+        stepper.step_rhs(rhs, t, x, h, Self::N);
         self.actuator.project(&mut x[2..]);
     }
 

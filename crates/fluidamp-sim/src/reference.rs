@@ -75,7 +75,7 @@ impl ReferenceInput {
         } else if t_event < 0.6 {
             0.2
         } else {
-            0.3 * libm::sin(2.0 * core::f64::consts::PI * 2.0 * (t - 0.6))
+            0.3 * (2.0 * core::f64::consts::PI * 2.0 * (t - 0.6)).sin()
         }
     }
 }

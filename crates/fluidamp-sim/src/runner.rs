@@ -11,10 +11,10 @@
 //! 4. accumulate the energy ledger over the step (trapezoid) and check for
 //!    divergence.
 
-use crate::integrate::{Integrator, State, Stepper, NX};
+use crate::integrate::{Integrator, Rhs, State, Stepper, NX};
 use crate::ledger::{Ledger, LedgerSample};
 use crate::mechanics::Axis;
-use crate::human::Human;
+use crate::human::{Drive, Human};
 use crate::plant::ActuatorPlant;
 use crate::sensors::{SensorBank, Sensors};
 use crate::trace::Trace;
@@ -96,29 +96,88 @@ struct Held {
 /// E_disc, friction loss, ∫|P_total|.
 const N_INT: usize = 5;
 
-/// Plant and ledger derivatives.
-#[inline]
-fn derivs<P: ActuatorPlant, C: Controller>(rig: &Rig<P>, ctrl: &C, t: f64, x: &State, held: &Held, d: &mut State) {
+/// Plant derivatives, with the human drive `hd` at the evaluation time;
+/// returns what the ledger needs at this state.
+#[inline(always)]
+fn plant_derivs<P: ActuatorPlant>(rig: &Rig<P>, hd: &Drive, x: &State, held: &Held, d: &mut State) -> StageRecord {
     let (x_p, v_p) = (x[0], x[1]);
     let f_a = rig.actuator.force(x_p, &x[2..]);
-    let f_h = rig.human.force(t, x_p, v_p);
+    let f_h = rig.human.force_with(hd, x_p, v_p);
     let e = rig.axis.env(held.t_event, x_p, v_p);
     let (a, f_env) = rig.axis.accel(&e, f_h, f_a);
     d[0] = v_p;
     d[1] = a;
     rig.actuator.derivatives(x_p, v_p, &x[2..], held.u, &mut d[2..]);
-    let i = 2 + P::N;
+    StageRecord { v_p, f_a, f_h, f_env, f_friction: e.f_friction, sensed: Sensed::new(x_p, f_a, f_h) }
+}
+
+/// What the ledger integrands need from one evaluation of the plant.
+#[derive(Debug, Clone, Copy)]
+struct StageRecord {
+    v_p: f64,
+    f_a: f64,
+    f_h: f64,
+    f_env: f64,
+    f_friction: f64,
+    /// The measurements the controller's model would see at this state.
+    sensed: Sensed,
+}
+
+/// The ledger integrands at one plant state (eq. 35 with the shape term
+/// the applied command implies, ledger.rs): d/dt of ∫P_total, D, the
+/// continuous part of E_disc, the friction loss and ∫|P_total|.
+#[inline(always)]
+fn ledger_integrands<C: Controller>(ctrl: &C, r: &StageRecord, held: &Held) -> [f64; N_INT] {
     let rho = ctrl.rho();
-    let f_d = rho * f_h;
-    let sensed = Sensed::new(x_p, f_a, f_h);
-    let gamma_1 = ctrl.gamma_1(held.u >= 0.0, &sensed);
-    let p_total = fluidamp_core::energy::supply_rate(rho, f_h, f_env, v_p);
-    d[i] = p_total;
-    // eq. 35 with the shape term the applied command implies (ledger.rs)
-    d[i + 1] = gamma_1 * f_a * held.u - f_a * held.v_v - f_d * (v_p - held.v_v);
-    d[i + 2] = -(f_d - f_a) * held.v_v;
-    d[i + 3] = -e.f_friction * v_p;
-    d[i + 4] = p_total.abs();
+    let f_d = rho * r.f_h;
+    let gamma_1 = ctrl.gamma_1(held.u >= 0.0, &r.sensed);
+    let p_total = fluidamp_core::energy::supply_rate(rho, r.f_h, r.f_env, r.v_p);
+    [
+        p_total,
+        gamma_1 * r.f_a * held.u - r.f_a * held.v_v - f_d * (r.v_p - held.v_v),
+        -(f_d - r.f_a) * held.v_v,
+        -r.f_friction * r.v_p,
+        p_total.abs(),
+    ]
+}
+
+/// Plant and ledger derivatives: the ledger integrals ride in the ODE state
+/// after the plant's, so they are integrated to the plant's accuracy.
+#[inline(always)]
+fn derivs<P: ActuatorPlant, C: Controller>(rig: &Rig<P>, ctrl: &C, hd: &Drive, x: &State, held: &Held, d: &mut State) {
+    let r = plant_derivs(rig, hd, x, held, d);
+    let g = ledger_integrands(ctrl, &r, held);
+    d[2 + P::N..2 + P::N + N_INT].copy_from_slice(&g);
+}
+
+/// The right-hand side during one plant step from `t`: the human drive is
+/// evaluated once for the three stage times of RK4 (t, t + h/2, t + h)
+/// instead of at every stage, and the body is inlined into the integrator.
+struct StepRhs<'a, P, C> {
+    rig: &'a Rig<P>,
+    ctrl: &'a C,
+    held: &'a Held,
+    t: f64,
+    h: f64,
+    drive: [Drive; 3],
+}
+
+impl<P: ActuatorPlant, C: Controller> Rhs for StepRhs<'_, P, C> {
+    #[inline(always)]
+    fn eval(&mut self, tt: f64, x: &State, d: &mut State) {
+        // The stage times are computed as t, t + 0.5 h, t + h by the
+        // integrators; any other time is evaluated directly.
+        let hd = if tt == self.t {
+            self.drive[0]
+        } else if tt == self.t + 0.5 * self.h {
+            self.drive[1]
+        } else if tt == self.t + self.h {
+            self.drive[2]
+        } else {
+            self.rig.human.drive_stages(tt, 0.0)[0]
+        };
+        derivs(self.rig, self.ctrl, &hd, x, self.held, d)
+    }
 }
 
 /// Sets the human preload and actuator states so that the tool starts at
@@ -222,7 +281,8 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
             cur = sample(&rig, t, &x, &held, &out);
             trace.push(&cur, &ledger, out.f_d, out.v_p_hat, out.status);
         }
-        stepper.step(|tt, xx, dd| derivs(&rig, ctrl, tt, xx, &held, dd), t, &mut x, cfg.h, n_all);
+        let drive = rig.human.drive_stages(t, cfg.h);
+        stepper.step_rhs(StepRhs { rig: &rig, ctrl, held: &held, t, h: cfg.h, drive }, t, &mut x, cfg.h, n_all);
         rig.actuator.project(&mut x[2..]);
         let t1 = t + cfg.h;
         let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];
@@ -238,7 +298,8 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         }
         if t1 > cfg.metric_start {
             let f_a = rig.actuator.force(x_p, &x[2..]);
-            let f_h = rig.human.force(t1, x_p, v_p);
+            // drive[2] is the drive at t + h = t1
+            let f_h = rig.human.force_with(&drive[2], x_p, v_p);
             let e = f_a - rho * f_h;
             metrics.err_sq += e * e * cfg.h;
             metrics.ref_sq += (rho * f_h) * (rho * f_h) * cfg.h;

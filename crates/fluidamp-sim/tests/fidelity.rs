@@ -12,12 +12,12 @@
 //! Tolerances against the converged files. The two tools agree to about
 //! 1.25 µm, 0.2 mm/s, 0.04 bar, 2.7 N (Hopsan's first-order step error);
 //! this plant solves the same equations, so what is left is our integrator
-//! error, the orifice regularisation (dp_reg, ≈ 1 nm here) and rumoca's own
-//! 1e-9 tolerance. The tolerances below are 100× tighter than the two
-//! tools' agreement: 20 nm, 2 µm/s, 50 Pa, 0.05 N (measured at the default
-//! step: ≈ 1.1 nm, 0.12 µm/s, 2.5 Pa, 1.5 mN, docs/numerics.md). They still
-//! catch a one-step shift of an input event (≈ 1 µm) or any change of the
-//! physics.
+//! error and rumoca's own 1e-9 tolerance (the orifice's laminar region,
+//! |Δp| < dp_reg = 1 kPa, is never entered: Δp stays above 11 bar). The
+//! tolerances below are 100× tighter than the two tools' agreement: 20 nm,
+//! 2 µm/s, 50 Pa, 0.05 N (measured at the default step: 0.2 nm, 0.12 µm/s,
+//! 2.4 Pa, 1.5 mN, docs/numerics.md). They still catch a one-step shift of
+//! an input event (≈ 1 µm) or any change of the physics.
 
 mod common;
 
@@ -118,8 +118,8 @@ fn implicit_trapezoid_also_matches_at_a_fine_step() {
 #[test]
 fn orifice_regularisation_is_invisible_at_the_default() {
     // dp_reg = 1 kPa against an exact √Δp law (dp_reg → 0): the pressure
-    // drops here stay above 11 bar, where the regularised law is exact to
-    // ≈ 1e-7 relative.
+    // drops here stay above 11 bar, where the orifice law is the exact
+    // square root (valve.rs), so the two runs agree to rounding.
     let run = |reg: f64| {
         let mut rig = Case::A.rig();
         rig.actuator.dp_reg = reg;
@@ -135,6 +135,6 @@ fn orifice_regularisation_is_invisible_at_the_default() {
         d.p1 = d.p1.max((xa[2] - xb[2]).abs());
         d.p2 = d.p2.max((xa[3] - xb[3]).abs());
     }
-    assert!(d.x_p < 2e-9 && d.v_p < 1e-7 && d.p1 < 1.0 && d.p2 < 1.0, "{d}");
+    assert!(d.x_p < 1e-12 && d.v_p < 1e-10 && d.p1 < 1e-3 && d.p2 < 1e-3, "{d}");
 }
 

@@ -4,7 +4,7 @@
 //!   ṗ1 = β(p1)/V1 (q1 − A1 ẋ_p),  ṗ2 = β(p2)/V2 (q2 + A2 ẋ_p),
 //!   V1 = A1 (L10 + x_p),  V2 = A2 (L20 − x_p),
 //! turbulent orifice flow through a critically lapped matched 4-way valve
-//! (regularised near Δp = 0), second-order spool, pressures floored at
+//! (laminar below |Δp| = dp_reg, valve.rs), second-order spool, pressures floored at
 //! cavitation, and optionally entrained air that softens the oil at low
 //! pressure. Actuator force F_a = p1 A1 − p2 A2. This is not the
 //! controller's model (ideal actuator + linear spring, eq. 5-10): the
@@ -32,7 +32,7 @@ pub struct HydraulicPlant {
     pub p_t: f64,
     /// Valve flow gain per land at full opening [m³/(s·√Pa)].
     pub k_v: f64,
-    /// Pressure drop below which orifice flow is regularised [Pa].
+    /// Pressure drop below which orifice flow turns laminar (valve.rs) [Pa].
     pub dp_reg: f64,
     /// Cavitation floor [Pa, gauge].
     pub p_cav: f64,
@@ -48,7 +48,7 @@ const P_ATM: f64 = 101_325.0;
 impl HydraulicPlant {
     /// Effective bulk modulus with entrained air (isothermal):
     /// β_e = β / (1 + ε β p_atm / p_abs²).
-    #[inline]
+    #[inline(always)]
     fn beta_eff(&self, p: f64) -> f64 {
         if self.air_fraction == 0.0 {
             return self.beta;
@@ -58,7 +58,7 @@ impl HydraulicPlant {
     }
 
     /// Spool position from the actuator state (ideal spool: the command).
-    #[inline]
+    #[inline(always)]
     fn spool_pos(&self, xa: &[f64], u: f64) -> f64 {
         match self.spool.omega {
             Some(_) => xa[2].clamp(-1.0, 1.0),
@@ -78,7 +78,7 @@ impl ActuatorPlant for HydraulicPlant {
         xa[3] = 0.0;
     }
 
-    #[inline]
+    #[inline(always)]
     fn force(&self, _x_p: f64, xa: &[f64]) -> f64 {
         xa[0] * self.a1 - xa[1] * self.a2
     }
@@ -89,7 +89,7 @@ impl ActuatorPlant for HydraulicPlant {
         ActuatorReadout { f_a: self.force(x_p, xa), p1: xa[0], p2: xa[1], q1 }
     }
 
-    #[inline]
+    #[inline(always)]
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
         let (p1, p2) = (xa[0], xa[1]);
         let s = self.spool_pos(xa, u);

@@ -1,18 +1,26 @@
 //! Servo-valve models: turbulent orifice flow and second-order spool.
 
-/// Turbulent orifice flow q = k·sgn(Δp)·√|Δp|, regularised below `dp_reg`
-/// [Pa] as q = k Δp/(Δp² + dp_reg²)^¼ so that dq/dΔp stays finite at zero
-/// pressure drop (a real orifice turns laminar there). Exact to 0.01 % for
-/// |Δp| > 70 dp_reg.
-#[inline]
+/// Turbulent orifice flow q = k·sgn(Δp)·√|Δp| [m³/s], exact for
+/// |Δp| ≥ `dp_reg` [Pa]; below it a cubic x(5 − x²)/4 in x = Δp/dp_reg
+/// that joins the square-root law with the same value and slope (C¹) and
+/// has a finite slope 1.25 k/√dp_reg at Δp = 0, as a real orifice that
+/// turns laminar there. One square root on the usual path: the orifice is
+/// on the critical path of every derivative evaluation (docs/numerics.md).
+#[inline(always)]
 pub fn orifice(k: f64, dp: f64, dp_reg: f64) -> f64 {
-    k * dp / libm::sqrt(libm::sqrt(dp * dp + dp_reg * dp_reg))
+    let a = dp.abs();
+    if a >= dp_reg {
+        (k * a.sqrt()).copysign(dp)
+    } else {
+        let x = dp / dp_reg;
+        k * dp_reg.sqrt() * x * (5.0 - x * x) * 0.25
+    }
 }
 
 /// Flows into the cap (q1) and rod (q2) chambers of a matched, symmetric,
 /// critically lapped 4-way valve at spool opening `s` ∈ [−1, 1] [m³/s].
 /// s > 0 connects supply→cap and rod→tank; s < 0 the other way round.
-#[inline]
+#[inline(always)]
 pub fn four_way(k_v: f64, s: f64, p1: f64, p2: f64, p_s: f64, p_t: f64, dp_reg: f64) -> (f64, f64) {
     if s >= 0.0 {
         let k = k_v * s;
@@ -35,7 +43,7 @@ pub struct Spool {
 
 impl Spool {
     /// (ṡ, s̈) for spool position `s`, velocity `sd`, command `u`.
-    #[inline]
+    #[inline(always)]
     pub fn derivatives(&self, s: f64, sd: f64, u: f64) -> (f64, f64) {
         match self.omega {
             Some(w) => (sd, w * w * (u - s) - 2.0 * self.zeta * w * sd),
@@ -57,6 +65,26 @@ mod tests {
             assert_eq!(orifice(k, -dp, reg), -q);
         }
         assert_eq!(orifice(k, 0.0, reg), 0.0);
+    }
+
+    #[test]
+    fn orifice_regularisation_is_c1_and_monotone() {
+        let (k, reg) = (8.9e-8, 1e3);
+        // value and slope meet at the joint
+        let below = orifice(k, reg * (1.0 - 1e-9), reg);
+        let above = orifice(k, reg, reg);
+        assert!((below / above - 1.0).abs() < 1e-8);
+        let slope = |dp: f64| (orifice(k, dp + 1e-3, reg) - orifice(k, dp - 1e-3, reg)) / 2e-3;
+        let exact = 0.5 * k / reg.sqrt();
+        assert!((slope(reg - 0.01) / exact - 1.0).abs() < 1e-4);
+        assert!((slope(reg + 0.01) / exact - 1.0).abs() < 1e-4);
+        assert!((slope(0.0) / (1.25 * k / reg.sqrt()) - 1.0).abs() < 1e-6);
+        let mut last = f64::NEG_INFINITY;
+        for i in -300..=300 {
+            let q = orifice(k, i as f64 * 10.0, reg);
+            assert!(q > last);
+            last = q;
+        }
     }
 
     #[test]
