@@ -135,7 +135,7 @@ fn run_sequence(g: &Gains, first: &Sensed, steps: &[(Sensed, f64, bool)], with_b
 /// Values a sensor can deliver: plausible ones, and every kind of garbage.
 fn value(typical: f64) -> impl Strategy<Value = f64> {
     prop_oneof![
-        6 => (-typical..typical),
+        6 => -typical..typical,
         1 => any::<f64>(), // all classes: NaN, ±∞, subnormal, zero, huge
         1 => prop_oneof![
             Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY), Just(f64::MAX), Just(-f64::MAX),
@@ -150,7 +150,7 @@ fn sensed() -> impl Strategy<Value = Sensed> {
 }
 
 fn period() -> impl Strategy<Value = f64> {
-    prop_oneof![8 => Just(1e-3), 2 => (1e-5..2e-2), 1 => any::<f64>(), 1 => Just(0.0), 1 => Just(-1e-3), 1 => Just(f64::NAN)]
+    prop_oneof![8 => Just(1e-3), 2 => 1e-5..2e-2, 1 => any::<f64>(), 1 => Just(0.0), 1 => Just(-1e-3), 1 => Just(f64::NAN)]
 }
 
 fn gains() -> impl Strategy<Value = Gains> {

@@ -11,7 +11,8 @@ use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
 use fluidamp_core::actuator::ActuatorModel;
-use crate::runner::{run, Rig, RunConfig, RunResult};
+use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
+use crate::runner::{Rig, RunConfig, RunResult};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams};
 use fluidamp_core::estimator::ObserverParams;
@@ -57,6 +58,9 @@ pub struct Scenario {
     /// Walls (one-sided contacts).
     #[serde(default)]
     pub wall: Vec<WallSpec>,
+    /// Fault supervision around the controller (faults.rs); absent = none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<SupervisorSpec>,
 }
 
 fn default_metric_start() -> f64 {
@@ -89,6 +93,9 @@ pub struct PlantSpec {
     pub valve: ValveSpec,
     pub friction: FrictionSpec,
     pub end_stops: EndStopSpec,
+    /// Loss of supply pressure during the run (faults.rs); absent = none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub supply_drop: Option<SupplyDropSpec>,
 }
 
 impl Default for PlantSpec {
@@ -103,6 +110,7 @@ impl Default for PlantSpec {
             valve: ValveSpec::default(),
             friction: FrictionSpec::default(),
             end_stops: EndStopSpec::default(),
+            supply_drop: None,
         }
     }
 }
@@ -422,6 +430,9 @@ pub struct SensorSpec {
     pub f_h: ChannelSpec,
     /// Pressure transducers [Pa].
     pub pressure: ChannelSpec,
+    /// Injected sensor and timing faults (faults.rs).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fault: Vec<SensorFaultSpec>,
 }
 
 impl Default for SensorSpec {
@@ -432,6 +443,7 @@ impl Default for SensorSpec {
             f_a: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
             f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
             pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
+            fault: Vec::new(),
         }
     }
 }
@@ -640,6 +652,10 @@ impl Scenario {
             v.nonneg(&format!("sensors.{k}.noise_std"), c.noise_std)?;
             v.nonneg(&format!("sensors.{k}.quantum"), c.quantum)?;
         }
+        if self.plant.supply_drop.is_some() && self.plant.kind != PlantKind::Hydraulic {
+            return v.err("plant.supply_drop", "only supported with plant.kind = \"hydraulic\"");
+        }
+        crate::faults::validate(self, src)?;
         Ok(())
     }
 
@@ -672,7 +688,10 @@ impl Scenario {
                     },
                     p2_init: p.valve.p2_init,
                 };
-                self.run_with(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model)
+                match p.supply_drop {
+                    Some(drop) => self.run_with(Rig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
+                    None => self.run_with(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
+                }
             }
             PlantKind::HydraulicIdeal => self.run_with(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
         }
@@ -685,6 +704,11 @@ impl Scenario {
             ControllerSpec::ForceTracking(c) => c.rate_hz,
         };
         ((1.0 / rate_hz) / self.sim.step).round() as usize
+    }
+
+    /// Controller period T_s [s].
+    pub(crate) fn controller_period(&self) -> f64 {
+        self.ctrl_every() as f64 * self.sim.step
     }
 
     /// Timing and bookkeeping of the run.
@@ -724,7 +748,7 @@ impl Scenario {
                         .and_then(|p| p.with_horizon(c.horizon))
                         .expect("validated"),
                 );
-                run(rig, &ctrl, &cfg)
+                crate::faults::run_supervisable(self, rig, ctrl, &cfg)
             }
             ControllerSpec::ForceTracking(c) => {
                 let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
@@ -735,7 +759,7 @@ impl Scenario {
                         .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
                         .expect("validated"),
                 );
-                run(rig, &ctrl, &cfg)
+                crate::faults::run_supervisable(self, rig, ctrl, &cfg)
             }
         }
     }

@@ -1,0 +1,541 @@
+//! Fault injection and supervision in scenarios.
+//!
+//! Three scenario tables (docs/scenarios.md):
+//! - `[[sensors.fault]]`: a sensor channel goes NaN, sticks at its value,
+//!   or gains an offset from `start` for `duration` seconds (0: to the end);
+//!   or a sample arrives late (`kind = "late"`, `value` = lateness [s]).
+//! - `[plant.supply_drop]`: the truth plant's supply pressure falls from
+//!   `plant.valve.p_s` towards `pressure` with time constant
+//!   `time_constant` from `start` (pump trip, burst line); the supply
+//!   sensor reads it.
+//! - `[supervisor]`: wraps the controller in fluidamp-core's fault
+//!   supervisor (control/supervisor.rs), and lets the operator press
+//!   re-enable at given times.
+//!
+//! Order of the signal path: sensors (noise, quantisation) → injected
+//! faults → supervisor → control law. The runner is unchanged: faults sit
+//! in a [`Controller`] wrapper that sees every sample and knows the time
+//! from the periods it is handed (the first update is at t = 0, each one
+//! T_s after the last). A late sample is modelled as what the controller
+//! measures (dt = T_s + lateness, then T_s − lateness): its command still
+//! reaches the valve on the runner's schedule.
+
+use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicPlant};
+use crate::runner::{run as run_rig, Rig, RunConfig, RunResult};
+use crate::scenario::{Scenario, ScenarioError};
+use fluidamp_core::actuator::Sensed;
+use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, Supervised, SupervisorParams};
+use fluidamp_core::ParamError;
+use serde::{Deserialize, Serialize};
+
+/// Most injected faults and re-enable presses per scenario (fixed arrays:
+/// the stepping loop allocates nothing).
+pub const MAX_FAULTS: usize = 8;
+pub const MAX_REENABLES: usize = 8;
+
+/// A sensor channel, as scenario files spell it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ChannelName {
+    #[serde(rename = "x_p")]
+    XP,
+    #[serde(rename = "f_a")]
+    FA,
+    #[serde(rename = "f_h")]
+    FH,
+    #[serde(rename = "p1")]
+    P1,
+    #[serde(rename = "p2")]
+    P2,
+    #[serde(rename = "p_s")]
+    PS,
+}
+
+impl ChannelName {
+    fn get(self, s: &Sensed) -> f64 {
+        match self {
+            Self::XP => s.x_p,
+            Self::FA => s.f_a,
+            Self::FH => s.f_h,
+            Self::P1 => s.p1,
+            Self::P2 => s.p2,
+            Self::PS => s.p_s,
+        }
+    }
+    fn set(self, s: &mut Sensed, y: f64) {
+        match self {
+            Self::XP => s.x_p = y,
+            Self::FA => s.f_a = y,
+            Self::FH => s.f_h = y,
+            Self::P1 => s.p1 = y,
+            Self::P2 => s.p2 = y,
+            Self::PS => s.p_s = y,
+        }
+    }
+}
+
+/// What goes wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The channel reads NaN (broken wire, ADC error code).
+    Nan,
+    /// The channel repeats the value it had at `start` (frozen encoder counter, dead bus).
+    Stuck,
+    /// The channel reads `value` [channel unit] too much (drift, bad calibration).
+    Offset,
+    /// The sample at `start` arrives `value` seconds late (missed deadline).
+    Late,
+}
+
+/// One injected sensor or timing fault.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFaultSpec {
+    pub kind: FaultKind,
+    /// `x_p`, `f_a`, `f_h`, `p1`, `p2` or `p_s`; not used by `late`.
+    #[serde(default)]
+    pub channel: Option<ChannelName>,
+    /// Onset [s].
+    pub start: f64,
+    /// How long it lasts [s]; 0 = to the end of the run.
+    #[serde(default)]
+    pub duration: f64,
+    /// Offset [channel unit] or lateness [s].
+    #[serde(default)]
+    pub value: f64,
+}
+
+/// Loss of supply pressure in the truth plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupplyDropSpec {
+    /// Onset [s].
+    pub start: f64,
+    /// Pressure the supply falls to [Pa gauge].
+    #[serde(default)]
+    pub pressure: f64,
+    /// Time constant of the fall (accumulator discharging) [s]; 0 = instant.
+    #[serde(default)]
+    pub time_constant: f64,
+}
+
+impl SupplyDropSpec {
+    /// Supply pressure at time t [Pa] for a nominal `p_s`.
+    #[inline]
+    pub fn at(&self, p_s: f64, t: f64) -> f64 {
+        if t < self.start {
+            p_s
+        } else if self.time_constant <= 0.0 {
+            self.pressure
+        } else {
+            self.pressure + (p_s - self.pressure) * libm::exp(-(t - self.start) / self.time_constant)
+        }
+    }
+}
+
+/// The `[supervisor]` table: fluidamp-core's `SupervisorParams` in
+/// scenario units, 0 meaning "off" where the core uses +∞ or `None` (JSON,
+/// which the Python API speaks, has no infinity).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorSpec {
+    /// Valve command while a fault is latched [-].
+    pub u_safe: f64,
+    /// Largest accepted |dt − T_s| / T_s [-].
+    pub deadline_tolerance: f64,
+    /// [lo, hi] of position [m], forces [N], chamber pressures [Pa]; absent = no limit.
+    pub x_p_range: Option<[f64; 2]>,
+    pub f_a_range: Option<[f64; 2]>,
+    pub f_h_range: Option<[f64; 2]>,
+    pub pressure_range: Option<[f64; 2]>,
+    /// Largest plausible rates [m/s, N/s, N/s, Pa/s]; 0 = off.
+    pub max_rate_x_p: f64,
+    pub max_rate_f_a: f64,
+    pub max_rate_f_h: f64,
+    pub max_rate_pressure: f64,
+    /// Bit-identical repeats that make a noisy channel stale [-]; 0 = off.
+    pub stale_samples: u32,
+    /// Stuck-encoder residual [m]; 0 = off.
+    pub stuck_displacement: f64,
+    /// The rig measures the chamber pressures p1, p2.
+    pub pressures: bool,
+    /// Minimum supply pressure [Pa]; 0 = no supply sensor.
+    pub p_s_min: f64,
+    /// Load cell vs chamber-pressure force tolerance [N] (0 = off) and samples [-].
+    pub force_tolerance: f64,
+    pub force_samples: u32,
+    /// Re-enable: velocity filter [s], ρ ramp [s], ρ scale at its start [-].
+    pub velocity_tau: f64,
+    pub ramp_time: f64,
+    pub rho_start: f64,
+    /// Times the operator presses re-enable [s] (each is refused while a check still fails).
+    pub reenable_at: Vec<f64>,
+}
+
+impl Default for SupervisorSpec {
+    fn default() -> Self {
+        let p = SupervisorParams::new(1.0);
+        Self {
+            u_safe: p.u_safe,
+            deadline_tolerance: p.deadline_tolerance,
+            x_p_range: None,
+            f_a_range: None,
+            f_h_range: None,
+            pressure_range: None,
+            max_rate_x_p: 0.0,
+            max_rate_f_a: 0.0,
+            max_rate_f_h: 0.0,
+            max_rate_pressure: 0.0,
+            stale_samples: 0,
+            stuck_displacement: 0.0,
+            pressures: false,
+            p_s_min: 0.0,
+            force_tolerance: 0.0,
+            force_samples: 3,
+            velocity_tau: p.velocity_tau,
+            ramp_time: p.ramp_time,
+            rho_start: p.rho_start,
+            reenable_at: Vec::new(),
+        }
+    }
+}
+
+impl SupervisorSpec {
+    /// The core parameters for controller period `ts` and cylinder areas.
+    pub fn params(&self, ts: f64, a1: f64, a2: f64) -> Result<SupervisorParams, ParamError> {
+        let off = |x: f64| if x == 0.0 { f64::INFINITY } else { x };
+        let range = |r: Option<[f64; 2]>| r.map_or(Range::ANY, |[lo, hi]| Range::new(lo, hi));
+        let mut p = SupervisorParams::new(ts);
+        p.u_safe = self.u_safe;
+        p.deadline_tolerance = self.deadline_tolerance;
+        p.x_p = range(self.x_p_range);
+        p.f_a = range(self.f_a_range);
+        p.f_h = range(self.f_h_range);
+        p.pressure = range(self.pressure_range);
+        p.max_rate_x_p = off(self.max_rate_x_p);
+        p.max_rate_f_a = off(self.max_rate_f_a);
+        p.max_rate_f_h = off(self.max_rate_f_h);
+        p.max_rate_pressure = off(self.max_rate_pressure);
+        p.stale_samples = self.stale_samples;
+        p.stuck_displacement = off(self.stuck_displacement);
+        p.pressures = self.pressures;
+        p.p_s_min = (self.p_s_min != 0.0).then_some(self.p_s_min);
+        p.force_check = (self.force_tolerance != 0.0)
+            .then_some(ForceCheck { a1, a2, p_ref: 0.0, tolerance: self.force_tolerance, samples: self.force_samples });
+        p.velocity_tau = self.velocity_tau;
+        p.ramp_time = self.ramp_time;
+        p.rho_start = self.rho_start;
+        p.validate()?;
+        Ok(p)
+    }
+}
+
+/// Scenario-key name of a core supervisor field.
+fn spec_key(field: &str) -> String {
+    let k = match field {
+        "x_p" | "f_a" | "f_h" | "pressure" => format!("{field}_range"),
+        "force_check.tolerance" => "force_tolerance".into(),
+        "force_check.samples" => "force_samples".into(),
+        "ts" => return "controller.rate_hz".into(),
+        f => f.into(),
+    };
+    format!("supervisor.{k}")
+}
+
+/// Checks the fault and supervisor tables (called by `Scenario::validate`).
+pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
+    let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
+    if let Some(s) = &sc.supervisor {
+        let ts = sc.controller_period();
+        if let Err(e) = s.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2) {
+            return err(spec_key(e.field), format!("must be {}, got {}", e.requirement, e.value));
+        }
+        if s.reenable_at.len() > MAX_REENABLES {
+            return err("supervisor.reenable_at".into(), format!("at most {MAX_REENABLES} times"));
+        }
+        if s.reenable_at.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
+            return err("supervisor.reenable_at".into(), "times must be finite and >= 0".into());
+        }
+    }
+    let faults = &sc.sensors.fault;
+    if faults.len() > MAX_FAULTS {
+        return err("sensors.fault".into(), format!("at most {MAX_FAULTS} faults"));
+    }
+    for (i, f) in faults.iter().enumerate() {
+        let key = |k: &str| format!("sensors.fault[{i}].{k}");
+        if !(f.start.is_finite() && f.start >= 0.0) {
+            return err(key("start"), format!("must be >= 0, got {}", f.start));
+        }
+        if !(f.duration.is_finite() && f.duration >= 0.0) {
+            return err(key("duration"), format!("must be >= 0, got {}", f.duration));
+        }
+        if !f.value.is_finite() {
+            return err(key("value"), "must be finite".into());
+        }
+        match f.kind {
+            FaultKind::Late => {
+                if f.channel.is_some() {
+                    return err(key("channel"), "a late sample delays every channel: leave `channel` out".into());
+                }
+                if !(f.value > 0.0) {
+                    return err(key("value"), "the lateness must be > 0 s".into());
+                }
+            }
+            _ => {
+                if f.channel.is_none() {
+                    return err(key("channel"), "needed: x_p, f_a, f_h, p1, p2 or p_s".into());
+                }
+            }
+        }
+    }
+    if let Some(d) = &sc.plant.supply_drop {
+        if !(d.start.is_finite() && d.start >= 0.0) {
+            return err("plant.supply_drop.start".into(), format!("must be >= 0, got {}", d.start));
+        }
+        if !(d.pressure.is_finite() && d.pressure >= sc.plant.valve.p_t && d.pressure < sc.plant.valve.p_s) {
+            return err("plant.supply_drop.pressure".into(), "must be at least plant.valve.p_t and below plant.valve.p_s".into());
+        }
+        if !(d.time_constant.is_finite() && d.time_constant >= 0.0) {
+            return err("plant.supply_drop.time_constant".into(), "must be >= 0".into());
+        }
+    }
+    Ok(())
+}
+
+/// A fault in the form the stepping loop uses (Copy, no strings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fault {
+    kind: FaultKind,
+    channel: ChannelName,
+    start: f64,
+    end: f64,
+    value: f64,
+}
+
+/// Everything injected between the sensors and the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Injection {
+    faults: [Option<Fault>; MAX_FAULTS],
+    supply: Option<(SupplyDropSpec, f64)>,
+    reenable_at: [f64; MAX_REENABLES],
+    n_reenable: usize,
+}
+
+impl Injection {
+    /// From a validated scenario.
+    pub fn new(sc: &Scenario) -> Self {
+        let mut faults = [None; MAX_FAULTS];
+        for (slot, f) in faults.iter_mut().zip(&sc.sensors.fault) {
+            let end = if f.duration > 0.0 { f.start + f.duration } else { f64::INFINITY };
+            *slot = Some(Fault { kind: f.kind, channel: f.channel.unwrap_or(ChannelName::XP), start: f.start, end, value: f.value });
+        }
+        let mut reenable_at = [f64::INFINITY; MAX_REENABLES];
+        let times = sc.supervisor.as_ref().map_or(&[][..], |s| &s.reenable_at[..]);
+        for (slot, t) in reenable_at.iter_mut().zip(times) {
+            *slot = *t;
+        }
+        Self { faults, supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)), reenable_at, n_reenable: times.len() }
+    }
+
+    /// Nothing to inject and nobody pressing re-enable.
+    pub fn is_empty(&self) -> bool {
+        self.faults.iter().all(Option::is_none) && self.supply.is_none() && self.n_reenable == 0
+    }
+}
+
+/// Injection state riding along the wrapped controller's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InjectedState<S> {
+    pub inner: S,
+    /// Time of the next sample [s].
+    pub t: f64,
+    /// Values of stuck channels, captured at onset.
+    held: [f64; MAX_FAULTS],
+    /// Lateness still to be made up at the next sample [s].
+    late_debt: f64,
+    late_done: [bool; MAX_FAULTS],
+    next_reenable: usize,
+}
+
+/// A controller whose samples pass through injected faults first.
+#[derive(Debug, Clone, Copy)]
+pub struct Injected<C> {
+    pub inner: C,
+    pub inj: Injection,
+}
+
+/// What the operator can do with the wrapped controller: press re-enable.
+pub trait Operated: Controller {
+    fn press_reenable(&self, _st: &mut Self::State, _s: &Sensed) {}
+}
+
+impl<C: Reenable> Operated for Supervised<C> {
+    fn press_reenable(&self, st: &mut Self::State, s: &Sensed) {
+        // Refused while a check still fails: the operator has to try again.
+        let _ = self.reenable(st, s);
+    }
+}
+
+/// A controller without a supervisor has nothing to re-enable.
+#[derive(Debug, Clone, Copy)]
+pub struct Bare<C>(pub C);
+
+impl<C: Controller> Controller for Bare<C> {
+    type State = C::State;
+    fn init(&self, s: &Sensed) -> C::State {
+        self.0.init(s)
+    }
+    #[inline]
+    fn update(&self, st: &mut C::State, s: &Sensed, dt: f64) -> Output {
+        self.0.update(st, s, dt)
+    }
+    fn rho(&self) -> f64 {
+        self.0.rho()
+    }
+    fn m_v(&self) -> f64 {
+        self.0.m_v()
+    }
+    fn fluid_storage(&self, s: &Sensed) -> f64 {
+        self.0.fluid_storage(s)
+    }
+    fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.0.gamma_1(u_nonneg, s)
+    }
+}
+
+impl<C: Controller> Operated for Bare<C> {}
+
+impl<C: Operated> Controller for Injected<C> {
+    type State = InjectedState<C::State>;
+
+    fn init(&self, s: &Sensed) -> Self::State {
+        InjectedState { inner: self.inner.init(s), t: 0.0, held: [f64::NAN; MAX_FAULTS], late_debt: 0.0, late_done: [false; MAX_FAULTS], next_reenable: 0 }
+    }
+
+    fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
+        let t = st.t;
+        let mut s = *s;
+        // The supply sensor reads the truth plant's falling supply (its noise kept).
+        if let Some((d, p_s)) = self.inj.supply {
+            s.p_s += d.at(p_s, t) - p_s;
+        }
+        let mut dt_seen = dt + st.late_debt;
+        st.late_debt = 0.0;
+        for (i, f) in self.inj.faults.iter().enumerate() {
+            let Some(f) = f else { continue };
+            if t < f.start || t >= f.end {
+                continue;
+            }
+            match f.kind {
+                FaultKind::Nan => f.channel.set(&mut s, f64::NAN),
+                FaultKind::Offset => {
+                    let y = f.channel.get(&s) + f.value;
+                    f.channel.set(&mut s, y);
+                }
+                FaultKind::Stuck => {
+                    if st.held[i].is_nan() {
+                        st.held[i] = f.channel.get(&s);
+                    }
+                    f.channel.set(&mut s, st.held[i]);
+                }
+                FaultKind::Late => {
+                    if !st.late_done[i] {
+                        // This sample comes `value` late; the next one is back on schedule.
+                        st.late_done[i] = true;
+                        dt_seen += f.value;
+                        st.late_debt = -f.value;
+                    }
+                }
+            }
+        }
+        let out = self.inner.update(&mut st.inner, &s, dt_seen);
+        while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t {
+            self.inner.press_reenable(&mut st.inner, &s);
+            st.next_reenable += 1;
+        }
+        st.t = t + dt;
+        out
+    }
+
+    fn rho(&self) -> f64 {
+        self.inner.rho()
+    }
+    fn m_v(&self) -> f64 {
+        self.inner.m_v()
+    }
+    fn fluid_storage(&self, s: &Sensed) -> f64 {
+        self.inner.fluid_storage(s)
+    }
+    fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.inner.gamma_1(u_nonneg, s)
+    }
+}
+
+/// The hydraulic truth plant with a falling supply. The extra state is the
+/// plant's clock (derivative 1), which the ActuatorPlant interface does not
+/// pass: it rides in the ODE state after the plant's own states, so the
+/// integrator advances it exactly.
+#[derive(Debug, Clone, Copy)]
+pub struct SupplyDropPlant {
+    pub plant: HydraulicPlant,
+    pub drop: SupplyDropSpec,
+}
+
+impl SupplyDropPlant {
+    #[inline]
+    fn at(&self, xa: &[f64]) -> HydraulicPlant {
+        HydraulicPlant { p_s: self.drop.at(self.plant.p_s, xa[HydraulicPlant::N]), ..self.plant }
+    }
+}
+
+impl ActuatorPlant for SupplyDropPlant {
+    const N: usize = HydraulicPlant::N + 1;
+
+    fn init(&self, x_p: f64, f_a: f64, xa: &mut [f64]) {
+        self.plant.init(x_p, f_a, xa);
+        xa[HydraulicPlant::N] = 0.0;
+    }
+    fn readout(&self, x_p: f64, xa: &[f64], u: f64) -> ActuatorReadout {
+        self.at(xa).readout(x_p, &xa[..HydraulicPlant::N], u)
+    }
+    #[inline]
+    fn force(&self, x_p: f64, xa: &[f64]) -> f64 {
+        self.plant.force(x_p, xa)
+    }
+    #[inline]
+    fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
+        self.at(xa).derivatives(x_p, v_p, &xa[..HydraulicPlant::N], u, &mut d[..HydraulicPlant::N]);
+        d[HydraulicPlant::N] = 1.0;
+    }
+    fn project(&self, xa: &mut [f64]) {
+        self.plant.project(&mut xa[..HydraulicPlant::N]);
+    }
+}
+
+/// Runs a controller that can be supervised: plain when the scenario has
+/// no faults and no `[supervisor]`, else through the injection and (if
+/// configured) the supervisor. `a1`, `a2` feed the force-agreement check.
+pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: Rig<P>, ctrl: C, cfg: &RunConfig) -> RunResult {
+    let inj = Injection::new(sc);
+    match &sc.supervisor {
+        None if inj.is_empty() => run_rig(rig, &ctrl, cfg),
+        None => run_rig(rig, &Injected { inner: Bare(ctrl), inj }, cfg),
+        Some(spec) => {
+            let ts = cfg.ctrl_every as f64 * cfg.h;
+            let p = spec.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2).expect("validated");
+            let sup = Supervised::new(ctrl, p).expect("validated");
+            run_rig(rig, &Injected { inner: sup, inj }, cfg)
+        }
+    }
+}
+
+/// Runs a controller that has no supervisor support: faults are injected,
+/// a `[supervisor]` table is rejected at validation.
+pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(sc: &Scenario, rig: Rig<P>, ctrl: C, cfg: &RunConfig) -> RunResult {
+    let inj = Injection::new(sc);
+    if inj.is_empty() {
+        run_rig(rig, &ctrl, cfg)
+    } else {
+        run_rig(rig, &Injected { inner: Bare(ctrl), inj }, cfg)
+    }
+}

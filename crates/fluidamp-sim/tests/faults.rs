@@ -1,0 +1,208 @@
+//! Fault-injection scenarios (scenarios/faults/*.toml): with the
+//! supervisor, every fault latches the safe valve command, the tool comes
+//! to rest, and the energy delivered to the operator after the fault stays
+//! below a stated bound.
+
+use fluidamp_core::control::status;
+use fluidamp_sim::runner::RunResult;
+use fluidamp_sim::Scenario;
+
+const CASES: [(&str, &str, u32); 4] = [
+    ("load_cell_nan", include_str!("../../../scenarios/faults/load_cell_nan.toml"), status::NONFINITE_INPUT),
+    ("stuck_encoder", include_str!("../../../scenarios/faults/stuck_encoder.toml"), status::STUCK),
+    ("supply_drop", include_str!("../../../scenarios/faults/supply_drop.toml"), status::SUPPLY_LOST),
+    ("late_sample", include_str!("../../../scenarios/faults/late_sample.toml"), status::DEADLINE),
+];
+
+/// Fault onset in every scenario [s].
+const T_FAULT: f64 = 1.0;
+
+struct After {
+    /// First recorded time with the FAULT bit [s].
+    detected_at: Option<f64>,
+    /// Status bits at detection.
+    cause: u32,
+    /// max over t ≥ t_f of ∫_{t_f}^t (−F_h v_p) dτ: energy the tool gave the operator [J].
+    energy_to_operator: f64,
+    /// Largest |v_p| in the last 0.5 s of the run [m/s].
+    v_end: f64,
+    /// Kinetic energy of the tool at the fault [J].
+    kinetic_at_fault: f64,
+    /// Largest |x_p - x_p(t_f)| after the fault [m].
+    travel: f64,
+}
+
+fn after(r: &RunResult, m_p: f64) -> After {
+    let tr = &r.trace;
+    let i0 = tr.t.iter().position(|&t| t >= T_FAULT).unwrap();
+    let mut e = 0.0;
+    let mut e_max: f64 = 0.0;
+    let mut detected_at = None;
+    let mut cause = 0;
+    let t_end = *tr.t.last().unwrap();
+    let mut v_end: f64 = 0.0;
+    let mut travel: f64 = 0.0;
+    for i in i0..tr.len() {
+        let st = tr.status[i] as u32;
+        if detected_at.is_none() && st & status::FAULT != 0 {
+            detected_at = Some(tr.t[i]);
+            cause = st;
+        }
+        if i > i0 {
+            let dt = tr.t[i] - tr.t[i - 1];
+            e += 0.5 * dt * (-tr.f_h[i] * tr.v_p[i] - tr.f_h[i - 1] * tr.v_p[i - 1]);
+            e_max = e_max.max(e);
+        }
+        if tr.t[i] >= t_end - 0.5 {
+            v_end = v_end.max(tr.v_p[i].abs());
+        }
+        travel = travel.max((tr.x_p[i] - tr.x_p[i0]).abs());
+    }
+    After { detected_at, cause, energy_to_operator: e_max, v_end, kinetic_at_fault: 0.5 * m_p * tr.v_p[i0] * tr.v_p[i0], travel }
+}
+
+fn scenario(text: &str, name: &str) -> Scenario {
+    Scenario::from_toml(text, name).unwrap()
+}
+
+/// Stated bound on the energy the tool may give the operator after a
+/// fault [J]: its kinetic energy at the fault plus the work gravity does on
+/// it while it comes to rest (M_p g Δx). A passive tool that stops cannot
+/// return more than the energy it held; the controller must add none.
+fn energy_bound(sc: &Scenario, a: &After) -> f64 {
+    a.kinetic_at_fault + sc.plant.m_p * sc.plant.gravity * a.travel
+}
+
+#[test]
+fn every_fault_latches_the_safe_valve_and_the_tool_comes_to_rest() {
+    for (name, text, want) in CASES {
+        let sc = scenario(text, name);
+        let r = sc.run();
+        assert!(r.diverged_at.is_none(), "{name}: diverged");
+        let a = after(&r, sc.plant.m_p);
+        let t_det = a.detected_at.unwrap_or_else(|| panic!("{name}: fault not detected"));
+        assert!(a.cause & want != 0, "{name}: cause {:#x}, wanted {want:#x}", a.cause);
+        // Detection latency: the same update for NaN and the late sample;
+        // the supply within the 20 ms fall to p_s_min; the stuck encoder
+        // once the commanded travel exceeds stuck_displacement.
+        let latency = t_det - T_FAULT;
+        let allowed = match name {
+            "stuck_encoder" => 0.1,
+            "supply_drop" => 0.02,
+            _ => 1e-9,
+        };
+        assert!(latency <= allowed, "{name}: detected {latency} s after the fault");
+        // From one control period after detection on, the applied valve
+        // command is the safe one and stays so (latched).
+        let tr = &r.trace;
+        for i in 0..tr.len() {
+            if tr.t[i] >= t_det + 1e-3 {
+                assert_eq!(tr.u[i], 0.0, "{name}: valve not closed at t = {}", tr.t[i]);
+                assert!(tr.status[i] as u32 & status::FAULT != 0, "{name}: fault not latched at t = {}", tr.t[i]);
+            }
+        }
+        // At rest: the locked cylinder holds the tool.
+        assert!(a.v_end < 1e-3, "{name}: still moving at {} m/s", a.v_end);
+        assert!(a.travel < 2e-3, "{name}: travelled {} m after the fault", a.travel);
+        let bound = energy_bound(&sc, &a);
+        println!(
+            "{name}: detected after {:.1} ms, cause {:#x}; energy to operator {:.3} J <= bound {:.3} J (KE {:.3} J + M g dx); travel {:.2} mm",
+            latency * 1e3, a.cause, a.energy_to_operator, bound, a.kinetic_at_fault, a.travel * 1e3
+        );
+        assert!(a.energy_to_operator <= bound, "{name}: {} J delivered, bound {bound} J", a.energy_to_operator);
+    }
+}
+
+#[test]
+fn without_the_supervisor_a_stuck_encoder_or_a_supply_loss_is_not_survived() {
+    // The same faults with the bare law: it keeps driving the valve on
+    // wrong information, and the tool does not come to rest.
+    for (name, text, _) in &CASES[1..3] {
+        let mut sc = scenario(text, name);
+        sc.supervisor = None;
+        let a = after(&sc.run(), sc.plant.m_p);
+        assert!(a.v_end > 1e-3 || a.travel > 5e-3, "{name}: the bare law came to rest too (v {} m/s, travel {} m)", a.v_end, a.travel);
+    }
+}
+
+/// The supervisor table of the fault scenarios, on the shipped rigs.
+fn rig_supervisor() -> Option<fluidamp_sim::faults::SupervisorSpec> {
+    scenario(CASES[0].1, "load_cell_nan.toml").supervisor
+}
+
+#[test]
+fn no_false_alarm_in_normal_operation() {
+    // Fig. 5 (free motion, 9.7 kg payload on and off) and Fig. 6 (wall
+    // contact) with every check on: not one fault in either run.
+    for (name, text) in [
+        ("hydraulic_free_load.toml", include_str!("../../../scenarios/hydraulic_free_load.toml")),
+        ("hydraulic_wall.toml", include_str!("../../../scenarios/hydraulic_wall.toml")),
+    ] {
+        let mut sc = scenario(text, name);
+        sc.supervisor = rig_supervisor();
+        let r = sc.run();
+        assert!(r.diverged_at.is_none());
+        let first = r.trace.t.iter().zip(&r.trace.status).find(|(_, s)| (**s as u32) & status::FAULTS != 0);
+        assert!(first.is_none(), "{name}: false alarm {first:?}");
+    }
+}
+
+#[test]
+fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
+    use serde_json::json;
+    let sc = scenario(CASES[0].1, "load_cell_nan.toml");
+    let mut v: serde_json::Value = serde_json::from_str(&sc.to_json()).unwrap();
+    v["duration"] = json!(3.0);
+    v["sensors"]["fault"][0]["duration"] = json!(0.2); // NaN over [1.0, 1.2) s
+    v["supervisor"]["reenable_at"] = json!([1.1, 1.5]); // first press too early
+    let sc = Scenario::from_json(&v.to_string(), "reenable").unwrap();
+    let r = sc.run();
+    assert!(r.diverged_at.is_none());
+    let tr = &r.trace;
+    let bits = |t: f64| {
+        let i = tr.t.iter().position(|&x| x >= t).unwrap();
+        tr.status[i] as u32
+    };
+    assert!(bits(1.05) & status::FAULT != 0);
+    assert!(bits(1.3) & status::FAULT != 0, "the press at 1.1 s must have been refused");
+    assert!(bits(1.6) & status::FAULT == 0 && bits(1.6) & status::RAMPING != 0, "running and ramping after 1.5 s");
+    assert!(bits(2.1) & (status::FAULTS | status::RAMPING) == 0, "ramp over after 0.5 s");
+    // Tracking is back: F_a follows rho F_h over the last 0.5 s.
+    let (mut e2, mut r2) = (0.0, 0.0);
+    for i in 0..tr.len() {
+        if tr.t[i] >= 2.5 {
+            let e = tr.f_a[i] - tr.rho_f_h[i];
+            e2 += e * e;
+            r2 += tr.rho_f_h[i] * tr.rho_f_h[i];
+        }
+    }
+    let ratio = (e2 / r2).sqrt();
+    assert!(ratio < 0.2, "force tracking after re-enable {ratio}");
+    // What the ρ ramp does on a vertical axis: with rho_start = 0 the
+    // operator first carries the whole weight, so the tool sinks towards
+    // the hand until the amplification is back (docs/scenarios.md).
+    let i = tr.t.iter().position(|&x| x >= 1.5).unwrap();
+    let j = tr.t.iter().position(|&x| x >= 2.0).unwrap();
+    let sink = tr.x_p[i] - tr.x_p[i..j].iter().cloned().fold(f64::INFINITY, f64::min);
+    println!("re-enable: tool sank {:.1} mm during the rho ramp; force tracking afterwards {ratio:.3}", sink * 1e3);
+    assert!(sink < 0.1, "sank {sink} m");
+}
+
+#[test]
+fn fault_tables_are_validated_with_key_paths() {
+    let text = CASES[0].1;
+    let e = Scenario::from_toml(&text.replace("channel = \"f_a\"", "channel = \"f_z\""), "f.toml").unwrap_err();
+    assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
+    let e = Scenario::from_toml(&text.replace("start = 1.0                # s", "start = -1.0"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "sensors.fault[0].start", "{e}");
+    let e = Scenario::from_toml(&text.replace("deadline_tolerance = 0.25", "deadline_tolerance = 3.0"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor.deadline_tolerance", "{e}");
+    let e = Scenario::from_toml(&text.replace("f_a_range = [-4000.0, 4000.0]", "f_a_range = [4000.0, -4000.0]"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor.f_a_range", "{e}");
+    let e = Scenario::from_toml(&text.replace("u_safe = 0.0", "u_save = 0.0"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor.u_save", "{e}");
+    let late = CASES[3].1;
+    let e = Scenario::from_toml(&late.replace("kind = \"late\"", "kind = \"late\"\nchannel = \"x_p\""), "f.toml").unwrap_err();
+    assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
+}
+
