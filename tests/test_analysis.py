@@ -367,3 +367,47 @@ def test_stability_map_shape():
     m = st.stability_map(sc, "controller.m_v", [1.0, 5.0], "controller.rate_hz", [1000.0, 5000.0])
     assert m["min_damping"].shape == (2, 2)
     assert m["min_damping"][0, 0] < 0 < m["min_damping"][1, 1]
+
+
+# ------------------------------------------------------------------ design
+def test_design_recommendation_is_stable_and_next_smaller_is_not():
+    # Reference rig (100 Hz spool) at 1 kHz, margin ζ ≥ 0 (plain stability,
+    # so that "next smaller fails the margin" means "predicted unstable"):
+    # the recommendation must be stable in the simulated probe, and the
+    # next-smaller candidate, with its own best gains, unstable there too.
+    from fluidamp.analysis.design import design
+
+    sc = load("hydraulic_free_load")
+    res = design(sc, 1000.0, margin=0.0, candidates=(0.5, 0.7, 1.0, 1.5, 2.0))
+    assert res.recommended is not None and res.recommended.m_v == 1.0
+    assert res.next_smaller.m_v == 0.7 and not res.next_smaller.meets
+    assert res.checks["recommended_probe"]["stable"]
+    assert not res.checks["next_smaller_probe"]["stable"]
+    run = res.checks["run"]
+    assert run["diverged_at_s"] is None and run["passive"] and run["force_tracking_rms_ratio"] < 0.07
+
+
+def test_design_ideal_spool_has_no_lower_bound_on_m_v():
+    # Why the "next smaller is unstable" half cannot hold for an ideal spool:
+    # the implicit update is stable for any m_v (its K T_s² term dominates
+    # the denominator), so the smallest candidate already meets the margin.
+    from fluidamp.analysis.design import design
+
+    sc = load("hydraulic_free_load_ideal_valve")
+    res = design(sc, 1000.0, candidates=(0.01, 0.05), check=False)
+    assert res.recommended.m_v == 0.01 and res.next_smaller is None
+    assert st.predicted(sc, {"controller.m_v": 1e-4})["stable"]
+
+
+def test_design_cli_writes_a_loadable_scenario(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "rig_5k.toml"
+    r = subprocess.run([sys.executable, "-m", "fluidamp.cli", "design", str(SC / "hydraulic_free_load.toml"), "--rate", "5000",
+                        "--margin", "0.02", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "recommended: m_v = 0.7 kg" in r.stdout and "next-smaller m_v = 0.5 kg" in r.stdout
+    sc = fluidamp.load_scenario(out)
+    assert sc.data["controller"]["rate_hz"] == 5000.0 and sc.data["controller"]["m_v"] == 0.7
+    assert st.predicted(sc)["min_damping"] >= 0.02

@@ -1,5 +1,6 @@
 """Command line: ``fluidamp run SCENARIO.toml --out DIR``, ``fluidamp reproduce --out DIR``,
-``fluidamp sweep SPEC.toml --out DIR`` and ``fluidamp study NAME --out DIR``."""
+``fluidamp sweep SPEC.toml --out DIR``, ``fluidamp study NAME --out DIR`` and
+``fluidamp design RIG.toml --rate HZ [--out FILE]``."""
 
 from __future__ import annotations
 
@@ -120,6 +121,38 @@ def _sweep(spec: Path, out: Path, workers, scheduler, plots: bool) -> None:
         s = res.study
         typer.echo(f"max stable loop delay at {s['nominal']}: {s['max_stable_delay_s']}; delay_margin_ratio = {s['delay_margin_ratio']} ({s['delay_margin_note']})")
     if i["failed"]:
+        raise typer.Exit(1)
+
+
+@app.command()
+def design(
+    rig: Path = typer.Argument(..., help="rig scenario TOML file (its gains are the starting point)"),
+    rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz]; 1/rate must be a whole number of plant steps"),
+    out: Path = typer.Option(None, "--out", help="scenario file to write (default: <rig>_design_<rate>hz.toml beside the rig)"),
+    margin: float = typer.Option(0.05, "--margin", help="least damping ratio every mode of the sampled loop must have, in every load case"),
+    set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE before designing (repeatable)"),
+):
+    """Smallest m_v (and shape gains) meeting a stability margin at RATE; writes a scenario and checks it in simulation."""
+    from fluidamp.analysis.design import design as run_design
+    from fluidamp.analysis.design import report, write_scenario
+
+    try:
+        sc = fluidamp.load_scenario(rig)
+        if set_:
+            sc = sc.with_overrides(_parse_sets(set_))
+        res = run_design(sc, rate, margin=margin)
+    except (fluidamp.ScenarioError, FileNotFoundError, ValueError) as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2)
+    typer.echo(report(res))
+    if res.recommended is None:
+        raise typer.Exit(1)
+    path = out if out is not None else rig.with_name(f"{rig.stem}_design_{rate:g}hz.toml")
+    write_scenario(res, path, str(rig))
+    typer.echo(f"-> {path}")
+    probe = res.checks.get("recommended_probe")
+    if probe is not None and not probe["stable"]:
+        typer.echo("warning: the recommendation is not stable in the simulated probe (see docs/analysis.md)", err=True)
         raise typer.Exit(1)
 
 
