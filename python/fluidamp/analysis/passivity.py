@@ -232,10 +232,12 @@ def plot_admittance(items, path=None, title: str = ""):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
-    for label, v in items:
-        ax[0].semilogx(v.freqs, v.y.real, lw=1.2, label=f"{label}: min Re Y = {v.min_re:.3g} at {v.f_min_re:.3g} Hz")
-        ax[1].semilogx(v.freqs, np.degrees(np.angle(v.y)), lw=1.0, label=label)
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7.5), sharex=True, constrained_layout=True)
+    styles = ["-", "--", ":"]
+    for i, (label, v) in enumerate(items):
+        kw = dict(color=f"C{i // 3}", ls=styles[i % 3]) if len(items) % 3 == 0 else {}
+        ax[0].semilogx(v.freqs, v.y.real, lw=1.2, label=f"{label}: min Re Y = {v.min_re:.3g} at {v.f_min_re:.3g} Hz", **kw)
+        ax[1].semilogx(v.freqs, np.degrees(np.angle(v.y)), lw=1.0, **kw)
     scale = max(float(np.max(np.abs(v.y))) for _, v in items)
     ax[0].set_yscale("symlog", linthresh=scale * 1e-4)
     ax[0].axhline(0, color="k", lw=0.6)

@@ -201,21 +201,24 @@ def plot_stability_map(maps, path=None, title: str = "", points=None):
         maps = [maps]
     fig, axes = plt.subplots(1, len(maps), figsize=(5.2 * len(maps), 4.3), constrained_layout=True, squeeze=False)
     for k, (ax, m) in enumerate(zip(axes[0], maps)):
-        z = np.clip(m["min_damping"], -0.2, 0.6)
-        pc = ax.pcolormesh(m["x"], m["y"], z, shading="nearest", cmap="RdYlGn", norm=TwoSlopeNorm(0.0, -0.2, 0.6))
+        z = np.clip(m["min_damping"], -0.1, 0.2)
+        pc = ax.pcolormesh(m["x"], m["y"], z, shading="nearest", cmap="RdYlGn", norm=TwoSlopeNorm(0.0, -0.1, 0.2))
         ax.contour(m["x"], m["y"], m["min_damping"], levels=[0.0], colors="k", linewidths=1.4)
         ax.contour(m["x"], m["y"], m["min_damping"], levels=[0.05], colors="k", linewidths=0.8, linestyles="--")
         ax.set_xscale("log")
         if m["y_key"].endswith("rate_hz") or m["y_key"].endswith("k_f") or m["y_key"].endswith(".b"):
             ax.set_yscale("log")
+        if m["y_key"].endswith("rate_hz"):
+            ax.set_yticks(m["y"], [f"{v / 1000:.3g}k" for v in m["y"]])
+            ax.minorticks_off()
         ax.set_xlabel(m["x_key"])
         ax.set_ylabel(m["y_key"])
         ax.set_title(m.get("title", ""), fontsize=9)
         if points and k < len(points):
             for x, y, mk, lab in points[k]:
-                ax.plot(x, y, mk, ms=7, label=lab)
+                ax.plot(x, y, mk, ms=8, mec="k", label=lab)
             ax.legend(fontsize=7, loc="best")
-        fig.colorbar(pc, ax=ax, label="least damping ratio ζ of the sampled loop (−: unstable)")
+        fig.colorbar(pc, ax=ax, label="least damping ratio ζ (< 0: unstable)")
     if title:
         fig.suptitle(title, fontsize=10)
     if path is not None:
