@@ -8,7 +8,8 @@ file's gains meets the margin:
 
     every mode of the sampled, linearised loop has damping ratio ζ ≥ ζ_min
     (s = ln z / T_s) in every load case of the rig (free, with its payloads,
-    in contact with its walls).
+    in contact with its walls), with the controller's valve gain and with
+    the truth valve's direction-averaged gain at the rig's initial pressures.
 
 Among the gain sets that meet it, the one with the largest least damping is
 recommended. The recommendation is then written as a scenario file and
@@ -83,6 +84,14 @@ class DesignResult:
         return {"controller.rate_hz": self.rate_hz, "controller.m_v": self.recommended.m_v, **self.recommended.gains}
 
 
+def valve_gains(data: dict) -> tuple:
+    """The truth valve's gain differs from the controller's γ_q by a few
+    per cent, by flow direction and chamber pressures (docs/analysis.md §1):
+    a truth-plant design must meet the margin with the model gain and with
+    the direction-averaged gain at the rig's initial pressures."""
+    return ("model", "mean") if data["plant"]["kind"] == "hydraulic" else ("model",)
+
+
 def _distance(data: dict, g: dict) -> float:
     """How far a gain set is from the file's: sum of |log factor| (the
     file's gains are tuned for tracking; keep them where the margin allows)."""
@@ -101,7 +110,7 @@ def best_gains(scenario, rate_hz: float, m_v: float, margin: float) -> Candidate
     meeting, best = [], None
     for g in gain_candidates(scenario.data, rate_hz):
         ov = {"controller.rate_hz": float(rate_hz), "controller.m_v": float(m_v), **g}
-        r = st.predicted(scenario, ov)
+        r = st.predicted(scenario, ov, valve_gains=valve_gains(scenario.data))
         c = Candidate(m_v, g, r["min_damping"], r["min_damping"] >= margin and r["stable"])
         if c.meets:
             meeting.append(c)
@@ -138,7 +147,11 @@ def check_in_simulation(scenario, res: DesignResult) -> dict:
     candidate, and the full scenario run of the recommendation."""
     import fluidamp
 
+    from fluidamp.analysis import passivity as pv
+
     out = {"recommended_probe": st.simulated(res.scenario)}
+    lm = pv.port_model(res.scenario)
+    out["human_port"] = pv.continuous_force_admittance(lm, "human", pv.frequency_grid(lm.ts, f_lo=0.1, n=600))
     if res.next_smaller is not None:
         ns = scenario.with_overrides({"controller.rate_hz": res.rate_hz, "controller.m_v": res.next_smaller.m_v,
                                       **res.next_smaller.gains})
@@ -191,6 +204,9 @@ def report(res: DesignResult) -> str:
                 f"{k} {'stable' if v.stable else 'not stable'} ({v.growth_rate:+.2f} /s)" for k, v in q["cases"].items()) + f" -> {verdict}")
         else:
             lines.append("next-smaller m_v: none, the smallest candidate already meets the margin")
+        hp = ch["human_port"]
+        lines.append(f"human port (not part of the margin): min Re Y_h = {hp.min_re:.3g} m/(N s) at {hp.f_min_re:.3g} Hz, "
+                     + ("positive real" if hp.passive else "not positive real: the operator can draw energy there (docs/analysis.md §2)"))
         run = ch["run"]
         lines.append(f"full scenario run: force error {run['force_tracking_rms_ratio']:.4f}, passive {run['passive']}, "
                      f"min ∫P_total {run['supply_energy_min_j']:.3g} J, valve saturated {run['valve_saturation_fraction']:.3f}"

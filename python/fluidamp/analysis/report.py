@@ -4,7 +4,8 @@
 
 prints the markdown tables (smallest stable m_v per rate, predicted and
 simulated; passivity verdicts against the ledger over scenarios/*.toml)
-and writes the figures. Takes about a minute.
+the `fluidamp design` table for the reference rig, and writes the figures.
+Takes about a minute.
 """
 
 from __future__ import annotations
@@ -116,6 +117,34 @@ def passivity_table(fig_dir: Path | None = None) -> str:
     return "\n".join(out)
 
 
+def design_table(name: str = "hydraulic_free_load", margins=(0.05, 0.02, 0.0)) -> str:
+    """`fluidamp design` on a rig at every rate and margin, with its checks."""
+    from fluidamp.analysis.design import design
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / f"{name}.toml")
+    out = ["| margin | rate | recommended | least ζ | probe | next-smaller candidate | full run: force error, ledger |",
+           "|---|---|---|---|---|---|---|"]
+    for margin in margins:
+        for rate in RATES:
+            r = design(sc, rate, margin=margin)
+            if r.recommended is None:
+                best = max(r.searched, key=lambda c: c.min_damping)
+                out.append(f"| {margin:g} | {rate / 1000:g} kHz | none meets it (best {best.min_damping:.3f}, at {best.m_v:g} kg) | | | | |")
+                continue
+            c, ch, ns = r.recommended, r.checks, r.next_smaller
+            g = ", ".join(f"{k.split('.')[-1]} {v:g}" for k, v in c.gains.items())
+            if ns is not None:
+                q = ch["next_smaller_probe"]["stable"]
+                nst = f"{ns.m_v:g} kg: ζ {ns.min_damping:+.3f}, {'stable' if q else 'unstable'}"
+            else:
+                nst = "none (smallest candidate)"
+            run = ch["run"]
+            out.append(f"| {margin:g} | {rate / 1000:g} kHz | {c.m_v:g} kg ({g}) | {c.min_damping:.4f} | "
+                       f"{'stable' if ch['recommended_probe']['stable'] else 'unstable'} | {nst} | "
+                       f"{run['force_tracking_rms_ratio']:.3f}, {'passive' if run['passive'] else 'not passive'} |")
+    return "\n".join(out)
+
+
 def figures(fig_dir: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -149,6 +178,8 @@ def main():
     print(m_v_table())
     print("\n## passivity\n")
     print(passivity_table(a.out))
+    print("\n## fluidamp design, reference rig\n")
+    print(design_table())
     figures(a.out)
     print(f"\n({time.time() - t:.0f} s; figures in {a.out})")
 

@@ -45,15 +45,19 @@ def with_overrides(scenario, overrides: dict | None):
     return scenario.with_overrides(overrides)
 
 
-def predicted(scenario, overrides: dict | None = None, cases: list[dict] | None = None) -> dict:
-    """Worst case over the load cases of the linearised loop's margins:
-    max spectral radius, min damping ratio, and per-case results."""
+def predicted(scenario, overrides: dict | None = None, cases: list[dict] | None = None,
+              valve_gains: tuple = ("model",)) -> dict:
+    """Worst case over the load cases (and over ``valve_gains``, see
+    :func:`fluidamp.analysis.linear.plant_model`) of the linearised loop's
+    margins: max spectral radius, min damping ratio, and per-case results."""
     sc = with_overrides(scenario, overrides)
     cases = load_cases(sc) if cases is None else cases
     per = {}
     for c in cases:
         kw = {k: v for k, v in c.items() if k != "label"}
-        per[c["label"]] = linearise(sc, **kw).margins()
+        for vg in valve_gains:
+            label = c["label"] if len(valve_gains) == 1 else f"{c['label']}, valve gain {vg}"
+            per[label] = linearise(sc, valve_gain=vg, **kw).margins()
     return {
         "stable": all(m["stable"] for m in per.values()),
         "spectral_radius": max(m["spectral_radius"] for m in per.values()),
