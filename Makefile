@@ -72,3 +72,14 @@ fuzz:
 bench: bench-controller
 bench-controller:
 	FLUIDAMP_BENCH_JSON=$(abspath results/bench.json) cargo bench -q -p fluidamp-core --bench controller_update
+
+# --- simulator benchmark (crates/fluidamp-sim/benches/sim_speed.rs) ---------
+# Open-loop plant ns/step, time to Hopsan's accuracy, real-time factor of
+# every scenarios/*.toml, and the same plant in numpy run side by side;
+# merged into results/bench.json (bench/sim_bench.py keeps others' keys).
+# `make bench-sim SIM_STUDY=results/numerics_study.json` adds the error-versus-
+# cost table of docs/numerics.md.
+.PHONY: bench-sim
+bench: bench-sim
+bench-sim: venv
+	$(PY) bench/sim_bench.py --out results/bench.json $(if $(SIM_STUDY),--study $(SIM_STUDY))
