@@ -83,3 +83,16 @@ bench-controller:
 bench: bench-sim
 bench-sim: venv
 	$(PY) bench/sim_bench.py --out results/bench.json $(if $(SIM_STUDY),--study $(SIM_STUDY))
+
+# --- sweeps (python/fluidamp/sweep.py, docs/sweeps.md) ----------------------
+# Throughput of 10 000 two-second runs on a 2-worker local Dask cluster and
+# the 1 -> 2 worker speed-up, merged into results/bench.json
+# (sweep_runs_per_s_2_workers, sweep_speedup_1_to_2_workers, ...).
+# `make study-robustness` runs the shipped delay study into results/robustness.
+.PHONY: bench-sweep study-robustness
+bench: bench-sweep
+bench-sweep: build
+	$(PY) bench/sweep_bench.py --json results/bench.json
+
+study-robustness: build
+	$(VENV)/bin/fluidamp study robustness --out results/robustness

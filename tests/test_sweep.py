@@ -39,8 +39,8 @@ def test_decaying_oscillation_is_stable():
 
 
 def test_oscillation_decaying_but_still_large_is_stable():
-    # still above the threshold at the end, but clearly decaying (rule 6)
-    r = classify(T, osc(2000.0, -1.5), rho_f_h=np.full_like(T, 300.0))
+    # above the threshold, but clearly decaying (rule 6)
+    r = classify(T, osc(1500.0, -1.5), rho_f_h=np.full_like(T, 300.0))
     assert r["osc_amplitude_n"] > r["osc_threshold_n"]
     assert r["stability"] == STABLE
 
@@ -52,7 +52,7 @@ def test_growing_oscillation_is_unstable():
 
 
 def test_limit_cycle_is_sustained_oscillation():
-    # constant 100 N at the hydraulic mode: above A* = max(20, 0.1·150), no growth
+    # constant 100 N at the hydraulic mode: above A* = max(50, 0.1·150), no growth
     r = classify(T, SLOW + osc(100.0), rho_f_h=np.full_like(T, 150.0))
     assert r["stability"] == OSCILLATING
     assert abs(r["envelope_growth_per_s"]) < 0.1

@@ -81,11 +81,13 @@ class Rules:
     Its slow part (the operator's motion, payload steps) is removed by a
     centred moving average of ``detrend_s``; what remains, ``o(t)``, is the
     oscillation an instability shows up as (the ≈ 96 Hz hydraulic mode, the
-    shape mode, contact bouncing). Over the last ``tail_s`` seconds, split
-    into windows of ``window_s``, ``A_k`` = rms of ``o`` in window k, and
+    shape mode, contact bouncing). Over the last ``tail_s`` seconds (for the
+    2 s sweep runs: everything after the 0.5 s start-up), split into
+    windows of ``window_s``, ``A_k`` = rms of ``o`` in window k, and
     ``g`` = least-squares slope of ``ln A_k`` against time [1/s].
 
-    With ``A`` = the last window's amplitude, the threshold
+    With ``A = max_k A_k`` (bursts count: a loop that goes unstable at
+    every motion reversal is not stable), the threshold
     ``A* = max(amplitude_floor_n, amplitude_rel · S)`` and the scale
     ``S = rms(ρF_h)`` over the tail:
 
@@ -104,9 +106,9 @@ class Rules:
     """
 
     detrend_s: float = 0.05
-    tail_s: float = 1.0
+    tail_s: float = 1.5
     window_s: float = 0.1
-    amplitude_floor_n: float = 20.0
+    amplitude_floor_n: float = 50.0
     amplitude_rel: float = 0.1
     growth_per_s: float = 1.0
     saturation_fraction: float = 0.2
@@ -161,7 +163,7 @@ def classify(
     -------
     dict
         ``stability`` (stable / oscillating / unstable), ``osc_amplitude_n``
-        (A), ``osc_threshold_n`` (A*), ``envelope_growth_per_s`` (g),
+        (A, the largest window's), ``osc_threshold_n`` (A*), ``envelope_growth_per_s`` (g),
         ``tail_saturation_fraction``, ``peak_error_n`` (max |e| in the tail).
 
     Examples
@@ -187,7 +189,7 @@ def classify(
     blocks = o[idx[idx.size - k * nw :]].reshape(k, nw)
     amp = np.sqrt(np.mean(blocks * blocks, axis=1))
     tc = t[idx[idx.size - k * nw :]].reshape(k, nw).mean(axis=1)
-    a = float(amp[-1])
+    a = float(amp.max())
     scale = float(np.sqrt(np.mean(np.asarray(rho_f_h, dtype=float)[tail] ** 2))) if rho_f_h is not None else 0.0
     thr = max(rules.amplitude_floor_n, rules.amplitude_rel * scale)
     g = float(np.polyfit(tc, np.log(np.maximum(amp, 1e-12)), 1)[0]) if k >= 3 else 0.0
@@ -229,6 +231,8 @@ class MapSpec:
     random_samples: int = 0
     random_seed: int = 0
     axes: tuple = ()
+    points: list = field(default_factory=list)
+    controller_overrides: dict = field(default_factory=dict)
     controllers: tuple = ()
 
 
@@ -248,7 +252,7 @@ class SweepSpec:
 
 
 _TOP_KEYS = {"name", "description", "defaults", "controllers", "map", "classify", "study", "chunk_size", "base", "overrides", "grid", "random", "axes"}
-_MAP_KEYS = {"name", "base", "overrides", "grid", "random", "axes", "controllers"}
+_MAP_KEYS = {"name", "base", "overrides", "grid", "random", "axes", "controllers", "points", "controller_overrides"}
 _DISTS = {"uniform", "loguniform", "choice", "integers"}
 
 
@@ -313,12 +317,18 @@ def load_spec(path: str | Path) -> SweepSpec:
             raise SweepSpecError(f"{where}.random.samples: must be > 0 when random keys are given")
         if not grid and not rnd:
             grid = {}
+        if not all(isinstance(p, dict) for p in m.get("points", [])):
+            raise SweepSpecError(f"{where}.points: must be a list of tables")
+        points = [_flatten(p) for p in m.get("points", [])]
+        cov = m.get("controller_overrides", {})
+        if not isinstance(cov, dict) or not all(isinstance(v, dict) for v in cov.values()):
+            raise SweepSpecError(f"{where}.controller_overrides: must be a table of tables, one per controller")
         ctrl = tuple(m.get("controllers", controllers.keys()))
-        for c in ctrl:
+        for c in list(ctrl) + list(cov):
             if c not in controllers:
                 raise SweepSpecError(f"{where}.controllers: unknown controller {c!r}; defined: {sorted(controllers)}")
         axes = tuple(m.get("axes", list(grid)[:2] or list(rnd)[:2]))
-        maps.append(MapSpec(name=m.get("name", f"map{i}"), base=base, overrides=_flatten(m.get("overrides", {})), grid=grid, random=rnd, random_samples=n_rand, random_seed=seed_rand, axes=axes, controllers=ctrl))
+        maps.append(MapSpec(name=m.get("name", f"map{i}"), base=base, overrides=_flatten(m.get("overrides", {})), grid=grid, random=rnd, random_samples=n_rand, random_seed=seed_rand, axes=axes, controllers=ctrl, points=points, controller_overrides=cov))
     names = [m.name for m in maps]
     if len(set(names)) != len(names):
         raise SweepSpecError(f"{src}: map names must be unique, got {names}")
@@ -352,14 +362,16 @@ def _draw(rng: np.random.Generator, d: Mapping) -> Any:
 
 
 def _points(m: MapSpec) -> list[dict]:
-    """The map's parameter sets: grid × random sample (either may be empty)."""
+    """The map's parameter sets: explicit points × grid × random sample
+    (any of them may be empty)."""
     keys = list(m.grid)
     grid = [dict(zip(keys, vals)) for vals in itertools.product(*(m.grid[k] for k in keys))] or [{}]
-    if not m.random:
-        return grid
-    rng = np.random.default_rng(m.random_seed)
-    rand = [{k: _draw(rng, d) for k, d in m.random.items()} for _ in range(m.random_samples)]
-    return [g | r for g in grid for r in rand]
+    explicit = m.points or [{}]
+    rand = [{}]
+    if m.random:
+        rng = np.random.default_rng(m.random_seed)
+        rand = [{k: _draw(rng, d) for k, d in m.random.items()} for _ in range(m.random_samples)]
+    return [p | g | r for p in explicit for g in grid for r in rand]
 
 
 def _controller_overrides(sc: Scenario, table: Mapping) -> Scenario:
@@ -398,6 +410,9 @@ def prepare(spec: SweepSpec) -> list[Group]:
                 sc = _controller_overrides(base, spec.controllers[c])
                 if m.overrides:
                     sc = sc.with_overrides(m.overrides)
+                if c in m.controller_overrides:
+                    # this map's own tuning of this controller (e.g. per rig)
+                    sc = _controller_overrides(sc, m.controller_overrides[c])
                 # every swept key must exist for this controller
                 if pts and pts[0]:
                     sc.with_overrides(pts[0])

@@ -328,12 +328,12 @@ impl Default for ForceTrackingSpec {
         Self {
             rate_hz: 1000.0,
             rho: 3.0,
-            k_p: 100.0,
-            k_i: 0.0,
-            velocity_gain: 1.0,
-            observer_bandwidth: 1000.0,
-            observer_force_weight: 0.3,
-            lead: 0.0,
+            k_p: 300.0,
+            k_i: 1.0e5,
+            velocity_gain: 0.95,
+            observer_bandwidth: 2000.0,
+            observer_force_weight: 1.0,
+            lead: 1.0e-3,
             lead_bandwidth: 0.0,
         }
     }
