@@ -261,8 +261,9 @@ pub struct SupervisedState<S> {
     enc_x: f64,
     enc_f_a: f64,
     enc_disp: f64,
-    /// Ideal-actuator speed the last command asked for [m/s].
-    xdot_i_cmd: f64,
+    /// `last` is the law's output for the command now applied (not a
+    /// latched fault's): the commanded ideal-actuator speed follows from it.
+    cmd_valid: bool,
     mismatch: u32,
 }
 
@@ -271,6 +272,10 @@ pub struct SupervisedState<S> {
 pub struct Supervised<C> {
     inner: C,
     p: SupervisorParams,
+    // At the nominal period: 1/T_s and the velocity filter's gain
+    // T_s/(τ + T_s), so that an on-time sample costs no division.
+    inv_ts: f64,
+    alpha_ts: f64,
 }
 
 #[inline]
@@ -282,7 +287,7 @@ impl<C: Reenable> Supervised<C> {
     /// Validates the supervisor parameters.
     pub fn new(inner: C, p: SupervisorParams) -> Result<Self, ParamError> {
         p.validate()?;
-        Ok(Self { inner, p })
+        Ok(Self { inner, p, inv_ts: 1.0 / p.ts, alpha_ts: p.ts / (p.velocity_tau + p.ts) })
     }
 
     pub fn inner(&self) -> &C {
@@ -321,7 +326,7 @@ impl<C: Reenable> Supervised<C> {
         st.enc_x = s.x_p;
         st.enc_f_a = s.f_a;
         st.enc_disp = 0.0;
-        st.xdot_i_cmd = 0.0;
+        st.cmd_valid = false;
         st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
         Ok(())
     }
@@ -345,44 +350,48 @@ impl<C: Reenable> Supervised<C> {
 
         let pressures = p.pressures || p.force_check.is_some();
         let supply = p.p_s_min.is_some();
-        // (channel, value, checked, range, sanity limit, max rate, stale slot)
-        let chans: [(u8, f64, bool, Range, f64, f64, usize); 6] = [
-            (X_P, s.x_p, true, p.x_p, SANE_X, p.max_rate_x_p, usize::MAX),
-            (F_A, s.f_a, true, p.f_a, SANE_F, p.max_rate_f_a, 0),
-            (F_H, s.f_h, true, p.f_h, SANE_F, p.max_rate_f_h, 1),
-            (P1, s.p1, pressures, p.pressure, SANE_P, p.max_rate_pressure, 2),
-            (P2, s.p2, pressures, p.pressure, SANE_P, p.max_rate_pressure, 3),
-            (P_S, s.p_s, supply, Range::ANY, SANE_P, f64::INFINITY, 4),
-        ];
-        let prev = [st.prev.x_p, st.prev.f_a, st.prev.f_h, st.prev.p1, st.prev.p2, st.prev.p_s];
+        // One channel: finite, in range, plausible rate, not stale.
+        // Written out per channel (no table to walk) to keep the update short.
+        let stale_n = p.stale_samples;
+        let prev_ok = st.prev_ok;
         let mut all_finite = true;
-        for (i, &(bit, y, on, range, sane, rate, slot)) in chans.iter().enumerate() {
-            if !on {
-                continue;
-            }
+        #[allow(clippy::too_many_arguments)]
+        #[inline(always)]
+        fn one(y: f64, y0: f64, range: Range, sane: f64, rate_h: f64, prev_ok: bool, stale: Option<(&mut u32, u32)>, bit: u8, v: &mut u32, ch: &mut u8) -> bool {
             if !y.is_finite() {
-                v |= status::NONFINITE_INPUT;
-                ch |= bit;
-                all_finite = false;
-                continue;
+                *v |= status::NONFINITE_INPUT;
+                *ch |= bit;
+                return false;
             }
             if !range.contains(y) || y.abs() > sane {
-                v |= status::OUT_OF_RANGE;
-                ch |= bit;
+                *v |= status::OUT_OF_RANGE;
+                *ch |= bit;
             }
-            let y0 = prev[i];
-            if st.prev_ok && y0.is_finite() && (y - y0).abs() > rate * h {
-                v |= status::RATE;
-                ch |= bit;
+            if prev_ok && y0.is_finite() && (y - y0).abs() > rate_h {
+                *v |= status::RATE;
+                *ch |= bit;
             }
-            if slot < N_STALE {
+            if let Some((count, n)) = stale {
                 // Bit-identical repeats: a live noisy channel never does this for long.
-                st.stale[slot] = if y.to_bits() == y0.to_bits() { st.stale[slot].saturating_add(1) } else { 0 };
-                if p.stale_samples > 0 && st.stale[slot] >= p.stale_samples {
-                    v |= status::STUCK;
-                    ch |= bit;
+                *count = if y.to_bits() == y0.to_bits() { count.saturating_add(1) } else { 0 };
+                if n > 0 && *count >= n {
+                    *v |= status::STUCK;
+                    *ch |= bit;
                 }
             }
+            true
+        }
+        let q = st.prev;
+        let [s_fa, s_fh, s_p1, s_p2, s_ps] = &mut st.stale;
+        all_finite &= one(s.x_p, q.x_p, p.x_p, SANE_X, p.max_rate_x_p * h, prev_ok, None, X_P, &mut v, &mut ch);
+        all_finite &= one(s.f_a, q.f_a, p.f_a, SANE_F, p.max_rate_f_a * h, prev_ok, Some((s_fa, stale_n)), F_A, &mut v, &mut ch);
+        all_finite &= one(s.f_h, q.f_h, p.f_h, SANE_F, p.max_rate_f_h * h, prev_ok, Some((s_fh, stale_n)), F_H, &mut v, &mut ch);
+        if pressures {
+            all_finite &= one(s.p1, q.p1, p.pressure, SANE_P, p.max_rate_pressure * h, prev_ok, Some((s_p1, stale_n)), P1, &mut v, &mut ch);
+            all_finite &= one(s.p2, q.p2, p.pressure, SANE_P, p.max_rate_pressure * h, prev_ok, Some((s_p2, stale_n)), P2, &mut v, &mut ch);
+        }
+        if supply {
+            all_finite &= one(s.p_s, q.p_s, Range::ANY, SANE_P, f64::INFINITY, prev_ok, Some((s_ps, stale_n)), P_S, &mut v, &mut ch);
         }
 
         if let Some(p_min) = p.p_s_min {
@@ -407,11 +416,14 @@ impl<C: Reenable> Supervised<C> {
         // the encoder last changed; the fluid spring must account for it.
         if s.x_p.is_finite() && s.f_a.is_finite() {
             if s.x_p.to_bits() == st.enc_x.to_bits() {
-                st.enc_disp += st.xdot_i_cmd * h;
+                // ẋ_I the last command implied: γ_q u = u1 + (γ_q/γ1) v_v (eq. 32).
+                let xd = if st.cmd_valid { st.last.u1 + st.last.v_v / st.last.gamma_ratio } else { 0.0 };
+                st.enc_disp += if xd.is_finite() { xd * h } else { 0.0 };
                 let k = st.last.stiffness;
                 if k.is_finite() && k > 0.0 {
-                    let r = st.enc_disp - (s.f_a - st.enc_f_a) / k;
-                    if r.abs() > p.stuck_displacement {
+                    // |∫ẋ_I dt − ΔF_a/K| > limit, times K (> 0): no division.
+                    let r = st.enc_disp * k - (s.f_a - st.enc_f_a);
+                    if r.abs() > p.stuck_displacement * k {
                         v |= status::STUCK;
                         ch |= X_P;
                     }
@@ -425,8 +437,8 @@ impl<C: Reenable> Supervised<C> {
 
         // Differenced-encoder velocity for a re-enable.
         if st.prev_ok && s.x_p.is_finite() {
-            let raw = (s.x_p - st.prev.x_p) / h;
-            let a = h / (p.velocity_tau + h);
+            let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
+            let raw = (s.x_p - st.prev.x_p) * inv_h;
             st.v_meas += a * (raw - st.v_meas);
         }
         if all_finite {
@@ -476,7 +488,7 @@ impl<C: Reenable> Controller for Supervised<C> {
             enc_x: s.x_p,
             enc_f_a: s.f_a,
             enc_disp: 0.0,
-            xdot_i_cmd: 0.0,
+            cmd_valid: false,
             mismatch: 0,
         }
     }
@@ -486,13 +498,13 @@ impl<C: Reenable> Controller for Supervised<C> {
         st.last_violations = viol;
         if st.cause != 0 {
             // Latched: the valve stays safe and the law is not run.
-            st.xdot_i_cmd = 0.0;
+            st.cmd_valid = false;
             return self.safe(st);
         }
         if viol != 0 {
             st.cause = viol;
             st.channels = ch;
-            st.xdot_i_cmd = 0.0;
+            st.cmd_valid = false;
             return self.safe(st);
         }
         // ρ scale of the re-enable ramp (1 once it is over).
@@ -507,13 +519,11 @@ impl<C: Reenable> Controller for Supervised<C> {
         if !(out.u.is_finite() && (-1.0..=1.0).contains(&out.u)) {
             st.cause = status::INVALID_OUTPUT;
             st.channels = 0;
-            st.xdot_i_cmd = 0.0;
+            st.cmd_valid = false;
             return self.safe(st);
         }
-        // ẋ_I the command implies: γ_q u = u1 + (γ_q/γ1) v_v (eq. 32).
-        let xd = out.u1 + out.v_v / out.gamma_ratio;
-        st.xdot_i_cmd = if xd.is_finite() { xd } else { 0.0 };
         st.last = out;
+        st.cmd_valid = true;
         if ramping {
             out.status |= status::RAMPING;
         }
