@@ -39,4 +39,18 @@ pub trait ActuatorModel {
     fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64;
     /// Stored energy of the fluid spring W = ½ K Δ² [J] (eq. 24, 28).
     fn storage(&self, s: &Sensed) -> f64;
+    /// Whether γ1/γ_q differs between u ≥ 0 and u < 0. Not for the
+    /// hydraulic spring (eq. 27: the ratio is 1 + ΔK'/(2K) either way); true
+    /// for the air spring, whose two directions move the two air masses in
+    /// different proportions (eq. 31). A controller then picks the ratio of
+    /// the direction it actually commands.
+    fn gamma_ratio_depends_on_sign(&self) -> bool {
+        false
+    }
+    /// Whether the measurements this model needs are usable (finite). The
+    /// hydraulic model needs only x_p and F_a; the pneumatic one the chamber
+    /// pressures too.
+    fn measurements_usable(&self, _s: &Sensed) -> bool {
+        true
+    }
 }

@@ -20,5 +20,6 @@ pub mod energy;
 pub mod error;
 pub mod estimator;
 pub mod hydraulic;
+pub mod pneumatic;
 
 pub use error::ParamError;

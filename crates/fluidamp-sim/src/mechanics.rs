@@ -67,6 +67,11 @@ pub struct Axis {
     /// Coulomb friction level [N] and its tanh smoothing velocity [m/s].
     pub coulomb: f64,
     pub coulomb_v: f64,
+    /// Stribeck term: breakaway force in excess of Coulomb at rest [N]
+    /// (0: none) and the velocity over which it decays [m/s]. Seal friction
+    /// of pneumatic cylinders has one; it only ever opposes motion.
+    pub stribeck: f64,
+    pub stribeck_v: f64,
     /// Stroke limits [m] and end-stop stiffness [N/m] / damping [N·s/m].
     pub x_min: f64,
     pub x_max: f64,
@@ -96,7 +101,14 @@ impl Axis {
     #[inline]
     pub fn env(&self, t_event: f64, x: f64, v: f64) -> EnvForces {
         let t = t_event;
-        let f_friction = -(self.viscous * v + self.coulomb * tanh_smooth(v / self.coulomb_v));
+        // Coulomb level, raised near rest by the Stribeck term
+        // F_s exp(−(v/v_s)²); the tanh keeps the sign change smooth.
+        let mut f_c = self.coulomb;
+        if self.stribeck != 0.0 {
+            let r = v / self.stribeck_v;
+            f_c += self.stribeck * libm::exp(-r * r);
+        }
+        let f_friction = -(self.viscous * v + f_c * tanh_smooth(v / self.coulomb_v));
         let mut f_wall = 0.0;
         for w in self.walls.iter().flatten() {
             f_wall += w.force(x, v);
@@ -133,7 +145,7 @@ mod tests {
 
     fn axis() -> Axis {
         Axis {
-            m_p: 20.0, gravity: 9.81, viscous: 50.0, coulomb: 0.0, coulomb_v: 1e-3,
+            m_p: 20.0, gravity: 9.81, viscous: 50.0, coulomb: 0.0, coulomb_v: 1e-3, stribeck: 0.0, stribeck_v: 0.01,
             x_min: -0.1, x_max: 0.1, stop_stiffness: 1e8, stop_damping: 1e4,
             walls: [None; MAX_WALLS], payloads: [None; MAX_PAYLOADS],
         }
@@ -153,6 +165,25 @@ mod tests {
         assert!((w.force(0.031, 0.0) + 1000.0).abs() < 1e-9);
         // Leaving fast: damping would pull, the contact releases instead.
         assert_eq!(w.force(0.0301, -1.0), 0.0);
+    }
+
+    #[test]
+    fn stribeck_raises_breakaway_and_always_opposes_motion() {
+        let mut ax = axis();
+        ax.viscous = 0.0;
+        ax.coulomb = 10.0;
+        let plain = ax.env(0.0, 0.0, 0.01).f_friction;
+        ax.stribeck = 5.0;
+        ax.stribeck_v = 0.02;
+        // Near rest (well above the tanh velocity) the force is Coulomb + most of the Stribeck excess.
+        let near_rest = ax.env(0.0, 0.0, 0.01).f_friction;
+        assert!(near_rest < plain - 3.0, "{near_rest} vs {plain}");
+        // Fast: back to Coulomb.
+        assert!((ax.env(0.0, 0.0, 0.5).f_friction + 10.0).abs() < 1e-6);
+        for i in -100..=100 {
+            let v = i as f64 * 1e-3;
+            assert!(ax.env(0.0, 0.0, v).f_friction * v <= 0.0);
+        }
     }
 
     #[test]

@@ -108,7 +108,9 @@ fn plant_derivs<P: ActuatorPlant>(rig: &Rig<P>, hd: &Drive, x: &State, held: &He
     d[0] = v_p;
     d[1] = a;
     rig.actuator.derivatives(x_p, v_p, &x[2..], held.u, &mut d[2..]);
-    StageRecord { v_p, f_a, f_h, f_env, f_friction: e.f_friction, sensed: Sensed::new(x_p, f_a, f_h) }
+    // The pneumatic model's gains need the chamber pressures (NaN for hydraulic plants).
+    let (p1, p2) = rig.actuator.pressures(x_p, &x[2..]);
+    StageRecord { v_p, f_a, f_h, f_env, f_friction: e.f_friction, sensed: Sensed { x_p, f_a, f_h, p1, p2, p_s: f64::NAN } }
 }
 
 /// What the ledger integrands need from one evaluation of the plant.

@@ -10,6 +10,7 @@ use crate::integrate::Integrator;
 use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
+pub use self::pneumatic::{PneumaticSpec, PneumaticValveSpec, ThermalSpec};
 use fluidamp_core::actuator::ActuatorModel;
 use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::runner::{Rig, RunConfig, RunResult};
@@ -18,6 +19,8 @@ use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, F
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
+
+mod pneumatic;
 
 /// A scenario error: the file, the key path and what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -75,6 +78,10 @@ pub enum PlantKind {
     Hydraulic,
     /// The controller's own model, lossless (plant/ideal.rs).
     HydraulicIdeal,
+    /// Truth plant: air masses and temperatures, ISO 6358 5/3 valve, spool (plant/pneumatic.rs).
+    Pneumatic,
+    /// The controller's isothermal air-spring model, lossless (plant/pneumatic.rs).
+    PneumaticIdeal,
 }
 
 /// Plant: mechanics and actuator of one axis.
@@ -93,6 +100,8 @@ pub struct PlantSpec {
     pub valve: ValveSpec,
     pub friction: FrictionSpec,
     pub end_stops: EndStopSpec,
+    /// Cylinder, air and valve of the pneumatic plants (scenario/pneumatic.rs).
+    pub pneumatic: PneumaticSpec,
     /// Loss of supply pressure during the run (faults.rs); absent = none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub supply_drop: Option<SupplyDropSpec>,
@@ -110,6 +119,7 @@ impl Default for PlantSpec {
             valve: ValveSpec::default(),
             friction: FrictionSpec::default(),
             end_stops: EndStopSpec::default(),
+            pneumatic: PneumaticSpec::default(),
             supply_drop: None,
         }
     }
@@ -190,11 +200,15 @@ pub struct FrictionSpec {
     pub coulomb: f64,
     /// tanh smoothing velocity of the Coulomb term [m/s].
     pub coulomb_velocity: f64,
+    /// Stribeck breakaway force in excess of `coulomb` at rest [N] (0: none).
+    pub stribeck: f64,
+    /// Velocity over which the Stribeck excess decays [m/s].
+    pub stribeck_velocity: f64,
 }
 
 impl Default for FrictionSpec {
     fn default() -> Self {
-        Self { viscous: 50.0, coulomb: 20.0, coulomb_velocity: 1e-3 }
+        Self { viscous: 50.0, coulomb: 20.0, coulomb_velocity: 1e-3, stribeck: 0.0, stribeck_velocity: 0.01 }
     }
 }
 
@@ -530,7 +544,7 @@ impl Scenario {
         if p.cylinder.stroke / 2.0 >= p.cylinder.l10.min(p.cylinder.l20) {
             return v.err("plant.cylinder.stroke", "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
         }
-        if p.x0.abs() >= p.cylinder.stroke / 2.0 {
+        if p.x0.abs() >= p.stroke() / 2.0 {
             return v.err("plant.x0", "must lie inside the stroke");
         }
         v.pos("plant.fluid.beta", p.fluid.beta)?;
@@ -549,6 +563,9 @@ impl Scenario {
         v.nonneg("plant.friction.viscous", p.friction.viscous)?;
         v.nonneg("plant.friction.coulomb", p.friction.coulomb)?;
         v.pos("plant.friction.coulomb_velocity", p.friction.coulomb_velocity)?;
+        v.nonneg("plant.friction.stribeck", p.friction.stribeck)?;
+        v.pos("plant.friction.stribeck_velocity", p.friction.stribeck_velocity)?;
+        pneumatic::validate(p, &mut v)?;
         v.pos("plant.end_stops.stiffness", p.end_stops.stiffness)?;
         v.nonneg("plant.end_stops.damping", p.end_stops.damping)?;
         if self.payload.len() > MAX_PAYLOADS {
@@ -694,6 +711,14 @@ impl Scenario {
                 }
             }
             PlantKind::HydraulicIdeal => self.run_with(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
+            // F_a from the chamber pressures, as on the paper's rig (eq. 11).
+            PlantKind::Pneumatic => {
+                let sensors = Sensors { f_a_from_pressures: Some(self.pressure_force()), ..sensors };
+                self.run_with(Rig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model())
+            }
+            // The model's spring force is not eq. 11 of its pressures (eq. 19):
+            // here F_a is read from a load cell on the model's force.
+            PlantKind::PneumaticIdeal => self.run_with(Rig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
         }
     }
 
@@ -767,7 +792,7 @@ impl Scenario {
     /// The axis mechanics, the operator and the sensors: everything but the actuator.
     fn mechanics(&self) -> (Axis, Human, Sensors) {
         let p = &self.plant;
-        let half = p.cylinder.stroke / 2.0;
+        let half = p.stroke() / 2.0;
         let mut walls = [None; MAX_WALLS];
         for (slot, w) in walls.iter_mut().zip(&self.wall) {
             let side = if w.side == WallSide::Above { 1.0 } else { -1.0 };
@@ -783,6 +808,8 @@ impl Scenario {
             viscous: p.friction.viscous,
             coulomb: p.friction.coulomb,
             coulomb_v: p.friction.coulomb_velocity,
+            stribeck: p.friction.stribeck,
+            stribeck_v: p.friction.stribeck_velocity,
             x_min: -half,
             x_max: half,
             stop_stiffness: p.end_stops.stiffness,
@@ -814,7 +841,7 @@ impl Scenario {
             }
         };
         let ch = |c: &ChannelSpec| Channel { noise_std: c.noise_std, quantum: c.quantum };
-        let sensors = Sensors { x_p: ch(&self.sensors.x_p), f_a: ch(&self.sensors.f_a), f_h: ch(&self.sensors.f_h), pressure: ch(&self.sensors.pressure) };
+        let sensors = Sensors { x_p: ch(&self.sensors.x_p), f_a: ch(&self.sensors.f_a), f_h: ch(&self.sensors.f_h), pressure: ch(&self.sensors.pressure), f_a_from_pressures: None };
         (axis, human, sensors)
     }
 }

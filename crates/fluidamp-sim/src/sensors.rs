@@ -34,6 +34,20 @@ pub struct Sensors {
     pub f_a: Channel,
     pub f_h: Channel,
     pub pressure: Channel,
+    /// Where set, the actuator force is not read from a load cell but
+    /// computed from the two measured chamber pressures (eq. 11), as on the
+    /// paper's pneumatic rig; the `f_a` channel is then unused.
+    pub f_a_from_pressures: Option<PressureForce>,
+}
+
+/// F_a = p1 A1 − p2 A2 − p_atm (A1 − A2) from measured absolute pressures (eq. 11).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressureForce {
+    /// Cap and rod-side areas [m²].
+    pub a1: f64,
+    pub a2: f64,
+    /// Atmospheric pressure on the rod area [Pa abs].
+    pub p_atm: f64,
 }
 
 /// Sensors with their random stream.
@@ -52,14 +66,20 @@ impl SensorBank {
     /// Reads all channels from true values.
     pub fn read(&mut self, x_p: f64, f_a: f64, f_h: f64, p1: f64, p2: f64, p_s: f64) -> fluidamp_core::actuator::Sensed {
         let c = self.cfg;
-        fluidamp_core::actuator::Sensed {
+        let mut s = fluidamp_core::actuator::Sensed {
             x_p: c.x_p.read(x_p, &mut self.rng),
-            f_a: c.f_a.read(f_a, &mut self.rng),
+            // The load-cell channel draws no noise where F_a comes from the pressures.
+            f_a: if c.f_a_from_pressures.is_some() { f_a } else { c.f_a.read(f_a, &mut self.rng) },
             f_h: c.f_h.read(f_h, &mut self.rng),
             p1: c.pressure.read(p1, &mut self.rng),
             p2: c.pressure.read(p2, &mut self.rng),
             p_s: c.pressure.read(p_s, &mut self.rng),
+        };
+        if let Some(pf) = c.f_a_from_pressures {
+            // The pressure transducers' noise enters F_a amplified by the areas.
+            s.f_a = s.p1 * pf.a1 - s.p2 * pf.a2 - pf.p_atm * (pf.a1 - pf.a2);
         }
+        s
     }
 }
 
@@ -77,5 +97,13 @@ mod tests {
             assert_eq!(ra.f_a, rb.f_a);
             assert!((ra.x_p - 0.012346).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn force_from_pressures_is_eq11_of_the_measured_pressures() {
+        let pf = PressureForce { a1: 8e-4, a2: 7e-4, p_atm: 1e5 };
+        let cfg = Sensors { f_a: Channel { noise_std: 100.0, quantum: 0.0 }, f_a_from_pressures: Some(pf), ..Default::default() };
+        let s = SensorBank::new(cfg, 3).read(0.0, 999.0, 0.0, 4e5, 3e5, 6e5);
+        assert!((s.f_a - (4e5 * 8e-4 - 3e5 * 7e-4 - 1e5 * 1e-4)).abs() < 1e-9, "{}", s.f_a);
     }
 }

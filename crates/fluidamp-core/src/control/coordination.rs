@@ -203,7 +203,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
         let p = &self.p;
         let mut flags = status::OK;
-        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite()) {
+        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && p.actuator.measurements_usable(s)) {
             // Safe state: valve to u_safe, virtual state frozen.
             return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
         }
@@ -217,53 +217,74 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let v_hat = p.observer.update(&mut st.obs, s.x_p, s.f_h + s.f_a, ts);
         let f_d = p.rho * s.f_h;
         let k = p.actuator.stiffness(s).max(1.0);
-        // γ1/γ_q does not depend on sgn u (eq. 27): one value serves both.
         let gq_pos = p.actuator.gamma_q(true, s);
-        let ratio = p.actuator.gamma_1(true, s) / gq_pos;
-        let c_g = 1.0 / ratio; // ẋ_I = (γ_q/γ1) v_v + u1   (eq. 33)
+        let gq_neg = p.actuator.gamma_q(false, s);
 
         // Ideal-actuator speed as an affine function of the new v_v:
         //   ẋ_I = c_g v_v + λ(v̂ − v_v) − (k_f/K)(F_a − F_d + b(v̂ − v_v)) = c0 + c1 v_v
         let kk = p.k_f / k;
-        let c1 = c_g - p.lambda + kk * p.b;
         let c0 = p.lambda * v_hat - kk * (s.f_a - f_d + p.b * v_hat);
-
-        let mut v_v = match p.discretisation {
-            // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
-            Discretisation::Explicit => (p.m_v * st.v_v + ts * (f_d - s.f_a)) / (p.m_v + ts * p.c_v),
-            Discretisation::Implicit => {
-                // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + c1 v⁺ − v̂))
-                let tp = if p.horizon > 0.0 { p.horizon } else { ts };
-                (p.m_v * st.v_v + ts * (f_d - s.f_a) - k * ts * tp * (c0 - v_hat)) / (p.m_v + ts * p.c_v + k * ts * tp * c1)
-            }
-        };
-        // Anti-windup that cannot add energy: the virtual mass may not outrun
-        // the speed the valve can give at full opening; clipping |v_v| only
-        // ever removes virtual kinetic energy (an inelastic stop).
-        let gq_neg = p.actuator.gamma_q(false, s);
-        v_v = v_v.clamp(-gq_neg / c_g, gq_pos / c_g);
-
-        let xdot_i = c0 + c1 * v_v;
-        // Lead: d/dt ẋ_I,des from the virtual mass's own acceleration and
-        // the observer's plant acceleration (the force-loop term's rate is left out).
-        let a_v = (v_v - st.v_v) / ts;
+        let (v_v_old, lead_old) = (st.v_v, st.lead_acc);
         let a_p = st.obs.a_known + st.obs.bias;
-        let xddot_i = (c_g - p.lambda) * a_v + p.lambda * a_p;
-        st.lead_acc = if p.lead_bandwidth > 0.0 {
-            let a = 1.0 - libm::exp(-p.lead_bandwidth * ts);
-            st.lead_acc + a * (xddot_i - st.lead_acc)
-        } else {
-            xddot_i
+
+        // Everything that depends on γ1/γ_q: the virtual-mass update, the
+        // anti-windup, the ideal-actuator speed and its lead. Returns
+        // (c_g, v_v, lead acceleration, command before resonance damping).
+        let plan = |ratio: f64| {
+            let c_g = 1.0 / ratio; // ẋ_I = (γ_q/γ1) v_v + u1   (eq. 33)
+            let c1 = c_g - p.lambda + kk * p.b;
+            let mut v_v = match p.discretisation {
+                // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
+                Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * p.c_v),
+                Discretisation::Implicit => {
+                    // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + c1 v⁺ − v̂))
+                    let tp = if p.horizon > 0.0 { p.horizon } else { ts };
+                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - k * ts * tp * (c0 - v_hat)) / (p.m_v + ts * p.c_v + k * ts * tp * c1)
+                }
+            };
+            // Anti-windup that cannot add energy: the virtual mass may not outrun
+            // the speed the valve can give at full opening; clipping |v_v| only
+            // ever removes virtual kinetic energy (an inelastic stop).
+            v_v = v_v.clamp(-gq_neg / c_g, gq_pos / c_g);
+
+            let xdot_i = c0 + c1 * v_v;
+            // Lead: d/dt ẋ_I,des from the virtual mass's own acceleration and
+            // the observer's plant acceleration (the force-loop term's rate is left out).
+            let a_v = (v_v - v_v_old) / ts;
+            let xddot_i = (c_g - p.lambda) * a_v + p.lambda * a_p;
+            let lead_acc = if p.lead_bandwidth > 0.0 {
+                let a = 1.0 - libm::exp(-p.lead_bandwidth * ts);
+                lead_old + a * (xddot_i - lead_old)
+            } else {
+                xddot_i
+            };
+            (c_g, v_v, lead_acc, xdot_i + p.lead * lead_acc)
         };
-        let mut cmd = xdot_i + p.lead * st.lead_acc;
+        // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
+        // value serves both. The air spring's does (eq. 31); there the plan
+        // is redone with the u < 0 ratio when the command is negative, so
+        // that u = v_v/γ1 + u1/γ_q (eq. 32) holds with the γ's of the
+        // direction actually commanded.
+        let mut ratio = p.actuator.gamma_1(true, s) / gq_pos;
+        let (mut c_g, mut v_v, mut lead_acc, mut cmd) = plan(ratio);
+        let mut resonance = 0.0;
         if p.resonance_gain != 0.0 {
             let two_pi = 2.0 * core::f64::consts::PI;
             let a_lo = 1.0 - libm::exp(-two_pi * p.bp_lo_hz * ts);
             let a_hi = 1.0 - libm::exp(-two_pi * p.bp_hi_hz * ts);
             st.bp_low += a_lo * (s.f_a - st.bp_low);
             st.bp_out += a_hi * ((s.f_a - st.bp_low) - st.bp_out);
-            cmd += p.resonance_gain / k * st.bp_out;
+            resonance = p.resonance_gain / k * st.bp_out;
+            cmd += resonance;
         }
+        if p.actuator.gamma_ratio_depends_on_sign() && cmd < 0.0 {
+            ratio = p.actuator.gamma_1(false, s) / gq_neg;
+            (c_g, v_v, lead_acc, cmd) = plan(ratio);
+            if p.resonance_gain != 0.0 {
+                cmd += resonance;
+            }
+        }
+        st.lead_acc = lead_acc;
         let gq = if cmd >= 0.0 { gq_pos } else { gq_neg };
         let mut u = cmd / gq;
         if !(-1.0..=1.0).contains(&u) {

@@ -9,10 +9,12 @@
 
 pub mod hydraulic;
 pub mod ideal;
+pub mod pneumatic;
 pub mod valve;
 
 pub use hydraulic::HydraulicPlant;
 pub use ideal::IdealHydraulicPlant;
+pub use pneumatic::{IdealPneumaticPlant, PneumaticPlant};
 
 /// What an actuator reports to the sensors besides its force.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -40,4 +42,12 @@ pub trait ActuatorPlant {
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]);
     /// Hard limits applied after each step (e.g. cavitation floor).
     fn project(&self, _xa: &mut [f64]) {}
+    /// Chamber pressures [Pa] where the controller's actuator model needs
+    /// them to evaluate its gains (the pneumatic model recovers its air
+    /// masses from them); NaN for models that do not (the hydraulic one
+    /// works from F_a and x_p). Used by the ledger inside every step.
+    #[inline(always)]
+    fn pressures(&self, _x_p: f64, _xa: &[f64]) -> (f64, f64) {
+        (f64::NAN, f64::NAN)
+    }
 }
