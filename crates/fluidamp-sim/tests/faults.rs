@@ -189,6 +189,26 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
 }
 
 #[test]
+fn a_drifting_load_cell_is_caught_by_the_chamber_pressures() {
+    // Redundant force measurement: the load cell reads 500 N too much from
+    // t = 1 s; the pressures say otherwise, and after force_samples
+    // consecutive disagreements the valve closes.
+    use serde_json::json;
+    let sc = scenario(CASES[0].1, "load_cell_nan.toml");
+    let mut v: serde_json::Value = serde_json::from_str(&sc.to_json()).unwrap();
+    v["sensors"]["fault"][0]["kind"] = json!("offset");
+    v["sensors"]["fault"][0]["value"] = json!(500.0);
+    let sc = Scenario::from_json(&v.to_string(), "offset").unwrap();
+    let r = sc.run();
+    let a = after(&r, sc.plant.m_p);
+    let t_det = a.detected_at.expect("drift not detected");
+    assert!(a.cause & status::FORCE_MISMATCH != 0, "cause {:#x}", a.cause);
+    // force_samples = 3 updates at 1 kHz.
+    assert!(t_det - T_FAULT <= 3e-3 + 1e-9, "detected after {} s", t_det - T_FAULT);
+    assert!(a.v_end < 1e-3 && a.energy_to_operator <= energy_bound(&sc, &a));
+}
+
+#[test]
 fn fault_tables_are_validated_with_key_paths() {
     let text = CASES[0].1;
     let e = Scenario::from_toml(&text.replace("channel = \"f_a\"", "channel = \"f_z\""), "f.toml").unwrap_err();

@@ -729,6 +729,52 @@ mod tests {
         assert!((last_ratio - 1.0).abs() < 1e-12);
     }
 
+    /// A law that returns a NaN command once told to (a numerical failure).
+    #[derive(Clone, Copy)]
+    struct Broken;
+    impl Controller for Broken {
+        type State = u32;
+        fn init(&self, _: &Sensed) -> u32 {
+            0
+        }
+        fn update(&self, k: &mut u32, _: &Sensed, _: f64) -> Output {
+            *k += 1;
+            Output { u: if *k > 3 { f64::NAN } else { 0.1 }, gamma_ratio: 1.0, stiffness: 1e7, ..Output::default() }
+        }
+        fn rho(&self) -> f64 {
+            1.0
+        }
+        fn m_v(&self) -> f64 {
+            1.0
+        }
+        fn fluid_storage(&self, _: &Sensed) -> f64 {
+            0.0
+        }
+        fn gamma_1(&self, _: bool, _: &Sensed) -> f64 {
+            1.0
+        }
+    }
+    impl Reenable for Broken {
+        fn reset_to(&self, st: &mut u32, _: &Sensed, _: f64) {
+            *st = 0;
+        }
+        fn update_scaled(&self, st: &mut u32, s: &Sensed, dt: f64, _: f64) -> Output {
+            self.update(st, s, dt)
+        }
+    }
+
+    #[test]
+    fn an_invalid_command_from_the_law_latches_the_safe_one() {
+        let sup = Supervised::new(Broken, SupervisorParams::new(TS)).unwrap();
+        let mut st = sup.init(&healthy(0));
+        for k in 1..=3 {
+            assert_eq!(sup.update(&mut st, &healthy(k), TS).u, 0.1);
+        }
+        let o = sup.update(&mut st, &healthy(4), TS);
+        assert_eq!(o.u, 0.0);
+        assert_eq!(o.status, status::FAULT | status::INVALID_OUTPUT);
+    }
+
     #[test]
     fn bad_first_sample_starts_latched() {
         let sup = Supervised::new(law(), rig_params()).unwrap();
