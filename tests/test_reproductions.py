@@ -27,7 +27,7 @@ IDEAL_VALVE = ("hydraulic_free_load_ideal_valve", "hydraulic_wall_ideal_valve")
 
 
 def test_free_load_reference_rig_tracks_within_7_percent_and_is_passive(runs):
-    # Measured 0.066 and passive at 1 kHz with the 100 Hz spool (README); guards against regressions.
+    # Measured 0.065 and passive at 1 kHz with the 100 Hz spool (README); guards against regressions.
     s = runs["hydraulic_free_load"]
     assert s["force_tracking_rms_ratio"] < 0.07
     assert s["passive"]
@@ -44,13 +44,13 @@ def test_ideal_valve_reproductions_meet_targets(runs):
         assert s["coordination_rms_m"] < 1e-3, name
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.066 (free load), 2.2 (wall, contact limit cycle)")
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.065 (free load), 3.1 (wall, growing contact oscillation)")
 def test_force_tracking_target_reference_rig_1khz(runs):
     for name in REFERENCE_RIG:
         assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name
 
 
-@pytest.mark.xfail(strict=True, reason="wall scenario not passive with the 100 Hz spool: min ∫P_total = -31 J (growing contact oscillation)")
+@pytest.mark.xfail(strict=True, reason="wall scenario not passive with the 100 Hz spool: min ∫P_total = -24 J (growing contact oscillation)")
 def test_reference_rig_wall_passive(runs):
     assert runs["hydraulic_wall"]["passive"]
 
