@@ -48,11 +48,12 @@ nostd-check:
 # The C ABI from C: examples/c/ against the static library and the committed
 # header (whose drift from the sources `cargo test` checks).
 FFI_LIBS := -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc
+CARGO_OUT := $(or $(CARGO_TARGET_DIR),target)
 c-example:
 	cargo build --release -q -p fluidamp-ffi
 	cc -std=c11 -O2 -Wall -Wextra -Werror -pedantic -I crates/fluidamp-ffi/include \
-		examples/c/hydraulic_plant.c target/release/libfluidamp_ffi.a $(FFI_LIBS) -o target/c-example
-	./target/c-example
+		examples/c/hydraulic_plant.c $(CARGO_OUT)/release/libfluidamp_ffi.a $(FFI_LIBS) -o $(CARGO_OUT)/c-example
+	$(CARGO_OUT)/c-example
 
 # Regenerates crates/fluidamp-ffi/include/fluidamp.h with cbindgen.
 header:
