@@ -1,4 +1,4 @@
-"""The paper's hydraulic reproductions (Figs. 5 and 6) against the issue's targets.
+"""The paper's reproductions (Figs. 5 to 8) against the issues' targets.
 
 Targets not yet met are marked ``xfail(strict=True)`` with the measured
 figure: the test fails loudly the day a change meets the target, so the
@@ -19,11 +19,12 @@ def test_reproductions_run_to_the_end(runs):
     for name, s in runs.items():
         assert s["diverged_at_s"] is None, name
         assert s["sim_time_s"] == pytest.approx(10.0)
-    assert set(runs) == {*REFERENCE_RIG, *IDEAL_VALVE}
+    assert set(runs) == {*REFERENCE_RIG, *IDEAL_VALVE, *PNEUMATIC}
 
 
 REFERENCE_RIG = ("hydraulic_free_load", "hydraulic_wall")
 IDEAL_VALVE = ("hydraulic_free_load_ideal_valve", "hydraulic_wall_ideal_valve")
+PNEUMATIC = ("pneumatic_free_load", "pneumatic_hard_contacts")
 
 
 def test_free_load_reference_rig_tracks_within_7_percent_and_is_passive(runs):
@@ -62,3 +63,41 @@ def test_implicit_virtual_mass_is_what_makes_1khz_work(runs):
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         s = fluidamp.simulate(sc.with_overrides({"controller.discretisation": "explicit"}), allow_divergence=True).summary
         assert s["force_tracking_rms_ratio"] > 10 * runs[name]["force_tracking_rms_ratio"], name
+
+
+def test_pneumatic_reproductions_meet_targets(runs):
+    # Figs. 7 and 8 on the pneumatic truth plant (energy-equation chambers
+    # with wall heat transfer, 100 Hz spool, seal friction, F_a from the
+    # chamber pressures) with the paper's lambda = 0 law at 1 kHz, m_v = 1 kg.
+    # Targets: force error <= 0.10 in both, coordination <= 1 mm in free
+    # motion and <= 3.5 mm with hard contacts, passive in both. Measured
+    # 0.022 / 0.28 mm and 0.054 / 1.5 mm (README).
+    for name, coordination in (("pneumatic_free_load", 1e-3), ("pneumatic_hard_contacts", 3.5e-3)):
+        s = runs[name]
+        assert s["force_tracking_rms_ratio"] <= 0.10, name
+        assert s["coordination_rms_m"] <= coordination, name
+        assert s["passive"], name
+        assert s["valve_saturation_fraction"] == 0.0, name
+
+
+def test_pneumatic_contacts_are_made_and_held():
+    # Fig. 8 must really strike the obstacle several times (contact force
+    # > 50 N, six separate contacts), not just approach it.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "pneumatic_hard_contacts.toml")
+    tr = fluidamp.simulate(sc).trace
+    touching = (tr["f_wall"] > 1.0).to_numpy()
+    contacts = int((touching[1:] & ~touching[:-1]).sum())
+    assert contacts >= 6, contacts
+    assert tr["f_wall"].max() > 50.0
+
+
+def test_pneumatic_isothermal_assumption_costs_little(runs):
+    # The controller assumes isothermal air; with an isothermal truth plant
+    # the free-motion error is 0.021, with the default energy-equation plant
+    # 0.022 and with an isentropic one (n = 1.4) 0.023 (README). Guard the
+    # order of magnitude of the cost, not the digits.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "pneumatic_free_load.toml")
+    iso = fluidamp.simulate(sc.with_overrides({"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.0})).summary
+    adi = fluidamp.simulate(sc.with_overrides({"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.4})).summary
+    assert adi["passive"] and iso["passive"]
+    assert adi["force_tracking_rms_ratio"] <= 1.25 * iso["force_tracking_rms_ratio"]

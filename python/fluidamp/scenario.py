@@ -24,6 +24,8 @@ PAPER_SCENARIOS = (
     "hydraulic_wall",  # Fig. 6, reference rig (100 Hz spool), 1 kHz
     "hydraulic_free_load_ideal_valve",  # Fig. 5 where the valve is not the limit
     "hydraulic_wall_ideal_valve",  # Fig. 6 where the valve is not the limit
+    "pneumatic_free_load",  # Fig. 7, 32/12 mm cylinder, 5/3 valve (100 Hz spool), 1 kHz
+    "pneumatic_hard_contacts",  # Fig. 8, same rig, repeated contacts with a 1e6 N/m obstacle
 )
 
 

@@ -6,7 +6,7 @@
 //! the air masses m_i = p_i V_i/(R T), V1 = A1(L10 + x_p), V2 = A2(L20 − x_p),
 //! and from the masses alone the ideal actuator position x_I(m) and the
 //! spring stiffness K(m) (eq. 12, 16, 19): the masses play the part x_I
-//! plays in the hydraulic model ("substitute m for x_I", docs/theory.md §6).
+//! plays in the hydraulic model ("substitute m for x_I", docs/theory.md §7).
 //! The valve moves air, not volume: ṁ = γ_m(sgn u, p) u (the paper's γ_q,
 //! eq. 23), and the ideal actuator then moves at ẋ_I = (∂x_I/∂m)·ṁ = γ_I u
 //! (eq. 22). [`ActuatorModel::gamma_q`] returns γ_I, the speed gain, so the
