@@ -27,13 +27,32 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Median wall time [s] of `f` over `repeats` runs after one warm-up.
-fn time<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
+fn time<F: FnMut()>(repeats: usize, f: F) -> f64 {
+    time_both(repeats, f).0
+}
+
+/// This process's CPU time [s] (user + system, /proc/self/stat, clock
+/// ticks of 10 ms); NaN where unavailable. On a shared machine the wall
+/// time includes waiting for the core; CPU time does not.
+fn cpu_time() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return f64::NAN };
+    // fields after the parenthesised command name; utime and stime are 14 and 15
+    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else { return f64::NAN };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i - 3).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    (ticks(14) + ticks(15)) / 100.0
+}
+
+/// (median wall time, mean CPU time) [s] of `f` over `repeats` runs after one warm-up.
+fn time_both<F: FnMut()>(repeats: usize, mut f: F) -> (f64, f64) {
     f();
-    median((0..repeats).map(|_| {
+    let c0 = cpu_time();
+    let wall = median((0..repeats).map(|_| {
         let t0 = Instant::now();
         f();
         t0.elapsed().as_secs_f64()
-    }).collect())
+    }).collect());
+    (wall, (cpu_time() - c0) / repeats as f64)
 }
 
 /// Plain stepping loop of case A: no recording, the state is the result.
@@ -77,11 +96,12 @@ fn main() {
     // 1. ns per step at 1e-5 s, RK4, case A input, 2 s (200 000 steps, Hopsan's run).
     let h = 1e-5;
     let n = (DURATION / h).round() as usize;
-    let t = time(15, || {
+    let (t, t_cpu) = time_both(25, || {
         black_box(run_plain(black_box(&rig), Integrator::Rk4, h, n));
     });
     out.insert("sim_ns_per_step".into(), json!(t / n as f64 * 1e9));
-    out.insert("sim_ns_per_step_note".into(), json!("open-loop hydraulic plant (case A), RK4 at 1e-5 s, 200000 steps, median of 15; Hopsan: 25.5 ms / 200000 = 127.5 ns"));
+    out.insert("sim_ns_per_step_cpu".into(), json!(t_cpu / n as f64 * 1e9));
+    out.insert("sim_ns_per_step_note".into(), json!("open-loop hydraulic plant (case A), RK4 at 1e-5 s, 200000 steps, median of 25; Hopsan: 25.5 ms / 200000 = 127.5 ns"));
 
     // 2. Wall time to Hopsan's accuracy: the largest grid step at which RK4
     // is at least as close to the converged file as Hopsan at 1e-5 s.
@@ -120,14 +140,16 @@ fn main() {
         let text = std::fs::read_to_string(&p).unwrap();
         let sc = fluidamp_sim::Scenario::from_toml(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
         let mut sim_time = 0.0;
-        let wall = time(7, || {
+        let (wall, cpu) = time_both(15, || {
             let r = sc.run();
             sim_time = r.sim_time_s;
             black_box(&r);
         });
         rtf.insert(sc.name.clone(), json!({
             "realtime_factor": sim_time / wall,
+            "realtime_factor_cpu": sim_time / cpu,
             "wall_s": wall,
+            "cpu_s": cpu,
             "sim_s": sim_time,
             "step_s": sc.sim.step,
             "integrator": format!("{:?}", sc.sim.integrator).to_lowercase(),
