@@ -352,14 +352,12 @@ fn random_driver_long() {
 
 /// The bare law, without a supervisor, on inputs a rig can deliver.
 #[test]
-#[ignore = "the bare coordination law is not total yet (NaN command after a NaN first sample, clamp panic): the supervisor covers it"]
 fn bare_law_is_total() {
     drive(0xba4e, 2_000_000, true).unwrap();
 }
 
 /// Two inputs the bare law fails on, found by the fuzzer.
 #[test]
-#[ignore = "the bare coordination law is not total yet: see the cases below"]
 fn bare_law_known_failures() {
     let g = Gains { rho: 3.0, m_v: 2.0, b: 400.0, k_f: 100.0, lambda: 0.9, ts: 1e-3, lead: 1e-3, implicit: true };
     let c = law(&g);

@@ -187,13 +187,17 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     }
 
     /// State for a tool at rest at the first sample: x_v(0) = x_p(0), v_v = 0.
+    /// A non-finite reading is taken as 0 so that a bad first sample cannot
+    /// poison the state (the first finite sample then corrects the observer).
     fn init(&self, s: &Sensed) -> CoordinationState {
+        let fin = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let (x_p, f_a, f_h) = (fin(s.x_p), fin(s.f_a), fin(s.f_h));
         CoordinationState {
-            x_v: s.x_p,
+            x_v: x_p,
             v_v: 0.0,
-            obs: ObserverState::at_rest(&self.p.observer, s.x_p, s.f_h + s.f_a),
+            obs: ObserverState::at_rest(&self.p.observer, x_p, f_h + f_a),
             lead_acc: 0.0,
-            bp_low: s.f_a,
+            bp_low: f_a,
             bp_out: 0.0,
         }
     }
@@ -203,6 +207,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
         let p = &self.p;
         let mut flags = status::OK;
+        let entry = *st;
         if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && p.actuator.measurements_usable(s)) {
             // Safe state: valve to u_safe, virtual state frozen.
             return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
@@ -245,7 +250,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             // Anti-windup that cannot add energy: the virtual mass may not outrun
             // the speed the valve can give at full opening; clipping |v_v| only
             // ever removes virtual kinetic energy (an inelastic stop).
-            v_v = v_v.clamp(-gq_neg / c_g, gq_pos / c_g);
+            // (max/min rather than clamp: outside the model's range γ1/γ_q can
+            // turn negative and the bounds cross; this must not panic.)
+            v_v = v_v.max(-gq_neg / c_g).min(gq_pos / c_g);
 
             let xdot_i = c0 + c1 * v_v;
             // Lead: d/dt ẋ_I,des from the virtual mass's own acceleration and
@@ -284,9 +291,15 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
                 cmd += resonance;
             }
         }
-        st.lead_acc = lead_acc;
         let gq = if cmd >= 0.0 { gq_pos } else { gq_neg };
         let mut u = cmd / gq;
+        if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && st.obs.v.is_finite()) {
+            // Arithmetic left the model's range (a wild but finite sample):
+            // safe command, state as it was before this update.
+            *st = entry;
+            return Output { u: p.u_safe, status: status::INVALID_OUTPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
+        }
+        st.lead_acc = lead_acc;
         if !(-1.0..=1.0).contains(&u) {
             flags |= status::SATURATED;
             u = u.clamp(-1.0, 1.0);
