@@ -18,26 +18,43 @@ use crate::plant::ActuatorPlant;
 pub trait OpenLoopInput {
     /// (valve command u [-], external force on the mass f_ext [N, +x_p]).
     fn at(&self, t: f64, t_event: f64) -> (f64, f64);
+
+    /// The input at the stage times t, t + h/2, t + h of the step from `t`
+    /// (t_event = t + h/2). An input that can do this more cheaply than
+    /// three calls of [`OpenLoopInput::at`] (a sine: one evaluation and two
+    /// rotations) overrides it; the values must equal `at`'s to rounding.
+    #[inline(always)]
+    fn at_stages(&self, t: f64, h: f64) -> [(f64, f64); 3] {
+        let te = t + 0.5 * h;
+        [self.at(t, te), self.at(t + 0.5 * h, te), self.at(t + h, te)]
+    }
 }
 
 /// The right-hand side during one step (input branch fixed by `t_event`).
 struct StepRhs<'a, P, I> {
     rig: &'a OpenLoopRig<P>,
     input: &'a I,
-    t_event: f64,
+    t: f64,
+    h: f64,
     inv_m: f64,
-    /// The input at the last stage time: RK4's two midpoint stages share it.
-    memo: (f64, f64, f64),
+    /// The input at the stage times t, t + h/2, t + h.
+    stages: [(f64, f64); 3],
 }
 
 impl<P: ActuatorPlant, I: OpenLoopInput> Rhs for StepRhs<'_, P, I> {
     #[inline(always)]
     fn eval(&mut self, t: f64, x: &State, d: &mut State) {
-        if t != self.memo.0 {
-            let (u, f) = self.input.at(t, self.t_event);
-            self.memo = (t, u, f);
-        }
-        self.rig.derivatives_inv_m(x, self.memo.1, self.memo.2, self.inv_m, d)
+        // The integrators compute their stage times as t, t + 0.5 h, t + h.
+        let (u, f) = if t == self.t {
+            self.stages[0]
+        } else if t == self.t + 0.5 * self.h {
+            self.stages[1]
+        } else if t == self.t + self.h {
+            self.stages[2]
+        } else {
+            self.input.at(t, self.t + 0.5 * self.h)
+        };
+        self.rig.derivatives_inv_m(x, u, f, self.inv_m, d)
     }
 }
 
@@ -82,7 +99,7 @@ impl<P: ActuatorPlant> OpenLoopRig<P> {
     /// Advances `x` from `t` by one step `h` with `integrator`.
     #[inline(always)]
     pub fn step<I: OpenLoopInput>(&self, input: &I, stepper: &mut Stepper, t: f64, x: &mut State, h: f64) {
-        let rhs = StepRhs { rig: self, input, t_event: t + 0.5 * h, inv_m: 1.0 / self.m, memo: (f64::NAN, 0.0, 0.0) };
+        let rhs = StepRhs { rig: self, input, t, h, inv_m: 1.0 / self.m, stages: input.at_stages(t, h) };
         stepper.step_rhs(rhs, t, x, h, Self::N);
         self.actuator.project(&mut x[2..]);
     }

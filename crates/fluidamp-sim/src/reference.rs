@@ -75,7 +75,7 @@ impl ReferenceInput {
         } else if t_event < 0.6 {
             0.2
         } else {
-            0.3 * (2.0 * core::f64::consts::PI * 2.0 * (t - 0.6)).sin()
+            0.3 * libm::sin(2.0 * core::f64::consts::PI * 2.0 * (t - 0.6))
         }
     }
 }
@@ -85,5 +85,41 @@ impl OpenLoopInput for ReferenceInput {
     fn at(&self, t: f64, t_event: f64) -> (f64, f64) {
         let f = if t_event < 1.0 { 0.0 } else { -300.0 };
         (Self::u(t, t_event), f)
+    }
+
+    /// In the sine piece: one sincos at t, rotated by ω h/2 and ω h
+    /// (equal to `at` to rounding; `tests` below).
+    #[inline(always)]
+    fn at_stages(&self, t: f64, h: f64) -> [(f64, f64); 3] {
+        let te = t + 0.5 * h;
+        if te < 0.6 {
+            let s = self.at(t, te);
+            return [s, s, s];
+        }
+        let f = if te < 1.0 { 0.0 } else { -300.0 };
+        let w = 2.0 * core::f64::consts::PI * 2.0;
+        let (s0, c0) = libm::sincos(w * (t - 0.6));
+        let (sh, ch) = libm::sincos(0.5 * w * h);
+        let (s1, c1) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
+        [(0.3 * s0, f), (0.3 * (s0 * ch + c0 * sh), f), (0.3 * (s0 * c1 + c0 * s1), f)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stage_inputs_equal_direct_evaluation() {
+        for &h in &[1e-5, 1e-4, 5e-4] {
+            for &t in &[0.0, 0.0999, 0.1, 0.55, 0.6 - h, 0.6, 0.6 + h, 0.99, 1.0, 1.7, 2.0 - h] {
+                let st = ReferenceInput.at_stages(t, h);
+                let te = t + 0.5 * h;
+                for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
+                    let (u, f) = ReferenceInput.at(tt, te);
+                    assert!((st[i].0 - u).abs() < 1e-15 && st[i].1 == f, "t = {tt}, h = {h}: {:?} vs {:?}", st[i], (u, f));
+                }
+            }
+        }
     }
 }
