@@ -37,6 +37,16 @@ def load(name, **ov):
     return sc.with_overrides(ov) if ov else sc
 
 
+#: The blended reference-rig gains these stability and design tests were
+#: measured with (b = 2000 N s/m, k_f = 150 1/s), pinned so the tests check
+#: the analysis against known boundaries whatever the shipped file's tuning.
+PINNED = {"controller.b": 2000.0, "controller.k_f": 150.0}
+
+
+def load_pinned(**ov):
+    return load("hydraulic_free_load", **{**PINNED, **ov})
+
+
 # --------------------------------------------------------------- the law mirror
 @pytest.mark.parametrize(
     "name,ov",
@@ -342,7 +352,7 @@ def test_continuous_force_admittance_predicts_the_ledger():
 def test_reference_rig_boundary_at_1khz_predicted_and_simulated():
     # 100 Hz spool, blended law, 1 kHz: m_v = 3 kg unstable, 5 kg stable, in
     # the eigenvalues and in the small-signal simulated probe alike.
-    sc = load("hydraulic_free_load")
+    sc = load_pinned()
     for m_v, stable in ((3.0, False), (5.0, True)):
         ov = {"controller.m_v": m_v}
         assert st.predicted(sc, ov)["stable"] is stable
@@ -353,7 +363,7 @@ def test_predicted_decay_rate_matches_probe_where_well_damped():
     # Reference rig at 5 kHz with m_v = 5 kg: slowest mode decays at
     # ≈ 6–9 /s; the probe's envelope must decay at the predicted rate of
     # the slowest mode within 15 % (measured 2 % free, < 1 % with payload).
-    sc = load("hydraulic_free_load")
+    sc = load_pinned()
     ov = {"controller.rate_hz": 5000.0, "controller.m_v": 5.0}
     p, s = st.predicted(sc, ov), st.simulated(sc, ov)
     for case in ("free", "payload"):
@@ -363,7 +373,7 @@ def test_predicted_decay_rate_matches_probe_where_well_damped():
 
 
 def test_stability_map_shape():
-    sc = load("hydraulic_free_load")
+    sc = load_pinned()
     m = st.stability_map(sc, "controller.m_v", [1.0, 5.0], "controller.rate_hz", [1000.0, 5000.0])
     assert m["min_damping"].shape == (2, 2)
     assert m["min_damping"][0, 0] < 0 < m["min_damping"][1, 1]
@@ -377,7 +387,7 @@ def test_design_recommendation_is_stable_and_next_smaller_is_not():
     # next-smaller candidate, with its own best gains, unstable there too.
     from fluidamp.analysis.design import design
 
-    sc = load("hydraulic_free_load")
+    sc = load_pinned()
     res = design(sc, 1000.0, margin=0.0, candidates=(0.5, 0.7, 1.0, 1.5, 2.0))
     assert res.recommended is not None and res.recommended.m_v == 1.0
     assert res.next_smaller.m_v == 0.7 and not res.next_smaller.meets
@@ -403,8 +413,12 @@ def test_design_cli_writes_a_loadable_scenario(tmp_path):
     import subprocess
     import sys
 
+    import tomli_w
+
+    rig = tmp_path / "rig.toml"
+    rig.write_text(tomli_w.dumps(load_pinned().data))
     out = tmp_path / "rig_5k.toml"
-    r = subprocess.run([sys.executable, "-m", "fluidamp.cli", "design", str(SC / "hydraulic_free_load.toml"), "--rate", "5000",
+    r = subprocess.run([sys.executable, "-m", "fluidamp.cli", "design", str(rig), "--rate", "5000",
                         "--margin", "0.02", "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "recommended: m_v = 0.7 kg" in r.stdout and "next-smaller m_v = 0.5 kg" in r.stdout
