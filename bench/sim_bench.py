@@ -99,6 +99,8 @@ def main() -> int:
             "machine": f"{platform.machine()} {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f} (1 min) before the numpy run",
             "sim_ns_per_step": rust["sim_ns_per_step_note"],
             "sim_ns_per_step_cpu": rust["sim_ns_per_step_cpu"],
+            "sim_ns_per_step_rk2": rust["sim_ns_per_step_rk2"],
+            "sim_ns_per_step_error_vs_rumoca": rust["sim_ns_per_step_error_vs_rumoca"],
             "realtime_factor_cpu": {name: r["realtime_factor_cpu"] for name, r in rust["realtime_factor"].items()},
             "timing_note": "wall-clock medians (the figures above); *_cpu: this process's CPU time per run, the same runs, which excludes time spent waiting for a core on a shared machine",
             "hopsan_ns_per_step": HOPSAN_S_PER_2S / HOPSAN_STEPS * 1e9,

@@ -101,6 +101,19 @@ fn main() {
     });
     out.insert("sim_ns_per_step".into(), json!(t / n as f64 * 1e9));
     out.insert("sim_ns_per_step_cpu".into(), json!(t_cpu / n as f64 * 1e9));
+    // The same with Heun's method (two evaluations per step), and how close
+    // each is to the converged file at this step.
+    let t2 = time(25, || {
+        black_box(run_plain(black_box(&rig), Integrator::Rk2, h, n));
+    });
+    out.insert("sim_ns_per_step_rk2".into(), json!(t2 / n as f64 * 1e9));
+    {
+        let rumoca = RefData::load("rumoca", "A");
+        let mut buf = Vec::with_capacity(20001);
+        let e4 = run_and_compare(&rig, Integrator::Rk4, h, &rumoca, &mut buf);
+        let e2 = run_and_compare(&rig, Integrator::Rk2, h, &rumoca, &mut buf);
+        out.insert("sim_ns_per_step_error_vs_rumoca".into(), json!({ "rk4": e4.to_string(), "rk2": e2.to_string() }));
+    }
     out.insert("sim_ns_per_step_note".into(), json!("open-loop hydraulic plant (case A), RK4 at 1e-5 s, 200000 steps, median of 25; Hopsan: 25.5 ms / 200000 = 127.5 ns"));
 
     // 2. Wall time to Hopsan's accuracy: the largest grid step at which RK4
@@ -180,6 +193,7 @@ fn study_table() -> Value {
         let rumoca = RefData::load("rumoca", case.name());
         for (integ, steps) in [
             (Integrator::Rk4, &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 2.5e-4, 5e-4, 1e-3][..]),
+            (Integrator::Rk2, &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4][..]),
             (Integrator::Trapezoid, &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3][..]),
         ] {
             for &h in steps {

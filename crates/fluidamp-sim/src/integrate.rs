@@ -53,6 +53,29 @@ pub fn rk4_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) {
     }
 }
 
+/// One step of Heun's method (explicit trapezoid, second order, two
+/// evaluations at t and t + h) of `dx/dt = f(t, x)` over `h`, in place.
+#[inline]
+pub fn rk2<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
+    rk2_rhs(&mut f, t, x, h, n)
+}
+
+/// [`rk2`] for any [`Rhs`].
+#[inline(always)]
+pub fn rk2_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) {
+    let mut k1 = [0.0; NX];
+    let mut k2 = [0.0; NX];
+    let mut tmp = [0.0; NX];
+    f.eval(t, x, &mut k1);
+    for i in 0..n {
+        tmp[i] = x[i] + h * k1[i];
+    }
+    f.eval(t + h, &tmp, &mut k2);
+    for i in 0..n {
+        x[i] += 0.5 * h * (k1[i] + k2[i]);
+    }
+}
+
 /// Which fixed-step integrator advances the plant (docs/numerics.md
 /// compares them against converged reference solutions).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +84,10 @@ pub enum Integrator {
     /// fourth order, stable for |λh| ≲ 2.8 (the rig's 96 Hz fluid-spring
     /// mode has |λ| ≈ 600 1/s, so up to h ≈ 4 ms).
     Rk4,
+    /// Heun's method: two evaluations per step, second order, stable for
+    /// real |λh| < 2. Half the cost of RK4 for a 100× larger error at the
+    /// same step (docs/numerics.md).
+    Rk2,
     /// Implicit trapezoid (Crank-Nicolson), second order and A-stable, no
     /// numerical damping of the lightly damped fluid-spring mode. Solved by
     /// simplified Newton with a forward-difference Jacobian taken once per
@@ -94,6 +121,7 @@ impl Stepper {
     pub fn step_rhs<F: Rhs>(&mut self, mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
         match self.integrator {
             Integrator::Rk4 => rk4_rhs(&mut f, t, x, h, n),
+            Integrator::Rk2 => rk2_rhs(&mut f, t, x, h, n),
             Integrator::Trapezoid => self.newton_iters = trapezoid_rhs(&mut f, t, x, h, n),
         }
     }
@@ -229,6 +257,21 @@ mod tests {
         };
         let ratio = err(0.02) / err(0.01);
         assert!((14.0..18.0).contains(&ratio), "error ratio {ratio}, 16 expected for 4th order");
+    }
+
+    #[test]
+    fn rk2_is_second_order_on_harmonic_oscillator() {
+        let err = |h: f64| {
+            let mut x = [0.0; NX];
+            x[0] = 1.0;
+            let n = (1.0 / h).round() as usize;
+            for k in 0..n {
+                rk2(|_, x, d| { d[0] = x[1]; d[1] = -x[0]; }, k as f64 * h, &mut x, h, 2);
+            }
+            (x[0] - 1.0f64.cos()).abs()
+        };
+        let ratio = err(0.02) / err(0.01);
+        assert!((3.6..4.4).contains(&ratio), "error ratio {ratio}, 4 expected for 2nd order");
     }
 
     #[test]

@@ -469,7 +469,8 @@ pub struct SimSpec {
     /// Plant integration step h [s]; controller period and loop delay must
     /// be whole multiples of it.
     pub step: f64,
-    /// "rk4" (default) or "trapezoid" (implicit, for stiff variants).
+    /// "rk4" (default), "rk2" (Heun: half the cost, second order) or
+    /// "trapezoid" (implicit, for stiff variants).
     pub integrator: IntegratorSpec,
     /// Trace rows per second of simulated time [Hz].
     pub record_rate_hz: f64,
@@ -481,6 +482,7 @@ pub struct SimSpec {
 pub enum IntegratorSpec {
     #[default]
     Rk4,
+    Rk2,
     Trapezoid,
 }
 
@@ -488,6 +490,7 @@ impl IntegratorSpec {
     pub fn integrator(self) -> Integrator {
         match self {
             IntegratorSpec::Rk4 => Integrator::Rk4,
+            IntegratorSpec::Rk2 => Integrator::Rk2,
             IntegratorSpec::Trapezoid => Integrator::Trapezoid,
         }
     }

@@ -138,3 +138,17 @@ fn orifice_regularisation_is_invisible_at_the_default() {
     assert!(d.x_p < 1e-12 && d.v_p < 1e-10 && d.p1 < 1e-3 && d.p2 < 1e-3, "{d}");
 }
 
+#[test]
+fn heun_at_hopsans_step_is_far_inside_hopsans_error() {
+    // The cheap option: two evaluations per step. At Hopsan's 1e-5 s it is
+    // ≈ 150× closer to the converged solution than Hopsan (docs/numerics.md).
+    for case in [Case::A, Case::B] {
+        let rumoca = RefData::load("rumoca", case.name());
+        let e = max_err(case, Integrator::Rk2, 1e-5, &rumoca);
+        let mut lim = hopsan_vs_rumoca(case);
+        for v in [&mut lim.x_p, &mut lim.v_p, &mut lim.p1, &mut lim.p2, &mut lim.f_a] {
+            *v /= 20.0;
+        }
+        assert!(e.worst_ratio(&lim) <= 1.0, "case {}: {e} vs {lim}", case.name());
+    }
+}
