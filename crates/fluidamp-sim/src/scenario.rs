@@ -286,21 +286,8 @@ pub enum HumanSpec {
     },
 }
 
-/// Intended hand motion: offset + ramp + sine.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct MotionSpec {
-    /// [m]
-    pub offset: f64,
-    /// Ramp by `ramp_delta` [m] from `ramp_start` to `ramp_end` [s].
-    pub ramp_delta: f64,
-    pub ramp_start: f64,
-    pub ramp_end: f64,
-    /// Sine amplitude [m], frequency [Hz], start [s].
-    pub amplitude: f64,
-    pub frequency_hz: f64,
-    pub sine_start: f64,
-}
+/// Intended hand motion: offset + ramp + sine (human.rs).
+pub type MotionSpec = Motion;
 
 /// Controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -825,15 +812,7 @@ impl Scenario {
                 stiffness: *stiffness,
                 damping: *damping,
                 preload: 0.0,
-                motion: Motion {
-                    offset: m.offset,
-                    ramp_delta: m.ramp_delta,
-                    ramp_start: m.ramp_start,
-                    ramp_end: m.ramp_end,
-                    amplitude: m.amplitude,
-                    frequency_hz: m.frequency_hz,
-                    sine_start: m.sine_start,
-                },
+                motion: *m,
             },
             HumanSpec::Force { times, forces } => {
                 let mut ts = [0.0; MAX_PROFILE];
