@@ -7,7 +7,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised, SupervisorParams};
+use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, ForceTracking, ForceTrackingParams, Range, Supervised, SupervisorParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 
@@ -107,4 +107,23 @@ fn the_counter_counts() {
     let v: Vec<u64> = Vec::with_capacity(16);
     assert!(allocations() > before);
     drop(v);
+}
+
+#[test]
+fn force_tracking_update_allocates_nothing_bare_and_supervised() {
+    let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
+    let obs = ObserverParams::new(20.0, 1000.0).unwrap();
+    let p = ForceTrackingParams::new(m, 3.0, 300.0, 1e5, 1.0, obs, TS).unwrap().with_lead(1e-3, 100.0).unwrap();
+    let bare = ForceTracking::new(p);
+    let sup = Supervised::new(ForceTracking::new(p), SupervisorParams::new(TS)).unwrap();
+    let mut a = bare.init(&sample(0).0);
+    let mut b = sup.init(&sample(0).0);
+    let before = allocations();
+    let mut acc = 0.0;
+    for k in 1..20_000 {
+        let (s, dt) = sample(k);
+        acc += bare.update(&mut a, &s, dt).u + sup.update(&mut b, &s, dt).u;
+    }
+    assert_eq!(allocations() - before, 0);
+    assert!(acc.is_finite());
 }
