@@ -299,6 +299,16 @@ pub enum ControllerSpec {
     ForceTracking(ForceTrackingSpec),
 }
 
+impl ControllerSpec {
+    /// Controller rate [Hz], whatever the kind.
+    pub fn rate_hz(&self) -> f64 {
+        match self {
+            ControllerSpec::Coordination(c) => c.rate_hz,
+            ControllerSpec::ForceTracking(c) => c.rate_hz,
+        }
+    }
+}
+
 /// Gains of the force-tracking baseline (control/force_tracking.rs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -617,10 +627,12 @@ impl Scenario {
             return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
         }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
+        // Common to every controller: its rate must give a whole number of plant steps.
+        let rate_hz = self.controller.rate_hz();
+        v.pos("controller.rate_hz", rate_hz)?;
+        v.whole_ticks("controller.rate_hz", 1.0 / rate_hz, h)?;
         match &self.controller {
             ControllerSpec::Coordination(c) => {
-                v.pos("controller.rate_hz", c.rate_hz)?;
-                v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
                 v.nonneg("controller.rho", c.rho)?;
                 v.pos("controller.m_v", c.m_v)?;
                 v.nonneg("controller.b", c.b)?;
@@ -640,8 +652,6 @@ impl Scenario {
                 }
             }
             ControllerSpec::ForceTracking(c) => {
-                v.pos("controller.rate_hz", c.rate_hz)?;
-                v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
                 v.nonneg("controller.rho", c.rho)?;
                 v.nonneg("controller.k_p", c.k_p)?;
                 v.nonneg("controller.k_i", c.k_i)?;
@@ -714,11 +724,7 @@ impl Scenario {
 
     /// Controller period in plant ticks.
     fn ctrl_every(&self) -> usize {
-        let rate_hz = match &self.controller {
-            ControllerSpec::Coordination(c) => c.rate_hz,
-            ControllerSpec::ForceTracking(c) => c.rate_hz,
-        };
-        ((1.0 / rate_hz) / self.sim.step).round() as usize
+        ((1.0 / self.controller.rate_hz()) / self.sim.step).round() as usize
     }
 
     /// Controller period T_s [s].
