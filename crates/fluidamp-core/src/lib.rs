@@ -14,12 +14,15 @@
 #![forbid(unsafe_code)]
 
 pub mod actuator;
+pub mod arm;
 pub mod control;
 pub mod decomposition;
 pub mod energy;
 pub mod error;
 pub mod estimator;
 pub mod hydraulic;
+pub mod linalg;
+pub mod motor;
 pub mod pneumatic;
 
 pub use error::ParamError;
