@@ -3,11 +3,13 @@
 //! returns a finite command in [−1, 1] and reports trouble in `status`.
 
 pub mod coordination;
+pub mod coordination_nd;
 pub mod force_tracking;
 mod reenable;
 pub mod supervisor;
 
 pub use coordination::{Coordination, CoordinationParams, CoordinationState, Discretisation};
+pub use coordination_nd::{AxisGains, CoordinationN, CoordinationNParams, CoordinationNState};
 pub use force_tracking::{ForceTracking, ForceTrackingParams, ForceTrackingState};
 pub use supervisor::{ForceCheck, Range, Reenable, Supervised, SupervisedState, SupervisorParams};
 
@@ -101,4 +103,65 @@ pub struct Output {
     pub gamma_ratio: f64,
     /// Fluid-spring stiffness the controller used [N/m].
     pub stiffness: f64,
+}
+
+/// One sample of an n-DOF rig, SI. Joint coordinates q (θ [rad], r [m], ...),
+/// actuator forces along each actuator's own coordinate, and the handle load
+/// cells' reading (mapped to joint space by the mechanism, arm.rs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensedN<const N: usize> {
+    /// Joint positions q (encoders) [rad or m].
+    pub q: [f64; N],
+    /// Actuator forces F_a (load cells on cylinder rod / rack) [N].
+    pub f_a: [f64; N],
+    /// Handle load cells f_h [N] (world frame for the polar arm).
+    pub f_h: [f64; N],
+}
+
+/// What an n-DOF controller update returns. Per-actuator signals are in the
+/// actuators' own coordinates; virtual-system signals in joint coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputN<const N: usize> {
+    /// Valve commands u ∈ [−1, 1], one per actuator.
+    pub u: [f64; N],
+    /// Bits from [`status`] (any axis).
+    pub status: u32,
+    /// Virtual system position q_v and velocity q̇_v after the update (joint space).
+    pub q_v: [f64; N],
+    pub v_v: [f64; N],
+    /// Estimated joint velocities.
+    pub v_hat: [f64; N],
+    /// Desired actuator forces F_d,a = J_a⁻ᵀ ρ τ_h [N].
+    pub f_d: [f64; N],
+    /// Shape terms u1 [m/s] of u = v_v,a/γ1 + u1/γ_q per actuator (eq. 32).
+    pub u1: [f64; N],
+    /// γ1/γ_q per actuator (eq. 27).
+    pub gamma_ratio: [f64; N],
+    /// Fluid-spring stiffness used per actuator [N/m].
+    pub stiffness: [f64; N],
+}
+
+impl<const N: usize> Default for OutputN<N> {
+    fn default() -> Self {
+        let z = [0.0; N];
+        Self { u: z, status: status::OK, q_v: z, v_v: z, v_hat: z, f_d: z, u1: z, gamma_ratio: z, stiffness: z }
+    }
+}
+
+/// A sampled n-DOF controller; same contract as [`Controller`]: never
+/// allocates, never panics, always returns finite commands in [−1, 1].
+pub trait ControllerN<const N: usize> {
+    type State: Copy;
+    /// State for a tool at rest at the first sample.
+    fn init(&self, s: &SensedN<N>) -> Self::State;
+    /// One control period `dt` [s].
+    fn update(&self, st: &mut Self::State, s: &SensedN<N>, dt: f64) -> OutputN<N>;
+    /// Amplification ρ (eq. 3) [-].
+    fn rho(&self) -> f64;
+    /// Virtual inertia matrix M_v (joint space).
+    fn m_v(&self) -> [[f64; N]; N];
+    /// Fluid-spring storage of actuator `i` at its own (x_a, F_a) [J] (eq. 24).
+    fn fluid_storage(&self, i: usize, s: &Sensed) -> f64;
+    /// γ1 of actuator `i` (eq. 27) [m/s per unit command].
+    fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64;
 }
