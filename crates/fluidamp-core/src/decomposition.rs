@@ -1,5 +1,10 @@
 //! Passive decomposition of the plant and the virtual mass into a locked
-//! system and a shape system (paper eq. 37-45).
+//! system and a shape system (paper eq. 37-45), on one axis and on n DOF.
+
+// Index loops over the N×N arrays read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+use crate::linalg::{mat_vec, quad_form, solve};
 
 /// Inertias of the coupled system: plant `m_p` and virtual mass `m_v` [kg].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +55,88 @@ impl Decomposition {
     }
 }
 
+/// The passive decomposition of the plant M(q) and a virtual system M_v on
+/// n degrees of freedom (the paper's refs. [3]-[5]; eq. 37-45 in the
+/// M(q) ⊕ M_v metric), at one configuration:
+///   v_L = M_L⁻¹ (M_p q̇_p + M_v q̇_v),  v_E = q̇_p − q̇_v,
+///   M_L = M_p + M_v,  M_E = (M_p⁻¹ + M_v⁻¹)⁻¹ = M_p M_L⁻¹ M_v,
+/// and the forcings τ_L = τ_p + τ_v, τ_E = M_E (M_p⁻¹ τ_p − M_v⁻¹ τ_v).
+/// With τ_p = τ_h + τ_env + τ_a and τ_v = ρ τ_h − τ_a, τ_a cancels from τ_L
+/// (the locked system is the amplified tool driven by (1 + ρ) τ_h + τ_env)
+/// and enters τ_E once, unscaled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecompositionN<const N: usize> {
+    /// Plant inertia M_p = M(q).
+    pub m_p: [[f64; N]; N],
+    /// Virtual inertia M_v.
+    pub m_v: [[f64; N]; N],
+}
+
+impl<const N: usize> DecompositionN<N> {
+    /// Locked inertia M_L = M_p + M_v (eq. 38 in n DOF).
+    pub fn m_l(&self) -> [[f64; N]; N] {
+        let mut m = self.m_p;
+        for i in 0..N {
+            for j in 0..N {
+                m[i][j] += self.m_v[i][j];
+            }
+        }
+        m
+    }
+
+    /// Shape inertia M_E = M_p M_L⁻¹ M_v (eq. 39 in n DOF); `None` if M_L is singular.
+    pub fn m_e(&self) -> Option<[[f64; N]; N]> {
+        let m_l = self.m_l();
+        // Column j of M_L⁻¹ M_v, then M_p times it.
+        let mut out = [[0.0; N]; N];
+        for j in 0..N {
+            let mut col = [0.0; N];
+            for i in 0..N {
+                col[i] = self.m_v[i][j];
+            }
+            let y = mat_vec(&self.m_p, &solve(&m_l, &col)?);
+            for i in 0..N {
+                out[i][j] = y[i];
+            }
+        }
+        Some(out)
+    }
+
+    /// (v_L, v_E) from (q̇_p, q̇_v) (eq. 37 in n DOF).
+    pub fn to_locked_shape(&self, v_p: &[f64; N], v_v: &[f64; N]) -> Option<([f64; N], [f64; N])> {
+        let (a, b) = (mat_vec(&self.m_p, v_p), mat_vec(&self.m_v, v_v));
+        let mut mom = [0.0; N];
+        let mut v_e = [0.0; N];
+        for i in 0..N {
+            mom[i] = a[i] + b[i];
+            v_e[i] = v_p[i] - v_v[i];
+        }
+        Some((solve(&self.m_l(), &mom)?, v_e))
+    }
+
+    /// (τ_L, τ_E) from the forces on the plant τ_p and on the virtual system τ_v (eq. 40-41 in n DOF).
+    pub fn forcings(&self, tau_p: &[f64; N], tau_v: &[f64; N]) -> Option<([f64; N], [f64; N])> {
+        let (ap, av) = (solve(&self.m_p, tau_p)?, solve(&self.m_v, tau_v)?);
+        let mut t_l = [0.0; N];
+        let mut acc = [0.0; N];
+        for i in 0..N {
+            t_l[i] = tau_p[i] + tau_v[i];
+            acc[i] = ap[i] - av[i];
+        }
+        Some((t_l, mat_vec(&self.m_e()?, &acc)))
+    }
+
+    /// Kinetic energy both ways (eq. 44 in n DOF):
+    /// (½q̇_pᵀM_p q̇_p + ½q̇_vᵀM_v q̇_v, ½v_LᵀM_L v_L + ½v_EᵀM_E v_E) [J].
+    pub fn kinetic_energies(&self, v_p: &[f64; N], v_v: &[f64; N]) -> Option<(f64, f64)> {
+        let (v_l, v_e) = self.to_locked_shape(v_p, v_v)?;
+        Some((
+            0.5 * quad_form(&self.m_p, v_p) + 0.5 * quad_form(&self.m_v, v_v),
+            0.5 * quad_form(&self.m_l(), &v_l) + 0.5 * quad_form(&self.m_e()?, &v_e),
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,5 +175,57 @@ mod tests {
         let (al, ae) = d.to_locked_shape(ap, av);
         assert_relative_eq!(d.m_l() * al, f_h + f_env + f_d, max_relative = 1e-12);
         assert_relative_eq!(d.m_e() * ae, d.f_e(f_h, f_env, f_d) + f_a, max_relative = 1e-12);
+    }
+
+    fn arm_decomposition(q: [f64; 2]) -> DecompositionN<2> {
+        use crate::arm::{Mechanism, PolarArm};
+        let arm = PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap();
+        DecompositionN { m_p: arm.with_payload(9.7).inertia(&q), m_v: [[0.6, -0.05], [-0.05, 3.0]] }
+    }
+
+    #[test]
+    fn n_dof_kinetic_energy_preserved_eq44_over_the_workspace() {
+        for i in 0..=10 {
+            for j in 0..=8 {
+                let q = [(40.0 + 5.0 * i as f64).to_radians(), 0.4 + 0.05 * j as f64];
+                let d = arm_decomposition(q);
+                for (vp, vv) in [([0.3, -0.2], [0.1, 0.4]), ([-1.0, 0.05], [0.7, -0.6]), ([0.0, 0.0], [0.2, 0.2])] {
+                    let (a, b) = d.kinetic_energies(&vp, &vv).unwrap();
+                    assert_relative_eq!(a, b, max_relative = 1e-12, epsilon = 1e-15);
+                }
+                // M_E is symmetric and equals (M_p⁻¹ + M_v⁻¹)⁻¹.
+                let m_e = d.m_e().unwrap();
+                assert_relative_eq!(m_e[0][1], m_e[1][0], max_relative = 1e-12);
+                let x = [0.37, -1.3];
+                let y = mat_vec(&m_e, &x);
+                let back = {
+                    let (a, b) = (solve(&d.m_p, &y).unwrap(), solve(&d.m_v, &y).unwrap());
+                    [a[0] + b[0], a[1] + b[1]]
+                };
+                assert_relative_eq!(back[0], x[0], max_relative = 1e-10);
+                assert_relative_eq!(back[1], x[1], max_relative = 1e-10);
+            }
+        }
+    }
+
+    #[test]
+    fn n_dof_actuator_cancels_from_the_locked_system() {
+        // τ_p = τ_h + τ_env + τ_a, τ_v = ρτ_h − τ_a: τ_L = (1+ρ)τ_h + τ_env and
+        // τ_E depends on τ_a as τ_a itself.
+        let d = arm_decomposition([1.0, 0.55]);
+        let (tau_h, tau_env, rho) = ([12.0, -5.0], [-40.0, 20.0], 3.0);
+        let f = |tau_a: [f64; 2]| {
+            let tp = [tau_h[0] + tau_env[0] + tau_a[0], tau_h[1] + tau_env[1] + tau_a[1]];
+            let tv = [rho * tau_h[0] - tau_a[0], rho * tau_h[1] - tau_a[1]];
+            d.forcings(&tp, &tv).unwrap()
+        };
+        let (l0, e0) = f([0.0, 0.0]);
+        let (l1, e1) = f([100.0, -30.0]);
+        for i in 0..2 {
+            assert_relative_eq!(l0[i], (1.0 + rho) * tau_h[i] + tau_env[i], max_relative = 1e-12);
+            assert_relative_eq!(l1[i], l0[i], max_relative = 1e-12);
+        }
+        assert_relative_eq!(e1[0] - e0[0], 100.0, max_relative = 1e-10);
+        assert_relative_eq!(e1[1] - e0[1], -30.0, max_relative = 1e-10);
     }
 }

@@ -2,6 +2,9 @@
 //! no heap, no panics. N is the number of degrees of freedom (2 for the
 //! paper's rig), so Gaussian elimination is as fast as anything fancier.
 
+// Index loops over the N×N arrays read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 /// y = A x.
 #[inline]
 pub fn mat_vec<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> [f64; N] {

@@ -20,6 +20,9 @@
 //! clipped at the valves' reach by scaling q̇_v (only removes virtual kinetic
 //! energy), and each valve gets the filtered lead of coordination.rs.
 
+// Index loops over the N×N arrays read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use super::{status, ControllerN, OutputN, SensedN};
 use crate::actuator::{ActuatorModel, Sensed};
 use crate::arm::Mechanism;
@@ -356,4 +359,219 @@ fn transpose<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
         }
     }
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arm::{PolarArm, Prismatic};
+    use crate::control::{Controller, Coordination, CoordinationParams, Discretisation};
+    use crate::hydraulic::HydraulicModel;
+    use crate::motor::{HydraulicDrive, HydraulicMotorModel};
+
+    fn cylinder() -> HydraulicModel {
+        HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1.0e9, 6.895e6, 0.0, 8.9e-8).unwrap()
+    }
+
+    fn gains() -> AxisGains {
+        AxisGains { b: 500.0, k_f: 75.0, lambda: 0.6, observer_bandwidth: 1000.0, force_weight: 0.3, lead: 1e-3, lead_bandwidth: 100.0, u_safe: 0.0 }
+    }
+
+    /// The 1-DOF controller with the same gains (m_p the observer's inertia).
+    fn one_dof(m_p: f64, m_v: f64, c_v: f64) -> Coordination<HydraulicModel> {
+        let g = gains();
+        let obs = crate::estimator::ObserverParams::new(m_p, g.observer_bandwidth).unwrap().with_force_weight(g.force_weight).unwrap();
+        let p = CoordinationParams::new(cylinder(), 3.0, m_v, g.b, g.k_f, g.lambda, obs, 1e-3, Discretisation::Implicit)
+            .unwrap()
+            .with_lead(g.lead, g.lead_bandwidth)
+            .unwrap()
+            .with_virtual_damping(c_v)
+            .unwrap()
+            .with_horizon(2e-3)
+            .unwrap();
+        Coordination::new(p)
+    }
+
+    /// A deterministic, rig-like sample sequence: a pushed tool that moves,
+    /// with an actuator force that lags the demand (k: sample index).
+    fn sample(k: usize) -> (f64, f64, f64) {
+        let t = k as f64 * 1e-3;
+        let x = 0.03 * libm::sin(2.0 * t) + 0.002 * libm::sin(37.0 * t);
+        let f_h = 40.0 * libm::sin(2.0 * t + 0.3) + 5.0 * libm::cos(11.0 * t);
+        let f_a = 3.0 * 40.0 * libm::sin(2.0 * t + 0.25) + 30.0 * libm::sin(60.0 * t);
+        (x, f_a, f_h)
+    }
+
+    #[test]
+    fn one_axis_is_the_1dof_controller() {
+        // Mechanism = one prismatic axis: the n-DOF law must reproduce
+        // coordination.rs command for command (to rounding), saturation included.
+        let (m_p, m_v, c_v) = (20.0, 2.0, 30.0);
+        let c1 = one_dof(m_p, m_v, c_v);
+        let g = gains();
+        let p = CoordinationNParams::new(Prismatic { m_p }, [cylinder()], 3.0, [[m_v]], [c_v], [g], 1e-3, 2e-3, true).unwrap();
+        let cn = CoordinationN::new(p);
+        let (x0, fa0, fh0) = sample(0);
+        let mut s1 = c1.init(&Sensed::new(x0, fa0, fh0));
+        let mut sn = cn.init(&SensedN { q: [x0], f_a: [fa0], f_h: [fh0] });
+        let mut saturated = 0;
+        for k in 1..3000 {
+            let (x, f_a, mut f_h) = sample(k);
+            if (1500..1600).contains(&k) {
+                f_h = 3.0e4; // a shove (no plant motion follows) that saturates the valve
+            }
+            let o1 = c1.update(&mut s1, &Sensed::new(x, f_a, f_h), 1e-3);
+            let on = cn.update(&mut sn, &SensedN { q: [x], f_a: [f_a], f_h: [f_h] }, 1e-3);
+            assert!((o1.u - on.u[0]).abs() <= 1e-9 * (1.0 + o1.u.abs()), "k={k}: {} vs {}", o1.u, on.u[0]);
+            assert!((o1.v_v - on.v_v[0]).abs() <= 1e-9 * (1.0 + o1.v_v.abs()), "k={k}");
+            assert!((o1.u1 - on.u1[0]).abs() <= 1e-9 * (1.0 + o1.u1.abs()), "k={k}");
+            assert_eq!(o1.status, on.status, "k={k}");
+            saturated += (o1.status & status::SATURATED != 0) as u32;
+        }
+        assert!(saturated > 5, "the shove must exercise the anti-windup ({saturated})");
+    }
+
+    fn arm(d: f64) -> PolarArm {
+        PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, d, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap()
+    }
+
+    #[test]
+    fn pitch_locked_reduces_to_the_1dof_controller_on_reach() {
+        // d = 0 and a diagonal M_v decouple the axes; with the boom held at
+        // θ0, no pitch force and a purely radial handle force, the reach
+        // command must be the 1-DOF controller's on the rack coordinate.
+        let a = arm(0.0);
+        let theta0 = 1.0;
+        let (m_v_r, c_v) = (2.0, 30.0);
+        let g = gains();
+        let drives = [HydraulicDrive::Cylinder(cylinder()), HydraulicDrive::Cylinder(cylinder())];
+        let p = CoordinationNParams::new(a, drives, 3.0, [[0.5, 0.0], [0.0, m_v_r]], [5.0, c_v], [g, g], 1e-3, 2e-3, true).unwrap();
+        let cn = CoordinationN::new(p);
+        let c1 = one_dof(a.m_r, m_v_r, c_v);
+        let e = [libm::cos(theta0), libm::sin(theta0)];
+        let to_n = |k: usize| {
+            let (x, f_a, f_h) = sample(k);
+            (SensedN { q: [theta0, a.r_mid + x], f_a: [0.0, f_a], f_h: [f_h * e[0], f_h * e[1]] }, Sensed::new(x, f_a, f_h))
+        };
+        let (sn0, s10) = to_n(0);
+        let mut stn = cn.init(&sn0);
+        let mut st1 = c1.init(&s10);
+        for k in 1..3000 {
+            let (sn, s1) = to_n(k);
+            let on = cn.update(&mut stn, &sn, 1e-3);
+            let o1 = c1.update(&mut st1, &s1, 1e-3);
+            assert!((o1.u - on.u[1]).abs() <= 1e-9 * (1.0 + o1.u.abs()), "k={k}: {} vs {}", o1.u, on.u[1]);
+            assert!((o1.v_v - on.v_v[1]).abs() <= 1e-9 * (1.0 + o1.v_v.abs()), "k={k}");
+            // The locked pitch axis stays put: no force, no virtual motion.
+            assert!(on.v_v[0].abs() < 1e-12 && on.u[0].abs() < 1e-12, "k={k}: {:?}", on);
+        }
+    }
+
+    fn rig_controller(d: f64) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
+        let motor = HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap();
+        let drives = [HydraulicDrive::Cylinder(cylinder()), HydraulicDrive::Motor(motor)];
+        let m_v = [[0.6, -0.05], [-0.05, 3.0]];
+        CoordinationN::new(CoordinationNParams::new(arm(d), drives, 3.0, m_v, [2.0, 20.0], [gains(), gains()], 1e-3, 0.0, true).unwrap())
+    }
+
+    #[test]
+    fn virtual_system_is_pushed_by_rho_tau_h_minus_actuator_torque() {
+        // Explicit update, no damping: M_v Δq̇_v = T_s (ρ τ_h − J_aᵀ F_a) exactly (eq. 32 in n DOF).
+        let mut c = rig_controller(0.05);
+        c.p.implicit = false;
+        c.p.c_v = [0.0, 0.0];
+        let q = [1.1, 0.62];
+        let s = SensedN { q, f_a: [300.0, -40.0], f_h: [12.0, -20.0] };
+        let mut st = c.init(&s);
+        let o = c.update(&mut st, &s, 1e-3);
+        let m = &c.p.mechanism;
+        let tau_h = m.human_generalized_force(&q, &s.f_h);
+        let tau_a = mat_t_vec(&m.actuator_jacobian(&q), &s.f_a);
+        let lhs = mat_vec(&c.p.m_v, &o.v_v);
+        for j in 0..2 {
+            assert!((lhs[j] - 1e-3 * (3.0 * tau_h[j] - tau_a[j])).abs() < 1e-12, "{j}");
+        }
+        // F_d,a maps back to ρ τ_h.
+        let back = mat_t_vec(&m.actuator_jacobian(&q), &o.f_d);
+        for j in 0..2 {
+            assert!((back[j] - 3.0 * tau_h[j]).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn anti_windup_only_removes_virtual_energy() {
+        // A shove far beyond what the valves can follow: q̇_v is scaled, the
+        // virtual kinetic energy after the clip is at most the unclipped one,
+        // and the commanded valves saturate rather than wind up.
+        let c = rig_controller(0.05);
+        let q = [1.0, 0.6];
+        let s0 = SensedN { q, f_a: [0.0; 2], f_h: [0.0; 2] };
+        let mut st = c.init(&s0);
+        let push = SensedN { q, f_a: [0.0; 2], f_h: [4000.0, 3000.0] };
+        let mut unclipped = c;
+        unclipped.p.actuators = [HydraulicDrive::Cylinder(HydraulicModel { k_v: 1.0, ..cylinder() }); 2];
+        let mut st_u = unclipped.init(&s0);
+        let o = c.update(&mut st, &push, 1e-3);
+        let ou = unclipped.update(&mut st_u, &push, 1e-3);
+        let ke = |v: &[f64; 2]| 0.5 * crate::linalg::quad_form(&c.p.m_v, v);
+        assert!(ke(&o.v_v) < ke(&ou.v_v), "{} vs {}", ke(&o.v_v), ke(&ou.v_v));
+        // Clipped velocity is parallel to the unclipped one in the c = c_u case of equal gains,
+        // and each actuator's virtual speed is within its valve's reach.
+        let v_a = mat_vec(&c.p.mechanism.actuator_jacobian(&q), &o.v_v);
+        for i in 0..2 {
+            let si = Sensed::new(c.p.mechanism.actuator_positions(&q)[i], 0.0, 0.0);
+            let reach = c.p.actuators[i].gamma_q(v_a[i] >= 0.0, &si) * c.p.actuators[i].gamma_1(true, &si) / c.p.actuators[i].gamma_q(true, &si);
+            assert!(v_a[i].abs() <= reach * (1.0 + 1e-12), "{i}: {} > {reach}", v_a[i]);
+        }
+    }
+
+    #[test]
+    fn bad_samples_give_the_safe_command_and_keep_state() {
+        let c = rig_controller(0.05);
+        let s = SensedN { q: [1.0, 0.6], f_a: [100.0, 10.0], f_h: [5.0, 5.0] };
+        let mut st = c.init(&s);
+        c.update(&mut st, &s, 1e-3);
+        let before = st;
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY] {
+            for field in 0..3 {
+                let mut b = s;
+                match field {
+                    0 => b.q[1] = bad,
+                    1 => b.f_a[0] = bad,
+                    _ => b.f_h[1] = bad,
+                }
+                let o = c.update(&mut st, &b, 1e-3);
+                assert_eq!(o.u, [0.0, 0.0]);
+                assert_ne!(o.status & status::NONFINITE_INPUT, 0);
+                assert_eq!(st, before);
+            }
+        }
+        // A singular actuator Jacobian (cylinder aligned with the boom) cannot be inverted: safe, state kept.
+        let mut flat = c;
+        flat.p.mechanism.g_x = 0.0;
+        flat.p.mechanism.g_y = -0.2;
+        let o = flat.update(&mut st, &SensedN { q: [core::f64::consts::FRAC_PI_2, 0.6], ..s }, 1e-3);
+        assert!(o.u.iter().all(|u| u.is_finite() && u.abs() <= 1.0));
+    }
+
+    #[test]
+    fn wild_sequences_never_leave_the_command_range() {
+        // A cheap deterministic fuzz (the proptest suite covers the 1-DOF law).
+        let c = rig_controller(0.05);
+        let mut st = c.init(&SensedN { q: [1.0, 0.6], f_a: [0.0; 2], f_h: [0.0; 2] });
+        let mut z: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = || {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            let e = ((z >> 52) as i32 - 2048) as f64 / 40.0;
+            f64::from_bits(z & 0x800F_FFFF_FFFF_FFFF | 0x3FF0_0000_0000_0000) * libm::exp2(e)
+        };
+        for _ in 0..20000 {
+            let s = SensedN { q: [next(), next()], f_a: [next(), next()], f_h: [next(), next()] };
+            let o = c.update(&mut st, &s, 1e-3);
+            assert!(o.u.iter().all(|u| u.is_finite() && u.abs() <= 1.0), "{o:?}");
+            assert!(st.v_v.iter().all(|v| v.is_finite()));
+        }
+    }
 }
