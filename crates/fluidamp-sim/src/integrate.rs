@@ -1,40 +1,47 @@
 //! Fixed-step integrators over a fixed-size state (no allocation).
+//!
+//! Every integrator is generic over the state length `K` (a const
+//! generic): the 1-DOF runner uses [`State`] = `[f64; NX]`, the 2-DOF arm
+//! (arm/runner.rs) a longer array. Only the first `n` entries are advanced.
+//! Monomorphised for `K = NX` the code is what it was before the parameter
+//! existed, so the 1-DOF stepping loop costs the same.
 
-/// Largest plant state any model here uses.
+/// Largest plant state any 1-DOF model here uses.
 pub const NX: usize = 14;
-/// Plant state vector; models use the first `n` entries.
+/// Plant state vector of the 1-DOF models; models use the first `n` entries.
 pub type State = [f64; NX];
 
-/// A right-hand side dx/dt = f(t, x). Closures are one; a struct that
-/// implements it with `#[inline(always)]` gets its body inlined into every
-/// stage of the integrator (a closure body called four times is usually
-/// left out of line, and its stage states then go through memory).
-pub trait Rhs {
-    fn eval(&mut self, t: f64, x: &State, d: &mut State);
+/// A right-hand side dx/dt = f(t, x) on a state of length `K` (default
+/// [`NX`]). Closures are one; a struct that implements it with
+/// `#[inline(always)]` gets its body inlined into every stage of the
+/// integrator (a closure body called four times is usually left out of
+/// line, and its stage states then go through memory).
+pub trait Rhs<const K: usize = NX> {
+    fn eval(&mut self, t: f64, x: &[f64; K], d: &mut [f64; K]);
 }
 
-impl<F: FnMut(f64, &State, &mut State)> Rhs for F {
+impl<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize> Rhs<K> for F {
     #[inline(always)]
-    fn eval(&mut self, t: f64, x: &State, d: &mut State) {
+    fn eval(&mut self, t: f64, x: &[f64; K], d: &mut [f64; K]) {
         self(t, x, d)
     }
 }
 
 /// One classical Runge-Kutta 4 step of `dx/dt = f(t, x)` over `h`, in place.
 #[inline]
-pub fn rk4<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
+pub fn rk4<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
     rk4_rhs(&mut f, t, x, h, n)
 }
 
 /// [`rk4`] for any [`Rhs`].
 #[inline(always)]
-pub fn rk4_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) {
-    let mut f = move |t: f64, x: &State, d: &mut State| f.eval(t, x, d);
-    let mut k1 = [0.0; NX];
-    let mut k2 = [0.0; NX];
-    let mut k3 = [0.0; NX];
-    let mut k4 = [0.0; NX];
-    let mut tmp = [0.0; NX];
+pub fn rk4_rhs<F: Rhs<K>, const K: usize>(f: &mut F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
+    let mut f = move |t: f64, x: &[f64; K], d: &mut [f64; K]| f.eval(t, x, d);
+    let mut k1 = [0.0; K];
+    let mut k2 = [0.0; K];
+    let mut k3 = [0.0; K];
+    let mut k4 = [0.0; K];
+    let mut tmp = [0.0; K];
     f(t, x, &mut k1);
     for i in 0..n {
         tmp[i] = x[i] + 0.5 * h * k1[i];
@@ -56,16 +63,16 @@ pub fn rk4_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) {
 /// One step of Heun's method (explicit trapezoid, second order, two
 /// evaluations at t and t + h) of `dx/dt = f(t, x)` over `h`, in place.
 #[inline]
-pub fn rk2<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
+pub fn rk2<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
     rk2_rhs(&mut f, t, x, h, n)
 }
 
 /// [`rk2`] for any [`Rhs`].
 #[inline(always)]
-pub fn rk2_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) {
-    let mut k1 = [0.0; NX];
-    let mut k2 = [0.0; NX];
-    let mut tmp = [0.0; NX];
+pub fn rk2_rhs<F: Rhs<K>, const K: usize>(f: &mut F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
+    let mut k1 = [0.0; K];
+    let mut k2 = [0.0; K];
+    let mut tmp = [0.0; K];
     f.eval(t, x, &mut k1);
     for i in 0..n {
         tmp[i] = x[i] + h * k1[i];
@@ -112,13 +119,13 @@ impl Stepper {
 
     /// One step of `dx/dt = f(t, x)` over `h` on the first `n` states, in place.
     #[inline(always)]
-    pub fn step<F: FnMut(f64, &State, &mut State)>(&mut self, f: F, t: f64, x: &mut State, h: f64, n: usize) {
+    pub fn step<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(&mut self, f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
         self.step_rhs(f, t, x, h, n)
     }
 
     /// [`Stepper::step`] for any [`Rhs`].
     #[inline(always)]
-    pub fn step_rhs<F: Rhs>(&mut self, mut f: F, t: f64, x: &mut State, h: f64, n: usize) {
+    pub fn step_rhs<F: Rhs<K>, const K: usize>(&mut self, mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
         match self.integrator {
             Integrator::Rk4 => rk4_rhs(&mut f, t, x, h, n),
             Integrator::Rk2 => rk2_rhs(&mut f, t, x, h, n),
@@ -140,19 +147,19 @@ const TRAPEZOID_MAX_ITERS: u32 = 4;
 /// increment of state j is 1.5e-8·max(|x_j|, 1e-3): √ε relative, with a
 /// floor that suits SI states (m, m/s, Pa, J) starting at zero. Iterations
 /// stop when every update is below 1e-13 of max(|y_j|, 1e-3).
-pub fn trapezoid<F: FnMut(f64, &State, &mut State)>(mut f: F, t: f64, x: &mut State, h: f64, n: usize) -> u32 {
+pub fn trapezoid<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) -> u32 {
     trapezoid_rhs(&mut f, t, x, h, n)
 }
 
 /// [`trapezoid`] for any [`Rhs`].
-pub fn trapezoid_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize) -> u32 {
-    let mut f = move |t: f64, x: &State, d: &mut State| f.eval(t, x, d);
-    let mut f0 = [0.0; NX];
+pub fn trapezoid_rhs<F: Rhs<K>, const K: usize>(f: &mut F, t: f64, x: &mut [f64; K], h: f64, n: usize) -> u32 {
+    let mut f = move |t: f64, x: &[f64; K], d: &mut [f64; K]| f.eval(t, x, d);
+    let mut f0 = [0.0; K];
     f(t, x, &mut f0);
     // Jacobian of G at the start of the step, J_G = I − h/2 ∂f/∂x (row-major).
-    let mut jg = [[0.0; NX]; NX];
+    let mut jg = [[0.0; K]; K];
     let mut xp = *x;
-    let mut fp = [0.0; NX];
+    let mut fp = [0.0; K];
     for j in 0..n {
         let dx = 1.5e-8 * x[j].abs().max(1e-3);
         xp[j] = x[j] + dx;
@@ -163,19 +170,19 @@ pub fn trapezoid_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize)
         }
         jg[j][j] += 1.0;
     }
-    let mut piv = [0usize; NX];
+    let mut piv = [0usize; K];
     lu_factor(&mut jg, &mut piv, n);
     // Predictor: explicit Euler.
     let mut y = *x;
     for i in 0..n {
         y[i] = x[i] + h * f0[i];
     }
-    let mut fy = [0.0; NX];
+    let mut fy = [0.0; K];
     let mut iters = 0;
     while iters < TRAPEZOID_MAX_ITERS {
         iters += 1;
         f(t + h, &y, &mut fy);
-        let mut r = [0.0; NX];
+        let mut r = [0.0; K];
         for i in 0..n {
             r[i] = -(y[i] - x[i] - 0.5 * h * (f0[i] + fy[i]));
         }
@@ -196,7 +203,7 @@ pub fn trapezoid_rhs<F: Rhs>(f: &mut F, t: f64, x: &mut State, h: f64, n: usize)
 }
 
 /// In-place LU factorisation with partial pivoting of the leading n×n block.
-fn lu_factor(a: &mut [[f64; NX]; NX], piv: &mut [usize; NX], n: usize) {
+fn lu_factor<const K: usize>(a: &mut [[f64; K]; K], piv: &mut [usize; K], n: usize) {
     for k in 0..n {
         let mut p = k;
         for i in k + 1..n {
@@ -221,7 +228,7 @@ fn lu_factor(a: &mut [[f64; NX]; NX], piv: &mut [usize; NX], n: usize) {
 }
 
 /// Solves A z = b with the factors of [`lu_factor`], b overwritten by z.
-fn lu_solve(lu: &[[f64; NX]; NX], piv: &[usize; NX], b: &mut State, n: usize) {
+fn lu_solve<const K: usize>(lu: &[[f64; K]; K], piv: &[usize; K], b: &mut [f64; K], n: usize) {
     // The factors' rows are in the final pivot order: permute b first.
     for k in 0..n {
         b.swap(k, piv[k]);
@@ -328,5 +335,25 @@ mod tests {
         }
         assert!(a[0].abs() < 1.0);
         assert!(b[0].abs() > 1e10);
+    }
+
+    #[test]
+    fn integrators_take_any_state_length_and_agree_with_the_default_one() {
+        // The same oscillator in the first two entries of a 14- and a
+        // 30-long state: bit-identical results from every integrator.
+        let f14 = |_: f64, x: &State, d: &mut State| { d[0] = x[1]; d[1] = -x[0]; };
+        let f30 = |_: f64, x: &[f64; 30], d: &mut [f64; 30]| { d[0] = x[1]; d[1] = -x[0]; };
+        for integ in [Integrator::Rk4, Integrator::Rk2, Integrator::Trapezoid] {
+            let (mut a, mut b) = ([0.0; NX], [0.0; 30]);
+            a[0] = 1.0;
+            b[0] = 1.0;
+            let (mut sa, mut sb) = (Stepper::new(integ), Stepper::new(integ));
+            for k in 0..100 {
+                sa.step(f14, k as f64 * 0.01, &mut a, 0.01, 2);
+                sb.step(f30, k as f64 * 0.01, &mut b, 0.01, 2);
+            }
+            assert_eq!((a[0], a[1]), (b[0], b[1]), "{integ:?}");
+            assert!(b[2..].iter().all(|v| *v == 0.0));
+        }
     }
 }
