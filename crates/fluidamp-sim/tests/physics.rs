@@ -113,10 +113,16 @@ fn scenario(overrides: &[(&str, serde_json::Value)]) -> Scenario {
     Scenario::from_json(&v.to_string(), "test").unwrap()
 }
 
-/// The paper's structure (λ = 0, no lead, no virtual damper) with plain gains.
+/// The paper's structure (λ = 0, no lead, no virtual damper, one-period
+/// horizon, m_v = 2 kg) with plain gains: every controller gain pinned, so
+/// the shipped file's tuning can change without moving these tests.
 fn paper_law_gains() -> Vec<(&'static str, serde_json::Value)> {
     use serde_json::json;
     vec![
+        ("controller.m_v", json!(2.0)),
+        ("controller.horizon", json!(0.0)),
+        ("controller.lead_bandwidth", json!(0.0)),
+        ("controller.resonance_gain", json!(0.0)),
         ("controller.lambda", json!(0.0)),
         ("controller.lead", json!(0.0)),
         ("controller.b", json!(400.0)),
@@ -138,6 +144,11 @@ fn ledger_closes_on_model_consistent_lossless_plant() {
         ("plant.friction.viscous", json!(0.0)),
         ("plant.friction.coulomb", json!(0.0)),
         ("duration", json!(4.0)),
+        // The shipped tuning saturates the valve for a few ms at each payload
+        // event (1.6 % of ticks); with those transients RK4 at 1e-4 s closes
+        // the ledger to 1.3e-6 relative (measured; 2e-10 without the lead that
+        // causes the saturation), at 1e-5 s to 1.5e-10: integration error.
+        ("sim.step", json!(1e-5)),
     ]);
     let r = sc.run();
     let s = Summary::new(&sc, &r);
