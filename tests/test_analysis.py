@@ -38,9 +38,15 @@ def load(name, **ov):
 
 
 #: The blended reference-rig gains these stability and design tests were
-#: measured with (b = 2000 N s/m, k_f = 150 1/s), pinned so the tests check
-#: the analysis against known boundaries whatever the shipped file's tuning.
-PINNED = {"controller.b": 2000.0, "controller.k_f": 150.0}
+#: measured with (lambda = 0.99, b = 2000 N s/m, k_f = 150 1/s, m_v = 2 kg,
+#: one-period horizon, filtered 1 ms lead), every controller gain pinned so
+#: the tests check the analysis against known boundaries whatever the
+#: shipped file's tuning.
+PINNED = {
+    "controller.b": 2000.0, "controller.k_f": 150.0, "controller.lambda": 0.99, "controller.m_v": 2.0,
+    "controller.observer_bandwidth": 1000.0, "controller.observer_force_weight": 0.3, "controller.horizon": 0.0,
+    "controller.lead": 1.0e-3, "controller.lead_bandwidth": 100.0, "controller.c_v": 30.0,
+}
 
 
 def load_pinned(**ov):
@@ -236,14 +242,17 @@ def test_small_signal_force_step_matches_truth_plant_100hz_spool():
     # rings through both flow directions, and the truth valve's gain differs
     # by 3 % between them, which no linear model has.
     p2 = _load_matched_p2(load("hydraulic_free_load"))
-    err = _force_step("hydraulic_free_load", 10000.0, **{"plant.valve.p2_init": p2})
+    err = _force_step("hydraulic_free_load", 10000.0, **{**PINNED, "plant.valve.p2_init": p2})
     assert err["v_p"] < 0.01 and err["x_p"] < 0.01 and err["f_a"] < 0.10, err
 
 
 def test_small_signal_force_step_matches_model_plant():
     # The controller's own plant model (plant.kind = hydraulic_ideal): the
-    # linear model is its exact small-signal version, 0.1 % / 1 %.
-    err = _force_step("hydraulic_free_load", 5000.0, **{"plant.kind": "hydraulic_ideal"})
+    # linear model is its exact small-signal version, 0.1 % / 1 %. Pinned
+    # gains: the shipped tuning's 2 ms lead and horizon compensate the 100 Hz
+    # spool, and on this lag-free plant they over-lead into an oscillation
+    # (the nonlinear run of the shipped file on it rings at 2.3 force error).
+    err = _force_step("hydraulic_free_load", 5000.0, **{**PINNED, "plant.kind": "hydraulic_ideal"})
     assert err["v_p"] < 1e-3 and err["x_p"] < 1e-3 and err["f_a"] < 0.01, err
 
 

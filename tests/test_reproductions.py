@@ -27,11 +27,26 @@ IDEAL_VALVE = ("hydraulic_free_load_ideal_valve", "hydraulic_wall_ideal_valve")
 PNEUMATIC = ("pneumatic_free_load", "pneumatic_hard_contacts")
 
 
-def test_free_load_reference_rig_tracks_within_7_percent_and_is_passive(runs):
-    # Measured 0.065 and passive at 1 kHz with the 100 Hz spool (README); guards against regressions.
-    s = runs["hydraulic_free_load"]
-    assert s["force_tracking_rms_ratio"] < 0.07
-    assert s["passive"]
+def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
+    # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
+    # delay, lambda = 0): passive in free motion and against the wall with the
+    # 100 Hz spool at 1 kHz. Measured 0.131 / 0.153 force error, 0.45 / 0.24 mm
+    # coordination (README); the bounds guard against regressions.
+    for name, err in (("hydraulic_free_load", 0.14), ("hydraulic_wall", 0.17)):
+        s = runs[name]
+        assert s["passive"], name
+        assert s["force_tracking_rms_ratio"] < err, name
+        assert s["coordination_rms_m"] < 1e-3, name
+
+
+def test_one_period_horizon_rings_on_contact_with_the_100hz_spool(runs):
+    # The same tuning with T_p = T_s (what the sampled law does without a
+    # prediction horizon): the 100 Hz spool makes the contact ring and the
+    # loop stops being passive. This is the effect the horizon fixes.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_wall.toml")
+    s = fluidamp.simulate(sc.with_overrides({"controller.horizon": 0.0}), allow_divergence=True).summary
+    assert not s["passive"]
+    assert s["force_tracking_rms_ratio"] > 1.0
 
 
 def test_ideal_valve_reproductions_meet_targets(runs):
@@ -45,15 +60,10 @@ def test_ideal_valve_reproductions_meet_targets(runs):
         assert s["coordination_rms_m"] < 1e-3, name
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.065 (free load), 3.1 (wall, growing contact oscillation)")
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.131 (free load), 0.153 (wall), both passive")
 def test_force_tracking_target_reference_rig_1khz(runs):
     for name in REFERENCE_RIG:
         assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name
-
-
-@pytest.mark.xfail(strict=True, reason="wall scenario not passive with the 100 Hz spool: min ∫P_total = -24 J (growing contact oscillation)")
-def test_reference_rig_wall_passive(runs):
-    assert runs["hydraulic_wall"]["passive"]
 
 
 def test_implicit_virtual_mass_is_what_makes_1khz_work(runs):
