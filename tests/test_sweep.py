@@ -274,3 +274,14 @@ def test_local_cluster_default(tmp_path):
     res = sw.run_sweep(spec, tmp_path / "out", workers=2, plots=False)
     assert len(res.rows) == 4 and res.info["workers"] == 2 and res.info["failed"] == 0
     assert res.study["delay_grid_s"] == [0.0]
+
+
+def test_shipped_specs_load_and_expand():
+    # Every spec under sweeps/ parses, its base scenarios load, and it
+    # expands to the sample count its grids imply.
+    from fluidamp.sweep import SWEEP_DIR, load_spec, samples
+
+    counts = {p.stem: len(samples(load_spec(p))) for p in sorted(SWEEP_DIR.glob("*.toml"))}
+    assert counts["robustness"] == 1584
+    assert counts["valve_bandwidth"] == 2 * 2 * 10 * 3  # maps x controllers x spool x rate
+    assert all(n > 0 for n in counts.values()), counts
