@@ -28,6 +28,23 @@ impl Sensed {
     }
 }
 
+/// The gains one controller update needs at a sample, computed together:
+/// what [`ActuatorModel::gains`] returns. Equal, up to rounding, to what the
+/// one-by-one methods give.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// Fluid-spring stiffness K [N/m], as [`ActuatorModel::stiffness`].
+    pub k: f64,
+    /// γ_q for u ≥ 0 and u < 0 [m/s per unit command], as [`ActuatorModel::gamma_q`].
+    pub gamma_q_pos: f64,
+    pub gamma_q_neg: f64,
+    /// γ1 for u ≥ 0 [m/s per unit command], as [`ActuatorModel::gamma_1`].
+    pub gamma_1_pos: f64,
+    /// γ_q/γ1 for u ≥ 0 [-]: the virtual-mass coefficient of eq. 33,
+    /// ẋ_I = (γ_q/γ1) v_v + u1 (a model may get it without dividing by γ1).
+    pub gamma_q_over_1_pos: f64,
+}
+
 /// The fluid spring and valve of one actuator, as the controller models it.
 pub trait ActuatorModel {
     /// Fluid-spring stiffness K [N/m] at the measured state (eq. 7 or 19).
@@ -39,6 +56,22 @@ pub trait ActuatorModel {
     fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64;
     /// Stored energy of the fluid spring W = ½ K Δ² [J] (eq. 24, 28).
     fn storage(&self, s: &Sensed) -> f64;
+    /// K, γ_q(u ≥ 0), γ_q(u < 0), γ1(u ≥ 0) and γ_q/γ1 (u ≥ 0) at one
+    /// sample. The default calls the four methods; a model whose gains share
+    /// work (the hydraulic one solves x_I from (F_a, x_p) once for K and γ1)
+    /// overrides it with the same values up to rounding, so that a
+    /// controller update pays for that work once.
+    #[inline]
+    fn gains(&self, s: &Sensed) -> Gains {
+        let (gamma_q_pos, gamma_1_pos) = (self.gamma_q(true, s), self.gamma_1(true, s));
+        Gains {
+            k: self.stiffness(s),
+            gamma_q_pos,
+            gamma_q_neg: self.gamma_q(false, s),
+            gamma_1_pos,
+            gamma_q_over_1_pos: 1.0 / (gamma_1_pos / gamma_q_pos),
+        }
+    }
     /// Whether γ1/γ_q differs between u ≥ 0 and u < 0. Not for the
     /// hydraulic spring (eq. 27: the ratio is 1 + ΔK'/(2K) either way); true
     /// for the air spring, whose two directions move the two air masses in

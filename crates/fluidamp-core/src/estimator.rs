@@ -60,21 +60,57 @@ impl ObserverState {
     }
 }
 
+/// The observer's correction gains for one period: α, β, γ of the triple
+/// pole p = exp(−ω_o dt), for the `dt` and bandwidth they were computed
+/// with. A controller keeps the ones of its nominal period, so that an
+/// on-time sample costs no exponential ([`ObserverParams::update_with`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverGains {
+    /// Period [s] and bandwidth ω_o [rad/s] the gains belong to.
+    pub dt: f64,
+    pub bandwidth: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    pub gamma: f64,
+}
+
 impl ObserverParams {
+    /// α, β, γ for a period `dt` [s].
+    #[inline]
+    pub fn gains(&self, dt: f64) -> ObserverGains {
+        let p = libm::exp(-self.bandwidth * dt);
+        let q = 1.0 - p;
+        let (alpha, beta, gamma) = (1.0 - p * p * p, 1.5 * q * q * (1.0 + p), q * q * q);
+        ObserverGains { dt, bandwidth: self.bandwidth, alpha, beta, gamma }
+    }
+
     /// One predict-correct step over `dt` [s] with the new encoder reading
     /// `x_meas` [m]; `f_known` [N] is the measured force sum F_h + F_a now,
     /// applied over the next interval. Returns the velocity estimate [m/s].
     pub fn update(&self, st: &mut ObserverState, x_meas: f64, f_known: f64, dt: f64) -> f64 {
+        self.step(st, x_meas, f_known, dt, &self.gains(dt))
+    }
+
+    /// [`Self::update`] with precomputed gains: used when they are for this
+    /// `dt` and bandwidth (bit for bit the same step), recomputed otherwise.
+    #[inline]
+    pub fn update_with(&self, st: &mut ObserverState, x_meas: f64, f_known: f64, dt: f64, g: &ObserverGains) -> f64 {
+        if g.dt == dt && g.bandwidth == self.bandwidth {
+            self.step(st, x_meas, f_known, dt, g)
+        } else {
+            self.update(st, x_meas, f_known, dt)
+        }
+    }
+
+    #[inline]
+    fn step(&self, st: &mut ObserverState, x_meas: f64, f_known: f64, dt: f64, g: &ObserverGains) -> f64 {
         let a = st.a_known + st.bias;
         let x_pred = st.x + dt * st.v + 0.5 * dt * dt * a;
         let v_pred = st.v + dt * a;
-        let p = libm::exp(-self.bandwidth * dt);
-        let q = 1.0 - p;
-        let (alpha, beta, gamma) = (1.0 - p * p * p, 1.5 * q * q * (1.0 + p), q * q * q);
         let e = x_meas - x_pred;
-        st.x = x_pred + alpha * e;
-        st.v = v_pred + beta * e / dt;
-        st.bias += gamma * e / (dt * dt);
+        st.x = x_pred + g.alpha * e;
+        st.v = v_pred + g.beta * e / dt;
+        st.bias += g.gamma * e / (dt * dt);
         st.a_known = self.force_weight * f_known / self.m_p;
         st.v
     }

@@ -6,7 +6,7 @@
 //! the compression `delta = x_i - x_p` (eq. 5) stores the actuator force
 //! `f_a = K(x_i) delta` (eq. 8).
 
-use crate::actuator::{ActuatorModel, Sensed};
+use crate::actuator::{ActuatorModel, Gains, Sensed};
 use crate::error::{non_negative, positive, ParamError};
 
 /// Parameters of a valve-controlled hydraulic cylinder as the controller
@@ -85,10 +85,11 @@ impl HydraulicModel {
     ///   [β(A2 − A1) + f] δ² + [β(A1 B + A2 A) − f(B − A)] δ − f A B = 0,
     /// whose small root, in the cancellation-free form
     /// δ = 2fAB / (q_b + sgn(q_b)·√(q_b² + 4 q_a f A B)), costs one square
-    /// root and one division (this runs twice per controller update).
+    /// root and one division (once per controller update, in `gains`).
     /// Where the chambers would come within 1 % of vanishing (a wild
     /// sample), the floored stiffness of [`Self::stiffness`] applies and
     /// Newton's method from δ = f/K(x_p) solves that instead.
+    #[inline]
     pub fn x_i_from(&self, f_a: f64, x_p: f64) -> f64 {
         let (a, b) = (self.l10 + x_p, self.l20 - x_p);
         let qa = self.beta * (self.a2 - self.a1) + f_a;
@@ -173,6 +174,24 @@ impl ActuatorModel for HydraulicModel {
     fn storage(&self, s: &Sensed) -> f64 {
         HydraulicModel::storage(self, s.f_a, s.x_p)
     }
+    /// The gains from one solve of x_I. K is [`Self::stiffness`]'s, bit for
+    /// bit; γ1/γ_q = 1 + Δ/(2K) ∂K/∂x_I (eq. 27) is taken over the common
+    /// denominator of K and ∂K/∂x_I, with chamber lengths c1 = L10 + x_I,
+    /// c2 = L20 − x_I:
+    ///   γ1/γ_q = 1 + Δ (A2 c1² − A1 c2²) / (2 c1 c2 (A1 c2 + A2 c1)),
+    /// so that it and its reciprocal each cost one division straight from
+    /// the chamber lengths (equal to [`Self::gamma_1`] up to rounding).
+    #[inline]
+    fn gains(&self, s: &Sensed) -> Gains {
+        let x_i = self.x_i_from(s.f_a, s.x_p);
+        let gamma_q_pos = HydraulicModel::gamma_q(self, true, s.f_a);
+        let gamma_q_neg = HydraulicModel::gamma_q(self, false, s.f_a);
+        let (c1, c2) = self.chamber_lengths(x_i);
+        let k = self.beta * (self.a1 / c1 + self.a2 / c2);
+        let n = (x_i - s.x_p) * (self.a2 * c1 * c1 - self.a1 * c2 * c2);
+        let m = 2.0 * c1 * c2 * (self.a1 * c2 + self.a2 * c1);
+        Gains { k, gamma_q_pos, gamma_q_neg, gamma_1_pos: (m + n) / m * gamma_q_pos, gamma_q_over_1_pos: m / (m + n) }
+    }
 }
 
 #[cfg(test)]
@@ -245,6 +264,26 @@ mod tests {
         assert!(m.gamma_q(false, 1000.0) > m.gamma_q(false, 0.0));
         // Beyond stall the gain stays finite and positive.
         assert!(m.gamma_q(true, 1e9) > 0.0);
+    }
+
+    #[test]
+    fn gains_are_the_methods_one_by_one() {
+        // K bit for bit; γ1 and γ_q/γ1 (a different but equivalent formula)
+        // to rounding, over the stroke and well past stall.
+        let m = rig();
+        for i in 0..=40 {
+            let x_p = -0.1 + 0.2 * i as f64 / 40.0;
+            for j in 0..=40 {
+                let s = Sensed::new(x_p, -2e4 + 4e4 * j as f64 / 40.0, 0.0);
+                let g = ActuatorModel::gains(&m, &s);
+                assert_eq!(g.k, ActuatorModel::stiffness(&m, &s));
+                assert_eq!(g.gamma_q_pos, ActuatorModel::gamma_q(&m, true, &s));
+                assert_eq!(g.gamma_q_neg, ActuatorModel::gamma_q(&m, false, &s));
+                let g1 = ActuatorModel::gamma_1(&m, true, &s);
+                assert_relative_eq!(g.gamma_1_pos, g1, max_relative = 1e-14);
+                assert_relative_eq!(g.gamma_q_over_1_pos, g.gamma_q_pos / g1, max_relative = 1e-14);
+            }
+        }
     }
 
     #[test]

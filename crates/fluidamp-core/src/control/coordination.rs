@@ -16,7 +16,7 @@
 use super::{status, Output};
 use crate::actuator::{ActuatorModel, Sensed};
 use crate::error::{in_range, non_negative, positive, ParamError};
-use crate::estimator::{ObserverParams, ObserverState};
+use crate::estimator::{ObserverGains, ObserverParams, ObserverState};
 
 /// How the virtual mass is advanced between samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -162,11 +162,59 @@ pub struct CoordinationState {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coordination<A> {
     pub p: CoordinationParams<A>,
+    nominal: Nominal,
+}
+
+/// The exponentials of the observer and the filters at the nominal period,
+/// so that an on-time sample costs none. Each is used only while dt and the
+/// bandwidth it was computed from are the current ones; otherwise (a late
+/// sample, or `p` changed after construction) `update` computes it afresh,
+/// with the same expression, so the result is the same bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Nominal {
+    obs: ObserverGains,
+    ts: f64,
+    lead_bandwidth: f64,
+    lead_a: f64,
+    bp_lo_hz: f64,
+    bp_hi_hz: f64,
+    a_lo: f64,
+    a_hi: f64,
+}
+
+impl Nominal {
+    fn new<A>(p: &CoordinationParams<A>) -> Self {
+        let ts = p.ts;
+        let (a_lo, a_hi) = band_pass_gains(p.bp_lo_hz, p.bp_hi_hz, ts);
+        Self {
+            obs: p.observer.gains(ts),
+            ts,
+            lead_bandwidth: p.lead_bandwidth,
+            lead_a: lead_gain(p.lead_bandwidth, ts),
+            bp_lo_hz: p.bp_lo_hz,
+            bp_hi_hz: p.bp_hi_hz,
+            a_lo,
+            a_hi,
+        }
+    }
+}
+
+/// Gain of the lead's first-order low-pass over `ts`.
+#[inline]
+fn lead_gain(bandwidth: f64, ts: f64) -> f64 {
+    1.0 - libm::exp(-bandwidth * ts)
+}
+
+/// Gains of the resonance damping's two first-order sections over `ts`.
+#[inline]
+fn band_pass_gains(lo_hz: f64, hi_hz: f64, ts: f64) -> (f64, f64) {
+    let two_pi = 2.0 * core::f64::consts::PI;
+    (1.0 - libm::exp(-two_pi * lo_hz * ts), 1.0 - libm::exp(-two_pi * hi_hz * ts))
 }
 
 impl<A: ActuatorModel> Coordination<A> {
     pub fn new(p: CoordinationParams<A>) -> Self {
-        Self { p }
+        Self { nominal: Nominal::new(&p), p }
     }
 }
 
@@ -207,7 +255,6 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
         let p = &self.p;
         let mut flags = status::OK;
-        let entry = *st;
         if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && p.actuator.measurements_usable(s)) {
             // Safe state: valve to u_safe, virtual state frozen.
             return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
@@ -219,24 +266,57 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             p.ts
         };
 
-        let v_hat = p.observer.update(&mut st.obs, s.x_p, s.f_h + s.f_a, ts);
+        // The gains first: x_I heads the update's longest chain of operations.
+        let g = p.actuator.gains(s);
+        // The observer and the filters advance on copies, stored at the end
+        // only if the update is valid (otherwise the state stays as it was).
+        let mut obs = st.obs;
+        let v_hat = p.observer.update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal.obs);
         let f_d = p.rho * s.f_h;
-        let k = p.actuator.stiffness(s).max(1.0);
-        let gq_pos = p.actuator.gamma_q(true, s);
-        let gq_neg = p.actuator.gamma_q(false, s);
+        let k = g.k.max(1.0);
+        let (gq_pos, gq_neg) = (g.gamma_q_pos, g.gamma_q_neg);
+        // Reciprocals the tail of the update multiplies by, computed while
+        // the virtual mass is being solved rather than after it.
+        let (inv_ts, inv_gq_pos, inv_gq_neg) = (1.0 / ts, 1.0 / gq_pos, 1.0 / gq_neg);
 
         // Ideal-actuator speed as an affine function of the new v_v:
         //   ẋ_I = c_g v_v + λ(v̂ − v_v) − (k_f/K)(F_a − F_d + b(v̂ − v_v)) = c0 + c1 v_v
         let kk = p.k_f / k;
-        let c0 = p.lambda * v_hat - kk * (s.f_a - f_d + p.b * v_hat);
+        let e_f = s.f_a - f_d + p.b * v_hat;
+        let c0 = p.lambda * v_hat - kk * e_f;
+        // K(c0 − v̂), with K·(k_f/K) = k_f: the implicit solve below needs
+        // K c0 and K c1, not the division k_f/K.
+        let k_c0 = k * (p.lambda - 1.0) * v_hat - p.k_f * e_f;
         let (v_v_old, lead_old) = (st.v_v, st.lead_acc);
-        let a_p = st.obs.a_known + st.obs.bias;
+        let a_p = obs.a_known + obs.bias;
 
+        let mut resonance = 0.0;
+        let (mut bp_low, mut bp_out) = (st.bp_low, st.bp_out);
+        let n = &self.nominal;
+        if p.resonance_gain != 0.0 {
+            let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz {
+                (n.a_lo, n.a_hi)
+            } else {
+                band_pass_gains(p.bp_lo_hz, p.bp_hi_hz, ts)
+            };
+            bp_low += a_lo * (s.f_a - bp_low);
+            bp_out += a_hi * ((s.f_a - bp_low) - bp_out);
+            resonance = p.resonance_gain / k * bp_out;
+        }
+
+        // c_g = γ_q/γ1: ẋ_I = c_g v_v + u1 (eq. 33).
+        let mut ratio = g.gamma_1_pos / gq_pos;
+        let mut c_g = g.gamma_q_over_1_pos;
+        // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
+        // value serves both. The air spring's does (eq. 31); there the body
+        // below runs a second time with the u < 0 ratio when the command is
+        // negative, so that u = v_v/γ1 + u1/γ_q (eq. 32) holds with the γ's
+        // of the direction actually commanded.
+        let mut redo = p.actuator.gamma_ratio_depends_on_sign();
         // Everything that depends on γ1/γ_q: the virtual-mass update, the
-        // anti-windup, the ideal-actuator speed and its lead. Returns
-        // (c_g, v_v, lead acceleration, command before resonance damping).
-        let plan = |ratio: f64| {
-            let c_g = 1.0 / ratio; // ẋ_I = (γ_q/γ1) v_v + u1   (eq. 33)
+        // anti-windup, the ideal-actuator speed and its lead; the result is
+        // (v_v, lead acceleration, command).
+        let (v_v, lead_acc, cmd) = loop {
             let c1 = c_g - p.lambda + kk * p.b;
             let mut v_v = match p.discretisation {
                 // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
@@ -244,7 +324,8 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
                 Discretisation::Implicit => {
                     // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + c1 v⁺ − v̂))
                     let tp = if p.horizon > 0.0 { p.horizon } else { ts };
-                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - k * ts * tp * (c0 - v_hat)) / (p.m_v + ts * p.c_v + k * ts * tp * c1)
+                    let k_c1 = k * (c_g - p.lambda) + p.k_f * p.b; // K c1
+                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0) / (p.m_v + ts * p.c_v + ts * tp * k_c1)
                 }
             };
             // Anti-windup that cannot add energy: the virtual mass may not outrun
@@ -254,51 +335,43 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             // turn negative and the bounds cross; this must not panic.)
             v_v = v_v.max(-gq_neg / c_g).min(gq_pos / c_g);
 
-            let xdot_i = c0 + c1 * v_v;
             // Lead: d/dt ẋ_I,des from the virtual mass's own acceleration and
-            // the observer's plant acceleration (the force-loop term's rate is left out).
-            let a_v = (v_v - v_v_old) / ts;
-            let xddot_i = (c_g - p.lambda) * a_v + p.lambda * a_p;
-            let lead_acc = if p.lead_bandwidth > 0.0 {
-                let a = 1.0 - libm::exp(-p.lead_bandwidth * ts);
-                lead_old + a * (xddot_i - lead_old)
+            // the observer's plant acceleration (the force-loop term's rate is left out):
+            //   ẍ_I = (c_g − λ)(v_v − v_v,old)/T_s + λ a_p, low-passed (gain a) or not.
+            // It and the command ẋ_I + τ_c ẍ_I,filtered are affine in v_v; their
+            // coefficients are ready before v_v is, which leaves one multiply-add
+            // after it: lead_acc = l0 + l1 v_v, cmd = m0 + m1 v_v.
+            let w = (c_g - p.lambda) * inv_ts;
+            let xddot_0 = p.lambda * a_p - w * v_v_old;
+            let (l0, l1) = if p.lead_bandwidth > 0.0 {
+                let a = if ts == n.ts && p.lead_bandwidth == n.lead_bandwidth { n.lead_a } else { lead_gain(p.lead_bandwidth, ts) };
+                (lead_old + a * (xddot_0 - lead_old), a * w)
             } else {
-                xddot_i
+                (xddot_0, w)
             };
-            (c_g, v_v, lead_acc, xdot_i + p.lead * lead_acc)
-        };
-        // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
-        // value serves both. The air spring's does (eq. 31); there the plan
-        // is redone with the u < 0 ratio when the command is negative, so
-        // that u = v_v/γ1 + u1/γ_q (eq. 32) holds with the γ's of the
-        // direction actually commanded.
-        let mut ratio = p.actuator.gamma_1(true, s) / gq_pos;
-        let (mut c_g, mut v_v, mut lead_acc, mut cmd) = plan(ratio);
-        let mut resonance = 0.0;
-        if p.resonance_gain != 0.0 {
-            let two_pi = 2.0 * core::f64::consts::PI;
-            let a_lo = 1.0 - libm::exp(-two_pi * p.bp_lo_hz * ts);
-            let a_hi = 1.0 - libm::exp(-two_pi * p.bp_hi_hz * ts);
-            st.bp_low += a_lo * (s.f_a - st.bp_low);
-            st.bp_out += a_hi * ((s.f_a - st.bp_low) - st.bp_out);
-            resonance = p.resonance_gain / k * st.bp_out;
-            cmd += resonance;
-        }
-        if p.actuator.gamma_ratio_depends_on_sign() && cmd < 0.0 {
-            ratio = p.actuator.gamma_1(false, s) / gq_neg;
-            (c_g, v_v, lead_acc, cmd) = plan(ratio);
+            let (m0, m1) = (c0 + p.lead * l0, c1 + p.lead * l1);
+            let lead_acc = l0 + l1 * v_v;
+            let mut cmd = m0 + m1 * v_v;
             if p.resonance_gain != 0.0 {
                 cmd += resonance;
             }
-        }
-        let gq = if cmd >= 0.0 { gq_pos } else { gq_neg };
-        let mut u = cmd / gq;
-        if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && st.obs.v.is_finite()) {
+            if redo && cmd < 0.0 {
+                redo = false;
+                ratio = p.actuator.gamma_1(false, s) / gq_neg;
+                c_g = 1.0 / ratio;
+                continue;
+            }
+            break (v_v, lead_acc, cmd);
+        };
+        let (gq, inv_gq) = if cmd >= 0.0 { (gq_pos, inv_gq_pos) } else { (gq_neg, inv_gq_neg) };
+        let mut u = cmd * inv_gq;
+        if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && obs.v.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
-            *st = entry;
             return Output { u: p.u_safe, status: status::INVALID_OUTPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
         }
+        st.obs = obs;
+        (st.bp_low, st.bp_out) = (bp_low, bp_out);
         st.lead_acc = lead_acc;
         if !(-1.0..=1.0).contains(&u) {
             flags |= status::SATURATED;
@@ -309,5 +382,67 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // The shape term of the command, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
         let u1 = gq * u - c_g * v_v;
         Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::Controller;
+    use crate::hydraulic::HydraulicModel;
+
+    fn params(ts: f64) -> CoordinationParams<HydraulicModel> {
+        let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
+        let obs = ObserverParams::new(20.0, 300.0).unwrap();
+        CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, ts, Discretisation::Implicit)
+            .unwrap()
+            .with_lead(1e-3, 400.0)
+            .unwrap()
+            .with_resonance_damping(50.0, 5.0, 40.0)
+            .unwrap()
+    }
+
+    /// The exponentials kept for the nominal period change nothing: a
+    /// controller whose cache was made for other parameters (so that every
+    /// update computes them afresh) gives the same outputs bit for bit, on
+    /// time and off time; and one whose `p` is changed after construction
+    /// follows the new `p`.
+    #[test]
+    fn nominal_period_cache_is_exact() {
+        let cached = Coordination::new(params(1e-3));
+        let mut fresh = Coordination::new(params(2e-3)); // cache for another T_s and bandwidths
+        fresh.p = params(1e-3);
+        assert_ne!(fresh.nominal.ts, fresh.p.ts);
+        let s0 = Sensed::new(0.01, 100.0, 30.0);
+        let (mut a, mut b) = (cached.init(&s0), fresh.init(&s0));
+        for k in 1..3000u32 {
+            let t = k as f64 * 1e-3;
+            let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t));
+            let dt = if k % 97 == 0 { 1.3e-3 } else { 1e-3 };
+            let (oa, ob) = (cached.update(&mut a, &s, dt), fresh.update(&mut b, &s, dt));
+            assert_eq!(oa, ob, "k={k}");
+            assert_eq!(a, b, "k={k}");
+        }
+        // A bandwidth changed in `p` after construction is not answered from
+        // the stale cache: each one alone, against a controller built with it.
+        let changes: [fn(&mut CoordinationParams<HydraulicModel>); 4] = [
+            |p| p.observer.bandwidth = 150.0,
+            |p| p.lead_bandwidth = 250.0,
+            |p| p.bp_lo_hz = 8.0,
+            |p| p.bp_hi_hz = 30.0,
+        ];
+        for change in changes {
+            let mut changed = Coordination::new(params(1e-3));
+            change(&mut changed.p);
+            let mut built = params(1e-3);
+            change(&mut built);
+            let built = Coordination::new(built);
+            let (mut a, mut b) = (changed.init(&s0), built.init(&s0));
+            for k in 1..300u32 {
+                let t = k as f64 * 1e-3;
+                let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0);
+                assert_eq!(changed.update(&mut a, &s, 1e-3), built.update(&mut b, &s, 1e-3), "k={k}");
+            }
+        }
     }
 }

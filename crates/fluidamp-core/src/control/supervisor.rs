@@ -1,6 +1,7 @@
 //! Fault supervision around any controller: every sample is checked before
-//! the control law sees it, and a single sensor, timing or supply fault
-//! brings the valve to a safe state within the same update.
+//! the control law's result is used (the law runs on a copy of its state,
+//! kept only if the sample passes), and a single sensor, timing or supply
+//! fault brings the valve to a safe state within the same update.
 //!
 //! Checks, each on every sample (all configurable, most off by default):
 //! - non-finite measurements (always on for x_p, F_a, F_h; for p1, p2 and
@@ -276,6 +277,15 @@ pub struct Supervised<C> {
     // T_s/(τ + T_s), so that an on-time sample costs no division.
     inv_ts: f64,
     alpha_ts: f64,
+    // Each channel's configured range intersected with its sanity limit
+    // (x_p, F_a, F_h, pressure, p_s), for the screen in `check`.
+    lim: [Range; 5],
+}
+
+/// `r` ∩ [−sane, sane]: y is in it exactly when `r.contains(y) && |y| <= sane`
+/// (empty, lo > hi, if they do not meet; then nothing is in it).
+fn within(r: Range, sane: f64) -> Range {
+    Range { lo: r.lo.max(-sane), hi: r.hi.min(sane) }
 }
 
 #[inline]
@@ -287,7 +297,8 @@ impl<C: Reenable> Supervised<C> {
     /// Validates the supervisor parameters.
     pub fn new(inner: C, p: SupervisorParams) -> Result<Self, ParamError> {
         p.validate()?;
-        Ok(Self { inner, p, inv_ts: 1.0 / p.ts, alpha_ts: p.ts / (p.velocity_tau + p.ts) })
+        let lim = [within(p.x_p, SANE_X), within(p.f_a, SANE_F), within(p.f_h, SANE_F), within(p.pressure, SANE_P), within(Range::ANY, SANE_P)];
+        Ok(Self { inner, p, inv_ts: 1.0 / p.ts, alpha_ts: p.ts / (p.velocity_tau + p.ts), lim })
     }
 
     pub fn inner(&self) -> &C {
@@ -333,7 +344,106 @@ impl<C: Reenable> Supervised<C> {
 
     /// Every check on one sample; updates the history it needs. Returns the
     /// violated cause bits and the channels involved.
+    #[inline]
     fn check(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> (u32, u8) {
+        if self.screen(st, s, dt) {
+            (0, 0)
+        } else {
+            self.check_each(st, s, dt)
+        }
+    }
+
+    /// The common case of [`Self::check_each`] at a fraction of its cost: every
+    /// check is evaluated, branch-free, for a sample that violates none of
+    /// them. If the sample passes every one, the history is updated exactly
+    /// as `check_each` would update it and the answer is true ("no
+    /// violation"); otherwise nothing is changed and the answer is false, and
+    /// `check_each` then classifies the sample from the untouched history.
+    /// Conservative by construction: any doubt (a non-finite value, the first
+    /// sample after one, a bad period) goes to `check_each`.
+    #[inline]
+    fn screen(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> bool {
+        let p = &self.p;
+        // Period: finite, positive, on time (NaN and ±∞ fail the comparison).
+        let mut ok = st.prev_ok & (dt > 0.0) & ((dt - p.ts).abs() <= p.deadline_tolerance * p.ts);
+        let h = dt;
+        let q = &st.prev;
+        let n = p.stale_samples;
+        // In range and sane (which also means finite), at a plausible rate.
+        #[inline(always)]
+        fn fine(y: f64, y0: f64, lim: Range, rate_h: f64) -> bool {
+            (y >= lim.lo) & (y <= lim.hi) & ((y - y0).abs() <= rate_h)
+        }
+        // The stale counter after this sample, and whether it is still below the limit.
+        #[inline(always)]
+        fn count(y: f64, y0: f64, c: u32, n: u32) -> (u32, bool) {
+            let c = if y.to_bits() == y0.to_bits() { c.saturating_add(1) } else { 0 };
+            (c, (n == 0) | (c < n))
+        }
+        ok &= fine(s.x_p, q.x_p, self.lim[0], p.max_rate_x_p * h);
+        ok &= fine(s.f_a, q.f_a, self.lim[1], p.max_rate_f_a * h);
+        ok &= fine(s.f_h, q.f_h, self.lim[2], p.max_rate_f_h * h);
+        let [n_fa, n_fh, n_p1, n_p2, n_ps] = st.stale;
+        let (c_fa, ok_fa) = count(s.f_a, q.f_a, n_fa, n);
+        let (c_fh, ok_fh) = count(s.f_h, q.f_h, n_fh, n);
+        ok &= ok_fa & ok_fh;
+        let mut stale = [c_fa, c_fh, n_p1, n_p2, n_ps];
+        if p.pressures || p.force_check.is_some() {
+            let rate_h = p.max_rate_pressure * h;
+            ok &= fine(s.p1, q.p1, self.lim[3], rate_h) & fine(s.p2, q.p2, self.lim[3], rate_h);
+            let (c_p1, ok_p1) = count(s.p1, q.p1, n_p1, n);
+            let (c_p2, ok_p2) = count(s.p2, q.p2, n_p2, n);
+            ok &= ok_p1 & ok_p2;
+            (stale[2], stale[3]) = (c_p1, c_p2);
+        }
+        if let Some(p_min) = p.p_s_min {
+            // No rate limit on the supply; below p_min is a loss of supply.
+            ok &= (s.p_s >= self.lim[4].lo) & (s.p_s <= self.lim[4].hi) & (s.p_s >= p_min);
+            let (c_ps, ok_ps) = count(s.p_s, q.p_s, n_ps, n);
+            ok &= ok_ps;
+            stale[4] = c_ps;
+        }
+        let mut mismatch = st.mismatch;
+        if let Some(fc) = p.force_check {
+            let f_p = (s.p1 - fc.p_ref) * fc.a1 - (s.p2 - fc.p_ref) * fc.a2;
+            mismatch = if (s.f_a - f_p).abs() > fc.tolerance { mismatch.saturating_add(1) } else { 0 };
+            ok &= mismatch < fc.samples;
+        }
+        // Stuck encoder (see `check_each`).
+        let still = s.x_p.to_bits() == st.enc_x.to_bits();
+        let mut enc_disp = 0.0;
+        if still {
+            let xd = if st.cmd_valid { st.last.u1 + st.last.v_v / st.last.gamma_ratio } else { 0.0 };
+            enc_disp = st.enc_disp + if xd.is_finite() { xd * h } else { 0.0 };
+            let k = st.last.stiffness;
+            if k.is_finite() && k > 0.0 {
+                let r = enc_disp * k - (s.f_a - st.enc_f_a);
+                ok &= !(r.abs() > p.stuck_displacement * k);
+            }
+        }
+        if !ok {
+            return false;
+        }
+        // Passed: the history as `check_each` leaves it for such a sample.
+        st.stale = stale;
+        st.mismatch = mismatch;
+        if still {
+            st.enc_disp = enc_disp;
+        } else {
+            st.enc_x = s.x_p;
+            st.enc_f_a = s.f_a;
+            st.enc_disp = 0.0;
+        }
+        let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
+        let raw = (s.x_p - st.prev.x_p) * inv_h;
+        st.v_meas += a * (raw - st.v_meas);
+        st.prev = *s;
+        true
+    }
+
+    /// Every check on one sample, one by one, with its cause bits and
+    /// channels; updates the history it needs.
+    fn check_each(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> (u32, u8) {
         use channel::*;
         let p = &self.p;
         let mut v = 0u32;
@@ -494,28 +604,36 @@ impl<C: Reenable> Controller for Supervised<C> {
     }
 
     fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
-        let (viol, ch) = self.check(st, s, dt);
-        st.last_violations = viol;
         if st.cause != 0 {
             // Latched: the valve stays safe and the law is not run.
+            st.last_violations = self.check(st, s, dt).0;
             st.cmd_valid = false;
             return self.safe(st);
         }
+        // ρ scale of the re-enable ramp (1 once it is over).
+        let (ramp, k) = if st.ramp < self.p.ramp_time {
+            let ramp = st.ramp + dt;
+            (ramp, self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0))
+        } else {
+            (st.ramp, 1.0)
+        };
+        let ramping = k < 1.0;
+        // The law runs on a copy of its state, before the checks, and the
+        // copy is kept only if the sample passes them: the same result as
+        // checking first, but the checks then execute while the law's long
+        // chain of divisions is in flight instead of delaying its start.
+        let mut inner = st.inner;
+        let mut out = if ramping { self.inner.update_scaled(&mut inner, s, dt, k) } else { self.inner.update(&mut inner, s, dt) };
+        let (viol, ch) = self.check(st, s, dt);
+        st.last_violations = viol;
         if viol != 0 {
             st.cause = viol;
             st.channels = ch;
             st.cmd_valid = false;
             return self.safe(st);
         }
-        // ρ scale of the re-enable ramp (1 once it is over).
-        let k = if st.ramp < self.p.ramp_time {
-            st.ramp += dt;
-            self.p.rho_start + (1.0 - self.p.rho_start) * (st.ramp / self.p.ramp_time).min(1.0)
-        } else {
-            1.0
-        };
-        let ramping = k < 1.0;
-        let mut out = if ramping { self.inner.update_scaled(&mut st.inner, s, dt, k) } else { self.inner.update(&mut st.inner, s, dt) };
+        st.ramp = ramp;
+        st.inner = inner;
         if !(out.u.is_finite() && (-1.0..=1.0).contains(&out.u)) {
             st.cause = status::INVALID_OUTPUT;
             st.channels = 0;
@@ -803,5 +921,94 @@ mod tests {
         bad(|p| p.force_check = Some(ForceCheck { a1: 0.0, a2: A2, p_ref: 0.0, tolerance: 1.0, samples: 1 }), "force_check.a1");
         bad(|p| p.rho_start = 2.0, "rho_start");
         assert!(Supervised::new(law(), SupervisorParams::new(TS)).is_ok());
+    }
+
+    /// The branch-free screen of `check` against the one-by-one checks:
+    /// the same verdict and the same history, bit for bit, on sequences
+    /// that hit every check (and sometimes several at once), with the law
+    /// running and re-enables in between.
+    #[test]
+    fn screen_agrees_with_the_checks_one_by_one() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let minimal = SupervisorParams::new(TS);
+        let mut tight = rig_params();
+        tight.stale_samples = 3;
+        tight.stuck_displacement = 1e-5;
+        tight.deadline_tolerance = 1.0;
+        let mut screened = 0u32;
+        for (params, wild_pressures) in [(rig_params(), true), (tight, true), (minimal, false)] {
+            let sup = Supervised::new(law(), params).unwrap();
+            let mut st = sup.init(&healthy(0));
+            let mut prev = healthy(0);
+            let mut frozen = 0;
+            for k in 1..20_000u32 {
+                let r = next();
+                let mut s = if r % 7 == 0 { prev } else { healthy(k) };
+                // Now and then one channel repeats itself for a while (stale, or an encoder at rest).
+                if k % 40 == 0 {
+                    frozen = (r >> 40) % 8;
+                } else if k % 40 == 12 {
+                    frozen = 0;
+                }
+                match frozen {
+                    1 => s.x_p = prev.x_p,
+                    2 => s.f_a = prev.f_a,
+                    3 => s.f_h = prev.f_h,
+                    4 => s.p1 = prev.p1,
+                    5 => s.p2 = prev.p2,
+                    6 => s.p_s = prev.p_s,
+                    _ => {}
+                }
+                let mut dt = TS;
+                // Around each limit: within ±10 % of it, either side.
+                let near = |limit: f64| limit * (0.9 + 0.2 * ((r >> 32) % 1024) as f64 / 1024.0);
+                match (r >> 8) % 40 {
+                    0 => s.f_a = f64::NAN,
+                    1 => s.x_p = f64::INFINITY,
+                    2 if wild_pressures => s.p1 = f64::NAN,
+                    3 if wild_pressures => s.p_s = f64::NEG_INFINITY,
+                    4 => s.f_h = near(500.0),
+                    5 => s.x_p = prev.x_p + near(2.0 * TS),
+                    6 => dt = TS + near(0.25 * TS) * if r & 1 == 0 { 1.0 } else { -1.0 },
+                    7 => dt = [f64::NAN, 0.0, -TS, f64::INFINITY, 2.0 * TS, 1e-9][(r >> 16) as usize % 6],
+                    8 => s.p_s = near(5e6),
+                    9 => s.p1 -= near(200.0) / A1,
+                    10 => s.x_p = prev.x_p,
+                    11 => s.f_a = near(4000.0) * if r & 1 == 0 { 1.0 } else { -1.0 },
+                    12 => s.p2 = near(8e6),
+                    13 => s.x_p = near(0.11),
+                    14 => s.f_a = 1e9,
+                    15 => s.f_h = prev.f_h + near(2e5 * TS),
+                    16 => s.f_a = prev.f_a + near(5e6 * TS),
+                    17 => s.f_h = 2e8,
+                    18 => s.p2 = prev.p2 + near(1e10 * TS),
+                    19 if wild_pressures => s.p_s = 2e10,
+                    _ => {}
+                }
+                prev = s;
+                let (mut a, mut b) = (st, st);
+                let got = sup.check(&mut a, &s, dt);
+                let want = sup.check_each(&mut b, &s, dt);
+                assert_eq!(got, want, "k={k} {s:?} dt={dt}");
+                // A tiny period can leave v_meas NaN (1/dt = ∞) on both sides; NaN ≠ NaN.
+                let nan_free = |mut x: SupervisedState<crate::control::CoordinationState>| {
+                    x.v_meas = if x.v_meas.is_nan() { 0.0 } else { x.v_meas };
+                    x
+                };
+                assert!(a.v_meas.is_nan() == b.v_meas.is_nan() && nan_free(a) == nan_free(b), "k={k}: history differs\n{a:?}\n{b:?}");
+                screened += (got == (0, 0)) as u32;
+                sup.update(&mut st, &s, dt);
+                if (r >> 24) % 5 == 0 {
+                    let _ = sup.reenable(&mut st, &s);
+                }
+            }
+        }
+        assert!(screened > 10_000, "too few clean samples to compare: {screened}");
     }
 }
