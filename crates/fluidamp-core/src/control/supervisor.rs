@@ -549,7 +549,12 @@ impl<C: Reenable> Supervised<C> {
         if st.prev_ok && s.x_p.is_finite() {
             let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
             let raw = (s.x_p - st.prev.x_p) * inv_h;
-            st.v_meas += a * (raw - st.v_meas);
+            // A degenerate period (dt ≈ 5e-324: 1/dt = ∞) must not leave the
+            // filter NaN for good; that sample simply does not update it.
+            let next = st.v_meas + a * (raw - st.v_meas);
+            if next.is_finite() {
+                st.v_meas = next;
+            }
         }
         if all_finite {
             st.prev = *s;
@@ -747,6 +752,21 @@ mod tests {
         trips(|_, dt| *dt = 2.0 * TS, status::DEADLINE);
         trips(|_, dt| *dt = f64::NAN, status::DEADLINE);
         trips(|s, _| s.p_s = 2.0e6, status::SUPPLY_LOST);
+    }
+
+    #[test]
+    fn a_degenerate_period_does_not_poison_the_reenable_velocity() {
+        // dt = 5e-324 makes 1/dt infinite: the sample is a deadline fault, and
+        // the differenced-encoder velocity a re-enable starts from stays finite.
+        let sup = Supervised::new(law(), rig_params()).unwrap();
+        let mut st = sup.init(&healthy(0));
+        run_to(&sup, 50, &mut st);
+        let o = sup.update(&mut st, &healthy(51), 5e-324);
+        assert!(o.status & status::DEADLINE != 0);
+        for k in 52..60 {
+            sup.update(&mut st, &healthy(k), TS);
+        }
+        assert!(st.v_meas.is_finite(), "v_meas = {}", st.v_meas);
     }
 
     #[test]
@@ -996,7 +1016,7 @@ mod tests {
                 let got = sup.check(&mut a, &s, dt);
                 let want = sup.check_each(&mut b, &s, dt);
                 assert_eq!(got, want, "k={k} {s:?} dt={dt}");
-                // A tiny period can leave v_meas NaN (1/dt = ∞) on both sides; NaN ≠ NaN.
+                // v_meas never goes NaN now, but keep the comparison NaN-safe.
                 let nan_free = |mut x: SupervisedState<crate::control::CoordinationState>| {
                     x.v_meas = if x.v_meas.is_nan() { 0.0 } else { x.v_meas };
                     x
