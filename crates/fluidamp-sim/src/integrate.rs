@@ -203,6 +203,7 @@ pub fn trapezoid_rhs<F: Rhs<K>, const K: usize>(f: &mut F, t: f64, x: &mut [f64;
 }
 
 /// In-place LU factorisation with partial pivoting of the leading n×n block.
+#[allow(clippy::needless_range_loop)] // the textbook index loops over the leading n×n block
 fn lu_factor<const K: usize>(a: &mut [[f64; K]; K], piv: &mut [usize; K], n: usize) {
     for k in 0..n {
         let mut p = k;
@@ -228,6 +229,7 @@ fn lu_factor<const K: usize>(a: &mut [[f64; K]; K], piv: &mut [usize; K], n: usi
 }
 
 /// Solves A z = b with the factors of [`lu_factor`], b overwritten by z.
+#[allow(clippy::needless_range_loop)] // the textbook index loops over the leading n entries
 fn lu_solve<const K: usize>(lu: &[[f64; K]; K], piv: &[usize; K], b: &mut [f64; K], n: usize) {
     // The factors' rows are in the final pivot order: permute b first.
     for k in 0..n {

@@ -1,6 +1,7 @@
 //! fluidamp-sim: truth plants, operators, sensors, the sampled-data runner,
 //! the energy ledger and scenario files.
 
+pub mod arm;
 pub mod faults;
 pub mod human;
 pub mod integrate;

@@ -9,11 +9,13 @@
 
 pub mod hydraulic;
 pub mod ideal;
+pub mod motor;
 pub mod pneumatic;
 pub mod valve;
 
 pub use hydraulic::HydraulicPlant;
 pub use ideal::IdealHydraulicPlant;
+pub use motor::{HydraulicMotorPlant, IdealMotorPlant};
 pub use pneumatic::{IdealPneumaticPlant, PneumaticPlant};
 
 /// What an actuator reports to the sensors besides its force.

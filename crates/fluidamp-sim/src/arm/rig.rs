@@ -1,0 +1,314 @@
+//! The 2-DOF truth rig: the paper's hydraulic amplifier as a polar arm
+//! (fluidamp-core arm.rs), q = (θ pitch elevation [rad], r reach [m]).
+//!
+//!   M(q) q̈ + C(q, q̇) q̇ + g(q) = τ_h + τ_fr + τ_stop + J_hᵀ f_wall + J_aᵀ F_a
+//!
+//! with a point payload at the handle in M, C and g (`PolarArm::with_payload`:
+//! a point mass at the handle adds m J_hᵀJ_h to M), per-joint viscous +
+//! smooth Coulomb (+ Stribeck) friction and end stops (mechanics.rs's
+//! [`Axis`] per joint, its inertia, gravity, walls and payloads unused),
+//! task-space walls (half-planes at the handle, mapped by τ = J_hᵀ f), the
+//! operator's task-space force f_h (τ_h = J_hᵀ f_h), and two actuators:
+//! - pitch: any [`ActuatorPlant`] in the cylinder coordinate
+//!   x_a1 = L(θ) − l_mid, v_a1 = L'(θ) θ̇, torque L'(θ) F_a1;
+//! - reach: any [`ActuatorPlant`] in the rack coordinate x_a2 = r − r_mid.
+//!
+//! For the ledger, τ_env is everything but the human and the actuators, in
+//! the arm's own inertia (payload excluded, it is environment as in
+//! ledger.rs): τ_env := M_arm q̈ + C_arm q̇ − τ_h − τ_a, i.e. gravity of arm
+//! and payload, the payload's inertial reaction, friction, stops, walls and
+//! (for a locked joint) the constraint torque, which does no work.
+//!
+//! State layout (arm/runner.rs): x = [θ, r, θ̇, ṙ, pitch actuator states,
+//! reach actuator states, ledger integrals].
+
+use crate::human::{Drive, Human};
+use crate::mechanics::{Axis, Payload, MAX_PAYLOADS};
+use crate::plant::ActuatorPlant;
+use crate::sensors::Sensors;
+use fluidamp_core::arm::{Mechanism, PolarArm};
+use fluidamp_core::linalg::{mat_t_vec, mat_vec, solve};
+
+/// Up to this many task-space walls (fixed, no heap in the loop).
+pub const MAX_TASK_WALLS: usize = 4;
+
+/// A half-plane obstacle in task space, acting at the handle. Its surface is
+/// {p : n·p = offset}; free space is n·p ≥ offset (the unit normal n points
+/// out of the obstacle). A handle at penetration δ = offset − n·p > 0 is
+/// pushed along n with (k δ − c n·ṗ)⁺: a spring-damper that pushes, never pulls.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskWall {
+    /// Unit normal n (world frame, x forward, y up) [-].
+    pub normal: [f64; 2],
+    /// Surface offset n·p on the wall [m].
+    pub offset: f64,
+    /// Contact stiffness [N/m] and damping [N·s/m].
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+impl TaskWall {
+    /// Contact force on the handle [N] at handle position `p` and velocity `pd`.
+    #[inline]
+    pub fn force(&self, p: &[f64; 2], pd: &[f64; 2]) -> [f64; 2] {
+        let n = &self.normal;
+        let pen = self.offset - (n[0] * p[0] + n[1] * p[1]);
+        if pen <= 0.0 {
+            return [0.0; 2];
+        }
+        let f = (self.stiffness * pen - self.damping * (n[0] * pd[0] + n[1] * pd[1])).max(0.0);
+        [f * n[0], f * n[1]]
+    }
+}
+
+/// The rig's sensors: one 1-DOF sensor bank per joint (sensors.rs), so each
+/// channel has its noise and quantisation: bank 0 reads the θ encoder
+/// (`x_p` channel) [rad], the pitch cylinder's load cell [N], the handle
+/// load cell's x component [N] and the pitch chamber pressures; bank 1 the
+/// r encoder [m], the rack's load cell [N], the handle's y component [N]
+/// and the motor port pressures. Each bank has its own seeded stream.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmSensors {
+    pub joint: [Sensors; 2],
+}
+
+/// Outputs of one evaluation of the rig's dynamics at a state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmEval {
+    pub q: [f64; 2],
+    pub qd: [f64; 2],
+    pub qdd: [f64; 2],
+    /// Handle position [m] and velocity [m/s] (world frame).
+    pub p: [f64; 2],
+    pub pd: [f64; 2],
+    /// Operator force on the handle [N] and its joint-space image τ_h = J_hᵀ f_h.
+    pub f_h: [f64; 2],
+    pub tau_h: [f64; 2],
+    /// Sum of wall contact forces on the handle [N].
+    pub f_wall: [f64; 2],
+    /// Actuator coordinates [m], velocities [m/s], Jacobian J_a and forces [N].
+    pub x_a: [f64; 2],
+    pub v_a: [f64; 2],
+    pub jac_a: [[f64; 2]; 2],
+    pub f_a: [f64; 2],
+    /// τ_a = J_aᵀ F_a [N·m, N].
+    pub tau_a: [f64; 2],
+    /// Everything but human and actuators, in the arm's own inertia (module doc).
+    pub tau_env: [f64; 2],
+    /// Friction part of τ_env (opposes q̇).
+    pub tau_friction: [f64; 2],
+    /// Attached payload mass [kg].
+    pub m_payload: f64,
+}
+
+/// The 2-DOF rig: arm, joints, payloads, walls, actuators, operator, sensors.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmRig<P1, P2> {
+    /// Truth geometry and inertias (the controller holds its own nominal copy).
+    pub arm: PolarArm,
+    /// Gravity [m/s²] (9.81 or 0), acting along −y.
+    pub gravity: f64,
+    /// Per-joint friction and end stops: θ [rad, N·m], r [m, N]. Only the
+    /// friction, Stribeck and stop fields of [`Axis`] are used.
+    pub joints: [Axis; 2],
+    /// Payload point masses at the handle over [attach, detach) [kg, s].
+    pub payloads: [Option<Payload>; MAX_PAYLOADS],
+    pub walls: [Option<TaskWall>; MAX_TASK_WALLS],
+    /// Pitch actuator (cylinder coordinate) and reach actuator (rack coordinate).
+    pub pitch: P1,
+    pub reach: P2,
+    /// The operator along world x and world y of the handle: each an arm
+    /// impedance tracking a [`crate::human::Motion`] of that coordinate
+    /// (2-D diagonal stiffness and damping), or an open-loop force profile.
+    pub human: [Human; 2],
+    pub sensors: ArmSensors,
+    /// True supply pressure, for a supply sensor [Pa] (NaN if none).
+    pub p_s: f64,
+    /// Joints held fixed (q̇_j = q̈_j = 0; the constraint torque is part of τ_env).
+    pub locked: [bool; 2],
+}
+
+/// Index of the first pitch-actuator state.
+pub const X_ACT: usize = 4;
+
+impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
+    /// Number of plant states: 4 mechanical + both actuators'.
+    pub const N_PLANT: usize = X_ACT + P1::N + P2::N;
+
+    /// Payload mass attached at `t_event` (the start of the step + h/2, so a
+    /// mass never switches inside an integration step).
+    #[inline]
+    pub fn payload_mass(&self, t_event: f64) -> f64 {
+        let mut m = 0.0;
+        for p in self.payloads.iter().flatten() {
+            if t_event >= p.attach && t_event < p.detach {
+                m += p.mass;
+            }
+        }
+        m
+    }
+
+    /// Dynamics at state `x`; writes dx/dt of the plant states into `d`
+    /// where given. `drive` is the operator's drive (x and y) at this time,
+    /// `u` the applied valve commands.
+    #[inline(always)]
+    pub fn eval(&self, x: &[f64], t_event: f64, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
+        let arm = &self.arm;
+        let q = [x[0], x[1]];
+        let qd = [x[2], x[3]];
+        let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
+
+        // Actuators in their own coordinates.
+        let x_a = arm.actuator_positions(&q);
+        let jac_a = arm.actuator_jacobian(&q);
+        let v_a = mat_vec(&jac_a, &qd);
+        let f_a = [self.pitch.force(x_a[0], xa1), self.reach.force(x_a[1], xa2)];
+        let tau_a = mat_t_vec(&jac_a, &f_a);
+
+        // Handle, operator, walls.
+        let p = arm.handle_position(&q);
+        let jh = arm.handle_jacobian(&q);
+        let pd = mat_vec(&jh, &qd);
+        let f_h = [self.human[0].force_with(&drive[0], p[0], pd[0]), self.human[1].force_with(&drive[1], p[1], pd[1])];
+        let tau_h = mat_t_vec(&jh, &f_h);
+        let mut f_wall = [0.0; 2];
+        for w in self.walls.iter().flatten() {
+            let f = w.force(&p, &pd);
+            f_wall[0] += f[0];
+            f_wall[1] += f[1];
+        }
+        let tau_wall = mat_t_vec(&jh, &f_wall);
+
+        // Joint friction and stops (f_static of a massless, gravity-free axis).
+        let e0 = self.joints[0].env(t_event, q[0], qd[0]);
+        let e1 = self.joints[1].env(t_event, q[1], qd[1]);
+        let tau_friction = [e0.f_friction, e1.f_friction];
+        let tau_fs = [e0.f_static, e1.f_static];
+
+        // Rigid body with the payload: M_tot q̈ = b.
+        let m_payload = self.payload_mass(t_event);
+        let tot = arm.with_payload(m_payload);
+        let mt = tot.inertia(&q);
+        let ct = mat_vec(&tot.coriolis(&q, &qd), &qd);
+        let gt = tot.gravity(&q, self.gravity);
+        let mut b = [0.0; 2];
+        for j in 0..2 {
+            b[j] = tau_h[j] + tau_a[j] + tau_fs[j] + tau_wall[j] - ct[j] - gt[j];
+        }
+        let qdd = match self.locked {
+            [false, false] => {
+                let det = mt[0][0] * mt[1][1] - mt[0][1] * mt[1][0];
+                [(mt[1][1] * b[0] - mt[0][1] * b[1]) / det, (mt[0][0] * b[1] - mt[1][0] * b[0]) / det]
+            }
+            [true, false] => [0.0, b[1] / mt[1][1]],
+            [false, true] => [b[0] / mt[0][0], 0.0],
+            [true, true] => [0.0, 0.0],
+        };
+
+        // τ_env in the arm's own inertia (payload inertia and weight are environment).
+        let ma = arm.inertia(&q);
+        let ca = mat_vec(&arm.coriolis(&q, &qd), &qd);
+        let maq = mat_vec(&ma, &qdd);
+        let tau_env = [maq[0] + ca[0] - tau_h[0] - tau_a[0], maq[1] + ca[1] - tau_h[1] - tau_a[1]];
+
+        if let Some(d) = d {
+            d[0] = qd[0];
+            d[1] = qd[1];
+            d[2] = qdd[0];
+            d[3] = qdd[1];
+            self.pitch.derivatives(x_a[0], v_a[0], xa1, u[0], &mut d[X_ACT..X_ACT + P1::N]);
+            self.reach.derivatives(x_a[1], v_a[1], xa2, u[1], &mut d[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
+        }
+        ArmEval { q, qd, qdd, p, pd, f_h, tau_h, f_wall, x_a, v_a, jac_a, f_a, tau_a, tau_env, tau_friction, m_payload }
+    }
+
+    /// Kinetic energy of the arm and payload ½q̇ᵀM_tot q̇ and potential energy
+    /// of arm and payload in gravity [J] (energy-balance tests).
+    pub fn mechanical_energy(&self, x: &[f64], t_event: f64) -> (f64, f64) {
+        let q = [x[0], x[1]];
+        let qd = [x[2], x[3]];
+        let tot = self.arm.with_payload(self.payload_mass(t_event));
+        (0.5 * fluidamp_core::linalg::quad_form(&tot.inertia(&q), &qd), tot.potential(&q, self.gravity))
+    }
+
+    /// Static load the operator and the actuators hold at rest at `q0`:
+    /// τ_s = g_tot(q0) − τ_stops − τ_walls (friction is zero at rest).
+    fn static_load(&self, q0: &[f64; 2]) -> [f64; 2] {
+        let tot = self.arm.with_payload(self.payload_mass(0.0));
+        let gt = tot.gravity(q0, self.gravity);
+        let e0 = self.joints[0].env(0.0, q0[0], 0.0);
+        let e1 = self.joints[1].env(0.0, q0[1], 0.0);
+        let p = self.arm.handle_position(q0);
+        let mut f_wall = [0.0; 2];
+        for w in self.walls.iter().flatten() {
+            let f = w.force(&p, &[0.0; 2]);
+            f_wall[0] += f[0];
+            f_wall[1] += f[1];
+        }
+        let tw = mat_t_vec(&self.arm.handle_jacobian(q0), &f_wall);
+        [gt[0] - e0.f_static - tw[0], gt[1] - e1.f_static - tw[1]]
+    }
+
+    /// Sets the operator's preloads and the actuator states so the arm starts
+    /// at rest at `q0` in equilibrium, as runner.rs `equilibrium` does: with
+    /// an impedance operator on both handle axes, the static load is shared
+    /// (1 : ρ) between operator and actuators, τ_h = τ_s/(1 + ρ), τ_a = ρ τ_h
+    /// (f_h = J_h⁻ᵀ τ_h sets the two preloads); otherwise (any open-loop
+    /// force profile) the actuators hold τ_s − J_hᵀ f_h(0) and impedance
+    /// axes start without preload. Returns the state (ledger integrals 0).
+    pub fn equilibrium<const K: usize>(&mut self, rho: f64, q0: [f64; 2]) -> [f64; K] {
+        let tau_s = self.static_load(&q0);
+        let p = self.arm.handle_position(&q0);
+        let jh = self.arm.handle_jacobian(&q0);
+        let both_impedance = self.human.iter().all(|h| matches!(h, Human::Impedance { .. }));
+        let tau_a0 = if both_impedance {
+            let tau_h0 = [tau_s[0] / (1.0 + rho), tau_s[1] / (1.0 + rho)];
+            // J_hᵀ f_h0 = τ_h0 (det J_h = −r: invertible for r > 0).
+            let jt = [[jh[0][0], jh[1][0]], [jh[0][1], jh[1][1]]];
+            let f_h0 = solve(&jt, &tau_h0).unwrap_or([0.0; 2]);
+            for (i, h) in self.human.iter_mut().enumerate() {
+                if let Human::Impedance { stiffness, damping, preload, motion } = h {
+                    let (xh, vh) = motion.at(0.0);
+                    *preload = f_h0[i] - *stiffness * (xh - p[i]) - *damping * vh;
+                }
+            }
+            [rho * tau_h0[0], rho * tau_h0[1]]
+        } else {
+            for h in self.human.iter_mut() {
+                if let Human::Impedance { preload, .. } = h {
+                    *preload = 0.0;
+                }
+            }
+            let f_h0 = [self.human[0].force(0.0, p[0], 0.0), self.human[1].force(0.0, p[1], 0.0)];
+            let th = mat_t_vec(&jh, &f_h0);
+            [tau_s[0] - th[0], tau_s[1] - th[1]]
+        };
+        // J_aᵀ F_a0 = τ_a0.
+        let ja = self.arm.actuator_jacobian(&q0);
+        let jat = [[ja[0][0], ja[1][0]], [ja[0][1], ja[1][1]]];
+        let f_a0 = solve(&jat, &tau_a0).unwrap_or([0.0; 2]);
+        let x_a = self.arm.actuator_positions(&q0);
+        let mut x = [0.0; K];
+        x[0] = q0[0];
+        x[1] = q0[1];
+        self.pitch.init(x_a[0], f_a0[0], &mut x[X_ACT..X_ACT + P1::N]);
+        self.reach.init(x_a[1], f_a0[1], &mut x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wall_pushes_along_its_normal_and_never_pulls() {
+        // A ceiling at y = 0.8: n = (0, −1), offset = −0.8.
+        let w = TaskWall { normal: [0.0, -1.0], offset: -0.8, stiffness: 1e6, damping: 1e3 };
+        assert_eq!(w.force(&[0.3, 0.79], &[0.0, 1.0]), [0.0, 0.0]);
+        let f = w.force(&[0.3, 0.801], &[0.0, 0.0]);
+        assert!((f[1] + 1000.0).abs() < 1e-6 && f[0] == 0.0);
+        // Leaving fast: the damper would pull, the contact releases instead.
+        assert_eq!(w.force(&[0.3, 0.8001], &[0.0, -1.0]), [0.0, 0.0]);
+    }
+}

@@ -1,0 +1,998 @@
+//! Scenario files of the 2-DOF rig: TOML (or JSON) → validated parameters →
+//! an [`ArmRig`] and a `CoordinationN<PolarArm, HydraulicDrive, 2>`.
+//!
+//! A file is a 2-DOF scenario when it has an `[arm]` table
+//! ([`is_arm_scenario`]); the 1-DOF loader (scenario.rs) rejects it by that
+//! unknown key. Every table rejects unknown keys, every value is checked,
+//! and every error names the source and the key path (`pitch.valve.k_v`),
+//! as in scenario.rs (whose `ScenarioError` this returns). SI units
+//! throughout: angles in rad, joint-space quantities of the pitch joint in
+//! N·m, N·m·s/rad, kg·m², of the reach joint in N, N·s/m, kg; actuator
+//! quantities in their own (linear) coordinates. Omitted keys take the
+//! reference rig's values (arm.rs tests, DESIGN §5); the shipped scenarios
+//! write everything out. The 1-DOF tables reused here (`[pitch.cylinder]`,
+//! `[pitch.fluid]`, `[*.valve]`, `[sim]`, `[[payload]]`, sensor channels,
+//! motions) take scenario.rs's defaults for omitted keys.
+
+use super::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
+use super::runner::{run_arm, ArmRunConfig, ArmRunResult};
+use crate::human::{Human, Motion, MAX_PROFILE};
+use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
+use crate::plant::valve::Spool;
+use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
+use crate::scenario::{ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, ValveSpec};
+use crate::sensors::{Channel, Sensors};
+use fluidamp_core::arm::PolarArm;
+use fluidamp_core::control::{AxisGains, CoordinationN, CoordinationNParams};
+use fluidamp_core::hydraulic::HydraulicModel;
+use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
+use serde::{Deserialize, Serialize};
+
+/// A 2-DOF scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmScenario {
+    /// Short identifier; results go to `<out>/<name>/`.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Simulated time [s].
+    pub duration: f64,
+    /// Seed of the sensor noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// Metrics ignore the first `metric_start` seconds [s].
+    #[serde(default = "default_metric_start")]
+    pub metric_start: f64,
+    /// The polar arm: geometry, inertias, joints, start (the 2-DOF marker).
+    pub arm: ArmSpec,
+    /// Pitch actuator: a cylinder acting through the linkage L(θ).
+    #[serde(default)]
+    pub pitch: PitchSpec,
+    /// Reach actuator: a hydraulic motor driving the rack through a pinion.
+    #[serde(default)]
+    pub reach: ReachSpec,
+    pub human: ArmHumanSpec,
+    pub controller: ArmControllerSpec,
+    #[serde(default)]
+    pub sensors: ArmSensorSpec,
+    #[serde(default)]
+    pub sim: SimSpec,
+    /// Point payloads at the handle, attached and detached during the run.
+    #[serde(default)]
+    pub payload: Vec<PayloadSpec>,
+    /// Task-space walls (half-planes at the handle).
+    #[serde(default)]
+    pub wall: Vec<TaskWallSpec>,
+}
+
+fn default_metric_start() -> f64 {
+    0.5
+}
+
+/// The polar arm of fluidamp-core arm.rs, q = (θ, r).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmSpec {
+    /// Boom inertia about the pitch pivot [kg·m²].
+    pub i_b: f64,
+    /// Boom mass [kg] and pivot-to-centre-of-mass distance [m].
+    pub m_b: f64,
+    pub l_b: f64,
+    /// Carriage + handle mass, lumped at the handle [kg].
+    pub m_r: f64,
+    /// Carriage inertia about the handle point [kg·m²].
+    pub i_r: f64,
+    /// Offset of the reach axis from the pivot, normal to the boom [m].
+    pub d: f64,
+    /// Cylinder rod-end distance along the boom [m].
+    pub a: f64,
+    /// Cylinder ground anchor relative to the pivot, x forward and y up [m].
+    pub g_x: f64,
+    pub g_y: f64,
+    /// Cylinder length at mid stroke, x_a1 = L(θ) − l_mid [m].
+    pub l_mid: f64,
+    /// Reach at mid stroke of the rack, x_a2 = r − r_mid [m].
+    pub r_mid: f64,
+    /// Gravity along −y [m/s²] (9.81, or 0).
+    pub gravity: f64,
+    /// Start configuration, at rest in equilibrium: θ0 [rad], r0 [m].
+    pub theta0: f64,
+    pub r0: f64,
+    /// Hold a joint fixed (q̇ = q̈ = 0; the constraint torque is environment).
+    pub lock_pitch: bool,
+    pub lock_reach: bool,
+    /// Pitch joint [rad, N·m]: range 40°-90° by default.
+    pub pitch_joint: JointSpec,
+    /// Reach joint [m, N]: r_mid ± 0.2 m by default.
+    pub reach_joint: JointSpec,
+}
+
+impl Default for ArmSpec {
+    fn default() -> Self {
+        Self {
+            i_b: 1.2,
+            m_b: 10.0,
+            l_b: 0.35,
+            m_r: 12.0,
+            i_r: 0.05,
+            d: 0.05,
+            a: 0.3,
+            g_x: 0.25,
+            g_y: -0.2,
+            l_mid: 0.476,
+            r_mid: 0.6,
+            gravity: 9.81,
+            theta0: 65f64.to_radians(),
+            r0: 0.6,
+            lock_pitch: false,
+            lock_reach: false,
+            // The 1-DOF cylinder's 50 N·s/m and 20 N through a ≈ 0.2 m moment arm.
+            pitch_joint: JointSpec {
+                min: 40f64.to_radians(),
+                max: 90f64.to_radians(),
+                stop_stiffness: 4.0e6,
+                stop_damping: 4.0e2,
+                viscous: 2.0,
+                coulomb: 4.0,
+                coulomb_velocity: 5.0e-3,
+                stribeck: 0.0,
+                stribeck_velocity: 0.05,
+            },
+            reach_joint: JointSpec {
+                min: 0.4,
+                max: 0.8,
+                stop_stiffness: 1.0e8,
+                stop_damping: 1.0e4,
+                viscous: 50.0,
+                coulomb: 20.0,
+                coulomb_velocity: 1.0e-3,
+                stribeck: 0.0,
+                stribeck_velocity: 0.01,
+            },
+        }
+    }
+}
+
+/// One joint: range, end stops, friction. Units: rad and N·m (pitch), m and N (reach).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// Range [rad or m]; end stops act outside it.
+    pub min: f64,
+    pub max: f64,
+    /// End-stop stiffness [N·m/rad or N/m] and damping [N·m·s/rad or N·s/m].
+    pub stop_stiffness: f64,
+    pub stop_damping: f64,
+    /// Viscous friction [N·m·s/rad or N·s/m].
+    pub viscous: f64,
+    /// Coulomb friction level [N·m or N] and its tanh smoothing velocity [rad/s or m/s].
+    pub coulomb: f64,
+    pub coulomb_velocity: f64,
+    /// Stribeck breakaway excess at rest [N·m or N] (0: none) and its decay velocity [rad/s or m/s].
+    #[serde(default)]
+    pub stribeck: f64,
+    #[serde(default = "default_stribeck_velocity")]
+    pub stribeck_velocity: f64,
+}
+
+fn default_stribeck_velocity() -> f64 {
+    0.01
+}
+
+/// Which pitch-actuator plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PitchKind {
+    /// Truth cylinder: chamber pressures, orifice valve, spool (plant/hydraulic.rs).
+    #[default]
+    Hydraulic,
+    /// The controller's cylinder model, lossless (plant/ideal.rs).
+    HydraulicIdeal,
+}
+
+/// The pitch cylinder, in its own coordinate x_a1 = L(θ) − l_mid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct PitchSpec {
+    pub kind: PitchKind,
+    /// The 1-DOF reference cylinder by default (bore 25 mm, rod 12 mm, 0.12 m chambers).
+    pub cylinder: CylinderSpec,
+    pub fluid: FluidSpec,
+    pub valve: ValveSpec,
+}
+
+/// Which reach-actuator plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ReachKind {
+    /// Truth motor: port pressures, leakage, orifice valve, spool (plant/motor.rs).
+    #[default]
+    Motor,
+    /// The controller's motor model, lossless (plant/motor.rs).
+    MotorIdeal,
+}
+
+/// The reach motor and rack, in the rack coordinate x_a2 = r − r_mid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReachSpec {
+    pub kind: ReachKind,
+    /// Motor displacement D_m [m³/rad] (20 cm³/rev = 3.183e-6).
+    pub displacement: f64,
+    /// Pinion pitch radius r_p [m].
+    pub pinion_radius: f64,
+    /// Port volumes, lines included [m³].
+    pub v1: f64,
+    pub v2: f64,
+    /// Bulk modulus [Pa].
+    pub beta: f64,
+    /// Cross-port leakage C_l [m³/(s·Pa)] (truth plant only; the controller's model has none).
+    pub leakage: f64,
+    /// Cavitation floor [Pa gauge].
+    pub p_cav: f64,
+    /// Valve and supply (k_v ≈ 3e-8 m³/(s·√Pa) by default).
+    pub valve: ValveSpec,
+}
+
+impl Default for ReachSpec {
+    fn default() -> Self {
+        Self {
+            kind: ReachKind::Motor,
+            displacement: 20e-6 / (2.0 * core::f64::consts::PI),
+            pinion_radius: 0.025,
+            v1: 25e-6,
+            v2: 25e-6,
+            beta: 1.0e9,
+            leakage: 1.0e-13,
+            p_cav: -0.95e5,
+            valve: ValveSpec { k_v: 3.0e-8, p2_init: 3.0e6, ..ValveSpec::default() },
+        }
+    }
+}
+
+/// The operator in task space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+pub enum ArmHumanSpec {
+    /// Arm impedance at the handle (diagonal in world x, y) tracking an
+    /// intended handle motion; the preload is set so the run starts at rest
+    /// with the static load shared 1 : ρ between operator and actuators.
+    Impedance {
+        /// Stiffness along world x and y [N/m].
+        stiffness: [f64; 2],
+        /// Damping along world x and y [N·s/m].
+        damping: [f64; 2],
+        /// Intended handle x and y relative to the start position [m]
+        /// (offset + ramp + sine, human.rs; omitted keys 0).
+        #[serde(default)]
+        motion_x: Motion,
+        #[serde(default)]
+        motion_y: Motion,
+    },
+    /// Open-loop force on the handle, piecewise linear, world x and y.
+    Force {
+        /// [s], strictly increasing.
+        times: Vec<f64>,
+        /// [N]
+        f_x: Vec<f64>,
+        /// [N]
+        f_y: Vec<f64>,
+    },
+}
+
+/// The controller (one kind so far; the field is there for more).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmControllerKind {
+    /// n-DOF virtual coordination (fluidamp-core control/coordination_nd.rs).
+    #[default]
+    Coordination,
+}
+
+/// Virtual-system discretisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmDiscretisation {
+    #[default]
+    Implicit,
+    Explicit,
+}
+
+/// The n-DOF coordination controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmControllerSpec {
+    #[serde(default)]
+    pub kind: ArmControllerKind,
+    /// Controller rate [Hz]; T_s must be a whole number of plant steps.
+    pub rate_hz: f64,
+    /// Amplification ρ [-].
+    pub rho: f64,
+    /// Virtual inertia matrix M_v, joint space, SPD:
+    /// [[kg·m², kg·m], [kg·m, kg]].
+    pub m_v: [[f64; 2]; 2],
+    /// Virtual dampers to ground [N·m·s/rad, N·s/m].
+    #[serde(default)]
+    pub c_v: [f64; 2],
+    #[serde(default)]
+    pub discretisation: ArmDiscretisation,
+    /// Prediction horizon of the implicit update [s] (0 = one period).
+    #[serde(default)]
+    pub horizon: f64,
+    /// Shape-law gains of the pitch cylinder and of the reach rack.
+    pub pitch: AxisGainsSpec,
+    pub reach: AxisGainsSpec,
+}
+
+/// Shape-law gains of one actuator (coordination_nd.rs `AxisGains`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AxisGainsSpec {
+    /// Coordination damper b [N·s/m], actuator coordinate.
+    pub b: f64,
+    /// Force-loop rate k_f [1/s].
+    pub k_f: f64,
+    /// Share λ of the measured velocity in the feed-forward [-], 0 ≤ λ ≤ 0.999.
+    pub lambda: f64,
+    /// Joint velocity-observer bandwidth [rad/s].
+    pub observer_bandwidth: f64,
+    /// Share of measured forces the observer uses as known acceleration [-].
+    pub observer_force_weight: f64,
+    /// Lead time on the valve command [s] and its low-pass [rad/s] (0 = none).
+    pub lead: f64,
+    pub lead_bandwidth: f64,
+    /// Command on a bad sample [-].
+    pub u_safe: f64,
+}
+
+impl Default for AxisGainsSpec {
+    fn default() -> Self {
+        Self { b: 400.0, k_f: 200.0, lambda: 0.0, observer_bandwidth: 2000.0, observer_force_weight: 0.0, lead: 0.0, lead_bandwidth: 0.0, u_safe: 0.0 }
+    }
+}
+
+/// Sensors and loop timing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmSensorSpec {
+    /// Sampling-to-actuation delay [s]; a whole number of plant steps.
+    pub loop_delay: f64,
+    /// Pitch encoder [rad].
+    pub theta: ChannelSpec,
+    /// Reach encoder [m].
+    pub r: ChannelSpec,
+    /// Load cells on the cylinder rod and on the rack [N].
+    pub f_a_pitch: ChannelSpec,
+    pub f_a_reach: ChannelSpec,
+    /// Handle load cell, each of world x and y [N].
+    pub f_h: ChannelSpec,
+    /// Pressure transducers [Pa] (read, not used by the hydraulic controller).
+    pub pressure: ChannelSpec,
+}
+
+impl Default for ArmSensorSpec {
+    fn default() -> Self {
+        Self {
+            loop_delay: 1.0e-4,
+            theta: ChannelSpec { noise_std: 0.0, quantum: 5.0e-6 },
+            r: ChannelSpec { noise_std: 0.0, quantum: 1.0e-6 },
+            f_a_pitch: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
+            f_a_reach: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
+            f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
+            pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
+        }
+    }
+}
+
+/// A half-plane obstacle at the handle: surface n·p = offset, free space
+/// n·p ≥ offset (n points out of the obstacle, into free space).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskWallSpec {
+    /// Normal n, world x forward and y up [-] (normalised on load).
+    pub normal: [f64; 2],
+    /// n·p on the surface [m].
+    pub offset: f64,
+    /// Contact stiffness, at most 1e8 [N/m].
+    pub stiffness: f64,
+    /// Contact damping [N·s/m].
+    #[serde(default)]
+    pub damping: f64,
+}
+
+/// Per-axis figures of a run (joint space).
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisSummary {
+    /// "pitch" or "reach".
+    pub name: String,
+    /// Units of the axis' torque/force and position.
+    pub force_unit: String,
+    pub position_unit: String,
+    /// rms(τ_a,i − ρτ_h,i)/rms(ρτ_h,i) over t ≥ metric_start (true values).
+    pub force_tracking_rms_ratio: f64,
+    /// rms(τ_a,i − ρτ_h,i) and rms(ρτ_h,i) [N·m or N].
+    pub force_tracking_rms_error: f64,
+    pub reference_rms: f64,
+    /// rms(q_i − q_v,i) [rad or m].
+    pub coordination_rms: f64,
+    /// max |q̇_i − q̇_v,i| [rad/s or m/s].
+    pub max_abs_v_e: f64,
+}
+
+/// A 2-DOF run's headline numbers (SI).
+#[derive(Debug, Clone, Serialize)]
+pub struct ArmSummary {
+    pub scenario: String,
+    pub controller: String,
+    pub pitch_plant: String,
+    pub reach_plant: String,
+    pub controller_rate_hz: f64,
+    pub rho: f64,
+    pub pitch_spool_bandwidth_hz: f64,
+    pub reach_spool_bandwidth_hz: f64,
+    pub axes: Vec<AxisSummary>,
+    /// min_t S ≥ −W(0) − tol, and no divergence.
+    pub passive: bool,
+    /// min_t S [J], W(0) [J], the verdict's allowance [J].
+    pub min_supply_j: f64,
+    pub w0_j: f64,
+    pub passivity_tolerance_j: f64,
+    /// max|S − (W − W0 − D − E_disc)| / max(|S|, |W − W0|, |D|, |E_disc|).
+    pub ledger_closure_rel_error: f64,
+    /// Final S, D, E_disc, friction loss [J].
+    pub supply_energy_final_j: f64,
+    pub controller_energy_j: f64,
+    pub discretisation_energy_j: f64,
+    pub friction_energy_j: f64,
+    /// Controller updates counted (t ≥ metric_start), of which clipped / faulted.
+    pub ctrl_ticks: u64,
+    pub saturated_ticks: u64,
+    pub fault_ticks: u64,
+    pub valve_saturation_fraction: f64,
+    pub fault_fraction: f64,
+    /// Time the state diverged [s], or null.
+    pub diverged_at_s: Option<f64>,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+}
+
+/// A run's trace as (name, unit, values) columns.
+pub type Columns = Vec<(String, String, Vec<f64>)>;
+
+/// Whether `text` (TOML, or JSON if it starts with `{`) is a 2-DOF scenario:
+/// it has a top-level `arm` table.
+pub fn is_arm_scenario(text: &str) -> bool {
+    if text.trim_start().starts_with('{') {
+        serde_json::from_str::<serde_json::Value>(text).ok().is_some_and(|v| v.get("arm").is_some())
+    } else {
+        text.parse::<toml::Table>().ok().is_some_and(|t| t.get("arm").is_some_and(|a| a.is_table()))
+    }
+}
+
+/// What the Python binding calls: parses and validates a TOML scenario
+/// (`source` names it in errors), runs it, and returns the trace as
+/// (name, unit, values) columns and the summary as JSON.
+pub fn run_arm_scenario(text: &str, source: &str) -> Result<(Columns, serde_json::Value), ScenarioError> {
+    let sc = ArmScenario::from_toml(text, source)?;
+    Ok(sc.run_columns())
+}
+
+/// [`run_arm_scenario`] for a JSON scenario (what the Python API sends after overrides).
+pub fn run_arm_scenario_json(text: &str, source: &str) -> Result<(Columns, serde_json::Value), ScenarioError> {
+    let sc = ArmScenario::from_json(text, source)?;
+    Ok(sc.run_columns())
+}
+
+impl ArmScenario {
+    /// Parses TOML text; `source_name` (a path) goes into every error.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
+            source_name: source_name.into(),
+            key: String::from("<file>"),
+            message: e.to_string().trim().to_string(),
+        })?;
+        let s: ArmScenario = serde_path_to_error::deserialize(de).map_err(|e| path_error(source_name, e))?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// Parses JSON text.
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let s: ArmScenario = serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// The scenario with every default filled in, as JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a scenario always serialises")
+    }
+
+    /// The arm's geometry and inertias (truth, and the controller's nominal copy).
+    pub fn polar_arm(&self) -> PolarArm {
+        let a = &self.arm;
+        PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid).expect("validated")
+    }
+
+    // `!(a > b)` on purpose: NaN fails every check (as in scenario.rs).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    fn validate(&self, src: &str) -> Result<(), ScenarioError> {
+        let mut v = Validator { src };
+        v.pos("duration", self.duration)?;
+        v.nonneg("metric_start", self.metric_start)?;
+        let a = &self.arm;
+        let arm = PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid)
+            .or_else(|e| v.err(&format!("arm.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        v.finite("arm.gravity", a.gravity)?;
+        for (k, j) in [("pitch_joint", &a.pitch_joint), ("reach_joint", &a.reach_joint)] {
+            v.finite(&format!("arm.{k}.min"), j.min)?;
+            v.finite(&format!("arm.{k}.max"), j.max)?;
+            if !(j.max > j.min) {
+                return v.err(&format!("arm.{k}.max"), "must be above min");
+            }
+            v.pos(&format!("arm.{k}.stop_stiffness"), j.stop_stiffness)?;
+            v.nonneg(&format!("arm.{k}.stop_damping"), j.stop_damping)?;
+            v.nonneg(&format!("arm.{k}.viscous"), j.viscous)?;
+            v.nonneg(&format!("arm.{k}.coulomb"), j.coulomb)?;
+            v.pos(&format!("arm.{k}.coulomb_velocity"), j.coulomb_velocity)?;
+            v.nonneg(&format!("arm.{k}.stribeck"), j.stribeck)?;
+            v.pos(&format!("arm.{k}.stribeck_velocity"), j.stribeck_velocity)?;
+        }
+        let pj = &a.pitch_joint;
+        if !(pj.min > 0.0 && pj.max < core::f64::consts::PI) {
+            return v.err("arm.pitch_joint", "the pitch range must lie inside (0, π) rad");
+        }
+        if !(a.reach_joint.min > 0.0) {
+            return v.err("arm.reach_joint.min", "must be > 0 (the handle Jacobian is singular at r = 0)");
+        }
+        v.range("arm.theta0", a.theta0, pj.min, pj.max)?;
+        v.range("arm.r0", a.r0, a.reach_joint.min, a.reach_joint.max)?;
+
+        // Pitch cylinder: the linkage must keep it inside its stroke over the joint range.
+        let p = &self.pitch;
+        let c = &p.cylinder;
+        v.pos("pitch.cylinder.a1", c.a1)?;
+        v.pos("pitch.cylinder.a2", c.a2)?;
+        v.pos("pitch.cylinder.l10", c.l10)?;
+        v.pos("pitch.cylinder.l20", c.l20)?;
+        v.pos("pitch.cylinder.stroke", c.stroke)?;
+        if c.stroke / 2.0 >= c.l10.min(c.l20) {
+            return v.err("pitch.cylinder.stroke", "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
+        }
+        let (x_lo, x_hi) = (arm.cylinder_length(pj.min) - a.l_mid, arm.cylinder_length(pj.max) - a.l_mid);
+        if x_lo.abs().max(x_hi.abs()) > c.stroke / 2.0 {
+            return v.err("pitch.cylinder.stroke", &format!("the linkage drives the cylinder to x_a1 = {x_lo:.4}..{x_hi:.4} m over the pitch range: outside ±stroke/2"));
+        }
+        v.pos("pitch.fluid.beta", p.fluid.beta)?;
+        v.range("pitch.fluid.air_fraction", p.fluid.air_fraction, 0.0, 0.5)?;
+        v.finite("pitch.fluid.p_cav", p.fluid.p_cav)?;
+        validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
+        HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+
+        let r = &self.reach;
+        v.pos("reach.displacement", r.displacement)?;
+        v.pos("reach.pinion_radius", r.pinion_radius)?;
+        v.pos("reach.v1", r.v1)?;
+        v.pos("reach.v2", r.v2)?;
+        v.pos("reach.beta", r.beta)?;
+        v.nonneg("reach.leakage", r.leakage)?;
+        v.finite("reach.p_cav", r.p_cav)?;
+        validate_valve(&mut v, "reach.valve", &r.valve, r.p_cav)?;
+        if r.valve.p_t >= r.valve.p_s {
+            return v.err("reach.valve.p_t", "must be below reach.valve.p_s");
+        }
+
+        if self.payload.len() > MAX_PAYLOADS {
+            return v.err("payload", "at most 4 payloads");
+        }
+        for (i, pl) in self.payload.iter().enumerate() {
+            v.pos(&format!("payload[{i}].mass"), pl.mass)?;
+            v.nonneg(&format!("payload[{i}].attach"), pl.attach)?;
+            if !(pl.detach > pl.attach) {
+                return v.err(&format!("payload[{i}].detach"), "must be after attach");
+            }
+        }
+        if self.wall.len() > MAX_TASK_WALLS {
+            return v.err("wall", "at most 4 walls");
+        }
+        let p0 = arm.handle_position(&[a.theta0, a.r0]);
+        for (i, w) in self.wall.iter().enumerate() {
+            v.finite(&format!("wall[{i}].normal"), w.normal[0])?;
+            v.finite(&format!("wall[{i}].normal"), w.normal[1])?;
+            if w.normal[0].hypot(w.normal[1]) < 1e-9 {
+                return v.err(&format!("wall[{i}].normal"), "must not be zero");
+            }
+            v.finite(&format!("wall[{i}].offset"), w.offset)?;
+            v.range(&format!("wall[{i}].stiffness"), w.stiffness, f64::MIN_POSITIVE, 1.0e8)?;
+            v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
+            let tw = task_wall(w);
+            if tw.offset - (tw.normal[0] * p0[0] + tw.normal[1] * p0[1]) >= 0.0 {
+                return v.err(&format!("wall[{i}].offset"), "the handle would start inside the wall");
+            }
+        }
+        match &self.human {
+            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
+                for i in 0..2 {
+                    v.pos(&format!("human.stiffness[{i}]"), stiffness[i])?;
+                    v.nonneg(&format!("human.damping[{i}]"), damping[i])?;
+                }
+                for (k, m) in [("motion_x", motion_x), ("motion_y", motion_y)] {
+                    for (f, x) in [
+                        ("offset", m.offset),
+                        ("ramp_delta", m.ramp_delta),
+                        ("ramp_start", m.ramp_start),
+                        ("ramp_end", m.ramp_end),
+                        ("amplitude", m.amplitude),
+                        ("frequency_hz", m.frequency_hz),
+                        ("sine_start", m.sine_start),
+                    ] {
+                        v.finite(&format!("human.{k}.{f}"), x)?;
+                    }
+                    if m.ramp_delta != 0.0 && !(m.ramp_end > m.ramp_start) {
+                        return v.err(&format!("human.{k}.ramp_end"), "must be after ramp_start");
+                    }
+                }
+            }
+            ArmHumanSpec::Force { times, f_x, f_y } => {
+                if times.is_empty() || times.len() != f_x.len() || times.len() != f_y.len() || times.len() > MAX_PROFILE {
+                    return v.err("human.times", "times, f_x and f_y need the same length, 1 to 32 points");
+                }
+                if times.windows(2).any(|w| !(w[1] > w[0])) {
+                    return v.err("human.times", "must be strictly increasing");
+                }
+                for (i, f) in f_x.iter().enumerate() {
+                    v.finite(&format!("human.f_x[{i}]"), *f)?;
+                }
+                for (i, f) in f_y.iter().enumerate() {
+                    v.finite(&format!("human.f_y[{i}]"), *f)?;
+                }
+            }
+        }
+        let h = self.sim.step;
+        v.pos("sim.step", h)?;
+        if h > 1e-3 {
+            return v.err("sim.step", "must be at most 1e-3 s");
+        }
+        v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
+        let c = &self.controller;
+        v.pos("controller.rate_hz", c.rate_hz)?;
+        v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
+        v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
+        for (k, g) in [("pitch", &c.pitch), ("reach", &c.reach)] {
+            axis_gains(g).validated().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+            v.range(&format!("controller.{k}.lead"), g.lead, 0.0, 0.1)?;
+        }
+        CoordinationNParams::new(arm, self.actuator_models(), c.rho, c.m_v, c.c_v, [axis_gains(&c.pitch), axis_gains(&c.reach)], 1.0 / c.rate_hz, c.horizon, true)
+            .or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        let s = &self.sensors;
+        v.nonneg("sensors.loop_delay", s.loop_delay)?;
+        v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
+        for (k, ch) in [("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)] {
+            v.nonneg(&format!("sensors.{k}.noise_std"), ch.noise_std)?;
+            v.nonneg(&format!("sensors.{k}.quantum"), ch.quantum)?;
+        }
+        Ok(())
+    }
+
+    /// The controller's models of the two actuators (no leakage, no spool).
+    pub fn actuator_models(&self) -> [HydraulicDrive; 2] {
+        let p = &self.pitch;
+        let c = &p.cylinder;
+        [
+            HydraulicDrive::Cylinder(HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v).expect("validated")),
+            HydraulicDrive::Motor(self.motor_model()),
+        ]
+    }
+
+    fn motor_model(&self) -> HydraulicMotorModel {
+        let r = &self.reach;
+        HydraulicMotorModel::new(r.displacement, r.pinion_radius, r.v1, r.v2, r.beta, r.valve.p_s, r.valve.p_t, r.valve.k_v).expect("validated")
+    }
+
+    /// The n-DOF coordination controller the scenario describes.
+    pub fn controller(&self) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
+        let c = &self.controller;
+        let ts = self.ctrl_every() as f64 * self.sim.step;
+        CoordinationN::new(
+            CoordinationNParams::new(
+                self.polar_arm(),
+                self.actuator_models(),
+                c.rho,
+                c.m_v,
+                c.c_v,
+                [axis_gains(&c.pitch), axis_gains(&c.reach)],
+                ts,
+                c.horizon,
+                c.discretisation == ArmDiscretisation::Implicit,
+            )
+            .expect("validated"),
+        )
+    }
+
+    fn ctrl_every(&self) -> usize {
+        ((1.0 / self.controller.rate_hz) / self.sim.step).round() as usize
+    }
+
+    /// Timing and bookkeeping of the run.
+    pub fn run_config(&self) -> ArmRunConfig {
+        let h = self.sim.step;
+        ArmRunConfig {
+            duration: self.duration,
+            h,
+            integrator: self.sim.integrator.integrator(),
+            ctrl_every: self.ctrl_every(),
+            delay_ticks: (self.sensors.loop_delay / h).round() as usize,
+            record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
+            seed: self.seed,
+            metric_start: self.metric_start,
+            q0: [self.arm.theta0, self.arm.r0],
+        }
+    }
+
+    /// The truth pitch cylinder.
+    pub fn pitch_plant(&self) -> HydraulicPlant {
+        let p = &self.pitch;
+        HydraulicPlant {
+            a1: p.cylinder.a1,
+            a2: p.cylinder.a2,
+            l10: p.cylinder.l10,
+            l20: p.cylinder.l20,
+            beta: p.fluid.beta,
+            air_fraction: p.fluid.air_fraction,
+            p_s: p.valve.p_s,
+            p_t: p.valve.p_t,
+            k_v: p.valve.k_v,
+            dp_reg: p.valve.dp_reg,
+            p_cav: p.fluid.p_cav,
+            spool: spool(&p.valve),
+            p2_init: p.valve.p2_init,
+        }
+    }
+
+    /// The truth reach motor.
+    pub fn reach_plant(&self) -> HydraulicMotorPlant {
+        let r = &self.reach;
+        HydraulicMotorPlant {
+            d_m: r.displacement,
+            r_p: r.pinion_radius,
+            v1: r.v1,
+            v2: r.v2,
+            beta: r.beta,
+            leakage: r.leakage,
+            p_s: r.valve.p_s,
+            p_t: r.valve.p_t,
+            k_v: r.valve.k_v,
+            dp_reg: r.valve.dp_reg,
+            p_cav: r.p_cav,
+            spool: spool(&r.valve),
+            p2_init: r.valve.p2_init,
+        }
+    }
+
+    /// The rig with the given actuator plants.
+    pub fn rig<P1: ActuatorPlant, P2: ActuatorPlant>(&self, pitch: P1, reach: P2) -> ArmRig<P1, P2> {
+        let a = &self.arm;
+        let arm = self.polar_arm();
+        let joint = |j: &JointSpec| Axis {
+            m_p: 0.0,
+            gravity: 0.0,
+            viscous: j.viscous,
+            coulomb: j.coulomb,
+            coulomb_v: j.coulomb_velocity,
+            stribeck: j.stribeck,
+            stribeck_v: j.stribeck_velocity,
+            x_min: j.min,
+            x_max: j.max,
+            stop_stiffness: j.stop_stiffness,
+            stop_damping: j.stop_damping,
+            walls: [None; MAX_WALLS],
+            payloads: [None; MAX_PAYLOADS],
+        };
+        let mut payloads = [None; MAX_PAYLOADS];
+        for (slot, pl) in payloads.iter_mut().zip(&self.payload) {
+            *slot = Some(Payload { mass: pl.mass, attach: pl.attach, detach: pl.detach });
+        }
+        let mut walls = [None; MAX_TASK_WALLS];
+        for (slot, w) in walls.iter_mut().zip(&self.wall) {
+            *slot = Some(task_wall(w));
+        }
+        let p0 = arm.handle_position(&[a.theta0, a.r0]);
+        let human = match &self.human {
+            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
+                let imp = |i: usize, m: &Motion| Human::Impedance {
+                    stiffness: stiffness[i],
+                    damping: damping[i],
+                    preload: 0.0,
+                    // Relative to the start: the absolute intended position.
+                    motion: Motion { offset: m.offset + p0[i], ..*m },
+                };
+                [imp(0, motion_x), imp(1, motion_y)]
+            }
+            ArmHumanSpec::Force { times, f_x, f_y } => {
+                let prof = |fs: &[f64]| {
+                    let mut t = [0.0; MAX_PROFILE];
+                    let mut f = [0.0; MAX_PROFILE];
+                    t[..times.len()].copy_from_slice(times);
+                    f[..fs.len()].copy_from_slice(fs);
+                    Human::Force { times: t, forces: f, n: times.len() }
+                };
+                [prof(f_x), prof(f_y)]
+            }
+        };
+        let ch = |c: &ChannelSpec| Channel { noise_std: c.noise_std, quantum: c.quantum };
+        let s = &self.sensors;
+        let bank = |enc: &ChannelSpec, fa: &ChannelSpec| Sensors { x_p: ch(enc), f_a: ch(fa), f_h: ch(&s.f_h), pressure: ch(&s.pressure), f_a_from_pressures: None };
+        ArmRig {
+            arm,
+            gravity: a.gravity,
+            joints: [joint(&a.pitch_joint), joint(&a.reach_joint)],
+            payloads,
+            walls,
+            pitch,
+            reach,
+            human,
+            sensors: ArmSensors { joint: [bank(&s.theta, &s.f_a_pitch), bank(&s.r, &s.f_a_reach)] },
+            p_s: self.pitch.valve.p_s,
+            locked: [a.lock_pitch, a.lock_reach],
+        }
+    }
+
+    /// Builds and runs the scenario: the plant kinds pick the truth or the
+    /// model-consistent actuator plants; the controller is always
+    /// [`ArmScenario::controller`].
+    pub fn run(&self) -> ArmRunResult {
+        let ctrl = self.controller();
+        let cfg = self.run_config();
+        let ideal_pitch = IdealHydraulicPlant { model: match self.actuator_models()[0] {
+            HydraulicDrive::Cylinder(m) => m,
+            HydraulicDrive::Motor(_) => unreachable!("pitch is a cylinder"),
+        } };
+        let ideal_reach = IdealMotorPlant { model: self.motor_model() };
+        match (self.pitch.kind, self.reach.kind) {
+            (PitchKind::Hydraulic, ReachKind::Motor) => run_arm(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg),
+            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_arm(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg),
+            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run_arm(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg),
+            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run_arm(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg),
+        }
+    }
+
+    /// The run's summary.
+    pub fn summary(&self, r: &ArmRunResult) -> ArmSummary {
+        let m = &r.metrics;
+        let l = &r.ledger;
+        let ticks = m.ctrl_ticks.max(1) as f64;
+        let name = |v: serde_json::Value| v.as_str().map(String::from).unwrap_or_default();
+        let axes = [("pitch", "N*m", "rad"), ("reach", "N", "m")]
+            .iter()
+            .enumerate()
+            .map(|(i, (n, fu, pu))| AxisSummary {
+                name: (*n).into(),
+                force_unit: (*fu).into(),
+                position_unit: (*pu).into(),
+                force_tracking_rms_ratio: m.force_tracking_rms_ratio(i),
+                force_tracking_rms_error: m.force_tracking_rms_error(i),
+                reference_rms: m.reference_rms(i),
+                coordination_rms: m.coordination_rms(i),
+                max_abs_v_e: m.axes[i].max_abs_v_e,
+            })
+            .collect();
+        ArmSummary {
+            scenario: self.name.clone(),
+            controller: "coordination".into(),
+            pitch_plant: name(serde_json::to_value(self.pitch.kind).unwrap_or_default()),
+            reach_plant: name(serde_json::to_value(self.reach.kind).unwrap_or_default()),
+            controller_rate_hz: r.ctrl_rate_hz,
+            rho: self.controller.rho,
+            pitch_spool_bandwidth_hz: self.pitch.valve.spool_bandwidth_hz,
+            reach_spool_bandwidth_hz: self.reach.valve.spool_bandwidth_hz,
+            axes,
+            passive: l.passive() && r.diverged_at.is_none(),
+            min_supply_j: l.min_supply(),
+            w0_j: l.w0(),
+            passivity_tolerance_j: l.tolerance(),
+            ledger_closure_rel_error: l.closure_rel_error(),
+            supply_energy_final_j: l.supply(),
+            controller_energy_j: l.inner.controller,
+            discretisation_energy_j: l.inner.discretisation,
+            friction_energy_j: l.inner.friction,
+            ctrl_ticks: m.ctrl_ticks,
+            saturated_ticks: m.saturated_ticks,
+            fault_ticks: m.fault_ticks,
+            valve_saturation_fraction: m.saturated_ticks as f64 / ticks,
+            fault_fraction: m.fault_ticks as f64 / ticks,
+            diverged_at_s: r.diverged_at,
+            sim_time_s: r.sim_time_s,
+            wall_time_s: r.wall_time_s,
+            realtime_factor: r.sim_time_s / r.wall_time_s.max(1e-12),
+        }
+    }
+
+    /// Runs and returns (columns, summary as JSON).
+    pub fn run_columns(&self) -> (Columns, serde_json::Value) {
+        let r = self.run();
+        let s = serde_json::to_value(self.summary(&r)).expect("a summary always serialises");
+        (r.trace.into_columns(), s)
+    }
+}
+
+fn spool(v: &ValveSpec) -> Spool {
+    Spool { omega: (v.spool_bandwidth_hz > 0.0).then_some(2.0 * core::f64::consts::PI * v.spool_bandwidth_hz), zeta: v.spool_damping }
+}
+
+fn task_wall(w: &TaskWallSpec) -> TaskWall {
+    let n = w.normal[0].hypot(w.normal[1]);
+    TaskWall { normal: [w.normal[0] / n, w.normal[1] / n], offset: w.offset, stiffness: w.stiffness, damping: w.damping }
+}
+
+fn axis_gains(g: &AxisGainsSpec) -> AxisGains {
+    AxisGains {
+        b: g.b,
+        k_f: g.k_f,
+        lambda: g.lambda,
+        observer_bandwidth: g.observer_bandwidth,
+        force_weight: g.observer_force_weight,
+        lead: g.lead,
+        lead_bandwidth: g.lead_bandwidth,
+        u_safe: g.u_safe,
+    }
+}
+
+fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: f64) -> Result<(), ScenarioError> {
+    v.pos(&format!("{k}.k_v"), vs.k_v)?;
+    v.pos(&format!("{k}.p_s"), vs.p_s)?;
+    v.nonneg(&format!("{k}.p_t"), vs.p_t)?;
+    if vs.p_t >= vs.p_s {
+        return v.err(&format!("{k}.p_t"), "must be below p_s");
+    }
+    v.nonneg(&format!("{k}.spool_bandwidth_hz"), vs.spool_bandwidth_hz)?;
+    v.pos(&format!("{k}.spool_damping"), vs.spool_damping)?;
+    v.pos(&format!("{k}.dp_reg"), vs.dp_reg)?;
+    v.range(&format!("{k}.p2_init"), vs.p2_init, p_cav, vs.p_s)?;
+    Ok(())
+}
+
+// The two helpers below are scenario.rs's (private there): same messages.
+
+fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
+    let path = e.path().to_string();
+    let inner = e.into_inner().to_string();
+    // toml appends the offending line; keep the first line of its message.
+    let message = inner.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
+    let message = if message.starts_with("TOML parse error") { inner.lines().last().unwrap_or("").trim().to_string() } else { message };
+    ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
+}
+
+struct Validator<'a> {
+    src: &'a str,
+}
+
+impl Validator<'_> {
+    fn err<T>(&mut self, key: &str, message: &str) -> Result<T, ScenarioError> {
+        Err(ScenarioError { source_name: self.src.into(), key: key.into(), message: message.into() })
+    }
+    fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {x}")) }
+    }
+    fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {x}")) }
+    }
+    fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
+    }
+    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }
+    }
+    fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
+        let n = period / h;
+        if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
+            return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
+        }
+        Ok(())
+    }
+}

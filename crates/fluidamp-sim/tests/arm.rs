@@ -1,0 +1,589 @@
+//! The 2-DOF rig (issue 7): physics of the truth arm, the n-DOF ledger, the
+//! signs of both drives, the reduction to the 1-DOF runner with the pitch
+//! joint held, the shipped scenarios, scenario errors, determinism and the
+//! allocation-free stepping loop. (M(q) SPD and Ṁ − 2C skew are tested in
+//! fluidamp-core arm.rs.)
+#![allow(unsafe_code)] // the counting allocator of the last test (GlobalAlloc is unsafe by definition)
+
+use fluidamp_core::actuator::Sensed;
+use fluidamp_core::arm::{Mechanism, PolarArm};
+use fluidamp_core::control::{AxisGains, Coordination, CoordinationN, CoordinationNParams, CoordinationParams, ControllerN, Discretisation, OutputN, SensedN};
+use fluidamp_core::estimator::ObserverParams;
+use fluidamp_core::hydraulic::HydraulicModel;
+use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
+use fluidamp_sim::arm::{ledger_rates, plant_rates, run_arm, storage, ArmRig, ArmRunConfig, ArmScenario, ArmSensors, ArmState, TaskWall, ARM_NX};
+use fluidamp_sim::human::{Human, Motion, MAX_PROFILE};
+use fluidamp_sim::integrate::{rk4, Integrator};
+use fluidamp_sim::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
+use fluidamp_sim::plant::valve::Spool;
+use fluidamp_sim::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
+use fluidamp_sim::runner::{run, Rig, RunConfig};
+use fluidamp_sim::sensors::Sensors;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_2dof_free_load.toml");
+const WALL: &str = include_str!("../../../scenarios/hydraulic_2dof_wall.toml");
+
+fn arm(d: f64) -> PolarArm {
+    PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, d, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap()
+}
+
+fn cylinder_model() -> HydraulicModel {
+    HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1.0e9, 6.895e6, 0.0, 8.9e-8).unwrap()
+}
+
+fn motor_model() -> HydraulicMotorModel {
+    HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap()
+}
+
+fn cylinder_plant(spool_hz: f64) -> HydraulicPlant {
+    HydraulicPlant {
+        a1: 4.91e-4,
+        a2: 3.78e-4,
+        l10: 0.12,
+        l20: 0.12,
+        beta: 1.0e9,
+        air_fraction: 0.0,
+        p_s: 6.895e6,
+        p_t: 0.0,
+        k_v: 8.9e-8,
+        dp_reg: 1.0e3,
+        p_cav: -0.95e5,
+        spool: Spool { omega: (spool_hz > 0.0).then_some(2.0 * core::f64::consts::PI * spool_hz), zeta: 0.7 },
+        p2_init: 3.5e6,
+    }
+}
+
+fn motor_plant(spool_hz: f64, leakage: f64) -> HydraulicMotorPlant {
+    HydraulicMotorPlant {
+        d_m: 20e-6 / (2.0 * core::f64::consts::PI),
+        r_p: 0.025,
+        v1: 25e-6,
+        v2: 25e-6,
+        beta: 1.0e9,
+        leakage,
+        p_s: 6.895e6,
+        p_t: 0.0,
+        k_v: 3.0e-8,
+        dp_reg: 1.0e3,
+        p_cav: -0.95e5,
+        spool: Spool { omega: (spool_hz > 0.0).then_some(2.0 * core::f64::consts::PI * spool_hz), zeta: 0.7 },
+        p2_init: 3.0e6,
+    }
+}
+
+/// A joint with friction and stops (only those fields of `Axis` are used).
+fn joint(min: f64, max: f64, viscous: f64, coulomb: f64) -> Axis {
+    Axis {
+        m_p: 0.0,
+        gravity: 0.0,
+        viscous,
+        coulomb,
+        coulomb_v: 1e-3,
+        stribeck: 0.0,
+        stribeck_v: 0.01,
+        x_min: min,
+        x_max: max,
+        stop_stiffness: 1e8,
+        stop_damping: 1e4,
+        walls: [None; MAX_WALLS],
+        payloads: [None; MAX_PAYLOADS],
+    }
+}
+
+fn no_force() -> Human {
+    Human::Force { times: [0.0; MAX_PROFILE], forces: [0.0; MAX_PROFILE], n: 1 }
+}
+
+fn rig<P1, P2>(pitch: P1, reach: P2, d: f64, gravity: f64) -> ArmRig<P1, P2> {
+    ArmRig {
+        arm: arm(d),
+        gravity,
+        joints: [joint(-10.0, 10.0, 0.0, 0.0), joint(-10.0, 10.0, 0.0, 0.0)],
+        payloads: [None; MAX_PAYLOADS],
+        walls: [None; 4],
+        pitch,
+        reach,
+        human: [no_force(), no_force()],
+        sensors: ArmSensors::default(),
+        p_s: 6.895e6,
+        locked: [false, false],
+    }
+}
+
+/// A controller that holds fixed valve commands (open-loop sign tests).
+struct Fixed {
+    u: [f64; 2],
+}
+
+impl ControllerN<2> for Fixed {
+    type State = ();
+    fn init(&self, _s: &SensedN<2>) {}
+    fn update(&self, _st: &mut (), _s: &SensedN<2>, _dt: f64) -> OutputN<2> {
+        OutputN { u: self.u, ..OutputN::default() }
+    }
+    fn rho(&self) -> f64 {
+        0.0
+    }
+    fn m_v(&self) -> [[f64; 2]; 2] {
+        [[1.0, 0.0], [0.0, 1.0]]
+    }
+    fn fluid_storage(&self, _i: usize, _s: &Sensed) -> f64 {
+        0.0
+    }
+    fn gamma_1(&self, _i: usize, _u_nonneg: bool, _s: &Sensed) -> f64 {
+        0.0
+    }
+}
+
+fn cfg(duration: f64, q0: [f64; 2]) -> ArmRunConfig {
+    ArmRunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, q0 }
+}
+
+/// Integrates the plant with fixed commands from `x`, returning the state after `n` steps of `h`.
+fn integrate<P1: ActuatorPlant, P2: ActuatorPlant>(r: &ArmRig<P1, P2>, x: &mut ArmState, h: f64, n: usize, mut each: impl FnMut(&ArmState)) {
+    let np = ArmRig::<P1, P2>::N_PLANT;
+    for k in 0..n {
+        rk4(|t, s: &ArmState, d: &mut ArmState| *d = plant_rates(r, t, s, [0.0; 2]), k as f64 * h, x, h, np);
+        each(x);
+    }
+}
+
+#[test]
+fn energy_is_conserved_with_valves_shut_on_the_ideal_actuators() {
+    // Gravity on, no friction, no operator, valves shut: the fluid springs
+    // are then fixed-x_I springs, and KE + PE + ½KΔ² (both) is constant.
+    let model = cylinder_model();
+    let mut r = rig(IdealHydraulicPlant { model }, IdealMotorPlant { model: motor_model() }, 0.05, 9.81);
+    let mut x: ArmState = r.equilibrium(0.0, [65f64.to_radians(), 0.6]);
+    x[2] = 0.8; // θ̇ [rad/s]
+    x[3] = -0.4; // ṙ [m/s]
+    let energy = |r: &ArmRig<IdealHydraulicPlant, IdealMotorPlant>, x: &ArmState| {
+        let (ke, pe) = r.mechanical_energy(&x[..], 0.0);
+        let x_a = r.arm.actuator_positions(&[x[0], x[1]]);
+        let f1 = r.pitch.force(x_a[0], &x[4..5]);
+        let f2 = r.reach.force(x_a[1], &x[5..6]);
+        ke + pe + model.storage(f1, x_a[0]) + 0.5 * f2 * f2 / motor_model().stiffness()
+    };
+    let e0 = energy(&r, &x);
+    let mut worst = 0.0f64;
+    let (mut th_min, mut th_max) = (f64::MAX, f64::MIN);
+    integrate(&r, &mut x, 2e-5, 25_000, |s| {
+        worst = worst.max((energy(&r, s) - e0).abs());
+        th_min = th_min.min(s[0]);
+        th_max = th_max.max(s[0]);
+    });
+    let ke0 = 0.5 * fluidamp_core::linalg::quad_form(&r.arm.inertia(&[65f64.to_radians(), 0.6]), &[0.8, -0.4]);
+    assert!(th_max - th_min > 0.004, "the arm must actually swing on its fluid springs: {th_min}..{th_max}");
+    assert!(worst < 1e-9 * ke0.max(1.0), "energy drift {worst} J (kinetic energy {ke0} J)");
+    // Payload mass part of M: same check with 9.7 kg attached.
+    r.payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1e9 });
+    let mut x: ArmState = r.equilibrium(0.0, [65f64.to_radians(), 0.6]);
+    x[2] = -0.5;
+    x[3] = 0.3;
+    let e0 = energy(&r, &x);
+    let mut worst = 0.0f64;
+    integrate(&r, &mut x, 2e-5, 25_000, |s| worst = worst.max((energy(&r, s) - e0).abs()));
+    assert!(worst < 1e-9 * e0.abs().max(1.0), "with payload: drift {worst} J");
+}
+
+#[test]
+fn energy_is_conserved_with_valves_shut_on_the_truth_plants() {
+    // The truth cylinder and motor with the valves shut (critically lapped)
+    // and no leakage are closed chambers: the cylinder's oil follows
+    // p = p0 − β ln(V/V0) and stores U = −∫p dV; the motor's fixed volumes
+    // store V p²/(2β). KE + PE + U is constant.
+    let mut r = rig(cylinder_plant(100.0), motor_plant(100.0, 0.0), 0.05, 9.81);
+    let mut x: ArmState = r.equilibrium(0.0, [60f64.to_radians(), 0.55]);
+    // Small enough that no chamber reaches the cavitation floor (which is not conservative).
+    x[2] = 0.15;
+    x[3] = 0.1;
+    let (c, m) = (cylinder_plant(100.0), motor_plant(100.0, 0.0));
+    let (p10, p20) = (x[4], x[5]);
+    let x_a0 = r.arm.actuator_positions(&[x[0], x[1]])[0];
+    let fluid = |s: &ArmState| {
+        let xa = r.arm.actuator_positions(&[s[0], s[1]])[0];
+        let (c1, c10) = (c.l10 + xa, c.l10 + x_a0);
+        let (c2, c20) = (c.l20 - xa, c.l20 - x_a0);
+        let u1 = -c.a1 * (p10 * (xa - x_a0) - c.beta * (c1 * (c1 / c10).ln() - (c1 - c10)));
+        let u2 = c.a2 * (p20 * (xa - x_a0) + c.beta * (c2 * (c2 / c20).ln() - (c2 - c20)));
+        let um = (m.v1 * s[8] * s[8] + m.v2 * s[9] * s[9]) / (2.0 * m.beta);
+        u1 + u2 + um
+    };
+    let energy = |s: &ArmState| {
+        let (ke, pe) = r.mechanical_energy(&s[..], 0.0);
+        ke + pe + fluid(s)
+    };
+    let e0 = energy(&x);
+    let mut worst = 0.0f64;
+    let mut swing = 0.0f64;
+    let th0 = x[0];
+    let (mut p_lo, mut p_hi) = (f64::MAX, f64::MIN);
+    integrate(&r, &mut x, 2e-5, 25_000, |s| {
+        worst = worst.max((energy(s) - e0).abs());
+        swing = swing.max((s[0] - th0).abs());
+        for p in [s[4], s[5], s[8], s[9]] {
+            p_lo = p_lo.min(p);
+            p_hi = p_hi.max(p);
+        }
+    });
+    assert!(p_lo > 0.0 && p_hi - p_lo > 1e6, "pressures {p_lo}..{p_hi} Pa: must swing, and stay off the floor");
+    assert!(swing > 3e-4, "swing {swing}");
+    // Relative to the moving energy (kinetic at the start), not to the fluid's large offsets.
+    let ke0 = 0.5 * fluidamp_core::linalg::quad_form(&r.arm.inertia(&[60f64.to_radians(), 0.55]), &[0.15, 0.1]);
+    assert!(worst < 1e-9 * ke0, "energy drift {worst} J of {ke0} J");
+}
+
+/// The reference controller on the model-consistent or truth plants.
+fn ctrl_for(arm: PolarArm, m_v: [[f64; 2]; 2], c_v: [f64; 2], lambda: f64) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
+    let g = AxisGains { b: 400.0, k_f: 200.0, lambda, observer_bandwidth: 2000.0, force_weight: 0.0, lead: 0.0, lead_bandwidth: 0.0, u_safe: 0.0 };
+    CoordinationN::new(
+        CoordinationNParams::new(arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, m_v, c_v, [g, g], 1e-3, 0.0, true).unwrap(),
+    )
+}
+
+#[test]
+fn ledger_rates_reproduce_the_storage_derivative() {
+    // Derivation check at a few states of the model-consistent plant:
+    // dW/dt (central difference along the dynamics, q̇_v held) equals
+    // dS/dt + dD/dt + dE_disc/dt (the continuous part; jumps are at samples).
+    let mut r = rig(IdealHydraulicPlant { model: cylinder_model() }, IdealMotorPlant { model: motor_model() }, 0.05, 9.81);
+    r.joints = [joint(0.5, 1.6, 2.0, 0.0), joint(0.4, 0.8, 50.0, 0.0)];
+    let m = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
+    r.human = [Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 0.0, motion: m }, Human::Impedance { stiffness: 1500.0, damping: 80.0, preload: 0.0, motion: m }];
+    r.payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1e9 });
+    let ctrl = ctrl_for(r.arm, [[0.3, 0.05], [0.05, 1.5]], [0.2, 5.0], 0.0);
+    let mut x: ArmState = r.equilibrium(3.0, [65f64.to_radians(), 0.6]);
+    for (qd, u, v_v, t) in [([0.3, -0.2], [0.2, -0.1], [0.25, -0.15], 0.7), ([-0.5, 0.1], [-0.3, 0.4], [-0.45, 0.2], 1.3), ([0.0, 0.0], [0.05, 0.0], [0.1, 0.1], 2.1)] {
+        x[2] = qd[0];
+        x[3] = qd[1];
+        let d = plant_rates(&r, t, &x, u);
+        let eps = 1e-7;
+        let (mut xp, mut xm) = (x, x);
+        for i in 0..ArmRig::<IdealHydraulicPlant, IdealMotorPlant>::N_PLANT {
+            xp[i] += eps * d[i];
+            xm[i] -= eps * d[i];
+        }
+        let dw = (storage(&r, &ctrl, t + eps, &xp, v_v) - storage(&r, &ctrl, t - eps, &xm, v_v)) / (2.0 * eps);
+        let g = ledger_rates(&r, &ctrl, t, &x, u, v_v);
+        let rhs = g[0] + g[1] + g[2];
+        assert!((dw - rhs).abs() < 1e-5 * (dw.abs() + g[0].abs() + g[1].abs()).max(1.0), "t = {t}: dW/dt = {dw} vs dS + dD + dE = {rhs} ({g:?})");
+    }
+}
+
+#[test]
+fn ledger_closes_on_the_model_consistent_plant() {
+    // Both scenarios on the controller's own actuator models (sensor noise,
+    // payload switching, friction, the wall all on): S = W − W0 − D − E_disc
+    // to integration accuracy.
+    let ideal = |text: &str, name: &str| {
+        let mut sc = ArmScenario::from_toml(text, name).unwrap();
+        sc.pitch.kind = fluidamp_sim::arm::scenario::PitchKind::HydraulicIdeal;
+        sc.reach.kind = fluidamp_sim::arm::scenario::ReachKind::MotorIdeal;
+        sc.duration = 5.0;
+        sc
+    };
+    let closure = |sc: &ArmScenario| {
+        let r = sc.run();
+        assert!(r.diverged_at.is_none());
+        assert!(r.ledger.inner.scale > 0.02, "{}: the ledger must see real energy flows ({} J)", sc.name, r.ledger.inner.scale);
+        r.ledger.closure_rel_error()
+    };
+    let rel = closure(&ideal(FREE_LOAD, "free"));
+    assert!(rel < 1e-9, "free load: closure {rel:e}");
+    // A damped wall's force jumps by c·|v| when contact is made (it pushes
+    // as soon as the handle arrives moving inwards): no fixed-step
+    // integrator resolves that jump, and the closure converges as O(h²)
+    // (4.9e-7 at 1e-4 s, 1.2e-7 at 5e-5 s, 2.9e-8 at 2.5e-5 s). Without the
+    // jump (undamped contact) the wall run closes to a few 1e-9.
+    let rel = closure(&ideal(WALL, "wall"));
+    assert!(rel < 1e-6, "wall: closure {rel:e}");
+    let mut sc = ideal(WALL, "wall, h = 2.5e-5 s");
+    sc.sim.step = 2.5e-5;
+    let rel_fine = closure(&sc);
+    assert!(rel_fine < rel / 8.0, "wall: closure {rel_fine:e} at h/4 vs {rel:e}");
+    let mut sc = ideal(WALL, "wall, undamped contact");
+    sc.wall[0].damping = 0.0;
+    sc.sim.step = 5e-5;
+    let rel = closure(&sc);
+    assert!(rel < 5e-9, "wall, undamped contact: closure {rel:e}");
+}
+
+#[test]
+fn opening_the_pitch_valve_lifts_the_boom_and_the_reach_valve_extends_the_rack() {
+    for spool in [0.0, 100.0] {
+        let r = rig(cylinder_plant(spool), motor_plant(spool, 1e-13), 0.05, 0.0);
+        let q0 = [60f64.to_radians(), 0.6];
+        // Pitch valve open positively: cap pressure rises, θ increases, r stays.
+        let res = run_arm(r, &Fixed { u: [0.1, 0.0] }, &cfg(0.2, q0));
+        let tr = &res.trace;
+        let (p1, th, rr) = (tr.column("p1_pitch").unwrap(), tr.column("theta").unwrap(), tr.column("r").unwrap());
+        assert!(p1[5] > p1[0], "spool {spool}: p1 {} -> {}", p1[0], p1[5]);
+        assert!(th[th.len() - 1] > q0[0] + 0.01, "spool {spool}: θ {} -> {}", q0[0], th[th.len() - 1]);
+        assert!((rr[rr.len() - 1] - q0[1]).abs() < 1e-4, "reach moved {}", rr[rr.len() - 1] - q0[1]);
+        assert!(tr.column("tau_a_pitch").unwrap()[5] > 0.0);
+        // Reach valve open positively: port-1 pressure rises, r increases.
+        let res = run_arm(r, &Fixed { u: [0.0, 0.1] }, &cfg(0.2, q0));
+        let tr = &res.trace;
+        let (p1, rr) = (tr.column("p1_reach").unwrap(), tr.column("r").unwrap());
+        assert!(p1[5] > p1[0], "spool {spool}: motor p1 {} -> {}", p1[0], p1[5]);
+        assert!(rr[rr.len() - 1] > q0[1] + 0.005, "spool {spool}: r {} -> {}", q0[1], rr[rr.len() - 1]);
+        assert!(tr.column("f_a_reach").unwrap()[5] > 0.0);
+        // And negative commands the other way.
+        let res = run_arm(r, &Fixed { u: [-0.1, -0.1] }, &cfg(0.2, q0));
+        let tr = &res.trace;
+        assert!(*tr.column("theta").unwrap().last().unwrap() < q0[0] - 0.01);
+        assert!(*tr.column("r").unwrap().last().unwrap() < q0[1] - 0.005);
+    }
+}
+
+#[test]
+fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
+    // θ held at 90° and d = 0: the reach is a vertical prismatic axis of
+    // mass m_r, gravity 9.81·sin 90° = 9.81, the operator's y impedance acts
+    // along it, a ceiling is a 1-DOF wall, the payload adds to m_r. The
+    // n-DOF controller with diagonal M_v and J_a decouples, so its reach
+    // channel is the 1-DOF law. Same plant, operator, sensors (noise and
+    // quantisation off: the two runners draw their noise in different
+    // orders and quantise r vs r − r_mid), gains and timing. They agree to
+    // rounding (measured: 5e-15 m, 2e-12 relative in F_a, u and v_v), not
+    // bit for bit: the arm solves M(q) q̈ = τ and maps forces through J_h,
+    // J_a and M̂⁻¹, which reorders the same sums.
+    let theta = core::f64::consts::FRAC_PI_2;
+    let (r_mid, r0) = (0.6, 0.6);
+    let reach = motor_plant(0.0, 1e-13);
+    let payload = Payload { mass: 9.7, attach: 1.0, detach: 2.0 };
+    let ceiling = 0.64;
+    let (k_h, b_h) = (2000.0, 100.0);
+    let motion = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
+    let (m_v, c_v, b, k_f, lambda, obs_bw, fw, lead, lead_bw) = (1.5, 5.0, 400.0, 200.0, 0.0, 2000.0, 0.0, 0.0, 0.0);
+    let quiet = Sensors::default();
+
+    // 2-DOF.
+    let mut r2 = rig(cylinder_plant(0.0), reach, 0.0, 9.81);
+    r2.locked = [true, false];
+    r2.joints = [joint(40f64.to_radians(), 90f64.to_radians(), 2.0, 4.0), joint(r_mid - 0.2, r_mid + 0.2, 50.0, 20.0)];
+    r2.payloads[0] = Some(payload);
+    r2.walls[0] = Some(TaskWall { normal: [0.0, -1.0], offset: -ceiling, stiffness: 1e6, damping: 1e3 });
+    let p0 = r2.arm.handle_position(&[theta, r0]);
+    r2.human = [
+        Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion: Motion { offset: p0[0], ..Motion::default() } },
+        Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion: Motion { offset: p0[1], ..motion } },
+    ];
+    r2.sensors = ArmSensors { joint: [quiet, quiet] };
+    let g = |lam: f64| AxisGains { b, k_f, lambda: lam, observer_bandwidth: obs_bw, force_weight: fw, lead, lead_bandwidth: lead_bw, u_safe: 0.0 };
+    let c2 = CoordinationN::new(
+        CoordinationNParams::new(r2.arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, [[0.3, 0.0], [0.0, m_v]], [0.2, c_v], [g(0.0), g(lambda)], 1e-3, 0.0, true).unwrap(),
+    );
+    let duration = 3.0;
+    let res2 = run_arm(r2, &c2, &cfg(duration, [theta, r0]));
+
+    // 1-DOF, x_p = r − r_mid.
+    let mut walls = [None; MAX_WALLS];
+    walls[0] = Some(Wall { position: ceiling - r_mid, side: 1.0, stiffness: 1e6, damping: 1e3 });
+    let mut payloads = [None; MAX_PAYLOADS];
+    payloads[0] = Some(payload);
+    let axis = Axis { m_p: 12.0, gravity: 9.81 * theta.sin(), walls, payloads, ..joint(-0.2, 0.2, 50.0, 20.0) };
+    let r1 = Rig { axis, actuator: reach, human: Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion }, sensors: quiet, p_s: 6.895e6 };
+    let obs = ObserverParams::new(12.0, obs_bw).unwrap().with_force_weight(fw).unwrap();
+    let c1 = Coordination::new(
+        CoordinationParams::new(motor_model(), 3.0, m_v, b, k_f, lambda, obs, 1e-3, Discretisation::Implicit)
+            .and_then(|p| p.with_lead(lead, lead_bw))
+            .and_then(|p| p.with_virtual_damping(c_v))
+            .unwrap(),
+    );
+    let cfg1 = RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, x0: r0 - r_mid };
+    let res1 = run(r1, &c1, &cfg1);
+
+    assert!(res1.diverged_at.is_none() && res2.diverged_at.is_none());
+    let (t1, t2) = (&res1.trace, &res2.trace);
+    assert_eq!(t1.len(), t2.len());
+    let th = t2.column("theta").unwrap();
+    assert!(th.iter().all(|v| *v == theta), "pitch must stay held");
+    let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let mut worst = [0.0f64; 4];
+    let rr = t2.column("r").unwrap();
+    let (fa, u, vv) = (t2.column("f_a_reach").unwrap(), t2.column("u_reach").unwrap(), t2.column("v_v_reach").unwrap());
+    for i in 0..t1.len() {
+        worst[0] = worst[0].max((rr[i] - r_mid - t1.x_p[i]).abs());
+        worst[1] = worst[1].max((fa[i] - t1.f_a[i]).abs());
+        worst[2] = worst[2].max((u[i] - t1.u[i]).abs());
+        worst[3] = worst[3].max((vv[i] - t1.v_v[i]).abs());
+    }
+    // The run must exercise contact and the payload.
+    assert!(max_abs(t2.column("wall_fy").unwrap()) > 10.0);
+    assert!(max_abs(&t1.f_wall) > 10.0);
+    let scale = [max_abs(&t1.x_p).max(1e-3), max_abs(&t1.f_a), 1.0, max_abs(&t1.v_v)];
+    for (k, name) in ["x_p", "f_a", "u", "v_v"].iter().enumerate() {
+        assert!(worst[k] <= 1e-10 * scale[k], "{name}: 2-DOF vs 1-DOF differ by {:e} (scale {:e})", worst[k], scale[k]);
+    }
+}
+
+#[test]
+fn shipped_scenarios_run_and_meet_the_targets() {
+    for (name, text) in [("hydraulic_2dof_free_load", FREE_LOAD), ("hydraulic_2dof_wall", WALL)] {
+        let sc = ArmScenario::from_toml(text, name).unwrap();
+        assert_eq!(sc.name, name);
+        let r = sc.run();
+        let s = sc.summary(&r);
+        assert!(r.diverged_at.is_none(), "{name} diverged at {:?}", r.diverged_at);
+        assert!(s.passive, "{name}: min S {} J, W0 {} J", s.min_supply_j, s.w0_j);
+        for a in &s.axes {
+            assert!(a.force_tracking_rms_ratio <= 0.05, "{name} {}: ratio {}", a.name, a.force_tracking_rms_ratio);
+        }
+        assert_eq!(s.saturated_ticks, 0, "{name}");
+        assert_eq!(s.fault_ticks, 0, "{name}");
+        assert!(s.controller_rate_hz == 1000.0);
+        if name.ends_with("free_load") {
+            let m = r.trace.column("payload_mass").unwrap();
+            assert!(m.contains(&9.7) && *m.last().unwrap() == 0.0);
+        } else {
+            let f = r.trace.column("wall_fx").unwrap();
+            let touching = f.iter().filter(|v| **v < -1.0).count();
+            assert!(touching > f.len() / 4 && touching < f.len(), "{name}: contact made and broken ({touching} of {} rows)", f.len());
+        }
+    }
+}
+
+/// The 100 Hz spool option of the scenario headers.
+fn hundred_hz(sc: &mut ArmScenario, blended: bool) {
+    sc.pitch.valve.spool_bandwidth_hz = 100.0;
+    sc.reach.valve.spool_bandwidth_hz = 100.0;
+    if !blended {
+        return;
+    }
+    let c = &mut sc.controller;
+    c.m_v = [[0.54, 0.0], [0.0, 2.9]];
+    c.c_v = [3.4, 2.9];
+    c.horizon = 0.0;
+    let set = |g: &mut fluidamp_sim::arm::scenario::AxisGainsSpec, lambda, b, k_f, obs, lead| {
+        (g.lambda, g.b, g.k_f, g.observer_bandwidth, g.observer_force_weight, g.lead, g.lead_bandwidth) = (lambda, b, k_f, obs, 0.0, lead, 0.0);
+    };
+    set(&mut c.pitch, 0.93, 0.0, 280.0, 6000.0, 2.1e-3);
+    set(&mut c.reach, 0.98, 230.0, 480.0, 2900.0, 3e-4);
+}
+
+#[test]
+fn hundred_hz_spool_needs_the_blended_law_and_then_meets_the_targets() {
+    // What the scenario headers claim: the paper's λ = 0 law oscillates
+    // with the 100 Hz spool; the blended gains are passive and within 5 %.
+    let mut sc = ArmScenario::from_toml(FREE_LOAD, "free").unwrap();
+    hundred_hz(&mut sc, false);
+    sc.duration = 4.0;
+    let s = sc.summary(&sc.run());
+    assert!(s.axes.iter().all(|a| a.force_tracking_rms_ratio > 1.0), "λ = 0 with a 100 Hz spool: {:?}", s.axes.iter().map(|a| a.force_tracking_rms_ratio).collect::<Vec<_>>());
+    for (name, text) in [("free", FREE_LOAD), ("wall", WALL)] {
+        let mut sc = ArmScenario::from_toml(text, name).unwrap();
+        hundred_hz(&mut sc, true);
+        let r = sc.run();
+        let s = sc.summary(&r);
+        assert!(s.passive && r.diverged_at.is_none(), "{name}: min S {}", s.min_supply_j);
+        for a in &s.axes {
+            assert!(a.force_tracking_rms_ratio <= 0.045, "{name} {}: {}", a.name, a.force_tracking_rms_ratio);
+        }
+    }
+}
+
+#[test]
+fn run_arm_scenario_returns_named_columns_and_the_summary() {
+    let (cols, s) = fluidamp_sim::arm::run_arm_scenario(&FREE_LOAD.replace("duration = 10.0", "duration = 1.0"), "free.toml").unwrap();
+    assert_eq!(cols.len(), fluidamp_sim::arm::trace::NCOL);
+    assert_eq!(cols[0].0, "t");
+    assert_eq!(cols[0].1, "s");
+    assert!(cols.iter().all(|c| c.2.len() == cols[0].2.len()));
+    for k in ["passive", "min_supply_j", "w0_j", "ledger_closure_rel_error", "diverged_at_s", "realtime_factor", "controller_rate_hz"] {
+        assert!(s.get(k).is_some(), "summary lacks {k}");
+    }
+    let axes = s["axes"].as_array().unwrap();
+    assert_eq!(axes[0]["name"], "pitch");
+    assert_eq!(axes[1]["name"], "reach");
+    assert!(axes[1]["force_tracking_rms_ratio"].as_f64().unwrap() > 0.0);
+    assert!(fluidamp_sim::arm::is_arm_scenario(FREE_LOAD));
+    assert!(!fluidamp_sim::arm::is_arm_scenario(include_str!("../../../scenarios/hydraulic_free_load.toml")));
+    // The 1-DOF loader refuses a 2-DOF file by its marker.
+    let e = fluidamp_sim::Scenario::from_toml(FREE_LOAD, "free.toml").unwrap_err();
+    assert!(e.to_string().contains("arm") || e.key.contains("arm"), "{e}");
+}
+
+#[test]
+fn misspelled_key_is_named_with_its_path() {
+    let bad = FREE_LOAD.replace("k_v = 3.0e-8", "k_vv = 3.0e-8");
+    let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "reach.valve.k_vv", "{e}");
+    assert!(e.message.contains("unknown field `k_vv`"), "{e}");
+    assert!(e.to_string().starts_with("rig.toml"), "{e}");
+    let bad = FREE_LOAD.replace("observer_bandwidth = 2000.0 # rad/s", "observer_bandwith = 2000.0 # rad/s");
+    let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "controller.pitch.observer_bandwith", "{e}");
+    let bad = FREE_LOAD.replace("viscous = 50.0 ", "viscus = 50.0 ");
+    let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "arm.reach_joint.viscus", "{e}");
+    // Bad values are named too.
+    let bad = FREE_LOAD.replace("m_r = 12.0", "m_r = -12.0");
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "arm.m_r");
+    let bad = FREE_LOAD.replace("m_v = [[0.3, 0.0], [0.0, 1.5]]", "m_v = [[0.3, 1.0], [1.0, 1.5]]");
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.m_v");
+    let bad = FREE_LOAD.replace("rate_hz = 1000.0", "rate_hz = 3000.0");
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.rate_hz");
+    let bad = WALL.replace("stiffness = 1.0e6          # N/m", "stiffness = 1.0e9          # N/m");
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "wall[0].stiffness");
+}
+
+#[test]
+fn same_seed_same_trace() {
+    let short = |seed: u64| {
+        let mut sc = ArmScenario::from_toml(WALL, "wall").unwrap();
+        sc.duration = 1.0;
+        sc.seed = seed;
+        sc.run().trace
+    };
+    let (a, b, c) = (short(5), short(5), short(6));
+    assert_eq!(a, b);
+    assert_ne!(a.column("f_a_pitch"), c.column("f_a_pitch"));
+}
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn arm_stepping_loop_allocates_nothing() {
+    for text in [FREE_LOAD, WALL] {
+        let n = |duration: f64| {
+            let mut sc = ArmScenario::from_toml(text, "s").unwrap();
+            sc.duration = duration;
+            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), sc.controller(), sc.run_config());
+            let before = ALLOCS.with(|c| c.get());
+            let r = run_arm(rig, &ctrl, &cfg);
+            let after = ALLOCS.with(|c| c.get());
+            std::hint::black_box(r);
+            after - before
+        };
+        let (short, long) = (n(0.05), n(1.0));
+        assert_eq!(short, long, "{short} allocations for 0.05 s, {long} for 1 s: the loop allocates");
+        assert!(short > 0);
+    }
+}
+
+// The reference plants' states and the 5 ledger integrals fit the arm state.
+const _: () = assert!(ArmRig::<HydraulicPlant, HydraulicMotorPlant>::N_PLANT + 5 <= ARM_NX);
