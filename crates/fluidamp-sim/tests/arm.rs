@@ -421,6 +421,55 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
 }
 
 #[test]
+fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
+    // Impedance operator holding still: the static load (arm, carriage and
+    // the payload attached from t = 0) is shared 1 : ρ, τ_a = ρ τ_h, and
+    // nothing moves.
+    let mut sc = ArmScenario::from_toml(FREE_LOAD, "still").unwrap();
+    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_x, motion_y, .. } = &mut sc.human {
+        *motion_x = Motion::default();
+        *motion_y = Motion::default();
+    }
+    sc.payload[0].attach = 0.0;
+    sc.duration = 0.5;
+    // Without it the motor's leakage (no integral action in the shape law)
+    // lets the rack force droop by ≈ 1 % of the load in 0.5 s.
+    sc.reach.leakage = 0.0;
+    for v in [&mut sc.sensors.f_a_pitch, &mut sc.sensors.f_a_reach, &mut sc.sensors.f_h] {
+        v.noise_std = 0.0;
+    }
+    let r = sc.run();
+    let tr = &r.trace;
+    for c in ["theta_dot", "r_dot"] {
+        let m = tr.column(c).unwrap().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        // (encoder quantisation alone stirs ≈ 1e-4 rad/s; the Fig. 5 motion is ≈ 0.3)
+        assert!(m < 1e-3, "{c}: {m}");
+    }
+    for ax in ["pitch", "reach"] {
+        let (ta, rt) = (tr.column(&format!("tau_a_{ax}")).unwrap(), tr.column(&format!("rho_tau_h_{ax}")).unwrap());
+        assert!(rt[0].abs() > 10.0, "{ax}: the operator holds a real load ({})", rt[0]);
+        assert!((ta[0] - rt[0]).abs() < 1e-9 * rt[0].abs(), "{ax}: τ_a {} vs ρτ_h {}", ta[0], rt[0]);
+        assert!((ta[ta.len() - 1] - rt[rt.len() - 1]).abs() < 0.01 * rt[0].abs(), "{ax}: still shared at the end: {} vs {} (start {})", ta[ta.len() - 1], rt[rt.len() - 1], rt[0]);
+    }
+    // Open-loop force profile: the actuators hold whatever static load the
+    // profile's first value leaves (none here: gravity off, so a zero
+    // force is an equilibrium; with gravity the amplifier would let the
+    // unheld weight fall, as it should), then the operator's upward push
+    // is amplified and moves the handle up.
+    let mut sc = ArmScenario::from_toml(FREE_LOAD, "push").unwrap();
+    sc.arm.gravity = 0.0;
+    sc.human = fluidamp_sim::arm::scenario::ArmHumanSpec::Force { times: vec![0.0, 0.2, 1.0], f_x: vec![0.0, 0.0, 0.0], f_y: vec![0.0, 0.0, 15.0] };
+    sc.payload.clear();
+    sc.duration = 1.0;
+    let r = sc.run();
+    assert!(r.diverged_at.is_none());
+    let y = r.trace.column("handle_y").unwrap();
+    let th = r.trace.column("theta_dot").unwrap();
+    assert!(th[..150].iter().all(|v| v.abs() < 1e-3), "at rest while the profile is 0");
+    assert!(y[y.len() - 1] > y[0] + 0.01, "lifted: {} -> {}", y[0], y[y.len() - 1]);
+}
+
+#[test]
 fn shipped_scenarios_run_and_meet_the_targets() {
     for (name, text) in [("hydraulic_2dof_free_load", FREE_LOAD), ("hydraulic_2dof_wall", WALL)] {
         let sc = ArmScenario::from_toml(text, name).unwrap();
