@@ -556,6 +556,26 @@ fn run_arm_scenario_returns_named_columns_and_the_summary() {
 }
 
 #[test]
+fn a_diverging_run_stops_and_says_when() {
+    // An end stop far too stiff for a 1 ms step (|λh| beyond RK4's
+    // stability), hit hard: the run stops at the divergence and says when.
+    let mut sc = ArmScenario::from_toml(FREE_LOAD, "diverge").unwrap();
+    sc.arm.reach_joint.stop_stiffness = 1e10;
+    sc.sim.step = 1e-3;
+    sc.sensors.loop_delay = 0.0;
+    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_y, .. } = &mut sc.human {
+        motion_y.amplitude = 0.4;
+    }
+    let r = sc.run();
+    let t = r.diverged_at.expect("must diverge");
+    assert!(t > 0.5 && t < 5.0, "{t}");
+    assert!((r.sim_time_s - t).abs() < 1e-9);
+    assert!(*r.trace.column("t").unwrap().last().unwrap() <= t + 1e-9);
+    let s = sc.summary(&r);
+    assert!(!s.passive && s.diverged_at_s == Some(t));
+}
+
+#[test]
 fn misspelled_key_is_named_with_its_path() {
     let bad = FREE_LOAD.replace("k_v = 3.0e-8", "k_vv = 3.0e-8");
     let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
