@@ -19,12 +19,38 @@ def test_reproductions_run_to_the_end(runs):
     for name, s in runs.items():
         assert s["diverged_at_s"] is None, name
         assert s["sim_time_s"] == pytest.approx(10.0)
-    assert set(runs) == {*REFERENCE_RIG, *IDEAL_VALVE, *PNEUMATIC}
+    assert set(runs) == {*REFERENCE_RIG, *IDEAL_VALVE, *PNEUMATIC, *TWO_DOF}
 
 
 REFERENCE_RIG = ("hydraulic_free_load", "hydraulic_wall")
 IDEAL_VALVE = ("hydraulic_free_load_ideal_valve", "hydraulic_wall_ideal_valve")
 PNEUMATIC = ("pneumatic_free_load", "pneumatic_hard_contacts")
+TWO_DOF = ("hydraulic_2dof_free_load", "hydraulic_2dof_wall")
+
+
+def test_2dof_reproductions_meet_targets(runs):
+    # Issue 7 targets on the paper's 2-DOF rig at 1 kHz (ideal spool, the
+    # paper's lambda = 0 law per actuator): per-axis force error <= 0.05 and
+    # passive (n-DOF supply rate). Measured 0.011 / 0.016 (free load) and
+    # 0.015 / 0.012 (wall), pitch / reach (README).
+    for name in TWO_DOF:
+        s = runs[name]
+        assert s["passive"], name
+        assert [a["name"] for a in s["axes"]] == ["pitch", "reach"]
+        for a in s["axes"]:
+            assert a["force_tracking_rms_ratio"] <= 0.05, (name, a)
+
+
+def test_2dof_ledger_gap_is_the_motor_leakage():
+    # On the truth plant the ledger's closure gap is the energy the
+    # controller's model does not know about. On the 2-DOF free-load run it is
+    # dominated by the reach motor's cross-port leakage (holding the carriage
+    # against gravity needs a steady flow the rack does not show): measured
+    # 0.61 of the ledger's scale with the shipped leakage, 0.015 without.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_2dof_free_load.toml")
+    leak = fluidamp.simulate(sc).summary["ledger_closure_rel_error"]
+    tight = fluidamp.simulate(sc.with_overrides({"reach.leakage": 0.0})).summary["ledger_closure_rel_error"]
+    assert tight < 0.03 and leak > 10 * tight, (leak, tight)
 
 
 def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):

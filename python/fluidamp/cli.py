@@ -26,7 +26,12 @@ def _run_one(sc: fluidamp.Scenario, out: Path) -> dict:
         typer.echo(f"error: {e} (partial results in {out / sc.name})", err=True)
         raise typer.Exit(2)
     d = res.save(out)
-    line = ", ".join(f"{k}={res.summary[k]:.4g}" if isinstance(res.summary[k], float) else f"{k}={res.summary[k]}" for k in HEADLINE)
+    if res.is_arm:
+        s = res.summary
+        axes = ", ".join(f"{a['name']} force_tracking_rms_ratio={a['force_tracking_rms_ratio']:.4g}" for a in s["axes"])
+        line = f"{axes}, passive={s['passive']}, min_supply_j={s['min_supply_j']:.4g}"
+    else:
+        line = ", ".join(f"{k}={res.summary[k]:.4g}" if isinstance(res.summary[k], float) else f"{k}={res.summary[k]}" for k in HEADLINE)
     typer.echo(f"{sc.name}: {line} -> {d}")
     return res.summary
 
@@ -63,7 +68,7 @@ def run(
 
 @app.command()
 def reproduce(out: Path = typer.Option(Path("results"), help="output folder")):
-    """Run every shipped paper scenario (Figs. 5-8) and write OUT/summary.json with all of them."""
+    """Run every shipped paper scenario (Figs. 5-8, and 5-6 on the 2-DOF rig) and write OUT/summary.json with all of them."""
     summaries = {}
     for name in PAPER_SCENARIOS:
         sc = fluidamp.load_scenario(SCENARIO_DIR / f"{name}.toml")

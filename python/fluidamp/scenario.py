@@ -26,6 +26,8 @@ PAPER_SCENARIOS = (
     "hydraulic_wall_ideal_valve",  # Fig. 6 where the valve is not the limit
     "pneumatic_free_load",  # Fig. 7, 32/12 mm cylinder, 5/3 valve (100 Hz spool), 1 kHz
     "pneumatic_hard_contacts",  # Fig. 8, same rig, repeated contacts with a 1e6 N/m obstacle
+    "hydraulic_2dof_free_load",  # Fig. 5 on the paper's 2-DOF rig (pitch cylinder + reach motor)
+    "hydraulic_2dof_wall",  # Fig. 6 on the 2-DOF rig, task-space obstacle
 )
 
 

@@ -39,10 +39,15 @@ class Result:
     summary: dict
 
     def plot(self, path: str | Path | None = None):
-        """Figure: forces, motion, energy ledger, valve. Saves to ``path`` if given."""
-        from fluidamp.plotting import plot_result
+        """Figure: forces, motion, energy ledger, valve (per axis for a 2-DOF run). Saves to ``path`` if given."""
+        from fluidamp.plotting import plot_arm_result, plot_result
 
-        return plot_result(self, path)
+        return plot_arm_result(self, path) if self.is_arm else plot_result(self, path)
+
+    @property
+    def is_arm(self) -> bool:
+        """Whether this is a 2-DOF (polar arm) run: per-axis summary under ``axes``."""
+        return "arm" in self.scenario.data
 
     def save(self, out_dir: str | Path) -> Path:
         """Writes ``trace.csv``, ``summary.json`` and ``figure.png`` under ``out_dir/<name>/``."""

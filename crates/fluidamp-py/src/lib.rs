@@ -1,6 +1,7 @@
 //! Thin PyO3 layer over fluidamp-sim. Every Rust error becomes a Python
 //! exception here and nowhere else.
 
+use fluidamp_sim::arm::scenario::{is_arm_scenario, ArmScenario};
 use fluidamp_sim::summary::Summary;
 use fluidamp_sim::Scenario;
 use numpy::IntoPyArray;
@@ -20,9 +21,23 @@ fn parse(text: &str, fmt: &str, source: &str) -> PyResult<Scenario> {
     r.map_err(|e| ScenarioError::new_err(e.to_string()))
 }
 
-/// Validates a scenario and returns it as JSON with every default filled in.
+/// A 2-DOF scenario (a top-level `arm` table, fluidamp-sim `arm/scenario.rs`).
+fn parse_arm(text: &str, fmt: &str, source: &str) -> PyResult<ArmScenario> {
+    let r = match fmt {
+        "toml" => ArmScenario::from_toml(text, source),
+        "json" => ArmScenario::from_json(text, source),
+        other => return Err(PyValueError::new_err(format!("unknown scenario format {other:?}; use \"toml\" or \"json\""))),
+    };
+    r.map_err(|e| ScenarioError::new_err(e.to_string()))
+}
+
+/// Validates a scenario (one axis, or 2-DOF with an `arm` table) and returns
+/// it as JSON with every default filled in.
 #[pyfunction]
 fn validate_scenario(text: &str, fmt: &str, source: &str) -> PyResult<String> {
+    if is_arm_scenario(text) {
+        return Ok(parse_arm(text, fmt, source)?.to_json());
+    }
     Ok(parse(text, fmt, source)?.to_json())
 }
 
@@ -30,6 +45,23 @@ fn validate_scenario(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 /// The simulation runs without the GIL so threads can run several at once.
 #[pyfunction]
 fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> PyResult<(Bound<'py, PyDict>, String)> {
+    if is_arm_scenario(text) {
+        // 2-DOF: named columns with units; the units ride in the summary
+        // under `trace_units` (the 1-DOF units are `trace_columns()`).
+        let sc = parse_arm(text, fmt, source)?;
+        let (columns, mut summary) = py.detach(|| sc.run_columns());
+        let cols = PyDict::new(py);
+        let mut units = serde_json::Map::new();
+        for (name, unit, values) in columns {
+            units.insert(name.clone(), serde_json::Value::String(unit));
+            cols.set_item(name, values.into_pyarray(py))?;
+        }
+        if let Some(m) = summary.as_object_mut() {
+            m.insert("trace_units".into(), serde_json::Value::Object(units));
+        }
+        let json = serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        return Ok((cols, json));
+    }
     let sc = parse(text, fmt, source)?;
     let (result, summary) = py.detach(|| {
         let r = sc.run();
