@@ -83,6 +83,9 @@ def passivity_table(fig_dir: Path | None = None) -> str:
     for path in sorted(SCENARIO_DIR.glob("*.toml")):
         sc = fluidamp.load_scenario(path)
         d = sc.data
+        if "arm" in d:
+            out.append(f"| {sc.name} | skipped: 2-DOF arm (the linearisation covers one axis) | | | | | |")
+            continue
         kind = d["plant"]["kind"]
         if not kind.startswith("hydraulic") or d["controller"]["kind"] != "coordination":
             out.append(f"| {sc.name} | skipped: {kind} plant / {d['controller']['kind']} controller (the linearisation covers the hydraulic coordination loop) | | | | | |")
