@@ -834,7 +834,8 @@ impl Scenario {
     }
 }
 
-fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
+/// A serde path error as a [`ScenarioError`] naming the key (shared with arm/scenario.rs).
+pub(crate) fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
     let path = e.path().to_string();
     let inner = e.into_inner().to_string();
     // toml appends the offending line; keep the first line of its message.
@@ -843,27 +844,28 @@ fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>)
     ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
 }
 
-struct Validator<'a> {
-    src: &'a str,
+/// Range checks that name the key (shared with arm/scenario.rs).
+pub(crate) struct Validator<'a> {
+    pub(crate) src: &'a str,
 }
 
 impl Validator<'_> {
-    fn err<T>(&mut self, key: &str, message: &str) -> Result<T, ScenarioError> {
+    pub(crate) fn err<T>(&mut self, key: &str, message: &str) -> Result<T, ScenarioError> {
         Err(ScenarioError { source_name: self.src.into(), key: key.into(), message: message.into() })
     }
-    fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+    pub(crate) fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
         if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {x}")) }
     }
-    fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+    pub(crate) fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
         if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {x}")) }
     }
-    fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
+    pub(crate) fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
         if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
     }
-    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    pub(crate) fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
         if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }
     }
-    fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
+    pub(crate) fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
         let n = period / h;
         if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
             return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));

@@ -20,7 +20,7 @@ use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
-use crate::scenario::{ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, ValveSpec};
+use crate::scenario::{path_error, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::arm::PolarArm;
 use fluidamp_core::control::{AxisGains, CoordinationN, CoordinationNParams};
@@ -957,42 +957,3 @@ fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: f64) -> Res
     Ok(())
 }
 
-// The two helpers below are scenario.rs's (private there): same messages.
-
-fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
-    let path = e.path().to_string();
-    let inner = e.into_inner().to_string();
-    // toml appends the offending line; keep the first line of its message.
-    let message = inner.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
-    let message = if message.starts_with("TOML parse error") { inner.lines().last().unwrap_or("").trim().to_string() } else { message };
-    ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
-}
-
-struct Validator<'a> {
-    src: &'a str,
-}
-
-impl Validator<'_> {
-    fn err<T>(&mut self, key: &str, message: &str) -> Result<T, ScenarioError> {
-        Err(ScenarioError { source_name: self.src.into(), key: key.into(), message: message.into() })
-    }
-    fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {x}")) }
-    }
-    fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {x}")) }
-    }
-    fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
-    }
-    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }
-    }
-    fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
-        let n = period / h;
-        if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
-            return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
-        }
-        Ok(())
-    }
-}
