@@ -151,21 +151,34 @@ fn main() {
     let mut rtf = Map::new();
     for p in files {
         let text = std::fs::read_to_string(&p).unwrap();
-        let sc = fluidamp_sim::Scenario::from_toml(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+        let src = p.display().to_string();
         let mut sim_time = 0.0;
-        let (wall, cpu) = time_both(15, || {
-            let r = sc.run();
-            sim_time = r.sim_time_s;
-            black_box(&r);
-        });
-        rtf.insert(sc.name.clone(), json!({
+        // 1-DOF scenarios through runner.rs, 2-DOF ones ([arm] table) through arm/runner.rs.
+        let (name, step, integrator, (wall, cpu)) = if fluidamp_sim::arm::is_arm_scenario(&text) {
+            let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
+            let t = time_both(15, || {
+                let r = sc.run();
+                sim_time = r.sim_time_s;
+                black_box(&r);
+            });
+            (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
+        } else {
+            let sc = fluidamp_sim::Scenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
+            let t = time_both(15, || {
+                let r = sc.run();
+                sim_time = r.sim_time_s;
+                black_box(&r);
+            });
+            (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
+        };
+        rtf.insert(name, json!({
             "realtime_factor": sim_time / wall,
             "realtime_factor_cpu": sim_time / cpu,
             "wall_s": wall,
             "cpu_s": cpu,
             "sim_s": sim_time,
-            "step_s": sc.sim.step,
-            "integrator": format!("{:?}", sc.sim.integrator).to_lowercase(),
+            "step_s": step,
+            "integrator": format!("{integrator:?}").to_lowercase(),
         }));
     }
     out.insert("realtime_factor".into(), Value::Object(rtf));

@@ -43,7 +43,30 @@ impl Motion {
     }
 }
 
+/// sin and cos of ω h/2 and ω h for a motion's sine and a step h: what
+/// [`Motion::at_stages`] rotates by. Constant for a run; the runner makes it
+/// once ([`Human::stage_rotation`]) instead of once per step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StageRotation {
+    /// Step it was made for [s].
+    pub h: f64,
+    sh: f64,
+    ch: f64,
+    s1: f64,
+    c1: f64,
+}
+
 impl Motion {
+    /// The rotation of [`Motion::at_stages`] for step `h`.
+    #[inline]
+    pub fn stage_rotation(&self, h: f64) -> StageRotation {
+        let w = 2.0 * core::f64::consts::PI * self.frequency_hz;
+        let (sh, ch) = libm::sincos(0.5 * w * h);
+        // sin/cos of ω h from those of ω h/2 (double angle): one sincos less.
+        let (s1, c1) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
+        StageRotation { h, sh, ch, s1, c1 }
+    }
+
     /// (x_h, ẋ_h) at t, t + h/2 and t + h, the three stage times of an RK4
     /// step. Past the sine's start the sine is evaluated once and rotated
     /// by ω h/2 and ω h (sin(a + b) = sin a cos b + cos a sin b): equal to
@@ -52,24 +75,51 @@ impl Motion {
     /// times.
     #[inline]
     pub fn at_stages(&self, t: f64, h: f64) -> [(f64, f64); 3] {
+        self.at_stages_with(t, &self.stage_rotation(h))
+    }
+
+    /// [`Motion::at_stages`] for the step `rot` was made for (the same values).
+    #[inline]
+    pub fn at_stages_with(&self, t: f64, rot: &StageRotation) -> [(f64, f64); 3] {
+        self.at_stages_carry(t, rot, &mut None)
+    }
+
+    /// [`Motion::at_stages_with`] that can take the sine's phase from the
+    /// previous step: `phase` is (sin, cos) of ω(t − sine_start) where known
+    /// (`None`: evaluated here), and is left at its value for t + h, rotated
+    /// by ω h as the third stage's is, or `None` where the step did not
+    /// rotate (before the sine, at a corner). A caller that carries it over
+    /// k steps replaces k − 1 sincos by rotations, each adding about an ulp
+    /// to the phase: it should start afresh (`None`) every few steps.
+    #[inline]
+    pub fn at_stages_carry(&self, t: f64, rot: &StageRotation, phase: &mut Option<(f64, f64)>) -> [(f64, f64); 3] {
+        let h = rot.h;
         let (tm, t1) = (t + 0.5 * h, t + h);
         let corner = |c: f64| t < c && c <= t1;
         let ramp_corner = self.ramp_delta != 0.0 && (corner(self.ramp_start) || corner(self.ramp_end));
         if self.amplitude == 0.0 || t < self.sine_start || ramp_corner {
+            *phase = None;
             return [self.at(t), self.at(tm), self.at(t1)];
         }
-        let ramp_only = Motion { amplitude: 0.0, ..*self };
         let w = 2.0 * core::f64::consts::PI * self.frequency_hz;
-        let (s0, c0) = libm::sincos(w * (t - self.sine_start));
-        let (sh, ch) = libm::sincos(0.5 * w * h);
-        // sin/cos of ω h from those of ω h/2 (double angle): one sincos less.
-        let (s1, c1) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
-        let mut out = [ramp_only.at(t), ramp_only.at(tm), ramp_only.at(t1)];
+        let (s0, c0) = match *phase {
+            Some(p) => p,
+            None => libm::sincos(w * (t - self.sine_start)),
+        };
+        let StageRotation { sh, ch, s1, c1, .. } = *rot;
+        let mut out = if self.ramp_delta == 0.0 {
+            [(self.offset, 0.0); 3]
+        } else {
+            let ramp_only = Motion { amplitude: 0.0, ..*self };
+            [ramp_only.at(t), ramp_only.at(tm), ramp_only.at(t1)]
+        };
         let (a, aw) = (self.amplitude, self.amplitude * w);
-        for (o, (s, c)) in out.iter_mut().zip([(s0, c0), (s0 * ch + c0 * sh, c0 * ch - s0 * sh), (s0 * c1 + c0 * s1, c0 * c1 - s0 * s1)]) {
+        let end = (s0 * c1 + c0 * s1, c0 * c1 - s0 * s1);
+        for (o, (s, c)) in out.iter_mut().zip([(s0, c0), (s0 * ch + c0 * sh, c0 * ch - s0 * sh), end]) {
             o.0 += a * s;
             o.1 += aw * c;
         }
+        *phase = Some(end);
         out
     }
 }
@@ -133,12 +183,35 @@ impl Human {
     /// The drive at t, t + h/2 and t + h (one RK4 step's stage times).
     #[inline]
     pub fn drive_stages(&self, t: f64, h: f64) -> [Drive; 3] {
+        self.drive_stages_with(t, &self.stage_rotation(h))
+    }
+
+    /// What [`Human::drive_stages_with`] needs for step `h`, made once per run.
+    #[inline]
+    pub fn stage_rotation(&self, h: f64) -> StageRotation {
+        match self {
+            Human::Force { .. } => StageRotation { h, ..StageRotation::default() },
+            Human::Impedance { motion, .. } => motion.stage_rotation(h),
+        }
+    }
+
+    /// [`Human::drive_stages`] for the step `rot` was made for (the same values).
+    #[inline]
+    pub fn drive_stages_with(&self, t: f64, rot: &StageRotation) -> [Drive; 3] {
+        self.drive_stages_carry(t, rot, &mut None)
+    }
+
+    /// [`Human::drive_stages_with`] with the motion's phase carried from
+    /// step to step ([`Motion::at_stages_carry`]; unused by a force profile).
+    #[inline]
+    pub fn drive_stages_carry(&self, t: f64, rot: &StageRotation, phase: &mut Option<(f64, f64)>) -> [Drive; 3] {
+        let h = rot.h;
         match self {
             Human::Force { .. } => {
                 let f = |tt: f64| Drive { f: self.force(tt, 0.0, 0.0), ..Drive::default() };
                 [f(t), f(t + 0.5 * h), f(t + h)]
             }
-            Human::Impedance { motion, .. } => motion.at_stages(t, h).map(|(x_h, v_h)| Drive { x_h, v_h, f: 0.0 }),
+            Human::Impedance { motion, .. } => motion.at_stages_carry(t, rot, phase).map(|(x_h, v_h)| Drive { x_h, v_h, f: 0.0 }),
         }
     }
 
@@ -199,5 +272,35 @@ mod tests {
         let hu = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 3.0, motion: m };
         let d = hu.drive_stages(3.0, h);
         assert!((hu.force_with(&d[2], 0.01, 0.1) - hu.force(3.0 + h, 0.01, 0.1)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn carried_phase_stays_at_rounding() {
+        // Across the sine's start and the ramp's end: started afresh every
+        // 8 steps (as the runner does) as close to direct evaluation as the
+        // uncarried rotation (`stage_drives_equal_direct_evaluation`);
+        // carried over 1000 steps the velocity drifts by a few 1e-15.
+        for m in [
+            Motion { offset: 0.01, ramp_delta: 0.04, ramp_start: 0.0, ramp_end: 2.0, amplitude: 0.02, frequency_hz: 0.5, sine_start: 2.0 },
+            Motion { offset: 0.0, amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() },
+        ] {
+            let h = 1e-4;
+            let rot = m.stage_rotation(h);
+            for (every, tol_x, tol_v) in [(8, 1e-15, 1e-15), (usize::MAX, 1e-15, 1e-14)] {
+                let mut phase = None;
+                for n in 19_990..21_000 {
+                    if (n - 19_990) % every == 0 {
+                        phase = None;
+                    }
+                    let t = n as f64 * h;
+                    let st = m.at_stages_carry(t, &rot, &mut phase);
+                    for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
+                        let (x, v) = m.at(tt);
+                        assert!((st[i].0 - x).abs() < tol_x && (st[i].1 - v).abs() < tol_v, "t={tt}, every {every}: {:?} vs {:?}", st[i], (x, v));
+                    }
+                }
+                assert!(phase.is_some());
+            }
+        }
     }
 }

@@ -2,14 +2,29 @@
 //! gravity, end stops, walls and payloads. Everything here except F_h and
 //! F_a is the paper's F_env (eq. 1), friction included.
 
-/// tanh(z), skipping the call where the result is exactly ±1 in f64
-/// (|z| > 19.06; the usual case while moving, v ≫ coulomb_v): same values.
+/// tanh(z) of the friction's sign smoothing, to within 2.5e-16 absolute
+/// and 4e-15 relative of `libm::tanh` (`tests`), at about a
+/// third of `libm::tanh`'s cost: the smoothing runs at every derivative
+/// evaluation while the tool moves slower than 20 coulomb_v, and its
+/// latency lies on the velocity's dependency chain. Three ranges:
+/// - |z| > 20: exactly ±1 in f64 (|z| > 19.06), no call;
+/// - |z| < 1/16: the odd Taylor series to z¹³ (next term < 1e-17 relative);
+/// - otherwise 1 − 2/(e^{2|z|} + 1), one `exp` and one division.
 #[inline(always)]
-fn tanh_smooth(z: f64) -> f64 {
-    if z.abs() > 20.0 {
+pub fn tanh_smooth(z: f64) -> f64 {
+    let a = z.abs();
+    if a > 20.0 {
         1.0f64.copysign(z)
+    } else if a < 0.0625 {
+        if a == 0.0 {
+            return z; // ±0, sign kept
+        }
+        let w = z * z;
+        let p = w * (-1.0 / 3.0 + w * (2.0 / 15.0 + w * (-17.0 / 315.0 + w * (62.0 / 2835.0 + w * (-1382.0 / 155925.0 + w * (21844.0 / 6081075.0))))));
+        z + z * p
     } else {
-        libm::tanh(z)
+        let e = (2.0 * a).exp();
+        (1.0 - 2.0 / (e + 1.0)).copysign(z)
     }
 }
 
@@ -29,7 +44,7 @@ pub struct Wall {
 
 impl Wall {
     /// Contact force on the tool [N] (sign: pushes the tool out of the wall).
-    #[inline]
+    #[inline(always)]
     pub fn force(&self, x: f64, v: f64) -> f64 {
         let pen = self.side * (x - self.position);
         if pen <= 0.0 {
@@ -94,13 +109,69 @@ pub struct EnvForces {
     pub m_payload: f64,
 }
 
+/// What of an axis' environment stays fixed during one plant step
+/// (payloads attach and detach at step boundaries, [`Axis::env`]): the
+/// attached payload mass, the total weight term and the reciprocal of the
+/// moving mass, so that a derivative evaluation multiplies instead of
+/// dividing. [`Axis::step_mass`] makes one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepMass {
+    /// Attached payload mass [kg].
+    pub m_payload: f64,
+    /// −(M_p + m_pl) g [N].
+    pub weight: f64,
+    /// 1/(M_p + m_pl) [1/kg].
+    pub inv_mass: f64,
+    /// 1/coulomb_v [s/m].
+    pub inv_coulomb_v: f64,
+}
+
 impl Axis {
+    /// The step-invariant part of [`Axis::env`] for the step whose payload
+    /// switching time is `t_event`.
+    #[inline(always)]
+    pub fn step_mass(&self, t_event: f64) -> StepMass {
+        let mut m_payload = 0.0;
+        for p in self.payloads.iter().flatten() {
+            if t_event >= p.attach && t_event < p.detach {
+                m_payload += p.mass;
+            }
+        }
+        let m = self.m_p + m_payload;
+        StepMass { m_payload, weight: -m * self.gravity, inv_mass: 1.0 / m, inv_coulomb_v: 1.0 / self.coulomb_v }
+    }
+
     /// Environment forces at time t, position x, velocity v. Payloads are
     /// switched by `t_event`, the start of the current plant step, so that a
     /// mass never changes inside an integration step (events land on ticks).
     #[inline]
     pub fn env(&self, t_event: f64, x: f64, v: f64) -> EnvForces {
-        let t = t_event;
+        self.env_in_step(&self.step_mass(t_event), x, v)
+    }
+
+    /// The walls that exist, in their order, packed to the front; the
+    /// count. [`Axis::env_with_walls`] visits only those.
+    pub fn packed_walls(&self) -> ([Wall; MAX_WALLS], usize) {
+        let mut out = [Wall { position: 0.0, side: 1.0, stiffness: 0.0, damping: 0.0 }; MAX_WALLS];
+        let mut n = 0;
+        for w in self.walls.iter().flatten() {
+            out[n] = *w;
+            n += 1;
+        }
+        (out, n)
+    }
+
+    /// [`Axis::env`] with the step's [`StepMass`] given (the same values).
+    #[inline(always)]
+    pub fn env_in_step(&self, sm: &StepMass, x: f64, v: f64) -> EnvForces {
+        let (walls, n) = self.packed_walls();
+        self.env_with_walls(sm, &walls[..n], x, v)
+    }
+
+    /// [`Axis::env_in_step`] with the axis' walls given packed
+    /// ([`Axis::packed_walls`], made once per run): the same values.
+    #[inline(always)]
+    pub fn env_with_walls(&self, sm: &StepMass, walls: &[Wall], x: f64, v: f64) -> EnvForces {
         // Coulomb level, raised near rest by the Stribeck term
         // F_s exp(−(v/v_s)²); the tanh keeps the sign change smooth.
         let mut f_c = self.coulomb;
@@ -108,9 +179,9 @@ impl Axis {
             let r = v / self.stribeck_v;
             f_c += self.stribeck * libm::exp(-r * r);
         }
-        let f_friction = -(self.viscous * v + f_c * tanh_smooth(v / self.coulomb_v));
+        let f_friction = -(self.viscous * v + f_c * tanh_smooth(v * sm.inv_coulomb_v));
         let mut f_wall = 0.0;
-        for w in self.walls.iter().flatten() {
+        for w in walls {
             f_wall += w.force(x, v);
         }
         let mut f_stop = 0.0;
@@ -119,14 +190,8 @@ impl Axis {
         } else if x < self.x_min {
             f_stop = (self.stop_stiffness * (self.x_min - x) - self.stop_damping * v).max(0.0);
         }
-        let mut m_payload = 0.0;
-        for p in self.payloads.iter().flatten() {
-            if t >= p.attach && t < p.detach {
-                m_payload += p.mass;
-            }
-        }
-        let f_static = -(self.m_p + m_payload) * self.gravity + f_friction + f_wall + f_stop;
-        EnvForces { f_static, f_friction, f_wall, m_payload }
+        let f_static = sm.weight + f_friction + f_wall + f_stop;
+        EnvForces { f_static, f_friction, f_wall, m_payload: sm.m_payload }
     }
 
     /// Acceleration and the full F_env (payload inertia included) given the
@@ -135,6 +200,14 @@ impl Axis {
     #[inline]
     pub fn accel(&self, e: &EnvForces, f_h: f64, f_a: f64) -> (f64, f64) {
         let a = (f_h + f_a + e.f_static) / (self.m_p + e.m_payload);
+        (a, e.f_static - e.m_payload * a)
+    }
+
+    /// [`Axis::accel`] with the step's [`StepMass`]: a multiplication by
+    /// the reciprocal mass instead of the division (equal to rounding).
+    #[inline(always)]
+    pub fn accel_in_step(&self, sm: &StepMass, e: &EnvForces, f_h: f64, f_a: f64) -> (f64, f64) {
+        let a = (f_h + f_a + e.f_static) * sm.inv_mass;
         (a, e.f_static - e.m_payload * a)
     }
 }
@@ -155,6 +228,37 @@ mod tests {
     fn tanh_shortcut_is_exact() {
         for z in [20.0f64, 20.0001, 25.0, 1e3, -20.0001, -1e6] {
             assert_eq!(libm::tanh(z), tanh_smooth(z));
+        }
+    }
+
+    #[test]
+    fn tanh_smooth_is_tanh_to_rounding() {
+        // Both sides of both range boundaries, a dense sweep, tiny values,
+        // zero and odd symmetry, against libm's (within an ulp of tanh).
+        let mut zs = vec![0.0, 1e-300, 1e-12, 1e-6, 0.0625, 0.0625 - 1e-17, 0.0625 + 1e-17, 0.5, 1.0, 19.06, 19.999, 20.0];
+        zs.extend((1..200_000).map(|i| i as f64 * 1e-4));
+        for z in zs {
+            for z in [z, -z] {
+                let (a, b) = (tanh_smooth(z), libm::tanh(z));
+                assert!((a - b).abs() <= 2.5e-16 && (a - b).abs() <= 4e-15 * b.abs(), "z = {z}: {a} vs {b}");
+                assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "z = {z}");
+            }
+        }
+    }
+
+    #[test]
+    fn env_in_step_is_env() {
+        let mut ax = axis();
+        ax.coulomb = 20.0;
+        ax.payloads[0] = Some(Payload { mass: 9.7, attach: 1.0, detach: 2.0 });
+        ax.walls[0] = Some(Wall { position: 0.03, side: 1.0, stiffness: 1e6, damping: 1e3 });
+        for &(t, x, v) in &[(0.5, 0.0, 0.0), (1.5, 0.031, -0.01), (1.5, 0.12, 0.3), (3.0, -0.2, 1e-4)] {
+            let sm = ax.step_mass(t);
+            let e = ax.env(t, x, v);
+            assert_eq!(e, ax.env_in_step(&sm, x, v));
+            let (a, f) = ax.accel(&e, 10.0, 400.0);
+            let (a2, f2) = ax.accel_in_step(&sm, &e, 10.0, 400.0);
+            assert!((a2 - a).abs() <= 4e-16 * a.abs() && (f2 - f).abs() <= 1e-12 * f.abs().max(1.0), "{a} {a2} {f} {f2}");
         }
     }
 

@@ -10,7 +10,7 @@
 //! controller's model (ideal actuator + linear spring, eq. 5-10): the
 //! controller never sees these equations.
 
-use super::valve::{four_way, Spool};
+use super::valve::{four_way, orifice_root, ports, Spool};
 use super::{ActuatorPlant, ActuatorReadout};
 
 /// Parameters of the hydraulic truth plant (pressures gauge) [SI].
@@ -93,18 +93,31 @@ impl ActuatorPlant for HydraulicPlant {
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
         let (p1, p2) = (xa[0], xa[1]);
         let s = self.spool_pos(xa, u);
-        let (q1, q2) = four_way(self.k_v, s, p1, p2, self.p_s, self.p_t, self.dp_reg);
         // Volumes never below 1 % of dead volume: end stops keep x_p inside.
-        let v1 = self.a1 * (self.l10 + x_p).max(0.01 * self.l10);
-        let v2 = self.a2 * (self.l20 - x_p).max(0.01 * self.l20);
-        let mut dp1 = self.beta_eff(p1) / v1 * (q1 - self.a1 * v_p);
-        let mut dp2 = self.beta_eff(p2) / v2 * (q2 + self.a2 * v_p);
-        // At the cavitation floor a chamber cannot fall further: vapour fills it.
-        if p1 <= self.p_cav && dp1 < 0.0 {
-            dp1 = 0.0;
+        let v1 = self.a1 * floor(self.l10 + x_p, 0.01 * self.l10);
+        let v2 = self.a2 * floor(self.l20 - x_p, 0.01 * self.l20);
+        // β_i/V_i from one division, 1/(V1 V2), instead of two: the divider
+        // is the busiest unit of a closed-loop step (docs/numerics.md).
+        let r = 1.0 / (v1 * v2);
+        let (e1, e2) = (self.beta_eff(p1) * (v2 * r), self.beta_eff(p2) * (v1 * r));
+        // ṗ_i = (β_i/V_i)(q_i ∓ A_i ẋ_p) with q_i = g_i·root(Δp_i) (valve.rs),
+        // arranged as (β_i g_i/V_i)·root(Δp_i) ∓ (β_i/V_i)A_i ẋ_p: the factors
+        // depend on x_p, ẋ_p and the spool only, which an integrator stage
+        // has early, so that from the pressure to its rate there is only the
+        // port's pressure drop, its square root, one multiplication and one
+        // subtraction (the critical path of the step, docs/numerics.md).
+        let (g1, dpp1, g2, dpp2) = ports(self.k_v, s, p1, p2, self.p_s, self.p_t);
+        let (c1, c2) = (e1 * (self.a1 * v_p), e2 * (self.a2 * v_p));
+        let mut dp1 = (e1 * g1) * orifice_root(dpp1, self.dp_reg) - c1;
+        let mut dp2 = (e2 * g2) * orifice_root(dpp2, self.dp_reg) + c2;
+        // At the cavitation floor a chamber cannot fall further: vapour
+        // fills it. Branching on the pressure (known at the start of a
+        // stage) keeps the check off the rate's dependency chain.
+        if p1 <= self.p_cav {
+            dp1 = no_fall(dp1);
         }
-        if p2 <= self.p_cav && dp2 < 0.0 {
-            dp2 = 0.0;
+        if p2 <= self.p_cav {
+            dp2 = no_fall(dp2);
         }
         d[0] = dp1;
         d[1] = dp2;
@@ -113,8 +126,40 @@ impl ActuatorPlant for HydraulicPlant {
         d[3] = dsd;
     }
 
+    /// The cavitation floor, as `max(p, p_cav)` (a NaN pressure becomes
+    /// p_cav), taken as a branch: it is almost never active, and a `max`
+    /// would add its latency to every step's dependency chain.
+    #[inline(always)]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(p >= p_cav)` is `max`'s NaN rule
     fn project(&self, xa: &mut [f64]) {
-        xa[0] = xa[0].max(self.p_cav);
-        xa[1] = xa[1].max(self.p_cav);
+        if !(xa[0] >= self.p_cav) {
+            xa[0] = floor_at(self.p_cav);
+        }
+        if !(xa[1] >= self.p_cav) {
+            xa[1] = floor_at(self.p_cav);
+        }
     }
+}
+
+/// max(a, lo) for the chamber lengths, as a compare and select (a NaN
+/// length stays NaN, where `f64::max` would give `lo`; the runner stops on
+/// a non-finite state either way).
+#[inline(always)]
+fn floor(a: f64, lo: f64) -> f64 {
+    if a < lo { lo } else { a }
+}
+
+/// A rate that may not be negative (a chamber at the cavitation floor):
+/// out of line and cold so that the check stays a predicted branch.
+#[cold]
+#[inline(never)]
+fn no_fall(d: f64) -> f64 {
+    if d < 0.0 { 0.0 } else { d }
+}
+
+/// The cavitation floor itself, out of line for the same reason.
+#[cold]
+#[inline(never)]
+fn floor_at(p_cav: f64) -> f64 {
+    p_cav
 }

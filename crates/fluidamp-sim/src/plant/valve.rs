@@ -6,14 +6,40 @@
 /// has a finite slope 1.25 k/√dp_reg at Δp = 0, as a real orifice that
 /// turns laminar there. One square root on the usual path: the orifice is
 /// on the critical path of every derivative evaluation (docs/numerics.md).
+/// It is `k` times [`orifice_root`].
 #[inline(always)]
 pub fn orifice(k: f64, dp: f64, dp_reg: f64) -> f64 {
-    let a = dp.abs();
-    if a >= dp_reg {
-        (k * a.sqrt()).copysign(dp)
+    k * orifice_root(dp, dp_reg)
+}
+
+/// The orifice law per unit gain, q/k: sgn(Δp)·√|Δp| for |Δp| ≥ `dp_reg`,
+/// √dp_reg · x(5 − x²)/4 with x = Δp/dp_reg below. Branches on the sign
+/// instead of a copysign after the root, so that on the usual path (a
+/// port with more than `dp_reg` across it, the branch predicted) only the
+/// square root lies between Δp and the flow.
+#[inline(always)]
+pub fn orifice_root(dp: f64, dp_reg: f64) -> f64 {
+    if dp >= dp_reg {
+        dp.sqrt()
+    } else if dp <= -dp_reg {
+        -(-dp).sqrt()
     } else {
         let x = dp / dp_reg;
-        k * dp_reg.sqrt() * x * (5.0 - x * x) * 0.25
+        dp_reg.sqrt() * x * (5.0 - x * x) * 0.25
+    }
+}
+
+/// The two ports of a matched, symmetric, critically lapped 4-way valve at
+/// spool opening `s`: (g1, Δp1, g2, Δp2) such that the flows into the cap
+/// and rod chambers are q_i = g_i · [`orifice_root`](Δp_i).
+#[inline(always)]
+pub fn ports(k_v: f64, s: f64, p1: f64, p2: f64, p_s: f64, p_t: f64) -> (f64, f64, f64, f64) {
+    if s >= 0.0 {
+        let k = k_v * s;
+        (k, p_s - p1, -k, p2 - p_t)
+    } else {
+        let k = -k_v * s;
+        (-k, p1 - p_t, k, p_s - p2)
     }
 }
 
@@ -22,13 +48,8 @@ pub fn orifice(k: f64, dp: f64, dp_reg: f64) -> f64 {
 /// s > 0 connects supply→cap and rod→tank; s < 0 the other way round.
 #[inline(always)]
 pub fn four_way(k_v: f64, s: f64, p1: f64, p2: f64, p_s: f64, p_t: f64, dp_reg: f64) -> (f64, f64) {
-    if s >= 0.0 {
-        let k = k_v * s;
-        (orifice(k, p_s - p1, dp_reg), -orifice(k, p2 - p_t, dp_reg))
-    } else {
-        let k = -k_v * s;
-        (-orifice(k, p1 - p_t, dp_reg), orifice(k, p_s - p2, dp_reg))
-    }
+    let (g1, dp1, g2, dp2) = ports(k_v, s, p1, p2, p_s, p_t);
+    (g1 * orifice_root(dp1, dp_reg), g2 * orifice_root(dp2, dp_reg))
 }
 
 /// Second-order spool: s̈ = ω²(u − s) − 2ζω ṡ, position limited to ±1 by
