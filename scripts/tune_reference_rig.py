@@ -5,7 +5,7 @@ Coordinate descent from a start point: one gain at a time is set to another
 value of its list; the change is kept if both Fig. 5 and Fig. 6 stay passive
 and the worse of their two force errors drops. Deterministic for a seed.
 With the defaults it ends at the shipped gains except b = 1500 N·s/m
-(worst error 0.1526); the shipped files have b = 6000 (0.1533) from the same
+(worst error 0.1526 at the time); the shipped files have b = 6000 (0.1533 then, 0.1546 after a rounding-level change of the plant arithmetic: Fig. 6 is chaotic at ≈ 1 %) from the same
 search run on a different base file. Once the horizon dominates the update,
 b and k_f hardly matter (docs/theory.md §5).
 

@@ -56,7 +56,7 @@ def test_2dof_ledger_gap_is_the_motor_leakage():
 def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
     # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
     # delay, lambda = 0): passive in free motion and against the wall with the
-    # 100 Hz spool at 1 kHz. Measured 0.131 / 0.153 force error, 0.45 / 0.24 mm
+    # 100 Hz spool at 1 kHz. Measured 0.131 / 0.155 force error, 0.45 / 0.24 mm
     # coordination (README); the bounds guard against regressions.
     for name, err in (("hydraulic_free_load", 0.14), ("hydraulic_wall", 0.17)):
         s = runs[name]
@@ -86,7 +86,7 @@ def test_ideal_valve_reproductions_meet_targets(runs):
         assert s["coordination_rms_m"] < 1e-3, name
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.131 (free load), 0.153 (wall), both passive")
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.131 (free load), 0.155 (wall), both passive")
 def test_force_tracking_target_reference_rig_1khz(runs):
     for name in REFERENCE_RIG:
         assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name
