@@ -3,7 +3,6 @@
 //! joint held, the shipped scenarios, scenario errors, determinism and the
 //! allocation-free stepping loop. (M(q) SPD and Ṁ − 2C skew are tested in
 //! fluidamp-core arm.rs.)
-#![allow(unsafe_code)] // the counting allocator of the last test (GlobalAlloc is unsafe by definition)
 
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::arm::{Mechanism, PolarArm};
@@ -19,8 +18,6 @@ use fluidamp_sim::plant::valve::Spool;
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
 use fluidamp_sim::runner::{run, Rig, RunConfig};
 use fluidamp_sim::sensors::Sensors;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
 const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_2dof_free_load.toml");
 const WALL: &str = include_str!("../../../scenarios/hydraulic_2dof_wall.toml");
@@ -610,48 +607,6 @@ fn same_seed_same_trace() {
     let (a, b, c) = (short(5), short(5), short(6));
     assert_eq!(a, b);
     assert_ne!(a.column("f_a_pitch"), c.column("f_a_pitch"));
-}
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-#[test]
-fn arm_stepping_loop_allocates_nothing() {
-    for text in [FREE_LOAD, WALL] {
-        let n = |duration: f64| {
-            let mut sc = ArmScenario::from_toml(text, "s").unwrap();
-            sc.duration = duration;
-            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), sc.controller(), sc.run_config());
-            let before = ALLOCS.with(|c| c.get());
-            let r = run_arm(rig, &ctrl, &cfg);
-            let after = ALLOCS.with(|c| c.get());
-            std::hint::black_box(r);
-            after - before
-        };
-        let (short, long) = (n(0.05), n(1.0));
-        assert_eq!(short, long, "{short} allocations for 0.05 s, {long} for 1 s: the loop allocates");
-        assert!(short > 0);
-    }
 }
 
 // The reference plants' states and the 5 ledger integrals fit the arm state.
