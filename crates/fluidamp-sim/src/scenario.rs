@@ -505,20 +505,14 @@ impl Default for SimSpec {
 impl Scenario {
     /// Parses TOML text; `source_name` (a path) goes into every error.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
-            source_name: source_name.into(),
-            key: String::from("<file>"),
-            message: e.to_string().trim().to_string(),
-        })?;
-        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| path_error(source_name, e))?;
+        let s: Scenario = from_toml_text(text, source_name)?;
         s.validate(source_name)?;
         Ok(s)
     }
 
     /// Parses JSON text (what the Python API sends after overrides).
     pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let mut de = serde_json::Deserializer::from_str(text);
-        let s: Scenario = serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))?;
+        let s: Scenario = from_json_text(text, source_name)?;
         s.validate(source_name)?;
         Ok(s)
     }
@@ -834,8 +828,25 @@ impl Scenario {
     }
 }
 
-/// A serde path error as a [`ScenarioError`] naming the key (shared with arm/scenario.rs).
-pub(crate) fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
+/// Deserialises TOML text into a scenario type, errors naming the key path
+/// (shared with arm/scenario.rs; validation is the caller's).
+pub(crate) fn from_toml_text<T: serde::de::DeserializeOwned>(text: &str, source_name: &str) -> Result<T, ScenarioError> {
+    let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
+        source_name: source_name.into(),
+        key: String::from("<file>"),
+        message: e.to_string().trim().to_string(),
+    })?;
+    serde_path_to_error::deserialize(de).map_err(|e| path_error(source_name, e))
+}
+
+/// The same for JSON text.
+pub(crate) fn from_json_text<T: serde::de::DeserializeOwned>(text: &str, source_name: &str) -> Result<T, ScenarioError> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))
+}
+
+/// A serde path error as a [`ScenarioError`] naming the key.
+fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
     let path = e.path().to_string();
     let inner = e.into_inner().to_string();
     // toml appends the offending line; keep the first line of its message.

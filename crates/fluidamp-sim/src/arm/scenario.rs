@@ -20,7 +20,7 @@ use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
-use crate::scenario::{path_error, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
+use crate::scenario::{from_json_text, from_toml_text, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::arm::PolarArm;
 use fluidamp_core::control::{AxisGains, CoordinationN, CoordinationNParams};
@@ -490,20 +490,14 @@ pub fn run_arm_scenario_json(text: &str, source: &str) -> Result<(Columns, serde
 impl ArmScenario {
     /// Parses TOML text; `source_name` (a path) goes into every error.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
-            source_name: source_name.into(),
-            key: String::from("<file>"),
-            message: e.to_string().trim().to_string(),
-        })?;
-        let s: ArmScenario = serde_path_to_error::deserialize(de).map_err(|e| path_error(source_name, e))?;
+        let s: ArmScenario = from_toml_text(text, source_name)?;
         s.validate(source_name)?;
         Ok(s)
     }
 
     /// Parses JSON text.
     pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let mut de = serde_json::Deserializer::from_str(text);
-        let s: ArmScenario = serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))?;
+        let s: ArmScenario = from_json_text(text, source_name)?;
         s.validate(source_name)?;
         Ok(s)
     }
