@@ -304,6 +304,48 @@ struct Known {
     w_fluid: Option<f64>,
 }
 
+/// Valve commands between the controller and the valve: each applies from
+/// its due tick (sampling tick + loop delay) on, zero-order held until the
+/// next. Allocated once, before the stepping loop (shared with arm/runner.rs).
+pub(crate) struct CommandQueue<U> {
+    due: VecDeque<(usize, U)>,
+    delay_ticks: usize,
+}
+
+impl<U: Copy> CommandQueue<U> {
+    pub(crate) fn new(delay_ticks: usize, ctrl_every: usize) -> Self {
+        Self { due: VecDeque::with_capacity(delay_ticks / ctrl_every.max(1) + 4), delay_ticks }
+    }
+
+    /// Queues the command computed at plant tick `n`.
+    pub(crate) fn push(&mut self, n: usize, u: U) {
+        self.due.push_back((n + self.delay_ticks, u));
+    }
+
+    /// Makes the newest command due at or before tick `n` the applied one.
+    pub(crate) fn apply_due(&mut self, n: usize, applied: &mut U) {
+        while let Some(&(tick, u)) = self.due.front() {
+            if tick > n {
+                break;
+            }
+            *applied = u;
+            self.due.pop_front();
+        }
+    }
+}
+
+/// Counts one controller update in the metrics: every update, those that
+/// saturated the valve, those with any other status bit (a fault).
+pub(crate) fn count_status(bits: u32, ctrl_ticks: &mut u64, saturated_ticks: &mut u64, fault_ticks: &mut u64) {
+    *ctrl_ticks += 1;
+    if bits & status::SATURATED != 0 {
+        *saturated_ticks += 1;
+    }
+    if bits & !status::SATURATED != 0 {
+        *fault_ticks += 1;
+    }
+}
+
 /// Runs one scenario. Allocates the trace and the command queue up front;
 /// the stepping loop itself does not allocate.
 pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &RunConfig) -> RunResult {
@@ -315,7 +357,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
     let m_v = ctrl.m_v();
     let mut x = equilibrium(&mut rig, rho, cfg.x0);
     let mut sensors = SensorBank::new(rig.sensors, cfg.seed);
-    let mut queue: VecDeque<(usize, f64)> = VecDeque::with_capacity(cfg.delay_ticks / cfg.ctrl_every.max(1) + 4);
+    let mut queue = CommandQueue::new(cfg.delay_ticks, cfg.ctrl_every);
     let mut trace = Trace::with_capacity(n_steps / cfg.record_every.max(1) + 2);
     let mut metrics = Metrics::default();
     let mut ledger = Ledger::new(m_v);
@@ -372,24 +414,12 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
             let v_before = out.v_v;
             out = ctrl.update(&mut cst, &s, ts);
             ledger.virtual_jump(v_before, out.v_v);
-            queue.push_back((n + cfg.delay_ticks, out.u));
+            queue.push(n, out.u);
             if t >= cfg.metric_start {
-                metrics.ctrl_ticks += 1;
-                if out.status & status::SATURATED != 0 {
-                    metrics.saturated_ticks += 1;
-                }
-                if out.status & !status::SATURATED != 0 {
-                    metrics.fault_ticks += 1;
-                }
+                count_status(out.status, &mut metrics.ctrl_ticks, &mut metrics.saturated_ticks, &mut metrics.fault_ticks);
             }
         }
-        while let Some(&(tick, u)) = queue.front() {
-            if tick > n {
-                break;
-            }
-            u_applied = u;
-            queue.pop_front();
-        }
+        queue.apply_due(n, &mut u_applied);
         held.u = u_applied;
         held.v_v = out.v_v;
         if n % cfg.record_every == 0 {

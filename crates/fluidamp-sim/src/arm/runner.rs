@@ -22,11 +22,11 @@ use super::trace::{ArmTrace, NCOL};
 use crate::human::{Drive, Human};
 use crate::integrate::{Integrator, Rhs, Stepper};
 use crate::plant::{ActuatorPlant, ActuatorReadout};
+use crate::runner::{count_status, CommandQueue};
 use crate::sensors::SensorBank;
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{status, ControllerN, OutputN, SensedN};
+use fluidamp_core::control::{ControllerN, OutputN, SensedN};
 use fluidamp_core::linalg::{mat_vec, quad_form, solve};
-use std::collections::VecDeque;
 
 /// Length of the arm's ODE state (room for two 6-state actuators).
 pub const ARM_NX: usize = 24;
@@ -357,7 +357,7 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
     let rho = ctrl.rho();
     let mut x: ArmState = rig.equilibrium(rho, cfg.q0);
     let mut banks = [SensorBank::new(rig.sensors.joint[0], cfg.seed), SensorBank::new(rig.sensors.joint[1], cfg.seed ^ 0x9E37_79B9_7F4A_7C15)];
-    let mut queue: VecDeque<(usize, [f64; 2])> = VecDeque::with_capacity(cfg.delay_ticks / cfg.ctrl_every.max(1) + 4);
+    let mut queue = CommandQueue::new(cfg.delay_ticks, cfg.ctrl_every);
     let mut trace = ArmTrace::with_capacity(n_steps / cfg.record_every.max(1) + 2);
     let mut metrics = ArmMetrics::default();
     let mut ledger = ArmLedger::new(ctrl.m_v());
@@ -397,24 +397,12 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
             let v_before = out.v_v;
             out = ctrl.update(&mut cst, &s, ts);
             ledger.virtual_jump(&v_before, &out.v_v);
-            queue.push_back((n + cfg.delay_ticks, out.u));
+            queue.push(n, out.u);
             if t >= cfg.metric_start {
-                metrics.ctrl_ticks += 1;
-                if out.status & status::SATURATED != 0 {
-                    metrics.saturated_ticks += 1;
-                }
-                if out.status & !status::SATURATED != 0 {
-                    metrics.fault_ticks += 1;
-                }
+                count_status(out.status, &mut metrics.ctrl_ticks, &mut metrics.saturated_ticks, &mut metrics.fault_ticks);
             }
         }
-        while let Some(&(tick, u)) = queue.front() {
-            if tick > n {
-                break;
-            }
-            u_applied = u;
-            queue.pop_front();
-        }
+        queue.apply_due(n, &mut u_applied);
         held.u = u_applied;
         held.v_v = out.v_v;
         if n % cfg.record_every == 0 {
