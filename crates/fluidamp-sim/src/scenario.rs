@@ -530,30 +530,12 @@ impl Scenario {
         v.pos("plant.m_p", p.m_p)?;
         v.finite("plant.gravity", p.gravity)?;
         v.finite("plant.x0", p.x0)?;
-        v.pos("plant.cylinder.a1", p.cylinder.a1)?;
-        v.pos("plant.cylinder.a2", p.cylinder.a2)?;
-        v.pos("plant.cylinder.l10", p.cylinder.l10)?;
-        v.pos("plant.cylinder.l20", p.cylinder.l20)?;
-        v.pos("plant.cylinder.stroke", p.cylinder.stroke)?;
-        if p.cylinder.stroke / 2.0 >= p.cylinder.l10.min(p.cylinder.l20) {
-            return v.err("plant.cylinder.stroke", "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
-        }
+        validate_cylinder(&mut v, "plant.cylinder", &p.cylinder)?;
         if p.x0.abs() >= p.stroke() / 2.0 {
             return v.err("plant.x0", "must lie inside the stroke");
         }
-        v.pos("plant.fluid.beta", p.fluid.beta)?;
-        v.range("plant.fluid.air_fraction", p.fluid.air_fraction, 0.0, 0.5)?;
-        v.finite("plant.fluid.p_cav", p.fluid.p_cav)?;
-        v.pos("plant.valve.k_v", p.valve.k_v)?;
-        v.pos("plant.valve.p_s", p.valve.p_s)?;
-        v.nonneg("plant.valve.p_t", p.valve.p_t)?;
-        if p.valve.p_t >= p.valve.p_s {
-            return v.err("plant.valve.p_t", "must be below plant.valve.p_s");
-        }
-        v.nonneg("plant.valve.spool_bandwidth_hz", p.valve.spool_bandwidth_hz)?;
-        v.pos("plant.valve.spool_damping", p.valve.spool_damping)?;
-        v.pos("plant.valve.dp_reg", p.valve.dp_reg)?;
-        v.range("plant.valve.p2_init", p.valve.p2_init, p.fluid.p_cav, p.valve.p_s)?;
+        validate_fluid(&mut v, "plant.fluid", &p.fluid)?;
+        validate_valve(&mut v, "plant.valve", &p.valve, p.fluid.p_cav)?;
         v.nonneg("plant.friction.viscous", p.friction.viscous)?;
         v.nonneg("plant.friction.coulomb", p.friction.coulomb)?;
         v.pos("plant.friction.coulomb_velocity", p.friction.coulomb_velocity)?;
@@ -693,10 +675,7 @@ impl Scenario {
                     k_v: p.valve.k_v,
                     dp_reg: p.valve.dp_reg,
                     p_cav: p.fluid.p_cav,
-                    spool: Spool {
-                        omega: (p.valve.spool_bandwidth_hz > 0.0).then(|| 2.0 * core::f64::consts::PI * p.valve.spool_bandwidth_hz),
-                        zeta: p.valve.spool_damping,
-                    },
+                    spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
                     p2_init: p.valve.p2_init,
                 };
                 match p.supply_drop {
@@ -826,6 +805,40 @@ impl Scenario {
         let sensors = Sensors { x_p: ch(&self.sensors.x_p), f_a: ch(&self.sensors.f_a), f_h: ch(&self.sensors.f_h), pressure: ch(&self.sensors.pressure), f_a_from_pressures: None };
         (axis, human, sensors)
     }
+}
+
+/// Checks of a cylinder table under `k` (shared with arm/scenario.rs).
+pub(crate) fn validate_cylinder(v: &mut Validator, k: &str, c: &CylinderSpec) -> Result<(), ScenarioError> {
+    v.pos(&format!("{k}.a1"), c.a1)?;
+    v.pos(&format!("{k}.a2"), c.a2)?;
+    v.pos(&format!("{k}.l10"), c.l10)?;
+    v.pos(&format!("{k}.l20"), c.l20)?;
+    v.pos(&format!("{k}.stroke"), c.stroke)?;
+    if c.stroke / 2.0 >= c.l10.min(c.l20) {
+        return v.err(&format!("{k}.stroke"), "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
+    }
+    Ok(())
+}
+
+/// Checks of an oil table under `k`.
+pub(crate) fn validate_fluid(v: &mut Validator, k: &str, f: &FluidSpec) -> Result<(), ScenarioError> {
+    v.pos(&format!("{k}.beta"), f.beta)?;
+    v.range(&format!("{k}.air_fraction"), f.air_fraction, 0.0, 0.5)?;
+    v.finite(&format!("{k}.p_cav"), f.p_cav)
+}
+
+/// Checks of a servo-valve table under `k`; `p_cav` bounds the initial pressure.
+pub(crate) fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: f64) -> Result<(), ScenarioError> {
+    v.pos(&format!("{k}.k_v"), vs.k_v)?;
+    v.pos(&format!("{k}.p_s"), vs.p_s)?;
+    v.nonneg(&format!("{k}.p_t"), vs.p_t)?;
+    if vs.p_t >= vs.p_s {
+        return v.err(&format!("{k}.p_t"), &format!("must be below {k}.p_s"));
+    }
+    v.nonneg(&format!("{k}.spool_bandwidth_hz"), vs.spool_bandwidth_hz)?;
+    v.pos(&format!("{k}.spool_damping"), vs.spool_damping)?;
+    v.pos(&format!("{k}.dp_reg"), vs.dp_reg)?;
+    v.range(&format!("{k}.p2_init"), vs.p2_init, p_cav, vs.p_s)
 }
 
 /// Deserialises TOML text into a scenario type, errors naming the key path

@@ -34,40 +34,16 @@ fn motor_model() -> HydraulicMotorModel {
     HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap()
 }
 
+/// The reference pitch cylinder and reach motor of the shipped 2-DOF
+/// scenario, with the spool (and leakage) a test asks for.
 fn cylinder_plant(spool_hz: f64) -> HydraulicPlant {
-    HydraulicPlant {
-        a1: 4.91e-4,
-        a2: 3.78e-4,
-        l10: 0.12,
-        l20: 0.12,
-        beta: 1.0e9,
-        air_fraction: 0.0,
-        p_s: 6.895e6,
-        p_t: 0.0,
-        k_v: 8.9e-8,
-        dp_reg: 1.0e3,
-        p_cav: -0.95e5,
-        spool: Spool { omega: (spool_hz > 0.0).then_some(2.0 * core::f64::consts::PI * spool_hz), zeta: 0.7 },
-        p2_init: 3.5e6,
-    }
+    let sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
+    HydraulicPlant { spool: Spool::from_hz(spool_hz, 0.7), ..sc.pitch_plant() }
 }
 
 fn motor_plant(spool_hz: f64, leakage: f64) -> HydraulicMotorPlant {
-    HydraulicMotorPlant {
-        d_m: 20e-6 / (2.0 * core::f64::consts::PI),
-        r_p: 0.025,
-        v1: 25e-6,
-        v2: 25e-6,
-        beta: 1.0e9,
-        leakage,
-        p_s: 6.895e6,
-        p_t: 0.0,
-        k_v: 3.0e-8,
-        dp_reg: 1.0e3,
-        p_cav: -0.95e5,
-        spool: Spool { omega: (spool_hz > 0.0).then_some(2.0 * core::f64::consts::PI * spool_hz), zeta: 0.7 },
-        p2_init: 3.0e6,
-    }
+    let sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
+    HydraulicMotorPlant { spool: Spool::from_hz(spool_hz, 0.7), leakage, ..sc.reach_plant() }
 }
 
 /// A joint with friction and stops (only those fields of `Axis` are used).
@@ -611,3 +587,4 @@ fn same_seed_same_trace() {
 
 // The reference plants' states and the 5 ledger integrals fit the arm state.
 const _: () = assert!(ArmRig::<HydraulicPlant, HydraulicMotorPlant>::N_PLANT + 5 <= ARM_NX);
+

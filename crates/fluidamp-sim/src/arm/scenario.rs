@@ -20,7 +20,7 @@ use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
-use crate::scenario::{from_json_text, from_toml_text, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
+use crate::scenario::{from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::arm::PolarArm;
 use fluidamp_core::control::{AxisGains, CoordinationN, CoordinationNParams};
@@ -550,21 +550,12 @@ impl ArmScenario {
         // Pitch cylinder: the linkage must keep it inside its stroke over the joint range.
         let p = &self.pitch;
         let c = &p.cylinder;
-        v.pos("pitch.cylinder.a1", c.a1)?;
-        v.pos("pitch.cylinder.a2", c.a2)?;
-        v.pos("pitch.cylinder.l10", c.l10)?;
-        v.pos("pitch.cylinder.l20", c.l20)?;
-        v.pos("pitch.cylinder.stroke", c.stroke)?;
-        if c.stroke / 2.0 >= c.l10.min(c.l20) {
-            return v.err("pitch.cylinder.stroke", "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
-        }
+        validate_cylinder(&mut v, "pitch.cylinder", c)?;
         let (x_lo, x_hi) = (arm.cylinder_length(pj.min) - a.l_mid, arm.cylinder_length(pj.max) - a.l_mid);
         if x_lo.abs().max(x_hi.abs()) > c.stroke / 2.0 {
             return v.err("pitch.cylinder.stroke", &format!("the linkage drives the cylinder to x_a1 = {x_lo:.4}..{x_hi:.4} m over the pitch range: outside ±stroke/2"));
         }
-        v.pos("pitch.fluid.beta", p.fluid.beta)?;
-        v.range("pitch.fluid.air_fraction", p.fluid.air_fraction, 0.0, 0.5)?;
-        v.finite("pitch.fluid.p_cav", p.fluid.p_cav)?;
+        validate_fluid(&mut v, "pitch.fluid", &p.fluid)?;
         validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
         HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
             .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
@@ -744,7 +735,7 @@ impl ArmScenario {
             k_v: p.valve.k_v,
             dp_reg: p.valve.dp_reg,
             p_cav: p.fluid.p_cav,
-            spool: spool(&p.valve),
+            spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
             p2_init: p.valve.p2_init,
         }
     }
@@ -764,7 +755,7 @@ impl ArmScenario {
             k_v: r.valve.k_v,
             dp_reg: r.valve.dp_reg,
             p_cav: r.p_cav,
-            spool: spool(&r.valve),
+            spool: Spool::from_hz(r.valve.spool_bandwidth_hz, r.valve.spool_damping),
             p2_init: r.valve.p2_init,
         }
     }
@@ -915,10 +906,6 @@ impl ArmScenario {
     }
 }
 
-fn spool(v: &ValveSpec) -> Spool {
-    Spool { omega: (v.spool_bandwidth_hz > 0.0).then_some(2.0 * core::f64::consts::PI * v.spool_bandwidth_hz), zeta: v.spool_damping }
-}
-
 fn task_wall(w: &TaskWallSpec) -> TaskWall {
     let n = w.normal[0].hypot(w.normal[1]);
     TaskWall { normal: [w.normal[0] / n, w.normal[1] / n], offset: w.offset, stiffness: w.stiffness, damping: w.damping }
@@ -937,17 +924,4 @@ fn axis_gains(g: &AxisGainsSpec) -> AxisGains {
     }
 }
 
-fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: f64) -> Result<(), ScenarioError> {
-    v.pos(&format!("{k}.k_v"), vs.k_v)?;
-    v.pos(&format!("{k}.p_s"), vs.p_s)?;
-    v.nonneg(&format!("{k}.p_t"), vs.p_t)?;
-    if vs.p_t >= vs.p_s {
-        return v.err(&format!("{k}.p_t"), "must be below p_s");
-    }
-    v.nonneg(&format!("{k}.spool_bandwidth_hz"), vs.spool_bandwidth_hz)?;
-    v.pos(&format!("{k}.spool_damping"), vs.spool_damping)?;
-    v.pos(&format!("{k}.dp_reg"), vs.dp_reg)?;
-    v.range(&format!("{k}.p2_init"), vs.p2_init, p_cav, vs.p_s)?;
-    Ok(())
-}
 

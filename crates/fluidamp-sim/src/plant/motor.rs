@@ -180,7 +180,7 @@ mod tests {
             k_v: 3.0e-8,
             dp_reg: 1.0e3,
             p_cav: -0.95e5,
-            spool: Spool { omega: (spool_hz > 0.0).then_some(2.0 * core::f64::consts::PI * spool_hz), zeta: 0.7 },
+            spool: Spool::from_hz(spool_hz, 0.7),
             p2_init: 3.0e6,
         }
     }

@@ -63,6 +63,12 @@ pub struct Spool {
 }
 
 impl Spool {
+    /// A spool of bandwidth `hz` [Hz] (ω = 2π·hz; 0 = ideal) and damping `zeta`,
+    /// as the scenario files give it.
+    pub fn from_hz(hz: f64, zeta: f64) -> Self {
+        Self { omega: (hz > 0.0).then_some(2.0 * core::f64::consts::PI * hz), zeta }
+    }
+
     /// (ṡ, s̈) for spool position `s`, velocity `sd`, command `u`.
     #[inline(always)]
     pub fn derivatives(&self, s: f64, sd: f64, u: f64) -> (f64, f64) {

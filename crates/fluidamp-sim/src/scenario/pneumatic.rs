@@ -181,10 +181,7 @@ impl Scenario {
             p_s: n.valve.p_s,
             valve: Iso6358::new(n.valve.c, n.valve.b, n.valve.laminar_ratio).expect("validated"),
             leakage: n.valve.leakage,
-            spool: Spool {
-                omega: (n.valve.spool_bandwidth_hz > 0.0).then(|| 2.0 * core::f64::consts::PI * n.valve.spool_bandwidth_hz),
-                zeta: n.valve.spool_damping,
-            },
+            spool: Spool::from_hz(n.valve.spool_bandwidth_hz, n.valve.spool_damping),
             thermal: match n.thermal {
                 ThermalSpec::Polytropic => Thermal::Polytropic { n: n.n },
                 ThermalSpec::Energy => Thermal::Energy { heat_transfer: n.heat_transfer },
