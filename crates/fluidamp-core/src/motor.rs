@@ -9,7 +9,7 @@
 //! eq. 27 gives γ1 = γ_q. Cross-port leakage is left to the truth plant: it
 //! only removes spring energy, so it costs tracking, never passivity.
 
-use crate::actuator::{ActuatorModel, Sensed};
+use crate::actuator::{ActuatorModel, Gains, Sensed};
 use crate::error::{positive, ParamError};
 use crate::hydraulic::HydraulicModel;
 
@@ -122,6 +122,13 @@ impl ActuatorModel for HydraulicDrive {
         match self {
             Self::Cylinder(m) => ActuatorModel::storage(m, s),
             Self::Motor(m) => ActuatorModel::storage(m, s),
+        }
+    }
+    /// The cylinder's own one-solve `gains` (hydraulic.rs), not the default.
+    fn gains(&self, s: &Sensed) -> Gains {
+        match self {
+            Self::Cylinder(m) => ActuatorModel::gains(m, s),
+            Self::Motor(m) => ActuatorModel::gains(m, s),
         }
     }
 }

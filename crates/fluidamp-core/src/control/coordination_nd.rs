@@ -244,11 +244,13 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             let si = Sensed::new(x_a[i], s.f_a[i], f_h_a[i]);
             let act = &p.actuators[i];
             f_d[i] = p.rho * f_h_a[i];
-            k[i] = act.stiffness(&si).max(1.0);
-            gq_pos[i] = act.gamma_q(true, &si);
-            gq_neg[i] = act.gamma_q(false, &si);
-            ratio[i] = act.gamma_1(true, &si) / gq_pos[i];
-            c_g[i] = 1.0 / ratio[i];
+            // One call: the hydraulic model solves x_I once for all of these.
+            let gi = act.gains(&si);
+            k[i] = gi.k.max(1.0);
+            gq_pos[i] = gi.gamma_q_pos;
+            gq_neg[i] = gi.gamma_q_neg;
+            ratio[i] = gi.gamma_1_pos / gq_pos[i];
+            c_g[i] = gi.gamma_q_over_1_pos;
             let kk = g.k_f / k[i];
             c0[i] = g.lambda * v_hat_a[i] - kk * (s.f_a[i] - f_d[i] + g.b * v_hat_a[i]);
             c1[i] = c_g[i] - g.lambda + kk * g.b;
