@@ -12,23 +12,25 @@ use pyo3::types::PyDict;
 
 create_exception!(_fluidamp, ScenarioError, PyValueError, "A scenario file or value is invalid; the message names the file and the key.");
 
-fn parse(text: &str, fmt: &str, source: &str) -> PyResult<Scenario> {
+type Parser<T> = fn(&str, &str) -> Result<T, fluidamp_sim::ScenarioError>;
+
+/// Parses `text` as `fmt` ("toml" or "json") with the scenario type's own parsers.
+fn parse_with<T>(text: &str, fmt: &str, source: &str, from_toml: Parser<T>, from_json: Parser<T>) -> PyResult<T> {
     let r = match fmt {
-        "toml" => Scenario::from_toml(text, source),
-        "json" => Scenario::from_json(text, source),
+        "toml" => from_toml(text, source),
+        "json" => from_json(text, source),
         other => return Err(PyValueError::new_err(format!("unknown scenario format {other:?}; use \"toml\" or \"json\""))),
     };
     r.map_err(|e| ScenarioError::new_err(e.to_string()))
 }
 
+fn parse(text: &str, fmt: &str, source: &str) -> PyResult<Scenario> {
+    parse_with(text, fmt, source, Scenario::from_toml, Scenario::from_json)
+}
+
 /// A 2-DOF scenario (a top-level `arm` table, fluidamp-sim `arm/scenario.rs`).
 fn parse_arm(text: &str, fmt: &str, source: &str) -> PyResult<ArmScenario> {
-    let r = match fmt {
-        "toml" => ArmScenario::from_toml(text, source),
-        "json" => ArmScenario::from_json(text, source),
-        other => return Err(PyValueError::new_err(format!("unknown scenario format {other:?}; use \"toml\" or \"json\""))),
-    };
-    r.map_err(|e| ScenarioError::new_err(e.to_string()))
+    parse_with(text, fmt, source, ArmScenario::from_toml, ArmScenario::from_json)
 }
 
 /// Validates a scenario (one axis, or 2-DOF with an `arm` table) and returns
