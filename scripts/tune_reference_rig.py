@@ -7,7 +7,10 @@ and the worse of their two force errors drops. Deterministic for a seed.
 With the defaults it ends at the shipped gains except b = 1500 N·s/m
 (worst error 0.1526 at the time); the shipped files have b = 6000 (0.1533 then, 0.1546 after a rounding-level change of the plant arithmetic: Fig. 6 is chaotic at ≈ 1 %) from the same
 search run on a different base file. Once the horizon dominates the update,
-b and k_f hardly matter (docs/theory.md §5).
+b and k_f hardly matter (docs/theory.md §5). The search ran with a constant virtual
+damper c_v; the shipped files then replaced it by the passivity controller
+(c_v = 0, po_damping = 400, po_energy = 0.5: docs/theory.md §4.1), so the
+search pins po_damping = 0 to search what it searched.
 
     .venv/bin/python scripts/tune_reference_rig.py [--iterations 120] [--seed 1]
 """
@@ -27,6 +30,7 @@ START = {
     "controller.horizon": 2.5e-3, "controller.lambda": 0.0, "controller.m_v": 0.5, "controller.lead": 1e-3,
     "controller.lead_bandwidth": 0.0, "controller.observer_force_weight": 0.0, "controller.observer_bandwidth": 2000.0,
     "controller.c_v": 100.0, "controller.k_f": 50.0, "controller.b": 1500.0,
+    "controller.po_damping": 0.0,
 }
 CHOICES = {
     "controller.horizon": [2e-3, 2.2e-3, 2.5e-3, 2.8e-3, 3.2e-3],

@@ -55,14 +55,52 @@ def test_2dof_ledger_gap_is_the_motor_leakage():
 
 def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
     # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
-    # delay, lambda = 0): passive in free motion and against the wall with the
-    # 100 Hz spool at 1 kHz. Measured 0.131 / 0.155 force error, 0.45 / 0.24 mm
-    # coordination (README); the bounds guard against regressions.
-    for name, err in (("hydraulic_free_load", 0.14), ("hydraulic_wall", 0.17)):
+    # delay, lambda = 0, passivity controller): passive in free motion and
+    # against the wall with the 100 Hz spool at 1 kHz. Measured 0.053 / 0.155
+    # force error (README); the bounds guard against regressions.
+    for name, err in (("hydraulic_free_load", 0.06), ("hydraulic_wall", 0.17)):
         s = runs[name]
         assert s["passive"], name
         assert s["force_tracking_rms_ratio"] < err, name
         assert s["coordination_rms_m"] < 1e-3, name
+
+
+def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
+    # docs/theory.md 4.1. The shipped files have no constant virtual damper
+    # (c_v = 0); without the passivity controller neither figure is passive
+    # (measured min S = -0.38 J and -0.76 J), with it both are, and in free
+    # motion it costs almost no tracking (0.0532 against 0.0529), where a
+    # constant c_v = 200 N s/m, the other way to passivity, costs 2.5x (0.131).
+    for name in REFERENCE_RIG:
+        sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
+        off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0}), allow_divergence=True).summary
+        assert not off["passive"], name
+        assert runs[name]["passive"], name
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
+    off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0})).summary["force_tracking_rms_ratio"]
+    const = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0, "controller.c_v": 200.0})).summary
+    on = runs["hydraulic_free_load"]["force_tracking_rms_ratio"]
+    assert on < 1.05 * off, (on, off)
+    assert const["passive"] and const["force_tracking_rms_ratio"] > 2.0 * on, (const["force_tracking_rms_ratio"], on)
+
+
+def test_supply_is_tool_kinetic_energy_plus_port_energy():
+    # The identity the passivity observer rests on (theory.md 4.1):
+    # S(t) = dKE_p(t) + int (rho F_h - F_a) v_p dt on the truth plant (payload
+    # in F_env), from the trace alone (trapezoid at 10 kHz) against the
+    # ledger's S, through the payload events of Fig. 5 (measured 3e-6 of max S).
+    import numpy as np
+
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
+    sc = sc.with_overrides({"duration": 8.0, "sim.record_rate_hz": 1e4})
+    tr = fluidamp.simulate(sc).trace.iloc[:-1]
+    t, v, rho = tr.t.to_numpy(), tr.v_p.to_numpy(), sc.data["controller"]["rho"]
+    p_port = (rho * tr.f_h.to_numpy() - tr.f_a.to_numpy()) * v
+    e_port = np.concatenate([[0.0], np.cumsum(0.5 * (p_port[1:] + p_port[:-1]) * np.diff(t))])
+    ke = 0.5 * sc.data["plant"]["m_p"] * v * v
+    s_ledger = tr.supply_j.to_numpy()
+    gap = np.max(np.abs(ke - ke[0] + e_port - s_ledger))
+    assert gap < 1e-4 * np.max(np.abs(s_ledger)), (gap, np.max(np.abs(s_ledger)))
 
 
 def test_one_period_horizon_rings_on_contact_with_the_100hz_spool(runs):
@@ -86,7 +124,7 @@ def test_ideal_valve_reproductions_meet_targets(runs):
         assert s["coordination_rms_m"] < 1e-3, name
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.131 (free load), 0.155 (wall), both passive")
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.053 (free load), 0.155 (wall), both passive")
 def test_force_tracking_target_reference_rig_1khz(runs):
     for name in REFERENCE_RIG:
         assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name

@@ -384,6 +384,11 @@ pub struct CoordinationSpec {
     pub c_v: f64,
     /// Prediction horizon of the implicit update [s] (0 = one period).
     pub horizon: f64,
+    /// Passivity controller: virtual damping added while the passivity
+    /// observer's port energy is below `po_energy` [N·s/m] (0 = off).
+    pub po_damping: f64,
+    /// Energy credit above which the passivity controller is off [J] (> 0).
+    pub po_energy: f64,
 }
 
 /// Virtual-mass discretisation.
@@ -413,6 +418,8 @@ impl Default for CoordinationSpec {
             bp_hi_hz: 40.0,
             c_v: 0.0,
             horizon: 0.0,
+            po_damping: 0.0,
+            po_energy: 1.0,
         }
     }
 }
@@ -622,6 +629,8 @@ impl Scenario {
                 v.pos("controller.bp_lo_hz", c.bp_lo_hz)?;
                 v.nonneg("controller.c_v", c.c_v)?;
                 v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
+                v.nonneg("controller.po_damping", c.po_damping)?;
+                v.pos("controller.po_energy", c.po_energy)?;
                 v.pos("controller.bp_hi_hz", c.bp_hi_hz)?;
                 if c.bp_hi_hz <= c.bp_lo_hz {
                     return v.err("controller.bp_hi_hz", "must be above controller.bp_lo_hz");
@@ -740,6 +749,7 @@ impl Scenario {
                         .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
                         .and_then(|p| p.with_virtual_damping(c.c_v))
                         .and_then(|p| p.with_horizon(c.horizon))
+                        .and_then(|p| p.with_passivity_controller(c.po_damping, c.po_energy))
                         .expect("validated"),
                 );
                 crate::faults::run_supervisable(self, rig, ctrl, &cfg)

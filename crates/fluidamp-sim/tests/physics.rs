@@ -113,7 +113,7 @@ fn scenario(overrides: &[(&str, serde_json::Value)]) -> Scenario {
     Scenario::from_json(&v.to_string(), "test").unwrap()
 }
 
-/// The paper's structure (λ = 0, no lead, no virtual damper, one-period
+/// The paper's structure (λ = 0, no lead, no virtual damper or passivity controller, one-period
 /// horizon, m_v = 2 kg) with plain gains: every controller gain pinned, so
 /// the shipped file's tuning can change without moving these tests.
 fn paper_law_gains() -> Vec<(&'static str, serde_json::Value)> {
@@ -128,6 +128,7 @@ fn paper_law_gains() -> Vec<(&'static str, serde_json::Value)> {
         ("controller.b", json!(400.0)),
         ("controller.k_f", json!(100.0)),
         ("controller.c_v", json!(0.0)),
+        ("controller.po_damping", json!(0.0)),
         ("controller.observer_bandwidth", json!(300.0)),
         ("controller.observer_force_weight", json!(1.0)),
     ]

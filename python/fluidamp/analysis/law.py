@@ -15,6 +15,9 @@ the linearisation is taken of exactly the law that runs on the rig. Two modes:
   evaluating it on unit vectors gives its Jacobian exactly. The terms the
   freezing drops (∂K/∂F_a, ∂γ/∂F_a) multiply quantities that vanish at an
   equilibrium (v_v, v̂_p, F_a − F_d), so the Jacobian is the exact one.
+  The passivity controller (``po_damping``) is frozen too: the observer's
+  energy states are not perturbed, so its damping is taken fully on
+  (c_v + po_damping), as at rest with no energy credit.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 # State vector of the controller, in this order.
-STATE_NAMES = ("obs_x", "obs_v", "obs_bias", "obs_a_known", "v_v", "lead_acc", "bp_low", "bp_out")
+STATE_NAMES = ("obs_x", "obs_v", "obs_bias", "obs_a_known", "v_v", "lead_acc", "bp_low", "bp_out", "e_port", "po_x", "po_f")
 NC = len(STATE_NAMES)
 
 
@@ -132,6 +135,8 @@ class CoordinationLaw:
     bp_hi_hz: float = 40.0
     c_v: float = 0.0
     horizon: float = 0.0
+    po_damping: float = 0.0
+    po_energy: float = 1.0
 
     @classmethod
     def from_scenario(cls, data: dict) -> "CoordinationLaw":
@@ -147,7 +152,7 @@ class CoordinationLaw:
             m_p=data["plant"]["m_p"], omega_o=c["observer_bandwidth"], force_weight=c["observer_force_weight"],
             ts=ts, implicit=c["discretisation"] == "implicit", lead=c["lead"], lead_bandwidth=c["lead_bandwidth"],
             resonance_gain=c["resonance_gain"], bp_lo_hz=c["bp_lo_hz"], bp_hi_hz=c["bp_hi_hz"],
-            c_v=c["c_v"], horizon=c["horizon"],
+            c_v=c["c_v"], horizon=c["horizon"], po_damping=c["po_damping"], po_energy=c["po_energy"],
         )
 
     def with_(self, **kw) -> "CoordinationLaw":
@@ -157,7 +162,7 @@ class CoordinationLaw:
     def init(self, x_p: float, f_a: float, f_h: float) -> np.ndarray:
         """State for a tool at rest (Coordination::init, ObserverState::at_rest)."""
         a_known = self.force_weight * (f_h + f_a) / self.m_p
-        return np.array([x_p, 0.0, -a_known, a_known, 0.0, 0.0, f_a, 0.0])
+        return np.array([x_p, 0.0, -a_known, a_known, 0.0, 0.0, f_a, 0.0, 0.0, x_p, self.rho * f_h - f_a])
 
     def frozen_at(self, x_p: float, f_a: float) -> Frozen:
         m = self.model
@@ -170,7 +175,7 @@ class CoordinationLaw:
         """One control period. Returns (new state, out) with out a dict of
         u (nonlinear mode) or cmd [m/s] (frozen mode), v_v, v_hat, f_d."""
         ts = self.ts if dt is None else dt
-        x, v, bias, a_known, v_v_old, lead_acc, bp_low, bp_out = st
+        x, v, bias, a_known, v_v_old, lead_acc, bp_low, bp_out, e_port, po_x, po_f_old = st
         # estimator.rs: predict with the known and bias accelerations, correct from the encoder
         a = a_known + bias
         x_pred = x + ts * v + 0.5 * ts * ts * a
@@ -193,14 +198,22 @@ class CoordinationLaw:
             c_g = 1.0 / (m.gamma_1(True, f_a, x_p) / gq_pos)
         else:
             k, c_g = frozen.k, frozen.c_g
+        # passivity observer/controller: E_port = ∫(ρF_h − F_a) dx_p
+        po_f = f_d - f_a
+        e_port = e_port + 0.5 * (po_f + po_f_old) * (x_p - po_x)
+        c_v = self.c_v
+        if frozen is not None:
+            c_v += self.po_damping  # frozen: fully on (module docstring)
+        elif self.po_damping > 0.0:
+            c_v += self.po_damping * min(max((self.po_energy - e_port) / self.po_energy, 0.0), 1.0)
         kk = self.k_f / k
         c1 = c_g - self.lam + kk * self.b
         c0 = self.lam * v_hat - kk * (f_a - f_d + self.b * v_hat)
         if self.implicit:
             tp = self.horizon if self.horizon > 0.0 else ts
-            v_v = (self.m_v * v_v_old + ts * (f_d - f_a) - k * ts * tp * (c0 - v_hat)) / (self.m_v + ts * self.c_v + k * ts * tp * c1)
+            v_v = (self.m_v * v_v_old + ts * (f_d - f_a) - k * ts * tp * (c0 - v_hat)) / (self.m_v + ts * c_v + k * ts * tp * c1)
         else:
-            v_v = (self.m_v * v_v_old + ts * (f_d - f_a)) / (self.m_v + ts * self.c_v)
+            v_v = (self.m_v * v_v_old + ts * (f_d - f_a)) / (self.m_v + ts * c_v)
         if frozen is None:
             gq_neg = m.gamma_q(False, f_a)
             v_v = min(max(v_v, -gq_neg / c_g), gq_pos / c_g)
@@ -225,7 +238,7 @@ class CoordinationLaw:
             out["u"] = min(max(cmd / gq, -1.0), 1.0)
         else:
             out["cmd"] = cmd
-        return np.array([x, v, bias, a_known, v_v, lead_acc, bp_low, bp_out]), out
+        return np.array([x, v, bias, a_known, v_v, lead_acc, bp_low, bp_out, e_port, x_p, po_f]), out
 
     def used_states(self) -> list[int]:
         """Indices of the states that exist for these gains: the band-pass

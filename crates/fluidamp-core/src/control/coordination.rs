@@ -12,6 +12,11 @@
 //! λ ∈ [0, 1) lowers the shape stiffness the valve must control from K to
 //! (1 − λ)K; λ = 1 would be plain force tracking with velocity positive
 //! feedback, which the paper replaces.
+//!
+//! The sampled law with a lagging valve is passive only approximately; an
+//! optional passivity observer/controller (theory.md §4.1) measures the
+//! energy the amplifier port has absorbed and adds virtual damping only
+//! while that credit runs low.
 
 use super::{status, Output};
 use crate::actuator::{ActuatorModel, Sensed};
@@ -84,6 +89,13 @@ pub struct CoordinationParams<A> {
     /// differentiating the load cell. T_p = T_s is backward Euler; a longer
     /// horizon adds phase lead that compensates the spool lag. 0 = T_s.
     pub horizon: f64,
+    /// Passivity controller: virtual damping [N·s/m] added to `c_v`, in
+    /// full while the passivity observer's port energy E_port is at or
+    /// below 0 and fading linearly to none at E_port = `po_energy`
+    /// (docs/theory.md §4.1). 0 = off.
+    pub po_damping: f64,
+    /// Energy credit E_on [J] above which the passivity controller is off (> 0).
+    pub po_energy: f64,
 }
 
 impl<A: ActuatorModel> CoordinationParams<A> {
@@ -108,7 +120,7 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         positive("ts", ts)?;
         Ok(Self {
             actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation,
-            u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0, resonance_gain: 0.0, bp_lo_hz: 5.0, bp_hi_hz: 40.0, c_v: 0.0, horizon: 0.0,
+            u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0, resonance_gain: 0.0, bp_lo_hz: 5.0, bp_hi_hz: 40.0, c_v: 0.0, horizon: 0.0, po_damping: 0.0, po_energy: 1.0,
         })
     }
 
@@ -128,6 +140,14 @@ impl<A: ActuatorModel> CoordinationParams<A> {
     /// Sets the virtual damper to ground c_v [N·s/m] (≥ 0).
     pub fn with_virtual_damping(mut self, c_v: f64) -> Result<Self, ParamError> {
         self.c_v = non_negative("c_v", c_v)?;
+        Ok(self)
+    }
+
+    /// Sets the passivity observer/controller: added damping [N·s/m] (≥ 0,
+    /// 0 = off) and the energy credit at which it is off [J] (> 0).
+    pub fn with_passivity_controller(mut self, po_damping: f64, po_energy: f64) -> Result<Self, ParamError> {
+        self.po_damping = non_negative("po_damping", po_damping)?;
+        self.po_energy = positive("po_energy", po_energy)?;
         Ok(self)
     }
 
@@ -156,6 +176,11 @@ pub struct CoordinationState {
     /// Band-pass filter states of the resonance damping [N].
     pub bp_low: f64,
     pub bp_out: f64,
+    /// Passivity observer: port energy ∫(ρF_h − F_a) dx_p so far [J], and the
+    /// previous sample's x_p [m] and ρF_h − F_a [N].
+    pub e_port: f64,
+    pub po_x: f64,
+    pub po_f: f64,
 }
 
 /// The controller: parameters plus the update law.
@@ -247,6 +272,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             lead_acc: 0.0,
             bp_low: f_a,
             bp_out: 0.0,
+            e_port: 0.0,
+            po_x: x_p,
+            po_f: self.p.rho * f_h - f_a,
         }
     }
 
@@ -293,6 +321,19 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let mut resonance = 0.0;
         let (mut bp_low, mut bp_out) = (st.bp_low, st.bp_out);
         let n = &self.nominal;
+        // Passivity observer (theory.md §4.1): the energy the amplifier port
+        // has absorbed, E_port = ∫(ρF_h − F_a) dx_p, by the trapezoid over the
+        // encoder increment (no velocity estimate). The supply of eq. 3 is
+        // ΔKE_p + E_port, so E_port ≥ 0 keeps the loop passive whatever the
+        // valve lag or delay did; while the credit is below E_on the
+        // passivity controller adds virtual damping, which only dissipates.
+        let po_f = f_d - s.f_a;
+        let e_port = st.e_port + 0.5 * (po_f + st.po_f) * (s.x_p - st.po_x);
+        let c_v = if p.po_damping > 0.0 {
+            p.c_v + p.po_damping * ((p.po_energy - e_port) / p.po_energy).clamp(0.0, 1.0)
+        } else {
+            p.c_v
+        };
         if p.resonance_gain != 0.0 {
             let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz {
                 (n.a_lo, n.a_hi)
@@ -320,12 +361,12 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             let c1 = c_g - p.lambda + kk * p.b;
             let mut v_v = match p.discretisation {
                 // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
-                Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * p.c_v),
+                Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v),
                 Discretisation::Implicit => {
                     // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + c1 v⁺ − v̂))
                     let tp = if p.horizon > 0.0 { p.horizon } else { ts };
                     let k_c1 = k * (c_g - p.lambda) + p.k_f * p.b; // K c1
-                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0) / (p.m_v + ts * p.c_v + ts * tp * k_c1)
+                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0) / (p.m_v + ts * c_v + ts * tp * k_c1)
                 }
             };
             // Anti-windup that cannot add energy: the virtual mass may not outrun
@@ -373,6 +414,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         st.obs = obs;
         (st.bp_low, st.bp_out) = (bp_low, bp_out);
         st.lead_acc = lead_acc;
+        (st.e_port, st.po_x, st.po_f) = (e_port, s.x_p, po_f);
         if !(-1.0..=1.0).contains(&u) {
             flags |= status::SATURATED;
             u = u.clamp(-1.0, 1.0);
@@ -400,6 +442,59 @@ mod tests {
             .unwrap()
             .with_resonance_damping(50.0, 5.0, 40.0)
             .unwrap()
+    }
+
+    /// Passivity observer: E_port is the trapezoid sum of (ρF_h − F_a) over
+    /// the encoder increments, computed here independently; with the
+    /// controller off (po_damping = 0) the law is the plain one bit for bit,
+    /// with a credit above E_on it is the plain one too, and with no credit
+    /// it is the plain law with c_v + po_damping.
+    #[test]
+    fn passivity_observer_and_controller() {
+        let base = params(1e-3).with_virtual_damping(30.0).unwrap();
+        let with_pc = |e_on: f64| Coordination::new(base.with_passivity_controller(400.0, e_on).unwrap());
+        let plain = Coordination::new(base);
+        let pc = with_pc(0.5);
+        let damped = Coordination::new(base.with_virtual_damping(430.0).unwrap());
+        let sample = |k: u32| {
+            let t = k as f64 * 1e-3;
+            Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t))
+        };
+        let s0 = sample(0);
+        let (mut a, mut b) = (plain.init(&s0), pc.init(&s0));
+        let mut e_ref = 0.0;
+        let mut prev = s0;
+        for k in 1..2000u32 {
+            let s = sample(k);
+            let oa = plain.update(&mut a, &s, 1e-3);
+            // Credit forced: above E_on the PC does nothing.
+            b.e_port = 1.0;
+            let ob = pc.update(&mut b, &s, 1e-3);
+            assert_eq!((oa.u, oa.v_v), (ob.u, ob.v_v), "k={k}");
+            e_ref += 0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p);
+            assert!((b.e_port - (1.0 + 0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p))).abs() < 1e-15);
+            prev = s;
+        }
+        assert!(e_ref.abs() > 1e-3, "the observer integrated something: {e_ref}");
+        // No credit: the PC is fully on, i.e. the law with c_v + po_damping.
+        let (mut c, mut d) = (damped.init(&s0), pc.init(&s0));
+        for k in 1..500u32 {
+            let s = sample(k);
+            d.e_port = -1.0;
+            (d.po_x, d.po_f) = (s.x_p, 3.0 * s.f_h - s.f_a); // zero increment this step
+            let oc = damped.update(&mut c, &s, 1e-3);
+            let od = pc.update(&mut d, &s, 1e-3);
+            assert_eq!((oc.u, oc.v_v), (od.u, od.v_v), "k={k}");
+        }
+        // Off: bit for bit the plain law, whatever the observer holds.
+        let off = Coordination::new(base.with_passivity_controller(0.0, 0.5).unwrap());
+        let (mut e, mut f) = (plain.init(&s0), off.init(&s0));
+        for k in 1..500u32 {
+            let s = sample(k);
+            assert_eq!(plain.update(&mut e, &s, 1e-3).u, off.update(&mut f, &s, 1e-3).u);
+        }
+        assert!(base.with_passivity_controller(-1.0, 0.5).is_err());
+        assert!(base.with_passivity_controller(400.0, 0.0).is_err());
     }
 
     /// The exponentials kept for the nominal period change nothing: a
