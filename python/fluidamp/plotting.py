@@ -30,6 +30,13 @@ def plot_result(res, path: str | Path | None = None):
     ax[1].plot(t, tr["f_a"] - tr["rho_f_h"], color="C3", lw=0.8)
     ax[1].set_ylabel(r"$F_a - \rho F_h$ [N]")
     ax[1].axhline(0, color="k", lw=0.5)
+    if "c_v_ctrl" in tr and tr["c_v_ctrl"].max() > tr["c_v_ctrl"].min():
+        # The passivity controller at work (docs/theory.md §4.1): the virtual
+        # damping it applied, on its own axis.
+        cv = ax[1].twinx()
+        cv.plot(t, tr["c_v_ctrl"], color="C7", lw=0.8)
+        cv.set_ylabel(r"virtual damping $c_v$ [N·s/m]", color="C7")
+        cv.set_ylim(bottom=0.0)
 
     ax[2].plot(t, 1e3 * tr["x_p"], color="C0", lw=1.0, label=r"$x_p$ plant")
     ax[2].plot(t, 1e3 * tr["x_v"], color="C2", lw=0.8, ls="--", label=r"$x_v$ virtual mass")

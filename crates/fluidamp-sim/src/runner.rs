@@ -426,7 +426,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
             // Same instant and state as `cur` where that is now: F_h and W_fluid carry over.
             let known = if cur_is_now { Known { f_h: Some(cur.f_h), w_fluid: Some(cur.w_fluid) } } else { Known::default() };
             cur = sample(&rig, t, &x, &held, &out, known);
-            trace.push(&cur, &ledger, out.f_d, out.v_p_hat, out.status);
+            trace.push(&cur, &ledger, &out);
         }
         if n % PHASE_REFRESH == 0 {
             phase = None;
@@ -471,7 +471,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         }
     }
     cur = sample(&rig, cur.t.max(0.0), &x, &held, &out, Known::default());
-    trace.push(&cur, &ledger, out.f_d, out.v_p_hat, out.status);
+    trace.push(&cur, &ledger, &out);
     RunResult {
         trace,
         ledger,

@@ -1,6 +1,7 @@
 //! Recorded time series, one column per signal, SI units.
 
 use crate::ledger::{Ledger, LedgerSample};
+use fluidamp_core::control::Output;
 
 macro_rules! trace_columns {
     ($($name:ident : $doc:literal),* $(,)?) => {
@@ -43,6 +44,7 @@ trace_columns! {
     v_v: "virtual-mass velocity [m/s]",
     v_e: "coordination error v_p - v_v [m/s]",
     v_p_hat: "controller's velocity estimate [m/s]",
+    c_v_ctrl: "virtual damping the controller applied: c_v plus the passivity controller's share [N*s/m]",
     supply_j: "integral of P_total [J]",
     storage_j: "W - W(0) [J]",
     controller_j: "controller term D [J]",
@@ -53,14 +55,15 @@ trace_columns! {
 }
 
 impl Trace {
-    pub fn push(&mut self, s: &LedgerSample, l: &Ledger, f_d_ctrl: f64, v_p_hat: f64, status: u32) {
+    /// One row: the physical sample, the ledger, and the held controller output.
+    pub fn push(&mut self, s: &LedgerSample, l: &Ledger, out: &Output) {
         self.t.push(s.t);
         self.x_p.push(s.x_p);
         self.v_p.push(s.v_p);
         self.f_a.push(s.f_a);
         self.f_h.push(s.f_h);
         self.rho_f_h.push(s.rho * s.f_h);
-        self.f_d_ctrl.push(f_d_ctrl);
+        self.f_d_ctrl.push(out.f_d);
         self.f_env.push(s.f_env);
         self.f_wall.push(s.f_wall);
         self.m_payload.push(s.m_payload);
@@ -72,14 +75,15 @@ impl Trace {
         self.x_v.push(s.x_v);
         self.v_v.push(s.v_v);
         self.v_e.push(s.v_p - s.v_v);
-        self.v_p_hat.push(v_p_hat);
+        self.v_p_hat.push(out.v_p_hat);
+        self.c_v_ctrl.push(out.c_v);
         self.supply_j.push(l.supply.energy);
         self.storage_j.push(l.w - l.w0);
         self.controller_j.push(l.controller);
         self.discretisation_j.push(l.discretisation);
         self.friction_j.push(l.friction);
         self.closure_j.push(l.closure);
-        self.status.push(status as f64);
+        self.status.push(out.status as f64);
     }
 
     pub fn len(&self) -> usize {

@@ -103,6 +103,10 @@ pub struct Output {
     pub gamma_ratio: f64,
     /// Fluid-spring stiffness the controller used [N/m].
     pub stiffness: f64,
+    /// Virtual damping to ground applied in this update [N·s/m]: the
+    /// constant c_v plus the passivity controller's share (0 for laws
+    /// without a virtual mass).
+    pub c_v: f64,
 }
 
 /// One sample of an n-DOF rig, SI. Joint coordinates q (θ [rad], r [m], ...),

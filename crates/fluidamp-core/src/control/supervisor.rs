@@ -577,6 +577,7 @@ impl<C: Reenable> Supervised<C> {
             u1: 0.0,
             gamma_ratio: st.last.gamma_ratio,
             stiffness: st.last.stiffness,
+            c_v: st.last.c_v,
         }
     }
 }
