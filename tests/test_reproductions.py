@@ -56,7 +56,7 @@ def test_2dof_ledger_gap_is_the_motor_leakage():
 def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
     # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
     # delay, lambda = 0, passivity controller): passive in free motion and
-    # against the wall with the 100 Hz spool at 1 kHz. Measured 0.053 / 0.155
+    # against the wall with the 100 Hz spool at 1 kHz. Measured 0.053 / 0.156
     # force error (README); the bounds guard against regressions.
     for name, err in (("hydraulic_free_load", 0.06), ("hydraulic_wall", 0.17)):
         s = runs[name]
@@ -69,8 +69,8 @@ def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     # docs/theory.md 4.1. The shipped files have no constant virtual damper
     # (c_v = 0); without the passivity controller neither figure is passive
     # (measured min S = -0.38 J and -0.76 J), with it both are, and in free
-    # motion it costs almost no tracking (0.0532 against 0.0529), where a
-    # constant c_v = 200 N s/m, the other way to passivity, costs 2.5x (0.131).
+    # motion it costs no tracking (0.0526 against 0.0537), where a constant
+    # c_v = 200 N s/m, the other way to passivity, costs 2.5x (0.132).
     for name in REFERENCE_RIG:
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0}), allow_divergence=True).summary
@@ -116,7 +116,8 @@ def test_one_period_horizon_rings_on_contact_with_the_100hz_spool(runs):
 def test_ideal_valve_reproductions_meet_targets(runs):
     # Where the valve is not the limit, the paper's lambda = 0 law meets the
     # issue's targets at 1 kHz with m_v = 2 kg: <= 5 % force error and
-    # passive in both figures (measured 0.045 and 0.049).
+    # passive in both figures (measured 0.046 and 0.0496 with the merged
+    # steps of the files; 0.045 and 0.049 with every 1e-4 s tick).
     for name in IDEAL_VALVE:
         s = runs[name]
         assert s["force_tracking_rms_ratio"] <= 0.05, name
@@ -124,7 +125,7 @@ def test_ideal_valve_reproductions_meet_targets(runs):
         assert s["coordination_rms_m"] < 1e-3, name
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.053 (free load), 0.155 (wall), both passive")
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.053 (free load), 0.156 (wall), both passive")
 def test_force_tracking_target_reference_rig_1khz(runs):
     for name in REFERENCE_RIG:
         assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name

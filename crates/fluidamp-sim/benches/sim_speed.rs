@@ -154,6 +154,7 @@ fn main() {
         let src = p.display().to_string();
         let mut sim_time = 0.0;
         // 1-DOF scenarios through runner.rs, 2-DOF ones ([arm] table) through arm/runner.rs.
+        let mut merged = (0.0, 0usize); // (sim.max_step, integrator steps): 1-DOF runner only
         let (name, step, integrator, (wall, cpu)) = if fluidamp_sim::arm::is_arm_scenario(&text) {
             let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
             let t = time_both(15, || {
@@ -167,6 +168,7 @@ fn main() {
             let t = time_both(15, || {
                 let r = sc.run();
                 sim_time = r.sim_time_s;
+                merged = (sc.sim.max_step, r.plant_steps);
                 black_box(&r);
             });
             (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
@@ -178,6 +180,8 @@ fn main() {
             "cpu_s": cpu,
             "sim_s": sim_time,
             "step_s": step,
+            "max_step_s": merged.0,
+            "plant_steps": merged.1,
             "integrator": format!("{integrator:?}").to_lowercase(),
         }));
     }

@@ -510,6 +510,10 @@ impl ActuatorPlant for SupplyDropPlant {
     fn project(&self, xa: &mut [f64]) {
         self.plant.project(&mut xa[..HydraulicPlant::N]);
     }
+    /// The hydraulic bound at the supply pressure of this instant.
+    fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
+        self.at(xa).max_stable_step(x_p, &xa[..HydraulicPlant::N], u)
+    }
 }
 
 /// Runs a controller that can be supervised: plain when the scenario has

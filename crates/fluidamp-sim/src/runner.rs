@@ -55,6 +55,11 @@ pub struct RunConfig {
     pub metric_start: f64,
     /// Initial plant position [m]; the run starts at rest in equilibrium there.
     pub x0: f64,
+    /// Longest step in plant ticks: between events (controller ticks,
+    /// command due times, trace rows) up to this many ticks are taken as
+    /// one step of m·h, where the plant says that is stable
+    /// ([`ActuatorPlant::max_stable_step`]). 1 = every tick.
+    pub max_ticks: usize,
 }
 
 /// Force-tracking and coordination metrics accumulated over t ≥ metric_start.
@@ -81,6 +86,8 @@ pub struct RunResult {
     pub wall_time_s: f64,
     pub sim_time_s: f64,
     pub ctrl_rate_hz: f64,
+    /// Integrator steps taken (fewer than ticks where [`RunConfig::max_ticks`] merged them).
+    pub plant_steps: usize,
 }
 
 /// Held controller outputs the plant and the ledger see during a step.
@@ -274,6 +281,9 @@ impl<P: ActuatorPlant, C: Controller> Rhs for StepRhs<'_, P, C> {
 /// which stays within an ulp or two of evaluating it.
 const PHASE_REFRESH: usize = 8;
 
+/// Cap on [`RunConfig::max_ticks`] (the stage rotations are kept in an array).
+pub const MAX_TICKS: usize = 64;
+
 /// Sets the human preload and actuator states so that the tool starts at
 /// rest at x0 with F_a = ρ F_h holding it (impedance operator), or with the
 /// actuator balancing the force profile's first value.
@@ -320,6 +330,11 @@ impl<U: Copy> CommandQueue<U> {
     /// Queues the command computed at plant tick `n`.
     pub(crate) fn push(&mut self, n: usize, u: U) {
         self.due.push_back((n + self.delay_ticks, u));
+    }
+
+    /// The tick the next queued command is due at, if any.
+    pub(crate) fn next_due(&self) -> Option<usize> {
+        self.due.front().map(|&(tick, _)| tick)
     }
 
     /// Makes the newest command due at or before tick `n` the applied one.
@@ -392,14 +407,20 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
     let mut stepper = Stepper::new(cfg.integrator);
     let rk4 = cfg.integrator == Integrator::Rk4;
     let (walls, n_walls) = rig.axis.packed_walls();
-    let rot = rig.human.stage_rotation(cfg.h);
+    let max_ticks = cfg.max_ticks.clamp(1, MAX_TICKS);
+    // The motion's stage rotation for each step length 1..=max_ticks ticks.
+    let mut rots = [rig.human.stage_rotation(cfg.h); MAX_TICKS];
+    for (m, r) in rots.iter_mut().enumerate().take(max_ticks) {
+        *r = rig.human.stage_rotation((m + 1) as f64 * cfg.h);
+    }
     let mut phase = None;
+    let mut steps_taken = 0usize;
     let mut held = Held { u: u_applied, v_v: out.v_v, t_event: 0.5 * cfg.h };
     let mut cur = sample(&rig, 0.0, &x, &held, &out, Known::default());
     ledger.start(&cur);
-    for n in 0..n_steps {
+    let mut n = 0usize;
+    while n < n_steps {
         let t = n as f64 * cfg.h;
-        held.t_event = t + 0.5 * cfg.h;
         // `cur` is the sample at this very state where the previous step
         // ended on a closure check (every controller tick) or at t = 0.
         let cur_is_now = cur.t == t;
@@ -422,29 +443,47 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         queue.apply_due(n, &mut u_applied);
         held.u = u_applied;
         held.v_v = out.v_v;
+        // This step's length in ticks: up to the next event, at most
+        // max_ticks, and no longer than the plant can take stably.
+        let m = if max_ticks > 1 {
+            let next_ctrl = (n / cfg.ctrl_every + 1) * cfg.ctrl_every;
+            let next_rec = (n / cfg.record_every.max(1) + 1) * cfg.record_every.max(1);
+            let next_due = queue.next_due().unwrap_or(usize::MAX);
+            let to_event = next_ctrl.min(next_rec).min(next_due).min(n_steps) - n;
+            let stable = (rig.actuator.max_stable_step(x[0], &x[2..n_state], held.u) / cfg.h) as usize;
+            to_event.min(max_ticks).min(stable.max(1))
+        } else {
+            1
+        };
+        let hs = m as f64 * cfg.h;
+        let rot = &rots[m - 1];
+        held.t_event = t + 0.5 * hs;
         if n % cfg.record_every == 0 {
             // Same instant and state as `cur` where that is now: F_h and W_fluid carry over.
             let known = if cur_is_now { Known { f_h: Some(cur.f_h), w_fluid: Some(cur.w_fluid) } } else { Known::default() };
             cur = sample(&rig, t, &x, &held, &out, known);
             trace.push(&cur, &ledger, &out);
         }
-        if n % PHASE_REFRESH == 0 {
+        if steps_taken % PHASE_REFRESH == 0 {
             phase = None;
         }
-        let drive = rig.human.drive_stages_carry(t, &rot, &mut phase);
+        steps_taken += 1;
+        let drive = rig.human.drive_stages_carry(t, rot, &mut phase);
         let c = StepCtx { rig: &rig, walls: &walls[..n_walls], sm: rig.axis.step_mass(held.t_event), held, rho };
         if rk4 {
-            let st = rk4_step(&c, &drive, &mut x, cfg.h);
-            x[n_int0 + 1] += valve_port_energy(&rig, ctrl, &st, held.u, cfg.h);
+            let st = rk4_step(&c, &drive, &mut x, hs);
+            x[n_int0 + 1] += valve_port_energy(&rig, ctrl, &st, held.u, hs);
         } else {
-            stepper.step_rhs(StepRhs { c, ctrl, t, h: cfg.h, drive }, t, &mut x, cfg.h, n_all);
+            stepper.step_rhs(StepRhs { c, ctrl, t, h: hs, drive }, t, &mut x, hs, n_all);
         }
         rig.actuator.project(&mut x[2..]);
-        let t1 = t + cfg.h;
+        let n1 = n + m;
+        // m = 1: the arithmetic of an unmerged step, bit for bit; merged: the exact tick time.
+        let t1 = if m == 1 { t + cfg.h } else { n1 as f64 * cfg.h };
         let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];
         // W(t) needs the fluid storage; evaluate it only where it is used
         // (closure check every controller tick and at recorded rows).
-        let need_w = (n + 1) % cfg.ctrl_every == 0 || (n + 1) % cfg.record_every == 0 || n + 1 == n_steps;
+        let need_w = n1 % cfg.ctrl_every == 0 || n1 % cfg.record_every == 0 || n1 == n_steps;
         let (x_p, v_p) = (x[0], x[1]);
         // drive[2] is the drive at t + h = t1
         let f_h1 = rig.human.force_with(&drive[2], x_p, v_p);
@@ -457,11 +496,11 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         if t1 > cfg.metric_start {
             let f_a = rig.actuator.force(x_p, &x[2..]);
             let e = f_a - rho * f_h1;
-            metrics.err_sq += e * e * cfg.h;
-            metrics.ref_sq += (rho * f_h1) * (rho * f_h1) * cfg.h;
+            metrics.err_sq += e * e * hs;
+            metrics.ref_sq += (rho * f_h1) * (rho * f_h1) * hs;
             let c = x_p - out.x_v;
-            metrics.coord_sq += c * c * cfg.h;
-            metrics.time += cfg.h;
+            metrics.coord_sq += c * c * hs;
+            metrics.time += hs;
             metrics.max_abs_v_e = metrics.max_abs_v_e.max((v_p - out.v_v).abs());
         }
         let bad = x[..n_state].iter().any(|v| !v.is_finite()) || (x[0] - cfg.x0).abs() > 10.0 * x_span || x[1].abs() > 100.0;
@@ -469,6 +508,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
             diverged_at = Some(t1);
             break;
         }
+        n = n1;
     }
     cur = sample(&rig, cur.t.max(0.0), &x, &held, &out, Known::default());
     trace.push(&cur, &ledger, &out);
@@ -480,6 +520,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         wall_time_s: start.elapsed().as_secs_f64(),
         sim_time_s: cur.t,
         ctrl_rate_hz: 1.0 / ts,
+        plant_steps: steps_taken,
     }
 }
 

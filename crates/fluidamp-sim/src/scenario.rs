@@ -478,6 +478,11 @@ pub struct SimSpec {
     pub integrator: IntegratorSpec,
     /// Trace rows per second of simulated time [Hz].
     pub record_rate_hz: f64,
+    /// Longest merged step [s] (0 = every step is `step`): between events —
+    /// controller ticks, command due times, trace rows — the runner takes up
+    /// to this much as one step where the plant's stiffest mode allows it
+    /// (runner.rs, docs/numerics.md). A multiple of `step`, at most 64 of them.
+    pub max_step: f64,
 }
 
 /// Plant integrator (integrate.rs).
@@ -505,7 +510,7 @@ impl Default for SimSpec {
         // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
         // solution (tests/fidelity.rs), and a divisor of the 1 ms control
         // period and of the 0.1 ms loop delay.
-        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0 }
+        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0 }
     }
 }
 
@@ -610,6 +615,13 @@ impl Scenario {
             return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
         }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
+        v.nonneg("sim.max_step", self.sim.max_step)?;
+        if self.sim.max_step > 0.0 {
+            v.whole_ticks("sim.max_step", self.sim.max_step, h)?;
+            if self.sim.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
+                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
+            }
+        }
         // Common to every controller: its rate must give a whole number of plant steps.
         let rate_hz = self.controller.rate_hz();
         v.pos("controller.rate_hz", rate_hz)?;
@@ -727,6 +739,7 @@ impl Scenario {
             seed: self.seed,
             metric_start: self.metric_start,
             x0: self.plant.x0,
+            max_ticks: if self.sim.max_step > 0.0 { (self.sim.max_step / h).round().max(1.0) as usize } else { 1 },
         }
     }
 

@@ -43,6 +43,8 @@ pub struct Summary {
     /// Time the state diverged [s], or null.
     pub diverged_at_s: Option<f64>,
     pub sim_time_s: f64,
+    /// Integrator steps the run took (docs/numerics.md, merged steps).
+    pub plant_steps: usize,
     pub wall_time_s: f64,
     /// Simulated seconds per wall-clock second.
     pub realtime_factor: f64,
@@ -84,6 +86,7 @@ impl Summary {
             fault_fraction: m.fault_ticks as f64 / ticks,
             diverged_at_s: r.diverged_at,
             sim_time_s: r.sim_time_s,
+            plant_steps: r.plant_steps,
             wall_time_s: r.wall_time_s,
             realtime_factor: r.sim_time_s / r.wall_time_s.max(1e-12),
         }

@@ -366,7 +366,7 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
             .and_then(|p| p.with_virtual_damping(c_v))
             .unwrap(),
     );
-    let cfg1 = RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, x0: r0 - r_mid };
+    let cfg1 = RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, x0: r0 - r_mid, max_ticks: 1 };
     let res1 = run(r1, &c1, &cfg1);
 
     assert!(res1.diverged_at.is_none() && res2.diverged_at.is_none());

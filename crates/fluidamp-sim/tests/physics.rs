@@ -207,6 +207,13 @@ fn bad_value_is_named() {
     let bad = FREE_LOAD.replace("beta = 1.0e9", "beta = \"stiff\"");
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.fluid.beta", "{e}");
+    for bad_step in ["max_step = 2.5e-4", "max_step = 1.0e-2", "max_step = -1.0e-4"] {
+        let bad = FREE_LOAD.replace("max_step = 5.0e-4", bad_step);
+        let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
+        assert_eq!(e.key, "sim.max_step", "{bad_step}: {e}");
+    }
+    let bad = FREE_LOAD.replace("po_energy = 0.5", "po_energy = 0.0");
+    assert_eq!(Scenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.po_energy");
 }
 
 #[test]
@@ -226,4 +233,85 @@ fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
     assert!(ideal.force_tracking_rms_ratio < 0.05, "ideal spool {}", ideal.force_tracking_rms_ratio);
     assert!(ideal.max_abs_v_e_m_s < 0.02, "ideal spool v_e {}", ideal.max_abs_v_e_m_s);
     assert!(real.force_tracking_rms_ratio > 1.0, "100 Hz spool {}", real.force_tracking_rms_ratio);
+}
+
+fn quiet(extra: &[(&'static str, serde_json::Value)]) -> Scenario {
+    use serde_json::json;
+    let mut ov = vec![
+        ("sensors.x_p.quantum", json!(0.0)),
+        ("sensors.f_a.noise_std", json!(0.0)),
+        ("sensors.f_h.noise_std", json!(0.0)),
+        ("sensors.pressure.noise_std", json!(0.0)),
+        ("duration", json!(4.0)),
+    ];
+    ov.extend_from_slice(extra);
+    scenario(&ov)
+}
+
+/// Merged steps (`sim.max_step`, runner.rs) at the shipped 0.5 ms, on
+/// Fig. 5 with quiet sensors: the closed loop is then smooth, so what
+/// differs from a 1e-5 s solution is integration error, not an encoder
+/// quantum that flipped. Over 4 s, payload attach included, it stays within
+/// a quarter of the two reference tools' agreement (issue 6: ≈ 2 µm,
+/// 0.3 mm/s, 0.05 bar), in under a third of the steps. Measured 0.25 µm,
+/// 0.003 mm/s, 0.0009 bar, 0.04 N (docs/numerics.md).
+#[test]
+fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
+    use serde_json::json;
+    let shipped = Scenario::from_toml(FREE_LOAD, "hydraulic_free_load.toml").unwrap();
+    assert_eq!(shipped.sim.max_step, 5e-4, "the test measures the shipped setting");
+    let merged = quiet(&[]).run();
+    let fine = quiet(&[("sim.step", json!(1e-5)), ("sim.max_step", json!(0.0))]).run();
+    let (a, b) = (&merged.trace, &fine.trace);
+    assert_eq!(a.t.len(), b.t.len());
+    let worst = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+    let (dx, dv) = (worst(&a.x_p, &b.x_p), worst(&a.v_p, &b.v_p));
+    let dp = worst(&a.p1, &b.p1).max(worst(&a.p2, &b.p2));
+    let df = worst(&a.f_a, &b.f_a);
+    assert!(dx < 0.5e-6 && dv < 0.075e-3 && dp < 1250.0 && df < 0.5, "dx {dx:e} m, dv {dv:e} m/s, dp {dp} Pa, dF {df} N");
+    assert!(a.t.iter().zip(&b.t).all(|(p, q)| (p - q).abs() < 1e-9), "rows at the same instants");
+    assert!(merged.plant_steps < 40_000 / 3, "{} steps for 40 000 ticks", merged.plant_steps);
+}
+
+/// Where the valve saturates against a stall (a hard push into the wall:
+/// the cap chamber sits at supply pressure with the port open), the
+/// orifice's laminar band makes the pressure mode stiff; the plant's bound
+/// (HydraulicPlant::max_stable_step) then refuses to merge, and the merged
+/// run keeps the unmerged one's ledger. Measured: closure 0.55990 against
+/// 0.55986, 52 982 steps instead of the 30 000 events alone would allow;
+/// with the bound disabled, 0.5855 (not tested: it needs a code change).
+#[test]
+fn merging_is_refused_where_the_valve_stalls_at_supply_pressure() {
+    use serde_json::json;
+    const WALL: &str = include_str!("../../../scenarios/hydraulic_wall.toml");
+    let push = |max_step: f64| {
+        let sc = Scenario::from_toml(WALL, "hydraulic_wall.toml").unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&sc.to_json()).unwrap();
+        v["human"]["stiffness"] = json!(1e5);
+        v["sim"]["max_step"] = json!(max_step);
+        let sc = Scenario::from_json(&v.to_string(), "test").unwrap();
+        let r = sc.run();
+        (Summary::new(&sc, &r), r.plant_steps)
+    };
+    let (base, n_base) = push(0.0);
+    let (merged, n_merged) = push(5e-4);
+    assert!(base.valve_saturation_fraction > 0.2, "the case saturates: {}", base.valve_saturation_fraction);
+    assert_eq!(n_base, 100_000);
+    assert!(n_merged > 40_000 && n_merged < n_base, "{n_merged}");
+    assert!((merged.ledger_closure_rel_error - base.ledger_closure_rel_error).abs() < 1e-3, "{} vs {}", merged.ledger_closure_rel_error, base.ledger_closure_rel_error);
+    assert!((merged.force_tracking_rms_ratio / base.force_tracking_rms_ratio - 1.0).abs() < 1e-3);
+}
+
+/// The bound itself: mid-stroke at working pressures a merged step of
+/// milliseconds is stable; a chamber 2 kPa from supply with the valve half
+/// open allows less than the base step; a closed valve, any step.
+#[test]
+fn hydraulic_stable_step_bound() {
+    let p = rig_plant(Some(628.3));
+    let mid = [3.4e6, 3.5e6, 0.4, 0.0];
+    assert!(p.max_stable_step(0.0, &mid, 0.4) > 1e-3);
+    let near_supply = [p.p_s - 2e3, 3.5e6, 0.5, 0.0];
+    assert!(p.max_stable_step(0.0, &near_supply, 0.5) < 1e-4);
+    let closed = [p.p_s - 2e3, 3.5e6, 0.0, 0.0];
+    assert_eq!(p.max_stable_step(0.0, &closed, 0.0), f64::INFINITY);
 }

@@ -644,6 +644,9 @@ impl ArmScenario {
         if h > 1e-3 {
             return v.err("sim.step", "must be at most 1e-3 s");
         }
+        if self.sim.max_step != 0.0 {
+            return v.err("sim.max_step", "merged steps are implemented for the 1-DOF runner only; leave it out (0) for an [arm] scenario");
+        }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
         let c = &self.controller;
         v.pos("controller.rate_hz", c.rate_hz)?;

@@ -52,4 +52,12 @@ pub trait ActuatorPlant {
     fn pressures(&self, _x_p: f64, _xa: &[f64]) -> (f64, f64) {
         (f64::NAN, f64::NAN)
     }
+    /// The longest step [s] an explicit integrator can take from this state
+    /// with command `u` without the actuator's own stiffest mode going
+    /// unstable (RK4's real-axis limit with margin). 0 (the default): not
+    /// analysed, so the runner never merges ticks for this plant.
+    #[inline(always)]
+    fn max_stable_step(&self, _x_p: f64, _xa: &[f64], _u: f64) -> f64 {
+        0.0
+    }
 }
