@@ -103,6 +103,26 @@ def test_supply_is_tool_kinetic_energy_plus_port_energy():
     assert gap < 1e-4 * np.max(np.abs(s_ledger)), (gap, np.max(np.abs(s_ledger)))
 
 
+def test_passivity_observer_tracks_the_true_port_energy():
+    # The controller's E_port (trace column e_port_ctrl: its trapezoid sum
+    # over the quantised encoder increments and the noisy load cells, at
+    # 1 kHz) against the true port energy of the truth plant (10 kHz trace),
+    # compared at the controller's sampling instants. Measured: within
+    # 0.015 J of 0.80 J (Fig. 5) and 0.0011 J of 0.29 J (Fig. 6).
+    import numpy as np
+
+    for name in REFERENCE_RIG:
+        sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
+        tr = fluidamp.simulate(sc.with_overrides({"sim.record_rate_hz": 1e4})).trace.iloc[:-1]
+        t, v, rho = tr.t.to_numpy(), tr.v_p.to_numpy(), sc.data["controller"]["rho"]
+        p_port = (rho * tr.f_h.to_numpy() - tr.f_a.to_numpy()) * v
+        e_true = np.concatenate([[0.0], np.cumsum(0.5 * (p_port[1:] + p_port[:-1]) * np.diff(t))])
+        tick = np.round(t * 1e4).astype(int) % 10 == 0
+        gap = np.max(np.abs(tr.e_port_ctrl.to_numpy()[tick] - e_true[tick]))
+        scale = np.max(np.abs(e_true))
+        assert scale > 0.1 and gap < 0.05 * scale, (name, gap, scale)
+
+
 def test_one_period_horizon_rings_on_contact_with_the_100hz_spool(runs):
     # The same tuning with T_p = T_s (what the sampled law does without a
     # prediction horizon): the 100 Hz spool makes the contact ring and the

@@ -45,6 +45,7 @@ trace_columns! {
     v_e: "coordination error v_p - v_v [m/s]",
     v_p_hat: "controller's velocity estimate [m/s]",
     c_v_ctrl: "virtual damping the controller applied: c_v plus the passivity controller's share [N*s/m]",
+    e_port_ctrl: "passivity observer's port energy int (rho F_h - F_a) dx_p from the measurements [J]",
     supply_j: "integral of P_total [J]",
     storage_j: "W - W(0) [J]",
     controller_j: "controller term D [J]",
@@ -77,6 +78,7 @@ impl Trace {
         self.v_e.push(s.v_p - s.v_v);
         self.v_p_hat.push(out.v_p_hat);
         self.c_v_ctrl.push(out.c_v);
+        self.e_port_ctrl.push(out.e_port);
         self.supply_j.push(l.supply.energy);
         self.storage_j.push(l.w - l.w0);
         self.controller_j.push(l.controller);

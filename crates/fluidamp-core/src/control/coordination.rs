@@ -423,7 +423,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         st.x_v += ts * v_v;
         // The shape term of the command, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
         let u1 = gq * u - c_g * v_v;
-        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v }
+        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v, e_port }
     }
 }
 

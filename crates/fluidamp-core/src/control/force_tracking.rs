@@ -162,7 +162,7 @@ impl<A: ActuatorModel> ForceTracking<A> {
         // on; u1 keeps u = v_v/γ1 + u1/γ_q (eq. 32) true for the ledger.
         let c_g = 1.0 / ratio;
         let u1 = gq * u - c_g * v_hat;
-        Output { u, status: flags, f_d, x_v: st.obs.x, v_v: v_hat, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v: 0.0 }
+        Output { u, status: flags, f_d, x_v: st.obs.x, v_v: v_hat, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v: 0.0, e_port: 0.0 }
     }
 }
 

@@ -107,6 +107,9 @@ pub struct Output {
     /// constant c_v plus the passivity controller's share (0 for laws
     /// without a virtual mass).
     pub c_v: f64,
+    /// Passivity observer's port energy ∫(ρF_h − F_a) dx_p from the
+    /// measurements so far [J] (docs/theory.md §4.1; 0 for laws without one).
+    pub e_port: f64,
 }
 
 /// One sample of an n-DOF rig, SI. Joint coordinates q (θ [rad], r [m], ...),

@@ -578,6 +578,7 @@ impl<C: Reenable> Supervised<C> {
             gamma_ratio: st.last.gamma_ratio,
             stiffness: st.last.stiffness,
             c_v: st.last.c_v,
+            e_port: st.last.e_port,
         }
     }
 }
