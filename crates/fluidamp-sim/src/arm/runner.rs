@@ -26,6 +26,7 @@ use crate::runner::{count_status, CommandQueue};
 use crate::sensors::SensorBank;
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{ControllerN, OutputN, SensedN};
+use fluidamp_core::arm::Mechanism;
 use fluidamp_core::linalg::{mat_vec, quad_form, solve};
 
 /// Length of the arm's ODE state (room for two 6-state actuators).
@@ -57,6 +58,9 @@ pub struct ArmRunConfig {
     pub metric_start: f64,
     /// Initial joint positions (θ [rad], r [m]); the run starts at rest in equilibrium there.
     pub q0: [f64; 2],
+    /// Longest step in plant ticks between events, where both actuators'
+    /// stiffness bounds allow (as [`crate::runner::RunConfig::max_ticks`]). 1 = every tick.
+    pub max_ticks: usize,
 }
 
 /// Per-axis (joint-space) metrics over t ≥ metric_start.
@@ -389,9 +393,10 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
     let cur = snapshot(&rig, ctrl, &ledger, 0.0, &x, &held);
     ledger.start(cur.w());
     let mut t_end = 0.0;
-    for n in 0..n_steps {
+    let max_ticks = cfg.max_ticks.clamp(1, crate::runner::MAX_TICKS);
+    let mut n = 0usize;
+    while n < n_steps {
         let t = n as f64 * h;
-        held.t_event = t + 0.5 * h;
         if n % cfg.ctrl_every == 0 {
             let s = read(&mut banks, &rig, t, &x, &u_applied);
             let v_before = out.v_v;
@@ -405,20 +410,36 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
         queue.apply_due(n, &mut u_applied);
         held.u = u_applied;
         held.v_v = out.v_v;
+        // Merged step (runner.rs): up to the next event, at most max_ticks,
+        // and within both actuators' stiffness bounds at their own coordinates.
+        let m = if max_ticks > 1 {
+            let every = cfg.record_every.max(1);
+            let next = ((n / cfg.ctrl_every + 1) * cfg.ctrl_every).min((n / every + 1) * every).min(queue.next_due().unwrap_or(usize::MAX)).min(n_steps);
+            let x_a = rig.arm.actuator_positions(&[x[0], x[1]]);
+            let s1 = rig.pitch.max_stable_step(x_a[0], &x[X_ACT..X_ACT + P1::N], u_applied[0]);
+            let s2 = rig.reach.max_stable_step(x_a[1], &x[X_ACT + P1::N..n_plant], u_applied[1]);
+            (next - n).min(max_ticks).min(((s1.min(s2) / h) as usize).max(1))
+        } else {
+            1
+        };
+        let hs = m as f64 * h;
+        held.t_event = t + 0.5 * hs;
         if n % cfg.record_every == 0 {
             let cur = snapshot(&rig, ctrl, &ledger, t, &x, &held);
             trace.push(&row(&cur, &ledger, &out, &held, rho));
         }
-        let drive = [rig.human[0].drive_stages(t, h), rig.human[1].drive_stages(t, h)];
-        stepper.step_rhs(StepRhs { rig: &rig, ctrl, held: &held, t, h, drive, n_plant }, t, &mut x, h, n_all);
+        let drive = [rig.human[0].drive_stages(t, hs), rig.human[1].drive_stages(t, hs)];
+        stepper.step_rhs(StepRhs { rig: &rig, ctrl, held: &held, t, h: hs, drive, n_plant }, t, &mut x, hs, n_all);
         rig.pitch.project(&mut x[X_ACT..X_ACT + P1::N]);
         rig.reach.project(&mut x[X_ACT + P1::N..n_plant]);
-        let t1 = t + h;
+        let n1 = n + m;
+        // m = 1: the arithmetic of an unmerged step, bit for bit; merged: the exact tick time.
+        let t1 = if m == 1 { t + h } else { n1 as f64 * h };
         t_end = t1;
         let mut integrals = [0.0; N_INT];
         integrals.copy_from_slice(&x[n_plant..n_all]);
         // W needs the fluid storage: evaluated every controller tick and at recorded rows.
-        let need_w = (n + 1) % cfg.ctrl_every == 0 || (n + 1) % cfg.record_every == 0 || n + 1 == n_steps;
+        let need_w = n1 % cfg.ctrl_every == 0 || n1 % cfg.record_every == 0 || n1 == n_steps;
         if need_w {
             let cur = snapshot(&rig, ctrl, &ledger, t1, &x, &held);
             ledger.update(&integrals, Some(cur.w()));
@@ -431,13 +452,13 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
             for i in 0..2 {
                 let m = &mut metrics.axes[i];
                 let err = e.tau_a[i] - rho * e.tau_h[i];
-                m.err_sq += err * err * h;
-                m.ref_sq += (rho * e.tau_h[i]) * (rho * e.tau_h[i]) * h;
+                m.err_sq += err * err * hs;
+                m.ref_sq += (rho * e.tau_h[i]) * (rho * e.tau_h[i]) * hs;
                 let c = x[i] - out.q_v[i];
-                m.coord_sq += c * c * h;
+                m.coord_sq += c * c * hs;
                 m.max_abs_v_e = m.max_abs_v_e.max((x[2 + i] - out.v_v[i]).abs());
             }
-            metrics.time += h;
+            metrics.time += hs;
         }
         let bad = x[..n_plant].iter().any(|v| !v.is_finite())
             || (0..2).any(|j| (x[j] - cfg.q0[j]).abs() > 10.0 * span[j] || x[2 + j].abs() > 100.0);
@@ -445,6 +466,7 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
             diverged_at = Some(t1);
             break;
         }
+        n = n1;
     }
     let fin = snapshot(&rig, ctrl, &ledger, t_end, &x, &held);
     trace.push(&row(&fin, &ledger, &out, &held, rho));

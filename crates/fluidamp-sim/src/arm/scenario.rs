@@ -644,8 +644,12 @@ impl ArmScenario {
         if h > 1e-3 {
             return v.err("sim.step", "must be at most 1e-3 s");
         }
-        if self.sim.max_step != 0.0 {
-            return v.err("sim.max_step", "merged steps are implemented for the 1-DOF runner only; leave it out (0) for an [arm] scenario");
+        v.nonneg("sim.max_step", self.sim.max_step)?;
+        if self.sim.max_step > 0.0 {
+            v.whole_ticks("sim.max_step", self.sim.max_step, h)?;
+            if self.sim.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
+                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
+            }
         }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
         let c = &self.controller;
@@ -720,6 +724,7 @@ impl ArmScenario {
             seed: self.seed,
             metric_start: self.metric_start,
             q0: [self.arm.theta0, self.arm.r0],
+            max_ticks: if self.sim.max_step > 0.0 { (self.sim.max_step / h).round().max(1.0) as usize } else { 1 },
         }
     }
 

@@ -125,6 +125,17 @@ impl ActuatorPlant for HydraulicMotorPlant {
         xa[0] = xa[0].max(self.p_cav);
         xa[1] = xa[1].max(self.p_cav);
     }
+
+    /// The cylinder's bound (hydraulic.rs) with the motor's constant port
+    /// volumes, plus the cross-port leakage's own rate β(1/V1 + 1/V2)·leakage.
+    fn max_stable_step(&self, _x: f64, xa: &[f64], u: f64) -> f64 {
+        let (p1, p2) = (xa[0], xa[1]);
+        let s = (1.1 * self.spool_pos(xa, u).abs().max(u.abs())).min(1.0);
+        let dp = 0.25 * (self.p_s - p1).min(p1 - self.p_t).min(self.p_s - p2).min(p2 - self.p_t);
+        let slope = if dp > self.dp_reg { 0.5 / dp.sqrt() } else { 1.25 / self.dp_reg.sqrt() };
+        let lambda = self.beta / self.v1.min(self.v2) * self.k_v * s * slope + self.beta * (1.0 / self.v1 + 1.0 / self.v2) * self.leakage;
+        if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY }
+    }
 }
 
 /// The controller's motor model as a plant: an ideal kinematic actuator
