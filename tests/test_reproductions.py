@@ -84,6 +84,20 @@ def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     assert const["passive"] and const["force_tracking_rms_ratio"] > 2.0 * on, (const["force_tracking_rms_ratio"], on)
 
 
+def _port_energy_trace(name, **ov):
+    """A 10 kHz trace of `name` and the truth plant's port energy
+    int (rho F_h - F_a) v_p dt along it (trapezoid)."""
+    import numpy as np
+
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
+    sc = sc.with_overrides({**ov, "sim.record_rate_hz": 1e4})
+    tr = fluidamp.simulate(sc).trace.iloc[:-1]
+    t, v, rho = tr.t.to_numpy(), tr.v_p.to_numpy(), sc.data["controller"]["rho"]
+    p_port = (rho * tr.f_h.to_numpy() - tr.f_a.to_numpy()) * v
+    e_port = np.concatenate([[0.0], np.cumsum(0.5 * (p_port[1:] + p_port[:-1]) * np.diff(t))])
+    return sc, tr, e_port
+
+
 def test_supply_is_tool_kinetic_energy_plus_port_energy():
     # The identity the passivity observer rests on (theory.md 4.1):
     # S(t) = dKE_p(t) + int (rho F_h - F_a) v_p dt on the truth plant (payload
@@ -91,12 +105,8 @@ def test_supply_is_tool_kinetic_energy_plus_port_energy():
     # ledger's S, through the payload events of Fig. 5 (measured 3e-6 of max S).
     import numpy as np
 
-    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
-    sc = sc.with_overrides({"duration": 8.0, "sim.record_rate_hz": 1e4})
-    tr = fluidamp.simulate(sc).trace.iloc[:-1]
-    t, v, rho = tr.t.to_numpy(), tr.v_p.to_numpy(), sc.data["controller"]["rho"]
-    p_port = (rho * tr.f_h.to_numpy() - tr.f_a.to_numpy()) * v
-    e_port = np.concatenate([[0.0], np.cumsum(0.5 * (p_port[1:] + p_port[:-1]) * np.diff(t))])
+    sc, tr, e_port = _port_energy_trace("hydraulic_free_load", duration=8.0)
+    v = tr.v_p.to_numpy()
     ke = 0.5 * sc.data["plant"]["m_p"] * v * v
     s_ledger = tr.supply_j.to_numpy()
     gap = np.max(np.abs(ke - ke[0] + e_port - s_ledger))
@@ -112,12 +122,8 @@ def test_passivity_observer_tracks_the_true_port_energy():
     import numpy as np
 
     for name in REFERENCE_RIG:
-        sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
-        tr = fluidamp.simulate(sc.with_overrides({"sim.record_rate_hz": 1e4})).trace.iloc[:-1]
-        t, v, rho = tr.t.to_numpy(), tr.v_p.to_numpy(), sc.data["controller"]["rho"]
-        p_port = (rho * tr.f_h.to_numpy() - tr.f_a.to_numpy()) * v
-        e_true = np.concatenate([[0.0], np.cumsum(0.5 * (p_port[1:] + p_port[:-1]) * np.diff(t))])
-        tick = np.round(t * 1e4).astype(int) % 10 == 0
+        _, tr, e_true = _port_energy_trace(name)
+        tick = np.round(tr.t.to_numpy() * 1e4).astype(int) % 10 == 0
         gap = np.max(np.abs(tr.e_port_ctrl.to_numpy()[tick] - e_true[tick]))
         scale = np.max(np.abs(e_true))
         assert scale > 0.1 and gap < 0.05 * scale, (name, gap, scale)

@@ -30,7 +30,9 @@ def plot_result(res, path: str | Path | None = None):
     ax[1].plot(t, tr["f_a"] - tr["rho_f_h"], color="C3", lw=0.8)
     ax[1].set_ylabel(r"$F_a - \rho F_h$ [N]")
     ax[1].axhline(0, color="k", lw=0.5)
-    if "c_v_ctrl" in tr and tr["c_v_ctrl"].max() > tr["c_v_ctrl"].min():
+    # The passivity controller acts where the virtual damping varies.
+    pc_active = "c_v_ctrl" in tr and tr["c_v_ctrl"].max() > tr["c_v_ctrl"].min()
+    if pc_active:
         # The passivity controller at work (docs/theory.md §4.1): the virtual
         # damping it applied, on its own axis.
         cv = ax[1].twinx()
@@ -55,7 +57,7 @@ def plot_result(res, path: str | Path | None = None):
     ax[3].plot(t, tr["supply_j"], color="C0", lw=1.2, label=r"$\int P_{total}\,dt$ (eq. 3)")
     ax[3].plot(t, tr["storage_j"], color="C1", lw=0.9, label=r"$W - W(0)$ (eq. 34)")
     ax[3].plot(t, tr["controller_j"] + tr["discretisation_j"], color="C2", lw=0.9, label=r"$D + E_{disc}$")
-    if "e_port_ctrl" in tr and tr["c_v_ctrl"].max() > tr["c_v_ctrl"].min():
+    if pc_active:
         # What the passivity observer saw (docs/theory.md §4.1), where it acts.
         ax[3].plot(t, tr["e_port_ctrl"], color="C7", lw=0.9, ls=":", label=r"$E_{port}$ (controller's observer)")
     ax[3].axhline(-w0 - s["passivity_tolerance_j"], color="C3", lw=1.0, ls="--", label=r"$-W(0)$ − tol (passivity bound)")

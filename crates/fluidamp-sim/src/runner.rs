@@ -284,6 +284,29 @@ const PHASE_REFRESH: usize = 8;
 /// Cap on [`RunConfig::max_ticks`] (the stage rotations are kept in an array).
 pub const MAX_TICKS: usize = 64;
 
+/// Length in ticks of the step from tick `n` (shared with arm/runner.rs):
+/// up to the next event — controller tick, command due, trace row, the end
+/// — at most `max_ticks`, and no longer than `stable_step` [s] (the plants'
+/// bound, [`ActuatorPlant::max_stable_step`]); at least one tick.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn merged_ticks(n: usize, ctrl_every: usize, record_every: usize, next_due: Option<usize>, n_steps: usize, max_ticks: usize, stable_step: f64, h: f64) -> usize {
+    let every = record_every.max(1);
+    let next = ((n / ctrl_every + 1) * ctrl_every).min((n / every + 1) * every).min(next_due.unwrap_or(usize::MAX)).min(n_steps);
+    (next - n).min(max_ticks).min(((stable_step / h) as usize).max(1))
+}
+
+/// Time at the end of a step of `m` ticks ending on tick `n1`: for m = 1 the
+/// arithmetic of an unmerged step (t + h), bit for bit; merged, the exact tick time.
+#[inline]
+pub(crate) fn step_end_time(t: f64, n1: usize, m: usize, h: f64) -> f64 {
+    if m == 1 {
+        t + h
+    } else {
+        n1 as f64 * h
+    }
+}
+
 /// Sets the human preload and actuator states so that the tool starts at
 /// rest at x0 with F_a = ρ F_h holding it (impedance operator), or with the
 /// actuator balancing the force profile's first value.
@@ -446,12 +469,8 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         // This step's length in ticks: up to the next event, at most
         // max_ticks, and no longer than the plant can take stably.
         let m = if max_ticks > 1 {
-            let next_ctrl = (n / cfg.ctrl_every + 1) * cfg.ctrl_every;
-            let next_rec = (n / cfg.record_every.max(1) + 1) * cfg.record_every.max(1);
-            let next_due = queue.next_due().unwrap_or(usize::MAX);
-            let to_event = next_ctrl.min(next_rec).min(next_due).min(n_steps) - n;
-            let stable = (rig.actuator.max_stable_step(x[0], &x[2..n_state], held.u) / cfg.h) as usize;
-            to_event.min(max_ticks).min(stable.max(1))
+            let stable = rig.actuator.max_stable_step(x[0], &x[2..n_state], held.u);
+            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, stable, cfg.h)
         } else {
             1
         };
@@ -478,8 +497,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         }
         rig.actuator.project(&mut x[2..]);
         let n1 = n + m;
-        // m = 1: the arithmetic of an unmerged step, bit for bit; merged: the exact tick time.
-        let t1 = if m == 1 { t + cfg.h } else { n1 as f64 * cfg.h };
+        let t1 = step_end_time(t, n1, m, cfg.h);
         let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];
         // W(t) needs the fluid storage; evaluate it only where it is used
         // (closure check every controller tick and at recorded rows).

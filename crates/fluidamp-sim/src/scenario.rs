@@ -505,6 +505,27 @@ impl IntegratorSpec {
     }
 }
 
+impl SimSpec {
+    /// `max_step`: ≥ 0, and when set a whole number of steps, at most
+    /// [`crate::runner::MAX_TICKS`] of them (shared with the [arm] schema).
+    pub(crate) fn validate_max_step(&self, v: &mut Validator) -> Result<(), ScenarioError> {
+        let h = self.step;
+        v.nonneg("sim.max_step", self.max_step)?;
+        if self.max_step > 0.0 {
+            v.whole_ticks("sim.max_step", self.max_step, h)?;
+            if self.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
+                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
+            }
+        }
+        Ok(())
+    }
+
+    /// `max_step` in plant ticks (1 = no merging).
+    pub(crate) fn max_ticks(&self) -> usize {
+        if self.max_step > 0.0 { (self.max_step / self.step).round().max(1.0) as usize } else { 1 }
+    }
+}
+
 impl Default for SimSpec {
     fn default() -> Self {
         // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
@@ -615,13 +636,7 @@ impl Scenario {
             return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
         }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
-        v.nonneg("sim.max_step", self.sim.max_step)?;
-        if self.sim.max_step > 0.0 {
-            v.whole_ticks("sim.max_step", self.sim.max_step, h)?;
-            if self.sim.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
-                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
-            }
-        }
+        self.sim.validate_max_step(&mut v)?;
         // Common to every controller: its rate must give a whole number of plant steps.
         let rate_hz = self.controller.rate_hz();
         v.pos("controller.rate_hz", rate_hz)?;
@@ -739,7 +754,7 @@ impl Scenario {
             seed: self.seed,
             metric_start: self.metric_start,
             x0: self.plant.x0,
-            max_ticks: if self.sim.max_step > 0.0 { (self.sim.max_step / h).round().max(1.0) as usize } else { 1 },
+            max_ticks: self.sim.max_ticks(),
         }
     }
 

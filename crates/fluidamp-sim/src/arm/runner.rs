@@ -22,7 +22,7 @@ use super::trace::{ArmTrace, NCOL};
 use crate::human::{Drive, Human};
 use crate::integrate::{Integrator, Rhs, Stepper};
 use crate::plant::{ActuatorPlant, ActuatorReadout};
-use crate::runner::{count_status, CommandQueue};
+use crate::runner::{count_status, merged_ticks, step_end_time, CommandQueue};
 use crate::sensors::SensorBank;
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{ControllerN, OutputN, SensedN};
@@ -413,12 +413,10 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
         // Merged step (runner.rs): up to the next event, at most max_ticks,
         // and within both actuators' stiffness bounds at their own coordinates.
         let m = if max_ticks > 1 {
-            let every = cfg.record_every.max(1);
-            let next = ((n / cfg.ctrl_every + 1) * cfg.ctrl_every).min((n / every + 1) * every).min(queue.next_due().unwrap_or(usize::MAX)).min(n_steps);
             let x_a = rig.arm.actuator_positions(&[x[0], x[1]]);
             let s1 = rig.pitch.max_stable_step(x_a[0], &x[X_ACT..X_ACT + P1::N], u_applied[0]);
             let s2 = rig.reach.max_stable_step(x_a[1], &x[X_ACT + P1::N..n_plant], u_applied[1]);
-            (next - n).min(max_ticks).min(((s1.min(s2) / h) as usize).max(1))
+            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, s1.min(s2), h)
         } else {
             1
         };
@@ -433,8 +431,7 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig:
         rig.pitch.project(&mut x[X_ACT..X_ACT + P1::N]);
         rig.reach.project(&mut x[X_ACT + P1::N..n_plant]);
         let n1 = n + m;
-        // m = 1: the arithmetic of an unmerged step, bit for bit; merged: the exact tick time.
-        let t1 = if m == 1 { t + h } else { n1 as f64 * h };
+        let t1 = step_end_time(t, n1, m, h);
         t_end = t1;
         let mut integrals = [0.0; N_INT];
         integrals.copy_from_slice(&x[n_plant..n_all]);

@@ -644,13 +644,7 @@ impl ArmScenario {
         if h > 1e-3 {
             return v.err("sim.step", "must be at most 1e-3 s");
         }
-        v.nonneg("sim.max_step", self.sim.max_step)?;
-        if self.sim.max_step > 0.0 {
-            v.whole_ticks("sim.max_step", self.sim.max_step, h)?;
-            if self.sim.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
-                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
-            }
-        }
+        self.sim.validate_max_step(&mut v)?;
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
         let c = &self.controller;
         v.pos("controller.rate_hz", c.rate_hz)?;
@@ -724,7 +718,7 @@ impl ArmScenario {
             seed: self.seed,
             metric_start: self.metric_start,
             q0: [self.arm.theta0, self.arm.r0],
-            max_ticks: if self.sim.max_step > 0.0 { (self.sim.max_step / h).round().max(1.0) as usize } else { 1 },
+            max_ticks: self.sim.max_ticks(),
         }
     }
 

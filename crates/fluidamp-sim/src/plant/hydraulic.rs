@@ -10,7 +10,7 @@
 //! controller's model (ideal actuator + linear spring, eq. 5-10): the
 //! controller never sees these equations.
 
-use super::valve::{four_way, orifice_root, ports, Spool};
+use super::valve::{four_way, orifice_root, port_stable_step, ports, Spool};
 use super::{ActuatorPlant, ActuatorReadout};
 
 /// Parameters of the hydraulic truth plant (pressures gauge) [SI].
@@ -127,24 +127,13 @@ impl ActuatorPlant for HydraulicPlant {
     }
 
     /// The stiffest actuator mode is a chamber pressure against its valve
-    /// port: ∂ṗ_i/∂p_i = −(β/V_i)·k_v|s|·d root/dΔp, with the orifice's
-    /// slope 1/(2√Δp), or 1.25/√dp_reg in its laminar band (valve.rs). The
-    /// bound takes the largest β/V_i, the spool's opening (or the command,
-    /// if larger, +10 % for the spool's overshoot) and the smallest pressure
-    /// drop across any of the four lands, quartered so that the pressure
-    /// may close a good part of the gap during the step; h ≤ 2/λ (RK4's
-    /// real-axis limit is 2.79). Near supply or tank pressure this falls to
-    /// the base step; mid-stroke at working pressures it is milliseconds.
+    /// port ([`port_stable_step`], with the smaller chamber at this x_p).
+    /// Near supply or tank pressure this falls to the base step; mid-stroke
+    /// at working pressures it is milliseconds.
     fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
-        let (p1, p2) = (xa[0], xa[1]);
-        let s = (1.1 * self.spool_pos(xa, u).abs().max(u.abs())).min(1.0);
         let v1 = self.a1 * floor(self.l10 + x_p, 0.01 * self.l10);
         let v2 = self.a2 * floor(self.l20 - x_p, 0.01 * self.l20);
-        let dp_min = (self.p_s - p1).min(p1 - self.p_t).min(self.p_s - p2).min(p2 - self.p_t);
-        let dp = 0.25 * dp_min;
-        let slope = if dp > self.dp_reg { 0.5 / dp.sqrt() } else { 1.25 / self.dp_reg.sqrt() };
-        let lambda = self.beta / v1.min(v2) * self.k_v * s * slope;
-        if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY }
+        port_stable_step(self.beta / v1.min(v2), self.k_v, self.spool_pos(xa, u), u, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg, 0.0)
     }
 
     /// The cavitation floor, as `max(p, p_cav)` (a NaN pressure becomes

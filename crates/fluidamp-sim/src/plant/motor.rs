@@ -18,7 +18,7 @@
 //! actuator plus the linear spring K = β A² (1/V1 + 1/V2), A = D_m/r_p, and
 //! no leakage: [`IdealMotorPlant`] is that model as a plant.
 
-use super::valve::{four_way, Spool};
+use super::valve::{four_way, port_stable_step, Spool};
 use super::{ActuatorPlant, ActuatorReadout};
 use fluidamp_core::motor::HydraulicMotorModel;
 
@@ -126,15 +126,11 @@ impl ActuatorPlant for HydraulicMotorPlant {
         xa[1] = xa[1].max(self.p_cav);
     }
 
-    /// The cylinder's bound (hydraulic.rs) with the motor's constant port
-    /// volumes, plus the cross-port leakage's own rate β(1/V1 + 1/V2)·leakage.
+    /// The cylinder's bound ([`port_stable_step`]) with the motor's constant
+    /// port volumes, plus the cross-port leakage's own rate β(1/V1 + 1/V2)·leakage.
     fn max_stable_step(&self, _x: f64, xa: &[f64], u: f64) -> f64 {
-        let (p1, p2) = (xa[0], xa[1]);
-        let s = (1.1 * self.spool_pos(xa, u).abs().max(u.abs())).min(1.0);
-        let dp = 0.25 * (self.p_s - p1).min(p1 - self.p_t).min(self.p_s - p2).min(p2 - self.p_t);
-        let slope = if dp > self.dp_reg { 0.5 / dp.sqrt() } else { 1.25 / self.dp_reg.sqrt() };
-        let lambda = self.beta / self.v1.min(self.v2) * self.k_v * s * slope + self.beta * (1.0 / self.v1 + 1.0 / self.v2) * self.leakage;
-        if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY }
+        let leak = self.beta * (1.0 / self.v1 + 1.0 / self.v2) * self.leakage;
+        port_stable_step(self.beta / self.v1.min(self.v2), self.k_v, self.spool_pos(xa, u), u, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg, leak)
     }
 }
 

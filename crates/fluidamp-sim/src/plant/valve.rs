@@ -124,3 +124,22 @@ mod tests {
         assert_eq!(four_way(8.9e-8, 0.0, 3e6, 3e6, 6.9e6, 0.0, 1e3), (0.0, 0.0));
     }
 }
+
+/// The longest step [s] an explicit integrator can take against the
+/// stiffest pressure mode of a 4-way valve's chambers: ∂ṗ_i/∂p_i =
+/// −(β/V_i)·k_v|s|·d root/dΔp, with the orifice slope 1/(2√Δp), or
+/// 1.25/√dp_reg in its laminar band (`orifice_root`). The bound takes the
+/// largest β/V_i (`beta_over_v`), the spool opening or the command if larger
+/// (+10 % for the spool's overshoot), and the slope at a quarter of the
+/// smallest pressure drop across any of the four lands, so that the
+/// pressure may close a good part of that gap during the step; `extra_rate`
+/// [1/s] adds any other rate of the same chambers (leakage). h ≤ 2/λ
+/// (RK4's real-axis limit is 2.79).
+#[allow(clippy::too_many_arguments)]
+pub fn port_stable_step(beta_over_v: f64, k_v: f64, spool: f64, u: f64, p1: f64, p2: f64, p_s: f64, p_t: f64, dp_reg: f64, extra_rate: f64) -> f64 {
+    let s = (1.1 * spool.abs().max(u.abs())).min(1.0);
+    let dp = 0.25 * (p_s - p1).min(p1 - p_t).min(p_s - p2).min(p2 - p_t);
+    let slope = if dp > dp_reg { 0.5 / dp.sqrt() } else { 1.25 / dp_reg.sqrt() };
+    let lambda = beta_over_v * k_v * s * slope + extra_rate;
+    if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY }
+}
