@@ -46,7 +46,7 @@ PINNED = {
     "controller.b": 2000.0, "controller.k_f": 150.0, "controller.lambda": 0.99, "controller.m_v": 2.0,
     "controller.observer_bandwidth": 1000.0, "controller.observer_force_weight": 0.3, "controller.horizon": 0.0,
     "controller.lead": 1.0e-3, "controller.lead_bandwidth": 100.0, "controller.c_v": 30.0,
-    "controller.po_damping": 0.0,
+    "controller.po_damping": 0.0, "controller.horizon_correction_hz": 0.0,
 }
 
 

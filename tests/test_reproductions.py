@@ -55,10 +55,11 @@ def test_2dof_ledger_gap_is_the_motor_leakage():
 
 def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
     # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
-    # delay, lambda = 0, passivity controller): passive in free motion and
-    # against the wall with the 100 Hz spool at 1 kHz. Measured 0.053 / 0.156
-    # force error (README); the bounds guard against regressions.
-    for name, err in (("hydraulic_free_load", 0.06), ("hydraulic_wall", 0.17)):
+    # delay, lambda = 0, passivity controller, 1 Hz prediction correction):
+    # passive in free motion and against the wall with the 100 Hz spool at
+    # 1 kHz. Measured 0.045 / 0.166 force error (README); the bounds guard
+    # against regressions.
+    for name, err in (("hydraulic_free_load", 0.05), ("hydraulic_wall", 0.175)):
         s = runs[name]
         assert s["passive"], name
         assert s["force_tracking_rms_ratio"] < err, name
@@ -151,10 +152,87 @@ def test_ideal_valve_reproductions_meet_targets(runs):
         assert s["coordination_rms_m"] < 1e-3, name
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met with the 100 Hz spool at 1 kHz: measured 0.053 (free load), 0.156 (wall), both passive")
-def test_force_tracking_target_reference_rig_1khz(runs):
-    for name in REFERENCE_RIG:
-        assert runs[name]["force_tracking_rms_ratio"] <= 0.05, name
+def test_force_tracking_target_free_load_reference_rig_1khz(runs):
+    # Fig. 5 with the 100 Hz spool at 1 kHz: <= 5 % (measured 0.045, passive).
+    s = runs["hydraulic_free_load"]
+    assert s["force_tracking_rms_ratio"] <= 0.05 and s["passive"], s["force_tracking_rms_ratio"]
+
+
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.166, passive; 88 % of the error energy is in the contact impacts (docs/theory.md 5)")
+def test_force_tracking_target_wall_reference_rig_1khz(runs):
+    assert runs["hydraulic_wall"]["force_tracking_rms_ratio"] <= 0.05
+
+
+def _impact_split(tr, before=0.02, after=0.15):
+    """Force error of a wall trace split at the contact impacts: windows
+    from `before` s ahead of each new contact to `after` s behind it.
+    Returns (share of the error energy in them, share of the time, rms
+    ratio inside them, rms ratio outside them), after the first 0.5 s."""
+    import numpy as np
+
+    tr = tr[tr.t >= 0.5]
+    t, e = tr.t.to_numpy(), (tr.f_a - tr.rho_f_h).to_numpy()
+    scale = np.sqrt(np.mean(tr.rho_f_h.to_numpy() ** 2))
+    touching = (tr.f_wall.to_numpy() != 0.0).astype(int)
+    w = np.zeros(len(t), bool)
+    for i in np.flatnonzero(np.diff(touching) == 1) + 1:
+        w |= (t >= t[i] - before) & (t <= t[i] + after)
+    rms = lambda x: float(np.sqrt(np.mean(x**2))) / scale  # noqa: E731
+    return float((e[w] ** 2).sum() / (e**2).sum()), float(w.mean()), rms(e[w]), rms(e[~w])
+
+
+def test_wall_error_is_the_contact_impacts_and_the_valve_makes_them():
+    # What limits Fig. 6 (docs/theory.md 5): the operator's return to the
+    # wall strikes it at ~0.054 m/s and bounces (the wall's own restitution,
+    # ~0.7 at 1e3 N s/m); while the tool decelerates the lagging valve keeps
+    # feeding the fluid spring. Measured: 87 % of the error energy in the
+    # impact windows, 12 % of the time; 0.455 rms inside them against 0.142
+    # with an ideal spool; 0.063 outside them.
+    runs = {}
+    for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
+        sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
+        runs[name] = _impact_split(fluidamp.simulate(sc).trace)
+    share, time_share, inside, outside = runs["hydraulic_wall"]
+    assert share > 0.8 and time_share < 0.15, runs
+    assert outside < 0.5 * inside, runs
+    assert inside > 2.5 * runs["hydraulic_wall_ideal_valve"][2], runs
+
+
+def _low_frequency_fit(tr):
+    """Least-squares fit, below 2 Hz, of the force error F_a - rho F_h to
+    -(m a_p + c v_p + f0): the inertia m [kg] and drag c [N s/m] the
+    operator feels on top of the tool's own, and the rms of that band [N]."""
+    import numpy as np
+    from scipy.signal import butter, filtfilt
+
+    tr = tr[tr.t >= 0.5]
+    t = tr.t.to_numpy()
+    bb, aa = butter(2, 2.0 / (0.5 / np.median(np.diff(t))))
+    lp = lambda x: filtfilt(bb, aa, x)  # noqa: E731
+    err = lp((tr.f_a - tr.rho_f_h).to_numpy())
+    v = tr.v_p.to_numpy()
+    x = np.c_[lp(np.gradient(v, t)), lp(v), np.ones_like(t)]
+    coef, *_ = np.linalg.lstsq(x, err, rcond=None)
+    return -coef[0], -coef[1], float(np.sqrt(np.mean(err**2)))
+
+
+def test_prediction_correction_removes_felt_inertia():
+    # docs/theory.md 4.2. The horizon's prediction K T_p (x_I' - v) assumes
+    # the commanded ideal-actuator speed is delivered; the 2 ms lead against
+    # a ~2.8 ms valve lag leaves a mismatch ~0.8 ms x acceleration, felt as
+    # K T_p 0.8 ms ~ 12 kg of extra inertia. Measured in Fig. 5: 14.3 kg
+    # without the correction, 9.6 kg with it at 1 Hz; force error 0.053 ->
+    # 0.045, both passive.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
+    assert sc.data["controller"]["horizon_correction_hz"] == 1.0
+    on = fluidamp.simulate(sc)
+    off = fluidamp.simulate(sc.with_overrides({"controller.horizon_correction_hz": 0.0}))
+    m_on, _, rms_on = _low_frequency_fit(on.trace)
+    m_off, _, rms_off = _low_frequency_fit(off.trace)
+    assert 8.0 < m_off, m_off  # the mismatch is there to correct
+    assert m_on < 0.75 * m_off and rms_on < 0.75 * rms_off, (m_on, m_off, rms_on, rms_off)
+    assert on.summary["passive"] and off.summary["passive"]
+    assert on.summary["force_tracking_rms_ratio"] < 0.9 * off.summary["force_tracking_rms_ratio"]
 
 
 def test_implicit_virtual_mass_is_what_makes_1khz_work(runs):

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 # State vector of the controller, in this order.
-STATE_NAMES = ("obs_x", "obs_v", "obs_bias", "obs_a_known", "v_v", "lead_acc", "bp_low", "bp_out", "e_port", "po_x", "po_f")
+STATE_NAMES = ("obs_x", "obs_v", "obs_bias", "obs_a_known", "v_v", "lead_acc", "bp_low", "bp_out", "e_port", "po_x", "po_f", "delta", "xdot_i", "f_a_prev")
 NC = len(STATE_NAMES)
 
 
@@ -135,6 +135,7 @@ class CoordinationLaw:
     bp_hi_hz: float = 40.0
     c_v: float = 0.0
     horizon: float = 0.0
+    horizon_correction_hz: float = 0.0
     po_damping: float = 0.0
     po_energy: float = 1.0
 
@@ -152,7 +153,7 @@ class CoordinationLaw:
             m_p=data["plant"]["m_p"], omega_o=c["observer_bandwidth"], force_weight=c["observer_force_weight"],
             ts=ts, implicit=c["discretisation"] == "implicit", lead=c["lead"], lead_bandwidth=c["lead_bandwidth"],
             resonance_gain=c["resonance_gain"], bp_lo_hz=c["bp_lo_hz"], bp_hi_hz=c["bp_hi_hz"],
-            c_v=c["c_v"], horizon=c["horizon"], po_damping=c["po_damping"], po_energy=c["po_energy"],
+            c_v=c["c_v"], horizon=c["horizon"], horizon_correction_hz=c["horizon_correction_hz"], po_damping=c["po_damping"], po_energy=c["po_energy"],
         )
 
     def with_(self, **kw) -> "CoordinationLaw":
@@ -162,7 +163,7 @@ class CoordinationLaw:
     def init(self, x_p: float, f_a: float, f_h: float) -> np.ndarray:
         """State for a tool at rest (Coordination::init, ObserverState::at_rest)."""
         a_known = self.force_weight * (f_h + f_a) / self.m_p
-        return np.array([x_p, 0.0, -a_known, a_known, 0.0, 0.0, f_a, 0.0, 0.0, x_p, self.rho * f_h - f_a])
+        return np.array([x_p, 0.0, -a_known, a_known, 0.0, 0.0, f_a, 0.0, 0.0, x_p, self.rho * f_h - f_a, 0.0, 0.0, f_a])
 
     def frozen_at(self, x_p: float, f_a: float) -> Frozen:
         m = self.model
@@ -175,7 +176,7 @@ class CoordinationLaw:
         """One control period. Returns (new state, out) with out a dict of
         u (nonlinear mode) or cmd [m/s] (frozen mode), v_v, v_hat, f_d."""
         ts = self.ts if dt is None else dt
-        x, v, bias, a_known, v_v_old, lead_acc, bp_low, bp_out, e_port, po_x, po_f_old = st
+        x, v, bias, a_known, v_v_old, lead_acc, bp_low, bp_out, e_port, po_x, po_f_old, delta, xdot_i_old, f_a_old = st
         # estimator.rs: predict with the known and bias accelerations, correct from the encoder
         a = a_known + bias
         x_pred = x + ts * v + 0.5 * ts * ts * a
@@ -209,9 +210,14 @@ class CoordinationLaw:
         kk = self.k_f / k
         c1 = c_g - self.lam + kk * self.b
         c0 = self.lam * v_hat - kk * (f_a - f_d + self.b * v_hat)
+        if self.horizon_correction_hz > 0.0:
+            # prediction bias correction (coordination.rs, horizon_correction_hz)
+            a_c = 1.0 - math.exp(-2.0 * math.pi * self.horizon_correction_hz * ts)
+            delta_raw = ((f_a - f_a_old) / k + (x_p - po_x)) / ts - xdot_i_old
+            delta = delta + a_c * (delta_raw - delta)
         if self.implicit:
             tp = self.horizon if self.horizon > 0.0 else ts
-            v_v = (self.m_v * v_v_old + ts * (f_d - f_a) - k * ts * tp * (c0 - v_hat)) / (self.m_v + ts * c_v + k * ts * tp * c1)
+            v_v = (self.m_v * v_v_old + ts * (f_d - f_a) - k * ts * tp * (c0 + delta - v_hat)) / (self.m_v + ts * c_v + k * ts * tp * c1)
         else:
             v_v = (self.m_v * v_v_old + ts * (f_d - f_a)) / (self.m_v + ts * c_v)
         if frozen is None:
@@ -238,7 +244,7 @@ class CoordinationLaw:
             out["u"] = min(max(cmd / gq, -1.0), 1.0)
         else:
             out["cmd"] = cmd
-        return np.array([x, v, bias, a_known, v_v, lead_acc, bp_low, bp_out, e_port, x_p, po_f]), out
+        return np.array([x, v, bias, a_known, v_v, lead_acc, bp_low, bp_out, e_port, x_p, po_f, delta, xdot_i, f_a]), out
 
     def used_states(self) -> list[int]:
         """Indices of the states that exist for these gains: the band-pass
@@ -250,6 +256,8 @@ class CoordinationLaw:
             idx.append(5)
         if self.resonance_gain != 0.0:
             idx += [6, 7]
+        if self.horizon_correction_hz > 0.0 and self.implicit:
+            idx += [9, 11, 12, 13]
         return idx
 
     def linear(self, frozen: Frozen):

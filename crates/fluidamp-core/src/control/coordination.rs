@@ -89,6 +89,17 @@ pub struct CoordinationParams<A> {
     /// differentiating the load cell. T_p = T_s is backward Euler; a longer
     /// horizon adds phase lead that compensates the spool lag. 0 = T_s.
     pub horizon: f64,
+    /// Bandwidth f_c [Hz] of the prediction's bias correction; 0 = none.
+    /// The implicit update predicts the force change K T_p (ẋ_I − v̂) from
+    /// the commanded ideal-actuator speed ẋ_I. Any low-frequency mismatch δ
+    /// between that and the speed the valve delivers (spool lag the lead
+    /// does not cancel, valve-gain error) becomes a felt force K T_p δ
+    /// (K T_p ≈ 14 500 N·s/m on the reference rig: 0.1 ms of lag at the
+    /// operator's accelerations is 1.4 kg of extra inertia). The correction
+    /// measures δ each period from the load cell and the encoder,
+    /// δ = ΔF_a/(K T_s) + Δx_p/T_s − ẋ_I,prev, low-passes it at f_c and
+    /// adds it to the predicted speed (docs/theory.md §4.2).
+    pub horizon_correction_hz: f64,
     /// Passivity controller: virtual damping [N·s/m] added to `c_v`, in
     /// full while the passivity observer's port energy E_port is at or
     /// below 0 and fading linearly to none at E_port = `po_energy`
@@ -119,8 +130,26 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         in_range("lambda", lambda, 0.0, 0.999, "in [0, 0.999]")?;
         positive("ts", ts)?;
         Ok(Self {
-            actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation,
-            u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0, resonance_gain: 0.0, bp_lo_hz: 5.0, bp_hi_hz: 40.0, c_v: 0.0, horizon: 0.0, po_damping: 0.0, po_energy: 1.0,
+            actuator,
+            rho,
+            m_v,
+            b,
+            k_f,
+            lambda,
+            observer,
+            ts,
+            discretisation,
+            u_safe: 0.0,
+            lead: 0.0,
+            lead_bandwidth: 0.0,
+            resonance_gain: 0.0,
+            bp_lo_hz: 5.0,
+            bp_hi_hz: 40.0,
+            c_v: 0.0,
+            horizon: 0.0,
+            horizon_correction_hz: 0.0,
+            po_damping: 0.0,
+            po_energy: 1.0,
         })
     }
 
@@ -137,6 +166,15 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         Ok(self)
     }
 
+    /// Sets the bandwidth f_c [Hz] (≥ 0; 0 = none) of the prediction's bias correction.
+    pub fn with_horizon_correction(
+        mut self,
+        horizon_correction_hz: f64,
+    ) -> Result<Self, ParamError> {
+        self.horizon_correction_hz = non_negative("horizon_correction_hz", horizon_correction_hz)?;
+        Ok(self)
+    }
+
     /// Sets the virtual damper to ground c_v [N·s/m] (≥ 0).
     pub fn with_virtual_damping(mut self, c_v: f64) -> Result<Self, ParamError> {
         self.c_v = non_negative("c_v", c_v)?;
@@ -145,19 +183,33 @@ impl<A: ActuatorModel> CoordinationParams<A> {
 
     /// Sets the passivity observer/controller: added damping [N·s/m] (≥ 0,
     /// 0 = off) and the energy credit at which it is off [J] (> 0).
-    pub fn with_passivity_controller(mut self, po_damping: f64, po_energy: f64) -> Result<Self, ParamError> {
+    pub fn with_passivity_controller(
+        mut self,
+        po_damping: f64,
+        po_energy: f64,
+    ) -> Result<Self, ParamError> {
         self.po_damping = non_negative("po_damping", po_damping)?;
         self.po_energy = positive("po_energy", po_energy)?;
         Ok(self)
     }
 
     /// Sets band-limited positive force feedback: gain h [1/s], band [Hz].
-    pub fn with_resonance_damping(mut self, h: f64, lo_hz: f64, hi_hz: f64) -> Result<Self, ParamError> {
-        self.resonance_gain = crate::error::in_range("resonance_gain", h, -1e4, 1e4, "in [-1e4, 1e4]")?;
+    pub fn with_resonance_damping(
+        mut self,
+        h: f64,
+        lo_hz: f64,
+        hi_hz: f64,
+    ) -> Result<Self, ParamError> {
+        self.resonance_gain =
+            crate::error::in_range("resonance_gain", h, -1e4, 1e4, "in [-1e4, 1e4]")?;
         self.bp_lo_hz = positive("bp_lo_hz", lo_hz)?;
         self.bp_hi_hz = positive("bp_hi_hz", hi_hz)?;
         if hi_hz <= lo_hz {
-            return Err(ParamError { field: "bp_hi_hz", requirement: "above bp_lo_hz", value: hi_hz });
+            return Err(ParamError {
+                field: "bp_hi_hz",
+                requirement: "above bp_lo_hz",
+                value: hi_hz,
+            });
         }
         Ok(self)
     }
@@ -181,6 +233,12 @@ pub struct CoordinationState {
     pub e_port: f64,
     pub po_x: f64,
     pub po_f: f64,
+    /// Prediction bias correction (`horizon_correction_hz`): the filtered
+    /// speed mismatch δ [m/s], the previous sample's ideal-actuator speed
+    /// ẋ_I [m/s] and measured F_a [N].
+    pub delta: f64,
+    pub xdot_i: f64,
+    pub f_a_prev: f64,
 }
 
 /// The controller: parameters plus the update law.
@@ -205,6 +263,8 @@ struct Nominal {
     bp_hi_hz: f64,
     a_lo: f64,
     a_hi: f64,
+    horizon_correction_hz: f64,
+    delta_a: f64,
 }
 
 impl Nominal {
@@ -220,6 +280,8 @@ impl Nominal {
             bp_hi_hz: p.bp_hi_hz,
             a_lo,
             a_hi,
+            horizon_correction_hz: p.horizon_correction_hz,
+            delta_a: low_pass_gain_hz(p.horizon_correction_hz, ts),
         }
     }
 }
@@ -230,16 +292,28 @@ fn lead_gain(bandwidth: f64, ts: f64) -> f64 {
     1.0 - libm::exp(-bandwidth * ts)
 }
 
+/// Gain 1 − exp(−2π f T_s) of a first-order low-pass at f [Hz] over `ts`.
+#[inline]
+fn low_pass_gain_hz(f_hz: f64, ts: f64) -> f64 {
+    1.0 - libm::exp(-2.0 * core::f64::consts::PI * f_hz * ts)
+}
+
 /// Gains of the resonance damping's two first-order sections over `ts`.
 #[inline]
 fn band_pass_gains(lo_hz: f64, hi_hz: f64, ts: f64) -> (f64, f64) {
     let two_pi = 2.0 * core::f64::consts::PI;
-    (1.0 - libm::exp(-two_pi * lo_hz * ts), 1.0 - libm::exp(-two_pi * hi_hz * ts))
+    (
+        1.0 - libm::exp(-two_pi * lo_hz * ts),
+        1.0 - libm::exp(-two_pi * hi_hz * ts),
+    )
 }
 
 impl<A: ActuatorModel> Coordination<A> {
     pub fn new(p: CoordinationParams<A>) -> Self {
-        Self { nominal: Nominal::new(&p), p }
+        Self {
+            nominal: Nominal::new(&p),
+            p,
+        }
     }
 }
 
@@ -275,6 +349,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             e_port: 0.0,
             po_x: x_p,
             po_f: self.p.rho * f_h - f_a,
+            delta: 0.0,
+            xdot_i: 0.0,
+            f_a_prev: f_a,
         }
     }
 
@@ -283,9 +360,19 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
         let p = &self.p;
         let mut flags = status::OK;
-        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && p.actuator.measurements_usable(s)) {
+        if !(s.x_p.is_finite()
+            && s.f_a.is_finite()
+            && s.f_h.is_finite()
+            && p.actuator.measurements_usable(s))
+        {
             // Safe state: valve to u_safe, virtual state frozen.
-            return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
+            return Output {
+                u: p.u_safe,
+                status: status::NONFINITE_INPUT,
+                x_v: st.x_v,
+                v_v: st.v_v,
+                ..Output::default()
+            };
         }
         let ts = if dt.is_finite() && dt > 0.0 {
             dt
@@ -299,7 +386,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // The observer and the filters advance on copies, stored at the end
         // only if the update is valid (otherwise the state stays as it was).
         let mut obs = st.obs;
-        let v_hat = p.observer.update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal.obs);
+        let v_hat = p
+            .observer
+            .update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal.obs);
         let f_d = p.rho * s.f_h;
         let k = g.k.max(1.0);
         let (gq_pos, gq_neg) = (g.gamma_q_pos, g.gamma_q_neg);
@@ -314,7 +403,23 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let c0 = p.lambda * v_hat - kk * e_f;
         // K(c0 − v̂), with K·(k_f/K) = k_f: the implicit solve below needs
         // K c0 and K c1, not the division k_f/K.
-        let k_c0 = k * (p.lambda - 1.0) * v_hat - p.k_f * e_f;
+        let mut k_c0 = k * (p.lambda - 1.0) * v_hat - p.k_f * e_f;
+        // Prediction bias correction (theory.md §4.2): what the valve delivered
+        // over the last period, from the load cell and the encoder, against
+        // what the prediction assumed.
+        let mut delta = st.delta;
+        if p.horizon_correction_hz > 0.0 {
+            let a = if ts == self.nominal.ts
+                && p.horizon_correction_hz == self.nominal.horizon_correction_hz
+            {
+                self.nominal.delta_a
+            } else {
+                low_pass_gain_hz(p.horizon_correction_hz, ts)
+            };
+            let delta_raw = ((s.f_a - st.f_a_prev) / k + (s.x_p - st.po_x)) * inv_ts - st.xdot_i;
+            delta += a * (delta_raw - delta);
+            k_c0 += k * delta;
+        }
         let (v_v_old, lead_old) = (st.v_v, st.lead_acc);
         let a_p = obs.a_known + obs.bias;
 
@@ -335,7 +440,8 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             p.c_v
         };
         if p.resonance_gain != 0.0 {
-            let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz {
+            let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz
+            {
                 (n.a_lo, n.a_hi)
             } else {
                 band_pass_gains(p.bp_lo_hz, p.bp_hi_hz, ts)
@@ -356,17 +462,20 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let mut redo = p.actuator.gamma_ratio_depends_on_sign();
         // Everything that depends on γ1/γ_q: the virtual-mass update, the
         // anti-windup, the ideal-actuator speed and its lead; the result is
-        // (v_v, lead acceleration, command).
-        let (v_v, lead_acc, cmd) = loop {
+        // (v_v, lead acceleration, command, ideal-actuator speed ẋ_I).
+        let (v_v, lead_acc, cmd, xdot_i) = loop {
             let c1 = c_g - p.lambda + kk * p.b;
             let mut v_v = match p.discretisation {
                 // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
-                Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v),
+                Discretisation::Explicit => {
+                    (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v)
+                }
                 Discretisation::Implicit => {
-                    // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + c1 v⁺ − v̂))
+                    // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + δ + c1 v⁺ − v̂))
                     let tp = if p.horizon > 0.0 { p.horizon } else { ts };
                     let k_c1 = k * (c_g - p.lambda) + p.k_f * p.b; // K c1
-                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0) / (p.m_v + ts * c_v + ts * tp * k_c1)
+                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0)
+                        / (p.m_v + ts * c_v + ts * tp * k_c1)
                 }
             };
             // Anti-windup that cannot add energy: the virtual mass may not outrun
@@ -385,7 +494,11 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             let w = (c_g - p.lambda) * inv_ts;
             let xddot_0 = p.lambda * a_p - w * v_v_old;
             let (l0, l1) = if p.lead_bandwidth > 0.0 {
-                let a = if ts == n.ts && p.lead_bandwidth == n.lead_bandwidth { n.lead_a } else { lead_gain(p.lead_bandwidth, ts) };
+                let a = if ts == n.ts && p.lead_bandwidth == n.lead_bandwidth {
+                    n.lead_a
+                } else {
+                    lead_gain(p.lead_bandwidth, ts)
+                };
                 (lead_old + a * (xddot_0 - lead_old), a * w)
             } else {
                 (xddot_0, w)
@@ -402,19 +515,30 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
                 c_g = 1.0 / ratio;
                 continue;
             }
-            break (v_v, lead_acc, cmd);
+            break (v_v, lead_acc, cmd, c0 + c1 * v_v);
         };
-        let (gq, inv_gq) = if cmd >= 0.0 { (gq_pos, inv_gq_pos) } else { (gq_neg, inv_gq_neg) };
+        let (gq, inv_gq) = if cmd >= 0.0 {
+            (gq_pos, inv_gq_pos)
+        } else {
+            (gq_neg, inv_gq_neg)
+        };
         let mut u = cmd * inv_gq;
         if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && obs.v.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
-            return Output { u: p.u_safe, status: status::INVALID_OUTPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
+            return Output {
+                u: p.u_safe,
+                status: status::INVALID_OUTPUT,
+                x_v: st.x_v,
+                v_v: st.v_v,
+                ..Output::default()
+            };
         }
         st.obs = obs;
         (st.bp_low, st.bp_out) = (bp_low, bp_out);
         st.lead_acc = lead_acc;
         (st.e_port, st.po_x, st.po_f) = (e_port, s.x_p, po_f);
+        (st.delta, st.xdot_i, st.f_a_prev) = (delta, xdot_i, s.f_a);
         if !(-1.0..=1.0).contains(&u) {
             flags |= status::SATURATED;
             u = u.clamp(-1.0, 1.0);
@@ -423,7 +547,19 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         st.x_v += ts * v_v;
         // The shape term of the command, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
         let u1 = gq * u - c_g * v_v;
-        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v, e_port }
+        Output {
+            u,
+            status: flags,
+            f_d,
+            x_v: st.x_v,
+            v_v,
+            v_p_hat: v_hat,
+            u1,
+            gamma_ratio: ratio,
+            stiffness: k,
+            c_v,
+            e_port,
+        }
     }
 }
 
@@ -434,14 +570,95 @@ mod tests {
     use crate::hydraulic::HydraulicModel;
 
     fn params(ts: f64) -> CoordinationParams<HydraulicModel> {
-        let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
+        let m =
+            HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
         let obs = ObserverParams::new(20.0, 300.0).unwrap();
-        CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, ts, Discretisation::Implicit)
+        CoordinationParams::new(
+            m,
+            3.0,
+            2.0,
+            400.0,
+            100.0,
+            0.9,
+            obs,
+            ts,
+            Discretisation::Implicit,
+        )
+        .unwrap()
+        .with_lead(1e-3, 400.0)
+        .unwrap()
+        .with_resonance_damping(50.0, 5.0, 40.0)
+        .unwrap()
+        .with_horizon_correction(1.0)
+        .unwrap()
+    }
+
+    /// Prediction bias correction. The estimator: samples made so that the
+    /// fluid spring integrated exactly the previous ideal-actuator speed plus
+    /// δ0 (ΔF_a = K (T_s (ẋ_I,prev + δ0) − Δx_p), K at the new sample), with
+    /// ẋ_I,prev set in the state, must give δ = δ0 (1 − (1 − a)^n), a the
+    /// low-pass gain. The prediction: with δ = δ0 against δ = 0 and all else
+    /// equal, v_v must move by the closed form of the implicit update,
+    /// −T_s T_p K δ0 / (M_v + T_s c_v + T_s T_p K c1). Off, δ stays 0.
+    #[test]
+    fn horizon_correction_measures_the_delivered_speed_bias() {
+        let (ts, tp, delta0) = (1e-3, 2e-3, 2e-3);
+        let base = params(ts)
+            .with_horizon(tp)
             .unwrap()
-            .with_lead(1e-3, 400.0)
-            .unwrap()
-            .with_resonance_damping(50.0, 5.0, 40.0)
-            .unwrap()
+            .with_horizon_correction(0.0)
+            .unwrap();
+        let on = Coordination::new(base.with_horizon_correction(5.0).unwrap());
+        let off = Coordination::new(base);
+        let f_h = 30.0;
+        for (ctrl, corrected) in [(&on, true), (&off, false)] {
+            let (mut x_p, mut f_a) = (0.01, 90.0);
+            let mut st = ctrl.init(&Sensed::new(x_p, f_a, f_h));
+            let n = 400;
+            for k in 1..=n {
+                let t = k as f64 * ts;
+                let q = 0.01 * libm::sin(7.0 * t); // ẋ_I,prev [m/s]
+                let x_new = 0.01 + 0.005 * libm::sin(2.0 * t);
+                let mut f_new = f_a;
+                for _ in 0..30 {
+                    let kk = ctrl.p.actuator.gains(&Sensed::new(x_new, f_new, f_h)).k;
+                    f_new = f_a + kk * (ts * (q + delta0) - (x_new - x_p));
+                }
+                (x_p, f_a) = (x_new, f_new);
+                st.xdot_i = q;
+                ctrl.update(&mut st, &Sensed::new(x_p, f_a, f_h), ts);
+            }
+            if corrected {
+                let expect = delta0 * (1.0 - libm::pow(1.0 - low_pass_gain_hz(5.0, ts), n as f64));
+                assert!(
+                    (st.delta - expect).abs() < 1e-9 * delta0,
+                    "delta {} against {expect}",
+                    st.delta
+                );
+            } else {
+                assert_eq!(st.delta, 0.0);
+            }
+        }
+        // Same sample as the last one (ΔF_a = Δx_p = 0): ẋ_I,prev = 0 gives
+        // δ_raw = 0, ẋ_I,prev = −δ0 gives δ_raw = δ0 = the held δ.
+        let s = Sensed::new(0.01, 90.0, f_h);
+        let mut b = on.init(&s);
+        let mut a = b;
+        (a.delta, a.xdot_i) = (delta0, -delta0);
+        let (oa, ob) = (on.update(&mut a, &s, ts), on.update(&mut b, &s, ts));
+        assert_eq!((a.delta, b.delta), (delta0, 0.0));
+        let p = &on.p;
+        let g = p.actuator.gains(&s);
+        let k = g.k.max(1.0);
+        let k_c1 = k * (g.gamma_q_over_1_pos - p.lambda) + p.k_f * p.b;
+        let dv = -ts * tp * k * delta0 / (p.m_v + ts * p.c_v + ts * tp * k_c1);
+        assert!(dv.abs() > 1e-4, "a visible effect: {dv}");
+        assert!(
+            ((oa.v_v - ob.v_v) - dv).abs() < 1e-9 * dv.abs(),
+            "{} against {dv}",
+            oa.v_v - ob.v_v
+        );
+        assert!(base.with_horizon_correction(-1.0).is_err());
     }
 
     /// Passivity observer: E_port is the trapezoid sum of (ρF_h − F_a) over
@@ -451,14 +668,24 @@ mod tests {
     /// it is the plain law with c_v + po_damping.
     #[test]
     fn passivity_observer_and_controller() {
-        let base = params(1e-3).with_virtual_damping(30.0).unwrap();
-        let with_pc = |e_on: f64| Coordination::new(base.with_passivity_controller(400.0, e_on).unwrap());
+        // (No prediction correction: the test steers po_x, which it reads too.)
+        let base = params(1e-3)
+            .with_virtual_damping(30.0)
+            .unwrap()
+            .with_horizon_correction(0.0)
+            .unwrap();
+        let with_pc =
+            |e_on: f64| Coordination::new(base.with_passivity_controller(400.0, e_on).unwrap());
         let plain = Coordination::new(base);
         let pc = with_pc(0.5);
         let damped = Coordination::new(base.with_virtual_damping(430.0).unwrap());
         let sample = |k: u32| {
             let t = k as f64 * 1e-3;
-            Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t))
+            Sensed::new(
+                0.01 + 0.02 * libm::sin(3.0 * t),
+                100.0 + 50.0 * libm::sin(7.0 * t),
+                30.0 + 20.0 * libm::cos(5.0 * t),
+            )
         };
         let s0 = sample(0);
         let (mut a, mut b) = (plain.init(&s0), pc.init(&s0));
@@ -471,11 +698,23 @@ mod tests {
             b.e_port = 1.0;
             let ob = pc.update(&mut b, &s, 1e-3);
             assert_eq!((oa.u, oa.v_v), (ob.u, ob.v_v), "k={k}");
-            e_ref += 0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p);
-            assert!((b.e_port - (1.0 + 0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p))).abs() < 1e-15);
+            e_ref +=
+                0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p);
+            assert!(
+                (b.e_port
+                    - (1.0
+                        + 0.5
+                            * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a))
+                            * (s.x_p - prev.x_p)))
+                    .abs()
+                    < 1e-15
+            );
             prev = s;
         }
-        assert!(e_ref.abs() > 1e-3, "the observer integrated something: {e_ref}");
+        assert!(
+            e_ref.abs() > 1e-3,
+            "the observer integrated something: {e_ref}"
+        );
         // No credit: the PC is fully on, i.e. the law with c_v + po_damping.
         let (mut c, mut d) = (damped.init(&s0), pc.init(&s0));
         for k in 1..500u32 {
@@ -491,7 +730,10 @@ mod tests {
         let (mut e, mut f) = (plain.init(&s0), off.init(&s0));
         for k in 1..500u32 {
             let s = sample(k);
-            assert_eq!(plain.update(&mut e, &s, 1e-3).u, off.update(&mut f, &s, 1e-3).u);
+            assert_eq!(
+                plain.update(&mut e, &s, 1e-3).u,
+                off.update(&mut f, &s, 1e-3).u
+            );
         }
         assert!(base.with_passivity_controller(-1.0, 0.5).is_err());
         assert!(base.with_passivity_controller(400.0, 0.0).is_err());
@@ -512,7 +754,11 @@ mod tests {
         let (mut a, mut b) = (cached.init(&s0), fresh.init(&s0));
         for k in 1..3000u32 {
             let t = k as f64 * 1e-3;
-            let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t));
+            let s = Sensed::new(
+                0.01 + 0.02 * libm::sin(3.0 * t),
+                100.0 + 50.0 * libm::sin(7.0 * t),
+                30.0 + 20.0 * libm::cos(5.0 * t),
+            );
             let dt = if k % 97 == 0 { 1.3e-3 } else { 1e-3 };
             let (oa, ob) = (cached.update(&mut a, &s, dt), fresh.update(&mut b, &s, dt));
             assert_eq!(oa, ob, "k={k}");
@@ -520,8 +766,9 @@ mod tests {
         }
         // A bandwidth changed in `p` after construction is not answered from
         // the stale cache: each one alone, against a controller built with it.
-        let changes: [fn(&mut CoordinationParams<HydraulicModel>); 4] = [
+        let changes: [fn(&mut CoordinationParams<HydraulicModel>); 5] = [
             |p| p.observer.bandwidth = 150.0,
+            |p| p.horizon_correction_hz = 3.0,
             |p| p.lead_bandwidth = 250.0,
             |p| p.bp_lo_hz = 8.0,
             |p| p.bp_hi_hz = 30.0,
@@ -535,8 +782,16 @@ mod tests {
             let (mut a, mut b) = (changed.init(&s0), built.init(&s0));
             for k in 1..300u32 {
                 let t = k as f64 * 1e-3;
-                let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0);
-                assert_eq!(changed.update(&mut a, &s, 1e-3), built.update(&mut b, &s, 1e-3), "k={k}");
+                let s = Sensed::new(
+                    0.01 + 0.02 * libm::sin(3.0 * t),
+                    100.0 + 50.0 * libm::sin(7.0 * t),
+                    30.0,
+                );
+                assert_eq!(
+                    changed.update(&mut a, &s, 1e-3),
+                    built.update(&mut b, &s, 1e-3),
+                    "k={k}"
+                );
             }
         }
     }
