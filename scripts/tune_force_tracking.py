@@ -25,10 +25,23 @@ import pandas as pd
 
 from fluidamp.sweep import SWEEP_DIR, load_spec, run_sweep
 
-#: The passive controller's Fig. 5 force error at the nominal condition (README).
-REFERENCE_ERROR = {"reference": 0.066, "ideal_valve": 0.045}
+#: The passive controller's force error at the nominal condition (README):
+#: Fig. 5 on the reference rig and with the ideal spool, Fig. 7 on the
+#: pneumatic rig.
+REFERENCE_ERROR = {"reference": 0.045, "ideal_valve": 0.046, "pneumatic": 0.0225}
 GAINS = ["controller.k_p", "controller.k_i", "controller.velocity_gain", "controller.observer_bandwidth", "controller.observer_force_weight", "controller.lead"]
-DELAYS = [0.0, 2e-4, 4e-4, 6e-4, 8e-4, 1e-3, 1.5e-3, 2e-3, 3e-3]
+DELAYS = [0.0, 2e-4, 4e-4, 6e-4, 8e-4, 1e-3, 1.5e-3, 2e-3, 3e-3, 4e-3, 5e-3, 7e-3, 1e-2, 1.5e-2, 2e-2]
+
+
+def _inline(v) -> str:
+    """A TOML value: scalars, and tables of them written inline."""
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_inline(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v)
 
 
 def main() -> None:
@@ -54,7 +67,11 @@ def main() -> None:
     out2.mkdir(parents=True, exist_ok=True)
     lines = ['name = "tune_force_tracking_margin"', "[defaults]", "duration = 2.0", "[controllers.force_tracking]", 'controller = { kind = "force_tracking" }']
     for m, keys, pts in maps:
-        lines += ["[[map]]", f'name = "{m.name}"', f'base = "{m.base}"', "[map.grid]", f'"sensors.loop_delay" = {DELAYS}']
+        lines += ["[[map]]", f'name = "{m.name}"', f'base = "{m.base}"']
+        for ctrl, ov in m.controller_overrides.items():
+            # The map's own controller settings (e.g. the rig's rho) carry over.
+            lines += [f"[map.controller_overrides.{ctrl}]"] + [f"{k} = {_inline(v)}" for k, v in ov.items()]
+        lines += ["[map.grid]", f'"sensors.loop_delay" = {DELAYS}']
         for p in pts:
             lines += ["[[map.points]]"] + [f'"{k}" = {v!r}' for k, v in p.items()]
     spec2.write_text("\n".join(lines) + "\n")

@@ -30,9 +30,9 @@ def test_baseline_runs_on_both_plants(name):
 def test_reference_tuning_is_the_default_and_stable_at_the_nominal_condition():
     sc = fluidamp.load_scenario(ROOT / "hydraulic_free_load.toml").with_overrides({"duration": 2.0, "controller": {"kind": "force_tracking"}})
     c = sc.data["controller"]
-    assert (c["k_p"], c["k_i"], c["velocity_gain"], c["observer_bandwidth"], c["observer_force_weight"], c["lead"]) == (300.0, 1e5, 0.95, 2000.0, 1.0, 1e-3)
+    assert (c["k_p"], c["k_i"], c["velocity_gain"], c["observer_bandwidth"], c["observer_force_weight"], c["lead"]) == (300.0, 1e5, 1.0, 2000.0, 1.0, 1e-3)
     res = fluidamp.simulate(sc)
     tr = res.trace
     r = classify(tr["t"].to_numpy(), (tr["f_a"] - tr["rho_f_h"]).to_numpy(), rho_f_h=tr["rho_f_h"].to_numpy(), status=tr["status"].to_numpy())
     assert r["stability"] == STABLE
-    assert res.summary["force_tracking_rms_ratio"] < 0.066  # the passive controller's Fig. 5 figure
+    assert res.summary["force_tracking_rms_ratio"] < 0.045  # the passive controller's Fig. 5 figure

@@ -268,6 +268,36 @@ def test_worker_killed_mid_sweep_loses_no_finished_rows(tmp_path, dask_cluster):
     assert (out / "failed.csv").exists() and len(pd.read_csv(out / "failed.csv")) == len(lost)
 
 
+def test_study_reports_each_nominal_point(tmp_path):
+    # study.json's headline and its `nominals` from constructed rows: two
+    # maps, a margin known by construction in each, and a bad entry named.
+    from fluidamp.study import delay_study
+
+    two = SMALL.replace("[study]", '[[map]]\nname = "other"\nbase = "@FREE@"\naxes = ["sensors.loop_delay", "controller.rho"]\n[map.grid]\n"sensors.loop_delay" = [0.0, 3e-4, 1e-3]\n"controller.rho" = [5.0]\n[study]')
+    spec = sw.load_spec(write_spec(tmp_path / "n.toml", two + 'nominals.second = { map = "other", point = { "controller.rho" = 5.0 } }\n'))
+    # delay map, rho 3: coordination fails from 1e-3 s, the baseline from 3e-4 s;
+    # other map, rho 5: coordination fails from 3e-4 s, the baseline never.
+    fails = {("delay", "coordination"): 1e-3, ("delay", "force_tracking"): 3e-4, ("other", "coordination"): 3e-4, ("other", "force_tracking"): 1.0}
+    rows = []
+    for m, rhos in (("delay", [2.0, 3.0]), ("other", [5.0])):
+        for c in ("coordination", "force_tracking"):
+            for rho in rhos:
+                for d in (0.0, 3e-4, 1e-3):
+                    ok = d < fails[(m, c)]
+                    rows.append({"map": m, "controller": c, "sensors.loop_delay": d, "controller.rho": rho, "stability": STABLE if ok else UNSTABLE, "passive": ok})
+    info = {"rows": len(rows), "failed": 0, "elapsed_s": 1.0, "runs_per_s": 1.0, "workers": 1}
+    st = delay_study(spec, pd.DataFrame(rows), info)
+    assert st["max_stable_delay_s"] == {"coordination": 3e-4, "force_tracking": 0.0}
+    assert st["delay_margin_ratio"] is None and "zero delay only" in st["delay_margin_note"]
+    second = st["nominals"]["second"]
+    assert second["nominal"] == {"map": "other", "controller.rho": 5.0}
+    assert second["max_stable_delay_s"] == {"coordination": 0.0, "force_tracking": 1e-3}
+    assert second["delay_margin_ratio"] == 0.0 and second["first_unstable_delay_s"]["force_tracking"] is None
+    bad = sw.load_spec(write_spec(tmp_path / "b.toml", two + 'nominals.second = { mapp = "other" }\n'))
+    with pytest.raises(sw.SweepSpecError, match="study.nominals.second"):
+        delay_study(bad, pd.DataFrame(rows), info)
+
+
 def test_local_cluster_default(tmp_path):
     # no scheduler: a LocalCluster of the requested size, started and stopped here
     spec = write_spec(tmp_path / "small.toml", SMALL.replace("[0.0, 3e-4, 1e-3]", "[0.0]"))
@@ -282,6 +312,6 @@ def test_shipped_specs_load_and_expand():
     from fluidamp.sweep import SWEEP_DIR, load_spec, samples
 
     counts = {p.stem: len(samples(load_spec(p))) for p in sorted(SWEEP_DIR.glob("*.toml"))}
-    assert counts["robustness"] == 1584
+    assert counts["robustness"] == 1584 + 3 * 2 * 2 * 14 * 4  # hydraulic maps + three pneumatic delay x 4 maps, 2 seeds, 2 controllers
     assert counts["valve_bandwidth"] == 2 * 2 * 10 * 3  # maps x controllers x spool x rate
     assert all(n > 0 for n in counts.values()), counts

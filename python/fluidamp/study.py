@@ -9,6 +9,8 @@ A spec's ``[study]`` table (docs/sweeps.md)::
     baseline = "force_tracking"
     nominal_map = "rho"                 # map and point of the headline figure
     nominal = { "controller.rho" = 3.0 }
+    # optional further headline points, e.g. another rig:
+    nominals.pneumatic = { map = "pneumatic_rho", point = { "controller.rho" = 5.0 } }
 
 For each map with the delay in its grid, each controller and each value of
 the map's other axis, the delays are sorted and
@@ -23,6 +25,8 @@ the map's other axis, the delays are sorted and
 ``delay_margin_ratio`` is the passive controller's ``max_stable_delay_s``
 over the baseline's at the nominal point; None (with a note) when it is
 undefined (baseline unstable at every delay tried, or stable at zero only).
+Each ``nominals.<label>`` point gets the same figures under
+``study.json["nominals"][label]``.
 """
 
 from __future__ import annotations
@@ -91,16 +95,30 @@ def delay_study(spec: SweepSpec, rows, info: dict) -> dict:
         "curves": curves,
     }
     nm = st.get("nominal_map") or next(iter(curves), None)
-    nominal = dict(st.get("nominal", {}))
+    out.update(_nominal(spec, rows, curves, nm, dict(st.get("nominal", {})), delay, passive, baseline, "study"))
+    extra = st.get("nominals", {})
+    if not isinstance(extra, dict) or not all(isinstance(v, dict) for v in extra.values()):
+        raise SweepSpecError(f"{spec.source}: study.nominals: must be a table of {{ map = ..., point = {{...}} }} tables")
+    out["nominals"] = {}
+    for label, e in extra.items():
+        unknown = set(e) - {"map", "point"}
+        if unknown or "map" not in e:
+            raise SweepSpecError(f"{spec.source}: study.nominals.{label}: needs `map` (and optionally `point`), got {sorted(e)}")
+        out["nominals"][label] = _nominal(spec, rows, curves, e["map"], dict(e.get("point", {})), delay, passive, baseline, f"study.nominals.{label}")
+    return out
+
+
+def _nominal(spec, rows, curves, nm, nominal, delay, passive, baseline, where) -> dict:
+    """Margins of both controllers at one point of one map, and their ratio."""
     if nm not in curves:
-        raise SweepSpecError(f"{spec.source}: study.nominal_map {nm!r} is not a map with {delay!r} in its grid")
+        raise SweepSpecError(f"{spec.source}: {where}: map {nm!r} is not a map with {delay!r} in its grid")
     rm = rows[rows["map"] == nm]
     for k, v in nominal.items():
         if k not in rm:
-            raise SweepSpecError(f"{spec.source}: study.nominal: {k!r} is not a parameter of map {nm!r}")
+            raise SweepSpecError(f"{spec.source}: {where}: {k!r} is not a parameter of map {nm!r}")
         rm = rm[np.isclose(rm[k].astype(float), float(v))]
     per_c = {c: _margins(rm[rm["controller"] == c], delay) for c in (passive, baseline) if len(rm[rm["controller"] == c])}
-    out["nominal"] = {"map": nm, **nominal}
+    out: dict[str, Any] = {"nominal": {"map": nm, **nominal}}
     out["delay_grid_s"] = sorted(float(d) for d in rm[delay].unique())
     out["max_stable_delay_s"] = {c: r["max_stable_delay_s"] for c, r in per_c.items()}
     out["max_stable_passive_delay_s"] = {c: r["max_stable_passive_delay_s"] for c, r in per_c.items()}

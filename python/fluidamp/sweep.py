@@ -335,9 +335,9 @@ def load_spec(path: str | Path) -> SweepSpec:
     rules = Rules.from_mapping(raw.get("classify", {}), f"{src}: classify")
     study = raw.get("study")
     if study is not None:
-        bad = set(study) - {"delay", "passive", "baseline", "nominal_map", "nominal"}
+        bad = set(study) - {"delay", "passive", "baseline", "nominal_map", "nominal", "nominals"}
         if bad:
-            raise SweepSpecError(f"{src}: `study`: unknown key(s) {sorted(bad)}; expected some of delay, passive, baseline, nominal_map, nominal")
+            raise SweepSpecError(f"{src}: `study`: unknown key(s) {sorted(bad)}; expected some of delay, passive, baseline, nominal_map, nominal, nominals")
     return SweepSpec(name=name, source=src, description=raw.get("description", ""), defaults=_flatten(raw.get("defaults", {})), controllers=controllers, maps=maps, rules=rules, study=study, chunk_size=int(raw.get("chunk_size", 0)))
 
 

@@ -370,7 +370,7 @@ impl Default for ForceTrackingSpec {
             rho: 3.0,
             k_p: 300.0,
             k_i: 1.0e5,
-            velocity_gain: 0.95,
+            velocity_gain: 1.0,
             observer_bandwidth: 2000.0,
             observer_force_weight: 1.0,
             lead: 1.0e-3,
