@@ -2,7 +2,9 @@
  * The fluidamp controller, through its C ABI, on a small C plant: one axis
  * of the reference rig (20 kg tool, 25/12 mm cylinder, 6.895 MPa supply)
  * on a vertical axis, with the controller's own actuator model (ideal
- * kinematic actuator plus fluid spring, paper eq. 5-10), viscous friction,
+ * kinematic actuator plus fluid spring, paper eq. 5-10) behind the
+ * reference rig's 100 Hz spool (second order, zeta 0.7: the default
+ * configuration's lead and horizon are tuned for it), viscous friction,
  * and an operator whose arm is a spring-damper following a 5 cm, 0.5 Hz
  * hand motion; at rest the operator carries 1/(1+rho) of the weight. The
  * controller runs at 1 kHz; the plant at 100 kHz (semi-implicit Euler).
@@ -27,6 +29,8 @@
 #define H 1e-5        /* s, plant step */
 #define N_CTRL 100    /* plant steps per controller period (1 kHz) */
 #define PI 3.14159265358979323846
+#define W_SPOOL (2.0 * PI * 100.0) /* rad/s, spool natural frequency */
+#define Z_SPOOL 0.7                /* -, spool damping */
 
 /* Fluid-spring stiffness K(x_I), eq. 7. */
 static double stiffness(const FaHydraulicConfig *c, double x_i) {
@@ -71,6 +75,7 @@ int main(void) {
      * as F_h = m g/(1+rho), F_a = rho F_h; the oil is compressed by F_a/K. */
     double f_h0 = M_P * G / (1.0 + cfg.rho), f_a0 = cfg.rho * f_h0;
     double x_p = 0.0, v_p = 0.0, x_i = f_a0 / stiffness(&cfg, 0.0), u = 0.0;
+    double spool = 0.0, spool_v = 0.0; /* spool position [-] and rate [1/s] */
     for (int i = 0; i < 3; i++) x_i = f_a0 / stiffness(&cfg, x_i); /* K depends on x_I */
     FaSensed s = {x_p, f_a0, f_h0, NAN, NAN, NAN};
     if (fluidamp_hydraulic_init(&ctrl, &cfg, &s, &err) != FLUIDAMP_OK) {
@@ -98,8 +103,10 @@ int main(void) {
             if (o.status & ~FLUIDAMP_STATUS_SATURATED) faults++;
             u = o.u;
         }
-        /* Ideal actuator and mass: semi-implicit Euler (symplectic for the spring). */
-        x_i += H * gamma_q(&cfg, u >= 0.0, f_a) * u;
+        /* Spool, ideal actuator and mass: semi-implicit Euler (symplectic for the springs). */
+        spool_v += H * (W_SPOOL * W_SPOOL * (u - spool) - 2.0 * Z_SPOOL * W_SPOOL * spool_v);
+        spool += H * spool_v;
+        x_i += H * gamma_q(&cfg, spool >= 0.0, f_a) * spool;
         v_p += H * (f_a + f_h - C_VISC * v_p - M_P * G) / M_P;
         x_p += H * v_p;
         if (t > 0.2) {

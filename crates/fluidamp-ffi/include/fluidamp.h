@@ -113,6 +113,21 @@ typedef struct {
   double velocity_tau;
   double ramp_time;
   double rho_start;
+  // Share of the measured F_h + F_a fed to the velocity observer as known
+  // acceleration [-], in [0, 1].
+  double observer_force_weight;
+  // Low-pass on the lead's acceleration [rad/s] (0 = none).
+  double lead_bandwidth;
+  // Prediction horizon T_p of the implicit update [s] (0 = T_s), and the
+  // bandwidth of its bias correction [Hz] (0 = off; docs/theory.md 4.2).
+  double horizon;
+  double horizon_correction_hz;
+  // Virtual damper to ground c_v [N s/m]; passivity controller: damping
+  // added while the port's energy credit is below `po_energy` [N s/m]
+  // (0 = off), and that credit [J] (> 0; docs/theory.md 4.1).
+  double c_v;
+  double po_damping;
+  double po_energy;
 } FaHydraulicConfig;
 
 // Caller-owned controller memory. Treat as opaque.
@@ -161,9 +176,12 @@ extern "C" {
 #endif // __cplusplus
 
 // Fills `cfg` with the reference rig (DESIGN §5): 25/12 mm cylinder,
-// 6.895 MPa supply, rho = 3, 1 kHz; the supervisor checks non-finite
-// values, the +/-0.1 m stroke and the deadline (50 % of T_s), the other
-// checks need rig data and are off.
+// 6.895 MPa supply, rho = 3, 1 kHz, and the controller tuning of
+// scenarios/hydraulic_free_load.toml for its 100 Hz spool (a test keeps
+// the two equal; on a much faster valve that tuning over-leads, see
+// scenarios/*_ideal_valve.toml). The supervisor checks non-finite values,
+// the +/-0.1 m stroke and the deadline (50 % of T_s); the other checks
+// need rig data and are off.
 void fluidamp_hydraulic_config_default(FaHydraulicConfig *cfg);
 
 // Validates `cfg` and initialises the caller's block `ctrl` for a tool at

@@ -160,6 +160,21 @@ pub struct FaHydraulicConfig {
     pub velocity_tau: f64,
     pub ramp_time: f64,
     pub rho_start: f64,
+    /// Share of the measured F_h + F_a fed to the velocity observer as known
+    /// acceleration [-], in [0, 1].
+    pub observer_force_weight: f64,
+    /// Low-pass on the lead's acceleration [rad/s] (0 = none).
+    pub lead_bandwidth: f64,
+    /// Prediction horizon T_p of the implicit update [s] (0 = T_s), and the
+    /// bandwidth of its bias correction [Hz] (0 = off; docs/theory.md 4.2).
+    pub horizon: f64,
+    pub horizon_correction_hz: f64,
+    /// Virtual damper to ground c_v [N s/m]; passivity controller: damping
+    /// added while the port's energy credit is below `po_energy` [N s/m]
+    /// (0 = off), and that credit [J] (> 0; docs/theory.md 4.1).
+    pub c_v: f64,
+    pub po_damping: f64,
+    pub po_energy: f64,
 }
 
 /// Which configuration field was rejected, NUL-terminated, and its value.
@@ -231,9 +246,12 @@ fn slot<'a>(c: *mut FaController) -> Option<&'a mut Slot> {
 }
 
 /// Fills `cfg` with the reference rig (DESIGN §5): 25/12 mm cylinder,
-/// 6.895 MPa supply, rho = 3, 1 kHz; the supervisor checks non-finite
-/// values, the +/-0.1 m stroke and the deadline (50 % of T_s), the other
-/// checks need rig data and are off.
+/// 6.895 MPa supply, rho = 3, 1 kHz, and the controller tuning of
+/// scenarios/hydraulic_free_load.toml for its 100 Hz spool (a test keeps
+/// the two equal; on a much faster valve that tuning over-leads, see
+/// scenarios/*_ideal_valve.toml). The supervisor checks non-finite values,
+/// the +/-0.1 m stroke and the deadline (50 % of T_s); the other checks
+/// need rig data and are off.
 #[no_mangle]
 pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig) {
     if cfg.is_null() {
@@ -250,14 +268,14 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         p_t: 0.0,
         k_v: 8.9e-8,
         rho: 3.0,
-        m_v: 2.0,
-        b: 400.0,
-        k_f: 100.0,
-        lambda: 0.9,
+        m_v: 0.2,
+        b: 6000.0,
+        k_f: 50.0,
+        lambda: 0.0,
         m_p: 20.0,
-        observer_bandwidth: 300.0,
+        observer_bandwidth: 2000.0,
         ts: 1e-3,
-        lead: 1e-3,
+        lead: 2e-3,
         u_safe: 0.0,
         deadline_tolerance: 0.5,
         // The reference stroke: the law's model is meaningless outside it.
@@ -282,6 +300,13 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         velocity_tau: 5e-3,
         ramp_time: 0.5,
         rho_start: 0.0,
+        observer_force_weight: 0.0,
+        lead_bandwidth: 0.0,
+        horizon: 2e-3,
+        horizon_correction_hz: 1.0,
+        c_v: 0.0,
+        po_damping: 400.0,
+        po_energy: 0.5,
     };
     // SAFETY: non-null; the caller passes storage for one FaHydraulicConfig.
     unsafe { cfg.write(c) };
@@ -289,8 +314,9 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
 
 fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
     let model = HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, c.beta, c.p_s, c.p_t, c.k_v)?;
-    let obs = ObserverParams::new(c.m_p, c.observer_bandwidth)?;
-    let mut p = CoordinationParams::new(
+    let obs = ObserverParams::new(c.m_p, c.observer_bandwidth)?
+        .with_force_weight(c.observer_force_weight)?;
+    let p = CoordinationParams::new(
         model,
         c.rho,
         c.m_v,
@@ -300,15 +326,12 @@ fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
         obs,
         c.ts,
         Discretisation::Implicit,
-    )?;
-    if !(c.lead.is_finite() && c.lead >= 0.0) {
-        return Err(ParamError {
-            field: "lead",
-            requirement: "finite and >= 0",
-            value: c.lead,
-        });
-    }
-    p.lead = c.lead;
+    )?
+    .with_lead(c.lead, c.lead_bandwidth)?
+    .with_horizon(c.horizon)?
+    .with_horizon_correction(c.horizon_correction_hz)?
+    .with_virtual_damping(c.c_v)?
+    .with_passivity_controller(c.po_damping, c.po_energy)?;
     let mut s = SupervisorParams::new(c.ts);
     s.u_safe = c.u_safe;
     s.deadline_tolerance = c.deadline_tolerance;
@@ -513,6 +536,87 @@ mod tests {
             p1: f64::NAN,
             p2: f64::NAN,
             p_s: f64::NAN,
+        }
+    }
+
+    /// The default configuration is the shipped reference-rig file, value
+    /// for value: rig, valve, and every controller gain the ABI carries.
+    #[test]
+    fn default_config_is_the_reference_rig_file() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/hydraulic_free_load.toml"
+        );
+        let doc: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
+        let get = |sec: &[&str], key: &str| -> f64 {
+            let mut t = &doc;
+            for s in sec {
+                t = t[*s].as_table().unwrap();
+            }
+            let v = &t[key];
+            v.as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .unwrap_or_else(|| panic!("{key}"))
+        };
+        let mut cfg = core::mem::MaybeUninit::<FaHydraulicConfig>::uninit();
+        fluidamp_hydraulic_config_default(cfg.as_mut_ptr());
+        // SAFETY: written by the call above.
+        let c = unsafe { cfg.assume_init() };
+        let ctl = ["controller"];
+        let pairs = [
+            (c.a1, get(&["plant", "cylinder"], "a1")),
+            (c.a2, get(&["plant", "cylinder"], "a2")),
+            (c.l10, get(&["plant", "cylinder"], "l10")),
+            (c.l20, get(&["plant", "cylinder"], "l20")),
+            (c.beta, get(&["plant", "fluid"], "beta")),
+            (c.p_s, get(&["plant", "valve"], "p_s")),
+            (c.p_t, get(&["plant", "valve"], "p_t")),
+            (c.k_v, get(&["plant", "valve"], "k_v")),
+            (c.m_p, get(&["plant"], "m_p")),
+            (c.ts, 1.0 / get(&ctl, "rate_hz")),
+            (c.rho, get(&ctl, "rho")),
+            (c.m_v, get(&ctl, "m_v")),
+            (c.b, get(&ctl, "b")),
+            (c.k_f, get(&ctl, "k_f")),
+            (c.lambda, get(&ctl, "lambda")),
+            (c.observer_bandwidth, get(&ctl, "observer_bandwidth")),
+            (c.observer_force_weight, get(&ctl, "observer_force_weight")),
+            (c.lead, get(&ctl, "lead")),
+            (c.lead_bandwidth, get(&ctl, "lead_bandwidth")),
+            (c.horizon, get(&ctl, "horizon")),
+            (c.horizon_correction_hz, get(&ctl, "horizon_correction_hz")),
+            (c.c_v, get(&ctl, "c_v")),
+            (c.po_damping, get(&ctl, "po_damping")),
+            (c.po_energy, get(&ctl, "po_energy")),
+        ];
+        for (i, (abi, file)) in pairs.iter().enumerate() {
+            assert_eq!(abi, file, "field #{i}");
+        }
+        // The file's other controller keys are ones the ABI leaves at their
+        // defaults (implicit update, no resonance damping).
+        assert_eq!(
+            doc["controller"]["discretisation"].as_str(),
+            Some("implicit")
+        );
+        assert_eq!(get(&ctl, "resonance_gain"), 0.0);
+        // Each new field is validated and named.
+        for (set, name) in [
+            (
+                (|c: &mut FaHydraulicConfig| c.horizon = -1.0) as fn(&mut FaHydraulicConfig),
+                "horizon",
+            ),
+            (
+                |c| c.horizon_correction_hz = f64::NAN,
+                "horizon_correction_hz",
+            ),
+            (|c| c.po_energy = 0.0, "po_energy"),
+            (|c| c.observer_force_weight = 2.0, "observer_force_weight"),
+            (|c| c.lead_bandwidth = -1.0, "lead_bandwidth"),
+        ] {
+            let mut bad = c;
+            set(&mut bad);
+            let e = build(&bad).err().expect(name);
+            assert_eq!(e.field, name);
         }
     }
 
