@@ -69,9 +69,9 @@ def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
 def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     # docs/theory.md 4.1. The shipped files have no constant virtual damper
     # (c_v = 0); without the passivity controller neither figure is passive
-    # (measured min S = -0.38 J and -0.76 J), with it both are, and in free
-    # motion it costs no tracking (0.0526 against 0.0537), where a constant
-    # c_v = 200 N s/m, the other way to passivity, costs 2.5x (0.132).
+    # (measured min S = -0.99 J and -0.71 J), with it both are, and in free
+    # motion it costs no tracking (0.0448 against 0.0455), where a constant
+    # c_v = 200 N s/m, the other way to passivity, costs 2.8x (0.126).
     for name in REFERENCE_RIG:
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0}), allow_divergence=True).summary
