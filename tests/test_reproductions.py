@@ -57,7 +57,7 @@ def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
     # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
     # delay, lambda = 0, passivity controller, 1 Hz prediction correction):
     # passive in free motion and against the wall with the 100 Hz spool at
-    # 1 kHz. Measured 0.045 / 0.166 force error (README); the bounds guard
+    # 1 kHz. Measured 0.045 / 0.165 force error (README); the bounds guard
     # against regressions.
     for name, err in (("hydraulic_free_load", 0.05), ("hydraulic_wall", 0.175)):
         s = runs[name]
@@ -158,7 +158,7 @@ def test_force_tracking_target_free_load_reference_rig_1khz(runs):
     assert s["force_tracking_rms_ratio"] <= 0.05 and s["passive"], s["force_tracking_rms_ratio"]
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.166, passive; 88 % of the error energy is in the contact impacts (docs/theory.md 5)")
+@pytest.mark.xfail(strict=True, reason="target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.165, passive; 89 % of the error energy is in the contact impacts (docs/theory.md 5)")
 def test_force_tracking_target_wall_reference_rig_1khz(runs):
     assert runs["hydraulic_wall"]["force_tracking_rms_ratio"] <= 0.05
 
@@ -185,9 +185,9 @@ def test_wall_error_is_the_contact_impacts_and_the_valve_makes_them():
     # What limits Fig. 6 (docs/theory.md 5): the operator's return to the
     # wall strikes it at ~0.054 m/s and bounces (the wall's own restitution,
     # ~0.7 at 1e3 N s/m); while the tool decelerates the lagging valve keeps
-    # feeding the fluid spring. Measured: 87 % of the error energy in the
+    # feeding the fluid spring. Measured: 89 % of the error energy in the
     # impact windows, 12 % of the time; 0.455 rms inside them against 0.142
-    # with an ideal spool; 0.063 outside them.
+    # with an ideal spool; 0.059 outside them.
     runs = {}
     for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")

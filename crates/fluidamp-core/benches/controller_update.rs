@@ -29,22 +29,17 @@ const TS: f64 = 1e-3;
 const A1: f64 = 4.91e-4;
 const A2: f64 = 3.78e-4;
 
+/// The shipped reference-rig tuning (scenarios/hydraulic_free_load.toml):
+/// horizon, prediction correction and passivity controller on.
 fn law() -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(A1, A2, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
-    let obs = ObserverParams::new(20.0, 300.0).unwrap();
-    let mut p = CoordinationParams::new(
-        m,
-        3.0,
-        2.0,
-        400.0,
-        100.0,
-        0.9,
-        obs,
-        TS,
-        Discretisation::Implicit,
-    )
-    .unwrap();
-    p.lead = 1e-3;
+    let obs = ObserverParams::new(20.0, 2000.0).unwrap();
+    let p = CoordinationParams::new(m, 3.0, 0.2, 6000.0, 50.0, 0.0, obs, TS, Discretisation::Implicit)
+        .and_then(|p| p.with_lead(2e-3, 0.0))
+        .and_then(|p| p.with_horizon(2e-3))
+        .and_then(|p| p.with_horizon_correction(1.0))
+        .and_then(|p| p.with_passivity_controller(400.0, 0.5))
+        .unwrap();
     Coordination::new(p)
 }
 

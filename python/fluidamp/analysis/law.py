@@ -213,8 +213,9 @@ class CoordinationLaw:
         if self.horizon_correction_hz > 0.0:
             # prediction bias correction (coordination.rs, horizon_correction_hz)
             a_c = 1.0 - math.exp(-2.0 * math.pi * self.horizon_correction_hz * ts)
-            delta_raw = ((f_a - f_a_old) / k + (x_p - po_x)) / ts - xdot_i_old
-            delta = delta + a_c * (delta_raw - delta)
+            k_delta_raw = (f_a - f_a_old) / ts + k * ((x_p - po_x) / ts - xdot_i_old)
+            k_delta = k * delta + a_c * (k_delta_raw - k * delta)
+            delta = k_delta / k
         if self.implicit:
             tp = self.horizon if self.horizon > 0.0 else ts
             v_v = (self.m_v * v_v_old + ts * (f_d - f_a) - k * ts * tp * (c0 + delta - v_hat)) / (self.m_v + ts * c_v + k * ts * tp * c1)

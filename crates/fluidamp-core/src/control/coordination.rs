@@ -416,9 +416,12 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             } else {
                 low_pass_gain_hz(p.horizon_correction_hz, ts)
             };
-            let delta_raw = ((s.f_a - st.f_a_prev) / k + (s.x_p - st.po_x)) * inv_ts - st.xdot_i;
-            delta += a * (delta_raw - delta);
-            k_c0 += k * delta;
+            // K δ_raw = ΔF_a/T_s + K(Δx_p/T_s − ẋ_I,prev): K δ enters the solve
+            // without a division; δ itself is only stored.
+            let k_delta_raw = (s.f_a - st.f_a_prev) * inv_ts + k * ((s.x_p - st.po_x) * inv_ts - st.xdot_i);
+            let k_delta = k * delta + a * (k_delta_raw - k * delta);
+            k_c0 += k_delta;
+            delta = k_delta / k;
         }
         let (v_v_old, lead_old) = (st.v_v, st.lead_acc);
         let a_p = obs.a_known + obs.bias;
