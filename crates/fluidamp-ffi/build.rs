@@ -10,11 +10,7 @@ fn main() {
     println!("cargo:rerun-if-changed=cbindgen.toml");
     println!("cargo:rerun-if-env-changed=FLUIDAMP_WRITE_HEADER");
     let config = cbindgen::Config::from_file(dir.join("cbindgen.toml")).expect("cbindgen.toml");
-    let bindings = cbindgen::Builder::new()
-        .with_crate(&dir)
-        .with_config(config)
-        .generate()
-        .expect("cbindgen could not generate the header");
+    let bindings = cbindgen::Builder::new().with_crate(&dir).with_config(config).generate().expect("cbindgen could not generate the header");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("fluidamp.h");
     bindings.write_to_file(&out);
     if std::env::var("FLUIDAMP_WRITE_HEADER").as_deref() == Ok("1") {

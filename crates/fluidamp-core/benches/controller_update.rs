@@ -14,10 +14,7 @@
 //! `cargo bench -p fluidamp-core --bench controller_update` (`make bench`).
 
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{
-    Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised,
-    SupervisorParams,
-};
+use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised, SupervisorParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde_json::{Map, Value};
@@ -59,13 +56,7 @@ fn supervised() -> Supervised<Coordination<HydraulicModel>> {
     p.stuck_displacement = 2e-3;
     p.pressures = true;
     p.p_s_min = Some(5e6);
-    p.force_check = Some(ForceCheck {
-        a1: A1,
-        a2: A2,
-        p_ref: 0.0,
-        tolerance: 200.0,
-        samples: 3,
-    });
+    p.force_check = Some(ForceCheck { a1: A1, a2: A2, p_ref: 0.0, tolerance: 200.0, samples: 3 });
     Supervised::new(law(), p).unwrap()
 }
 
@@ -90,14 +81,7 @@ fn trajectory(n: usize) -> Vec<Sensed> {
             let f_a = 3.0 * f_total / 4.0 + 0.5 * noise();
             let p2 = 3.5e6 + 1e3 * noise();
             let p1 = (f_a + p2 * A2) / A1 + 1e3 * noise();
-            Sensed {
-                x_p,
-                f_a,
-                f_h,
-                p1,
-                p2,
-                p_s: 6.895e6 + 1e3 * noise(),
-            }
+            Sensed { x_p, f_a, f_h, p1, p2, p_s: 6.895e6 + 1e3 * noise() }
         })
         .collect()
 }
@@ -115,14 +99,7 @@ fn stats(mut ns: Vec<f64>) -> Stats {
     let mean = ns.iter().sum::<f64>() / ns.len() as f64;
     ns.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let q = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize];
-    Stats {
-        median: q(0.5),
-        p99: q(0.99),
-        p999: q(0.999),
-        p9999: q(0.9999),
-        max: ns[ns.len() - 1],
-        mean,
-    }
+    Stats { median: q(0.5), p99: q(0.99), p999: q(0.999), p9999: q(0.9999), max: ns[ns.len() - 1], mean }
 }
 
 /// Times each update of `c` along `traj` individually; returns ns per update.
@@ -143,10 +120,7 @@ fn time_each<C: Controller>(c: &C, traj: &[Sensed]) -> Vec<f64> {
         faults += (o.status & fluidamp_core::control::status::FAULTS != 0) as u32;
         out.push(dt.as_nanos() as f64);
     }
-    assert_eq!(
-        faults, 0,
-        "the benchmark trajectory must not trip the supervisor"
-    );
+    assert_eq!(faults, 0, "the benchmark trajectory must not trip the supervisor");
     out
 }
 
@@ -174,13 +148,8 @@ fn main() {
     report("supervised controller", &sup);
     report("bare coordination law", &bare);
 
-    let path = std::env::var("FLUIDAMP_BENCH_JSON").unwrap_or_else(|_| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../results/bench.json").into()
-    });
-    let mut doc: Map<String, Value> = std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or_default();
+    let path = std::env::var("FLUIDAMP_BENCH_JSON").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../results/bench.json").into());
+    let mut doc: Map<String, Value> = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default();
     let r1 = |x: f64| Value::from((x * 10.0).round() / 10.0);
     for (k, v) in [
         ("controller_update_median_ns", sup.median),
@@ -203,10 +172,6 @@ fn main() {
     if let Some(dir) = std::path::Path::new(&path).parent() {
         std::fs::create_dir_all(dir).unwrap();
     }
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&Value::Object(doc)).unwrap() + "\n",
-    )
-    .unwrap();
+    std::fs::write(&path, serde_json::to_string_pretty(&Value::Object(doc)).unwrap() + "\n").unwrap();
     println!("merged into {path}");
 }

@@ -24,14 +24,7 @@ pub struct Sensed {
 impl Sensed {
     /// Measurements of a rig that has only an encoder and two load cells.
     pub const fn new(x_p: f64, f_a: f64, f_h: f64) -> Self {
-        Self {
-            x_p,
-            f_a,
-            f_h,
-            p1: f64::NAN,
-            p2: f64::NAN,
-            p_s: f64::NAN,
-        }
+        Self { x_p, f_a, f_h, p1: f64::NAN, p2: f64::NAN, p_s: f64::NAN }
     }
 }
 

@@ -97,64 +97,29 @@ impl PolarArm {
     /// Validates inertias and masses (> 0), lengths and that the cylinder
     /// anchor gives a lifting moment arm (g_x > 0 or g_y < 0).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        i_b: f64,
-        m_b: f64,
-        l_b: f64,
-        m_r: f64,
-        i_r: f64,
-        d: f64,
-        a: f64,
-        g_x: f64,
-        g_y: f64,
-        l_mid: f64,
-        r_mid: f64,
-    ) -> Result<Self, ParamError> {
+    pub fn new(i_b: f64, m_b: f64, l_b: f64, m_r: f64, i_r: f64, d: f64, a: f64, g_x: f64, g_y: f64, l_mid: f64, r_mid: f64) -> Result<Self, ParamError> {
         positive("i_b", i_b)?;
         non_negative("m_b", m_b)?;
         non_negative("l_b", l_b)?;
         positive("m_r", m_r)?;
         non_negative("i_r", i_r)?;
         if !d.is_finite() {
-            return Err(ParamError {
-                field: "d",
-                requirement: "finite",
-                value: d,
-            });
+            return Err(ParamError { field: "d", requirement: "finite", value: d });
         }
         positive("a", a)?;
         non_negative("g_x", g_x)?;
         if !(g_y.is_finite() && g_y <= 0.0) || (g_x == 0.0 && g_y == 0.0) {
-            return Err(ParamError {
-                field: "g_y",
-                requirement: "<= 0, with (g_x, g_y) not at the pivot",
-                value: g_y,
-            });
+            return Err(ParamError { field: "g_y", requirement: "<= 0, with (g_x, g_y) not at the pivot", value: g_y });
         }
         positive("l_mid", l_mid)?;
         positive("r_mid", r_mid)?;
-        Ok(Self {
-            i_b,
-            m_b,
-            l_b,
-            m_r,
-            i_r,
-            d,
-            a,
-            g_x,
-            g_y,
-            l_mid,
-            r_mid,
-        })
+        Ok(Self { i_b, m_b, l_b, m_r, i_r, d, a, g_x, g_y, l_mid, r_mid })
     }
 
     /// The arm with a point payload `m` [kg] at the handle: same geometry,
     /// carriage mass m_r + m.
     pub fn with_payload(&self, m: f64) -> Self {
-        Self {
-            m_r: self.m_r + m,
-            ..*self
-        }
+        Self { m_r: self.m_r + m, ..*self }
     }
 
     /// Cylinder length L(θ) [m].
@@ -212,13 +177,7 @@ impl Mechanism<2> for PolarArm {
     fn inertia(&self, q: &[f64; 2]) -> [[f64; 2]; 2] {
         let r = q[1];
         let m12 = -self.m_r * self.d;
-        [
-            [
-                self.i_b + self.i_r + self.m_r * (r * r + self.d * self.d),
-                m12,
-            ],
-            [m12, self.m_r],
-        ]
+        [[self.i_b + self.i_r + self.m_r * (r * r + self.d * self.d), m12], [m12, self.m_r]]
     }
     fn actuator_positions(&self, q: &[f64; 2]) -> [f64; 2] {
         [self.cylinder_length(q[0]) - self.l_mid, q[1] - self.r_mid]
@@ -239,16 +198,11 @@ mod tests {
 
     /// The reference rig of docs/scenarios.md (hydraulic_2dof_*.toml).
     pub(crate) fn rig() -> PolarArm {
-        PolarArm::new(
-            1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6,
-        )
-        .unwrap()
+        PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap()
     }
 
     fn workspace() -> impl Iterator<Item = [f64; 2]> {
-        (0..=10).flat_map(|i| {
-            (0..=8).map(move |j| [(40.0 + 5.0 * i as f64).to_radians(), 0.4 + 0.05 * j as f64])
-        })
+        (0..=10).flat_map(|i| (0..=8).map(move |j| [(40.0 + 5.0 * i as f64).to_radians(), 0.4 + 0.05 * j as f64]))
     }
 
     #[test]
@@ -293,8 +247,7 @@ mod tests {
             let qd = [0.4, -0.25];
             let t_m = 0.5 * crate::linalg::quad_form(&arm.inertia(&q), &qd);
             let pd = mat_vec(&arm.handle_jacobian(&q), &qd);
-            let t_g = 0.5 * (arm.i_b + arm.i_r) * qd[0] * qd[0]
-                + 0.5 * arm.m_r * (pd[0] * pd[0] + pd[1] * pd[1]);
+            let t_g = 0.5 * (arm.i_b + arm.i_r) * qd[0] * qd[0] + 0.5 * arm.m_r * (pd[0] * pd[0] + pd[1] * pd[1]);
             assert!((t_m - t_g).abs() < 1e-12 * t_g.max(1.0));
         }
     }
@@ -305,12 +258,8 @@ mod tests {
         let h = 1e-6;
         for q in workspace() {
             let g = arm.gravity(&q, 9.81);
-            let d0 = (arm.potential(&[q[0] + h, q[1]], 9.81)
-                - arm.potential(&[q[0] - h, q[1]], 9.81))
-                / (2.0 * h);
-            let d1 = (arm.potential(&[q[0], q[1] + h], 9.81)
-                - arm.potential(&[q[0], q[1] - h], 9.81))
-                / (2.0 * h);
+            let d0 = (arm.potential(&[q[0] + h, q[1]], 9.81) - arm.potential(&[q[0] - h, q[1]], 9.81)) / (2.0 * h);
+            let d1 = (arm.potential(&[q[0], q[1] + h], 9.81) - arm.potential(&[q[0], q[1] - h], 9.81)) / (2.0 * h);
             assert!((g[0] - d0).abs() < 1e-6 && (g[1] - d1).abs() < 1e-6);
             let dl = (arm.cylinder_length(q[0] + h) - arm.cylinder_length(q[0] - h)) / (2.0 * h);
             assert!((arm.moment_arm(q[0]) - dl).abs() < 1e-8);
@@ -318,27 +267,14 @@ mod tests {
             assert!(arm.moment_arm(q[0]) > 0.1);
         }
         // The reference geometry centres the stroke on the 40°-90° range.
-        let (l40, l90) = (
-            arm.cylinder_length(40f64.to_radians()),
-            arm.cylinder_length(90f64.to_radians()),
-        );
+        let (l40, l90) = (arm.cylinder_length(40f64.to_radians()), arm.cylinder_length(90f64.to_radians()));
         assert!(((l40 + l90) / 2.0 - arm.l_mid).abs() < 1e-3);
         assert!(l90 - l40 < 0.2, "stroke {} m", l90 - l40);
     }
 
     #[test]
     fn bad_geometry_names_the_field() {
-        assert_eq!(
-            PolarArm::new(1.2, 10.0, 0.35, 0.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6)
-                .unwrap_err()
-                .field,
-            "m_r"
-        );
-        assert_eq!(
-            PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, 0.2, 0.476, 0.6)
-                .unwrap_err()
-                .field,
-            "g_y"
-        );
+        assert_eq!(PolarArm::new(1.2, 10.0, 0.35, 0.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap_err().field, "m_r");
+        assert_eq!(PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, 0.2, 0.476, 0.6).unwrap_err().field, "g_y");
     }
 }

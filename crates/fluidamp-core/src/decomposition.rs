@@ -144,10 +144,7 @@ mod tests {
 
     #[test]
     fn kinetic_energy_preserved_eq44() {
-        let d = Decomposition {
-            m_p: 20.0,
-            m_v: 2.0,
-        };
+        let d = Decomposition { m_p: 20.0, m_v: 2.0 };
         for &(vp, vv) in &[(0.3, -0.1), (0.0, 1.0), (-2.0, -2.0), (1e-3, 5.0)] {
             let (a, b) = d.kinetic_energies(vp, vv);
             assert_relative_eq!(a, b, max_relative = 1e-12);
@@ -156,10 +153,7 @@ mod tests {
 
     #[test]
     fn round_trip_and_locked_speed() {
-        let d = Decomposition {
-            m_p: 20.0,
-            m_v: 2.0,
-        };
+        let d = Decomposition { m_p: 20.0, m_v: 2.0 };
         let (vl, ve) = d.to_locked_shape(0.25, -0.4);
         let (vp, vv) = d.from_locked_shape(vl, ve);
         assert_relative_eq!(vp, 0.25, max_relative = 1e-12);
@@ -174,32 +168,19 @@ mod tests {
     fn locked_and_shape_dynamics_recombine_eq40_41() {
         // M_L v̇_L = F_h + F_env + F_d and M_E v̇_E = F_E + F_a must equal the
         // coupled dynamics M_p ẍ_p = F_h + F_env + F_a, M_v ẍ_v = F_d − F_a.
-        let d = Decomposition {
-            m_p: 20.0,
-            m_v: 3.0,
-        };
+        let d = Decomposition { m_p: 20.0, m_v: 3.0 };
         let (f_h, f_env, f_d, f_a) = (40.0, -196.0, 120.0, 101.0);
         let ap = (f_h + f_env + f_a) / d.m_p;
         let av = (f_d - f_a) / d.m_v;
         let (al, ae) = d.to_locked_shape(ap, av);
         assert_relative_eq!(d.m_l() * al, f_h + f_env + f_d, max_relative = 1e-12);
-        assert_relative_eq!(
-            d.m_e() * ae,
-            d.f_e(f_h, f_env, f_d) + f_a,
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(d.m_e() * ae, d.f_e(f_h, f_env, f_d) + f_a, max_relative = 1e-12);
     }
 
     fn arm_decomposition(q: [f64; 2]) -> DecompositionN<2> {
         use crate::arm::{Mechanism, PolarArm};
-        let arm = PolarArm::new(
-            1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6,
-        )
-        .unwrap();
-        DecompositionN {
-            m_p: arm.with_payload(9.7).inertia(&q),
-            m_v: [[0.6, -0.05], [-0.05, 3.0]],
-        }
+        let arm = PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, 0.05, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap();
+        DecompositionN { m_p: arm.with_payload(9.7).inertia(&q), m_v: [[0.6, -0.05], [-0.05, 3.0]] }
     }
 
     #[test]
@@ -208,11 +189,7 @@ mod tests {
             for j in 0..=8 {
                 let q = [(40.0 + 5.0 * i as f64).to_radians(), 0.4 + 0.05 * j as f64];
                 let d = arm_decomposition(q);
-                for (vp, vv) in [
-                    ([0.3, -0.2], [0.1, 0.4]),
-                    ([-1.0, 0.05], [0.7, -0.6]),
-                    ([0.0, 0.0], [0.2, 0.2]),
-                ] {
+                for (vp, vv) in [([0.3, -0.2], [0.1, 0.4]), ([-1.0, 0.05], [0.7, -0.6]), ([0.0, 0.0], [0.2, 0.2])] {
                     let (a, b) = d.kinetic_energies(&vp, &vv).unwrap();
                     assert_relative_eq!(a, b, max_relative = 1e-12, epsilon = 1e-15);
                 }
@@ -238,21 +215,14 @@ mod tests {
         let d = arm_decomposition([1.0, 0.55]);
         let (tau_h, tau_env, rho) = ([12.0, -5.0], [-40.0, 20.0], 3.0);
         let f = |tau_a: [f64; 2]| {
-            let tp = [
-                tau_h[0] + tau_env[0] + tau_a[0],
-                tau_h[1] + tau_env[1] + tau_a[1],
-            ];
+            let tp = [tau_h[0] + tau_env[0] + tau_a[0], tau_h[1] + tau_env[1] + tau_a[1]];
             let tv = [rho * tau_h[0] - tau_a[0], rho * tau_h[1] - tau_a[1]];
             d.forcings(&tp, &tv).unwrap()
         };
         let (l0, e0) = f([0.0, 0.0]);
         let (l1, e1) = f([100.0, -30.0]);
         for i in 0..2 {
-            assert_relative_eq!(
-                l0[i],
-                (1.0 + rho) * tau_h[i] + tau_env[i],
-                max_relative = 1e-12
-            );
+            assert_relative_eq!(l0[i], (1.0 + rho) * tau_h[i] + tau_env[i], max_relative = 1e-12);
             assert_relative_eq!(l1[i], l0[i], max_relative = 1e-12);
         }
         assert_relative_eq!(e1[0] - e0[0], 100.0, max_relative = 1e-10);

@@ -14,11 +14,7 @@ pub struct ParamError {
 
 impl core::fmt::Display for ParamError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(
-            f,
-            "parameter `{}` = {} must be {}",
-            self.field, self.value, self.requirement
-        )
+        write!(f, "parameter `{}` = {} must be {}", self.field, self.value, self.requirement)
     }
 }
 
@@ -27,11 +23,7 @@ pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64, ParamErro
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(ParamError {
-            field,
-            requirement: "finite and > 0",
-            value,
-        })
+        Err(ParamError { field, requirement: "finite and > 0", value })
     }
 }
 
@@ -39,28 +31,14 @@ pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<f64, Param
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {
-        Err(ParamError {
-            field,
-            requirement: "finite and >= 0",
-            value,
-        })
+        Err(ParamError { field, requirement: "finite and >= 0", value })
     }
 }
 
-pub(crate) fn in_range(
-    field: &'static str,
-    value: f64,
-    lo: f64,
-    hi: f64,
-    requirement: &'static str,
-) -> Result<f64, ParamError> {
+pub(crate) fn in_range(field: &'static str, value: f64, lo: f64, hi: f64, requirement: &'static str) -> Result<f64, ParamError> {
     if value.is_finite() && value >= lo && value <= hi {
         Ok(value)
     } else {
-        Err(ParamError {
-            field,
-            requirement,
-            value,
-        })
+        Err(ParamError { field, requirement, value })
     }
 }

@@ -31,17 +31,12 @@ impl ObserverParams {
     pub fn new(m_p: f64, bandwidth: f64) -> Result<Self, ParamError> {
         positive("m_p", m_p)?;
         positive("observer_bandwidth", bandwidth)?;
-        Ok(Self {
-            m_p,
-            bandwidth,
-            force_weight: 1.0,
-        })
+        Ok(Self { m_p, bandwidth, force_weight: 1.0 })
     }
 
     /// Sets the share of measured force fed to the observer (0..1).
     pub fn with_force_weight(mut self, w: f64) -> Result<Self, ParamError> {
-        self.force_weight =
-            crate::error::in_range("observer_force_weight", w, 0.0, 1.0, "in [0, 1]")?;
+        self.force_weight = crate::error::in_range("observer_force_weight", w, 0.0, 1.0, "in [0, 1]")?;
         Ok(self)
     }
 }
@@ -61,12 +56,7 @@ impl ObserverState {
     /// measured forces (a tool held still).
     pub fn at_rest(p: &ObserverParams, x_p: f64, f_known: f64) -> Self {
         let a_known = p.force_weight * f_known / p.m_p;
-        Self {
-            x: x_p,
-            v: 0.0,
-            bias: -a_known,
-            a_known,
-        }
+        Self { x: x_p, v: 0.0, bias: -a_known, a_known }
     }
 }
 
@@ -91,13 +81,7 @@ impl ObserverParams {
         let p = libm::exp(-self.bandwidth * dt);
         let q = 1.0 - p;
         let (alpha, beta, gamma) = (1.0 - p * p * p, 1.5 * q * q * (1.0 + p), q * q * q);
-        ObserverGains {
-            dt,
-            bandwidth: self.bandwidth,
-            alpha,
-            beta,
-            gamma,
-        }
+        ObserverGains { dt, bandwidth: self.bandwidth, alpha, beta, gamma }
     }
 
     /// One predict-correct step over `dt` [s] with the new encoder reading
@@ -110,14 +94,7 @@ impl ObserverParams {
     /// [`Self::update`] with precomputed gains: used when they are for this
     /// `dt` and bandwidth (bit for bit the same step), recomputed otherwise.
     #[inline]
-    pub fn update_with(
-        &self,
-        st: &mut ObserverState,
-        x_meas: f64,
-        f_known: f64,
-        dt: f64,
-        g: &ObserverGains,
-    ) -> f64 {
+    pub fn update_with(&self, st: &mut ObserverState, x_meas: f64, f_known: f64, dt: f64, g: &ObserverGains) -> f64 {
         if g.dt == dt && g.bandwidth == self.bandwidth {
             self.step(st, x_meas, f_known, dt, g)
         } else {
@@ -126,14 +103,7 @@ impl ObserverParams {
     }
 
     #[inline]
-    fn step(
-        &self,
-        st: &mut ObserverState,
-        x_meas: f64,
-        f_known: f64,
-        dt: f64,
-        g: &ObserverGains,
-    ) -> f64 {
+    fn step(&self, st: &mut ObserverState, x_meas: f64, f_known: f64, dt: f64, g: &ObserverGains) -> f64 {
         let a = st.a_known + st.bias;
         let x_pred = st.x + dt * st.v + 0.5 * dt * dt * a;
         let v_pred = st.v + dt * a;
@@ -171,12 +141,7 @@ mod tests {
         // The initial error (velocity off by 1 m/s) must shrink like p^k k²
         // (triple pole): after 20/ω_o·... check a decay of at least 1e-6 in 40 ticks at ω_o T = 0.5.
         let p = ObserverParams::new(1.0, 500.0).unwrap();
-        let mut st = ObserverState {
-            x: 0.0,
-            v: 1.0,
-            bias: 0.0,
-            a_known: 0.0,
-        };
+        let mut st = ObserverState { x: 0.0, v: 1.0, bias: 0.0, a_known: 0.0 };
         let mut v = 1.0;
         for _ in 0..60 {
             v = p.update(&mut st, 0.0, 0.0, 1e-3);

@@ -36,16 +36,7 @@ impl HydraulicModel {
     /// Validates every field (areas, lengths, bulk modulus, valve gain > 0;
     /// supply above tank).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        a1: f64,
-        a2: f64,
-        l10: f64,
-        l20: f64,
-        beta: f64,
-        p_s: f64,
-        p_t: f64,
-        k_v: f64,
-    ) -> Result<Self, ParamError> {
+    pub fn new(a1: f64, a2: f64, l10: f64, l20: f64, beta: f64, p_s: f64, p_t: f64, k_v: f64) -> Result<Self, ParamError> {
         positive("a1", a1)?;
         positive("a2", a2)?;
         positive("l10", l10)?;
@@ -55,22 +46,9 @@ impl HydraulicModel {
         non_negative("p_t", p_t)?;
         positive("k_v", k_v)?;
         if p_t >= p_s {
-            return Err(ParamError {
-                field: "p_t",
-                requirement: "below the supply pressure p_s",
-                value: p_t,
-            });
+            return Err(ParamError { field: "p_t", requirement: "below the supply pressure p_s", value: p_t });
         }
-        Ok(Self {
-            a1,
-            a2,
-            l10,
-            l20,
-            beta,
-            p_s,
-            p_t,
-            k_v,
-        })
+        Ok(Self { a1, a2, l10, l20, beta, p_s, p_t, k_v })
     }
 
     /// Area ratio r = A1/A2.
@@ -121,13 +99,7 @@ impl HydraulicModel {
         let den = qb + libm::copysign(libm::sqrt(disc), qb);
         let delta = if den != 0.0 { 2.0 * fab / den } else { 0.0 };
         let (lo1, lo2) = (0.01 * self.l10, 0.01 * self.l20);
-        if disc >= 0.0
-            && delta.is_finite()
-            && a >= lo1
-            && b >= lo2
-            && a + delta >= lo1
-            && b - delta >= lo2
-        {
+        if disc >= 0.0 && delta.is_finite() && a >= lo1 && b >= lo2 && a + delta >= lo1 && b - delta >= lo2 {
             return x_p + delta;
         }
         self.x_i_newton(f_a, x_p)
@@ -161,15 +133,9 @@ impl HydraulicModel {
         let a2 = self.a2;
         let den = a1 * a1 * a1 + a2 * a2 * a2;
         let (load, unloaded) = if u_nonneg {
-            (
-                a1 * self.p_s - a2 * self.p_t - f_a,
-                a1 * self.p_s - a2 * self.p_t,
-            )
+            (a1 * self.p_s - a2 * self.p_t - f_a, a1 * self.p_s - a2 * self.p_t)
         } else {
-            (
-                a2 * self.p_s - a1 * self.p_t + f_a,
-                a2 * self.p_s - a1 * self.p_t,
-            )
+            (a2 * self.p_s - a1 * self.p_t + f_a, a2 * self.p_s - a1 * self.p_t)
         };
         let arg = load.max(0.01 * unloaded.abs());
         self.k_v * libm::sqrt(arg / den)
@@ -224,13 +190,7 @@ impl ActuatorModel for HydraulicModel {
         let k = self.beta * (self.a1 / c1 + self.a2 / c2);
         let n = (x_i - s.x_p) * (self.a2 * c1 * c1 - self.a1 * c2 * c2);
         let m = 2.0 * c1 * c2 * (self.a1 * c2 + self.a2 * c1);
-        Gains {
-            k,
-            gamma_q_pos,
-            gamma_q_neg,
-            gamma_1_pos: (m + n) / m * gamma_q_pos,
-            gamma_q_over_1_pos: m / (m + n),
-        }
+        Gains { k, gamma_q_pos, gamma_q_neg, gamma_1_pos: (m + n) / m * gamma_q_pos, gamma_q_over_1_pos: m / (m + n) }
     }
 }
 
@@ -246,11 +206,7 @@ mod tests {
     #[test]
     fn stiffness_mid_stroke_matches_hand_value() {
         // β (A1 + A2)/L at mid stroke = 1e9 · 8.69e-4 / 0.12 = 7.242e6 N/m (DESIGN §4: ≈ 7e6).
-        assert_relative_eq!(
-            rig().stiffness(0.0),
-            1.0e9 * (4.91e-4 + 3.78e-4) / 0.12,
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(rig().stiffness(0.0), 1.0e9 * (4.91e-4 + 3.78e-4) / 0.12, max_relative = 1e-12);
     }
 
     #[test]
@@ -266,19 +222,9 @@ mod tests {
     #[test]
     fn x_i_recovers_force() {
         let m = rig();
-        for &(f, x) in &[
-            (2000.0, 0.03),
-            (-1500.0, -0.07),
-            (0.0, 0.01),
-            (3300.0, 0.095),
-        ] {
+        for &(f, x) in &[(2000.0, 0.03), (-1500.0, -0.07), (0.0, 0.01), (3300.0, 0.095)] {
             let x_i = m.x_i_from(f, x);
-            assert_relative_eq!(
-                m.stiffness(x_i) * (x_i - x),
-                f,
-                epsilon = 1e-9,
-                max_relative = 1e-12
-            );
+            assert_relative_eq!(m.stiffness(x_i) * (x_i - x), f, epsilon = 1e-9, max_relative = 1e-12);
         }
     }
 
@@ -292,10 +238,7 @@ mod tests {
             for j in 0..=40 {
                 let f = -2e4 + 4e4 * j as f64 / 40.0;
                 let (q, n) = (m.x_i_from(f, x), m.x_i_newton(f, x));
-                assert!(
-                    (q - n).abs() <= 1e-15 * (1.0 + x.abs()),
-                    "x={x} f={f}: {q} vs {n}"
-                );
+                assert!((q - n).abs() <= 1e-15 * (1.0 + x.abs()), "x={x} f={f}: {q} vs {n}");
             }
         }
         // Zero force: no compression, exactly.
@@ -307,11 +250,8 @@ mod tests {
         let m = rig();
         let r: f64 = m.r();
         let f = 800.0;
-        let paper_pos =
-            m.k_v / m.a1 * libm::sqrt(r.powi(3) / (r.powi(3) + 1.0)) * libm::sqrt(m.p_s - f / m.a1);
-        let paper_neg = m.k_v / m.a1
-            * libm::sqrt(r.powi(2) / (r.powi(3) + 1.0))
-            * libm::sqrt(m.p_s + r * f / m.a1);
+        let paper_pos = m.k_v / m.a1 * libm::sqrt(r.powi(3) / (r.powi(3) + 1.0)) * libm::sqrt(m.p_s - f / m.a1);
+        let paper_neg = m.k_v / m.a1 * libm::sqrt(r.powi(2) / (r.powi(3) + 1.0)) * libm::sqrt(m.p_s + r * f / m.a1);
         assert_relative_eq!(m.gamma_q(true, f), paper_pos, max_relative = 1e-12);
         assert_relative_eq!(m.gamma_q(false, f), paper_neg, max_relative = 1e-12);
     }
@@ -341,11 +281,7 @@ mod tests {
                 assert_eq!(g.gamma_q_neg, ActuatorModel::gamma_q(&m, false, &s));
                 let g1 = ActuatorModel::gamma_1(&m, true, &s);
                 assert_relative_eq!(g.gamma_1_pos, g1, max_relative = 1e-14);
-                assert_relative_eq!(
-                    g.gamma_q_over_1_pos,
-                    g.gamma_q_pos / g1,
-                    max_relative = 1e-14
-                );
+                assert_relative_eq!(g.gamma_q_over_1_pos, g.gamma_q_pos / g1, max_relative = 1e-14);
             }
         }
     }
@@ -353,11 +289,7 @@ mod tests {
     #[test]
     fn gamma_1_is_gamma_q_at_zero_compression() {
         let m = rig();
-        assert_relative_eq!(
-            m.gamma_1(true, 0.0, 0.02),
-            m.gamma_q(true, 0.0),
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(m.gamma_1(true, 0.0, 0.02), m.gamma_q(true, 0.0), max_relative = 1e-12);
     }
 
     #[test]
@@ -366,8 +298,7 @@ mod tests {
         let m = rig();
         let (x_i0, x_p0, vi, vp, dt) = (0.0302, 0.03, 0.1, 0.05, 1e-7);
         let w = |xi: f64, xp: f64| 0.5 * m.stiffness(xi) * (xi - xp) * (xi - xp);
-        let fd =
-            (w(x_i0 + vi * dt, x_p0 + vp * dt) - w(x_i0 - vi * dt, x_p0 - vp * dt)) / (2.0 * dt);
+        let fd = (w(x_i0 + vi * dt, x_p0 + vp * dt) - w(x_i0 - vi * dt, x_p0 - vp * dt)) / (2.0 * dt);
         let d = x_i0 - x_p0;
         let f_a = m.stiffness(x_i0) * d;
         let eq25 = f_a * (vi - vp) + 0.5 * m.dstiffness_dx(x_i0) * d * d * vi;

@@ -102,9 +102,7 @@ pub fn is_spd<const N: usize>(a: &[[f64; N]; N]) -> bool {
     let mut l = [[0.0; N]; N];
     for i in 0..N {
         for j in 0..=i {
-            if !(a[i][j].is_finite())
-                || (a[i][j] - a[j][i]).abs() > 1e-12 * (a[i][j].abs() + a[j][i].abs())
-            {
+            if !(a[i][j].is_finite()) || (a[i][j] - a[j][i]).abs() > 1e-12 * (a[i][j].abs() + a[j][i].abs()) {
                 return false;
             }
             let mut s = a[i][j];

@@ -32,29 +32,14 @@ pub struct HydraulicMotorModel {
 impl HydraulicMotorModel {
     /// Validates every field (> 0; supply above tank).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        d_m: f64,
-        r_p: f64,
-        v1: f64,
-        v2: f64,
-        beta: f64,
-        p_s: f64,
-        p_t: f64,
-        k_v: f64,
-    ) -> Result<Self, ParamError> {
+    pub fn new(d_m: f64, r_p: f64, v1: f64, v2: f64, beta: f64, p_s: f64, p_t: f64, k_v: f64) -> Result<Self, ParamError> {
         positive("d_m", d_m)?;
         positive("r_p", r_p)?;
         positive("v1", v1)?;
         positive("v2", v2)?;
         let a = d_m / r_p;
         let valve = HydraulicModel::new(a, a, v1 / a, v2 / a, beta, p_s, p_t, k_v)?;
-        Ok(Self {
-            d_m,
-            r_p,
-            v1,
-            v2,
-            valve,
-        })
+        Ok(Self { d_m, r_p, v1, v2, valve })
     }
 
     /// Equivalent rack area A = D_m/r_p [m²]: F_a = A (p1 − p2).
@@ -155,34 +140,16 @@ mod tests {
 
     fn motor() -> HydraulicMotorModel {
         // 20 cm³/rev on a 25 mm pinion, 25 cm³ per side (docs/scenarios.md).
-        HydraulicMotorModel::new(
-            20e-6 / (2.0 * core::f64::consts::PI),
-            0.025,
-            25e-6,
-            25e-6,
-            1.0e9,
-            6.895e6,
-            0.0,
-            3.0e-8,
-        )
-        .unwrap()
+        HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap()
     }
 
     #[test]
     fn stiffness_is_the_hand_value_and_storage_is_f2_over_2k() {
         let m = motor();
         let a = m.area();
-        assert_relative_eq!(
-            m.stiffness(),
-            1.0e9 * a * a * 2.0 / 25e-6,
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(m.stiffness(), 1.0e9 * a * a * 2.0 / 25e-6, max_relative = 1e-12);
         let s = Sensed::new(0.1, 300.0, 0.0);
-        assert_relative_eq!(
-            ActuatorModel::storage(&m, &s),
-            300.0 * 300.0 / (2.0 * m.stiffness()),
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(ActuatorModel::storage(&m, &s), 300.0 * 300.0 / (2.0 * m.stiffness()), max_relative = 1e-12);
     }
 
     #[test]
@@ -191,22 +158,11 @@ mod tests {
         let m = motor();
         let a = m.area();
         for f in [-400.0, 0.0, 250.0] {
-            assert_relative_eq!(
-                m.gamma_q(true, f),
-                m.k_v() * libm::sqrt((a * m.p_s() - f) / (2.0 * a * a * a)),
-                max_relative = 1e-12
-            );
-            assert_relative_eq!(
-                m.gamma_q(false, f),
-                m.k_v() * libm::sqrt((a * m.p_s() + f) / (2.0 * a * a * a)),
-                max_relative = 1e-12
-            );
+            assert_relative_eq!(m.gamma_q(true, f), m.k_v() * libm::sqrt((a * m.p_s() - f) / (2.0 * a * a * a)), max_relative = 1e-12);
+            assert_relative_eq!(m.gamma_q(false, f), m.k_v() * libm::sqrt((a * m.p_s() + f) / (2.0 * a * a * a)), max_relative = 1e-12);
         }
         let s = Sensed::new(0.0, 100.0, 0.0);
-        assert_eq!(
-            ActuatorModel::gamma_1(&m, true, &s),
-            ActuatorModel::gamma_q(&m, true, &s)
-        );
+        assert_eq!(ActuatorModel::gamma_1(&m, true, &s), ActuatorModel::gamma_q(&m, true, &s));
     }
 
     #[test]
@@ -216,11 +172,6 @@ mod tests {
         let s = Sensed::new(0.05, 120.0, 0.0);
         assert_eq!(d.stiffness(&s), m.stiffness());
         assert_eq!(motor().d_m, m.d_m);
-        assert_eq!(
-            HydraulicMotorModel::new(0.0, 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3e-8)
-                .unwrap_err()
-                .field,
-            "d_m"
-        );
+        assert_eq!(HydraulicMotorModel::new(0.0, 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3e-8).unwrap_err().field, "d_m");
     }
 }

@@ -52,17 +52,9 @@ impl Iso6358 {
         positive("c", c)?;
         in_range("b", b, 0.0, 0.99, "in [0, 0.99]")?;
         if !(laminar_ratio.is_finite() && laminar_ratio > b && laminar_ratio < 1.0) {
-            return Err(ParamError {
-                field: "laminar_ratio",
-                requirement: "above b and below 1",
-                value: laminar_ratio,
-            });
+            return Err(ParamError { field: "laminar_ratio", requirement: "above b and below 1", value: laminar_ratio });
         }
-        Ok(Self {
-            c,
-            b,
-            laminar_ratio,
-        })
+        Ok(Self { c, b, laminar_ratio })
     }
 
     /// The subsonic ISO 6358 factor √(1 − ((r − b)/(1 − b))²).
@@ -137,16 +129,7 @@ impl PneumaticModel {
     /// Validates areas, lengths, temperature, pressures (> 0, supply above
     /// atmosphere); the gas is dry air (R = 287.05 J/(kg·K)).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        a1: f64,
-        a2: f64,
-        l10: f64,
-        l20: f64,
-        temperature: f64,
-        p_atm: f64,
-        p_s: f64,
-        valve: Iso6358,
-    ) -> Result<Self, ParamError> {
+    pub fn new(a1: f64, a2: f64, l10: f64, l20: f64, temperature: f64, p_atm: f64, p_s: f64, valve: Iso6358) -> Result<Self, ParamError> {
         positive("a1", a1)?;
         positive("a2", a2)?;
         positive("l10", l10)?;
@@ -155,23 +138,9 @@ impl PneumaticModel {
         positive("p_atm", p_atm)?;
         positive("p_s", p_s)?;
         if p_s <= p_atm {
-            return Err(ParamError {
-                field: "p_s",
-                requirement: "above the atmospheric pressure p_atm (absolute)",
-                value: p_s,
-            });
+            return Err(ParamError { field: "p_s", requirement: "above the atmospheric pressure p_atm (absolute)", value: p_s });
         }
-        Ok(Self {
-            a1,
-            a2,
-            l10,
-            l20,
-            r_gas: R_AIR,
-            temperature,
-            p_atm,
-            p_s,
-            valve,
-        })
+        Ok(Self { a1, a2, l10, l20, r_gas: R_AIR, temperature, p_atm, p_s, valve })
     }
 
     /// L_o = L10 + L20 [m] (eq. 12).
@@ -184,10 +153,7 @@ impl PneumaticModel {
     /// nominal value so that a wild sample cannot divide by zero.
     #[inline]
     pub fn chamber_lengths(&self, x: f64) -> (f64, f64) {
-        (
-            (self.l10 + x).max(0.01 * self.l10),
-            (self.l20 - x).max(0.01 * self.l20),
-        )
+        ((self.l10 + x).max(0.01 * self.l10), (self.l20 - x).max(0.01 * self.l20))
     }
 
     /// Air masses m_i = p_i V_i/(R T) from absolute pressures [Pa] and the
@@ -198,10 +164,7 @@ impl PneumaticModel {
         let (c1, c2) = self.chamber_lengths(x_p);
         let rt = self.r_gas * self.temperature;
         let floor = 0.01 * self.p_atm;
-        (
-            p1.max(floor) * self.a1 * c1 / rt,
-            p2.max(floor) * self.a2 * c2 / rt,
-        )
+        (p1.max(floor) * self.a1 * c1 / rt, p2.max(floor) * self.a2 * c2 / rt)
     }
 
     /// Inverse of [`Self::masses`]: chamber pressures of masses at x_p [Pa abs].
@@ -273,10 +236,7 @@ impl PneumaticModel {
         let m = m1 + m2;
         let lo = self.l_o();
         let shift = self.p_atm * (self.a1 - self.a2) / self.stiffness_m(m1, m2);
-        (
-            lo * m2 / (m * m) + shift * (3.0 / m - 1.0 / m1),
-            -lo * m1 / (m * m) + shift * (3.0 / m - 1.0 / m2),
-        )
+        (lo * m2 / (m * m) + shift * (3.0 / m - 1.0 / m1), -lo * m1 / (m * m) + shift * (3.0 / m - 1.0 / m2))
     }
 
     /// ∂K/∂m [N/(m·kg)] (eq. 30): K ∝ M³/(m1 m2), so ∂K/∂m_i = K(3/M − 1/m_i).
@@ -302,15 +262,9 @@ impl PneumaticModel {
         };
         let (p1, p2) = (p1.max(0.01 * self.p_atm), p2.max(0.01 * self.p_atm));
         if u_nonneg {
-            (
-                g * self.p_s * phi(self.p_s, p1),
-                -g * p2 * phi(p2, self.p_atm),
-            )
+            (g * self.p_s * phi(self.p_s, p1), -g * p2 * phi(p2, self.p_atm))
         } else {
-            (
-                g * p1 * phi(p1, self.p_atm),
-                -g * self.p_s * phi(self.p_s, p2),
-            )
+            (g * p1 * phi(p1, self.p_atm), -g * self.p_s * phi(self.p_s, p2))
         }
     }
 
@@ -377,17 +331,7 @@ mod tests {
     fn rig() -> PneumaticModel {
         let a1 = core::f64::consts::PI * 0.016 * 0.016;
         let a2 = a1 - core::f64::consts::PI * 0.006 * 0.006;
-        PneumaticModel::new(
-            a1,
-            a2,
-            0.112,
-            0.114,
-            293.15,
-            101_325.0,
-            6.713e5,
-            Iso6358::new(2.7e-8, 0.3, 0.999).unwrap(),
-        )
-        .unwrap()
+        PneumaticModel::new(a1, a2, 0.112, 0.114, 293.15, 101_325.0, 6.713e5, Iso6358::new(2.7e-8, 0.3, 0.999).unwrap()).unwrap()
     }
 
     #[test]
@@ -396,16 +340,8 @@ mod tests {
         let (p_up, t_up) = (6.713e5, 320.0);
         for &p_dn in &[0.0, 1e5, 0.3 * p_up] {
             let closed = 2.7e-8 * p_up * 1.185 * (293.15f64 / t_up).sqrt();
-            assert_relative_eq!(
-                v.mass_flow(1.0, p_up, t_up, p_dn),
-                closed,
-                max_relative = 1e-14
-            );
-            assert_relative_eq!(
-                v.mass_flow(0.25, p_up, t_up, p_dn),
-                0.25 * closed,
-                max_relative = 1e-14
-            );
+            assert_relative_eq!(v.mass_flow(1.0, p_up, t_up, p_dn), closed, max_relative = 1e-14);
+            assert_relative_eq!(v.mass_flow(0.25, p_up, t_up, p_dn), 0.25 * closed, max_relative = 1e-14);
         }
     }
 
@@ -416,10 +352,7 @@ mod tests {
         for &r0 in &[v.b, v.laminar_ratio] {
             let below = v.mass_flow(1.0, p_up, 293.15, p_up * (r0 - 1e-12));
             let above = v.mass_flow(1.0, p_up, 293.15, p_up * (r0 + 1e-12));
-            assert!(
-                (below - above).abs() <= 1e-6 * below,
-                "jump at r = {r0}: {below} vs {above}"
-            );
+            assert!((below - above).abs() <= 1e-6 * below, "jump at r = {r0}: {below} vs {above}");
         }
         // Monotone non-increasing in the downstream pressure.
         let mut last = f64::INFINITY;
@@ -439,9 +372,7 @@ mod tests {
         assert!(q > 0.0);
         assert_eq!(v.port_flow(0.5, 3e5, 293.15, 4e5, 293.15), -q);
         // Vanishes continuously: flow over a 1 Pa difference is tiny.
-        assert!(
-            v.mass_flow(1.0, 4e5 + 1.0, 293.15, 4e5) < 1e-3 * v.mass_flow(1.0, 4e5, 293.15, 0.0)
-        );
+        assert!(v.mass_flow(1.0, 4e5 + 1.0, 293.15, 4e5) < 1e-3 * v.mass_flow(1.0, 4e5, 293.15, 0.0));
     }
 
     #[test]
@@ -449,13 +380,7 @@ mod tests {
         // F_a = K̄(m, x_p)(x'_I − x_p) − P_atm(A1 − A2) = K̄(m, x_p)(x_I − x_p)
         // with eq. 16's x_I, to rounding, anywhere in the stroke.
         let m = rig();
-        for &(p1, p2, x) in &[
-            (4e5, 4e5, 0.0),
-            (6.5e5, 1.2e5, 0.07),
-            (1.1e5, 6.0e5, -0.09),
-            (3e5, 2.2e5, 0.095),
-            (2.5e5, 5.5e5, -0.03),
-        ] {
+        for &(p1, p2, x) in &[(4e5, 4e5, 0.0), (6.5e5, 1.2e5, 0.07), (1.1e5, 6.0e5, -0.09), (3e5, 2.2e5, 0.095), (2.5e5, 5.5e5, -0.03)] {
             let (m1, m2) = m.masses(p1, p2, x);
             let f = m.force_from_pressures(p1, p2);
             let kb = m.k_bar(m1, m2, x);
@@ -472,35 +397,19 @@ mod tests {
         let m = rig();
         let (m1, m2) = m.masses(4.1e5, 3.9e5, 0.02);
         let xi = m.x_i_prime(m1, m2);
-        assert_relative_eq!(
-            m.stiffness_m(m1, m2),
-            m.k_bar(m1, m2, xi),
-            max_relative = 1e-13
-        );
+        assert_relative_eq!(m.stiffness_m(m1, m2), m.k_bar(m1, m2, xi), max_relative = 1e-13);
         // Eq. 20 against eq. 14: (F + P_atm ΔA) scales by K/K̄ = (L10 + x_p)(L20 − x_p)/((L10 + x'_I)(L20 − x'_I)).
         let atm = m.p_atm * (m.a1 - m.a2);
         let f = m.force_from_pressures(4.1e5, 3.9e5);
         let ratio = (0.112 + 0.02) * (0.114 - 0.02) / ((0.112 + xi) * (0.114 - xi));
-        assert_relative_eq!(
-            m.force(m1, m2, 0.02) + atm,
-            ratio * (f + atm),
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(m.force(m1, m2, 0.02) + atm, ratio * (f + atm), max_relative = 1e-12);
         // Centred spring (L10 + x'_I = L20 − x'_I): the error is second order,
         // K/K̄ = 1 − (Δ'/L)² for a compression Δ' = x'_I − x_p.
         let (l, d) = (0.113, 0.01);
-        let c = PneumaticModel {
-            l10: l,
-            l20: l,
-            ..m
-        };
+        let c = PneumaticModel { l10: l, l20: l, ..m };
         let (m1, m2) = (2e-3, 2e-3);
         assert_relative_eq!(c.x_i_prime(m1, m2), 0.0, epsilon = 1e-15);
-        assert_relative_eq!(
-            c.stiffness_m(m1, m2) / c.k_bar(m1, m2, -d),
-            1.0 - (d / l) * (d / l),
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(c.stiffness_m(m1, m2) / c.k_bar(m1, m2, -d), 1.0 - (d / l) * (d / l), max_relative = 1e-12);
     }
 
     #[test]
@@ -510,26 +419,10 @@ mod tests {
         let h = 1e-9 * (m1 + m2);
         let (d1, d2) = m.dx_i_dm(m1, m2);
         let (k1, k2) = m.dstiffness_dm(m1, m2);
-        assert_relative_eq!(
-            d1,
-            (m.x_i(m1 + h, m2) - m.x_i(m1 - h, m2)) / (2.0 * h),
-            max_relative = 1e-6
-        );
-        assert_relative_eq!(
-            d2,
-            (m.x_i(m1, m2 + h) - m.x_i(m1, m2 - h)) / (2.0 * h),
-            max_relative = 1e-6
-        );
-        assert_relative_eq!(
-            k1,
-            (m.stiffness_m(m1 + h, m2) - m.stiffness_m(m1 - h, m2)) / (2.0 * h),
-            max_relative = 1e-6
-        );
-        assert_relative_eq!(
-            k2,
-            (m.stiffness_m(m1, m2 + h) - m.stiffness_m(m1, m2 - h)) / (2.0 * h),
-            max_relative = 1e-6
-        );
+        assert_relative_eq!(d1, (m.x_i(m1 + h, m2) - m.x_i(m1 - h, m2)) / (2.0 * h), max_relative = 1e-6);
+        assert_relative_eq!(d2, (m.x_i(m1, m2 + h) - m.x_i(m1, m2 - h)) / (2.0 * h), max_relative = 1e-6);
+        assert_relative_eq!(k1, (m.stiffness_m(m1 + h, m2) - m.stiffness_m(m1 - h, m2)) / (2.0 * h), max_relative = 1e-6);
+        assert_relative_eq!(k2, (m.stiffness_m(m1, m2 + h) - m.stiffness_m(m1, m2 - h)) / (2.0 * h), max_relative = 1e-6);
     }
 
     #[test]
@@ -552,11 +445,7 @@ mod tests {
             assert_relative_eq!(fd, eq31, max_relative = 1e-6);
             // and ẋ_I = γ_I u (eq. 22)
             let xi = |t: f64| m.x_i(m10 + q1 * u * t, m20 + q2 * u * t);
-            assert_relative_eq!(
-                (xi(dt) - xi(-dt)) / (2.0 * dt),
-                m.gamma_i(u >= 0.0, p1, p2, x0) * u,
-                max_relative = 1e-6
-            );
+            assert_relative_eq!((xi(dt) - xi(-dt)) / (2.0 * dt), m.gamma_i(u >= 0.0, p1, p2, x0) * u, max_relative = 1e-6);
         }
     }
 
@@ -564,15 +453,9 @@ mod tests {
     fn valve_gains_have_the_right_signs_and_floor() {
         let m = rig();
         let (q1, q2) = m.gamma_m(true, 4e5, 4e5);
-        assert!(
-            q1 > 0.0 && q2 < 0.0,
-            "u > 0 fills the cap, vents the rod side"
-        );
+        assert!(q1 > 0.0 && q2 < 0.0, "u > 0 fills the cap, vents the rod side");
         let (q1, q2) = m.gamma_m(false, 4e5, 4e5);
-        assert!(
-            q1 > 0.0 && q2 < 0.0,
-            "ṁ = γ_m u with u < 0: the cap drains, the rod side fills"
-        );
+        assert!(q1 > 0.0 && q2 < 0.0, "ṁ = γ_m u with u < 0: the cap drains, the rod side fills");
         assert!(m.gamma_i(true, 4e5, 4e5, 0.0) > 0.0 && m.gamma_i(false, 4e5, 4e5, 0.0) > 0.0);
         // Stalled (cap at supply, rod at atmosphere): still a finite positive gain.
         let g = m.gamma_i(true, m.p_s, m.p_atm, 0.0);
@@ -581,33 +464,15 @@ mod tests {
         let (m1, m2) = m.masses(4e5, 4e5, 0.0);
         let x_at_rest = m.x_i(m1, m2);
         let (p1, p2) = m.pressures(m1, m2, x_at_rest);
-        assert_relative_eq!(
-            m.gamma_1(true, p1, p2, x_at_rest),
-            m.gamma_i(true, p1, p2, x_at_rest),
-            max_relative = 1e-6
-        );
+        assert_relative_eq!(m.gamma_1(true, p1, p2, x_at_rest), m.gamma_i(true, p1, p2, x_at_rest), max_relative = 1e-6);
     }
 
     #[test]
     fn stiffness_mid_stroke_matches_hand_value() {
         // Equal masses, equal lengths: K = RT·M³/(m1 m2 L_o²) = 8 RT m/L_o² = (p A1 + p A2)/L at A1 = A2.
         let a = 8e-4;
-        let m = PneumaticModel::new(
-            a,
-            a,
-            0.11,
-            0.11,
-            293.15,
-            1e5,
-            6e5,
-            Iso6358::new(2.7e-8, 0.3, 0.999).unwrap(),
-        )
-        .unwrap();
+        let m = PneumaticModel::new(a, a, 0.11, 0.11, 293.15, 1e5, 6e5, Iso6358::new(2.7e-8, 0.3, 0.999).unwrap()).unwrap();
         let (m1, m2) = m.masses(4e5, 4e5, 0.0);
-        assert_relative_eq!(
-            m.stiffness_m(m1, m2),
-            2.0 * 4e5 * a / 0.11,
-            max_relative = 1e-12
-        );
+        assert_relative_eq!(m.stiffness_m(m1, m2), 2.0 * 4e5 * a / 0.11, max_relative = 1e-12);
     }
 }

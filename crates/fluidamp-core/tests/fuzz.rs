@@ -11,8 +11,7 @@
 
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{
-    status, Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range,
-    Supervised, SupervisorParams,
+    status, Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised, SupervisorParams,
 };
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
@@ -34,13 +33,8 @@ struct Gains {
 fn law(g: &Gains) -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
     let obs = ObserverParams::new(20.0, 300.0).unwrap();
-    let disc = if g.implicit {
-        Discretisation::Implicit
-    } else {
-        Discretisation::Explicit
-    };
-    let mut p =
-        CoordinationParams::new(m, g.rho, g.m_v, g.b, g.k_f, g.lambda, obs, g.ts, disc).unwrap();
+    let disc = if g.implicit { Discretisation::Implicit } else { Discretisation::Explicit };
+    let mut p = CoordinationParams::new(m, g.rho, g.m_v, g.b, g.k_f, g.lambda, obs, g.ts, disc).unwrap();
     p.lead = g.lead;
     Coordination::new(p)
 }
@@ -56,13 +50,7 @@ fn supervised(g: &Gains) -> Supervised<Coordination<HydraulicModel>> {
     p.stuck_displacement = 2e-3;
     p.pressures = true;
     p.p_s_min = Some(5e6);
-    p.force_check = Some(ForceCheck {
-        a1: 4.91e-4,
-        a2: 3.78e-4,
-        p_ref: 0.0,
-        tolerance: 200.0,
-        samples: 3,
-    });
+    p.force_check = Some(ForceCheck { a1: 4.91e-4, a2: 3.78e-4, p_ref: 0.0, tolerance: 200.0, samples: 3 });
     Supervised::new(law(g), p).unwrap()
 }
 
@@ -78,20 +66,14 @@ fn check(kind: &str, u: f64, st: u32, s: &Sensed, dt: f64, supervised: bool) -> 
     let bad_dt = !(dt.is_finite() && dt > 0.0);
     if supervised {
         if (!finite3(s) || bad_dt) && st & status::FAULT == 0 {
-            return Err(format!(
-                "{kind}: bad input not latched: status {st:#x} for {s:?}, dt {dt}"
-            ));
+            return Err(format!("{kind}: bad input not latched: status {st:#x} for {s:?}, dt {dt}"));
         }
         if st & status::FAULT != 0 && u != 0.0 {
-            return Err(format!(
-                "{kind}: fault latched but command {u} is not the safe one"
-            ));
+            return Err(format!("{kind}: fault latched but command {u} is not the safe one"));
         }
     } else {
         if !finite3(s) && st & status::NONFINITE_INPUT == 0 {
-            return Err(format!(
-                "{kind}: non-finite input not flagged: {st:#x} for {s:?}"
-            ));
+            return Err(format!("{kind}: non-finite input not flagged: {st:#x} for {s:?}"));
         }
         if finite3(s) && bad_dt && st & status::BAD_PERIOD == 0 {
             return Err(format!("{kind}: bad period {dt} not flagged: {st:#x}"));
@@ -105,10 +87,7 @@ fn check(kind: &str, u: f64, st: u32, s: &Sensed, dt: f64, supervised: bool) -> 
 /// within 1 km, 10⁸ N, 10¹⁰ Pa, and a period within a factor 2 of T_s.
 fn physical(s: &Sensed, dt: f64, ts: f64) -> bool {
     let ok = |y: f64, lim: f64| !y.is_finite() || y.abs() <= lim;
-    ok(s.x_p, 1e3)
-        && ok(s.f_a, 1e8)
-        && ok(s.f_h, 1e8)
-        && (!(dt.is_finite() && dt > 0.0) || (dt >= 0.5 * ts && dt <= 2.0 * ts))
+    ok(s.x_p, 1e3) && ok(s.f_a, 1e8) && ok(s.f_h, 1e8) && (!(dt.is_finite() && dt > 0.0) || (dt >= 0.5 * ts && dt <= 2.0 * ts))
 }
 
 /// Updates checked, and how many of the supervised ones reached the law
@@ -123,13 +102,7 @@ struct Tally {
 /// ranges) and, if `with_bare`, the bare law while the inputs stay
 /// physical, along one sequence, with a re-enable request wherever the
 /// step says so (and whenever a fault is latched, if the step asks).
-fn run_sequence(
-    g: &Gains,
-    first: &Sensed,
-    steps: &[(Sensed, f64, bool)],
-    with_bare: bool,
-    tally: &mut Tally,
-) -> Result<(), String> {
+fn run_sequence(g: &Gains, first: &Sensed, steps: &[(Sensed, f64, bool)], with_bare: bool, tally: &mut Tally) -> Result<(), String> {
     let plain = law(g);
     let sup = supervised(g);
     let bare = Supervised::new(law(g), SupervisorParams::new(g.ts)).unwrap();
@@ -144,10 +117,7 @@ fn run_sequence(
             check("coordination", o.u, o.status, s, *dt, false)?;
             tally.updates += 1;
         }
-        for (name, k, st) in [
-            ("supervised", &sup, &mut b),
-            ("supervised (default limits)", &bare, &mut c),
-        ] {
+        for (name, k, st) in [("supervised", &sup, &mut b), ("supervised (default limits)", &bare, &mut c)] {
             let o = k.update(st, s, *dt);
             check(name, o.u, o.status, s, *dt, true)?;
             tally.updates += 1;
@@ -175,22 +145,8 @@ fn value(typical: f64) -> impl Strategy<Value = f64> {
 }
 
 fn sensed() -> impl Strategy<Value = Sensed> {
-    (
-        value(0.12),
-        value(5000.0),
-        value(600.0),
-        value(8e6),
-        value(8e6),
-        value(8e6),
-    )
-        .prop_map(|(x_p, f_a, f_h, p1, p2, p_s)| Sensed {
-            x_p,
-            f_a,
-            f_h,
-            p1,
-            p2,
-            p_s,
-        })
+    (value(0.12), value(5000.0), value(600.0), value(8e6), value(8e6), value(8e6))
+        .prop_map(|(x_p, f_a, f_h, p1, p2, p_s)| Sensed { x_p, f_a, f_h, p1, p2, p_s })
 }
 
 fn period() -> impl Strategy<Value = f64> {
@@ -198,26 +154,9 @@ fn period() -> impl Strategy<Value = f64> {
 }
 
 fn gains() -> impl Strategy<Value = Gains> {
-    (
-        0.0..20.0,
-        0.05..50.0,
-        0.0..5e3,
-        0.0..1e3,
-        0.0..0.999,
-        prop_oneof![Just(1e-3), 1e-4..5e-3],
-        0.0..5e-3,
-        any::<bool>(),
+    (0.0..20.0, 0.05..50.0, 0.0..5e3, 0.0..1e3, 0.0..0.999, prop_oneof![Just(1e-3), 1e-4..5e-3], 0.0..5e-3, any::<bool>()).prop_map(
+        |(rho, m_v, b, k_f, lambda, ts, lead, implicit)| Gains { rho, m_v, b, k_f, lambda, ts, lead, implicit },
     )
-        .prop_map(|(rho, m_v, b, k_f, lambda, ts, lead, implicit)| Gains {
-            rho,
-            m_v,
-            b,
-            k_f,
-            lambda,
-            ts,
-            lead,
-            implicit,
-        })
 }
 
 /// A step: a fresh sample, or a sign flip / repeat / small perturbation of
@@ -247,19 +186,9 @@ fn realise(first: &Sensed, steps: &[(Step, f64, bool)]) -> Vec<(Sensed, f64, boo
         .map(|(st, dt, re)| {
             let s = match st {
                 Step::Fresh(s) => *s,
-                Step::FlipSigns => Sensed {
-                    x_p: -prev.x_p,
-                    f_a: -prev.f_a,
-                    f_h: -prev.f_h,
-                    ..prev
-                },
+                Step::FlipSigns => Sensed { x_p: -prev.x_p, f_a: -prev.f_a, f_h: -prev.f_h, ..prev },
                 Step::Repeat => prev,
-                Step::Nudge(e) => Sensed {
-                    x_p: prev.x_p + e,
-                    f_a: prev.f_a * (1.0 + e),
-                    f_h: prev.f_h + 1e3 * e,
-                    ..prev
-                },
+                Step::Nudge(e) => Sensed { x_p: prev.x_p + e, f_a: prev.f_a * (1.0 + e), f_h: prev.f_h + 1e3 * e, ..prev },
             };
             prev = s;
             (s, *dt, *re)
@@ -310,29 +239,13 @@ impl Rng {
     fn value(&mut self, typical: f64) -> f64 {
         match self.next() % 16 {
             0 => f64::from_bits(self.next()), // every class, NaN payloads included
-            1 => [
-                f64::NAN,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::MAX,
-                -f64::MAX,
-                5e-324,
-                -0.0,
-                1e300,
-            ][(self.next() % 8) as usize],
+            1 => [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, -f64::MAX, 5e-324, -0.0, 1e300][(self.next() % 8) as usize],
             2 => self.range(-1e-300, 1e-300) * 1e-10, // subnormals
             _ => self.range(-typical, typical),
         }
     }
     fn sensed(&mut self) -> Sensed {
-        Sensed {
-            x_p: self.value(0.12),
-            f_a: self.value(5000.0),
-            f_h: self.value(600.0),
-            p1: self.value(8e6),
-            p2: self.value(8e6),
-            p_s: self.value(8e6),
-        }
+        Sensed { x_p: self.value(0.12), f_a: self.value(5000.0), f_h: self.value(600.0), p1: self.value(8e6), p2: self.value(8e6), p_s: self.value(8e6) }
     }
 }
 
@@ -354,11 +267,7 @@ fn drive(seed: u64, updates: u64, with_bare: bool) -> Result<Tally, String> {
             b: r.range(0.0, 5e3),
             k_f: r.range(0.0, 1e3),
             lambda: r.range(0.0, 0.999),
-            ts: if r.next() % 2 == 0 {
-                1e-3
-            } else {
-                r.range(1e-4, 5e-3)
-            },
+            ts: if r.next() % 2 == 0 { 1e-3 } else { r.range(1e-4, 5e-3) },
             lead: r.range(0.0, 5e-3),
             implicit: r.next() % 4 != 0,
         };
@@ -374,11 +283,7 @@ fn drive(seed: u64, updates: u64, with_bare: bool) -> Result<Tally, String> {
             p2: r.range(0.0, 6.9e6),
             p_s: r.range(6.0e6, 7.0e6),
         };
-        let first = if r.unit() < p_garbage {
-            r.sensed()
-        } else {
-            plausible(&mut r)
-        };
+        let first = if r.unit() < p_garbage { r.sensed() } else { plausible(&mut r) };
         let n = 1 + (r.next() % 4000) as usize;
         let mut prev = first;
         steps.clear();
@@ -386,30 +291,16 @@ fn drive(seed: u64, updates: u64, with_bare: bool) -> Result<Tally, String> {
             let s = if r.unit() < p_garbage {
                 match r.next() % 4 {
                     0 => r.sensed(),
-                    1 => Sensed {
-                        x_p: -prev.x_p,
-                        f_a: -prev.f_a,
-                        f_h: -prev.f_h,
-                        ..prev
-                    },
-                    2 => Sensed {
-                        f_a: r.value(5000.0),
-                        ..prev
-                    },
-                    _ => Sensed {
-                        x_p: r.value(0.12),
-                        ..prev
-                    },
+                    1 => Sensed { x_p: -prev.x_p, f_a: -prev.f_a, f_h: -prev.f_h, ..prev },
+                    2 => Sensed { f_a: r.value(5000.0), ..prev },
+                    _ => Sensed { x_p: r.value(0.12), ..prev },
                 }
             } else if walk {
                 // Drift within the stroke and the force range, with noise.
                 let mut q = prev;
-                q.x_p = (if q.x_p.is_finite() { q.x_p } else { 0.0 } + r.range(-1e-3, 1e-3))
-                    .clamp(-0.1, 0.1);
-                q.f_a = (if q.f_a.is_finite() { q.f_a } else { 0.0 } + r.range(-50.0, 50.0))
-                    .clamp(-3e3, 3e3);
-                q.f_h = (if q.f_h.is_finite() { q.f_h } else { 0.0 } + r.range(-10.0, 10.0))
-                    .clamp(-300.0, 300.0);
+                q.x_p = (if q.x_p.is_finite() { q.x_p } else { 0.0 } + r.range(-1e-3, 1e-3)).clamp(-0.1, 0.1);
+                q.f_a = (if q.f_a.is_finite() { q.f_a } else { 0.0 } + r.range(-50.0, 50.0)).clamp(-3e3, 3e3);
+                q.f_h = (if q.f_h.is_finite() { q.f_h } else { 0.0 } + r.range(-10.0, 10.0)).clamp(-300.0, 300.0);
                 q.p2 = 3.5e6 + r.range(-1e3, 1e3);
                 q.p1 = (q.f_a + q.p2 * 3.78e-4) / 4.91e-4;
                 q.p_s = 6.895e6 + r.range(-1e3, 1e3);
@@ -442,23 +333,14 @@ fn random_driver_bounded() {
     // The bounded version CI runs; `make fuzz` runs the ignored one below.
     let t = drive(0x5eed, 400_000, false).unwrap();
     assert!(t.updates >= 400_000);
-    assert!(
-        t.law_ran * 4 > t.updates,
-        "the law ran on too few updates: {t:?}"
-    );
+    assert!(t.law_ran * 4 > t.updates, "the law ran on too few updates: {t:?}");
 }
 
 #[test]
 #[ignore = "long: make fuzz"]
 fn random_driver_long() {
-    let updates: u64 = std::env::var("FLUIDAMP_FUZZ_UPDATES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10_000_000);
-    let seed: u64 = std::env::var("FLUIDAMP_FUZZ_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0x00f1_ada3);
+    let updates: u64 = std::env::var("FLUIDAMP_FUZZ_UPDATES").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000_000);
+    let seed: u64 = std::env::var("FLUIDAMP_FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(0x00f1_ada3);
     let t0 = std::time::Instant::now();
     let t = drive(seed, updates, false).unwrap();
     let secs = t0.elapsed().as_secs_f64();
@@ -477,25 +359,12 @@ fn bare_law_is_total() {
 /// Two inputs the bare law fails on, found by the fuzzer.
 #[test]
 fn bare_law_known_failures() {
-    let g = Gains {
-        rho: 3.0,
-        m_v: 2.0,
-        b: 400.0,
-        k_f: 100.0,
-        lambda: 0.9,
-        ts: 1e-3,
-        lead: 1e-3,
-        implicit: true,
-    };
+    let g = Gains { rho: 3.0, m_v: 2.0, b: 400.0, k_f: 100.0, lambda: 0.9, ts: 1e-3, lead: 1e-3, implicit: true };
     let c = law(&g);
     // 1. Initialised from a sample with a NaN load cell: every later command is NaN.
     let mut st = c.init(&Sensed::new(0.0, f64::NAN, 0.0));
     let o = c.update(&mut st, &Sensed::new(0.0, 0.0, 0.0), 1e-3);
-    assert!(
-        o.u.is_finite(),
-        "NaN first sample poisons the state: u = {}",
-        o.u
-    );
+    assert!(o.u.is_finite(), "NaN first sample poisons the state: u = {}", o.u);
     // 2. Piston beyond the chamber length with a large force: γ1/γ_q < 0,
     //    so the anti-windup clamp gets min > max and panics.
     let mut st = c.init(&Sensed::new(0.0, 0.0, 0.0));

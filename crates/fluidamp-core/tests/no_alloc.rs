@@ -7,10 +7,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{
-    Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, ForceTracking,
-    ForceTrackingParams, Range, Supervised, SupervisorParams,
-};
+use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, ForceTracking, ForceTrackingParams, Range, Supervised, SupervisorParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 
@@ -47,33 +44,13 @@ const TS: f64 = 1e-3;
 fn law() -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
     let obs = ObserverParams::new(20.0, 300.0).unwrap();
-    Coordination::new(
-        CoordinationParams::new(
-            m,
-            3.0,
-            2.0,
-            400.0,
-            100.0,
-            0.9,
-            obs,
-            TS,
-            Discretisation::Implicit,
-        )
-        .unwrap(),
-    )
+    Coordination::new(CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, TS, Discretisation::Implicit).unwrap())
 }
 
 /// Samples that exercise every branch: motion, saturation, NaN, ±∞, bad dt.
 fn sample(k: u32) -> (Sensed, f64) {
     let t = k as f64 * TS;
-    let mut s = Sensed {
-        x_p: 0.05 * (3.0 * t).sin(),
-        f_a: 200.0 * (5.0 * t).cos(),
-        f_h: 80.0 * (2.0 * t).sin(),
-        p1: 4e6,
-        p2: 3.5e6,
-        p_s: 6.9e6,
-    };
+    let mut s = Sensed { x_p: 0.05 * (3.0 * t).sin(), f_a: 200.0 * (5.0 * t).cos(), f_h: 80.0 * (2.0 * t).sin(), p1: 4e6, p2: 3.5e6, p_s: 6.9e6 };
     let mut dt = TS;
     match k % 97 {
         13 => s.f_a = f64::NAN,
@@ -107,13 +84,7 @@ fn supervised_update_and_reenable_allocate_nothing() {
     p.stale_samples = 20;
     p.stuck_displacement = 2e-3;
     p.p_s_min = Some(5e6);
-    p.force_check = Some(ForceCheck {
-        a1: 4.91e-4,
-        a2: 3.78e-4,
-        p_ref: 0.0,
-        tolerance: 100.0,
-        samples: 3,
-    });
+    p.force_check = Some(ForceCheck { a1: 4.91e-4, a2: 3.78e-4, p_ref: 0.0, tolerance: 100.0, samples: 3 });
     let c = Supervised::new(law(), p).unwrap();
     let mut st = c.init(&sample(0).0);
     let before = allocations();
@@ -142,10 +113,7 @@ fn the_counter_counts() {
 fn force_tracking_update_allocates_nothing_bare_and_supervised() {
     let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
     let obs = ObserverParams::new(20.0, 1000.0).unwrap();
-    let p = ForceTrackingParams::new(m, 3.0, 300.0, 1e5, 1.0, obs, TS)
-        .unwrap()
-        .with_lead(1e-3, 100.0)
-        .unwrap();
+    let p = ForceTrackingParams::new(m, 3.0, 300.0, 1e5, 1.0, obs, TS).unwrap().with_lead(1e-3, 100.0).unwrap();
     let bare = ForceTracking::new(p);
     let sup = Supervised::new(ForceTracking::new(p), SupervisorParams::new(TS)).unwrap();
     let mut a = bare.init(&sample(0).0);

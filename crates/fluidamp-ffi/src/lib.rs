@@ -20,8 +20,7 @@
 use core::mem::{align_of, size_of};
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{
-    status, Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range,
-    Supervised, SupervisorParams,
+    status, Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised, SupervisorParams,
 };
 use fluidamp_core::error::ParamError;
 use fluidamp_core::estimator::ObserverParams;
@@ -204,26 +203,12 @@ const _: () = assert!(align_of::<Slot>() <= align_of::<FaController>());
 
 impl From<&FaSensed> for Sensed {
     fn from(s: &FaSensed) -> Self {
-        Sensed {
-            x_p: s.x_p,
-            f_a: s.f_a,
-            f_h: s.f_h,
-            p1: s.p1,
-            p2: s.p2,
-            p_s: s.p_s,
-        }
+        Sensed { x_p: s.x_p, f_a: s.f_a, f_h: s.f_h, p1: s.p1, p2: s.p2, p_s: s.p_s }
     }
 }
 
 fn safe_output() -> FaOutput {
-    FaOutput {
-        u: 0.0,
-        status: status::FAULT | status::NOT_INITIALISED,
-        f_d: 0.0,
-        x_v: 0.0,
-        v_v: 0.0,
-        v_p_hat: 0.0,
-    }
+    FaOutput { u: 0.0, status: status::FAULT | status::NOT_INITIALISED, f_d: 0.0, x_v: 0.0, v_v: 0.0, v_p_hat: 0.0 }
 }
 
 /// The initialised slot in a caller's block, if it is one.
@@ -314,24 +299,13 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
 
 fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
     let model = HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, c.beta, c.p_s, c.p_t, c.k_v)?;
-    let obs = ObserverParams::new(c.m_p, c.observer_bandwidth)?
-        .with_force_weight(c.observer_force_weight)?;
-    let p = CoordinationParams::new(
-        model,
-        c.rho,
-        c.m_v,
-        c.b,
-        c.k_f,
-        c.lambda,
-        obs,
-        c.ts,
-        Discretisation::Implicit,
-    )?
-    .with_lead(c.lead, c.lead_bandwidth)?
-    .with_horizon(c.horizon)?
-    .with_horizon_correction(c.horizon_correction_hz)?
-    .with_virtual_damping(c.c_v)?
-    .with_passivity_controller(c.po_damping, c.po_energy)?;
+    let obs = ObserverParams::new(c.m_p, c.observer_bandwidth)?.with_force_weight(c.observer_force_weight)?;
+    let p = CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, c.ts, Discretisation::Implicit)?
+        .with_lead(c.lead, c.lead_bandwidth)?
+        .with_horizon(c.horizon)?
+        .with_horizon_correction(c.horizon_correction_hz)?
+        .with_virtual_damping(c.c_v)?
+        .with_passivity_controller(c.po_damping, c.po_energy)?;
     let mut s = SupervisorParams::new(c.ts);
     s.u_safe = c.u_safe;
     s.deadline_tolerance = c.deadline_tolerance;
@@ -346,21 +320,11 @@ fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
     s.stale_samples = c.stale_samples;
     s.stuck_displacement = c.stuck_displacement;
     s.pressures = c.has_pressures != 0;
-    s.p_s_min = if c.p_s_min == 0.0 {
-        None
-    } else {
-        Some(c.p_s_min)
-    };
+    s.p_s_min = if c.p_s_min == 0.0 { None } else { Some(c.p_s_min) };
     s.force_check = if c.force_tolerance == 0.0 {
         None
     } else {
-        Some(ForceCheck {
-            a1: c.a1,
-            a2: c.a2,
-            p_ref: 0.0,
-            tolerance: c.force_tolerance,
-            samples: c.force_samples,
-        })
+        Some(ForceCheck { a1: c.a1, a2: c.a2, p_ref: 0.0, tolerance: c.force_tolerance, samples: c.force_samples })
     };
     s.velocity_tau = c.velocity_tau;
     s.ramp_time = c.ramp_time;
@@ -378,12 +342,7 @@ fn write_error(err: *mut FaParamError, e: &ParamError) {
         *d = b as core::ffi::c_char;
     }
     // SAFETY: non-null; the caller passes storage for one FaParamError.
-    unsafe {
-        err.write(FaParamError {
-            field,
-            value: e.value,
-        })
-    };
+    unsafe { err.write(FaParamError { field, value: e.value }) };
 }
 
 /// Validates `cfg` and initialises the caller's block `ctrl` for a tool at
@@ -411,13 +370,7 @@ pub extern "C" fn fluidamp_hydraulic_init(
             // SAFETY: the block is large and aligned enough for a Slot
             // (compile-time checks above) and owned by the caller; `write`
             // does not read or drop the previous contents.
-            unsafe {
-                (ctrl as *mut Slot).write(Slot {
-                    magic: MAGIC,
-                    ctrl: k,
-                    st,
-                })
-            };
+            unsafe { (ctrl as *mut Slot).write(Slot { magic: MAGIC, ctrl: k, st }) };
             FLUIDAMP_OK
         }
         Err(e) => {
@@ -431,11 +384,7 @@ pub extern "C" fn fluidamp_hydraulic_init(
 /// previous update [s]. Never fails: a null or uninitialised block, or a
 /// null sample, returns u = 0 with FAULT | NOT_INITIALISED (resp. NONFINITE_INPUT).
 #[no_mangle]
-pub extern "C" fn fluidamp_update(
-    ctrl: *mut FaController,
-    s: *const FaSensed,
-    dt: f64,
-) -> FaOutput {
+pub extern "C" fn fluidamp_update(ctrl: *mut FaController, s: *const FaSensed, dt: f64) -> FaOutput {
     let Some(sl) = slot(ctrl) else {
         return safe_output();
     };
@@ -446,14 +395,7 @@ pub extern "C" fn fluidamp_update(
         Sensed::from(unsafe { &*s })
     };
     let o = sl.ctrl.update(&mut sl.st, &sensed, dt);
-    FaOutput {
-        u: o.u,
-        status: o.status,
-        f_d: o.f_d,
-        x_v: o.x_v,
-        v_v: o.v_v,
-        v_p_hat: o.v_p_hat,
-    }
+    FaOutput { u: o.u, status: o.status, f_d: o.f_d, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat }
 }
 
 /// Leaves a latched fault (operator action): refused with
@@ -461,11 +403,7 @@ pub extern "C" fn fluidamp_update(
 /// (the failing bits go to `violations`, which may be null). On success the
 /// virtual mass restarts on the measured motion and rho ramps up.
 #[no_mangle]
-pub extern "C" fn fluidamp_reenable(
-    ctrl: *mut FaController,
-    s: *const FaSensed,
-    violations: *mut u32,
-) -> i32 {
+pub extern "C" fn fluidamp_reenable(ctrl: *mut FaController, s: *const FaSensed, violations: *mut u32) -> i32 {
     let Some(sl) = slot(ctrl) else {
         return FLUIDAMP_ERR_NULL;
     };
@@ -529,14 +467,7 @@ mod tests {
     }
 
     fn sample() -> FaSensed {
-        FaSensed {
-            x_p: 0.0,
-            f_a: 150.0,
-            f_h: 50.0,
-            p1: f64::NAN,
-            p2: f64::NAN,
-            p_s: f64::NAN,
-        }
+        FaSensed { x_p: 0.0, f_a: 150.0, f_h: 50.0, p1: f64::NAN, p2: f64::NAN, p_s: f64::NAN }
     }
 
     /// The default configuration is the shipped reference-rig file, value
@@ -626,68 +557,31 @@ mod tests {
         fluidamp_hydraulic_config_default(cfg.as_mut_ptr());
         // SAFETY: written by the call above.
         let mut cfg = unsafe { cfg.assume_init() };
-        let mut block = FaController {
-            opaque: [0xdead_beef; FLUIDAMP_CONTROLLER_WORDS],
-        };
+        let mut block = FaController { opaque: [0xdead_beef; FLUIDAMP_CONTROLLER_WORDS] };
         // Uninitialised block: safe command.
         let o = fluidamp_update(&mut block, &sample(), 1e-3);
-        assert_eq!(
-            (o.u, o.status & FLUIDAMP_STATUS_NOT_INITIALISED != 0),
-            (0.0, true)
-        );
-        assert_eq!(
-            fluidamp_update(core::ptr::null_mut(), &sample(), 1e-3).u,
-            0.0
-        );
+        assert_eq!((o.u, o.status & FLUIDAMP_STATUS_NOT_INITIALISED != 0), (0.0, true));
+        assert_eq!(fluidamp_update(core::ptr::null_mut(), &sample(), 1e-3).u, 0.0);
         // Bad parameter: named.
         cfg.m_v = -1.0;
-        let mut err = FaParamError {
-            field: [0; 48],
-            value: 0.0,
-        };
-        let bytes = |f: &[core::ffi::c_char; 48]| {
-            f.iter()
-                .take_while(|&&c| c != 0)
-                .map(|&c| c as u8)
-                .collect::<Vec<u8>>()
-        };
-        assert_eq!(
-            fluidamp_hydraulic_init(&mut block, &cfg, &sample(), &mut err),
-            FLUIDAMP_ERR_PARAM
-        );
+        let mut err = FaParamError { field: [0; 48], value: 0.0 };
+        let bytes = |f: &[core::ffi::c_char; 48]| f.iter().take_while(|&&c| c != 0).map(|&c| c as u8).collect::<Vec<u8>>();
+        assert_eq!(fluidamp_hydraulic_init(&mut block, &cfg, &sample(), &mut err), FLUIDAMP_ERR_PARAM);
         assert_eq!((bytes(&err.field), err.value), (b"m_v".to_vec(), -1.0));
-        assert_eq!(
-            fluidamp_update(&mut block, &sample(), 1e-3).status & FLUIDAMP_STATUS_NOT_INITIALISED,
-            FLUIDAMP_STATUS_NOT_INITIALISED
-        );
+        assert_eq!(fluidamp_update(&mut block, &sample(), 1e-3).status & FLUIDAMP_STATUS_NOT_INITIALISED, FLUIDAMP_STATUS_NOT_INITIALISED);
         // Good: runs; a NaN latches; re-enable works once the sample is good.
         cfg.m_v = 2.0;
-        assert_eq!(
-            fluidamp_hydraulic_init(&mut block, &cfg, &sample(), core::ptr::null_mut()),
-            FLUIDAMP_OK
-        );
+        assert_eq!(fluidamp_hydraulic_init(&mut block, &cfg, &sample(), core::ptr::null_mut()), FLUIDAMP_OK);
         let o = fluidamp_update(&mut block, &sample(), 1e-3);
         assert!(o.u.is_finite() && o.status & FLUIDAMP_STATUS_FAULT == 0);
-        let bad = FaSensed {
-            f_a: f64::NAN,
-            ..sample()
-        };
+        let bad = FaSensed { f_a: f64::NAN, ..sample() };
         let o = fluidamp_update(&mut block, &bad, 1e-3);
         assert_eq!(o.u, 0.0);
-        assert!(
-            o.status & FLUIDAMP_STATUS_FAULT != 0
-                && fluidamp_fault_cause(&mut block) & FLUIDAMP_STATUS_NONFINITE_INPUT != 0
-        );
+        assert!(o.status & FLUIDAMP_STATUS_FAULT != 0 && fluidamp_fault_cause(&mut block) & FLUIDAMP_STATUS_NONFINITE_INPUT != 0);
         let mut v = 0;
-        assert_eq!(
-            fluidamp_reenable(&mut block, &bad, &mut v),
-            FLUIDAMP_ERR_REFUSED
-        );
+        assert_eq!(fluidamp_reenable(&mut block, &bad, &mut v), FLUIDAMP_ERR_REFUSED);
         fluidamp_update(&mut block, &sample(), 1e-3);
-        assert_eq!(
-            fluidamp_reenable(&mut block, &sample(), &mut v),
-            FLUIDAMP_OK
-        );
+        assert_eq!(fluidamp_reenable(&mut block, &sample(), &mut v), FLUIDAMP_OK);
         assert_eq!(fluidamp_fault_cause(&mut block), 0);
     }
 }

@@ -10,31 +10,16 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-create_exception!(
-    _fluidamp,
-    ScenarioError,
-    PyValueError,
-    "A scenario file or value is invalid; the message names the file and the key."
-);
+create_exception!(_fluidamp, ScenarioError, PyValueError, "A scenario file or value is invalid; the message names the file and the key.");
 
 type Parser<T> = fn(&str, &str) -> Result<T, fluidamp_sim::ScenarioError>;
 
 /// Parses `text` as `fmt` ("toml" or "json") with the scenario type's own parsers.
-fn parse_with<T>(
-    text: &str,
-    fmt: &str,
-    source: &str,
-    from_toml: Parser<T>,
-    from_json: Parser<T>,
-) -> PyResult<T> {
+fn parse_with<T>(text: &str, fmt: &str, source: &str, from_toml: Parser<T>, from_json: Parser<T>) -> PyResult<T> {
     let r = match fmt {
         "toml" => from_toml(text, source),
         "json" => from_json(text, source),
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "unknown scenario format {other:?}; use \"toml\" or \"json\""
-            )))
-        }
+        other => return Err(PyValueError::new_err(format!("unknown scenario format {other:?}; use \"toml\" or \"json\""))),
     };
     r.map_err(|e| ScenarioError::new_err(e.to_string()))
 }
@@ -45,13 +30,7 @@ fn parse(text: &str, fmt: &str, source: &str) -> PyResult<Scenario> {
 
 /// A 2-DOF scenario (a top-level `arm` table, fluidamp-sim `arm/scenario.rs`).
 fn parse_arm(text: &str, fmt: &str, source: &str) -> PyResult<ArmScenario> {
-    parse_with(
-        text,
-        fmt,
-        source,
-        ArmScenario::from_toml,
-        ArmScenario::from_json,
-    )
+    parse_with(text, fmt, source, ArmScenario::from_toml, ArmScenario::from_json)
 }
 
 /// Validates a scenario (one axis, or 2-DOF with an `arm` table) and returns
@@ -67,12 +46,7 @@ fn validate_scenario(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 /// Runs a scenario. Returns (columns: dict[str, ndarray], summary JSON).
 /// The simulation runs without the GIL so threads can run several at once.
 #[pyfunction]
-fn run_scenario<'py>(
-    py: Python<'py>,
-    text: &str,
-    fmt: &str,
-    source: &str,
-) -> PyResult<(Bound<'py, PyDict>, String)> {
+fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> PyResult<(Bound<'py, PyDict>, String)> {
     if is_arm_scenario(text) {
         // 2-DOF: named columns with units; the units ride in the summary
         // under `trace_units` (the 1-DOF units are `trace_columns()`).
@@ -87,8 +61,7 @@ fn run_scenario<'py>(
         if let Some(m) = summary.as_object_mut() {
             m.insert("trace_units".into(), serde_json::Value::Object(units));
         }
-        let json =
-            serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let json = serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
         return Ok((cols, json));
     }
     let sc = parse(text, fmt, source)?;

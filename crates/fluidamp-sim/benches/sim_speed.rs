@@ -23,11 +23,7 @@ use std::time::Instant;
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 /// Median wall time [s] of `f` over `repeats` runs after one warm-up.
@@ -39,19 +35,11 @@ fn time<F: FnMut()>(repeats: usize, f: F) -> f64 {
 /// ticks of 10 ms); NaN where unavailable. On a shared machine the wall
 /// time includes waiting for the core; CPU time does not.
 fn cpu_time() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return f64::NAN;
-    };
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return f64::NAN };
     // fields after the parenthesised command name; utime and stime are 14 and 15
-    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
-        return f64::NAN;
-    };
+    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else { return f64::NAN };
     let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| {
-        f.get(i - 3)
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
+    let ticks = |i: usize| f.get(i - 3).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
     (ticks(14) + ticks(15)) / 100.0
 }
 
@@ -59,25 +47,16 @@ fn cpu_time() -> f64 {
 fn time_both<F: FnMut()>(repeats: usize, mut f: F) -> (f64, f64) {
     f();
     let c0 = cpu_time();
-    let wall = median(
-        (0..repeats)
-            .map(|_| {
-                let t0 = Instant::now();
-                f();
-                t0.elapsed().as_secs_f64()
-            })
-            .collect(),
-    );
+    let wall = median((0..repeats).map(|_| {
+        let t0 = Instant::now();
+        f();
+        t0.elapsed().as_secs_f64()
+    }).collect());
     (wall, (cpu_time() - c0) / repeats as f64)
 }
 
 /// Plain stepping loop of case A: no recording, the state is the result.
-fn run_plain(
-    rig: &OpenLoopRig<HydraulicPlant>,
-    integrator: Integrator,
-    h: f64,
-    n_steps: usize,
-) -> [f64; NX] {
+fn run_plain(rig: &OpenLoopRig<HydraulicPlant>, integrator: Integrator, h: f64, n_steps: usize) -> [f64; NX] {
     let mut x = rig.rest();
     let mut st = Stepper::new(integrator);
     for k in 0..n_steps {
@@ -89,46 +68,16 @@ fn run_plain(
 /// Simulates case A over 2 s at step h and keeps every state on the data
 /// grid (what a user comparing against the file needs); returns the
 /// largest differences to `data`.
-fn run_and_compare(
-    rig: &OpenLoopRig<HydraulicPlant>,
-    integrator: Integrator,
-    h: f64,
-    data: &RefData,
-    buf: &mut Vec<[f64; 4]>,
-) -> MaxErr {
+fn run_and_compare(rig: &OpenLoopRig<HydraulicPlant>, integrator: Integrator, h: f64, data: &RefData, buf: &mut Vec<[f64; 4]>) -> MaxErr {
     let n_steps = (DURATION / h).round() as usize;
-    let every = if h <= SAMPLE {
-        (SAMPLE / h).round() as usize
-    } else {
-        1
-    };
+    let every = if h <= SAMPLE { (SAMPLE / h).round() as usize } else { 1 };
     buf.clear();
-    rig.simulate(
-        &ReferenceInput,
-        integrator,
-        rig.rest(),
-        h,
-        n_steps,
-        every,
-        |_, _, x, _| buf.push([x[0], x[1], x[2], x[3]]),
-    );
-    let stride = if h <= SAMPLE {
-        1
-    } else {
-        (h / SAMPLE).round() as usize
-    };
+    rig.simulate(&ReferenceInput, integrator, rig.rest(), h, n_steps, every, |_, _, x, _| buf.push([x[0], x[1], x[2], x[3]]));
+    let stride = if h <= SAMPLE { 1 } else { (h / SAMPLE).round() as usize };
     let mut e = MaxErr::default();
     for (j, s) in buf.iter().enumerate() {
         let i = j * stride;
-        e.add(
-            data,
-            i,
-            s[0],
-            s[1],
-            s[2],
-            s[3],
-            s[2] * rig.actuator.a1 - s[3] * rig.actuator.a2,
-        );
+        e.add(data, i, s[0], s[1], s[2], s[3], s[2] * rig.actuator.a1 - s[3] * rig.actuator.a2);
     }
     e
 }
@@ -136,14 +85,7 @@ fn run_and_compare(
 /// Steps h that are multiples of the 1e-4 s data interval and put the
 /// input events (0.1, 0.6, 1.0 s) and the end (2 s) on the grid.
 fn grid_steps() -> Vec<f64> {
-    (1..=20)
-        .map(|m| m as f64 * SAMPLE)
-        .filter(|h| {
-            [0.1, 0.6, 1.0, 2.0]
-                .iter()
-                .all(|t| ((t / h) - (t / h).round()).abs() < 1e-9)
-        })
-        .collect()
+    (1..=20).map(|m| m as f64 * SAMPLE).filter(|h| [0.1, 0.6, 1.0, 2.0].iter().all(|t| ((t / h) - (t / h).round()).abs() < 1e-9)).collect()
 }
 
 fn main() {
@@ -170,10 +112,7 @@ fn main() {
         let mut buf = Vec::with_capacity(20001);
         let e4 = run_and_compare(&rig, Integrator::Rk4, h, &rumoca, &mut buf);
         let e2 = run_and_compare(&rig, Integrator::Rk2, h, &rumoca, &mut buf);
-        out.insert(
-            "sim_ns_per_step_error_vs_rumoca".into(),
-            json!({ "rk4": e4.to_string(), "rk2": e2.to_string() }),
-        );
+        out.insert("sim_ns_per_step_error_vs_rumoca".into(), json!({ "rk4": e4.to_string(), "rk2": e2.to_string() }));
     }
     out.insert("sim_ns_per_step_note".into(), json!("open-loop hydraulic plant (case A), RK4 at 1e-5 s, 200000 steps, median of 25; Hopsan: 25.5 ms / 200000 = 127.5 ns"));
 
@@ -192,22 +131,10 @@ fn main() {
     }
     let (h_acc, e_acc) = best.expect("some step reaches Hopsan's accuracy");
     let n_acc = (DURATION / h_acc).round() as usize;
-    let every = if h_acc <= SAMPLE {
-        (SAMPLE / h_acc).round() as usize
-    } else {
-        1
-    };
+    let every = if h_acc <= SAMPLE { (SAMPLE / h_acc).round() as usize } else { 1 };
     let t_acc = time(51, || {
         buf.clear();
-        rig.simulate(
-            &ReferenceInput,
-            Integrator::Rk4,
-            rig.rest(),
-            h_acc,
-            n_acc,
-            every,
-            |_, _, x, _| buf.push([x[0], x[1], x[2], x[3]]),
-        );
+        rig.simulate(&ReferenceInput, Integrator::Rk4, rig.rest(), h_acc, n_acc, every, |_, _, x, _| buf.push([x[0], x[1], x[2], x[3]]));
         black_box(&buf);
     });
     out.insert("sim_s_to_hopsan_accuracy".into(), json!(t_acc));
@@ -219,12 +146,7 @@ fn main() {
 
     // 3. Real-time factor of each shipped scenario through the Rust runner.
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios");
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
+    let mut files: Vec<_> = std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
     files.sort();
     let mut rtf = Map::new();
     for p in files {
@@ -234,8 +156,7 @@ fn main() {
         // 1-DOF scenarios through runner.rs, 2-DOF ones ([arm] table) through arm/runner.rs.
         let mut merged = (0.0, 0usize); // (sim.max_step, integrator steps): 1-DOF runner only
         let (name, step, integrator, (wall, cpu)) = if fluidamp_sim::arm::is_arm_scenario(&text) {
-            let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, &src)
-                .unwrap_or_else(|e| panic!("{e}"));
+            let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
             let t = time_both(15, || {
                 let r = sc.run();
                 sim_time = r.sim_time_s;
@@ -243,8 +164,7 @@ fn main() {
             });
             (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
         } else {
-            let sc =
-                fluidamp_sim::Scenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
+            let sc = fluidamp_sim::Scenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
             let t = time_both(15, || {
                 let r = sc.run();
                 sim_time = r.sim_time_s;
@@ -253,20 +173,17 @@ fn main() {
             });
             (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
         };
-        rtf.insert(
-            name,
-            json!({
-                "realtime_factor": sim_time / wall,
-                "realtime_factor_cpu": sim_time / cpu,
-                "wall_s": wall,
-                "cpu_s": cpu,
-                "sim_s": sim_time,
-                "step_s": step,
-                "max_step_s": merged.0,
-                "plant_steps": merged.1,
-                "integrator": format!("{integrator:?}").to_lowercase(),
-            }),
-        );
+        rtf.insert(name, json!({
+            "realtime_factor": sim_time / wall,
+            "realtime_factor_cpu": sim_time / cpu,
+            "wall_s": wall,
+            "cpu_s": cpu,
+            "sim_s": sim_time,
+            "step_s": step,
+            "max_step_s": merged.0,
+            "plant_steps": merged.1,
+            "integrator": format!("{integrator:?}").to_lowercase(),
+        }));
     }
     out.insert("realtime_factor".into(), Value::Object(rtf));
 
@@ -292,53 +209,22 @@ fn study_table() -> Value {
         let rig = case.rig();
         let rumoca = RefData::load("rumoca", case.name());
         for (integ, steps) in [
-            (
-                Integrator::Rk4,
-                &[
-                    1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 2.5e-4, 5e-4, 1e-3,
-                ][..],
-            ),
-            (
-                Integrator::Rk2,
-                &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4][..],
-            ),
-            (
-                Integrator::Trapezoid,
-                &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3][..],
-            ),
+            (Integrator::Rk4, &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 2.5e-4, 5e-4, 1e-3][..]),
+            (Integrator::Rk2, &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4][..]),
+            (Integrator::Trapezoid, &[1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3][..]),
         ] {
             for &h in steps {
                 // compare on the grid both share
                 let n = (DURATION / h).round() as usize;
                 let mut e = MaxErr::default();
-                let every = if h <= SAMPLE {
-                    (SAMPLE / h).round() as usize
-                } else {
-                    1
-                };
-                rig.simulate(
-                    &ReferenceInput,
-                    integ,
-                    rig.rest(),
-                    h,
-                    n,
-                    every,
-                    |k, _, x, _| {
-                        let s = k as f64 * h / SAMPLE;
-                        let i = s.round() as usize;
-                        if (s - i as f64).abs() < 1e-6 {
-                            e.add(
-                                &rumoca,
-                                i,
-                                x[0],
-                                x[1],
-                                x[2],
-                                x[3],
-                                x[2] * rig.actuator.a1 - x[3] * rig.actuator.a2,
-                            );
-                        }
-                    },
-                );
+                let every = if h <= SAMPLE { (SAMPLE / h).round() as usize } else { 1 };
+                rig.simulate(&ReferenceInput, integ, rig.rest(), h, n, every, |k, _, x, _| {
+                    let s = k as f64 * h / SAMPLE;
+                    let i = s.round() as usize;
+                    if (s - i as f64).abs() < 1e-6 {
+                        e.add(&rumoca, i, x[0], x[1], x[2], x[3], x[2] * rig.actuator.a1 - x[3] * rig.actuator.a2);
+                    }
+                });
                 let reps = if n > 100_000 { 3 } else { 9 };
                 let t = time(reps, || {
                     black_box(run_plain(&rig, integ, h, n));

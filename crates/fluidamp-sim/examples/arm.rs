@@ -9,9 +9,7 @@ use serde_json::Value;
 fn with_overrides(base: &Value, kvs: &[&str]) -> Value {
     let mut v = base.clone();
     for kv in kvs {
-        let (k, val) = kv
-            .split_once('=')
-            .unwrap_or_else(|| panic!("not key=value: {kv}"));
+        let (k, val) = kv.split_once('=').unwrap_or_else(|| panic!("not key=value: {kv}"));
         let mut node = &mut v;
         for part in k.split('.') {
             node = match part.parse::<usize>() {
@@ -29,8 +27,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let path = &args[1];
     let text = std::fs::read_to_string(path).expect("readable scenario");
-    let sc =
-        fluidamp_sim::arm::ArmScenario::from_toml(&text, path).unwrap_or_else(|e| panic!("{e}"));
+    let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, path).unwrap_or_else(|e| panic!("{e}"));
     let base: Value = serde_json::from_str(&sc.to_json()).unwrap();
     if args.iter().any(|a| a == "--batch") {
         for line in std::io::stdin().lines() {
@@ -38,34 +35,19 @@ fn main() {
             let kvs: Vec<&str> = line.split_whitespace().collect();
             let v = with_overrides(&base, &kvs);
             match fluidamp_sim::arm::run_arm_scenario_json(&v.to_string(), path) {
-                Ok((_, s)) => {
-                    println!("{}", serde_json::json!({ "overrides": line, "summary": s }))
-                }
-                Err(e) => println!(
-                    "{}",
-                    serde_json::json!({ "overrides": line, "error": e.to_string() })
-                ),
+                Ok((_, s)) => println!("{}", serde_json::json!({ "overrides": line, "summary": s })),
+                Err(e) => println!("{}", serde_json::json!({ "overrides": line, "error": e.to_string() })),
             }
         }
         return;
     }
     let kvs: Vec<&str> = args[2..].iter().map(String::as_str).collect();
     let v = with_overrides(&base, &kvs);
-    let (cols, summary) = fluidamp_sim::arm::run_arm_scenario_json(&v.to_string(), path)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let (cols, summary) = fluidamp_sim::arm::run_arm_scenario_json(&v.to_string(), path).unwrap_or_else(|e| panic!("{e}"));
     if let Ok(out) = std::env::var("TRACE") {
-        let mut s = cols
-            .iter()
-            .map(|c| format!("{} [{}]", c.0, c.1))
-            .collect::<Vec<_>>()
-            .join(",")
-            + "\n";
+        let mut s = cols.iter().map(|c| format!("{} [{}]", c.0, c.1)).collect::<Vec<_>>().join(",") + "\n";
         for i in 0..cols[0].2.len() {
-            s += &cols
-                .iter()
-                .map(|c| c.2[i].to_string())
-                .collect::<Vec<_>>()
-                .join(",");
+            s += &cols.iter().map(|c| c.2[i].to_string()).collect::<Vec<_>>().join(",");
             s.push('\n');
         }
         std::fs::write(out, s).unwrap();

@@ -14,19 +14,14 @@ fn main() {
         }
         *node = serde_json::from_str(val).unwrap_or(serde_json::Value::String(val.into()));
     }
-    let sc =
-        fluidamp_sim::Scenario::from_json(&v.to_string(), path).unwrap_or_else(|e| panic!("{e}"));
+    let sc = fluidamp_sim::Scenario::from_json(&v.to_string(), path).unwrap_or_else(|e| panic!("{e}"));
     let r = sc.run();
     let s = fluidamp_sim::summary::Summary::new(&sc, &r);
     if let Ok(path) = std::env::var("TRACE") {
         let cols = r.trace.columns();
         let mut out = cols.iter().map(|c| c.0).collect::<Vec<_>>().join(",") + "\n";
         for i in 0..r.trace.len() {
-            out += &cols
-                .iter()
-                .map(|c| c.1[i].to_string())
-                .collect::<Vec<_>>()
-                .join(",");
+            out += &cols.iter().map(|c| c.1[i].to_string()).collect::<Vec<_>>().join(",");
             out.push('\n');
         }
         std::fs::write(path, out).unwrap();

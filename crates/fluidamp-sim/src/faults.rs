@@ -24,9 +24,7 @@ use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicPlant};
 use crate::runner::{run as run_rig, Rig, RunConfig, RunResult};
 use crate::scenario::{Scenario, ScenarioError};
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{
-    Controller, ForceCheck, Output, Range, Reenable, Supervised, SupervisorParams,
-};
+use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, Supervised, SupervisorParams};
 use fluidamp_core::ParamError;
 use serde::{Deserialize, Serialize};
 
@@ -130,8 +128,7 @@ impl SupplyDropSpec {
         } else if self.time_constant <= 0.0 {
             self.pressure
         } else {
-            self.pressure
-                + (p_s - self.pressure) * libm::exp(-(t - self.start) / self.time_constant)
+            self.pressure + (p_s - self.pressure) * libm::exp(-(t - self.start) / self.time_constant)
         }
     }
 }
@@ -223,13 +220,8 @@ impl SupervisorSpec {
         p.stuck_displacement = off(self.stuck_displacement);
         p.pressures = self.pressures;
         p.p_s_min = (self.p_s_min != 0.0).then_some(self.p_s_min);
-        p.force_check = (self.force_tolerance != 0.0).then_some(ForceCheck {
-            a1,
-            a2,
-            p_ref: 0.0,
-            tolerance: self.force_tolerance,
-            samples: self.force_samples,
-        });
+        p.force_check = (self.force_tolerance != 0.0)
+            .then_some(ForceCheck { a1, a2, p_ref: 0.0, tolerance: self.force_tolerance, samples: self.force_samples });
         p.velocity_tau = self.velocity_tau;
         p.ramp_time = self.ramp_time;
         p.rho_start = self.rho_start;
@@ -252,40 +244,22 @@ fn spec_key(field: &str) -> String {
 
 /// Checks the fault and supervisor tables (called by `Scenario::validate`).
 pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
-    let err = |key: String, message: String| {
-        Err(ScenarioError {
-            source_name: src.into(),
-            key,
-            message,
-        })
-    };
+    let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
     if let Some(s) = &sc.supervisor {
         let ts = sc.controller_period();
         if let Err(e) = s.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2) {
-            return err(
-                spec_key(e.field),
-                format!("must be {}, got {}", e.requirement, e.value),
-            );
+            return err(spec_key(e.field), format!("must be {}, got {}", e.requirement, e.value));
         }
         if s.reenable_at.len() > MAX_REENABLES {
-            return err(
-                "supervisor.reenable_at".into(),
-                format!("at most {MAX_REENABLES} times"),
-            );
+            return err("supervisor.reenable_at".into(), format!("at most {MAX_REENABLES} times"));
         }
         if s.reenable_at.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
-            return err(
-                "supervisor.reenable_at".into(),
-                "times must be finite and >= 0".into(),
-            );
+            return err("supervisor.reenable_at".into(), "times must be finite and >= 0".into());
         }
     }
     let faults = &sc.sensors.fault;
     if faults.len() > MAX_FAULTS {
-        return err(
-            "sensors.fault".into(),
-            format!("at most {MAX_FAULTS} faults"),
-        );
+        return err("sensors.fault".into(), format!("at most {MAX_FAULTS} faults"));
     }
     for (i, f) in faults.iter().enumerate() {
         let key = |k: &str| format!("sensors.fault[{i}].{k}");
@@ -301,10 +275,7 @@ pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
         match f.kind {
             FaultKind::Late => {
                 if f.channel.is_some() {
-                    return err(
-                        key("channel"),
-                        "a late sample delays every channel: leave `channel` out".into(),
-                    );
+                    return err(key("channel"), "a late sample delays every channel: leave `channel` out".into());
                 }
                 if !(f.value > 0.0) {
                     return err(key("value"), "the lateness must be > 0 s".into());
@@ -312,35 +283,20 @@ pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
             }
             _ => {
                 if f.channel.is_none() {
-                    return err(
-                        key("channel"),
-                        "needed: x_p, f_a, f_h, p1, p2 or p_s".into(),
-                    );
+                    return err(key("channel"), "needed: x_p, f_a, f_h, p1, p2 or p_s".into());
                 }
             }
         }
     }
     if let Some(d) = &sc.plant.supply_drop {
         if !(d.start.is_finite() && d.start >= 0.0) {
-            return err(
-                "plant.supply_drop.start".into(),
-                format!("must be >= 0, got {}", d.start),
-            );
+            return err("plant.supply_drop.start".into(), format!("must be >= 0, got {}", d.start));
         }
-        if !(d.pressure.is_finite()
-            && d.pressure >= sc.plant.valve.p_t
-            && d.pressure < sc.plant.valve.p_s)
-        {
-            return err(
-                "plant.supply_drop.pressure".into(),
-                "must be at least plant.valve.p_t and below plant.valve.p_s".into(),
-            );
+        if !(d.pressure.is_finite() && d.pressure >= sc.plant.valve.p_t && d.pressure < sc.plant.valve.p_s) {
+            return err("plant.supply_drop.pressure".into(), "must be at least plant.valve.p_t and below plant.valve.p_s".into());
         }
         if !(d.time_constant.is_finite() && d.time_constant >= 0.0) {
-            return err(
-                "plant.supply_drop.time_constant".into(),
-                "must be >= 0".into(),
-            );
+            return err("plant.supply_drop.time_constant".into(), "must be >= 0".into());
         }
     }
     Ok(())
@@ -370,33 +326,15 @@ impl Injection {
     pub fn new(sc: &Scenario) -> Self {
         let mut faults = [None; MAX_FAULTS];
         for (slot, f) in faults.iter_mut().zip(&sc.sensors.fault) {
-            let end = if f.duration > 0.0 {
-                f.start + f.duration
-            } else {
-                f64::INFINITY
-            };
-            *slot = Some(Fault {
-                kind: f.kind,
-                channel: f.channel.unwrap_or(ChannelName::XP),
-                start: f.start,
-                end,
-                value: f.value,
-            });
+            let end = if f.duration > 0.0 { f.start + f.duration } else { f64::INFINITY };
+            *slot = Some(Fault { kind: f.kind, channel: f.channel.unwrap_or(ChannelName::XP), start: f.start, end, value: f.value });
         }
         let mut reenable_at = [f64::INFINITY; MAX_REENABLES];
-        let times = sc
-            .supervisor
-            .as_ref()
-            .map_or(&[][..], |s| &s.reenable_at[..]);
+        let times = sc.supervisor.as_ref().map_or(&[][..], |s| &s.reenable_at[..]);
         for (slot, t) in reenable_at.iter_mut().zip(times) {
             *slot = *t;
         }
-        Self {
-            faults,
-            supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)),
-            reenable_at,
-            n_reenable: times.len(),
-        }
+        Self { faults, supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)), reenable_at, n_reenable: times.len() }
     }
 
     /// Nothing to inject and nobody pressing re-enable.
@@ -471,14 +409,7 @@ impl<C: Operated> Controller for Injected<C> {
     type State = InjectedState<C::State>;
 
     fn init(&self, s: &Sensed) -> Self::State {
-        InjectedState {
-            inner: self.inner.init(s),
-            t: 0.0,
-            held: [f64::NAN; MAX_FAULTS],
-            late_debt: 0.0,
-            late_done: [false; MAX_FAULTS],
-            next_reenable: 0,
-        }
+        InjectedState { inner: self.inner.init(s), t: 0.0, held: [f64::NAN; MAX_FAULTS], late_debt: 0.0, late_done: [false; MAX_FAULTS], next_reenable: 0 }
     }
 
     fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
@@ -518,8 +449,7 @@ impl<C: Operated> Controller for Injected<C> {
             }
         }
         let out = self.inner.update(&mut st.inner, &s, dt_seen);
-        while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t
-        {
+        while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t {
             self.inner.press_reenable(&mut st.inner, &s);
             st.next_reenable += 1;
         }
@@ -554,10 +484,7 @@ pub struct SupplyDropPlant {
 impl SupplyDropPlant {
     #[inline]
     fn at(&self, xa: &[f64]) -> HydraulicPlant {
-        HydraulicPlant {
-            p_s: self.drop.at(self.plant.p_s, xa[HydraulicPlant::N]),
-            ..self.plant
-        }
+        HydraulicPlant { p_s: self.drop.at(self.plant.p_s, xa[HydraulicPlant::N]), ..self.plant }
     }
 }
 
@@ -577,13 +504,7 @@ impl ActuatorPlant for SupplyDropPlant {
     }
     #[inline]
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
-        self.at(xa).derivatives(
-            x_p,
-            v_p,
-            &xa[..HydraulicPlant::N],
-            u,
-            &mut d[..HydraulicPlant::N],
-        );
+        self.at(xa).derivatives(x_p, v_p, &xa[..HydraulicPlant::N], u, &mut d[..HydraulicPlant::N]);
         d[HydraulicPlant::N] = 1.0;
     }
     fn project(&self, xa: &mut [f64]) {
@@ -591,36 +512,21 @@ impl ActuatorPlant for SupplyDropPlant {
     }
     /// The hydraulic bound at the supply pressure of this instant.
     fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
-        self.at(xa)
-            .max_stable_step(x_p, &xa[..HydraulicPlant::N], u)
+        self.at(xa).max_stable_step(x_p, &xa[..HydraulicPlant::N], u)
     }
 }
 
 /// Runs a controller that can be supervised: plain when the scenario has
 /// no faults and no `[supervisor]`, else through the injection and (if
 /// configured) the supervisor. `a1`, `a2` feed the force-agreement check.
-pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(
-    sc: &Scenario,
-    rig: Rig<P>,
-    ctrl: C,
-    cfg: &RunConfig,
-) -> RunResult {
+pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: Rig<P>, ctrl: C, cfg: &RunConfig) -> RunResult {
     let inj = Injection::new(sc);
     match &sc.supervisor {
         None if inj.is_empty() => run_rig(rig, &ctrl, cfg),
-        None => run_rig(
-            rig,
-            &Injected {
-                inner: Bare(ctrl),
-                inj,
-            },
-            cfg,
-        ),
+        None => run_rig(rig, &Injected { inner: Bare(ctrl), inj }, cfg),
         Some(spec) => {
             let ts = cfg.ctrl_every as f64 * cfg.h;
-            let p = spec
-                .params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2)
-                .expect("validated");
+            let p = spec.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2).expect("validated");
             let sup = Supervised::new(ctrl, p).expect("validated");
             run_rig(rig, &Injected { inner: sup, inj }, cfg)
         }
@@ -629,23 +535,11 @@ pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(
 
 /// Runs a controller that has no supervisor support: faults are injected,
 /// a `[supervisor]` table is rejected at validation.
-pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(
-    sc: &Scenario,
-    rig: Rig<P>,
-    ctrl: C,
-    cfg: &RunConfig,
-) -> RunResult {
+pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(sc: &Scenario, rig: Rig<P>, ctrl: C, cfg: &RunConfig) -> RunResult {
     let inj = Injection::new(sc);
     if inj.is_empty() {
         run_rig(rig, &ctrl, cfg)
     } else {
-        run_rig(
-            rig,
-            &Injected {
-                inner: Bare(ctrl),
-                inj,
-            },
-            cfg,
-        )
+        run_rig(rig, &Injected { inner: Bare(ctrl), inj }, cfg)
     }
 }

@@ -92,17 +92,11 @@ impl Motion {
     /// k steps replaces k − 1 sincos by rotations, each adding about an ulp
     /// to the phase: it should start afresh (`None`) every few steps.
     #[inline]
-    pub fn at_stages_carry(
-        &self,
-        t: f64,
-        rot: &StageRotation,
-        phase: &mut Option<(f64, f64)>,
-    ) -> [(f64, f64); 3] {
+    pub fn at_stages_carry(&self, t: f64, rot: &StageRotation, phase: &mut Option<(f64, f64)>) -> [(f64, f64); 3] {
         let h = rot.h;
         let (tm, t1) = (t + 0.5 * h, t + h);
         let corner = |c: f64| t < c && c <= t1;
-        let ramp_corner =
-            self.ramp_delta != 0.0 && (corner(self.ramp_start) || corner(self.ramp_end));
+        let ramp_corner = self.ramp_delta != 0.0 && (corner(self.ramp_start) || corner(self.ramp_end));
         if self.amplitude == 0.0 || t < self.sine_start || ramp_corner {
             *phase = None;
             return [self.at(t), self.at(tm), self.at(t1)];
@@ -116,18 +110,12 @@ impl Motion {
         let mut out = if self.ramp_delta == 0.0 {
             [(self.offset, 0.0); 3]
         } else {
-            let ramp_only = Motion {
-                amplitude: 0.0,
-                ..*self
-            };
+            let ramp_only = Motion { amplitude: 0.0, ..*self };
             [ramp_only.at(t), ramp_only.at(tm), ramp_only.at(t1)]
         };
         let (a, aw) = (self.amplitude, self.amplitude * w);
         let end = (s0 * c1 + c0 * s1, c0 * c1 - s0 * s1);
-        for (o, (s, c)) in
-            out.iter_mut()
-                .zip([(s0, c0), (s0 * ch + c0 * sh, c0 * ch - s0 * sh), end])
-        {
+        for (o, (s, c)) in out.iter_mut().zip([(s0, c0), (s0 * ch + c0 * sh, c0 * ch - s0 * sh), end]) {
             o.0 += a * s;
             o.1 += aw * c;
         }
@@ -155,11 +143,7 @@ pub const MAX_PROFILE: usize = 32;
 pub enum Human {
     /// Open loop: F_h(t) piecewise linear through (times [s], forces [N]),
     /// held constant outside the table.
-    Force {
-        times: [f64; MAX_PROFILE],
-        forces: [f64; MAX_PROFILE],
-        n: usize,
-    },
+    Force { times: [f64; MAX_PROFILE], forces: [f64; MAX_PROFILE], n: usize },
     /// Arm impedance: F_h = preload + k (x_h − x_p) + b (ẋ_h − ẋ_p).
     Impedance {
         /// Arm stiffness [N/m] and damping [N·s/m].
@@ -189,12 +173,7 @@ impl Human {
                 }
                 fs[*n - 1]
             }
-            Human::Impedance {
-                stiffness,
-                damping,
-                preload,
-                motion,
-            } => {
+            Human::Impedance { stiffness, damping, preload, motion } => {
                 let (xh, vh) = motion.at(t);
                 preload + stiffness * (xh - x) + damping * (vh - v)
             }
@@ -211,10 +190,7 @@ impl Human {
     #[inline]
     pub fn stage_rotation(&self, h: f64) -> StageRotation {
         match self {
-            Human::Force { .. } => StageRotation {
-                h,
-                ..StageRotation::default()
-            },
+            Human::Force { .. } => StageRotation { h, ..StageRotation::default() },
             Human::Impedance { motion, .. } => motion.stage_rotation(h),
         }
     }
@@ -228,24 +204,14 @@ impl Human {
     /// [`Human::drive_stages_with`] with the motion's phase carried from
     /// step to step ([`Motion::at_stages_carry`]; unused by a force profile).
     #[inline]
-    pub fn drive_stages_carry(
-        &self,
-        t: f64,
-        rot: &StageRotation,
-        phase: &mut Option<(f64, f64)>,
-    ) -> [Drive; 3] {
+    pub fn drive_stages_carry(&self, t: f64, rot: &StageRotation, phase: &mut Option<(f64, f64)>) -> [Drive; 3] {
         let h = rot.h;
         match self {
             Human::Force { .. } => {
-                let f = |tt: f64| Drive {
-                    f: self.force(tt, 0.0, 0.0),
-                    ..Drive::default()
-                };
+                let f = |tt: f64| Drive { f: self.force(tt, 0.0, 0.0), ..Drive::default() };
                 [f(t), f(t + 0.5 * h), f(t + h)]
             }
-            Human::Impedance { motion, .. } => motion
-                .at_stages_carry(t, rot, phase)
-                .map(|(x_h, v_h)| Drive { x_h, v_h, f: 0.0 }),
+            Human::Impedance { motion, .. } => motion.at_stages_carry(t, rot, phase).map(|(x_h, v_h)| Drive { x_h, v_h, f: 0.0 }),
         }
     }
 
@@ -254,12 +220,7 @@ impl Human {
     pub fn force_with(&self, d: &Drive, x: f64, v: f64) -> f64 {
         match self {
             Human::Force { .. } => d.f,
-            Human::Impedance {
-                stiffness,
-                damping,
-                preload,
-                ..
-            } => preload + stiffness * (d.x_h - x) + damping * (d.v_h - v),
+            Human::Impedance { stiffness, damping, preload, .. } => preload + stiffness * (d.x_h - x) + damping * (d.v_h - v),
         }
     }
 }
@@ -274,11 +235,7 @@ mod tests {
         let mut forces = [0.0; MAX_PROFILE];
         times[..3].copy_from_slice(&[0.0, 1.0, 2.0]);
         forces[..3].copy_from_slice(&[0.0, 10.0, -10.0]);
-        let h = Human::Force {
-            times,
-            forces,
-            n: 3,
-        };
+        let h = Human::Force { times, forces, n: 3 };
         assert_eq!(h.force(0.5, 0.0, 0.0), 5.0);
         assert_eq!(h.force(1.5, 0.0, 0.0), 0.0);
         assert_eq!(h.force(9.0, 0.0, 0.0), -10.0);
@@ -286,36 +243,15 @@ mod tests {
 
     #[test]
     fn impedance_pulls_towards_intended_motion() {
-        let m = Motion {
-            offset: 0.01,
-            ramp_delta: 0.0,
-            ramp_start: 0.0,
-            ramp_end: 0.0,
-            amplitude: 0.0,
-            frequency_hz: 0.0,
-            sine_start: 0.0,
-        };
-        let h = Human::Impedance {
-            stiffness: 2000.0,
-            damping: 100.0,
-            preload: 0.0,
-            motion: m,
-        };
+        let m = Motion { offset: 0.01, ramp_delta: 0.0, ramp_start: 0.0, ramp_end: 0.0, amplitude: 0.0, frequency_hz: 0.0, sine_start: 0.0 };
+        let h = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 0.0, motion: m };
         assert!((h.force(0.0, 0.0, 0.0) - 20.0).abs() < 1e-12);
         assert!((h.force(0.0, 0.01, 0.1) + 10.0).abs() < 1e-12);
     }
 
     #[test]
     fn ramp_then_sine() {
-        let m = Motion {
-            offset: 0.0,
-            ramp_delta: 0.04,
-            ramp_start: 0.0,
-            ramp_end: 2.0,
-            amplitude: 0.02,
-            frequency_hz: 0.5,
-            sine_start: 2.0,
-        };
+        let m = Motion { offset: 0.0, ramp_delta: 0.04, ramp_start: 0.0, ramp_end: 2.0, amplitude: 0.02, frequency_hz: 0.5, sine_start: 2.0 };
         assert!((m.at(1.0).0 - 0.02).abs() < 1e-12);
         assert!((m.at(2.5).0 - 0.06).abs() < 1e-12); // sin(π/2)
         assert!((m.at(1.0).1 - 0.02).abs() < 1e-12);
@@ -323,35 +259,17 @@ mod tests {
 
     #[test]
     fn stage_drives_equal_direct_evaluation() {
-        let m = Motion {
-            offset: 0.01,
-            ramp_delta: 0.04,
-            ramp_start: 0.0,
-            ramp_end: 2.0,
-            amplitude: 0.02,
-            frequency_hz: 0.5,
-            sine_start: 2.0,
-        };
+        let m = Motion { offset: 0.01, ramp_delta: 0.04, ramp_start: 0.0, ramp_end: 2.0, amplitude: 0.02, frequency_hz: 0.5, sine_start: 2.0 };
         let h = 1e-4;
         // plain steps, a step across the sine's start, one across the ramp's end, late times
         for &t in &[0.3, 2.0 - 0.5e-4, 2.0, 2.00005, 5.0, 9.9999] {
             let st = m.at_stages(t, h);
             for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
                 let (x, v) = m.at(tt);
-                assert!(
-                    (st[i].0 - x).abs() < 1e-15 && (st[i].1 - v).abs() < 1e-15,
-                    "t={tt}: {:?} vs {:?}",
-                    st[i],
-                    (x, v)
-                );
+                assert!((st[i].0 - x).abs() < 1e-15 && (st[i].1 - v).abs() < 1e-15, "t={tt}: {:?} vs {:?}", st[i], (x, v));
             }
         }
-        let hu = Human::Impedance {
-            stiffness: 2000.0,
-            damping: 100.0,
-            preload: 3.0,
-            motion: m,
-        };
+        let hu = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 3.0, motion: m };
         let d = hu.drive_stages(3.0, h);
         assert!((hu.force_with(&d[2], 0.01, 0.1) - hu.force(3.0 + h, 0.01, 0.1)).abs() < 1e-9);
     }
@@ -363,21 +281,8 @@ mod tests {
         // uncarried rotation (`stage_drives_equal_direct_evaluation`);
         // carried over 1000 steps the velocity drifts by a few 1e-15.
         for m in [
-            Motion {
-                offset: 0.01,
-                ramp_delta: 0.04,
-                ramp_start: 0.0,
-                ramp_end: 2.0,
-                amplitude: 0.02,
-                frequency_hz: 0.5,
-                sine_start: 2.0,
-            },
-            Motion {
-                offset: 0.0,
-                amplitude: 0.05,
-                frequency_hz: 0.5,
-                ..Motion::default()
-            },
+            Motion { offset: 0.01, ramp_delta: 0.04, ramp_start: 0.0, ramp_end: 2.0, amplitude: 0.02, frequency_hz: 0.5, sine_start: 2.0 },
+            Motion { offset: 0.0, amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() },
         ] {
             let h = 1e-4;
             let rot = m.stage_rotation(h);
@@ -391,12 +296,7 @@ mod tests {
                     let st = m.at_stages_carry(t, &rot, &mut phase);
                     for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
                         let (x, v) = m.at(tt);
-                        assert!(
-                            (st[i].0 - x).abs() < tol_x && (st[i].1 - v).abs() < tol_v,
-                            "t={tt}, every {every}: {:?} vs {:?}",
-                            st[i],
-                            (x, v)
-                        );
+                        assert!((st[i].0 - x).abs() < tol_x && (st[i].1 - v).abs() < tol_v, "t={tt}, every {every}: {:?} vs {:?}", st[i], (x, v));
                     }
                 }
                 assert!(phase.is_some());

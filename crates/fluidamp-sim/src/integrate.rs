@@ -29,13 +29,7 @@ impl<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize> Rhs<K> for F {
 
 /// One classical Runge-Kutta 4 step of `dx/dt = f(t, x)` over `h`, in place.
 #[inline]
-pub fn rk4<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(
-    mut f: F,
-    t: f64,
-    x: &mut [f64; K],
-    h: f64,
-    n: usize,
-) {
+pub fn rk4<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
     rk4_rhs(&mut f, t, x, h, n)
 }
 
@@ -69,13 +63,7 @@ pub fn rk4_rhs<F: Rhs<K>, const K: usize>(f: &mut F, t: f64, x: &mut [f64; K], h
 /// One step of Heun's method (explicit trapezoid, second order, two
 /// evaluations at t and t + h) of `dx/dt = f(t, x)` over `h`, in place.
 #[inline]
-pub fn rk2<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(
-    mut f: F,
-    t: f64,
-    x: &mut [f64; K],
-    h: f64,
-    n: usize,
-) {
+pub fn rk2<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
     rk2_rhs(&mut f, t, x, h, n)
 }
 
@@ -126,35 +114,18 @@ pub struct Stepper {
 
 impl Stepper {
     pub fn new(integrator: Integrator) -> Self {
-        Self {
-            integrator,
-            newton_iters: 0,
-        }
+        Self { integrator, newton_iters: 0 }
     }
 
     /// One step of `dx/dt = f(t, x)` over `h` on the first `n` states, in place.
     #[inline(always)]
-    pub fn step<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(
-        &mut self,
-        f: F,
-        t: f64,
-        x: &mut [f64; K],
-        h: f64,
-        n: usize,
-    ) {
+    pub fn step<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(&mut self, f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
         self.step_rhs(f, t, x, h, n)
     }
 
     /// [`Stepper::step`] for any [`Rhs`].
     #[inline(always)]
-    pub fn step_rhs<F: Rhs<K>, const K: usize>(
-        &mut self,
-        mut f: F,
-        t: f64,
-        x: &mut [f64; K],
-        h: f64,
-        n: usize,
-    ) {
+    pub fn step_rhs<F: Rhs<K>, const K: usize>(&mut self, mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) {
         match self.integrator {
             Integrator::Rk4 => rk4_rhs(&mut f, t, x, h, n),
             Integrator::Rk2 => rk2_rhs(&mut f, t, x, h, n),
@@ -176,24 +147,12 @@ const TRAPEZOID_MAX_ITERS: u32 = 4;
 /// increment of state j is 1.5e-8·max(|x_j|, 1e-3): √ε relative, with a
 /// floor that suits SI states (m, m/s, Pa, J) starting at zero. Iterations
 /// stop when every update is below 1e-13 of max(|y_j|, 1e-3).
-pub fn trapezoid<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(
-    mut f: F,
-    t: f64,
-    x: &mut [f64; K],
-    h: f64,
-    n: usize,
-) -> u32 {
+pub fn trapezoid<F: FnMut(f64, &[f64; K], &mut [f64; K]), const K: usize>(mut f: F, t: f64, x: &mut [f64; K], h: f64, n: usize) -> u32 {
     trapezoid_rhs(&mut f, t, x, h, n)
 }
 
 /// [`trapezoid`] for any [`Rhs`].
-pub fn trapezoid_rhs<F: Rhs<K>, const K: usize>(
-    f: &mut F,
-    t: f64,
-    x: &mut [f64; K],
-    h: f64,
-    n: usize,
-) -> u32 {
+pub fn trapezoid_rhs<F: Rhs<K>, const K: usize>(f: &mut F, t: f64, x: &mut [f64; K], h: f64, n: usize) -> u32 {
     let mut f = move |t: f64, x: &[f64; K], d: &mut [f64; K]| f.eval(t, x, d);
     let mut f0 = [0.0; K];
     f(t, x, &mut f0);
@@ -301,24 +260,12 @@ mod tests {
             x[0] = 1.0;
             let n = (1.0 / h).round() as usize;
             for k in 0..n {
-                rk4(
-                    |_, x, d| {
-                        d[0] = x[1];
-                        d[1] = -x[0];
-                    },
-                    k as f64 * h,
-                    &mut x,
-                    h,
-                    2,
-                );
+                rk4(|_, x, d| { d[0] = x[1]; d[1] = -x[0]; }, k as f64 * h, &mut x, h, 2);
             }
             (x[0] - 1.0f64.cos()).abs()
         };
         let ratio = err(0.02) / err(0.01);
-        assert!(
-            (14.0..18.0).contains(&ratio),
-            "error ratio {ratio}, 16 expected for 4th order"
-        );
+        assert!((14.0..18.0).contains(&ratio), "error ratio {ratio}, 16 expected for 4th order");
     }
 
     #[test]
@@ -328,24 +275,12 @@ mod tests {
             x[0] = 1.0;
             let n = (1.0 / h).round() as usize;
             for k in 0..n {
-                rk2(
-                    |_, x, d| {
-                        d[0] = x[1];
-                        d[1] = -x[0];
-                    },
-                    k as f64 * h,
-                    &mut x,
-                    h,
-                    2,
-                );
+                rk2(|_, x, d| { d[0] = x[1]; d[1] = -x[0]; }, k as f64 * h, &mut x, h, 2);
             }
             (x[0] - 1.0f64.cos()).abs()
         };
         let ratio = err(0.02) / err(0.01);
-        assert!(
-            (3.6..4.4).contains(&ratio),
-            "error ratio {ratio}, 4 expected for 2nd order"
-        );
+        assert!((3.6..4.4).contains(&ratio), "error ratio {ratio}, 4 expected for 2nd order");
     }
 
     #[test]
@@ -375,25 +310,13 @@ mod tests {
             x[0] = 1.0;
             let n = (1.0 / h).round() as usize;
             for k in 0..n {
-                trapezoid(
-                    |_, x, d| {
-                        d[0] = x[1];
-                        d[1] = -x[0];
-                    },
-                    k as f64 * h,
-                    &mut x,
-                    h,
-                    2,
-                );
+                trapezoid(|_, x, d| { d[0] = x[1]; d[1] = -x[0]; }, k as f64 * h, &mut x, h, 2);
             }
             x
         };
         let err = |h: f64| (run(h)[0] - 1.0f64.cos()).abs();
         let ratio = err(0.02) / err(0.01);
-        assert!(
-            (3.6..4.4).contains(&ratio),
-            "error ratio {ratio}, 4 expected for 2nd order"
-        );
+        assert!((3.6..4.4).contains(&ratio), "error ratio {ratio}, 4 expected for 2nd order");
         // A-stable without damping: the energy of an undamped oscillator stays.
         let x = run(0.3);
         assert!((x[0] * x[0] + x[1] * x[1] - 1.0).abs() < 1e-9);
@@ -420,14 +343,8 @@ mod tests {
     fn integrators_take_any_state_length_and_agree_with_the_default_one() {
         // The same oscillator in the first two entries of a 14- and a
         // 30-long state: bit-identical results from every integrator.
-        let f14 = |_: f64, x: &State, d: &mut State| {
-            d[0] = x[1];
-            d[1] = -x[0];
-        };
-        let f30 = |_: f64, x: &[f64; 30], d: &mut [f64; 30]| {
-            d[0] = x[1];
-            d[1] = -x[0];
-        };
+        let f14 = |_: f64, x: &State, d: &mut State| { d[0] = x[1]; d[1] = -x[0]; };
+        let f30 = |_: f64, x: &[f64; 30], d: &mut [f64; 30]| { d[0] = x[1]; d[1] = -x[0]; };
         for integ in [Integrator::Rk4, Integrator::Rk2, Integrator::Trapezoid] {
             let (mut a, mut b) = ([0.0; NX], [0.0; 30]);
             a[0] = 1.0;

@@ -17,6 +17,7 @@
 
 use fluidamp_core::energy::PowerIntegral;
 
+
 /// Physical signals at one instant (true values, held controller outputs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LedgerSample {
@@ -72,10 +73,7 @@ pub struct Ledger {
 
 impl Ledger {
     pub fn new(m_v: f64) -> Self {
-        Self {
-            m_v,
-            ..Self::default()
-        }
+        Self { m_v, ..Self::default() }
     }
 
     /// Total storage, eq. 34.
@@ -110,12 +108,7 @@ impl Ledger {
             let dw = self.w - self.w0;
             self.closure = e - (dw - self.controller - self.discretisation);
             self.max_abs_closure = self.max_abs_closure.max(self.closure.abs());
-            self.scale = self
-                .scale
-                .max(e.abs())
-                .max(dw.abs())
-                .max(self.controller.abs())
-                .max(self.discretisation.abs());
+            self.scale = self.scale.max(e.abs()).max(dw.abs()).max(self.controller.abs()).max(self.discretisation.abs());
         }
     }
 

@@ -20,12 +20,7 @@ pub fn tanh_smooth(z: f64) -> f64 {
             return z; // ±0, sign kept
         }
         let w = z * z;
-        let p = w
-            * (-1.0 / 3.0
-                + w * (2.0 / 15.0
-                    + w * (-17.0 / 315.0
-                        + w * (62.0 / 2835.0
-                            + w * (-1382.0 / 155925.0 + w * (21844.0 / 6081075.0))))));
+        let p = w * (-1.0 / 3.0 + w * (2.0 / 15.0 + w * (-17.0 / 315.0 + w * (62.0 / 2835.0 + w * (-1382.0 / 155925.0 + w * (21844.0 / 6081075.0))))));
         z + z * p
     } else {
         let e = (2.0 * a).exp();
@@ -143,12 +138,7 @@ impl Axis {
             }
         }
         let m = self.m_p + m_payload;
-        StepMass {
-            m_payload,
-            weight: -m * self.gravity,
-            inv_mass: 1.0 / m,
-            inv_coulomb_v: 1.0 / self.coulomb_v,
-        }
+        StepMass { m_payload, weight: -m * self.gravity, inv_mass: 1.0 / m, inv_coulomb_v: 1.0 / self.coulomb_v }
     }
 
     /// Environment forces at time t, position x, velocity v. Payloads are
@@ -162,12 +152,7 @@ impl Axis {
     /// The walls that exist, in their order, packed to the front; the
     /// count. [`Axis::env_with_walls`] visits only those.
     pub fn packed_walls(&self) -> ([Wall; MAX_WALLS], usize) {
-        let mut out = [Wall {
-            position: 0.0,
-            side: 1.0,
-            stiffness: 0.0,
-            damping: 0.0,
-        }; MAX_WALLS];
+        let mut out = [Wall { position: 0.0, side: 1.0, stiffness: 0.0, damping: 0.0 }; MAX_WALLS];
         let mut n = 0;
         for w in self.walls.iter().flatten() {
             out[n] = *w;
@@ -206,12 +191,7 @@ impl Axis {
             f_stop = (self.stop_stiffness * (self.x_min - x) - self.stop_damping * v).max(0.0);
         }
         let f_static = sm.weight + f_friction + f_wall + f_stop;
-        EnvForces {
-            f_static,
-            f_friction,
-            f_wall,
-            m_payload: sm.m_payload,
-        }
+        EnvForces { f_static, f_friction, f_wall, m_payload: sm.m_payload }
     }
 
     /// Acceleration and the full F_env (payload inertia included) given the
@@ -238,19 +218,9 @@ mod tests {
 
     fn axis() -> Axis {
         Axis {
-            m_p: 20.0,
-            gravity: 9.81,
-            viscous: 50.0,
-            coulomb: 0.0,
-            coulomb_v: 1e-3,
-            stribeck: 0.0,
-            stribeck_v: 0.01,
-            x_min: -0.1,
-            x_max: 0.1,
-            stop_stiffness: 1e8,
-            stop_damping: 1e4,
-            walls: [None; MAX_WALLS],
-            payloads: [None; MAX_PAYLOADS],
+            m_p: 20.0, gravity: 9.81, viscous: 50.0, coulomb: 0.0, coulomb_v: 1e-3, stribeck: 0.0, stribeck_v: 0.01,
+            x_min: -0.1, x_max: 0.1, stop_stiffness: 1e8, stop_damping: 1e4,
+            walls: [None; MAX_WALLS], payloads: [None; MAX_PAYLOADS],
         }
     }
 
@@ -265,28 +235,12 @@ mod tests {
     fn tanh_smooth_is_tanh_to_rounding() {
         // Both sides of both range boundaries, a dense sweep, tiny values,
         // zero and odd symmetry, against libm's (within an ulp of tanh).
-        let mut zs = vec![
-            0.0,
-            1e-300,
-            1e-12,
-            1e-6,
-            0.0625,
-            0.0625 - 1e-17,
-            0.0625 + 1e-17,
-            0.5,
-            1.0,
-            19.06,
-            19.999,
-            20.0,
-        ];
+        let mut zs = vec![0.0, 1e-300, 1e-12, 1e-6, 0.0625, 0.0625 - 1e-17, 0.0625 + 1e-17, 0.5, 1.0, 19.06, 19.999, 20.0];
         zs.extend((1..200_000).map(|i| i as f64 * 1e-4));
         for z in zs {
             for z in [z, -z] {
                 let (a, b) = (tanh_smooth(z), libm::tanh(z));
-                assert!(
-                    (a - b).abs() <= 2.5e-16 && (a - b).abs() <= 4e-15 * b.abs(),
-                    "z = {z}: {a} vs {b}"
-                );
+                assert!((a - b).abs() <= 2.5e-16 && (a - b).abs() <= 4e-15 * b.abs(), "z = {z}: {a} vs {b}");
                 assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "z = {z}");
             }
         }
@@ -296,43 +250,21 @@ mod tests {
     fn env_in_step_is_env() {
         let mut ax = axis();
         ax.coulomb = 20.0;
-        ax.payloads[0] = Some(Payload {
-            mass: 9.7,
-            attach: 1.0,
-            detach: 2.0,
-        });
-        ax.walls[0] = Some(Wall {
-            position: 0.03,
-            side: 1.0,
-            stiffness: 1e6,
-            damping: 1e3,
-        });
-        for &(t, x, v) in &[
-            (0.5, 0.0, 0.0),
-            (1.5, 0.031, -0.01),
-            (1.5, 0.12, 0.3),
-            (3.0, -0.2, 1e-4),
-        ] {
+        ax.payloads[0] = Some(Payload { mass: 9.7, attach: 1.0, detach: 2.0 });
+        ax.walls[0] = Some(Wall { position: 0.03, side: 1.0, stiffness: 1e6, damping: 1e3 });
+        for &(t, x, v) in &[(0.5, 0.0, 0.0), (1.5, 0.031, -0.01), (1.5, 0.12, 0.3), (3.0, -0.2, 1e-4)] {
             let sm = ax.step_mass(t);
             let e = ax.env(t, x, v);
             assert_eq!(e, ax.env_in_step(&sm, x, v));
             let (a, f) = ax.accel(&e, 10.0, 400.0);
             let (a2, f2) = ax.accel_in_step(&sm, &e, 10.0, 400.0);
-            assert!(
-                (a2 - a).abs() <= 4e-16 * a.abs() && (f2 - f).abs() <= 1e-12 * f.abs().max(1.0),
-                "{a} {a2} {f} {f2}"
-            );
+            assert!((a2 - a).abs() <= 4e-16 * a.abs() && (f2 - f).abs() <= 1e-12 * f.abs().max(1.0), "{a} {a2} {f} {f2}");
         }
     }
 
     #[test]
     fn wall_pushes_out_never_pulls() {
-        let w = Wall {
-            position: 0.03,
-            side: 1.0,
-            stiffness: 1e6,
-            damping: 1e3,
-        };
+        let w = Wall { position: 0.03, side: 1.0, stiffness: 1e6, damping: 1e3 };
         assert_eq!(w.force(0.02, 1.0), 0.0);
         assert!((w.force(0.031, 0.0) + 1000.0).abs() < 1e-9);
         // Leaving fast: damping would pull, the contact releases instead.
@@ -361,11 +293,7 @@ mod tests {
     #[test]
     fn payload_adds_weight_and_inertia_eq1() {
         let mut ax = axis();
-        ax.payloads[0] = Some(Payload {
-            mass: 9.7,
-            attach: 1.0,
-            detach: 2.0,
-        });
+        ax.payloads[0] = Some(Payload { mass: 9.7, attach: 1.0, detach: 2.0 });
         let e = ax.env(1.5, 0.0, 0.0);
         let (a, f_env) = ax.accel(&e, 100.0, 200.0);
         assert!((20.0 * a - (100.0 + f_env + 200.0)).abs() < 1e-9);

@@ -98,22 +98,8 @@ impl<P: ActuatorPlant> OpenLoopRig<P> {
 
     /// Advances `x` from `t` by one step `h` with `integrator`.
     #[inline(always)]
-    pub fn step<I: OpenLoopInput>(
-        &self,
-        input: &I,
-        stepper: &mut Stepper,
-        t: f64,
-        x: &mut State,
-        h: f64,
-    ) {
-        let rhs = StepRhs {
-            rig: self,
-            input,
-            t,
-            h,
-            inv_m: 1.0 / self.m,
-            stages: input.at_stages(t, h),
-        };
+    pub fn step<I: OpenLoopInput>(&self, input: &I, stepper: &mut Stepper, t: f64, x: &mut State, h: f64) {
+        let rhs = StepRhs { rig: self, input, t, h, inv_m: 1.0 / self.m, stages: input.at_stages(t, h) };
         stepper.step_rhs(rhs, t, x, h, Self::N);
         self.actuator.project(&mut x[2..]);
     }

@@ -57,11 +57,7 @@ impl Case {
             spool: Spool { omega, zeta: 0.7 },
             p2_init: P1_INIT * a1 / a2,
         };
-        OpenLoopRig {
-            actuator,
-            m: MASS,
-            viscous: VISCOUS,
-        }
+        OpenLoopRig { actuator, m: MASS, viscous: VISCOUS }
     }
 }
 
@@ -105,11 +101,7 @@ impl OpenLoopInput for ReferenceInput {
         let (s0, c0) = libm::sincos(w * (t - 0.6));
         let (sh, ch) = libm::sincos(0.5 * w * h);
         let (s1, c1) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
-        [
-            (0.3 * s0, f),
-            (0.3 * (s0 * ch + c0 * sh), f),
-            (0.3 * (s0 * c1 + c0 * s1), f),
-        ]
+        [(0.3 * s0, f), (0.3 * (s0 * ch + c0 * sh), f), (0.3 * (s0 * c1 + c0 * s1), f)]
     }
 }
 
@@ -120,29 +112,12 @@ mod tests {
     #[test]
     fn stage_inputs_equal_direct_evaluation() {
         for &h in &[1e-5, 1e-4, 5e-4] {
-            for &t in &[
-                0.0,
-                0.0999,
-                0.1,
-                0.55,
-                0.6 - h,
-                0.6,
-                0.6 + h,
-                0.99,
-                1.0,
-                1.7,
-                2.0 - h,
-            ] {
+            for &t in &[0.0, 0.0999, 0.1, 0.55, 0.6 - h, 0.6, 0.6 + h, 0.99, 1.0, 1.7, 2.0 - h] {
                 let st = ReferenceInput.at_stages(t, h);
                 let te = t + 0.5 * h;
                 for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
                     let (u, f) = ReferenceInput.at(tt, te);
-                    assert!(
-                        (st[i].0 - u).abs() < 1e-15 && st[i].1 == f,
-                        "t = {tt}, h = {h}: {:?} vs {:?}",
-                        st[i],
-                        (u, f)
-                    );
+                    assert!((st[i].0 - u).abs() < 1e-15 && st[i].1 == f, "t = {tt}, h = {h}: {:?} vs {:?}", st[i], (u, f));
                 }
             }
         }

@@ -12,10 +12,10 @@
 //!    quadrature at its stages: [`rk4_step`], [`valve_port_energy`]);
 //! 4. check the ledger's closure where W is evaluated, and for divergence.
 
-use crate::human::{Drive, Human};
 use crate::integrate::{Integrator, Rhs, State, Stepper, NX};
 use crate::ledger::{Ledger, LedgerSample};
 use crate::mechanics::{Axis, StepMass, Wall};
+use crate::human::{Drive, Human};
 use crate::plant::ActuatorPlant;
 use crate::sensors::{SensorBank, Sensors};
 use crate::trace::Trace;
@@ -118,12 +118,7 @@ struct StepCtx<'a, P> {
 /// Plant derivatives at state `y` with the human drive `hd` at the
 /// evaluation time; returns what the ledger needs at this state.
 #[inline(always)]
-fn plant_derivs<P: ActuatorPlant>(
-    c: &StepCtx<P>,
-    hd: &Drive,
-    y: &State,
-    d: &mut State,
-) -> StageRecord {
+fn plant_derivs<P: ActuatorPlant>(c: &StepCtx<P>, hd: &Drive, y: &State, d: &mut State) -> StageRecord {
     let rig = c.rig;
     let (x_p, v_p) = (y[0], y[1]);
     let f_a = rig.actuator.force(x_p, &y[2..]);
@@ -132,16 +127,8 @@ fn plant_derivs<P: ActuatorPlant>(
     let (a, f_env) = rig.axis.accel_in_step(&c.sm, &e, f_h, f_a);
     d[0] = v_p;
     d[1] = a;
-    rig.actuator
-        .derivatives(x_p, v_p, &y[2..], c.held.u, &mut d[2..]);
-    StageRecord {
-        x_p,
-        v_p,
-        f_a,
-        f_h,
-        f_env,
-        f_friction: e.f_friction,
-    }
+    rig.actuator.derivatives(x_p, v_p, &y[2..], c.held.u, &mut d[2..]);
+    StageRecord { x_p, v_p, f_a, f_h, f_env, f_friction: e.f_friction }
 }
 
 /// What the ledger integrands need from one evaluation of the plant.
@@ -162,14 +149,7 @@ struct StageRecord {
 fn model_view<P: ActuatorPlant>(rig: &Rig<P>, x_p: f64, xa: &[f64], f_a: f64) -> Sensed {
     // The pneumatic model's gains need the chamber pressures (NaN for hydraulic plants).
     let (p1, p2) = rig.actuator.pressures(x_p, xa);
-    Sensed {
-        x_p,
-        f_a,
-        f_h: f64::NAN,
-        p1,
-        p2,
-        p_s: f64::NAN,
-    }
+    Sensed { x_p, f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
 }
 
 /// The ledger integrands at one plant state (eq. 35 with the shape term
@@ -199,12 +179,7 @@ fn ledger_integrands(rho: f64, r: &StageRecord, held: &Held, gamma_1: f64) -> [f
 /// same bits), without carrying them through the stage states. The drive is
 /// `drive` at t, t + h/2 and t + h.
 #[inline(always)]
-fn rk4_step<P: ActuatorPlant>(
-    c: &StepCtx<P>,
-    drive: &[Drive; 3],
-    x: &mut State,
-    h: f64,
-) -> PortStages {
+fn rk4_step<P: ActuatorPlant>(c: &StepCtx<P>, drive: &[Drive; 3], x: &mut State, h: f64) -> PortStages {
     let np = 2 + P::N;
     let (mut k1, mut k2, mut k3, mut k4) = ([0.0; NX], [0.0; NX], [0.0; NX], [0.0; NX]);
     let x0 = *x;
@@ -234,10 +209,7 @@ fn rk4_step<P: ActuatorPlant>(
     for j in 0..N_INT {
         x[np + j] += h / 6.0 * (g1[j] + 2.0 * g2[j] + 2.0 * g3[j] + g4[j]);
     }
-    PortStages {
-        y: [x0, y23, y],
-        f_a: [r1.f_a, r2.f_a + r3.f_a, r4.f_a],
-    }
+    PortStages { y: [x0, y23, y], f_a: [r1.f_a, r2.f_a + r3.f_a, r4.f_a] }
 }
 
 /// What the valve-port term needs from an RK4 step: the first stage's state,
@@ -260,13 +232,7 @@ struct PortStages {
 /// roots and four divisions) per step instead of four; none with the valve
 /// command at zero.
 #[inline(always)]
-fn valve_port_energy<P: ActuatorPlant, C: Controller>(
-    rig: &Rig<P>,
-    ctrl: &C,
-    st: &PortStages,
-    u: f64,
-    h: f64,
-) -> f64 {
+fn valve_port_energy<P: ActuatorPlant, C: Controller>(rig: &Rig<P>, ctrl: &C, st: &PortStages, u: f64, h: f64) -> f64 {
     if u == 0.0 {
         return 0.0;
     }
@@ -305,10 +271,7 @@ impl<P: ActuatorPlant, C: Controller> Rhs for StepRhs<'_, P, C> {
         };
         let n = 2 + P::N;
         let r = plant_derivs(&self.c, &hd, x, d);
-        let gamma_1 = self.ctrl.gamma_1(
-            self.c.held.u >= 0.0,
-            &model_view(self.c.rig, r.x_p, &x[2..], r.f_a),
-        );
+        let gamma_1 = self.ctrl.gamma_1(self.c.held.u >= 0.0, &model_view(self.c.rig, r.x_p, &x[2..], r.f_a));
         d[n..n + N_INT].copy_from_slice(&ledger_integrands(self.c.rho, &r, &self.c.held, gamma_1));
     }
 }
@@ -327,24 +290,10 @@ pub const MAX_TICKS: usize = 64;
 /// bound, [`ActuatorPlant::max_stable_step`]); at least one tick.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub(crate) fn merged_ticks(
-    n: usize,
-    ctrl_every: usize,
-    record_every: usize,
-    next_due: Option<usize>,
-    n_steps: usize,
-    max_ticks: usize,
-    stable_step: f64,
-    h: f64,
-) -> usize {
+pub(crate) fn merged_ticks(n: usize, ctrl_every: usize, record_every: usize, next_due: Option<usize>, n_steps: usize, max_ticks: usize, stable_step: f64, h: f64) -> usize {
     let every = record_every.max(1);
-    let next = ((n / ctrl_every + 1) * ctrl_every)
-        .min((n / every + 1) * every)
-        .min(next_due.unwrap_or(usize::MAX))
-        .min(n_steps);
-    (next - n)
-        .min(max_ticks)
-        .min(((stable_step / h) as usize).max(1))
+    let next = ((n / ctrl_every + 1) * ctrl_every).min((n / every + 1) * every).min(next_due.unwrap_or(usize::MAX)).min(n_steps);
+    (next - n).min(max_ticks).min(((stable_step / h) as usize).max(1))
 }
 
 /// Time at the end of a step of `m` ticks ending on tick `n1`: for m = 1 the
@@ -364,12 +313,7 @@ pub(crate) fn step_end_time(t: f64, n1: usize, m: usize, h: f64) -> f64 {
 pub fn equilibrium<P: ActuatorPlant>(rig: &mut Rig<P>, rho: f64, x0: f64) -> State {
     let e = rig.axis.env(0.0, x0, 0.0);
     let f_a0 = match &mut rig.human {
-        Human::Impedance {
-            stiffness,
-            damping,
-            preload,
-            motion,
-        } => {
+        Human::Impedance { stiffness, damping, preload, motion } => {
             let f_h0 = -e.f_static / (1.0 + rho);
             let (xh, vh) = motion.at(0.0);
             *preload = f_h0 - *stiffness * (xh - x0) - *damping * vh;
@@ -403,10 +347,7 @@ pub(crate) struct CommandQueue<U> {
 
 impl<U: Copy> CommandQueue<U> {
     pub(crate) fn new(delay_ticks: usize, ctrl_every: usize) -> Self {
-        Self {
-            due: VecDeque::with_capacity(delay_ticks / ctrl_every.max(1) + 4),
-            delay_ticks,
-        }
+        Self { due: VecDeque::with_capacity(delay_ticks / ctrl_every.max(1) + 4), delay_ticks }
     }
 
     /// Queues the command computed at plant tick `n`.
@@ -433,12 +374,7 @@ impl<U: Copy> CommandQueue<U> {
 
 /// Counts one controller update in the metrics: every update, those that
 /// saturated the valve, those with any other status bit (a fault).
-pub(crate) fn count_status(
-    bits: u32,
-    ctrl_ticks: &mut u64,
-    saturated_ticks: &mut u64,
-    fault_ticks: &mut u64,
-) {
+pub(crate) fn count_status(bits: u32, ctrl_ticks: &mut u64, saturated_ticks: &mut u64, fault_ticks: &mut u64) {
     *ctrl_ticks += 1;
     if bits & status::SATURATED != 0 {
         *saturated_ticks += 1;
@@ -450,11 +386,7 @@ pub(crate) fn count_status(
 
 /// Runs one scenario. Allocates the trace and the command queue up front;
 /// the stepping loop itself does not allocate.
-pub fn run<P: ActuatorPlant, C: Controller>(
-    mut rig: Rig<P>,
-    ctrl: &C,
-    cfg: &RunConfig,
-) -> RunResult {
+pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &RunConfig) -> RunResult {
     let start = std::time::Instant::now();
     let n_state = 2 + P::N;
     let n_steps = (cfg.duration / cfg.h).round() as usize;
@@ -473,10 +405,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
     let f_h0 = rig.human.force(0.0, x[0], 0.0);
     let s0 = sensors.read(x[0], readout.f_a, f_h0, readout.p1, readout.p2, rig.p_s);
     let mut cst = ctrl.init(&s0);
-    let mut out = Output {
-        x_v: s0.x_p,
-        ..Output::default()
-    };
+    let mut out = Output { x_v: s0.x_p, ..Output::default() };
     let mut u_applied = 0.0;
     let mut diverged_at = None;
     let x_span = (rig.axis.x_max - rig.axis.x_min).abs().max(1e-3);
@@ -484,48 +413,17 @@ pub fn run<P: ActuatorPlant, C: Controller>(
     let n_int0 = n_state;
     let n_all = n_state + N_INT;
     // Physical signals at (t, x) with the held outputs, for the trace and W.
-    let sample = |rig: &Rig<P>,
-                  t: f64,
-                  x: &State,
-                  held: &Held,
-                  out: &Output,
-                  known: Known|
-     -> LedgerSample {
+    let sample = |rig: &Rig<P>, t: f64, x: &State, held: &Held, out: &Output, known: Known| -> LedgerSample {
         let (x_p, v_p) = (x[0], x[1]);
         let ro = rig.actuator.readout(x_p, &x[2..], held.u);
         let f_h = known.f_h.unwrap_or_else(|| rig.human.force(t, x_p, v_p));
         let e = rig.axis.env(held.t_event, x_p, v_p);
         let (_, f_env) = rig.axis.accel(&e, f_h, ro.f_a);
-        let w_fluid = known.w_fluid.unwrap_or_else(|| {
-            ctrl.fluid_storage(&Sensed {
-                x_p,
-                f_a: ro.f_a,
-                f_h,
-                p1: ro.p1,
-                p2: ro.p2,
-                p_s: rig.p_s,
-            })
-        });
+        let w_fluid = known.w_fluid.unwrap_or_else(|| ctrl.fluid_storage(&Sensed { x_p, f_a: ro.f_a, f_h, p1: ro.p1, p2: ro.p2, p_s: rig.p_s }));
         LedgerSample {
-            t,
-            x_p,
-            v_p,
-            f_a: ro.f_a,
-            f_h,
-            f_env,
-            f_friction: e.f_friction,
-            f_wall: e.f_wall,
-            m_payload: e.m_payload,
-            p1: ro.p1,
-            p2: ro.p2,
-            q1: ro.q1,
-            spool: if n_state > 4 { x[4] } else { held.u },
-            u: held.u,
-            v_v: out.v_v,
-            x_v: out.x_v,
-            rho,
-            m_v,
-            w_fluid,
+            t, x_p, v_p, f_a: ro.f_a, f_h, f_env, f_friction: e.f_friction, f_wall: e.f_wall, m_payload: e.m_payload,
+            p1: ro.p1, p2: ro.p2, q1: ro.q1, spool: if n_state > 4 { x[4] } else { held.u },
+            u: held.u, v_v: out.v_v, x_v: out.x_v, rho, m_v, w_fluid,
         }
     };
 
@@ -540,11 +438,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
     }
     let mut phase = None;
     let mut steps_taken = 0usize;
-    let mut held = Held {
-        u: u_applied,
-        v_v: out.v_v,
-        t_event: 0.5 * cfg.h,
-    };
+    let mut held = Held { u: u_applied, v_v: out.v_v, t_event: 0.5 * cfg.h };
     let mut cur = sample(&rig, 0.0, &x, &held, &out, Known::default());
     ledger.start(&cur);
     let mut n = 0usize;
@@ -566,12 +460,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
             ledger.virtual_jump(v_before, out.v_v);
             queue.push(n, out.u);
             if t >= cfg.metric_start {
-                count_status(
-                    out.status,
-                    &mut metrics.ctrl_ticks,
-                    &mut metrics.saturated_ticks,
-                    &mut metrics.fault_ticks,
-                );
+                count_status(out.status, &mut metrics.ctrl_ticks, &mut metrics.saturated_ticks, &mut metrics.fault_ticks);
             }
         }
         queue.apply_due(n, &mut u_applied);
@@ -581,16 +470,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
         // max_ticks, and no longer than the plant can take stably.
         let m = if max_ticks > 1 {
             let stable = rig.actuator.max_stable_step(x[0], &x[2..n_state], held.u);
-            merged_ticks(
-                n,
-                cfg.ctrl_every,
-                cfg.record_every,
-                queue.next_due(),
-                n_steps,
-                max_ticks,
-                stable,
-                cfg.h,
-            )
+            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, stable, cfg.h)
         } else {
             1
         };
@@ -599,14 +479,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
         held.t_event = t + 0.5 * hs;
         if n % cfg.record_every == 0 {
             // Same instant and state as `cur` where that is now: F_h and W_fluid carry over.
-            let known = if cur_is_now {
-                Known {
-                    f_h: Some(cur.f_h),
-                    w_fluid: Some(cur.w_fluid),
-                }
-            } else {
-                Known::default()
-            };
+            let known = if cur_is_now { Known { f_h: Some(cur.f_h), w_fluid: Some(cur.w_fluid) } } else { Known::default() };
             cur = sample(&rig, t, &x, &held, &out, known);
             trace.push(&cur, &ledger, &out);
         }
@@ -615,41 +488,17 @@ pub fn run<P: ActuatorPlant, C: Controller>(
         }
         steps_taken += 1;
         let drive = rig.human.drive_stages_carry(t, rot, &mut phase);
-        let c = StepCtx {
-            rig: &rig,
-            walls: &walls[..n_walls],
-            sm: rig.axis.step_mass(held.t_event),
-            held,
-            rho,
-        };
+        let c = StepCtx { rig: &rig, walls: &walls[..n_walls], sm: rig.axis.step_mass(held.t_event), held, rho };
         if rk4 {
             let st = rk4_step(&c, &drive, &mut x, hs);
             x[n_int0 + 1] += valve_port_energy(&rig, ctrl, &st, held.u, hs);
         } else {
-            stepper.step_rhs(
-                StepRhs {
-                    c,
-                    ctrl,
-                    t,
-                    h: hs,
-                    drive,
-                },
-                t,
-                &mut x,
-                hs,
-                n_all,
-            );
+            stepper.step_rhs(StepRhs { c, ctrl, t, h: hs, drive }, t, &mut x, hs, n_all);
         }
         rig.actuator.project(&mut x[2..]);
         let n1 = n + m;
         let t1 = step_end_time(t, n1, m, cfg.h);
-        let integrals = [
-            x[n_int0],
-            x[n_int0 + 1],
-            x[n_int0 + 2],
-            x[n_int0 + 3],
-            x[n_int0 + 4],
-        ];
+        let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];
         // W(t) needs the fluid storage; evaluate it only where it is used
         // (closure check every controller tick and at recorded rows).
         let need_w = n1 % cfg.ctrl_every == 0 || n1 % cfg.record_every == 0 || n1 == n_steps;
@@ -657,17 +506,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
         // drive[2] is the drive at t + h = t1
         let f_h1 = rig.human.force_with(&drive[2], x_p, v_p);
         if need_w {
-            cur = sample(
-                &rig,
-                t1,
-                &x,
-                &held,
-                &out,
-                Known {
-                    f_h: Some(f_h1),
-                    w_fluid: None,
-                },
-            );
+            cur = sample(&rig, t1, &x, &held, &out, Known { f_h: Some(f_h1), w_fluid: None });
             ledger.update(&integrals, Some(&cur));
         } else {
             ledger.update(&integrals, None);
@@ -682,9 +521,7 @@ pub fn run<P: ActuatorPlant, C: Controller>(
             metrics.time += hs;
             metrics.max_abs_v_e = metrics.max_abs_v_e.max((v_p - out.v_v).abs());
         }
-        let bad = x[..n_state].iter().any(|v| !v.is_finite())
-            || (x[0] - cfg.x0).abs() > 10.0 * x_span
-            || x[1].abs() > 100.0;
+        let bad = x[..n_state].iter().any(|v| !v.is_finite()) || (x[0] - cfg.x0).abs() > 10.0 * x_span || x[1].abs() > 100.0;
         if bad {
             diverged_at = Some(t1);
             break;
@@ -716,69 +553,20 @@ mod tests {
 
     fn rig() -> Rig<HydraulicPlant> {
         let mut walls = [None; MAX_WALLS];
-        walls[1] = Some(Wall {
-            position: 0.01,
-            side: 1.0,
-            stiffness: 1e6,
-            damping: 1e3,
-        });
+        walls[1] = Some(Wall { position: 0.01, side: 1.0, stiffness: 1e6, damping: 1e3 });
         let mut payloads = [None; MAX_PAYLOADS];
-        payloads[0] = Some(Payload {
-            mass: 9.7,
-            attach: 0.0,
-            detach: 1.0,
-        });
+        payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1.0 });
         let axis = Axis {
-            m_p: 20.0,
-            gravity: 9.81,
-            viscous: 50.0,
-            coulomb: 20.0,
-            coulomb_v: 1e-3,
-            stribeck: 0.0,
-            stribeck_v: 0.01,
-            x_min: -0.1,
-            x_max: 0.1,
-            stop_stiffness: 1e8,
-            stop_damping: 1e4,
-            walls,
-            payloads,
+            m_p: 20.0, gravity: 9.81, viscous: 50.0, coulomb: 20.0, coulomb_v: 1e-3, stribeck: 0.0, stribeck_v: 0.01,
+            x_min: -0.1, x_max: 0.1, stop_stiffness: 1e8, stop_damping: 1e4, walls, payloads,
         };
         let actuator = HydraulicPlant {
-            a1: 4.91e-4,
-            a2: 3.78e-4,
-            l10: 0.12,
-            l20: 0.12,
-            beta: 1e9,
-            air_fraction: 0.0,
-            p_s: 6.895e6,
-            p_t: 0.0,
-            k_v: 8.9e-8,
-            dp_reg: 1e3,
-            p_cav: -0.95e5,
-            spool: Spool {
-                omega: Some(628.3),
-                zeta: 0.7,
-            },
-            p2_init: 3.5e6,
+            a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1e9, air_fraction: 0.0, p_s: 6.895e6, p_t: 0.0,
+            k_v: 8.9e-8, dp_reg: 1e3, p_cav: -0.95e5, spool: Spool { omega: Some(628.3), zeta: 0.7 }, p2_init: 3.5e6,
         };
-        let motion = Motion {
-            amplitude: 0.05,
-            frequency_hz: 0.5,
-            ..Motion::default()
-        };
-        let human = Human::Impedance {
-            stiffness: 2000.0,
-            damping: 100.0,
-            preload: 30.0,
-            motion,
-        };
-        Rig {
-            axis,
-            actuator,
-            human,
-            sensors: Sensors::default(),
-            p_s: f64::NAN,
-        }
+        let motion = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
+        let human = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 30.0, motion };
+        Rig { axis, actuator, human, sensors: Sensors::default(), p_s: f64::NAN }
     }
 
     #[test]
@@ -790,32 +578,14 @@ mod tests {
         let r = rig();
         let (walls, n_walls) = r.axis.packed_walls();
         let h = 1e-4;
-        for (k, &(x_p, v_p, u)) in [
-            (0.0, 0.3, 0.4),
-            (0.005, 1e-3, -0.2),
-            (0.0101, -2e-4, 0.05),
-            (-0.03, -0.05, 0.0),
-        ]
-        .iter()
-        .enumerate()
-        {
+        for (k, &(x_p, v_p, u)) in [(0.0, 0.3, 0.4), (0.005, 1e-3, -0.2), (0.0101, -2e-4, 0.05), (-0.03, -0.05, 0.0)].iter().enumerate() {
             let mut x0 = [0.0; NX];
             x0[0] = x_p;
             x0[1] = v_p;
             x0[2..6].copy_from_slice(&[3.1e6, 3.4e6, 0.1, -2.0]);
             let t = 0.37 + k as f64;
-            let held = Held {
-                u,
-                v_v: 0.02,
-                t_event: t + 0.5 * h,
-            };
-            let c = StepCtx {
-                rig: &r,
-                walls: &walls[..n_walls],
-                sm: r.axis.step_mass(held.t_event),
-                held,
-                rho: 3.0,
-            };
+            let held = Held { u, v_v: 0.02, t_event: t + 0.5 * h };
+            let c = StepCtx { rig: &r, walls: &walls[..n_walls], sm: r.axis.step_mass(held.t_event), held, rho: 3.0 };
             let drive = r.human.drive_stages(t, h);
             let mut a = x0;
             rk4_step(&c, &drive, &mut a, h);
@@ -823,13 +593,7 @@ mod tests {
             let np = 2 + HydraulicPlant::N;
             rk4(
                 |tt, y, d| {
-                    let hd = drive[if tt == t {
-                        0
-                    } else if tt == t + 0.5 * h {
-                        1
-                    } else {
-                        2
-                    }];
+                    let hd = drive[if tt == t { 0 } else if tt == t + 0.5 * h { 1 } else { 2 }];
                     let g = ledger_integrands(c.rho, &plant_derivs(&c, &hd, y, d), &c.held, 0.0);
                     d[np..np + N_INT].copy_from_slice(&g);
                 },
@@ -841,4 +605,5 @@ mod tests {
             assert_eq!(a[..np + N_INT], b[..np + N_INT], "case {k}");
         }
     }
+
 }

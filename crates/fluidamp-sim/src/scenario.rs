@@ -5,19 +5,17 @@
 //! take the reference rig's values (DESIGN §5); the shipped scenarios write
 //! everything out. Units are SI throughout; docs/scenarios.md lists them.
 
-pub use self::pneumatic::{PneumaticSpec, PneumaticValveSpec, ThermalSpec};
-use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::integrate::Integrator;
 use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
+pub use self::pneumatic::{PneumaticSpec, PneumaticValveSpec, ThermalSpec};
+use fluidamp_core::actuator::ActuatorModel;
+use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::runner::{Rig, RunConfig, RunResult};
 use crate::sensors::{Channel, Sensors};
-use fluidamp_core::actuator::ActuatorModel;
-use fluidamp_core::control::{
-    Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams,
-};
+use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
@@ -144,13 +142,7 @@ pub struct CylinderSpec {
 
 impl Default for CylinderSpec {
     fn default() -> Self {
-        Self {
-            a1: 4.91e-4,
-            a2: 3.78e-4,
-            l10: 0.12,
-            l20: 0.12,
-            stroke: 0.2,
-        }
+        Self { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, stroke: 0.2 }
     }
 }
 
@@ -168,11 +160,7 @@ pub struct FluidSpec {
 
 impl Default for FluidSpec {
     fn default() -> Self {
-        Self {
-            beta: 1.0e9,
-            air_fraction: 0.0,
-            p_cav: -0.95e5,
-        }
+        Self { beta: 1.0e9, air_fraction: 0.0, p_cav: -0.95e5 }
     }
 }
 
@@ -198,15 +186,7 @@ pub struct ValveSpec {
 
 impl Default for ValveSpec {
     fn default() -> Self {
-        Self {
-            k_v: 8.9e-8,
-            p_s: 6.895e6,
-            p_t: 0.0,
-            spool_bandwidth_hz: 100.0,
-            spool_damping: 0.7,
-            dp_reg: 1.0e3,
-            p2_init: 3.5e6,
-        }
+        Self { k_v: 8.9e-8, p_s: 6.895e6, p_t: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7, dp_reg: 1.0e3, p2_init: 3.5e6 }
     }
 }
 
@@ -228,13 +208,7 @@ pub struct FrictionSpec {
 
 impl Default for FrictionSpec {
     fn default() -> Self {
-        Self {
-            viscous: 50.0,
-            coulomb: 20.0,
-            coulomb_velocity: 1e-3,
-            stribeck: 0.0,
-            stribeck_velocity: 0.01,
-        }
+        Self { viscous: 50.0, coulomb: 20.0, coulomb_velocity: 1e-3, stribeck: 0.0, stribeck_velocity: 0.01 }
     }
 }
 
@@ -250,10 +224,7 @@ pub struct EndStopSpec {
 
 impl Default for EndStopSpec {
     fn default() -> Self {
-        Self {
-            stiffness: 1.0e8,
-            damping: 1.0e4,
-        }
+        Self { stiffness: 1.0e8, damping: 1.0e4 }
     }
 }
 
@@ -489,22 +460,10 @@ impl Default for SensorSpec {
     fn default() -> Self {
         Self {
             loop_delay: 1.0e-4,
-            x_p: ChannelSpec {
-                noise_std: 0.0,
-                quantum: 1.0e-6,
-            },
-            f_a: ChannelSpec {
-                noise_std: 0.5,
-                quantum: 0.0,
-            },
-            f_h: ChannelSpec {
-                noise_std: 0.2,
-                quantum: 0.0,
-            },
-            pressure: ChannelSpec {
-                noise_std: 1.0e3,
-                quantum: 0.0,
-            },
+            x_p: ChannelSpec { noise_std: 0.0, quantum: 1.0e-6 },
+            f_a: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
+            f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
+            pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
             fault: Vec::new(),
         }
     }
@@ -558,13 +517,7 @@ impl SimSpec {
         if self.max_step > 0.0 {
             v.whole_ticks("sim.max_step", self.max_step, h)?;
             if self.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
-                return v.err(
-                    "sim.max_step",
-                    &format!(
-                        "must be at most {} plant steps sim.step",
-                        crate::runner::MAX_TICKS
-                    ),
-                );
+                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
             }
         }
         Ok(())
@@ -572,11 +525,7 @@ impl SimSpec {
 
     /// `max_step` in plant ticks (1 = no merging).
     pub(crate) fn max_ticks(&self) -> usize {
-        if self.max_step > 0.0 {
-            (self.max_step / self.step).round().max(1.0) as usize
-        } else {
-            1
-        }
+        if self.max_step > 0.0 { (self.max_step / self.step).round().max(1.0) as usize } else { 1 }
     }
 }
 
@@ -585,12 +534,7 @@ impl Default for SimSpec {
         // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
         // solution (tests/fidelity.rs), and a divisor of the 1 ms control
         // period and of the 0.1 ms loop delay.
-        Self {
-            step: 1.0e-4,
-            integrator: IntegratorSpec::Rk4,
-            record_rate_hz: 1000.0,
-            max_step: 0.0,
-        }
+        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0 }
     }
 }
 
@@ -630,15 +574,9 @@ impl Scenario {
         validate_valve(&mut v, "plant.valve", &p.valve, p.fluid.p_cav)?;
         v.nonneg("plant.friction.viscous", p.friction.viscous)?;
         v.nonneg("plant.friction.coulomb", p.friction.coulomb)?;
-        v.pos(
-            "plant.friction.coulomb_velocity",
-            p.friction.coulomb_velocity,
-        )?;
+        v.pos("plant.friction.coulomb_velocity", p.friction.coulomb_velocity)?;
         v.nonneg("plant.friction.stribeck", p.friction.stribeck)?;
-        v.pos(
-            "plant.friction.stribeck_velocity",
-            p.friction.stribeck_velocity,
-        )?;
+        v.pos("plant.friction.stribeck_velocity", p.friction.stribeck_velocity)?;
         pneumatic::validate(p, &mut v)?;
         v.pos("plant.end_stops.stiffness", p.end_stops.stiffness)?;
         v.nonneg("plant.end_stops.damping", p.end_stops.damping)?;
@@ -661,18 +599,11 @@ impl Scenario {
             v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
             let s = if w.side == WallSide::Above { 1.0 } else { -1.0 };
             if s * (p.x0 - w.position) >= 0.0 {
-                return v.err(
-                    &format!("wall[{i}].position"),
-                    "the tool would start inside the wall",
-                );
+                return v.err(&format!("wall[{i}].position"), "the tool would start inside the wall");
             }
         }
         match &self.human {
-            HumanSpec::Impedance {
-                stiffness,
-                damping,
-                motion,
-            } => {
+            HumanSpec::Impedance { stiffness, damping, motion } => {
                 v.pos("human.stiffness", *stiffness)?;
                 v.nonneg("human.damping", *damping)?;
                 for (k, x) in [
@@ -692,10 +623,7 @@ impl Scenario {
             }
             HumanSpec::Force { times, forces } => {
                 if times.is_empty() || times.len() != forces.len() || times.len() > MAX_PROFILE {
-                    return v.err(
-                        "human.times",
-                        "times and forces need the same length, 1 to 32 points",
-                    );
+                    return v.err("human.times", "times and forces need the same length, 1 to 32 points");
                 }
                 if times.windows(2).any(|w| !(w[1] > w[0])) {
                     return v.err("human.times", "must be strictly increasing");
@@ -708,10 +636,7 @@ impl Scenario {
         let h = self.sim.step;
         v.pos("sim.step", h)?;
         if h > 1e-3 {
-            return v.err(
-                "sim.step",
-                "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)",
-            );
+            return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
         }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
         self.sim.validate_max_step(&mut v)?;
@@ -727,24 +652,14 @@ impl Scenario {
                 v.nonneg("controller.k_f", c.k_f)?;
                 v.range("controller.lambda", c.lambda, 0.0, 0.999)?;
                 v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
-                v.range(
-                    "controller.observer_force_weight",
-                    c.observer_force_weight,
-                    0.0,
-                    1.0,
-                )?;
+                v.range("controller.observer_force_weight", c.observer_force_weight, 0.0, 1.0)?;
                 v.range("controller.lead", c.lead, 0.0, 0.1)?;
                 v.nonneg("controller.lead_bandwidth", c.lead_bandwidth)?;
                 v.range("controller.resonance_gain", c.resonance_gain, -1e4, 1e4)?;
                 v.pos("controller.bp_lo_hz", c.bp_lo_hz)?;
                 v.nonneg("controller.c_v", c.c_v)?;
                 v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
-                v.range(
-                    "controller.horizon_correction_hz",
-                    c.horizon_correction_hz,
-                    0.0,
-                    0.5 * c.rate_hz,
-                )?;
+                v.range("controller.horizon_correction_hz", c.horizon_correction_hz, 0.0, 0.5 * c.rate_hz)?;
                 v.nonneg("controller.po_damping", c.po_damping)?;
                 v.pos("controller.po_energy", c.po_energy)?;
                 v.pos("controller.bp_hi_hz", c.bp_hi_hz)?;
@@ -758,12 +673,7 @@ impl Scenario {
                 v.nonneg("controller.k_i", c.k_i)?;
                 v.range("controller.velocity_gain", c.velocity_gain, 0.0, 2.0)?;
                 v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
-                v.range(
-                    "controller.observer_force_weight",
-                    c.observer_force_weight,
-                    0.0,
-                    1.0,
-                )?;
+                v.range("controller.observer_force_weight", c.observer_force_weight, 0.0, 1.0)?;
                 v.range("controller.lead", c.lead, 0.0, 0.1)?;
                 v.nonneg("controller.lead_bandwidth", c.lead_bandwidth)?;
             }
@@ -771,20 +681,12 @@ impl Scenario {
         let s = &self.sensors;
         v.nonneg("sensors.loop_delay", s.loop_delay)?;
         v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
-        for (k, c) in [
-            ("x_p", &s.x_p),
-            ("f_a", &s.f_a),
-            ("f_h", &s.f_h),
-            ("pressure", &s.pressure),
-        ] {
+        for (k, c) in [("x_p", &s.x_p), ("f_a", &s.f_a), ("f_h", &s.f_h), ("pressure", &s.pressure)] {
             v.nonneg(&format!("sensors.{k}.noise_std"), c.noise_std)?;
             v.nonneg(&format!("sensors.{k}.quantum"), c.quantum)?;
         }
         if self.plant.supply_drop.is_some() && self.plant.kind != PlantKind::Hydraulic {
-            return v.err(
-                "plant.supply_drop",
-                "only supported with plant.kind = \"hydraulic\"",
-            );
+            return v.err("plant.supply_drop", "only supported with plant.kind = \"hydraulic\"");
         }
         crate::faults::validate(self, src)?;
         Ok(())
@@ -797,17 +699,8 @@ impl Scenario {
     pub fn run(&self) -> RunResult {
         let p = &self.plant;
         let (axis, human, sensors) = self.mechanics();
-        let model = HydraulicModel::new(
-            p.cylinder.a1,
-            p.cylinder.a2,
-            p.cylinder.l10,
-            p.cylinder.l20,
-            p.fluid.beta,
-            p.valve.p_s,
-            p.valve.p_t,
-            p.valve.k_v,
-        )
-        .expect("validated");
+        let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .expect("validated");
         match p.kind {
             PlantKind::Hydraulic => {
                 let actuator = HydraulicPlant {
@@ -826,70 +719,19 @@ impl Scenario {
                     p2_init: p.valve.p2_init,
                 };
                 match p.supply_drop {
-                    Some(drop) => self.run_with(
-                        Rig {
-                            axis,
-                            actuator: SupplyDropPlant {
-                                plant: actuator,
-                                drop,
-                            },
-                            human,
-                            sensors,
-                            p_s: p.valve.p_s,
-                        },
-                        model,
-                    ),
-                    None => self.run_with(
-                        Rig {
-                            axis,
-                            actuator,
-                            human,
-                            sensors,
-                            p_s: p.valve.p_s,
-                        },
-                        model,
-                    ),
+                    Some(drop) => self.run_with(Rig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
+                    None => self.run_with(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
                 }
             }
-            PlantKind::HydraulicIdeal => self.run_with(
-                Rig {
-                    axis,
-                    actuator: IdealHydraulicPlant { model },
-                    human,
-                    sensors,
-                    p_s: p.valve.p_s,
-                },
-                model,
-            ),
+            PlantKind::HydraulicIdeal => self.run_with(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
             // F_a from the chamber pressures, as on the paper's rig (eq. 11).
             PlantKind::Pneumatic => {
-                let sensors = Sensors {
-                    f_a_from_pressures: Some(self.pressure_force()),
-                    ..sensors
-                };
-                self.run_with(
-                    Rig {
-                        axis,
-                        actuator: self.pneumatic_plant(),
-                        human,
-                        sensors,
-                        p_s: p.pneumatic.valve.p_s,
-                    },
-                    self.pneumatic_model(),
-                )
+                let sensors = Sensors { f_a_from_pressures: Some(self.pressure_force()), ..sensors };
+                self.run_with(Rig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model())
             }
             // The model's spring force is not eq. 11 of its pressures (eq. 19):
             // here F_a is read from a load cell on the model's force.
-            PlantKind::PneumaticIdeal => self.run_with(
-                Rig {
-                    axis,
-                    actuator: self.pneumatic_ideal_plant(),
-                    human,
-                    sensors,
-                    p_s: p.pneumatic.valve.p_s,
-                },
-                self.pneumatic_model(),
-            ),
+            PlantKind::PneumaticIdeal => self.run_with(Rig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
         }
     }
 
@@ -921,11 +763,7 @@ impl Scenario {
     }
 
     /// Builds the controller for the actuator model `model` and runs it on `rig`.
-    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(
-        &self,
-        rig: Rig<P>,
-        model: A,
-    ) -> RunResult {
+    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: Rig<P>, model: A) -> RunResult {
         let cfg = self.run_config();
         let ts = cfg.ctrl_every as f64 * cfg.h;
         match &self.controller {
@@ -938,18 +776,14 @@ impl Scenario {
                     DiscretisationSpec::Explicit => Discretisation::Explicit,
                 };
                 let ctrl = Coordination::new(
-                    CoordinationParams::new(
-                        model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ts, disc,
-                    )
-                    .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
-                    .and_then(|p| {
-                        p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz)
-                    })
-                    .and_then(|p| p.with_virtual_damping(c.c_v))
-                    .and_then(|p| p.with_horizon(c.horizon))
-                    .and_then(|p| p.with_horizon_correction(c.horizon_correction_hz))
-                    .and_then(|p| p.with_passivity_controller(c.po_damping, c.po_energy))
-                    .expect("validated"),
+                    CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ts, disc)
+                        .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
+                        .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
+                        .and_then(|p| p.with_virtual_damping(c.c_v))
+                        .and_then(|p| p.with_horizon(c.horizon))
+                        .and_then(|p| p.with_horizon_correction(c.horizon_correction_hz))
+                        .and_then(|p| p.with_passivity_controller(c.po_damping, c.po_energy))
+                        .expect("validated"),
                 );
                 crate::faults::run_supervisable(self, rig, ctrl, &cfg)
             }
@@ -974,20 +808,11 @@ impl Scenario {
         let mut walls = [None; MAX_WALLS];
         for (slot, w) in walls.iter_mut().zip(&self.wall) {
             let side = if w.side == WallSide::Above { 1.0 } else { -1.0 };
-            *slot = Some(Wall {
-                position: w.position,
-                side,
-                stiffness: w.stiffness,
-                damping: w.damping,
-            });
+            *slot = Some(Wall { position: w.position, side, stiffness: w.stiffness, damping: w.damping });
         }
         let mut payloads = [None; MAX_PAYLOADS];
         for (slot, pl) in payloads.iter_mut().zip(&self.payload) {
-            *slot = Some(Payload {
-                mass: pl.mass,
-                attach: pl.attach,
-                detach: pl.detach,
-            });
+            *slot = Some(Payload { mass: pl.mass, attach: pl.attach, detach: pl.detach });
         }
         let axis = Axis {
             m_p: p.m_p,
@@ -1005,11 +830,7 @@ impl Scenario {
             payloads,
         };
         let human = match &self.human {
-            HumanSpec::Impedance {
-                stiffness,
-                damping,
-                motion: m,
-            } => Human::Impedance {
+            HumanSpec::Impedance { stiffness, damping, motion: m } => Human::Impedance {
                 stiffness: *stiffness,
                 damping: *damping,
                 preload: 0.0,
@@ -1020,66 +841,37 @@ impl Scenario {
                 let mut fs = [0.0; MAX_PROFILE];
                 ts[..times.len()].copy_from_slice(times);
                 fs[..forces.len()].copy_from_slice(forces);
-                Human::Force {
-                    times: ts,
-                    forces: fs,
-                    n: times.len(),
-                }
+                Human::Force { times: ts, forces: fs, n: times.len() }
             }
         };
-        let ch = |c: &ChannelSpec| Channel {
-            noise_std: c.noise_std,
-            quantum: c.quantum,
-        };
-        let sensors = Sensors {
-            x_p: ch(&self.sensors.x_p),
-            f_a: ch(&self.sensors.f_a),
-            f_h: ch(&self.sensors.f_h),
-            pressure: ch(&self.sensors.pressure),
-            f_a_from_pressures: None,
-        };
+        let ch = |c: &ChannelSpec| Channel { noise_std: c.noise_std, quantum: c.quantum };
+        let sensors = Sensors { x_p: ch(&self.sensors.x_p), f_a: ch(&self.sensors.f_a), f_h: ch(&self.sensors.f_h), pressure: ch(&self.sensors.pressure), f_a_from_pressures: None };
         (axis, human, sensors)
     }
 }
 
 /// Checks of a cylinder table under `k` (shared with arm/scenario.rs).
-pub(crate) fn validate_cylinder(
-    v: &mut Validator,
-    k: &str,
-    c: &CylinderSpec,
-) -> Result<(), ScenarioError> {
+pub(crate) fn validate_cylinder(v: &mut Validator, k: &str, c: &CylinderSpec) -> Result<(), ScenarioError> {
     v.pos(&format!("{k}.a1"), c.a1)?;
     v.pos(&format!("{k}.a2"), c.a2)?;
     v.pos(&format!("{k}.l10"), c.l10)?;
     v.pos(&format!("{k}.l20"), c.l20)?;
     v.pos(&format!("{k}.stroke"), c.stroke)?;
     if c.stroke / 2.0 >= c.l10.min(c.l20) {
-        return v.err(
-            &format!("{k}.stroke"),
-            "half the stroke must be shorter than l10 and l20 (the chambers would vanish)",
-        );
+        return v.err(&format!("{k}.stroke"), "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
     }
     Ok(())
 }
 
 /// Checks of an oil table under `k`.
-pub(crate) fn validate_fluid(
-    v: &mut Validator,
-    k: &str,
-    f: &FluidSpec,
-) -> Result<(), ScenarioError> {
+pub(crate) fn validate_fluid(v: &mut Validator, k: &str, f: &FluidSpec) -> Result<(), ScenarioError> {
     v.pos(&format!("{k}.beta"), f.beta)?;
     v.range(&format!("{k}.air_fraction"), f.air_fraction, 0.0, 0.5)?;
     v.finite(&format!("{k}.p_cav"), f.p_cav)
 }
 
 /// Checks of a servo-valve table under `k`; `p_cav` bounds the initial pressure.
-pub(crate) fn validate_valve(
-    v: &mut Validator,
-    k: &str,
-    vs: &ValveSpec,
-    p_cav: f64,
-) -> Result<(), ScenarioError> {
+pub(crate) fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: f64) -> Result<(), ScenarioError> {
     v.pos(&format!("{k}.k_v"), vs.k_v)?;
     v.pos(&format!("{k}.p_s"), vs.p_s)?;
     v.nonneg(&format!("{k}.p_t"), vs.p_t)?;
@@ -1094,10 +886,7 @@ pub(crate) fn validate_valve(
 
 /// Deserialises TOML text into a scenario type, errors naming the key path
 /// (shared with arm/scenario.rs; validation is the caller's).
-pub(crate) fn from_toml_text<T: serde::de::DeserializeOwned>(
-    text: &str,
-    source_name: &str,
-) -> Result<T, ScenarioError> {
+pub(crate) fn from_toml_text<T: serde::de::DeserializeOwned>(text: &str, source_name: &str) -> Result<T, ScenarioError> {
     let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
         source_name: source_name.into(),
         key: String::from("<file>"),
@@ -1107,10 +896,7 @@ pub(crate) fn from_toml_text<T: serde::de::DeserializeOwned>(
 }
 
 /// The same for JSON text.
-pub(crate) fn from_json_text<T: serde::de::DeserializeOwned>(
-    text: &str,
-    source_name: &str,
-) -> Result<T, ScenarioError> {
+pub(crate) fn from_json_text<T: serde::de::DeserializeOwned>(text: &str, source_name: &str) -> Result<T, ScenarioError> {
     let mut de = serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))
 }
@@ -1120,26 +906,9 @@ fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>)
     let path = e.path().to_string();
     let inner = e.into_inner().to_string();
     // toml appends the offending line; keep the first line of its message.
-    let message = inner
-        .lines()
-        .find(|l| !l.trim().is_empty())
-        .unwrap_or("")
-        .trim()
-        .to_string();
-    let message = if message.starts_with("TOML parse error") {
-        inner.lines().last().unwrap_or("").trim().to_string()
-    } else {
-        message
-    };
-    ScenarioError {
-        source_name: src.into(),
-        key: if path == "." {
-            String::from("<top level>")
-        } else {
-            path
-        },
-        message,
-    }
+    let message = inner.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
+    let message = if message.starts_with("TOML parse error") { inner.lines().last().unwrap_or("").trim().to_string() } else { message };
+    ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
 }
 
 /// Range checks that name the key (shared with arm/scenario.rs).
@@ -1149,58 +918,24 @@ pub(crate) struct Validator<'a> {
 
 impl Validator<'_> {
     pub(crate) fn err<T>(&mut self, key: &str, message: &str) -> Result<T, ScenarioError> {
-        Err(ScenarioError {
-            source_name: self.src.into(),
-            key: key.into(),
-            message: message.into(),
-        })
+        Err(ScenarioError { source_name: self.src.into(), key: key.into(), message: message.into() })
     }
     pub(crate) fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() {
-            Ok(())
-        } else {
-            self.err(key, &format!("must be a finite number, got {x}"))
-        }
+        if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {x}")) }
     }
     pub(crate) fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x > 0.0 {
-            Ok(())
-        } else {
-            self.err(key, &format!("must be > 0, got {x}"))
-        }
+        if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {x}")) }
     }
     pub(crate) fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x >= 0.0 {
-            Ok(())
-        } else {
-            self.err(key, &format!("must be >= 0, got {x}"))
-        }
+        if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
     }
-    pub(crate) fn range(
-        &mut self,
-        key: &str,
-        x: f64,
-        lo: f64,
-        hi: f64,
-    ) -> Result<(), ScenarioError> {
-        if x.is_finite() && x >= lo && x <= hi {
-            Ok(())
-        } else {
-            self.err(key, &format!("must be in [{lo}, {hi}], got {x}"))
-        }
+    pub(crate) fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+        if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }
     }
-    pub(crate) fn whole_ticks(
-        &mut self,
-        key: &str,
-        period: f64,
-        h: f64,
-    ) -> Result<(), ScenarioError> {
+    pub(crate) fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
         let n = period / h;
         if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
-            return self.err(
-                key,
-                &format!("{period} s is not a whole number of plant steps sim.step = {h} s"),
-            );
+            return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
         }
         Ok(())
     }

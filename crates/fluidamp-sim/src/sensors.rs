@@ -60,31 +60,16 @@ pub struct SensorBank {
 impl SensorBank {
     /// Deterministic for a given seed.
     pub fn new(cfg: Sensors, seed: u64) -> Self {
-        Self {
-            cfg,
-            rng: SmallRng::seed_from_u64(seed),
-        }
+        Self { cfg, rng: SmallRng::seed_from_u64(seed) }
     }
 
     /// Reads all channels from true values.
-    pub fn read(
-        &mut self,
-        x_p: f64,
-        f_a: f64,
-        f_h: f64,
-        p1: f64,
-        p2: f64,
-        p_s: f64,
-    ) -> fluidamp_core::actuator::Sensed {
+    pub fn read(&mut self, x_p: f64, f_a: f64, f_h: f64, p1: f64, p2: f64, p_s: f64) -> fluidamp_core::actuator::Sensed {
         let c = self.cfg;
         let mut s = fluidamp_core::actuator::Sensed {
             x_p: c.x_p.read(x_p, &mut self.rng),
             // The load-cell channel draws no noise where F_a comes from the pressures.
-            f_a: if c.f_a_from_pressures.is_some() {
-                f_a
-            } else {
-                c.f_a.read(f_a, &mut self.rng)
-            },
+            f_a: if c.f_a_from_pressures.is_some() { f_a } else { c.f_a.read(f_a, &mut self.rng) },
             f_h: c.f_h.read(f_h, &mut self.rng),
             p1: c.pressure.read(p1, &mut self.rng),
             p2: c.pressure.read(p2, &mut self.rng),
@@ -104,24 +89,11 @@ mod tests {
 
     #[test]
     fn same_seed_same_readings_and_quantised() {
-        let cfg = Sensors {
-            x_p: Channel {
-                noise_std: 0.0,
-                quantum: 1e-6,
-            },
-            f_a: Channel {
-                noise_std: 1.0,
-                quantum: 0.0,
-            },
-            ..Default::default()
-        };
+        let cfg = Sensors { x_p: Channel { noise_std: 0.0, quantum: 1e-6 }, f_a: Channel { noise_std: 1.0, quantum: 0.0 }, ..Default::default() };
         let mut a = SensorBank::new(cfg, 7);
         let mut b = SensorBank::new(cfg, 7);
         for _ in 0..10 {
-            let (ra, rb) = (
-                a.read(0.0123456789, 100.0, 0.0, 0.0, 0.0, 0.0),
-                b.read(0.0123456789, 100.0, 0.0, 0.0, 0.0, 0.0),
-            );
+            let (ra, rb) = (a.read(0.0123456789, 100.0, 0.0, 0.0, 0.0, 0.0), b.read(0.0123456789, 100.0, 0.0, 0.0, 0.0, 0.0));
             assert_eq!(ra.f_a, rb.f_a);
             assert!((ra.x_p - 0.012346).abs() < 1e-12);
         }
@@ -129,24 +101,9 @@ mod tests {
 
     #[test]
     fn force_from_pressures_is_eq11_of_the_measured_pressures() {
-        let pf = PressureForce {
-            a1: 8e-4,
-            a2: 7e-4,
-            p_atm: 1e5,
-        };
-        let cfg = Sensors {
-            f_a: Channel {
-                noise_std: 100.0,
-                quantum: 0.0,
-            },
-            f_a_from_pressures: Some(pf),
-            ..Default::default()
-        };
+        let pf = PressureForce { a1: 8e-4, a2: 7e-4, p_atm: 1e5 };
+        let cfg = Sensors { f_a: Channel { noise_std: 100.0, quantum: 0.0 }, f_a_from_pressures: Some(pf), ..Default::default() };
         let s = SensorBank::new(cfg, 3).read(0.0, 999.0, 0.0, 4e5, 3e5, 6e5);
-        assert!(
-            (s.f_a - (4e5 * 8e-4 - 3e5 * 7e-4 - 1e5 * 1e-4)).abs() < 1e-9,
-            "{}",
-            s.f_a
-        );
+        assert!((s.f_a - (4e5 * 8e-4 - 3e5 * 7e-4 - 1e5 * 1e-4)).abs() < 1e-9, "{}", s.f_a);
     }
 }

@@ -58,23 +58,14 @@ impl Summary {
             ControllerSpec::Coordination(c) => ("coordination", c.rho, c.m_v),
             ControllerSpec::ForceTracking(c) => ("force_tracking", c.rho, 0.0),
         };
-        let rms = |sq: f64| {
-            if m.time > 0.0 {
-                (sq / m.time).sqrt()
-            } else {
-                f64::NAN
-            }
-        };
+        let rms = |sq: f64| if m.time > 0.0 { (sq / m.time).sqrt() } else { f64::NAN };
         let err = rms(m.err_sq);
         let reference = rms(m.ref_sq);
         let ticks = m.ctrl_ticks.max(1) as f64;
         Summary {
             scenario: sc.name.clone(),
             controller: controller.into(),
-            plant: serde_json::to_value(sc.plant.kind)
-                .ok()
-                .and_then(|v| v.as_str().map(String::from))
-                .unwrap_or_default(),
+            plant: serde_json::to_value(sc.plant.kind).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
             control_rate_hz: r.ctrl_rate_hz,
             rho,
             m_v,

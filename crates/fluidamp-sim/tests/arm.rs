@@ -6,24 +6,16 @@
 
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::arm::{Mechanism, PolarArm};
-use fluidamp_core::control::{
-    AxisGains, ControllerN, Coordination, CoordinationN, CoordinationNParams, CoordinationParams,
-    Discretisation, OutputN, SensedN,
-};
+use fluidamp_core::control::{AxisGains, Coordination, CoordinationN, CoordinationNParams, CoordinationParams, ControllerN, Discretisation, OutputN, SensedN};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
-use fluidamp_sim::arm::{
-    ledger_rates, plant_rates, run_arm, storage, ArmRig, ArmRunConfig, ArmScenario, ArmSensors,
-    ArmState, TaskWall, ARM_NX,
-};
+use fluidamp_sim::arm::{ledger_rates, plant_rates, run_arm, storage, ArmRig, ArmRunConfig, ArmScenario, ArmSensors, ArmState, TaskWall, ARM_NX};
 use fluidamp_sim::human::{Human, Motion, MAX_PROFILE};
 use fluidamp_sim::integrate::{rk4, Integrator};
 use fluidamp_sim::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use fluidamp_sim::plant::valve::Spool;
-use fluidamp_sim::plant::{
-    ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant,
-};
+use fluidamp_sim::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
 use fluidamp_sim::runner::{run, Rig, RunConfig};
 use fluidamp_sim::sensors::Sensors;
 
@@ -39,36 +31,19 @@ fn cylinder_model() -> HydraulicModel {
 }
 
 fn motor_model() -> HydraulicMotorModel {
-    HydraulicMotorModel::new(
-        20e-6 / (2.0 * core::f64::consts::PI),
-        0.025,
-        25e-6,
-        25e-6,
-        1.0e9,
-        6.895e6,
-        0.0,
-        3.0e-8,
-    )
-    .unwrap()
+    HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap()
 }
 
 /// The reference pitch cylinder and reach motor of the shipped 2-DOF
 /// scenario, with the spool (and leakage) a test asks for.
 fn cylinder_plant(spool_hz: f64) -> HydraulicPlant {
     let sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
-    HydraulicPlant {
-        spool: Spool::from_hz(spool_hz, 0.7),
-        ..sc.pitch_plant()
-    }
+    HydraulicPlant { spool: Spool::from_hz(spool_hz, 0.7), ..sc.pitch_plant() }
 }
 
 fn motor_plant(spool_hz: f64, leakage: f64) -> HydraulicMotorPlant {
     let sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
-    HydraulicMotorPlant {
-        spool: Spool::from_hz(spool_hz, 0.7),
-        leakage,
-        ..sc.reach_plant()
-    }
+    HydraulicMotorPlant { spool: Spool::from_hz(spool_hz, 0.7), leakage, ..sc.reach_plant() }
 }
 
 /// A joint with friction and stops (only those fields of `Axis` are used).
@@ -91,11 +66,7 @@ fn joint(min: f64, max: f64, viscous: f64, coulomb: f64) -> Axis {
 }
 
 fn no_force() -> Human {
-    Human::Force {
-        times: [0.0; MAX_PROFILE],
-        forces: [0.0; MAX_PROFILE],
-        n: 1,
-    }
+    Human::Force { times: [0.0; MAX_PROFILE], forces: [0.0; MAX_PROFILE], n: 1 }
 }
 
 fn rig<P1, P2>(pitch: P1, reach: P2, d: f64, gravity: f64) -> ArmRig<P1, P2> {
@@ -123,10 +94,7 @@ impl ControllerN<2> for Fixed {
     type State = ();
     fn init(&self, _s: &SensedN<2>) {}
     fn update(&self, _st: &mut (), _s: &SensedN<2>, _dt: f64) -> OutputN<2> {
-        OutputN {
-            u: self.u,
-            ..OutputN::default()
-        }
+        OutputN { u: self.u, ..OutputN::default() }
     }
     fn rho(&self) -> f64 {
         0.0
@@ -143,37 +111,14 @@ impl ControllerN<2> for Fixed {
 }
 
 fn cfg(duration: f64, q0: [f64; 2]) -> ArmRunConfig {
-    ArmRunConfig {
-        duration,
-        h: 1e-4,
-        integrator: Integrator::Rk4,
-        ctrl_every: 10,
-        delay_ticks: 1,
-        record_every: 10,
-        seed: 1,
-        metric_start: 0.5,
-        q0,
-        max_ticks: 1,
-    }
+    ArmRunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, q0, max_ticks: 1 }
 }
 
 /// Integrates the plant with fixed commands from `x`, returning the state after `n` steps of `h`.
-fn integrate<P1: ActuatorPlant, P2: ActuatorPlant>(
-    r: &ArmRig<P1, P2>,
-    x: &mut ArmState,
-    h: f64,
-    n: usize,
-    mut each: impl FnMut(&ArmState),
-) {
+fn integrate<P1: ActuatorPlant, P2: ActuatorPlant>(r: &ArmRig<P1, P2>, x: &mut ArmState, h: f64, n: usize, mut each: impl FnMut(&ArmState)) {
     let np = ArmRig::<P1, P2>::N_PLANT;
     for k in 0..n {
-        rk4(
-            |t, s: &ArmState, d: &mut ArmState| *d = plant_rates(r, t, s, [0.0; 2]),
-            k as f64 * h,
-            x,
-            h,
-            np,
-        );
+        rk4(|t, s: &ArmState, d: &mut ArmState| *d = plant_rates(r, t, s, [0.0; 2]), k as f64 * h, x, h, np);
         each(x);
     }
 }
@@ -183,14 +128,7 @@ fn energy_is_conserved_with_valves_shut_on_the_ideal_actuators() {
     // Gravity on, no friction, no operator, valves shut: the fluid springs
     // are then fixed-x_I springs, and KE + PE + ½KΔ² (both) is constant.
     let model = cylinder_model();
-    let mut r = rig(
-        IdealHydraulicPlant { model },
-        IdealMotorPlant {
-            model: motor_model(),
-        },
-        0.05,
-        9.81,
-    );
+    let mut r = rig(IdealHydraulicPlant { model }, IdealMotorPlant { model: motor_model() }, 0.05, 9.81);
     let mut x: ArmState = r.equilibrium(0.0, [65f64.to_radians(), 0.6]);
     x[2] = 0.8; // θ̇ [rad/s]
     x[3] = -0.4; // ṙ [m/s]
@@ -209,37 +147,18 @@ fn energy_is_conserved_with_valves_shut_on_the_ideal_actuators() {
         th_min = th_min.min(s[0]);
         th_max = th_max.max(s[0]);
     });
-    let ke0 = 0.5
-        * fluidamp_core::linalg::quad_form(
-            &r.arm.inertia(&[65f64.to_radians(), 0.6]),
-            &[0.8, -0.4],
-        );
-    assert!(
-        th_max - th_min > 0.004,
-        "the arm must actually swing on its fluid springs: {th_min}..{th_max}"
-    );
-    assert!(
-        worst < 1e-9 * ke0.max(1.0),
-        "energy drift {worst} J (kinetic energy {ke0} J)"
-    );
+    let ke0 = 0.5 * fluidamp_core::linalg::quad_form(&r.arm.inertia(&[65f64.to_radians(), 0.6]), &[0.8, -0.4]);
+    assert!(th_max - th_min > 0.004, "the arm must actually swing on its fluid springs: {th_min}..{th_max}");
+    assert!(worst < 1e-9 * ke0.max(1.0), "energy drift {worst} J (kinetic energy {ke0} J)");
     // Payload mass part of M: same check with 9.7 kg attached.
-    r.payloads[0] = Some(Payload {
-        mass: 9.7,
-        attach: 0.0,
-        detach: 1e9,
-    });
+    r.payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1e9 });
     let mut x: ArmState = r.equilibrium(0.0, [65f64.to_radians(), 0.6]);
     x[2] = -0.5;
     x[3] = 0.3;
     let e0 = energy(&r, &x);
     let mut worst = 0.0f64;
-    integrate(&r, &mut x, 2e-5, 25_000, |s| {
-        worst = worst.max((energy(&r, s) - e0).abs())
-    });
-    assert!(
-        worst < 1e-9 * e0.abs().max(1.0),
-        "with payload: drift {worst} J"
-    );
+    integrate(&r, &mut x, 2e-5, 25_000, |s| worst = worst.max((energy(&r, s) - e0).abs()));
+    assert!(worst < 1e-9 * e0.abs().max(1.0), "with payload: drift {worst} J");
 }
 
 #[test]
@@ -282,53 +201,18 @@ fn energy_is_conserved_with_valves_shut_on_the_truth_plants() {
             p_hi = p_hi.max(p);
         }
     });
-    assert!(
-        p_lo > 0.0 && p_hi - p_lo > 1e6,
-        "pressures {p_lo}..{p_hi} Pa: must swing, and stay off the floor"
-    );
+    assert!(p_lo > 0.0 && p_hi - p_lo > 1e6, "pressures {p_lo}..{p_hi} Pa: must swing, and stay off the floor");
     assert!(swing > 3e-4, "swing {swing}");
     // Relative to the moving energy (kinetic at the start), not to the fluid's large offsets.
-    let ke0 = 0.5
-        * fluidamp_core::linalg::quad_form(
-            &r.arm.inertia(&[60f64.to_radians(), 0.55]),
-            &[0.15, 0.1],
-        );
+    let ke0 = 0.5 * fluidamp_core::linalg::quad_form(&r.arm.inertia(&[60f64.to_radians(), 0.55]), &[0.15, 0.1]);
     assert!(worst < 1e-9 * ke0, "energy drift {worst} J of {ke0} J");
 }
 
 /// The reference controller on the model-consistent or truth plants.
-fn ctrl_for(
-    arm: PolarArm,
-    m_v: [[f64; 2]; 2],
-    c_v: [f64; 2],
-    lambda: f64,
-) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
-    let g = AxisGains {
-        b: 400.0,
-        k_f: 200.0,
-        lambda,
-        observer_bandwidth: 2000.0,
-        force_weight: 0.0,
-        lead: 0.0,
-        lead_bandwidth: 0.0,
-        u_safe: 0.0,
-    };
+fn ctrl_for(arm: PolarArm, m_v: [[f64; 2]; 2], c_v: [f64; 2], lambda: f64) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
+    let g = AxisGains { b: 400.0, k_f: 200.0, lambda, observer_bandwidth: 2000.0, force_weight: 0.0, lead: 0.0, lead_bandwidth: 0.0, u_safe: 0.0 };
     CoordinationN::new(
-        CoordinationNParams::new(
-            arm,
-            [
-                HydraulicDrive::Cylinder(cylinder_model()),
-                HydraulicDrive::Motor(motor_model()),
-            ],
-            3.0,
-            m_v,
-            c_v,
-            [g, g],
-            1e-3,
-            0.0,
-            true,
-        )
-        .unwrap(),
+        CoordinationNParams::new(arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, m_v, c_v, [g, g], 1e-3, 0.0, true).unwrap(),
     )
 }
 
@@ -337,48 +221,14 @@ fn ledger_rates_reproduce_the_storage_derivative() {
     // Derivation check at a few states of the model-consistent plant:
     // dW/dt (central difference along the dynamics, q̇_v held) equals
     // dS/dt + dD/dt + dE_disc/dt (the continuous part; jumps are at samples).
-    let mut r = rig(
-        IdealHydraulicPlant {
-            model: cylinder_model(),
-        },
-        IdealMotorPlant {
-            model: motor_model(),
-        },
-        0.05,
-        9.81,
-    );
+    let mut r = rig(IdealHydraulicPlant { model: cylinder_model() }, IdealMotorPlant { model: motor_model() }, 0.05, 9.81);
     r.joints = [joint(0.5, 1.6, 2.0, 0.0), joint(0.4, 0.8, 50.0, 0.0)];
-    let m = Motion {
-        amplitude: 0.05,
-        frequency_hz: 0.5,
-        ..Motion::default()
-    };
-    r.human = [
-        Human::Impedance {
-            stiffness: 2000.0,
-            damping: 100.0,
-            preload: 0.0,
-            motion: m,
-        },
-        Human::Impedance {
-            stiffness: 1500.0,
-            damping: 80.0,
-            preload: 0.0,
-            motion: m,
-        },
-    ];
-    r.payloads[0] = Some(Payload {
-        mass: 9.7,
-        attach: 0.0,
-        detach: 1e9,
-    });
+    let m = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
+    r.human = [Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 0.0, motion: m }, Human::Impedance { stiffness: 1500.0, damping: 80.0, preload: 0.0, motion: m }];
+    r.payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1e9 });
     let ctrl = ctrl_for(r.arm, [[0.3, 0.05], [0.05, 1.5]], [0.2, 5.0], 0.0);
     let mut x: ArmState = r.equilibrium(3.0, [65f64.to_radians(), 0.6]);
-    for (qd, u, v_v, t) in [
-        ([0.3, -0.2], [0.2, -0.1], [0.25, -0.15], 0.7),
-        ([-0.5, 0.1], [-0.3, 0.4], [-0.45, 0.2], 1.3),
-        ([0.0, 0.0], [0.05, 0.0], [0.1, 0.1], 2.1),
-    ] {
+    for (qd, u, v_v, t) in [([0.3, -0.2], [0.2, -0.1], [0.25, -0.15], 0.7), ([-0.5, 0.1], [-0.3, 0.4], [-0.45, 0.2], 1.3), ([0.0, 0.0], [0.05, 0.0], [0.1, 0.1], 2.1)] {
         x[2] = qd[0];
         x[3] = qd[1];
         let d = plant_rates(&r, t, &x, u);
@@ -388,14 +238,10 @@ fn ledger_rates_reproduce_the_storage_derivative() {
             xp[i] += eps * d[i];
             xm[i] -= eps * d[i];
         }
-        let dw = (storage(&r, &ctrl, t + eps, &xp, v_v) - storage(&r, &ctrl, t - eps, &xm, v_v))
-            / (2.0 * eps);
+        let dw = (storage(&r, &ctrl, t + eps, &xp, v_v) - storage(&r, &ctrl, t - eps, &xm, v_v)) / (2.0 * eps);
         let g = ledger_rates(&r, &ctrl, t, &x, u, v_v);
         let rhs = g[0] + g[1] + g[2];
-        assert!(
-            (dw - rhs).abs() < 1e-5 * (dw.abs() + g[0].abs() + g[1].abs()).max(1.0),
-            "t = {t}: dW/dt = {dw} vs dS + dD + dE = {rhs} ({g:?})"
-        );
+        assert!((dw - rhs).abs() < 1e-5 * (dw.abs() + g[0].abs() + g[1].abs()).max(1.0), "t = {t}: dW/dt = {dw} vs dS + dD + dE = {rhs} ({g:?})");
     }
 }
 
@@ -414,12 +260,7 @@ fn ledger_closes_on_the_model_consistent_plant() {
     let closure = |sc: &ArmScenario| {
         let r = sc.run();
         assert!(r.diverged_at.is_none());
-        assert!(
-            r.ledger.inner.scale > 0.02,
-            "{}: the ledger must see real energy flows ({} J)",
-            sc.name,
-            r.ledger.inner.scale
-        );
+        assert!(r.ledger.inner.scale > 0.02, "{}: the ledger must see real energy flows ({} J)", sc.name, r.ledger.inner.scale);
         r.ledger.closure_rel_error()
     };
     let rel = closure(&ideal(FREE_LOAD, "free"));
@@ -434,10 +275,7 @@ fn ledger_closes_on_the_model_consistent_plant() {
     let mut sc = ideal(WALL, "wall, h = 2.5e-5 s");
     sc.sim.step = 2.5e-5;
     let rel_fine = closure(&sc);
-    assert!(
-        rel_fine < rel / 8.0,
-        "wall: closure {rel_fine:e} at h/4 vs {rel:e}"
-    );
+    assert!(rel_fine < rel / 8.0, "wall: closure {rel_fine:e} at h/4 vs {rel:e}");
     let mut sc = ideal(WALL, "wall, undamped contact");
     sc.wall[0].damping = 0.0;
     sc.sim.step = 5e-5;
@@ -453,40 +291,17 @@ fn opening_the_pitch_valve_lifts_the_boom_and_the_reach_valve_extends_the_rack()
         // Pitch valve open positively: cap pressure rises, θ increases, r stays.
         let res = run_arm(r, &Fixed { u: [0.1, 0.0] }, &cfg(0.2, q0));
         let tr = &res.trace;
-        let (p1, th, rr) = (
-            tr.column("p1_pitch").unwrap(),
-            tr.column("theta").unwrap(),
-            tr.column("r").unwrap(),
-        );
+        let (p1, th, rr) = (tr.column("p1_pitch").unwrap(), tr.column("theta").unwrap(), tr.column("r").unwrap());
         assert!(p1[5] > p1[0], "spool {spool}: p1 {} -> {}", p1[0], p1[5]);
-        assert!(
-            th[th.len() - 1] > q0[0] + 0.01,
-            "spool {spool}: θ {} -> {}",
-            q0[0],
-            th[th.len() - 1]
-        );
-        assert!(
-            (rr[rr.len() - 1] - q0[1]).abs() < 1e-4,
-            "reach moved {}",
-            rr[rr.len() - 1] - q0[1]
-        );
+        assert!(th[th.len() - 1] > q0[0] + 0.01, "spool {spool}: θ {} -> {}", q0[0], th[th.len() - 1]);
+        assert!((rr[rr.len() - 1] - q0[1]).abs() < 1e-4, "reach moved {}", rr[rr.len() - 1] - q0[1]);
         assert!(tr.column("tau_a_pitch").unwrap()[5] > 0.0);
         // Reach valve open positively: port-1 pressure rises, r increases.
         let res = run_arm(r, &Fixed { u: [0.0, 0.1] }, &cfg(0.2, q0));
         let tr = &res.trace;
         let (p1, rr) = (tr.column("p1_reach").unwrap(), tr.column("r").unwrap());
-        assert!(
-            p1[5] > p1[0],
-            "spool {spool}: motor p1 {} -> {}",
-            p1[0],
-            p1[5]
-        );
-        assert!(
-            rr[rr.len() - 1] > q0[1] + 0.005,
-            "spool {spool}: r {} -> {}",
-            q0[1],
-            rr[rr.len() - 1]
-        );
+        assert!(p1[5] > p1[0], "spool {spool}: motor p1 {} -> {}", p1[0], p1[5]);
+        assert!(rr[rr.len() - 1] > q0[1] + 0.005, "spool {spool}: r {} -> {}", q0[1], rr[rr.len() - 1]);
         assert!(tr.column("f_a_reach").unwrap()[5] > 0.0);
         // And negative commands the other way.
         let res = run_arm(r, &Fixed { u: [-0.1, -0.1] }, &cfg(0.2, q0));
@@ -511,151 +326,47 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
     let theta = core::f64::consts::FRAC_PI_2;
     let (r_mid, r0) = (0.6, 0.6);
     let reach = motor_plant(0.0, 1e-13);
-    let payload = Payload {
-        mass: 9.7,
-        attach: 1.0,
-        detach: 2.0,
-    };
+    let payload = Payload { mass: 9.7, attach: 1.0, detach: 2.0 };
     let ceiling = 0.64;
     let (k_h, b_h) = (2000.0, 100.0);
-    let motion = Motion {
-        amplitude: 0.05,
-        frequency_hz: 0.5,
-        ..Motion::default()
-    };
-    let (m_v, c_v, b, k_f, lambda, obs_bw, fw, lead, lead_bw) =
-        (1.5, 5.0, 400.0, 200.0, 0.0, 2000.0, 0.0, 0.0, 0.0);
+    let motion = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
+    let (m_v, c_v, b, k_f, lambda, obs_bw, fw, lead, lead_bw) = (1.5, 5.0, 400.0, 200.0, 0.0, 2000.0, 0.0, 0.0, 0.0);
     let quiet = Sensors::default();
 
     // 2-DOF.
     let mut r2 = rig(cylinder_plant(0.0), reach, 0.0, 9.81);
     r2.locked = [true, false];
-    r2.joints = [
-        joint(40f64.to_radians(), 90f64.to_radians(), 2.0, 4.0),
-        joint(r_mid - 0.2, r_mid + 0.2, 50.0, 20.0),
-    ];
+    r2.joints = [joint(40f64.to_radians(), 90f64.to_radians(), 2.0, 4.0), joint(r_mid - 0.2, r_mid + 0.2, 50.0, 20.0)];
     r2.payloads[0] = Some(payload);
-    r2.walls[0] = Some(TaskWall {
-        normal: [0.0, -1.0],
-        offset: -ceiling,
-        stiffness: 1e6,
-        damping: 1e3,
-    });
+    r2.walls[0] = Some(TaskWall { normal: [0.0, -1.0], offset: -ceiling, stiffness: 1e6, damping: 1e3 });
     let p0 = r2.arm.handle_position(&[theta, r0]);
     r2.human = [
-        Human::Impedance {
-            stiffness: k_h,
-            damping: b_h,
-            preload: 0.0,
-            motion: Motion {
-                offset: p0[0],
-                ..Motion::default()
-            },
-        },
-        Human::Impedance {
-            stiffness: k_h,
-            damping: b_h,
-            preload: 0.0,
-            motion: Motion {
-                offset: p0[1],
-                ..motion
-            },
-        },
+        Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion: Motion { offset: p0[0], ..Motion::default() } },
+        Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion: Motion { offset: p0[1], ..motion } },
     ];
-    r2.sensors = ArmSensors {
-        joint: [quiet, quiet],
-    };
-    let g = |lam: f64| AxisGains {
-        b,
-        k_f,
-        lambda: lam,
-        observer_bandwidth: obs_bw,
-        force_weight: fw,
-        lead,
-        lead_bandwidth: lead_bw,
-        u_safe: 0.0,
-    };
+    r2.sensors = ArmSensors { joint: [quiet, quiet] };
+    let g = |lam: f64| AxisGains { b, k_f, lambda: lam, observer_bandwidth: obs_bw, force_weight: fw, lead, lead_bandwidth: lead_bw, u_safe: 0.0 };
     let c2 = CoordinationN::new(
-        CoordinationNParams::new(
-            r2.arm,
-            [
-                HydraulicDrive::Cylinder(cylinder_model()),
-                HydraulicDrive::Motor(motor_model()),
-            ],
-            3.0,
-            [[0.3, 0.0], [0.0, m_v]],
-            [0.2, c_v],
-            [g(0.0), g(lambda)],
-            1e-3,
-            0.0,
-            true,
-        )
-        .unwrap(),
+        CoordinationNParams::new(r2.arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, [[0.3, 0.0], [0.0, m_v]], [0.2, c_v], [g(0.0), g(lambda)], 1e-3, 0.0, true).unwrap(),
     );
     let duration = 3.0;
     let res2 = run_arm(r2, &c2, &cfg(duration, [theta, r0]));
 
     // 1-DOF, x_p = r − r_mid.
     let mut walls = [None; MAX_WALLS];
-    walls[0] = Some(Wall {
-        position: ceiling - r_mid,
-        side: 1.0,
-        stiffness: 1e6,
-        damping: 1e3,
-    });
+    walls[0] = Some(Wall { position: ceiling - r_mid, side: 1.0, stiffness: 1e6, damping: 1e3 });
     let mut payloads = [None; MAX_PAYLOADS];
     payloads[0] = Some(payload);
-    let axis = Axis {
-        m_p: 12.0,
-        gravity: 9.81 * theta.sin(),
-        walls,
-        payloads,
-        ..joint(-0.2, 0.2, 50.0, 20.0)
-    };
-    let r1 = Rig {
-        axis,
-        actuator: reach,
-        human: Human::Impedance {
-            stiffness: k_h,
-            damping: b_h,
-            preload: 0.0,
-            motion,
-        },
-        sensors: quiet,
-        p_s: 6.895e6,
-    };
-    let obs = ObserverParams::new(12.0, obs_bw)
-        .unwrap()
-        .with_force_weight(fw)
-        .unwrap();
+    let axis = Axis { m_p: 12.0, gravity: 9.81 * theta.sin(), walls, payloads, ..joint(-0.2, 0.2, 50.0, 20.0) };
+    let r1 = Rig { axis, actuator: reach, human: Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion }, sensors: quiet, p_s: 6.895e6 };
+    let obs = ObserverParams::new(12.0, obs_bw).unwrap().with_force_weight(fw).unwrap();
     let c1 = Coordination::new(
-        CoordinationParams::new(
-            motor_model(),
-            3.0,
-            m_v,
-            b,
-            k_f,
-            lambda,
-            obs,
-            1e-3,
-            Discretisation::Implicit,
-        )
-        .and_then(|p| p.with_lead(lead, lead_bw))
-        .and_then(|p| p.with_virtual_damping(c_v))
-        .unwrap(),
+        CoordinationParams::new(motor_model(), 3.0, m_v, b, k_f, lambda, obs, 1e-3, Discretisation::Implicit)
+            .and_then(|p| p.with_lead(lead, lead_bw))
+            .and_then(|p| p.with_virtual_damping(c_v))
+            .unwrap(),
     );
-    let cfg1 = RunConfig {
-        duration,
-        h: 1e-4,
-        integrator: Integrator::Rk4,
-        ctrl_every: 10,
-        delay_ticks: 1,
-        record_every: 10,
-        seed: 1,
-        metric_start: 0.5,
-        x0: r0 - r_mid,
-        max_ticks: 1,
-    };
+    let cfg1 = RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, x0: r0 - r_mid, max_ticks: 1 };
     let res1 = run(r1, &c1, &cfg1);
 
     assert!(res1.diverged_at.is_none() && res2.diverged_at.is_none());
@@ -666,11 +377,7 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
     let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let mut worst = [0.0f64; 4];
     let rr = t2.column("r").unwrap();
-    let (fa, u, vv) = (
-        t2.column("f_a_reach").unwrap(),
-        t2.column("u_reach").unwrap(),
-        t2.column("v_v_reach").unwrap(),
-    );
+    let (fa, u, vv) = (t2.column("f_a_reach").unwrap(), t2.column("u_reach").unwrap(), t2.column("v_v_reach").unwrap());
     for i in 0..t1.len() {
         worst[0] = worst[0].max((rr[i] - r_mid - t1.x_p[i]).abs());
         worst[1] = worst[1].max((fa[i] - t1.f_a[i]).abs());
@@ -680,19 +387,9 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
     // The run must exercise contact and the payload.
     assert!(max_abs(t2.column("wall_fy").unwrap()) > 10.0);
     assert!(max_abs(&t1.f_wall) > 10.0);
-    let scale = [
-        max_abs(&t1.x_p).max(1e-3),
-        max_abs(&t1.f_a),
-        1.0,
-        max_abs(&t1.v_v),
-    ];
+    let scale = [max_abs(&t1.x_p).max(1e-3), max_abs(&t1.f_a), 1.0, max_abs(&t1.v_v)];
     for (k, name) in ["x_p", "f_a", "u", "v_v"].iter().enumerate() {
-        assert!(
-            worst[k] <= 1e-10 * scale[k],
-            "{name}: 2-DOF vs 1-DOF differ by {:e} (scale {:e})",
-            worst[k],
-            scale[k]
-        );
+        assert!(worst[k] <= 1e-10 * scale[k], "{name}: 2-DOF vs 1-DOF differ by {:e} (scale {:e})", worst[k], scale[k]);
     }
 }
 
@@ -702,10 +399,7 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     // the payload attached from t = 0) is shared 1 : ρ, τ_a = ρ τ_h, and
     // nothing moves.
     let mut sc = ArmScenario::from_toml(FREE_LOAD, "still").unwrap();
-    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance {
-        motion_x, motion_y, ..
-    } = &mut sc.human
-    {
+    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_x, motion_y, .. } = &mut sc.human {
         *motion_x = Motion::default();
         *motion_y = Motion::default();
     }
@@ -714,47 +408,21 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     // Without it the motor's leakage (no integral action in the shape law)
     // lets the rack force droop by ≈ 1 % of the load in 0.5 s.
     sc.reach.leakage = 0.0;
-    for v in [
-        &mut sc.sensors.f_a_pitch,
-        &mut sc.sensors.f_a_reach,
-        &mut sc.sensors.f_h,
-    ] {
+    for v in [&mut sc.sensors.f_a_pitch, &mut sc.sensors.f_a_reach, &mut sc.sensors.f_h] {
         v.noise_std = 0.0;
     }
     let r = sc.run();
     let tr = &r.trace;
     for c in ["theta_dot", "r_dot"] {
-        let m = tr
-            .column(c)
-            .unwrap()
-            .iter()
-            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let m = tr.column(c).unwrap().iter().fold(0.0f64, |m, v| m.max(v.abs()));
         // (encoder quantisation alone stirs ≈ 1e-4 rad/s; the Fig. 5 motion is ≈ 0.3)
         assert!(m < 1e-3, "{c}: {m}");
     }
     for ax in ["pitch", "reach"] {
-        let (ta, rt) = (
-            tr.column(&format!("tau_a_{ax}")).unwrap(),
-            tr.column(&format!("rho_tau_h_{ax}")).unwrap(),
-        );
-        assert!(
-            rt[0].abs() > 10.0,
-            "{ax}: the operator holds a real load ({})",
-            rt[0]
-        );
-        assert!(
-            (ta[0] - rt[0]).abs() < 1e-9 * rt[0].abs(),
-            "{ax}: τ_a {} vs ρτ_h {}",
-            ta[0],
-            rt[0]
-        );
-        assert!(
-            (ta[ta.len() - 1] - rt[rt.len() - 1]).abs() < 0.01 * rt[0].abs(),
-            "{ax}: still shared at the end: {} vs {} (start {})",
-            ta[ta.len() - 1],
-            rt[rt.len() - 1],
-            rt[0]
-        );
+        let (ta, rt) = (tr.column(&format!("tau_a_{ax}")).unwrap(), tr.column(&format!("rho_tau_h_{ax}")).unwrap());
+        assert!(rt[0].abs() > 10.0, "{ax}: the operator holds a real load ({})", rt[0]);
+        assert!((ta[0] - rt[0]).abs() < 1e-9 * rt[0].abs(), "{ax}: τ_a {} vs ρτ_h {}", ta[0], rt[0]);
+        assert!((ta[ta.len() - 1] - rt[rt.len() - 1]).abs() < 0.01 * rt[0].abs(), "{ax}: still shared at the end: {} vs {} (start {})", ta[ta.len() - 1], rt[rt.len() - 1], rt[0]);
     }
     // Open-loop force profile: the actuators hold whatever static load the
     // profile's first value leaves (none here: gravity off, so a zero
@@ -763,56 +431,28 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     // is amplified and moves the handle up.
     let mut sc = ArmScenario::from_toml(FREE_LOAD, "push").unwrap();
     sc.arm.gravity = 0.0;
-    sc.human = fluidamp_sim::arm::scenario::ArmHumanSpec::Force {
-        times: vec![0.0, 0.2, 1.0],
-        f_x: vec![0.0, 0.0, 0.0],
-        f_y: vec![0.0, 0.0, 15.0],
-    };
+    sc.human = fluidamp_sim::arm::scenario::ArmHumanSpec::Force { times: vec![0.0, 0.2, 1.0], f_x: vec![0.0, 0.0, 0.0], f_y: vec![0.0, 0.0, 15.0] };
     sc.payload.clear();
     sc.duration = 1.0;
     let r = sc.run();
     assert!(r.diverged_at.is_none());
     let y = r.trace.column("handle_y").unwrap();
     let th = r.trace.column("theta_dot").unwrap();
-    assert!(
-        th[..150].iter().all(|v| v.abs() < 1e-3),
-        "at rest while the profile is 0"
-    );
-    assert!(
-        y[y.len() - 1] > y[0] + 0.01,
-        "lifted: {} -> {}",
-        y[0],
-        y[y.len() - 1]
-    );
+    assert!(th[..150].iter().all(|v| v.abs() < 1e-3), "at rest while the profile is 0");
+    assert!(y[y.len() - 1] > y[0] + 0.01, "lifted: {} -> {}", y[0], y[y.len() - 1]);
 }
 
 #[test]
 fn shipped_scenarios_run_and_meet_the_targets() {
-    for (name, text) in [
-        ("hydraulic_2dof_free_load", FREE_LOAD),
-        ("hydraulic_2dof_wall", WALL),
-    ] {
+    for (name, text) in [("hydraulic_2dof_free_load", FREE_LOAD), ("hydraulic_2dof_wall", WALL)] {
         let sc = ArmScenario::from_toml(text, name).unwrap();
         assert_eq!(sc.name, name);
         let r = sc.run();
         let s = sc.summary(&r);
-        assert!(
-            r.diverged_at.is_none(),
-            "{name} diverged at {:?}",
-            r.diverged_at
-        );
-        assert!(
-            s.passive,
-            "{name}: min S {} J, W0 {} J",
-            s.min_supply_j, s.w0_j
-        );
+        assert!(r.diverged_at.is_none(), "{name} diverged at {:?}", r.diverged_at);
+        assert!(s.passive, "{name}: min S {} J, W0 {} J", s.min_supply_j, s.w0_j);
         for a in &s.axes {
-            assert!(
-                a.force_tracking_rms_ratio <= 0.05,
-                "{name} {}: ratio {}",
-                a.name,
-                a.force_tracking_rms_ratio
-            );
+            assert!(a.force_tracking_rms_ratio <= 0.05, "{name} {}: ratio {}", a.name, a.force_tracking_rms_ratio);
         }
         assert_eq!(s.saturated_ticks, 0, "{name}");
         assert_eq!(s.fault_ticks, 0, "{name}");
@@ -823,11 +463,7 @@ fn shipped_scenarios_run_and_meet_the_targets() {
         } else {
             let f = r.trace.column("wall_fx").unwrap();
             let touching = f.iter().filter(|v| **v < -1.0).count();
-            assert!(
-                touching > f.len() / 4 && touching < f.len(),
-                "{name}: contact made and broken ({touching} of {} rows)",
-                f.len()
-            );
+            assert!(touching > f.len() / 4 && touching < f.len(), "{name}: contact made and broken ({touching} of {} rows)", f.len());
         }
     }
 }
@@ -844,15 +480,7 @@ fn hundred_hz(sc: &mut ArmScenario, blended: bool) {
     c.c_v = [3.4, 2.9];
     c.horizon = 0.0;
     let set = |g: &mut fluidamp_sim::arm::scenario::AxisGainsSpec, lambda, b, k_f, obs, lead| {
-        (
-            g.lambda,
-            g.b,
-            g.k_f,
-            g.observer_bandwidth,
-            g.observer_force_weight,
-            g.lead,
-            g.lead_bandwidth,
-        ) = (lambda, b, k_f, obs, 0.0, lead, 0.0);
+        (g.lambda, g.b, g.k_f, g.observer_bandwidth, g.observer_force_weight, g.lead, g.lead_bandwidth) = (lambda, b, k_f, obs, 0.0, lead, 0.0);
     };
     set(&mut c.pitch, 0.93, 0.0, 280.0, 6000.0, 2.1e-3);
     set(&mut c.reach, 0.98, 230.0, 480.0, 2900.0, 3e-4);
@@ -866,55 +494,27 @@ fn hundred_hz_spool_needs_the_blended_law_and_then_meets_the_targets() {
     hundred_hz(&mut sc, false);
     sc.duration = 4.0;
     let s = sc.summary(&sc.run());
-    assert!(
-        s.axes.iter().all(|a| a.force_tracking_rms_ratio > 1.0),
-        "λ = 0 with a 100 Hz spool: {:?}",
-        s.axes
-            .iter()
-            .map(|a| a.force_tracking_rms_ratio)
-            .collect::<Vec<_>>()
-    );
+    assert!(s.axes.iter().all(|a| a.force_tracking_rms_ratio > 1.0), "λ = 0 with a 100 Hz spool: {:?}", s.axes.iter().map(|a| a.force_tracking_rms_ratio).collect::<Vec<_>>());
     for (name, text) in [("free", FREE_LOAD), ("wall", WALL)] {
         let mut sc = ArmScenario::from_toml(text, name).unwrap();
         hundred_hz(&mut sc, true);
         let r = sc.run();
         let s = sc.summary(&r);
-        assert!(
-            s.passive && r.diverged_at.is_none(),
-            "{name}: min S {}",
-            s.min_supply_j
-        );
+        assert!(s.passive && r.diverged_at.is_none(), "{name}: min S {}", s.min_supply_j);
         for a in &s.axes {
-            assert!(
-                a.force_tracking_rms_ratio <= 0.045,
-                "{name} {}: {}",
-                a.name,
-                a.force_tracking_rms_ratio
-            );
+            assert!(a.force_tracking_rms_ratio <= 0.045, "{name} {}: {}", a.name, a.force_tracking_rms_ratio);
         }
     }
 }
 
 #[test]
 fn run_arm_scenario_returns_named_columns_and_the_summary() {
-    let (cols, s) = fluidamp_sim::arm::run_arm_scenario(
-        &FREE_LOAD.replace("duration = 10.0", "duration = 1.0"),
-        "free.toml",
-    )
-    .unwrap();
+    let (cols, s) = fluidamp_sim::arm::run_arm_scenario(&FREE_LOAD.replace("duration = 10.0", "duration = 1.0"), "free.toml").unwrap();
     assert_eq!(cols.len(), fluidamp_sim::arm::trace::NCOL);
     assert_eq!(cols[0].0, "t");
     assert_eq!(cols[0].1, "s");
     assert!(cols.iter().all(|c| c.2.len() == cols[0].2.len()));
-    for k in [
-        "passive",
-        "min_supply_j",
-        "w0_j",
-        "ledger_closure_rel_error",
-        "diverged_at_s",
-        "realtime_factor",
-        "controller_rate_hz",
-    ] {
+    for k in ["passive", "min_supply_j", "w0_j", "ledger_closure_rel_error", "diverged_at_s", "realtime_factor", "controller_rate_hz"] {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     let axes = s["axes"].as_array().unwrap();
@@ -922,15 +522,10 @@ fn run_arm_scenario_returns_named_columns_and_the_summary() {
     assert_eq!(axes[1]["name"], "reach");
     assert!(axes[1]["force_tracking_rms_ratio"].as_f64().unwrap() > 0.0);
     assert!(fluidamp_sim::arm::is_arm_scenario(FREE_LOAD));
-    assert!(!fluidamp_sim::arm::is_arm_scenario(include_str!(
-        "../../../scenarios/hydraulic_free_load.toml"
-    )));
+    assert!(!fluidamp_sim::arm::is_arm_scenario(include_str!("../../../scenarios/hydraulic_free_load.toml")));
     // The 1-DOF loader refuses a 2-DOF file by its marker.
     let e = fluidamp_sim::Scenario::from_toml(FREE_LOAD, "free.toml").unwrap_err();
-    assert!(
-        e.to_string().contains("arm") || e.key.contains("arm"),
-        "{e}"
-    );
+    assert!(e.to_string().contains("arm") || e.key.contains("arm"), "{e}");
 }
 
 #[test]
@@ -960,10 +555,7 @@ fn misspelled_key_is_named_with_its_path() {
     assert_eq!(e.key, "reach.valve.k_vv", "{e}");
     assert!(e.message.contains("unknown field `k_vv`"), "{e}");
     assert!(e.to_string().starts_with("rig.toml"), "{e}");
-    let bad = FREE_LOAD.replace(
-        "observer_bandwidth = 2000.0 # rad/s",
-        "observer_bandwith = 2000.0 # rad/s",
-    );
+    let bad = FREE_LOAD.replace("observer_bandwidth = 2000.0 # rad/s", "observer_bandwith = 2000.0 # rad/s");
     let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "controller.pitch.observer_bandwith", "{e}");
     let bad = FREE_LOAD.replace("viscous = 50.0 ", "viscus = 50.0 ");
@@ -971,31 +563,13 @@ fn misspelled_key_is_named_with_its_path() {
     assert_eq!(e.key, "arm.reach_joint.viscus", "{e}");
     // Bad values are named too.
     let bad = FREE_LOAD.replace("m_r = 12.0", "m_r = -12.0");
-    assert_eq!(
-        ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key,
-        "arm.m_r"
-    );
-    let bad = FREE_LOAD.replace(
-        "m_v = [[0.3, 0.0], [0.0, 1.5]]",
-        "m_v = [[0.3, 1.0], [1.0, 1.5]]",
-    );
-    assert_eq!(
-        ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key,
-        "controller.m_v"
-    );
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "arm.m_r");
+    let bad = FREE_LOAD.replace("m_v = [[0.3, 0.0], [0.0, 1.5]]", "m_v = [[0.3, 1.0], [1.0, 1.5]]");
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.m_v");
     let bad = FREE_LOAD.replace("rate_hz = 1000.0", "rate_hz = 3000.0");
-    assert_eq!(
-        ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key,
-        "controller.rate_hz"
-    );
-    let bad = WALL.replace(
-        "stiffness = 1.0e6          # N/m",
-        "stiffness = 1.0e9          # N/m",
-    );
-    assert_eq!(
-        ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key,
-        "wall[0].stiffness"
-    );
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.rate_hz");
+    let bad = WALL.replace("stiffness = 1.0e6          # N/m", "stiffness = 1.0e9          # N/m");
+    assert_eq!(ArmScenario::from_toml(&bad, "rig.toml").unwrap_err().key, "wall[0].stiffness");
 }
 
 #[test]
@@ -1014,6 +588,7 @@ fn same_seed_same_trace() {
 // The reference plants' states and the 5 ledger integrals fit the arm state.
 const _: () = assert!(ArmRig::<HydraulicPlant, HydraulicMotorPlant>::N_PLANT + 5 <= ARM_NX);
 
+
 /// Merged steps on the 2-DOF runner (as tests/physics.rs for the 1-DOF
 /// one): the shipped 0.5 ms on Fig. 5 with quiet sensors against a 1e-5 s
 /// solution, within a quarter of the two reference tools' agreement
@@ -1023,36 +598,22 @@ const _: () = assert!(ArmRig::<HydraulicPlant, HydraulicMotorPlant>::N_PLANT + 5
 fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
     let quiet = |max_step: f64, step: f64| {
         let mut sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
-        assert_eq!(
-            sc.sim.max_step, 5e-4,
-            "the test measures the shipped setting"
-        );
+        assert_eq!(sc.sim.max_step, 5e-4, "the test measures the shipped setting");
         sc.sim.max_step = max_step;
         sc.sim.step = step;
         sc.duration = 4.0;
         sc.sensors.theta.quantum = 0.0;
         sc.sensors.r.quantum = 0.0;
-        for v in [
-            &mut sc.sensors.f_a_pitch,
-            &mut sc.sensors.f_a_reach,
-            &mut sc.sensors.f_h,
-            &mut sc.sensors.pressure,
-        ] {
+        for v in [&mut sc.sensors.f_a_pitch, &mut sc.sensors.f_a_reach, &mut sc.sensors.f_h, &mut sc.sensors.pressure] {
             v.noise_std = 0.0;
         }
         sc.run()
     };
     let (merged, fine) = (quiet(5e-4, 1e-4), quiet(0.0, 1e-5));
     let worst = |c: &str| {
-        let (a, b) = (
-            merged.trace.column(c).unwrap(),
-            fine.trace.column(c).unwrap(),
-        );
+        let (a, b) = (merged.trace.column(c).unwrap(), fine.trace.column(c).unwrap());
         assert_eq!(a.len(), b.len());
-        a.iter()
-            .zip(b)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max)
+        a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max)
     };
     let (dx, dy) = (worst("handle_x"), worst("handle_y"));
     assert!(dx < 0.5e-6 && dy < 0.5e-6, "handle {dx} m, {dy} m");

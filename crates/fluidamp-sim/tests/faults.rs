@@ -8,26 +8,10 @@ use fluidamp_sim::runner::RunResult;
 use fluidamp_sim::Scenario;
 
 const CASES: [(&str, &str, u32); 4] = [
-    (
-        "load_cell_nan",
-        include_str!("../../../scenarios/faults/load_cell_nan.toml"),
-        status::NONFINITE_INPUT,
-    ),
-    (
-        "stuck_encoder",
-        include_str!("../../../scenarios/faults/stuck_encoder.toml"),
-        status::STUCK,
-    ),
-    (
-        "supply_drop",
-        include_str!("../../../scenarios/faults/supply_drop.toml"),
-        status::SUPPLY_LOST,
-    ),
-    (
-        "late_sample",
-        include_str!("../../../scenarios/faults/late_sample.toml"),
-        status::DEADLINE,
-    ),
+    ("load_cell_nan", include_str!("../../../scenarios/faults/load_cell_nan.toml"), status::NONFINITE_INPUT),
+    ("stuck_encoder", include_str!("../../../scenarios/faults/stuck_encoder.toml"), status::STUCK),
+    ("supply_drop", include_str!("../../../scenarios/faults/supply_drop.toml"), status::SUPPLY_LOST),
+    ("late_sample", include_str!("../../../scenarios/faults/late_sample.toml"), status::DEADLINE),
 ];
 
 /// Fault onset in every scenario [s].
@@ -74,14 +58,7 @@ fn after(r: &RunResult, m_p: f64) -> After {
         }
         travel = travel.max((tr.x_p[i] - tr.x_p[i0]).abs());
     }
-    After {
-        detected_at,
-        cause,
-        energy_to_operator: e_max,
-        v_end,
-        kinetic_at_fault: 0.5 * m_p * tr.v_p[i0] * tr.v_p[i0],
-        travel,
-    }
+    After { detected_at, cause, energy_to_operator: e_max, v_end, kinetic_at_fault: 0.5 * m_p * tr.v_p[i0] * tr.v_p[i0], travel }
 }
 
 fn scenario(text: &str, name: &str) -> Scenario {
@@ -103,14 +80,8 @@ fn every_fault_latches_the_safe_valve_and_the_tool_comes_to_rest() {
         let r = sc.run();
         assert!(r.diverged_at.is_none(), "{name}: diverged");
         let a = after(&r, sc.plant.m_p);
-        let t_det = a
-            .detected_at
-            .unwrap_or_else(|| panic!("{name}: fault not detected"));
-        assert!(
-            a.cause & want != 0,
-            "{name}: cause {:#x}, wanted {want:#x}",
-            a.cause
-        );
+        let t_det = a.detected_at.unwrap_or_else(|| panic!("{name}: fault not detected"));
+        assert!(a.cause & want != 0, "{name}: cause {:#x}, wanted {want:#x}", a.cause);
         // Detection latency: the same update for NaN and the late sample;
         // the supply within the 20 ms fall to p_s_min; the stuck encoder
         // once the commanded travel exceeds stuck_displacement. That one is
@@ -123,40 +94,25 @@ fn every_fault_latches_the_safe_valve_and_the_tool_comes_to_rest() {
             "supply_drop" => 0.02,
             _ => 1e-9,
         };
-        assert!(
-            latency <= allowed,
-            "{name}: detected {latency} s after the fault"
-        );
+        assert!(latency <= allowed, "{name}: detected {latency} s after the fault");
         // From one control period after detection on, the applied valve
         // command is the safe one and stays so (latched).
         let tr = &r.trace;
         for i in 0..tr.len() {
             if tr.t[i] >= t_det + 1e-3 {
                 assert_eq!(tr.u[i], 0.0, "{name}: valve not closed at t = {}", tr.t[i]);
-                assert!(
-                    tr.status[i] as u32 & status::FAULT != 0,
-                    "{name}: fault not latched at t = {}",
-                    tr.t[i]
-                );
+                assert!(tr.status[i] as u32 & status::FAULT != 0, "{name}: fault not latched at t = {}", tr.t[i]);
             }
         }
         // At rest: the locked cylinder holds the tool.
         assert!(a.v_end < 1e-3, "{name}: still moving at {} m/s", a.v_end);
-        assert!(
-            a.travel < 2e-3,
-            "{name}: travelled {} m after the fault",
-            a.travel
-        );
+        assert!(a.travel < 2e-3, "{name}: travelled {} m after the fault", a.travel);
         let bound = energy_bound(&sc, &a);
         println!(
             "{name}: detected after {:.1} ms, cause {:#x}; energy to operator {:.3} J <= bound {:.3} J (KE {:.3} J + M g dx); travel {:.2} mm",
             latency * 1e3, a.cause, a.energy_to_operator, bound, a.kinetic_at_fault, a.travel * 1e3
         );
-        assert!(
-            a.energy_to_operator <= bound,
-            "{name}: {} J delivered, bound {bound} J",
-            a.energy_to_operator
-        );
+        assert!(a.energy_to_operator <= bound, "{name}: {} J delivered, bound {bound} J", a.energy_to_operator);
     }
 }
 
@@ -168,12 +124,7 @@ fn without_the_supervisor_a_stuck_encoder_or_a_supply_loss_is_not_survived() {
         let mut sc = scenario(text, name);
         sc.supervisor = None;
         let a = after(&sc.run(), sc.plant.m_p);
-        assert!(
-            a.v_end > 1e-3 || a.travel > 5e-3,
-            "{name}: the bare law came to rest too (v {} m/s, travel {} m)",
-            a.v_end,
-            a.travel
-        );
+        assert!(a.v_end > 1e-3 || a.travel > 5e-3, "{name}: the bare law came to rest too (v {} m/s, travel {} m)", a.v_end, a.travel);
     }
 }
 
@@ -187,25 +138,14 @@ fn no_false_alarm_in_normal_operation() {
     // Fig. 5 (free motion, 9.7 kg payload on and off) and Fig. 6 (wall
     // contact) with every check on: not one fault in either run.
     for (name, text) in [
-        (
-            "hydraulic_free_load.toml",
-            include_str!("../../../scenarios/hydraulic_free_load.toml"),
-        ),
-        (
-            "hydraulic_wall.toml",
-            include_str!("../../../scenarios/hydraulic_wall.toml"),
-        ),
+        ("hydraulic_free_load.toml", include_str!("../../../scenarios/hydraulic_free_load.toml")),
+        ("hydraulic_wall.toml", include_str!("../../../scenarios/hydraulic_wall.toml")),
     ] {
         let mut sc = scenario(text, name);
         sc.supervisor = rig_supervisor();
         let r = sc.run();
         assert!(r.diverged_at.is_none());
-        let first = r
-            .trace
-            .t
-            .iter()
-            .zip(&r.trace.status)
-            .find(|(_, s)| (**s as u32) & status::FAULTS != 0);
+        let first = r.trace.t.iter().zip(&r.trace.status).find(|(_, s)| (**s as u32) & status::FAULTS != 0);
         assert!(first.is_none(), "{name}: false alarm {first:?}");
     }
 }
@@ -227,18 +167,9 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
         tr.status[i] as u32
     };
     assert!(bits(1.05) & status::FAULT != 0);
-    assert!(
-        bits(1.3) & status::FAULT != 0,
-        "the press at 1.1 s must have been refused"
-    );
-    assert!(
-        bits(1.6) & status::FAULT == 0 && bits(1.6) & status::RAMPING != 0,
-        "running and ramping after 1.5 s"
-    );
-    assert!(
-        bits(2.1) & (status::FAULTS | status::RAMPING) == 0,
-        "ramp over after 0.5 s"
-    );
+    assert!(bits(1.3) & status::FAULT != 0, "the press at 1.1 s must have been refused");
+    assert!(bits(1.6) & status::FAULT == 0 && bits(1.6) & status::RAMPING != 0, "running and ramping after 1.5 s");
+    assert!(bits(2.1) & (status::FAULTS | status::RAMPING) == 0, "ramp over after 0.5 s");
     // Tracking is back: F_a follows rho F_h over the last 0.5 s.
     let (mut e2, mut r2) = (0.0, 0.0);
     for i in 0..tr.len() {
@@ -256,10 +187,7 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
     let i = tr.t.iter().position(|&x| x >= 1.5).unwrap();
     let j = tr.t.iter().position(|&x| x >= 2.0).unwrap();
     let sink = tr.x_p[i] - tr.x_p[i..j].iter().cloned().fold(f64::INFINITY, f64::min);
-    println!(
-        "re-enable: tool sank {:.1} mm during the rho ramp; force tracking afterwards {ratio:.3}",
-        sink * 1e3
-    );
+    println!("re-enable: tool sank {:.1} mm during the rho ramp; force tracking afterwards {ratio:.3}", sink * 1e3);
     assert!(sink < 0.1, "sank {sink} m");
 }
 
@@ -277,58 +205,27 @@ fn a_drifting_load_cell_is_caught_by_the_chamber_pressures() {
     let r = sc.run();
     let a = after(&r, sc.plant.m_p);
     let t_det = a.detected_at.expect("drift not detected");
-    assert!(
-        a.cause & status::FORCE_MISMATCH != 0,
-        "cause {:#x}",
-        a.cause
-    );
+    assert!(a.cause & status::FORCE_MISMATCH != 0, "cause {:#x}", a.cause);
     // force_samples = 3 updates at 1 kHz.
-    assert!(
-        t_det - T_FAULT <= 3e-3 + 1e-9,
-        "detected after {} s",
-        t_det - T_FAULT
-    );
+    assert!(t_det - T_FAULT <= 3e-3 + 1e-9, "detected after {} s", t_det - T_FAULT);
     assert!(a.v_end < 1e-3 && a.energy_to_operator <= energy_bound(&sc, &a));
 }
 
 #[test]
 fn fault_tables_are_validated_with_key_paths() {
     let text = CASES[0].1;
-    let e = Scenario::from_toml(
-        &text.replace("channel = \"f_a\"", "channel = \"f_z\""),
-        "f.toml",
-    )
-    .unwrap_err();
+    let e = Scenario::from_toml(&text.replace("channel = \"f_a\"", "channel = \"f_z\""), "f.toml").unwrap_err();
     assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
-    let e = Scenario::from_toml(
-        &text.replace("start = 1.0                # s", "start = -1.0"),
-        "f.toml",
-    )
-    .unwrap_err();
+    let e = Scenario::from_toml(&text.replace("start = 1.0                # s", "start = -1.0"), "f.toml").unwrap_err();
     assert_eq!(e.key, "sensors.fault[0].start", "{e}");
-    let e = Scenario::from_toml(
-        &text.replace("deadline_tolerance = 0.25", "deadline_tolerance = 3.0"),
-        "f.toml",
-    )
-    .unwrap_err();
+    let e = Scenario::from_toml(&text.replace("deadline_tolerance = 0.25", "deadline_tolerance = 3.0"), "f.toml").unwrap_err();
     assert_eq!(e.key, "supervisor.deadline_tolerance", "{e}");
-    let e = Scenario::from_toml(
-        &text.replace(
-            "f_a_range = [-4000.0, 4000.0]",
-            "f_a_range = [4000.0, -4000.0]",
-        ),
-        "f.toml",
-    )
-    .unwrap_err();
+    let e = Scenario::from_toml(&text.replace("f_a_range = [-4000.0, 4000.0]", "f_a_range = [4000.0, -4000.0]"), "f.toml").unwrap_err();
     assert_eq!(e.key, "supervisor.f_a_range", "{e}");
-    let e =
-        Scenario::from_toml(&text.replace("u_safe = 0.0", "u_save = 0.0"), "f.toml").unwrap_err();
+    let e = Scenario::from_toml(&text.replace("u_safe = 0.0", "u_save = 0.0"), "f.toml").unwrap_err();
     assert_eq!(e.key, "supervisor.u_save", "{e}");
     let late = CASES[3].1;
-    let e = Scenario::from_toml(
-        &late.replace("kind = \"late\"", "kind = \"late\"\nchannel = \"x_p\""),
-        "f.toml",
-    )
-    .unwrap_err();
+    let e = Scenario::from_toml(&late.replace("kind = \"late\"", "kind = \"late\"\nchannel = \"x_p\""), "f.toml").unwrap_err();
     assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
 }
+

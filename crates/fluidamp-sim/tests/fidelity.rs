@@ -27,31 +27,13 @@ use fluidamp_sim::reference::{Case, ReferenceInput, DURATION, SAMPLE};
 use fluidamp_sim::scenario::SimSpec;
 
 /// 100× below the Hopsan–rumoca agreement (module docs).
-const TOL: MaxErr = MaxErr {
-    x_p: 2e-8,
-    v_p: 2e-6,
-    p1: 50.0,
-    p2: 50.0,
-    f_a: 0.05,
-};
+const TOL: MaxErr = MaxErr { x_p: 2e-8, v_p: 2e-6, p1: 50.0, p2: 50.0, f_a: 0.05 };
 
 /// Hopsan vs rumoca, maximum absolute differences over 0–2 s (the data's README).
 fn hopsan_vs_rumoca(case: Case) -> MaxErr {
     match case {
-        Case::A => MaxErr {
-            x_p: 1.25e-6,
-            v_p: 0.205e-3,
-            p1: 0.026e5,
-            p2: 0.043e5,
-            f_a: 2.7,
-        },
-        Case::B => MaxErr {
-            x_p: 0.64e-6,
-            v_p: 0.18e-3,
-            p1: 0.023e5,
-            p2: 0.035e5,
-            f_a: 2.2,
-        },
+        Case::A => MaxErr { x_p: 1.25e-6, v_p: 0.205e-3, p1: 0.026e5, p2: 0.043e5, f_a: 2.7 },
+        Case::B => MaxErr { x_p: 0.64e-6, v_p: 0.18e-3, p1: 0.023e5, p2: 0.035e5, f_a: 2.2 },
     }
 }
 
@@ -61,35 +43,20 @@ fn hopsan_vs_rumoca(case: Case) -> MaxErr {
 fn max_err(case: Case, integrator: Integrator, h: f64, data: &RefData) -> MaxErr {
     let rig = case.rig();
     let n_steps = (DURATION / h).round() as usize;
-    let every = if h <= SAMPLE {
-        (SAMPLE / h).round() as usize
-    } else {
-        1
-    };
+    let every = if h <= SAMPLE { (SAMPLE / h).round() as usize } else { 1 };
     let mut e = MaxErr::default();
     let mut compared = 0;
-    rig.simulate(
-        &ReferenceInput,
-        integrator,
-        rig.rest(),
-        h,
-        n_steps,
-        every,
-        |k, _t, x, _u| {
-            let s = k as f64 * h / SAMPLE;
-            let i = s.round() as usize;
-            if (s - i as f64).abs() > 1e-6 {
-                return;
-            }
-            let f_a = x[2] * rig.actuator.a1 - x[3] * rig.actuator.a2;
-            e.add(data, i, x[0], x[1], x[2], x[3], f_a);
-            compared += 1;
-        },
-    );
-    assert!(
-        compared * (h.max(SAMPLE) / SAMPLE).round() as usize >= data.len() - 1,
-        "compared only {compared} samples"
-    );
+    rig.simulate(&ReferenceInput, integrator, rig.rest(), h, n_steps, every, |k, _t, x, _u| {
+        let s = k as f64 * h / SAMPLE;
+        let i = s.round() as usize;
+        if (s - i as f64).abs() > 1e-6 {
+            return;
+        }
+        let f_a = x[2] * rig.actuator.a1 - x[3] * rig.actuator.a2;
+        e.add(data, i, x[0], x[1], x[2], x[3], f_a);
+        compared += 1;
+    });
+    assert!(compared * (h.max(SAMPLE) / SAMPLE).round() as usize >= data.len() - 1, "compared only {compared} samples");
     e
 }
 
@@ -102,44 +69,21 @@ fn check_case(case: Case) {
     // The input the plant sees is the data's, including at the event samples.
     for i in 0..rumoca.len() {
         let t = rumoca.t[i];
-        let (u, f) =
-            fluidamp_sim::openloop::OpenLoopInput::at(&ReferenceInput, t, t + 0.5 * SAMPLE);
-        assert!(
-            (u - rumoca.u[i]).abs() < 1e-12 && f == rumoca.f_ext[i],
-            "input at t = {t}: {u}, {f}"
-        );
+        let (u, f) = fluidamp_sim::openloop::OpenLoopInput::at(&ReferenceInput, t, t + 0.5 * SAMPLE);
+        assert!((u - rumoca.u[i]).abs() < 1e-12 && f == rumoca.f_ext[i], "input at t = {t}: {u}, {f}");
     }
     let e = max_err(case, integrator, sim.step, &rumoca);
-    println!(
-        "case {} ({:?}, h = {:e}) vs rumoca: {e}",
-        case.name(),
-        integrator,
-        sim.step
-    );
-    assert!(
-        e.worst_ratio(&TOL) <= 1.0,
-        "case {}: {e} exceeds {TOL}",
-        case.name()
-    );
+    println!("case {} ({:?}, h = {:e}) vs rumoca: {e}", case.name(), integrator, sim.step);
+    assert!(e.worst_ratio(&TOL) <= 1.0, "case {}: {e} exceeds {TOL}", case.name());
     // The agreement with Hopsan is then Hopsan's own error: within 5 % of
     // the README's Hopsan-vs-rumoca figures.
     let eh = max_err(case, integrator, sim.step, &hopsan);
     println!("case {} vs hopsan: {eh}", case.name());
     let mut lim = hopsan_vs_rumoca(case);
-    for v in [
-        &mut lim.x_p,
-        &mut lim.v_p,
-        &mut lim.p1,
-        &mut lim.p2,
-        &mut lim.f_a,
-    ] {
+    for v in [&mut lim.x_p, &mut lim.v_p, &mut lim.p1, &mut lim.p2, &mut lim.f_a] {
         *v *= 1.05;
     }
-    assert!(
-        eh.worst_ratio(&lim) <= 1.0,
-        "case {}: vs Hopsan {eh}, limit {lim}",
-        case.name()
-    );
+    assert!(eh.worst_ratio(&lim) <= 1.0, "case {}: vs Hopsan {eh}, limit {lim}", case.name());
 }
 
 #[test]
@@ -156,10 +100,7 @@ fn case_b_100hz_spool_matches_converged_solution() {
 fn the_two_reference_tools_agree_as_documented() {
     // Guards the copied data against corruption and documents the scale.
     for case in [Case::A, Case::B] {
-        let e = MaxErr::between(
-            &RefData::load("hopsan", case.name()),
-            &RefData::load("rumoca", case.name()),
-        );
+        let e = MaxErr::between(&RefData::load("hopsan", case.name()), &RefData::load("rumoca", case.name()));
         let r = e.worst_ratio(&hopsan_vs_rumoca(case));
         assert!((0.9..=1.03).contains(&r), "case {}: {e}", case.name());
     }
@@ -183,15 +124,7 @@ fn orifice_regularisation_is_invisible_at_the_default() {
         let mut rig = Case::A.rig();
         rig.actuator.dp_reg = reg;
         let mut xs = Vec::new();
-        rig.simulate(
-            &ReferenceInput,
-            Integrator::Rk4,
-            rig.rest(),
-            1e-4,
-            20000,
-            1,
-            |_, _, x, _| xs.push(*x),
-        );
+        rig.simulate(&ReferenceInput, Integrator::Rk4, rig.rest(), 1e-4, 20000, 1, |_, _, x, _| xs.push(*x));
         xs
     };
     let (a, b) = (run(1e3), run(1e-9));
@@ -202,10 +135,7 @@ fn orifice_regularisation_is_invisible_at_the_default() {
         d.p1 = d.p1.max((xa[2] - xb[2]).abs());
         d.p2 = d.p2.max((xa[3] - xb[3]).abs());
     }
-    assert!(
-        d.x_p < 1e-12 && d.v_p < 1e-10 && d.p1 < 1e-3 && d.p2 < 1e-3,
-        "{d}"
-    );
+    assert!(d.x_p < 1e-12 && d.v_p < 1e-10 && d.p1 < 1e-3 && d.p2 < 1e-3, "{d}");
 }
 
 #[test]
@@ -216,19 +146,9 @@ fn heun_at_hopsans_step_is_far_inside_hopsans_error() {
         let rumoca = RefData::load("rumoca", case.name());
         let e = max_err(case, Integrator::Rk2, 1e-5, &rumoca);
         let mut lim = hopsan_vs_rumoca(case);
-        for v in [
-            &mut lim.x_p,
-            &mut lim.v_p,
-            &mut lim.p1,
-            &mut lim.p2,
-            &mut lim.f_a,
-        ] {
+        for v in [&mut lim.x_p, &mut lim.v_p, &mut lim.p1, &mut lim.p2, &mut lim.f_a] {
             *v /= 20.0;
         }
-        assert!(
-            e.worst_ratio(&lim) <= 1.0,
-            "case {}: {e} vs {lim}",
-            case.name()
-        );
+        assert!(e.worst_ratio(&lim) <= 1.0, "case {}: {e} vs {lim}", case.name());
     }
 }

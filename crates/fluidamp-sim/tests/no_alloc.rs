@@ -56,29 +56,14 @@ fn stepping_loop_allocates_nothing() {
     // The reference scenario (payload events, noise, delay, recording on),
     // and a fault scenario (injected faults, supervisor, supply-drop plant).
     for (name, text) in [
-        (
-            "hydraulic_free_load",
-            include_str!("../../../scenarios/hydraulic_free_load.toml"),
-        ),
-        (
-            "hydraulic_wall",
-            include_str!("../../../scenarios/hydraulic_wall.toml"),
-        ),
-        (
-            "faults/supply_drop",
-            include_str!("../../../scenarios/faults/supply_drop.toml"),
-        ),
-        (
-            "faults/stuck_encoder",
-            include_str!("../../../scenarios/faults/stuck_encoder.toml"),
-        ),
+        ("hydraulic_free_load", include_str!("../../../scenarios/hydraulic_free_load.toml")),
+        ("hydraulic_wall", include_str!("../../../scenarios/hydraulic_wall.toml")),
+        ("faults/supply_drop", include_str!("../../../scenarios/faults/supply_drop.toml")),
+        ("faults/stuck_encoder", include_str!("../../../scenarios/faults/stuck_encoder.toml")),
     ] {
         let short = run_allocations(text, 0.05);
         let long = run_allocations(text, 2.0);
-        assert_eq!(
-            short, long,
-            "{name}: {short} allocations for 0.05 s, {long} for 2 s: the loop allocates"
-        );
+        assert_eq!(short, long, "{name}: {short} allocations for 0.05 s, {long} for 2 s: the loop allocates");
         assert!(short > 0, "the counter must see the up-front allocations");
     }
 }
@@ -88,32 +73,19 @@ fn arm_stepping_loop_allocates_nothing() {
     // The 2-DOF rig's runner (arm/runner.rs), both shipped scenarios.
     use fluidamp_sim::arm::{run_arm, ArmScenario};
     for (name, text) in [
-        (
-            "hydraulic_2dof_free_load",
-            include_str!("../../../scenarios/hydraulic_2dof_free_load.toml"),
-        ),
-        (
-            "hydraulic_2dof_wall",
-            include_str!("../../../scenarios/hydraulic_2dof_wall.toml"),
-        ),
+        ("hydraulic_2dof_free_load", include_str!("../../../scenarios/hydraulic_2dof_free_load.toml")),
+        ("hydraulic_2dof_wall", include_str!("../../../scenarios/hydraulic_2dof_wall.toml")),
     ] {
         let n = |duration: f64| {
             let mut sc = ArmScenario::from_toml(text, name).unwrap();
             sc.duration = duration;
-            let (rig, ctrl, cfg) = (
-                sc.rig(sc.pitch_plant(), sc.reach_plant()),
-                sc.controller(),
-                sc.run_config(),
-            );
+            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), sc.controller(), sc.run_config());
             allocations_of(|| {
                 std::hint::black_box(run_arm(rig, &ctrl, &cfg));
             })
         };
         let (short, long) = (n(0.05), n(1.0));
-        assert_eq!(
-            short, long,
-            "{name}: {short} allocations for 0.05 s, {long} for 1 s: the loop allocates"
-        );
+        assert_eq!(short, long, "{name}: {short} allocations for 0.05 s, {long} for 1 s: the loop allocates");
         assert!(short > 0);
     }
 }

@@ -11,22 +11,9 @@ const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_free_load.tom
 
 fn rig_plant(spool: Option<f64>) -> HydraulicPlant {
     HydraulicPlant {
-        a1: 4.91e-4,
-        a2: 3.78e-4,
-        l10: 0.12,
-        l20: 0.12,
-        beta: 1e9,
-        air_fraction: 0.0,
-        p_s: 6.895e6,
-        p_t: 0.0,
-        k_v: 8.9e-8,
-        dp_reg: 1e3,
-        p_cav: -0.95e5,
-        spool: Spool {
-            omega: spool,
-            zeta: 0.7,
-        },
-        p2_init: 3.5e6,
+        a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1e9, air_fraction: 0.0,
+        p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8, dp_reg: 1e3, p_cav: -0.95e5,
+        spool: Spool { omega: spool, zeta: 0.7 }, p2_init: 3.5e6,
     }
 }
 
@@ -69,11 +56,7 @@ fn gamma_q_eq10_matches_truth_steady_velocity() {
         let (x, f_a) = open_loop(&p, u, f_load, 3000.0, 0.3);
         let predicted = m.gamma_q(u >= 0.0, f_a) * u;
         let rel = (x[1] - predicted).abs() / predicted.abs();
-        assert!(
-            rel < 2e-3,
-            "u={u} load={f_load}: v={} predicted {predicted} (rel {rel})",
-            x[1]
-        );
+        assert!(rel < 2e-3, "u={u} load={f_load}: v={} predicted {predicted} (rel {rel})", x[1]);
     }
 }
 
@@ -84,20 +67,10 @@ fn valve_opens_cap_pressure_rises_rod_extends() {
     // the mass has moved much), then the rod extends.
     let (x0, _) = open_loop(&p, 0.0, 0.0, 50.0, 0.002);
     let (x1, _) = open_loop(&p, 0.2, 0.0, 50.0, 0.002);
-    assert!(
-        x1[2] > x0[2] + 1e5,
-        "cap pressure must rise: {} vs {}",
-        x1[2],
-        x0[2]
-    );
+    assert!(x1[2] > x0[2] + 1e5, "cap pressure must rise: {} vs {}", x1[2], x0[2]);
     assert!(x1[3] < x0[3], "rod pressure must fall");
     let (x2, _) = open_loop(&p, 0.2, 0.0, 50.0, 0.05);
-    assert!(
-        x2[0] > 1e-3 && x2[1] > 0.0,
-        "rod must extend: x={} v={}",
-        x2[0],
-        x2[1]
-    );
+    assert!(x2[0] > 1e-3 && x2[1] > 0.0, "rod must extend: x={} v={}", x2[0], x2[1]);
     let (xr, _) = open_loop(&p, -0.2, 0.0, 50.0, 0.002);
     assert!(xr[2] < x0[2] - 1e5, "negative command drains the cap side");
     let (xr, _) = open_loop(&p, -0.2, 0.0, 50.0, 0.05);
@@ -116,17 +89,7 @@ fn hydraulic_mode_matches_fluid_spring_stiffness() {
     let mut crossings = vec![];
     let mut last = x[1];
     for k in 0..200_000 {
-        rk4(
-            |_, s, d| {
-                d[0] = s[1];
-                d[1] = p.force(s[0], &s[2..]) / m;
-                p.derivatives(s[0], s[1], &s[2..], 0.0, &mut d[2..]);
-            },
-            k as f64 * h,
-            &mut x,
-            h,
-            6,
-        );
+        rk4(|_, s, d| { d[0] = s[1]; d[1] = p.force(s[0], &s[2..]) / m; p.derivatives(s[0], s[1], &s[2..], 0.0, &mut d[2..]); }, k as f64 * h, &mut x, h, 6);
         if last > 0.0 && x[1] <= 0.0 {
             crossings.push(k as f64 * h);
         }
@@ -134,10 +97,7 @@ fn hydraulic_mode_matches_fluid_spring_stiffness() {
     }
     let period = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
     let expected = 2.0 * std::f64::consts::PI / (model().stiffness(0.0) / m).sqrt();
-    assert!(
-        (period / expected - 1.0).abs() < 2e-3,
-        "period {period} vs {expected}"
-    );
+    assert!((period / expected - 1.0).abs() < 2e-3, "period {period} vs {expected}");
 }
 
 fn scenario(overrides: &[(&str, serde_json::Value)]) -> Scenario {
@@ -194,11 +154,7 @@ fn ledger_closes_on_model_consistent_lossless_plant() {
     let r = sc.run();
     let s = Summary::new(&sc, &r);
     assert!(s.diverged_at_s.is_none());
-    assert!(
-        s.ledger_closure_rel_error <= 1e-6,
-        "closure {}",
-        s.ledger_closure_rel_error
-    );
+    assert!(s.ledger_closure_rel_error <= 1e-6, "closure {}", s.ledger_closure_rel_error);
     // and the terms are not trivially zero
     assert!(r.ledger.supply.energy.abs() > 1e-3 && r.ledger.discretisation.abs() > 1e-4);
 }
@@ -210,28 +166,15 @@ fn implicit_virtual_mass_is_stable_where_explicit_is_not() {
     use serde_json::json;
     let run = |disc: &str| {
         let mut o = paper_law_gains();
-        o.extend([
-            ("plant.kind", json!("hydraulic_ideal")),
-            ("duration", json!(3.0)),
-            ("payload", json!([])),
-        ]);
+        o.extend([("plant.kind", json!("hydraulic_ideal")), ("duration", json!(3.0)), ("payload", json!([]))]);
         o.push(("controller.discretisation", json!(disc)));
         let sc = scenario(&o);
         Summary::new(&sc, &sc.run())
     };
     let imp = run("implicit");
     let exp = run("explicit");
-    assert!(
-        imp.force_tracking_rms_ratio < 0.06,
-        "implicit {}",
-        imp.force_tracking_rms_ratio
-    );
-    assert!(
-        exp.force_tracking_rms_ratio > 10.0 * imp.force_tracking_rms_ratio,
-        "explicit {} vs implicit {}",
-        exp.force_tracking_rms_ratio,
-        imp.force_tracking_rms_ratio
-    );
+    assert!(imp.force_tracking_rms_ratio < 0.06, "implicit {}", imp.force_tracking_rms_ratio);
+    assert!(exp.force_tracking_rms_ratio > 10.0 * imp.force_tracking_rms_ratio, "explicit {} vs implicit {}", exp.force_tracking_rms_ratio, imp.force_tracking_rms_ratio);
 }
 
 #[test]
@@ -264,28 +207,15 @@ fn bad_value_is_named() {
     let bad = FREE_LOAD.replace("beta = 1.0e9", "beta = \"stiff\"");
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.fluid.beta", "{e}");
-    for bad_step in [
-        "max_step = 2.5e-4",
-        "max_step = 1.0e-2",
-        "max_step = -1.0e-4",
-    ] {
+    for bad_step in ["max_step = 2.5e-4", "max_step = 1.0e-2", "max_step = -1.0e-4"] {
         let bad = FREE_LOAD.replace("max_step = 5.0e-4", bad_step);
         let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
         assert_eq!(e.key, "sim.max_step", "{bad_step}: {e}");
     }
     let bad = FREE_LOAD.replace("po_energy = 0.5", "po_energy = 0.0");
-    assert_eq!(
-        Scenario::from_toml(&bad, "rig.toml").unwrap_err().key,
-        "controller.po_energy"
-    );
-    let bad = FREE_LOAD.replace(
-        "horizon_correction_hz = 1.0",
-        "horizon_correction_hz = 900.0",
-    ); // above Nyquist
-    assert_eq!(
-        Scenario::from_toml(&bad, "rig.toml").unwrap_err().key,
-        "controller.horizon_correction_hz"
-    );
+    assert_eq!(Scenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.po_energy");
+    let bad = FREE_LOAD.replace("horizon_correction_hz = 1.0", "horizon_correction_hz = 900.0"); // above Nyquist
+    assert_eq!(Scenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.horizon_correction_hz");
 }
 
 #[test]
@@ -302,21 +232,9 @@ fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
     };
     let ideal = o(0.0);
     let real = o(100.0);
-    assert!(
-        ideal.force_tracking_rms_ratio < 0.05,
-        "ideal spool {}",
-        ideal.force_tracking_rms_ratio
-    );
-    assert!(
-        ideal.max_abs_v_e_m_s < 0.02,
-        "ideal spool v_e {}",
-        ideal.max_abs_v_e_m_s
-    );
-    assert!(
-        real.force_tracking_rms_ratio > 1.0,
-        "100 Hz spool {}",
-        real.force_tracking_rms_ratio
-    );
+    assert!(ideal.force_tracking_rms_ratio < 0.05, "ideal spool {}", ideal.force_tracking_rms_ratio);
+    assert!(ideal.max_abs_v_e_m_s < 0.02, "ideal spool v_e {}", ideal.max_abs_v_e_m_s);
+    assert!(real.force_tracking_rms_ratio > 1.0, "100 Hz spool {}", real.force_tracking_rms_ratio);
 }
 
 fn quiet(extra: &[(&'static str, serde_json::Value)]) -> Scenario {
@@ -343,36 +261,18 @@ fn quiet(extra: &[(&'static str, serde_json::Value)]) -> Scenario {
 fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
     use serde_json::json;
     let shipped = Scenario::from_toml(FREE_LOAD, "hydraulic_free_load.toml").unwrap();
-    assert_eq!(
-        shipped.sim.max_step, 5e-4,
-        "the test measures the shipped setting"
-    );
+    assert_eq!(shipped.sim.max_step, 5e-4, "the test measures the shipped setting");
     let merged = quiet(&[]).run();
     let fine = quiet(&[("sim.step", json!(1e-5)), ("sim.max_step", json!(0.0))]).run();
     let (a, b) = (&merged.trace, &fine.trace);
     assert_eq!(a.t.len(), b.t.len());
-    let worst = |x: &[f64], y: &[f64]| {
-        x.iter()
-            .zip(y)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max)
-    };
+    let worst = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
     let (dx, dv) = (worst(&a.x_p, &b.x_p), worst(&a.v_p, &b.v_p));
     let dp = worst(&a.p1, &b.p1).max(worst(&a.p2, &b.p2));
     let df = worst(&a.f_a, &b.f_a);
-    assert!(
-        dx < 0.5e-6 && dv < 0.075e-3 && dp < 1250.0 && df < 0.5,
-        "dx {dx:e} m, dv {dv:e} m/s, dp {dp} Pa, dF {df} N"
-    );
-    assert!(
-        a.t.iter().zip(&b.t).all(|(p, q)| (p - q).abs() < 1e-9),
-        "rows at the same instants"
-    );
-    assert!(
-        merged.plant_steps < 40_000 / 3,
-        "{} steps for 40 000 ticks",
-        merged.plant_steps
-    );
+    assert!(dx < 0.5e-6 && dv < 0.075e-3 && dp < 1250.0 && df < 0.5, "dx {dx:e} m, dv {dv:e} m/s, dp {dp} Pa, dF {df} N");
+    assert!(a.t.iter().zip(&b.t).all(|(p, q)| (p - q).abs() < 1e-9), "rows at the same instants");
+    assert!(merged.plant_steps < 40_000 / 3, "{} steps for 40 000 ticks", merged.plant_steps);
 }
 
 /// Where the valve saturates against a stall (a hard push into the wall:
@@ -397,19 +297,10 @@ fn merging_is_refused_where_the_valve_stalls_at_supply_pressure() {
     };
     let (base, n_base) = push(0.0);
     let (merged, n_merged) = push(5e-4);
-    assert!(
-        base.valve_saturation_fraction > 0.2,
-        "the case saturates: {}",
-        base.valve_saturation_fraction
-    );
+    assert!(base.valve_saturation_fraction > 0.2, "the case saturates: {}", base.valve_saturation_fraction);
     assert_eq!(n_base, 100_000);
     assert!(n_merged > 40_000 && n_merged < n_base, "{n_merged}");
-    assert!(
-        (merged.ledger_closure_rel_error - base.ledger_closure_rel_error).abs() < 1e-3,
-        "{} vs {}",
-        merged.ledger_closure_rel_error,
-        base.ledger_closure_rel_error
-    );
+    assert!((merged.ledger_closure_rel_error - base.ledger_closure_rel_error).abs() < 1e-3, "{} vs {}", merged.ledger_closure_rel_error, base.ledger_closure_rel_error);
     assert!((merged.force_tracking_rms_ratio / base.force_tracking_rms_ratio - 1.0).abs() < 1e-3);
 }
 

@@ -19,9 +19,7 @@ fn scenario(text: &str, overrides: &[(&str, serde_json::Value)]) -> Scenario {
     for (path, val) in overrides {
         let mut node = &mut v;
         for part in path.split('.') {
-            node = node
-                .get_mut(part)
-                .unwrap_or_else(|| panic!("no key {path}"));
+            node = node.get_mut(part).unwrap_or_else(|| panic!("no key {path}"));
         }
         *node = val.clone();
     }
@@ -37,10 +35,7 @@ fn ledger_closes_on_model_consistent_isothermal_plant() {
     // The wall's force has a kink at contact, which RK4 integrates to second
     // order only (closure 1.6e-6 at h = 1e-4 s, 4.3e-7 at 5e-5 s, 1.1e-7 at
     // 2.5e-5 s): the contact case runs at the finer step.
-    for (text, name, step) in [
-        (FREE_LOAD, "free load", 1e-4),
-        (CONTACTS, "hard contacts", 5e-5),
-    ] {
+    for (text, name, step) in [(FREE_LOAD, "free load", 1e-4), (CONTACTS, "hard contacts", 5e-5)] {
         let sc = scenario(
             text,
             &[
@@ -55,18 +50,9 @@ fn ledger_closes_on_model_consistent_isothermal_plant() {
         let r = sc.run();
         let s = Summary::new(&sc, &r);
         assert!(s.diverged_at_s.is_none(), "{name}");
-        assert!(
-            s.ledger_closure_rel_error <= 1e-6,
-            "{name}: closure {}",
-            s.ledger_closure_rel_error
-        );
+        assert!(s.ledger_closure_rel_error <= 1e-6, "{name}: closure {}", s.ledger_closure_rel_error);
         // and the terms are not trivially zero
-        assert!(
-            r.ledger.supply.energy.abs() > 1e-3 && r.ledger.controller.abs() > 1e-4,
-            "{name}: S {} D {}",
-            r.ledger.supply.energy,
-            r.ledger.controller
-        );
+        assert!(r.ledger.supply.energy.abs() > 1e-3 && r.ledger.controller.abs() > 1e-4, "{name}: S {} D {}", r.ledger.supply.energy, r.ledger.controller);
         assert!(s.passive, "{name}");
     }
 }
@@ -76,26 +62,10 @@ fn rig(thermal: Thermal) -> (PneumaticPlant, PneumaticModel) {
     let a2 = a1 - std::f64::consts::PI * 0.006 * 0.006;
     let valve = Iso6358::new(2.7e-8, 0.3, 0.999).unwrap();
     let plant = PneumaticPlant {
-        a1,
-        a2,
-        l10: 0.111,
-        l20: 0.113,
-        r_gas: 287.05,
-        kappa: 1.4,
-        t_supply: 293.15,
-        p_atm: 101_325.0,
-        p_s: 6.71325e5,
-        valve,
-        leakage: 0.0,
-        spool: Spool {
-            omega: None,
-            zeta: 0.7,
-        },
-        thermal,
-        p2_init: 5e5,
+        a1, a2, l10: 0.111, l20: 0.113, r_gas: 287.05, kappa: 1.4, t_supply: 293.15, p_atm: 101_325.0, p_s: 6.71325e5,
+        valve, leakage: 0.0, spool: Spool { omega: None, zeta: 0.7 }, thermal, p2_init: 5e5,
     };
-    let model =
-        PneumaticModel::new(a1, a2, 0.111, 0.113, 293.15, 101_325.0, 6.71325e5, valve).unwrap();
+    let model = PneumaticModel::new(a1, a2, 0.111, 0.113, 293.15, 101_325.0, 6.71325e5, valve).unwrap();
     (plant, model)
 }
 
@@ -128,26 +98,16 @@ fn gamma_i_eq22_predicts_the_truth_plant_speed() {
         let (p1, p2) = p.pressures(x[0], &x[2..]);
         let predicted = model.gamma_i(u >= 0.0, p1, p2, x[0]) * u;
         let rel = (x[1] - predicted).abs() / predicted.abs();
-        assert!(
-            rel < 0.05,
-            "u={u}: v={} predicted {predicted} (rel {rel})",
-            x[1]
-        );
+        assert!(rel < 0.05, "u={u}: v={} predicted {predicted} (rel {rel})", x[1]);
     }
 }
 
 #[test]
 fn pneumatic_keys_are_validated_and_named() {
-    let bad = FREE_LOAD.replace(
-        "b = 0.3                    #",
-        "b = 1.3                    #",
-    );
+    let bad = FREE_LOAD.replace("b = 0.3                    #", "b = 1.3                    #");
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.pneumatic.valve.b", "{e}");
-    let bad = FREE_LOAD.replace(
-        "n = 1.0                    #",
-        "n = 1.6                    #",
-    );
+    let bad = FREE_LOAD.replace("n = 1.0                    #", "n = 1.6                    #");
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.pneumatic.n", "{e}");
     let bad = FREE_LOAD.replace("thermal = \"energy\"", "thermal = \"adiabatic\"");
@@ -160,20 +120,14 @@ fn pneumatic_keys_are_validated_and_named() {
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.pneumatic.valve.p_s", "{e}");
     // A hydraulic table on a pneumatic plant would be silently ignored: rejected.
-    let bad = FREE_LOAD.replace(
-        "[plant.pneumatic]\n",
-        "[plant.cylinder]\na1 = 8e-4\n\n[plant.pneumatic]\n",
-    );
+    let bad = FREE_LOAD.replace("[plant.pneumatic]\n", "[plant.cylinder]\na1 = 8e-4\n\n[plant.pneumatic]\n");
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.cylinder", "{e}");
     // and the other way round
     let hyd = include_str!("../../../scenarios/hydraulic_free_load.toml");
     let bad = format!("{hyd}\n[plant.pneumatic]\nn = 1.2\n");
     let e = Scenario::from_toml(&bad, "rig.toml");
-    assert!(
-        e.is_err(),
-        "a pneumatic table on a hydraulic plant must be rejected"
-    );
+    assert!(e.is_err(), "a pneumatic table on a hydraulic plant must be rejected");
 }
 
 #[test]
@@ -181,40 +135,12 @@ fn actuator_force_is_measured_from_the_pressures() {
     // With noise on the pressure transducers only, the controller's F_a is
     // eq. 11 of the noisy pressures: the force-tracking error picks up
     // their noise, and a noiseless run is different.
-    let quiet = scenario(
-        FREE_LOAD,
-        &[
-            ("duration", json!(1.0)),
-            ("sensors.pressure.noise_std", json!(0.0)),
-        ],
-    )
-    .run();
-    let noisy = scenario(
-        FREE_LOAD,
-        &[
-            ("duration", json!(1.0)),
-            ("sensors.pressure.noise_std", json!(2000.0)),
-        ],
-    )
-    .run();
-    assert!(
-        quiet.trace.u != noisy.trace.u,
-        "pressure noise must reach the command"
-    );
+    let quiet = scenario(FREE_LOAD, &[("duration", json!(1.0)), ("sensors.pressure.noise_std", json!(0.0))]).run();
+    let noisy = scenario(FREE_LOAD, &[("duration", json!(1.0)), ("sensors.pressure.noise_std", json!(2000.0))]).run();
+    assert!(quiet.trace.u != noisy.trace.u, "pressure noise must reach the command");
     // The load-cell channel is unused: its noise changes nothing.
-    let lc = scenario(
-        FREE_LOAD,
-        &[
-            ("duration", json!(1.0)),
-            ("sensors.pressure.noise_std", json!(0.0)),
-            ("sensors.f_a.noise_std", json!(50.0)),
-        ],
-    )
-    .run();
-    assert!(
-        quiet.trace.u == lc.trace.u,
-        "load-cell noise must not reach the command"
-    );
+    let lc = scenario(FREE_LOAD, &[("duration", json!(1.0)), ("sensors.pressure.noise_std", json!(0.0)), ("sensors.f_a.noise_std", json!(50.0))]).run();
+    assert!(quiet.trace.u == lc.trace.u, "load-cell noise must not reach the command");
 }
 
 #[test]
@@ -222,27 +148,15 @@ fn adiabatic_chambers_run_with_the_isothermal_controller() {
     // The controller assumes isothermal air; the truth may be isentropic
     // (n = 1.4) or adiabatic (energy equation, h = 0). Short runs stay
     // stable and passive (the full figures are in README).
-    for th in [
-        json!({"thermal": "polytropic", "n": 1.4}),
-        json!({"thermal": "energy", "heat_transfer": 0.0}),
-    ] {
+    for th in [json!({"thermal": "polytropic", "n": 1.4}), json!({"thermal": "energy", "heat_transfer": 0.0})] {
         let mut o = vec![("duration", json!(3.0))];
-        let keys: Vec<(String, serde_json::Value)> = th
-            .as_object()
-            .unwrap()
-            .iter()
-            .map(|(k, v)| (format!("plant.pneumatic.{k}"), v.clone()))
-            .collect();
+        let keys: Vec<(String, serde_json::Value)> = th.as_object().unwrap().iter().map(|(k, v)| (format!("plant.pneumatic.{k}"), v.clone())).collect();
         for (k, v) in &keys {
             o.push((k.as_str(), v.clone()));
         }
         let sc = scenario(FREE_LOAD, &o);
         let s = Summary::new(&sc, &sc.run());
         assert!(s.diverged_at_s.is_none() && s.passive, "{th}: {s:?}");
-        assert!(
-            s.force_tracking_rms_ratio < 0.1,
-            "{th}: {}",
-            s.force_tracking_rms_ratio
-        );
+        assert!(s.force_tracking_rms_ratio < 0.1, "{th}: {}", s.force_tracking_rms_ratio);
     }
 }

@@ -130,26 +130,8 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         in_range("lambda", lambda, 0.0, 0.999, "in [0, 0.999]")?;
         positive("ts", ts)?;
         Ok(Self {
-            actuator,
-            rho,
-            m_v,
-            b,
-            k_f,
-            lambda,
-            observer,
-            ts,
-            discretisation,
-            u_safe: 0.0,
-            lead: 0.0,
-            lead_bandwidth: 0.0,
-            resonance_gain: 0.0,
-            bp_lo_hz: 5.0,
-            bp_hi_hz: 40.0,
-            c_v: 0.0,
-            horizon: 0.0,
-            horizon_correction_hz: 0.0,
-            po_damping: 0.0,
-            po_energy: 1.0,
+            actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation,
+            u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0, resonance_gain: 0.0, bp_lo_hz: 5.0, bp_hi_hz: 40.0, c_v: 0.0, horizon: 0.0, horizon_correction_hz: 0.0, po_damping: 0.0, po_energy: 1.0,
         })
     }
 
@@ -167,10 +149,7 @@ impl<A: ActuatorModel> CoordinationParams<A> {
     }
 
     /// Sets the bandwidth f_c [Hz] (≥ 0; 0 = none) of the prediction's bias correction.
-    pub fn with_horizon_correction(
-        mut self,
-        horizon_correction_hz: f64,
-    ) -> Result<Self, ParamError> {
+    pub fn with_horizon_correction(mut self, horizon_correction_hz: f64) -> Result<Self, ParamError> {
         self.horizon_correction_hz = non_negative("horizon_correction_hz", horizon_correction_hz)?;
         Ok(self)
     }
@@ -183,33 +162,19 @@ impl<A: ActuatorModel> CoordinationParams<A> {
 
     /// Sets the passivity observer/controller: added damping [N·s/m] (≥ 0,
     /// 0 = off) and the energy credit at which it is off [J] (> 0).
-    pub fn with_passivity_controller(
-        mut self,
-        po_damping: f64,
-        po_energy: f64,
-    ) -> Result<Self, ParamError> {
+    pub fn with_passivity_controller(mut self, po_damping: f64, po_energy: f64) -> Result<Self, ParamError> {
         self.po_damping = non_negative("po_damping", po_damping)?;
         self.po_energy = positive("po_energy", po_energy)?;
         Ok(self)
     }
 
     /// Sets band-limited positive force feedback: gain h [1/s], band [Hz].
-    pub fn with_resonance_damping(
-        mut self,
-        h: f64,
-        lo_hz: f64,
-        hi_hz: f64,
-    ) -> Result<Self, ParamError> {
-        self.resonance_gain =
-            crate::error::in_range("resonance_gain", h, -1e4, 1e4, "in [-1e4, 1e4]")?;
+    pub fn with_resonance_damping(mut self, h: f64, lo_hz: f64, hi_hz: f64) -> Result<Self, ParamError> {
+        self.resonance_gain = crate::error::in_range("resonance_gain", h, -1e4, 1e4, "in [-1e4, 1e4]")?;
         self.bp_lo_hz = positive("bp_lo_hz", lo_hz)?;
         self.bp_hi_hz = positive("bp_hi_hz", hi_hz)?;
         if hi_hz <= lo_hz {
-            return Err(ParamError {
-                field: "bp_hi_hz",
-                requirement: "above bp_lo_hz",
-                value: hi_hz,
-            });
+            return Err(ParamError { field: "bp_hi_hz", requirement: "above bp_lo_hz", value: hi_hz });
         }
         Ok(self)
     }
@@ -302,18 +267,12 @@ fn low_pass_gain_hz(f_hz: f64, ts: f64) -> f64 {
 #[inline]
 fn band_pass_gains(lo_hz: f64, hi_hz: f64, ts: f64) -> (f64, f64) {
     let two_pi = 2.0 * core::f64::consts::PI;
-    (
-        1.0 - libm::exp(-two_pi * lo_hz * ts),
-        1.0 - libm::exp(-two_pi * hi_hz * ts),
-    )
+    (1.0 - libm::exp(-two_pi * lo_hz * ts), 1.0 - libm::exp(-two_pi * hi_hz * ts))
 }
 
 impl<A: ActuatorModel> Coordination<A> {
     pub fn new(p: CoordinationParams<A>) -> Self {
-        Self {
-            nominal: Nominal::new(&p),
-            p,
-        }
+        Self { nominal: Nominal::new(&p), p }
     }
 }
 
@@ -360,19 +319,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
         let p = &self.p;
         let mut flags = status::OK;
-        if !(s.x_p.is_finite()
-            && s.f_a.is_finite()
-            && s.f_h.is_finite()
-            && p.actuator.measurements_usable(s))
-        {
+        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && p.actuator.measurements_usable(s)) {
             // Safe state: valve to u_safe, virtual state frozen.
-            return Output {
-                u: p.u_safe,
-                status: status::NONFINITE_INPUT,
-                x_v: st.x_v,
-                v_v: st.v_v,
-                ..Output::default()
-            };
+            return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
         }
         let ts = if dt.is_finite() && dt > 0.0 {
             dt
@@ -386,9 +335,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // The observer and the filters advance on copies, stored at the end
         // only if the update is valid (otherwise the state stays as it was).
         let mut obs = st.obs;
-        let v_hat = p
-            .observer
-            .update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal.obs);
+        let v_hat = p.observer.update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal.obs);
         let f_d = p.rho * s.f_h;
         let k = g.k.max(1.0);
         let (gq_pos, gq_neg) = (g.gamma_q_pos, g.gamma_q_neg);
@@ -409,9 +356,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // what the prediction assumed.
         let mut delta = st.delta;
         if p.horizon_correction_hz > 0.0 {
-            let a = if ts == self.nominal.ts
-                && p.horizon_correction_hz == self.nominal.horizon_correction_hz
-            {
+            let a = if ts == self.nominal.ts && p.horizon_correction_hz == self.nominal.horizon_correction_hz {
                 self.nominal.delta_a
             } else {
                 low_pass_gain_hz(p.horizon_correction_hz, ts)
@@ -443,8 +388,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             p.c_v
         };
         if p.resonance_gain != 0.0 {
-            let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz
-            {
+            let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz {
                 (n.a_lo, n.a_hi)
             } else {
                 band_pass_gains(p.bp_lo_hz, p.bp_hi_hz, ts)
@@ -470,15 +414,12 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             let c1 = c_g - p.lambda + kk * p.b;
             let mut v_v = match p.discretisation {
                 // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
-                Discretisation::Explicit => {
-                    (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v)
-                }
+                Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v),
                 Discretisation::Implicit => {
                     // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + δ + c1 v⁺ − v̂))
                     let tp = if p.horizon > 0.0 { p.horizon } else { ts };
                     let k_c1 = k * (c_g - p.lambda) + p.k_f * p.b; // K c1
-                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0)
-                        / (p.m_v + ts * c_v + ts * tp * k_c1)
+                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0) / (p.m_v + ts * c_v + ts * tp * k_c1)
                 }
             };
             // Anti-windup that cannot add energy: the virtual mass may not outrun
@@ -497,11 +438,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             let w = (c_g - p.lambda) * inv_ts;
             let xddot_0 = p.lambda * a_p - w * v_v_old;
             let (l0, l1) = if p.lead_bandwidth > 0.0 {
-                let a = if ts == n.ts && p.lead_bandwidth == n.lead_bandwidth {
-                    n.lead_a
-                } else {
-                    lead_gain(p.lead_bandwidth, ts)
-                };
+                let a = if ts == n.ts && p.lead_bandwidth == n.lead_bandwidth { n.lead_a } else { lead_gain(p.lead_bandwidth, ts) };
                 (lead_old + a * (xddot_0 - lead_old), a * w)
             } else {
                 (xddot_0, w)
@@ -520,22 +457,12 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             }
             break (v_v, lead_acc, cmd, c0 + c1 * v_v);
         };
-        let (gq, inv_gq) = if cmd >= 0.0 {
-            (gq_pos, inv_gq_pos)
-        } else {
-            (gq_neg, inv_gq_neg)
-        };
+        let (gq, inv_gq) = if cmd >= 0.0 { (gq_pos, inv_gq_pos) } else { (gq_neg, inv_gq_neg) };
         let mut u = cmd * inv_gq;
         if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && obs.v.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
-            return Output {
-                u: p.u_safe,
-                status: status::INVALID_OUTPUT,
-                x_v: st.x_v,
-                v_v: st.v_v,
-                ..Output::default()
-            };
+            return Output { u: p.u_safe, status: status::INVALID_OUTPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
         }
         st.obs = obs;
         (st.bp_low, st.bp_out) = (bp_low, bp_out);
@@ -550,19 +477,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         st.x_v += ts * v_v;
         // The shape term of the command, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
         let u1 = gq * u - c_g * v_v;
-        Output {
-            u,
-            status: flags,
-            f_d,
-            x_v: st.x_v,
-            v_v,
-            v_p_hat: v_hat,
-            u1,
-            gamma_ratio: ratio,
-            stiffness: k,
-            c_v,
-            e_port,
-        }
+        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v, e_port }
     }
 }
 
@@ -573,27 +488,16 @@ mod tests {
     use crate::hydraulic::HydraulicModel;
 
     fn params(ts: f64) -> CoordinationParams<HydraulicModel> {
-        let m =
-            HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
+        let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
         let obs = ObserverParams::new(20.0, 300.0).unwrap();
-        CoordinationParams::new(
-            m,
-            3.0,
-            2.0,
-            400.0,
-            100.0,
-            0.9,
-            obs,
-            ts,
-            Discretisation::Implicit,
-        )
-        .unwrap()
-        .with_lead(1e-3, 400.0)
-        .unwrap()
-        .with_resonance_damping(50.0, 5.0, 40.0)
-        .unwrap()
-        .with_horizon_correction(1.0)
-        .unwrap()
+        CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, ts, Discretisation::Implicit)
+            .unwrap()
+            .with_lead(1e-3, 400.0)
+            .unwrap()
+            .with_resonance_damping(50.0, 5.0, 40.0)
+            .unwrap()
+            .with_horizon_correction(1.0)
+            .unwrap()
     }
 
     /// Prediction bias correction. The estimator: samples made so that the
@@ -606,11 +510,7 @@ mod tests {
     #[test]
     fn horizon_correction_measures_the_delivered_speed_bias() {
         let (ts, tp, delta0) = (1e-3, 2e-3, 2e-3);
-        let base = params(ts)
-            .with_horizon(tp)
-            .unwrap()
-            .with_horizon_correction(0.0)
-            .unwrap();
+        let base = params(ts).with_horizon(tp).unwrap().with_horizon_correction(0.0).unwrap();
         let on = Coordination::new(base.with_horizon_correction(5.0).unwrap());
         let off = Coordination::new(base);
         let f_h = 30.0;
@@ -633,11 +533,7 @@ mod tests {
             }
             if corrected {
                 let expect = delta0 * (1.0 - libm::pow(1.0 - low_pass_gain_hz(5.0, ts), n as f64));
-                assert!(
-                    (st.delta - expect).abs() < 1e-9 * delta0,
-                    "delta {} against {expect}",
-                    st.delta
-                );
+                assert!((st.delta - expect).abs() < 1e-9 * delta0, "delta {} against {expect}", st.delta);
             } else {
                 assert_eq!(st.delta, 0.0);
             }
@@ -656,11 +552,7 @@ mod tests {
         let k_c1 = k * (g.gamma_q_over_1_pos - p.lambda) + p.k_f * p.b;
         let dv = -ts * tp * k * delta0 / (p.m_v + ts * p.c_v + ts * tp * k_c1);
         assert!(dv.abs() > 1e-4, "a visible effect: {dv}");
-        assert!(
-            ((oa.v_v - ob.v_v) - dv).abs() < 1e-9 * dv.abs(),
-            "{} against {dv}",
-            oa.v_v - ob.v_v
-        );
+        assert!(((oa.v_v - ob.v_v) - dv).abs() < 1e-9 * dv.abs(), "{} against {dv}", oa.v_v - ob.v_v);
         assert!(base.with_horizon_correction(-1.0).is_err());
     }
 
@@ -672,23 +564,14 @@ mod tests {
     #[test]
     fn passivity_observer_and_controller() {
         // (No prediction correction: the test steers po_x, which it reads too.)
-        let base = params(1e-3)
-            .with_virtual_damping(30.0)
-            .unwrap()
-            .with_horizon_correction(0.0)
-            .unwrap();
-        let with_pc =
-            |e_on: f64| Coordination::new(base.with_passivity_controller(400.0, e_on).unwrap());
+        let base = params(1e-3).with_virtual_damping(30.0).unwrap().with_horizon_correction(0.0).unwrap();
+        let with_pc = |e_on: f64| Coordination::new(base.with_passivity_controller(400.0, e_on).unwrap());
         let plain = Coordination::new(base);
         let pc = with_pc(0.5);
         let damped = Coordination::new(base.with_virtual_damping(430.0).unwrap());
         let sample = |k: u32| {
             let t = k as f64 * 1e-3;
-            Sensed::new(
-                0.01 + 0.02 * libm::sin(3.0 * t),
-                100.0 + 50.0 * libm::sin(7.0 * t),
-                30.0 + 20.0 * libm::cos(5.0 * t),
-            )
+            Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t))
         };
         let s0 = sample(0);
         let (mut a, mut b) = (plain.init(&s0), pc.init(&s0));
@@ -701,23 +584,11 @@ mod tests {
             b.e_port = 1.0;
             let ob = pc.update(&mut b, &s, 1e-3);
             assert_eq!((oa.u, oa.v_v), (ob.u, ob.v_v), "k={k}");
-            e_ref +=
-                0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p);
-            assert!(
-                (b.e_port
-                    - (1.0
-                        + 0.5
-                            * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a))
-                            * (s.x_p - prev.x_p)))
-                    .abs()
-                    < 1e-15
-            );
+            e_ref += 0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p);
+            assert!((b.e_port - (1.0 + 0.5 * ((3.0 * s.f_h - s.f_a) + (3.0 * prev.f_h - prev.f_a)) * (s.x_p - prev.x_p))).abs() < 1e-15);
             prev = s;
         }
-        assert!(
-            e_ref.abs() > 1e-3,
-            "the observer integrated something: {e_ref}"
-        );
+        assert!(e_ref.abs() > 1e-3, "the observer integrated something: {e_ref}");
         // No credit: the PC is fully on, i.e. the law with c_v + po_damping.
         let (mut c, mut d) = (damped.init(&s0), pc.init(&s0));
         for k in 1..500u32 {
@@ -733,10 +604,7 @@ mod tests {
         let (mut e, mut f) = (plain.init(&s0), off.init(&s0));
         for k in 1..500u32 {
             let s = sample(k);
-            assert_eq!(
-                plain.update(&mut e, &s, 1e-3).u,
-                off.update(&mut f, &s, 1e-3).u
-            );
+            assert_eq!(plain.update(&mut e, &s, 1e-3).u, off.update(&mut f, &s, 1e-3).u);
         }
         assert!(base.with_passivity_controller(-1.0, 0.5).is_err());
         assert!(base.with_passivity_controller(400.0, 0.0).is_err());
@@ -757,11 +625,7 @@ mod tests {
         let (mut a, mut b) = (cached.init(&s0), fresh.init(&s0));
         for k in 1..3000u32 {
             let t = k as f64 * 1e-3;
-            let s = Sensed::new(
-                0.01 + 0.02 * libm::sin(3.0 * t),
-                100.0 + 50.0 * libm::sin(7.0 * t),
-                30.0 + 20.0 * libm::cos(5.0 * t),
-            );
+            let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t));
             let dt = if k % 97 == 0 { 1.3e-3 } else { 1e-3 };
             let (oa, ob) = (cached.update(&mut a, &s, dt), fresh.update(&mut b, &s, dt));
             assert_eq!(oa, ob, "k={k}");
@@ -785,16 +649,8 @@ mod tests {
             let (mut a, mut b) = (changed.init(&s0), built.init(&s0));
             for k in 1..300u32 {
                 let t = k as f64 * 1e-3;
-                let s = Sensed::new(
-                    0.01 + 0.02 * libm::sin(3.0 * t),
-                    100.0 + 50.0 * libm::sin(7.0 * t),
-                    30.0,
-                );
-                assert_eq!(
-                    changed.update(&mut a, &s, 1e-3),
-                    built.update(&mut b, &s, 1e-3),
-                    "k={k}"
-                );
+                let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0);
+                assert_eq!(changed.update(&mut a, &s, 1e-3), built.update(&mut b, &s, 1e-3), "k={k}");
             }
         }
     }

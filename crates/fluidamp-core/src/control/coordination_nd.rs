@@ -56,13 +56,7 @@ impl AxisGains {
         non_negative("k_f", self.k_f)?;
         in_range("lambda", self.lambda, 0.0, 0.999, "in [0, 0.999]")?;
         positive("observer_bandwidth", self.observer_bandwidth)?;
-        in_range(
-            "observer_force_weight",
-            self.force_weight,
-            0.0,
-            1.0,
-            "in [0, 1]",
-        )?;
+        in_range("observer_force_weight", self.force_weight, 0.0, 1.0, "in [0, 1]")?;
         non_negative("lead", self.lead)?;
         non_negative("lead_bandwidth", self.lead_bandwidth)?;
         in_range("u_safe", self.u_safe, -1.0, 1.0, "in [-1, 1]")?;
@@ -98,24 +92,10 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationNParams<M, A
     /// spring would need the 1-DOF controller's per-direction re-plan, which
     /// does not decouple across axes).
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        mechanism: M,
-        actuators: [A; N],
-        rho: f64,
-        m_v: [[f64; N]; N],
-        c_v: [f64; N],
-        gains: [AxisGains; N],
-        ts: f64,
-        horizon: f64,
-        implicit: bool,
-    ) -> Result<Self, ParamError> {
+    pub fn new(mechanism: M, actuators: [A; N], rho: f64, m_v: [[f64; N]; N], c_v: [f64; N], gains: [AxisGains; N], ts: f64, horizon: f64, implicit: bool) -> Result<Self, ParamError> {
         non_negative("rho", rho)?;
         if !is_spd(&m_v) {
-            return Err(ParamError {
-                field: "m_v",
-                requirement: "symmetric positive definite",
-                value: m_v[0][0],
-            });
+            return Err(ParamError { field: "m_v", requirement: "symmetric positive definite", value: m_v[0][0] });
         }
         for c in c_v.iter() {
             non_negative("c_v", *c)?;
@@ -127,24 +107,10 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationNParams<M, A
         non_negative("horizon", horizon)?;
         for a in actuators.iter() {
             if a.gamma_ratio_depends_on_sign() {
-                return Err(ParamError {
-                    field: "actuators",
-                    requirement: "with a sign-independent γ1/γ_q (hydraulic)",
-                    value: 0.0,
-                });
+                return Err(ParamError { field: "actuators", requirement: "with a sign-independent γ1/γ_q (hydraulic)", value: 0.0 });
             }
         }
-        Ok(Self {
-            mechanism,
-            actuators,
-            rho,
-            m_v,
-            c_v,
-            gains,
-            ts,
-            horizon,
-            implicit,
-        })
+        Ok(Self { mechanism, actuators, rho, m_v, c_v, gains, ts, horizon, implicit })
     }
 }
 
@@ -172,21 +138,11 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationN<M, A, N> {
     /// acceleration M̂(q)⁻¹(τ_h + τ_a) as its "force".
     fn observer(&self, j: usize) -> ObserverParams {
         let g = &self.p.gains[j];
-        ObserverParams {
-            m_p: 1.0,
-            bandwidth: g.observer_bandwidth,
-            force_weight: g.force_weight,
-        }
+        ObserverParams { m_p: 1.0, bandwidth: g.observer_bandwidth, force_weight: g.force_weight }
     }
 
     /// Known joint acceleration M̂(q)⁻¹(τ_h + J_aᵀ F_a) (zero where M̂ is singular).
-    fn known_accel(
-        &self,
-        q: &[f64; N],
-        tau_h: &[f64; N],
-        jac: &[[f64; N]; N],
-        f_a: &[f64; N],
-    ) -> [f64; N] {
+    fn known_accel(&self, q: &[f64; N], tau_h: &[f64; N], jac: &[[f64; N]; N], f_a: &[f64; N]) -> [f64; N] {
         let tau_a = mat_t_vec(jac, f_a);
         let mut tau = [0.0; N];
         for j in 0..N {
@@ -200,13 +156,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationN<M, A, N> {
         for i in 0..N {
             u[i] = self.p.gains[i].u_safe;
         }
-        OutputN {
-            u,
-            status: bits,
-            q_v: st.q_v,
-            v_v: st.v_v,
-            ..OutputN::default()
-        }
+        OutputN { u, status: bits, q_v: st.q_v, v_v: st.v_v, ..OutputN::default() }
     }
 }
 
@@ -241,22 +191,12 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         };
         let (q, f_a, f_h) = (fin(&s.q), fin(&s.f_a), fin(&s.f_h));
         let m = &self.p.mechanism;
-        let acc = self.known_accel(
-            &q,
-            &m.human_generalized_force(&q, &f_h),
-            &m.actuator_jacobian(&q),
-            &f_a,
-        );
+        let acc = self.known_accel(&q, &m.human_generalized_force(&q, &f_h), &m.actuator_jacobian(&q), &f_a);
         let mut obs = [ObserverState::default(); N];
         for j in 0..N {
             obs[j] = ObserverState::at_rest(&self.observer(j), q[j], acc[j]);
         }
-        CoordinationNState {
-            q_v: q,
-            v_v: [0.0; N],
-            obs,
-            lead_acc: [0.0; N],
-        }
+        CoordinationNState { q_v: q, v_v: [0.0; N], obs, lead_acc: [0.0; N] }
     }
 
     fn update(&self, st: &mut CoordinationNState<N>, s: &SensedN<N>, dt: f64) -> OutputN<N> {
@@ -297,8 +237,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let a_p_a = mat_vec(&jac, &a_p);
 
         // Per actuator: ẋ_I,i = c0_i + c1_i (J_a q̇_v⁺)_i (the 1-DOF affine form).
-        let (mut f_d, mut k, mut gq_pos, mut gq_neg, mut ratio) =
-            ([0.0; N], [0.0; N], [0.0; N], [0.0; N], [0.0; N]);
+        let (mut f_d, mut k, mut gq_pos, mut gq_neg, mut ratio) = ([0.0; N], [0.0; N], [0.0; N], [0.0; N], [0.0; N]);
         let (mut c0, mut c1, mut c_g) = ([0.0; N], [0.0; N], [0.0; N]);
         for i in 0..N {
             let g = &p.gains[i];
@@ -322,12 +261,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let mut lhs = p.m_v;
         let mut rhs_a = [0.0; N]; // actuator-space force acting on the virtual system
         for i in 0..N {
-            rhs_a[i] = s.f_a[i]
-                + if p.implicit {
-                    k[i] * tp * (c0[i] - v_hat_a[i])
-                } else {
-                    0.0
-                };
+            rhs_a[i] = s.f_a[i] + if p.implicit { k[i] * tp * (c0[i] - v_hat_a[i]) } else { 0.0 };
         }
         let back = mat_t_vec(&jac, &rhs_a);
         let mv_v = mat_vec(&p.m_v, &st.v_v);
@@ -359,11 +293,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let mut v_a = mat_vec(&jac, &v_v);
         let mut scale = 1.0f64;
         for i in 0..N {
-            let lim = if v_a[i] >= 0.0 {
-                gq_pos[i] / c_g[i]
-            } else {
-                gq_neg[i] / c_g[i]
-            };
+            let lim = if v_a[i] >= 0.0 { gq_pos[i] / c_g[i] } else { gq_neg[i] / c_g[i] };
             let lim = if lim.is_finite() { lim.max(0.0) } else { 0.0 };
             if v_a[i].abs() > lim {
                 scale = scale.min(lim / v_a[i].abs());
@@ -382,14 +312,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             dv[j] = (v_v[j] - st.v_v[j]) / ts;
         }
         let a_v_a = mat_vec(&jac, &dv);
-        let mut out = OutputN::<N> {
-            status: flags,
-            f_d,
-            v_hat,
-            stiffness: k,
-            gamma_ratio: ratio,
-            ..OutputN::default()
-        };
+        let mut out = OutputN::<N> { status: flags, f_d, v_hat, stiffness: k, gamma_ratio: ratio, ..OutputN::default() };
         let mut lead_acc = [0.0; N];
         for i in 0..N {
             let g = &p.gains[i];
@@ -453,43 +376,21 @@ mod tests {
     }
 
     fn gains() -> AxisGains {
-        AxisGains {
-            b: 500.0,
-            k_f: 75.0,
-            lambda: 0.6,
-            observer_bandwidth: 1000.0,
-            force_weight: 0.3,
-            lead: 1e-3,
-            lead_bandwidth: 100.0,
-            u_safe: 0.0,
-        }
+        AxisGains { b: 500.0, k_f: 75.0, lambda: 0.6, observer_bandwidth: 1000.0, force_weight: 0.3, lead: 1e-3, lead_bandwidth: 100.0, u_safe: 0.0 }
     }
 
     /// The 1-DOF controller with the same gains (m_p the observer's inertia).
     fn one_dof(m_p: f64, m_v: f64, c_v: f64) -> Coordination<HydraulicModel> {
         let g = gains();
-        let obs = crate::estimator::ObserverParams::new(m_p, g.observer_bandwidth)
+        let obs = crate::estimator::ObserverParams::new(m_p, g.observer_bandwidth).unwrap().with_force_weight(g.force_weight).unwrap();
+        let p = CoordinationParams::new(cylinder(), 3.0, m_v, g.b, g.k_f, g.lambda, obs, 1e-3, Discretisation::Implicit)
             .unwrap()
-            .with_force_weight(g.force_weight)
+            .with_lead(g.lead, g.lead_bandwidth)
+            .unwrap()
+            .with_virtual_damping(c_v)
+            .unwrap()
+            .with_horizon(2e-3)
             .unwrap();
-        let p = CoordinationParams::new(
-            cylinder(),
-            3.0,
-            m_v,
-            g.b,
-            g.k_f,
-            g.lambda,
-            obs,
-            1e-3,
-            Discretisation::Implicit,
-        )
-        .unwrap()
-        .with_lead(g.lead, g.lead_bandwidth)
-        .unwrap()
-        .with_virtual_damping(c_v)
-        .unwrap()
-        .with_horizon(2e-3)
-        .unwrap();
         Coordination::new(p)
     }
 
@@ -510,26 +411,11 @@ mod tests {
         let (m_p, m_v, c_v) = (20.0, 2.0, 30.0);
         let c1 = one_dof(m_p, m_v, c_v);
         let g = gains();
-        let p = CoordinationNParams::new(
-            Prismatic { m_p },
-            [cylinder()],
-            3.0,
-            [[m_v]],
-            [c_v],
-            [g],
-            1e-3,
-            2e-3,
-            true,
-        )
-        .unwrap();
+        let p = CoordinationNParams::new(Prismatic { m_p }, [cylinder()], 3.0, [[m_v]], [c_v], [g], 1e-3, 2e-3, true).unwrap();
         let cn = CoordinationN::new(p);
         let (x0, fa0, fh0) = sample(0);
         let mut s1 = c1.init(&Sensed::new(x0, fa0, fh0));
-        let mut sn = cn.init(&SensedN {
-            q: [x0],
-            f_a: [fa0],
-            f_h: [fh0],
-        });
+        let mut sn = cn.init(&SensedN { q: [x0], f_a: [fa0], f_h: [fh0] });
         let mut saturated = 0;
         for k in 1..3000 {
             let (x, f_a, mut f_h) = sample(k);
@@ -537,36 +423,14 @@ mod tests {
                 f_h = 3.0e4; // a shove (no plant motion follows) that saturates the valve
             }
             let o1 = c1.update(&mut s1, &Sensed::new(x, f_a, f_h), 1e-3);
-            let on = cn.update(
-                &mut sn,
-                &SensedN {
-                    q: [x],
-                    f_a: [f_a],
-                    f_h: [f_h],
-                },
-                1e-3,
-            );
-            assert!(
-                (o1.u - on.u[0]).abs() <= 1e-9 * (1.0 + o1.u.abs()),
-                "k={k}: {} vs {}",
-                o1.u,
-                on.u[0]
-            );
-            assert!(
-                (o1.v_v - on.v_v[0]).abs() <= 1e-9 * (1.0 + o1.v_v.abs()),
-                "k={k}"
-            );
-            assert!(
-                (o1.u1 - on.u1[0]).abs() <= 1e-9 * (1.0 + o1.u1.abs()),
-                "k={k}"
-            );
+            let on = cn.update(&mut sn, &SensedN { q: [x], f_a: [f_a], f_h: [f_h] }, 1e-3);
+            assert!((o1.u - on.u[0]).abs() <= 1e-9 * (1.0 + o1.u.abs()), "k={k}: {} vs {}", o1.u, on.u[0]);
+            assert!((o1.v_v - on.v_v[0]).abs() <= 1e-9 * (1.0 + o1.v_v.abs()), "k={k}");
+            assert!((o1.u1 - on.u1[0]).abs() <= 1e-9 * (1.0 + o1.u1.abs()), "k={k}");
             assert_eq!(o1.status, on.status, "k={k}");
             saturated += (o1.status & status::SATURATED != 0) as u32;
         }
-        assert!(
-            saturated > 5,
-            "the shove must exercise the anti-windup ({saturated})"
-        );
+        assert!(saturated > 5, "the shove must exercise the anti-windup ({saturated})");
     }
 
     fn arm(d: f64) -> PolarArm {
@@ -582,35 +446,14 @@ mod tests {
         let theta0 = 1.0;
         let (m_v_r, c_v) = (2.0, 30.0);
         let g = gains();
-        let drives = [
-            HydraulicDrive::Cylinder(cylinder()),
-            HydraulicDrive::Cylinder(cylinder()),
-        ];
-        let p = CoordinationNParams::new(
-            a,
-            drives,
-            3.0,
-            [[0.5, 0.0], [0.0, m_v_r]],
-            [5.0, c_v],
-            [g, g],
-            1e-3,
-            2e-3,
-            true,
-        )
-        .unwrap();
+        let drives = [HydraulicDrive::Cylinder(cylinder()), HydraulicDrive::Cylinder(cylinder())];
+        let p = CoordinationNParams::new(a, drives, 3.0, [[0.5, 0.0], [0.0, m_v_r]], [5.0, c_v], [g, g], 1e-3, 2e-3, true).unwrap();
         let cn = CoordinationN::new(p);
         let c1 = one_dof(a.m_r, m_v_r, c_v);
         let e = [libm::cos(theta0), libm::sin(theta0)];
         let to_n = |k: usize| {
             let (x, f_a, f_h) = sample(k);
-            (
-                SensedN {
-                    q: [theta0, a.r_mid + x],
-                    f_a: [0.0, f_a],
-                    f_h: [f_h * e[0], f_h * e[1]],
-                },
-                Sensed::new(x, f_a, f_h),
-            )
+            (SensedN { q: [theta0, a.r_mid + x], f_a: [0.0, f_a], f_h: [f_h * e[0], f_h * e[1]] }, Sensed::new(x, f_a, f_h))
         };
         let (sn0, s10) = to_n(0);
         let mut stn = cn.init(&sn0);
@@ -619,56 +462,18 @@ mod tests {
             let (sn, s1) = to_n(k);
             let on = cn.update(&mut stn, &sn, 1e-3);
             let o1 = c1.update(&mut st1, &s1, 1e-3);
-            assert!(
-                (o1.u - on.u[1]).abs() <= 1e-9 * (1.0 + o1.u.abs()),
-                "k={k}: {} vs {}",
-                o1.u,
-                on.u[1]
-            );
-            assert!(
-                (o1.v_v - on.v_v[1]).abs() <= 1e-9 * (1.0 + o1.v_v.abs()),
-                "k={k}"
-            );
+            assert!((o1.u - on.u[1]).abs() <= 1e-9 * (1.0 + o1.u.abs()), "k={k}: {} vs {}", o1.u, on.u[1]);
+            assert!((o1.v_v - on.v_v[1]).abs() <= 1e-9 * (1.0 + o1.v_v.abs()), "k={k}");
             // The locked pitch axis stays put: no force, no virtual motion.
-            assert!(
-                on.v_v[0].abs() < 1e-12 && on.u[0].abs() < 1e-12,
-                "k={k}: {:?}",
-                on
-            );
+            assert!(on.v_v[0].abs() < 1e-12 && on.u[0].abs() < 1e-12, "k={k}: {:?}", on);
         }
     }
 
     fn rig_controller(d: f64) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
-        let motor = HydraulicMotorModel::new(
-            20e-6 / (2.0 * core::f64::consts::PI),
-            0.025,
-            25e-6,
-            25e-6,
-            1.0e9,
-            6.895e6,
-            0.0,
-            3.0e-8,
-        )
-        .unwrap();
-        let drives = [
-            HydraulicDrive::Cylinder(cylinder()),
-            HydraulicDrive::Motor(motor),
-        ];
+        let motor = HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap();
+        let drives = [HydraulicDrive::Cylinder(cylinder()), HydraulicDrive::Motor(motor)];
         let m_v = [[0.6, -0.05], [-0.05, 3.0]];
-        CoordinationN::new(
-            CoordinationNParams::new(
-                arm(d),
-                drives,
-                3.0,
-                m_v,
-                [2.0, 20.0],
-                [gains(), gains()],
-                1e-3,
-                0.0,
-                true,
-            )
-            .unwrap(),
-        )
+        CoordinationN::new(CoordinationNParams::new(arm(d), drives, 3.0, m_v, [2.0, 20.0], [gains(), gains()], 1e-3, 0.0, true).unwrap())
     }
 
     #[test]
@@ -678,11 +483,7 @@ mod tests {
         c.p.implicit = false;
         c.p.c_v = [0.0, 0.0];
         let q = [1.1, 0.62];
-        let s = SensedN {
-            q,
-            f_a: [300.0, -40.0],
-            f_h: [12.0, -20.0],
-        };
+        let s = SensedN { q, f_a: [300.0, -40.0], f_h: [12.0, -20.0] };
         let mut st = c.init(&s);
         let o = c.update(&mut st, &s, 1e-3);
         let m = &c.p.mechanism;
@@ -690,10 +491,7 @@ mod tests {
         let tau_a = mat_t_vec(&m.actuator_jacobian(&q), &s.f_a);
         let lhs = mat_vec(&c.p.m_v, &o.v_v);
         for j in 0..2 {
-            assert!(
-                (lhs[j] - 1e-3 * (3.0 * tau_h[j] - tau_a[j])).abs() < 1e-12,
-                "{j}"
-            );
+            assert!((lhs[j] - 1e-3 * (3.0 * tau_h[j] - tau_a[j])).abs() < 1e-12, "{j}");
         }
         // F_d,a maps back to ρ τ_h.
         let back = mat_t_vec(&m.actuator_jacobian(&q), &o.f_d);
@@ -709,56 +507,30 @@ mod tests {
         // and the commanded valves saturate rather than wind up.
         let c = rig_controller(0.05);
         let q = [1.0, 0.6];
-        let s0 = SensedN {
-            q,
-            f_a: [0.0; 2],
-            f_h: [0.0; 2],
-        };
+        let s0 = SensedN { q, f_a: [0.0; 2], f_h: [0.0; 2] };
         let mut st = c.init(&s0);
-        let push = SensedN {
-            q,
-            f_a: [0.0; 2],
-            f_h: [4000.0, 3000.0],
-        };
+        let push = SensedN { q, f_a: [0.0; 2], f_h: [4000.0, 3000.0] };
         let mut unclipped = c;
-        unclipped.p.actuators = [HydraulicDrive::Cylinder(HydraulicModel {
-            k_v: 1.0,
-            ..cylinder()
-        }); 2];
+        unclipped.p.actuators = [HydraulicDrive::Cylinder(HydraulicModel { k_v: 1.0, ..cylinder() }); 2];
         let mut st_u = unclipped.init(&s0);
         let o = c.update(&mut st, &push, 1e-3);
         let ou = unclipped.update(&mut st_u, &push, 1e-3);
         let ke = |v: &[f64; 2]| 0.5 * crate::linalg::quad_form(&c.p.m_v, v);
-        assert!(
-            ke(&o.v_v) < ke(&ou.v_v),
-            "{} vs {}",
-            ke(&o.v_v),
-            ke(&ou.v_v)
-        );
+        assert!(ke(&o.v_v) < ke(&ou.v_v), "{} vs {}", ke(&o.v_v), ke(&ou.v_v));
         // Clipped velocity is parallel to the unclipped one in the c = c_u case of equal gains,
         // and each actuator's virtual speed is within its valve's reach.
         let v_a = mat_vec(&c.p.mechanism.actuator_jacobian(&q), &o.v_v);
         for i in 0..2 {
             let si = Sensed::new(c.p.mechanism.actuator_positions(&q)[i], 0.0, 0.0);
-            let reach = c.p.actuators[i].gamma_q(v_a[i] >= 0.0, &si)
-                * c.p.actuators[i].gamma_1(true, &si)
-                / c.p.actuators[i].gamma_q(true, &si);
-            assert!(
-                v_a[i].abs() <= reach * (1.0 + 1e-12),
-                "{i}: {} > {reach}",
-                v_a[i]
-            );
+            let reach = c.p.actuators[i].gamma_q(v_a[i] >= 0.0, &si) * c.p.actuators[i].gamma_1(true, &si) / c.p.actuators[i].gamma_q(true, &si);
+            assert!(v_a[i].abs() <= reach * (1.0 + 1e-12), "{i}: {} > {reach}", v_a[i]);
         }
     }
 
     #[test]
     fn bad_samples_give_the_safe_command_and_keep_state() {
         let c = rig_controller(0.05);
-        let s = SensedN {
-            q: [1.0, 0.6],
-            f_a: [100.0, 10.0],
-            f_h: [5.0, 5.0],
-        };
+        let s = SensedN { q: [1.0, 0.6], f_a: [100.0, 10.0], f_h: [5.0, 5.0] };
         let mut st = c.init(&s);
         c.update(&mut st, &s, 1e-3);
         let before = st;
@@ -780,14 +552,7 @@ mod tests {
         let mut flat = c;
         flat.p.mechanism.g_x = 0.0;
         flat.p.mechanism.g_y = -0.2;
-        let o = flat.update(
-            &mut st,
-            &SensedN {
-                q: [core::f64::consts::FRAC_PI_2, 0.6],
-                ..s
-            },
-            1e-3,
-        );
+        let o = flat.update(&mut st, &SensedN { q: [core::f64::consts::FRAC_PI_2, 0.6], ..s }, 1e-3);
         assert!(o.u.iter().all(|u| u.is_finite() && u.abs() <= 1.0));
     }
 
@@ -795,11 +560,7 @@ mod tests {
     fn wild_sequences_never_leave_the_command_range() {
         // A cheap deterministic fuzz (the proptest suite covers the 1-DOF law).
         let c = rig_controller(0.05);
-        let mut st = c.init(&SensedN {
-            q: [1.0, 0.6],
-            f_a: [0.0; 2],
-            f_h: [0.0; 2],
-        });
+        let mut st = c.init(&SensedN { q: [1.0, 0.6], f_a: [0.0; 2], f_h: [0.0; 2] });
         let mut z: u64 = 0x9E37_79B9_7F4A_7C15;
         let mut next = || {
             z ^= z << 13;
@@ -809,11 +570,7 @@ mod tests {
             f64::from_bits(z & 0x800F_FFFF_FFFF_FFFF | 0x3FF0_0000_0000_0000) * libm::exp2(e)
         };
         for _ in 0..20000 {
-            let s = SensedN {
-                q: [next(), next()],
-                f_a: [next(), next()],
-                f_h: [next(), next()],
-            };
+            let s = SensedN { q: [next(), next()], f_a: [next(), next()], f_h: [next(), next()] };
             let o = c.update(&mut st, &s, 1e-3);
             assert!(o.u.iter().all(|u| u.is_finite() && u.abs() <= 1.0), "{o:?}");
             assert!(st.v_v.iter().all(|v| v.is_finite()));

@@ -57,32 +57,13 @@ pub struct ForceTrackingParams<A> {
 impl<A: ActuatorModel> ForceTrackingParams<A> {
     /// Validates ρ ≥ 0, k_p ≥ 0, k_i ≥ 0, 0 ≤ g_v ≤ 2, T_s > 0; no lead, u_safe = 0.
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        actuator: A,
-        rho: f64,
-        k_p: f64,
-        k_i: f64,
-        velocity_gain: f64,
-        observer: ObserverParams,
-        ts: f64,
-    ) -> Result<Self, ParamError> {
+    pub fn new(actuator: A, rho: f64, k_p: f64, k_i: f64, velocity_gain: f64, observer: ObserverParams, ts: f64) -> Result<Self, ParamError> {
         non_negative("rho", rho)?;
         non_negative("k_p", k_p)?;
         non_negative("k_i", k_i)?;
         in_range("velocity_gain", velocity_gain, 0.0, 2.0, "in [0, 2]")?;
         positive("ts", ts)?;
-        Ok(Self {
-            actuator,
-            rho,
-            k_p,
-            k_i,
-            velocity_gain,
-            observer,
-            ts,
-            u_safe: 0.0,
-            lead: 0.0,
-            lead_bandwidth: 0.0,
-        })
+        Ok(Self { actuator, rho, k_p, k_i, velocity_gain, observer, ts, u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0 })
     }
 
     /// Sets the feed-forward lead τ_c [s] (≥ 0) and its filter bandwidth [rad/s] (≥ 0, 0 = none).
@@ -127,14 +108,7 @@ impl<A: ActuatorModel> ForceTracking<A> {
         let mut flags = status::OK;
         if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite()) {
             // Safe state: valve to u_safe, integral and observer frozen.
-            return Output {
-                u: p.u_safe,
-                status: status::NONFINITE_INPUT,
-                x_v: st.obs.x,
-                v_v: st.obs.v,
-                gamma_ratio: 1.0,
-                ..Output::default()
-            };
+            return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.obs.x, v_v: st.obs.v, gamma_ratio: 1.0, ..Output::default() };
         }
         let ts = if dt.is_finite() && dt > 0.0 {
             dt
@@ -166,11 +140,7 @@ impl<A: ActuatorModel> ForceTracking<A> {
         // Anti-windup: the integral's share of ẋ_I is held within what the
         // valve can deliver at full opening, and it does not integrate while
         // the command is clipped in the direction the error pushes.
-        let i_max = if p.k_i > 0.0 {
-            k * gq_pos.max(gq_neg) / p.k_i
-        } else {
-            0.0
-        };
+        let i_max = if p.k_i > 0.0 { k * gq_pos.max(gq_neg) / p.k_i } else { 0.0 };
         let i_new = (st.integral + ts * e).clamp(-i_max, i_max);
         let cmd_of = |i: f64| ff + (p.k_p * e + p.k_i * i) / k;
         let gq_of = |c: f64| if c >= 0.0 { gq_pos } else { gq_neg };
@@ -192,19 +162,7 @@ impl<A: ActuatorModel> ForceTracking<A> {
         // on; u1 keeps u = v_v/γ1 + u1/γ_q (eq. 32) true for the ledger.
         let c_g = 1.0 / ratio;
         let u1 = gq * u - c_g * v_hat;
-        Output {
-            u,
-            status: flags,
-            f_d,
-            x_v: st.obs.x,
-            v_v: v_hat,
-            v_p_hat: v_hat,
-            u1,
-            gamma_ratio: ratio,
-            stiffness: k,
-            c_v: 0.0,
-            e_port: 0.0,
-        }
+        Output { u, status: flags, f_d, x_v: st.obs.x, v_v: v_hat, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v: 0.0, e_port: 0.0 }
     }
 }
 
@@ -228,11 +186,7 @@ impl<A: ActuatorModel> super::Controller for ForceTracking<A> {
     /// At rest at the first sample: zero integral (the tool starts with
     /// F_a = ρF_h), observer at the measured position.
     fn init(&self, s: &Sensed) -> ForceTrackingState {
-        ForceTrackingState {
-            integral: 0.0,
-            obs: ObserverState::at_rest(&self.p.observer, s.x_p, s.f_h + s.f_a),
-            lead_acc: 0.0,
-        }
+        ForceTrackingState { integral: 0.0, obs: ObserverState::at_rest(&self.p.observer, s.x_p, s.f_h + s.f_a), lead_acc: 0.0 }
     }
 
     fn update(&self, st: &mut ForceTrackingState, s: &Sensed, dt: f64) -> Output {
@@ -249,13 +203,7 @@ impl<A: ActuatorModel + Copy> Reenable for ForceTracking<A> {
         st.obs.v = v_p;
     }
 
-    fn update_scaled(
-        &self,
-        st: &mut ForceTrackingState,
-        s: &Sensed,
-        dt: f64,
-        rho_scale: f64,
-    ) -> Output {
+    fn update_scaled(&self, st: &mut ForceTrackingState, s: &Sensed, dt: f64, rho_scale: f64) -> Output {
         self.step(st, s, dt, rho_scale.clamp(0.0, 1.0))
     }
 }
@@ -280,20 +228,11 @@ mod tests {
     #[test]
     fn rejects_bad_gains() {
         let obs = ObserverParams::new(20.0, 300.0).unwrap();
-        for (kp, ki, gv, field) in [
-            (-1.0, 0.0, 1.0, "k_p"),
-            (1.0, f64::NAN, 1.0, "k_i"),
-            (1.0, 0.0, 3.0, "velocity_gain"),
-        ] {
+        for (kp, ki, gv, field) in [(-1.0, 0.0, 1.0, "k_p"), (1.0, f64::NAN, 1.0, "k_i"), (1.0, 0.0, 3.0, "velocity_gain")] {
             let e = ForceTrackingParams::new(rig(), 3.0, kp, ki, gv, obs, TS).unwrap_err();
             assert_eq!(e.field, field);
         }
-        assert_eq!(
-            ForceTrackingParams::new(rig(), 3.0, 1.0, 0.0, 1.0, obs, 0.0)
-                .unwrap_err()
-                .field,
-            "ts"
-        );
+        assert_eq!(ForceTrackingParams::new(rig(), 3.0, 1.0, 0.0, 1.0, obs, 0.0).unwrap_err().field, "ts");
         let p = ForceTrackingParams::new(rig(), 3.0, 1.0, 0.0, 1.0, obs, TS).unwrap();
         assert_eq!(p.with_lead(-1.0, 0.0).unwrap_err().field, "lead");
         assert_eq!(p.with_safe_command(2.0).unwrap_err().field, "u_safe");
@@ -302,10 +241,7 @@ mod tests {
     /// The law with a kinematic observer (force weight 0): a tool held
     /// still reads v̂ = 0, so the command is the PI term alone.
     fn still(k_p: f64, k_i: f64) -> ForceTracking<HydraulicModel> {
-        let obs = ObserverParams::new(20.0, 300.0)
-            .unwrap()
-            .with_force_weight(0.0)
-            .unwrap();
+        let obs = ObserverParams::new(20.0, 300.0).unwrap().with_force_weight(0.0).unwrap();
         ForceTracking::new(ForceTrackingParams::new(rig(), 3.0, k_p, k_i, 1.0, obs, TS).unwrap())
     }
 
@@ -320,11 +256,7 @@ mod tests {
         let e = 150.0 - 140.0;
         let xdot = (200.0 * e + 1000.0 * TS * e) / ActuatorModel::stiffness(&m, &s);
         assert_eq!(out.v_p_hat, 0.0);
-        assert!(
-            (out.u - xdot / m.gamma_q(true, 140.0)).abs() < 1e-15,
-            "{}",
-            out.u
-        );
+        assert!((out.u - xdot / m.gamma_q(true, 140.0)).abs() < 1e-15, "{}", out.u);
         assert_eq!(out.status, status::OK);
         assert!((st.integral - TS * e).abs() < 1e-15);
         assert_eq!(out.f_d, 150.0);
@@ -349,22 +281,14 @@ mod tests {
         // observer bias absorbs the known (F_h + F_a)/M_p acceleration the
         // motion does not show
         assert!((out.v_p_hat - 0.1).abs() < 1e-6, "{}", out.v_p_hat);
-        assert!(
-            (out.u - 0.1 / m.gamma_q(true, 150.0)).abs() < 1e-5,
-            "{}",
-            out.u
-        );
+        assert!((out.u - 0.1 / m.gamma_q(true, 150.0)).abs() < 1e-5, "{}", out.u);
         // half the gain, half the command
         let c2 = law(200.0, 0.0, 0.5);
         let mut st2 = c2.init(&Sensed::new(0.0, 150.0, 50.0));
         for k in 1..=500 {
             out = c2.update(&mut st2, &Sensed::new(0.1 * k as f64 * TS, 150.0, 50.0), TS);
         }
-        assert!(
-            (out.u - 0.05 / m.gamma_q(true, 150.0)).abs() < 1e-5,
-            "{}",
-            out.u
-        );
+        assert!((out.u - 0.05 / m.gamma_q(true, 150.0)).abs() < 1e-5, "{}", out.u);
     }
 
     #[test]
@@ -390,10 +314,7 @@ mod tests {
         let m = rig();
         let k = ActuatorModel::stiffness(&m, &Sensed::new(0.0, 0.0, 10.0));
         let share = 20_000.0 * st.integral / k / m.gamma_q(true, 0.0);
-        assert!(
-            share <= 1.0 + 1e-9 && share > 0.9,
-            "integral share of full speed {share}"
-        );
+        assert!(share <= 1.0 + 1e-9 && share > 0.9, "integral share of full speed {share}");
         // and it unwinds as soon as the error reverses
         let before = st.integral;
         let out = c.update(&mut st, &Sensed::new(0.0, 100.0, 0.0), TS);
@@ -415,11 +336,7 @@ mod tests {
             let out = c.update(&mut st, &s, TS);
             f_a += ActuatorModel::stiffness(&m, &s) * TS * out.u * m.gamma_q(out.u >= 0.0, f_a);
             let e = 3.0 * f_h - f_a;
-            assert!(
-                (e / e_prev - (1.0 - 200.0 * TS)).abs() < 1e-9,
-                "{}",
-                e / e_prev
-            );
+            assert!((e / e_prev - (1.0 - 200.0 * TS)).abs() < 1e-9, "{}", e / e_prev);
             e_prev = e;
         }
     }
@@ -427,20 +344,11 @@ mod tests {
     #[test]
     fn nonfinite_sample_gives_safe_command_and_freezes_state() {
         let obs = ObserverParams::new(20.0, 300.0).unwrap();
-        let c = ForceTracking::new(
-            ForceTrackingParams::new(rig(), 3.0, 200.0, 500.0, 1.0, obs, TS)
-                .unwrap()
-                .with_safe_command(-0.2)
-                .unwrap(),
-        );
+        let c = ForceTracking::new(ForceTrackingParams::new(rig(), 3.0, 200.0, 500.0, 1.0, obs, TS).unwrap().with_safe_command(-0.2).unwrap());
         let mut st = c.init(&Sensed::new(0.0, 100.0, 40.0));
         c.update(&mut st, &Sensed::new(1e-4, 110.0, 40.0), TS);
         let before = st;
-        for s in [
-            Sensed::new(f64::NAN, 1.0, 1.0),
-            Sensed::new(0.0, f64::INFINITY, 1.0),
-            Sensed::new(0.0, 1.0, f64::NEG_INFINITY),
-        ] {
+        for s in [Sensed::new(f64::NAN, 1.0, 1.0), Sensed::new(0.0, f64::INFINITY, 1.0), Sensed::new(0.0, 1.0, f64::NEG_INFINITY)] {
             let out = c.update(&mut st, &s, TS);
             assert_eq!(out.u, -0.2);
             assert_eq!(out.status, status::NONFINITE_INPUT);
@@ -458,17 +366,9 @@ mod tests {
         for k in 0..10_000 {
             let t = k as f64 * TS;
             let big = if k % 7 == 0 { 1e12 } else { 1.0 };
-            let s = Sensed::new(
-                0.09 * libm::sin(37.0 * t),
-                big * 3e3 * libm::cos(91.0 * t),
-                -big * 2e3 * libm::sin(13.0 * t),
-            );
+            let s = Sensed::new(0.09 * libm::sin(37.0 * t), big * 3e3 * libm::cos(91.0 * t), -big * 2e3 * libm::sin(13.0 * t));
             let out = c.update(&mut st, &s, if k % 11 == 0 { -1.0 } else { TS });
-            assert!(
-                out.u.is_finite() && (-1.0..=1.0).contains(&out.u),
-                "{k}: {}",
-                out.u
-            );
+            assert!(out.u.is_finite() && (-1.0..=1.0).contains(&out.u), "{k}: {}", out.u);
         }
     }
 

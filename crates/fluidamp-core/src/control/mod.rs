@@ -151,17 +151,7 @@ pub struct OutputN<const N: usize> {
 impl<const N: usize> Default for OutputN<N> {
     fn default() -> Self {
         let z = [0.0; N];
-        Self {
-            u: z,
-            status: status::OK,
-            q_v: z,
-            v_v: z,
-            v_hat: z,
-            f_d: z,
-            u1: z,
-            gamma_ratio: z,
-            stiffness: z,
-        }
+        Self { u: z, status: status::OK, q_v: z, v_v: z, v_hat: z, f_d: z, u1: z, gamma_ratio: z, stiffness: z }
     }
 }
 

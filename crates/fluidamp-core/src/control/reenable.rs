@@ -19,13 +19,7 @@ impl<A: ActuatorModel + Copy> Reenable for Coordination<A> {
     /// The same law with F_d = rho_scale·ρ·F_h. The observer still sees the
     /// true F_h (scaling the measurement instead would corrupt its force
     /// model), so the scale goes into a copy of the parameters.
-    fn update_scaled(
-        &self,
-        st: &mut CoordinationState,
-        s: &Sensed,
-        dt: f64,
-        rho_scale: f64,
-    ) -> Output {
+    fn update_scaled(&self, st: &mut CoordinationState, s: &Sensed, dt: f64, rho_scale: f64) -> Output {
         let mut c = *self;
         c.p.rho *= rho_scale;
         c.update(st, s, dt)

@@ -64,10 +64,7 @@ pub struct Range {
 
 impl Range {
     /// No limit.
-    pub const ANY: Range = Range {
-        lo: f64::NEG_INFINITY,
-        hi: f64::INFINITY,
-    };
+    pub const ANY: Range = Range { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
 
     pub const fn new(lo: f64, hi: f64) -> Self {
         Self { lo, hi }
@@ -80,11 +77,7 @@ impl Range {
 
     fn validate(&self, field: &'static str) -> Result<(), ParamError> {
         if self.lo.is_nan() || self.hi.is_nan() || self.lo > self.hi {
-            return Err(ParamError {
-                field,
-                requirement: "an interval with lo <= hi",
-                value: self.hi,
-            });
+            return Err(ParamError { field, requirement: "an interval with lo <= hi", value: self.hi });
         }
         Ok(())
     }
@@ -187,11 +180,7 @@ impl SupervisorParams {
         positive("ts", self.ts)?;
         in_range("u_safe", self.u_safe, -1.0, 1.0, "in [-1, 1]")?;
         if !(self.deadline_tolerance > 0.0 && self.deadline_tolerance <= 1.0) {
-            return Err(ParamError {
-                field: "deadline_tolerance",
-                requirement: "in (0, 1]",
-                value: self.deadline_tolerance,
-            });
+            return Err(ParamError { field: "deadline_tolerance", requirement: "in (0, 1]", value: self.deadline_tolerance });
         }
         self.x_p.validate("x_p")?;
         self.f_a.validate("f_a")?;
@@ -206,11 +195,7 @@ impl SupervisorParams {
         ] {
             // +∞ is allowed: it switches the check off.
             if !(v > 0.0) {
-                return Err(ParamError {
-                    field,
-                    requirement: "> 0 (+inf = off)",
-                    value: v,
-                });
+                return Err(ParamError { field, requirement: "> 0 (+inf = off)", value: v });
             }
         }
         if let Some(p) = self.p_s_min {
@@ -222,11 +207,7 @@ impl SupervisorParams {
             in_range("force_check.p_ref", fc.p_ref, -1e9, 1e9, "finite")?;
             positive("force_check.tolerance", fc.tolerance)?;
             if fc.samples == 0 {
-                return Err(ParamError {
-                    field: "force_check.samples",
-                    requirement: ">= 1",
-                    value: 0.0,
-                });
+                return Err(ParamError { field: "force_check.samples", requirement: ">= 1", value: 0.0 });
             }
         }
         non_negative("velocity_tau", self.velocity_tau)?;
@@ -304,10 +285,7 @@ pub struct Supervised<C> {
 /// `r` ∩ [−sane, sane]: y is in it exactly when `r.contains(y) && |y| <= sane`
 /// (empty, lo > hi, if they do not meet; then nothing is in it).
 fn within(r: Range, sane: f64) -> Range {
-    Range {
-        lo: r.lo.max(-sane),
-        hi: r.hi.min(sane),
-    }
+    Range { lo: r.lo.max(-sane), hi: r.hi.min(sane) }
 }
 
 #[inline]
@@ -319,20 +297,8 @@ impl<C: Reenable> Supervised<C> {
     /// Validates the supervisor parameters.
     pub fn new(inner: C, p: SupervisorParams) -> Result<Self, ParamError> {
         p.validate()?;
-        let lim = [
-            within(p.x_p, SANE_X),
-            within(p.f_a, SANE_F),
-            within(p.f_h, SANE_F),
-            within(p.pressure, SANE_P),
-            within(Range::ANY, SANE_P),
-        ];
-        Ok(Self {
-            inner,
-            p,
-            inv_ts: 1.0 / p.ts,
-            alpha_ts: p.ts / (p.velocity_tau + p.ts),
-            lim,
-        })
+        let lim = [within(p.x_p, SANE_X), within(p.f_a, SANE_F), within(p.f_h, SANE_F), within(p.pressure, SANE_P), within(Range::ANY, SANE_P)];
+        Ok(Self { inner, p, inv_ts: 1.0 / p.ts, alpha_ts: p.ts / (p.velocity_tau + p.ts), lim })
     }
 
     pub fn inner(&self) -> &C {
@@ -362,11 +328,7 @@ impl<C: Reenable> Supervised<C> {
         if st.last_violations != 0 {
             return Err(st.last_violations);
         }
-        let v = if st.v_meas.is_finite() {
-            st.v_meas
-        } else {
-            0.0
-        };
+        let v = if st.v_meas.is_finite() { st.v_meas } else { 0.0 };
         self.inner.reset_to(&mut st.inner, s, v);
         st.cause = 0;
         st.channels = 0;
@@ -376,11 +338,7 @@ impl<C: Reenable> Supervised<C> {
         st.enc_f_a = s.f_a;
         st.enc_disp = 0.0;
         st.cmd_valid = false;
-        st.last = Output {
-            x_v: s.x_p,
-            v_v: v,
-            ..st.last
-        };
+        st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
         Ok(())
     }
 
@@ -419,11 +377,7 @@ impl<C: Reenable> Supervised<C> {
         // The stale counter after this sample, and whether it is still below the limit.
         #[inline(always)]
         fn count(y: f64, y0: f64, c: u32, n: u32) -> (u32, bool) {
-            let c = if y.to_bits() == y0.to_bits() {
-                c.saturating_add(1)
-            } else {
-                0
-            };
+            let c = if y.to_bits() == y0.to_bits() { c.saturating_add(1) } else { 0 };
             (c, (n == 0) | (c < n))
         }
         ok &= fine(s.x_p, q.x_p, self.lim[0], p.max_rate_x_p * h);
@@ -452,22 +406,14 @@ impl<C: Reenable> Supervised<C> {
         let mut mismatch = st.mismatch;
         if let Some(fc) = p.force_check {
             let f_p = (s.p1 - fc.p_ref) * fc.a1 - (s.p2 - fc.p_ref) * fc.a2;
-            mismatch = if (s.f_a - f_p).abs() > fc.tolerance {
-                mismatch.saturating_add(1)
-            } else {
-                0
-            };
+            mismatch = if (s.f_a - f_p).abs() > fc.tolerance { mismatch.saturating_add(1) } else { 0 };
             ok &= mismatch < fc.samples;
         }
         // Stuck encoder (see `check_each`).
         let still = s.x_p.to_bits() == st.enc_x.to_bits();
         let mut enc_disp = 0.0;
         if still {
-            let xd = if st.cmd_valid {
-                st.last.u1 + st.last.v_v / st.last.gamma_ratio
-            } else {
-                0.0
-            };
+            let xd = if st.cmd_valid { st.last.u1 + st.last.v_v / st.last.gamma_ratio } else { 0.0 };
             enc_disp = st.enc_disp + if xd.is_finite() { xd * h } else { 0.0 };
             let k = st.last.stiffness;
             if k.is_finite() && k > 0.0 {
@@ -488,11 +434,7 @@ impl<C: Reenable> Supervised<C> {
             st.enc_f_a = s.f_a;
             st.enc_disp = 0.0;
         }
-        let (inv_h, a) = if h == p.ts {
-            (self.inv_ts, self.alpha_ts)
-        } else {
-            (1.0 / h, h / (p.velocity_tau + h))
-        };
+        let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
         let raw = (s.x_p - st.prev.x_p) * inv_h;
         st.v_meas += a * (raw - st.v_meas);
         st.prev = *s;
@@ -525,18 +467,7 @@ impl<C: Reenable> Supervised<C> {
         let mut all_finite = true;
         #[allow(clippy::too_many_arguments)]
         #[inline(always)]
-        fn one(
-            y: f64,
-            y0: f64,
-            range: Range,
-            sane: f64,
-            rate_h: f64,
-            prev_ok: bool,
-            stale: Option<(&mut u32, u32)>,
-            bit: u8,
-            v: &mut u32,
-            ch: &mut u8,
-        ) -> bool {
+        fn one(y: f64, y0: f64, range: Range, sane: f64, rate_h: f64, prev_ok: bool, stale: Option<(&mut u32, u32)>, bit: u8, v: &mut u32, ch: &mut u8) -> bool {
             if !y.is_finite() {
                 *v |= status::NONFINITE_INPUT;
                 *ch |= bit;
@@ -552,11 +483,7 @@ impl<C: Reenable> Supervised<C> {
             }
             if let Some((count, n)) = stale {
                 // Bit-identical repeats: a live noisy channel never does this for long.
-                *count = if y.to_bits() == y0.to_bits() {
-                    count.saturating_add(1)
-                } else {
-                    0
-                };
+                *count = if y.to_bits() == y0.to_bits() { count.saturating_add(1) } else { 0 };
                 if n > 0 && *count >= n {
                     *v |= status::STUCK;
                     *ch |= bit;
@@ -566,81 +493,15 @@ impl<C: Reenable> Supervised<C> {
         }
         let q = st.prev;
         let [s_fa, s_fh, s_p1, s_p2, s_ps] = &mut st.stale;
-        all_finite &= one(
-            s.x_p,
-            q.x_p,
-            p.x_p,
-            SANE_X,
-            p.max_rate_x_p * h,
-            prev_ok,
-            None,
-            X_P,
-            &mut v,
-            &mut ch,
-        );
-        all_finite &= one(
-            s.f_a,
-            q.f_a,
-            p.f_a,
-            SANE_F,
-            p.max_rate_f_a * h,
-            prev_ok,
-            Some((s_fa, stale_n)),
-            F_A,
-            &mut v,
-            &mut ch,
-        );
-        all_finite &= one(
-            s.f_h,
-            q.f_h,
-            p.f_h,
-            SANE_F,
-            p.max_rate_f_h * h,
-            prev_ok,
-            Some((s_fh, stale_n)),
-            F_H,
-            &mut v,
-            &mut ch,
-        );
+        all_finite &= one(s.x_p, q.x_p, p.x_p, SANE_X, p.max_rate_x_p * h, prev_ok, None, X_P, &mut v, &mut ch);
+        all_finite &= one(s.f_a, q.f_a, p.f_a, SANE_F, p.max_rate_f_a * h, prev_ok, Some((s_fa, stale_n)), F_A, &mut v, &mut ch);
+        all_finite &= one(s.f_h, q.f_h, p.f_h, SANE_F, p.max_rate_f_h * h, prev_ok, Some((s_fh, stale_n)), F_H, &mut v, &mut ch);
         if pressures {
-            all_finite &= one(
-                s.p1,
-                q.p1,
-                p.pressure,
-                SANE_P,
-                p.max_rate_pressure * h,
-                prev_ok,
-                Some((s_p1, stale_n)),
-                P1,
-                &mut v,
-                &mut ch,
-            );
-            all_finite &= one(
-                s.p2,
-                q.p2,
-                p.pressure,
-                SANE_P,
-                p.max_rate_pressure * h,
-                prev_ok,
-                Some((s_p2, stale_n)),
-                P2,
-                &mut v,
-                &mut ch,
-            );
+            all_finite &= one(s.p1, q.p1, p.pressure, SANE_P, p.max_rate_pressure * h, prev_ok, Some((s_p1, stale_n)), P1, &mut v, &mut ch);
+            all_finite &= one(s.p2, q.p2, p.pressure, SANE_P, p.max_rate_pressure * h, prev_ok, Some((s_p2, stale_n)), P2, &mut v, &mut ch);
         }
         if supply {
-            all_finite &= one(
-                s.p_s,
-                q.p_s,
-                Range::ANY,
-                SANE_P,
-                f64::INFINITY,
-                prev_ok,
-                Some((s_ps, stale_n)),
-                P_S,
-                &mut v,
-                &mut ch,
-            );
+            all_finite &= one(s.p_s, q.p_s, Range::ANY, SANE_P, f64::INFINITY, prev_ok, Some((s_ps, stale_n)), P_S, &mut v, &mut ch);
         }
 
         if let Some(p_min) = p.p_s_min {
@@ -653,11 +514,7 @@ impl<C: Reenable> Supervised<C> {
         if let Some(fc) = p.force_check {
             if s.p1.is_finite() && s.p2.is_finite() && s.f_a.is_finite() {
                 let f_p = (s.p1 - fc.p_ref) * fc.a1 - (s.p2 - fc.p_ref) * fc.a2;
-                st.mismatch = if (s.f_a - f_p).abs() > fc.tolerance {
-                    st.mismatch.saturating_add(1)
-                } else {
-                    0
-                };
+                st.mismatch = if (s.f_a - f_p).abs() > fc.tolerance { st.mismatch.saturating_add(1) } else { 0 };
                 if st.mismatch >= fc.samples {
                     v |= status::FORCE_MISMATCH;
                     ch |= F_A | P1 | P2;
@@ -670,11 +527,7 @@ impl<C: Reenable> Supervised<C> {
         if s.x_p.is_finite() && s.f_a.is_finite() {
             if s.x_p.to_bits() == st.enc_x.to_bits() {
                 // ẋ_I the last command implied: γ_q u = u1 + (γ_q/γ1) v_v (eq. 32).
-                let xd = if st.cmd_valid {
-                    st.last.u1 + st.last.v_v / st.last.gamma_ratio
-                } else {
-                    0.0
-                };
+                let xd = if st.cmd_valid { st.last.u1 + st.last.v_v / st.last.gamma_ratio } else { 0.0 };
                 st.enc_disp += if xd.is_finite() { xd * h } else { 0.0 };
                 let k = st.last.stiffness;
                 if k.is_finite() && k > 0.0 {
@@ -694,11 +547,7 @@ impl<C: Reenable> Supervised<C> {
 
         // Differenced-encoder velocity for a re-enable.
         if st.prev_ok && s.x_p.is_finite() {
-            let (inv_h, a) = if h == p.ts {
-                (self.inv_ts, self.alpha_ts)
-            } else {
-                (1.0 / h, h / (p.velocity_tau + h))
-            };
+            let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
             let raw = (s.x_p - st.prev.x_p) * inv_h;
             // A degenerate period (dt ≈ 5e-324: 1/dt = ∞) must not leave the
             // filter NaN for good; that sample simply does not update it.
@@ -741,9 +590,7 @@ impl<C: Reenable> Controller for Supervised<C> {
     /// the fault latched (a re-enable is then needed).
     fn init(&self, s: &Sensed) -> Self::State {
         let ok = finite3(s);
-        let inner = self
-            .inner
-            .init(&if ok { *s } else { Sensed::new(0.0, 0.0, 0.0) });
+        let inner = self.inner.init(&if ok { *s } else { Sensed::new(0.0, 0.0, 0.0) });
         SupervisedState {
             inner,
             cause: if ok { 0 } else { status::NONFINITE_INPUT },
@@ -751,11 +598,7 @@ impl<C: Reenable> Controller for Supervised<C> {
             last_violations: if ok { 0 } else { status::NONFINITE_INPUT },
             ramp: self.p.ramp_time,
             v_meas: 0.0,
-            last: Output {
-                x_v: if ok { s.x_p } else { 0.0 },
-                gamma_ratio: 1.0,
-                ..Output::default()
-            },
+            last: Output { x_v: if ok { s.x_p } else { 0.0 }, gamma_ratio: 1.0, ..Output::default() },
             prev: *s,
             prev_ok: ok,
             stale: [0; N_STALE],
@@ -777,10 +620,7 @@ impl<C: Reenable> Controller for Supervised<C> {
         // ρ scale of the re-enable ramp (1 once it is over).
         let (ramp, k) = if st.ramp < self.p.ramp_time {
             let ramp = st.ramp + dt;
-            (
-                ramp,
-                self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0),
-            )
+            (ramp, self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0))
         } else {
             (st.ramp, 1.0)
         };
@@ -790,11 +630,7 @@ impl<C: Reenable> Controller for Supervised<C> {
         // checking first, but the checks then execute while the law's long
         // chain of divisions is in flight instead of delaying its start.
         let mut inner = st.inner;
-        let mut out = if ramping {
-            self.inner.update_scaled(&mut inner, s, dt, k)
-        } else {
-            self.inner.update(&mut inner, s, dt)
-        };
+        let mut out = if ramping { self.inner.update_scaled(&mut inner, s, dt, k) } else { self.inner.update(&mut inner, s, dt) };
         let (viol, ch) = self.check(st, s, dt);
         st.last_violations = viol;
         if viol != 0 {
@@ -847,20 +683,7 @@ mod tests {
     fn law() -> Coordination<HydraulicModel> {
         let m = HydraulicModel::new(A1, A2, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
         let obs = ObserverParams::new(20.0, 300.0).unwrap();
-        Coordination::new(
-            CoordinationParams::new(
-                m,
-                3.0,
-                2.0,
-                400.0,
-                100.0,
-                0.9,
-                obs,
-                TS,
-                Discretisation::Implicit,
-            )
-            .unwrap(),
-        )
+        Coordination::new(CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, TS, Discretisation::Implicit).unwrap())
     }
 
     fn rig_params() -> SupervisorParams {
@@ -878,49 +701,25 @@ mod tests {
         p.stuck_displacement = 2e-3;
         p.pressures = true;
         p.p_s_min = Some(5e6);
-        p.force_check = Some(ForceCheck {
-            a1: A1,
-            a2: A2,
-            p_ref: 0.0,
-            tolerance: 100.0,
-            samples: 3,
-        });
+        p.force_check = Some(ForceCheck { a1: A1, a2: A2, p_ref: 0.0, tolerance: 100.0, samples: 3 });
         p
     }
 
     /// A healthy sample at step k: slow motion, noisy forces, consistent pressures.
     fn healthy(k: u32) -> Sensed {
         let t = k as f64 * TS;
-        let noise = |seed: u32| {
-            (((seed.wrapping_mul(2654435761)) >> 8) as f64 / (1u32 << 24) as f64 - 0.5) * 0.2
-        };
+        let noise = |seed: u32| (((seed.wrapping_mul(2654435761)) >> 8) as f64 / (1u32 << 24) as f64 - 0.5) * 0.2;
         let x_p = (libm::sin(t) * 1e-2 * 1e6).round() / 1e6;
         let f_a = 150.0 + noise(k);
         let p2 = 3.5e6 + noise(k + 7) * 10.0;
         let p1 = (f_a + p2 * A2) / A1;
-        Sensed {
-            x_p,
-            f_a,
-            f_h: 50.0 + noise(k + 3),
-            p1,
-            p2,
-            p_s: 6.895e6 + noise(k + 11) * 1e3,
-        }
+        Sensed { x_p, f_a, f_h: 50.0 + noise(k + 3), p1, p2, p_s: 6.895e6 + noise(k + 11) * 1e3 }
     }
 
-    fn run_to(
-        sup: &Supervised<Coordination<HydraulicModel>>,
-        n: u32,
-        st: &mut SupervisedState<crate::control::CoordinationState>,
-    ) {
+    fn run_to(sup: &Supervised<Coordination<HydraulicModel>>, n: u32, st: &mut SupervisedState<crate::control::CoordinationState>) {
         for k in 1..=n {
             let o = sup.update(st, &healthy(k), TS);
-            assert_eq!(
-                o.status & status::FAULTS,
-                0,
-                "healthy sample {k} tripped: {:#x}",
-                o.status
-            );
+            assert_eq!(o.status & status::FAULTS, 0, "healthy sample {k} tripped: {:#x}", o.status);
         }
     }
 
@@ -934,11 +733,7 @@ mod tests {
         mutate(&mut s, &mut dt);
         let o = sup.update(&mut st, &s, dt);
         assert_eq!(o.u, 0.0, "safe command in the same update");
-        assert!(
-            o.status & status::FAULT != 0 && o.status & want != 0,
-            "status {:#x}, wanted {want:#x}",
-            o.status
-        );
+        assert!(o.status & status::FAULT != 0 && o.status & want != 0, "status {:#x}, wanted {want:#x}", o.status);
         assert_eq!(st.inner, before, "virtual state must be frozen");
         // Latched: healthy samples keep the safe command until re-enable.
         for k in 102..110 {
@@ -993,12 +788,7 @@ mod tests {
             let mut s = healthy(k);
             s.p1 -= 1000.0 / A1; // pressure transducer drifts by 1 kN equivalent
             let o = sup.update(&mut st, &s, TS);
-            assert_eq!(
-                o.status & status::FORCE_MISMATCH != 0,
-                k == 63,
-                "k={k} {:#x}",
-                o.status
-            );
+            assert_eq!(o.status & status::FORCE_MISMATCH != 0, k == 63, "k={k} {:#x}", o.status);
         }
     }
 
@@ -1018,11 +808,7 @@ mod tests {
                 break;
             }
         }
-        assert_eq!(
-            tripped_at,
-            Some(30 + 20),
-            "stale after stale_samples repeats"
-        );
+        assert_eq!(tripped_at, Some(30 + 20), "stale after stale_samples repeats");
         assert!(st.channels & channel::F_H != 0);
     }
 
@@ -1030,10 +816,7 @@ mod tests {
     fn stuck_encoder_is_detected_while_the_valve_drives_and_not_at_rest() {
         let sup = Supervised::new(law(), rig_params()).unwrap();
         // At rest with constant forces: the encoder stands still legitimately.
-        let rest = |k: u32| Sensed {
-            x_p: 0.01,
-            ..healthy(k)
-        };
+        let rest = |k: u32| Sensed { x_p: 0.01, ..healthy(k) };
         let mut st = sup.init(&rest(0));
         for k in 1..2000 {
             let o = sup.update(&mut st, &rest(k), TS);
@@ -1043,10 +826,7 @@ mod tests {
         // would move, the encoder does not; the force stays (no wall).
         let mut tripped = false;
         for k in 2000..2400 {
-            let s = Sensed {
-                f_h: 100.0 + healthy(k).f_h,
-                ..rest(k)
-            };
+            let s = Sensed { f_h: 100.0 + healthy(k).f_h, ..rest(k) };
             let o = sup.update(&mut st, &s, TS);
             if o.status & status::STUCK != 0 {
                 tripped = true;
@@ -1066,10 +846,7 @@ mod tests {
         bad.f_a = f64::NAN;
         sup.update(&mut st, &bad, TS);
         assert!(sup.faulted(&st));
-        assert!(
-            sup.reenable(&mut st, &bad).is_err(),
-            "refused on a bad sample"
-        );
+        assert!(sup.reenable(&mut st, &bad).is_err(), "refused on a bad sample");
         let good = healthy(102);
         sup.update(&mut st, &good, TS);
         assert!(sup.reenable(&mut st, &good).is_ok());
@@ -1085,15 +862,8 @@ mod tests {
             let o = sup.update(&mut st, &s, TS);
             assert_eq!(o.status & status::FAULTS, 0);
             let ratio = o.f_d / (3.0 * s.f_h);
-            assert!(
-                ratio >= last_ratio - 1e-12 && ratio <= 1.0 + 1e-12,
-                "k={k} ratio {ratio}"
-            );
-            assert_eq!(
-                o.status & status::RAMPING != 0,
-                ratio < 1.0 - 1e-12,
-                "k={k}"
-            );
+            assert!(ratio >= last_ratio - 1e-12 && ratio <= 1.0 + 1e-12, "k={k} ratio {ratio}");
+            assert_eq!(o.status & status::RAMPING != 0, ratio < 1.0 - 1e-12, "k={k}");
             last_ratio = ratio;
         }
         assert!((last_ratio - 1.0).abs() < 1e-12);
@@ -1109,12 +879,7 @@ mod tests {
         }
         fn update(&self, k: &mut u32, _: &Sensed, _: f64) -> Output {
             *k += 1;
-            Output {
-                u: if *k > 3 { f64::NAN } else { 0.1 },
-                gamma_ratio: 1.0,
-                stiffness: 1e7,
-                ..Output::default()
-            }
+            Output { u: if *k > 3 { f64::NAN } else { 0.1 }, gamma_ratio: 1.0, stiffness: 1e7, ..Output::default() }
         }
         fn rho(&self) -> f64 {
             1.0
@@ -1175,18 +940,7 @@ mod tests {
         bad(|p| p.f_a = Range::new(1.0, -1.0), "f_a");
         bad(|p| p.max_rate_x_p = f64::NAN, "max_rate_x_p");
         bad(|p| p.p_s_min = Some(-1.0), "p_s_min");
-        bad(
-            |p| {
-                p.force_check = Some(ForceCheck {
-                    a1: 0.0,
-                    a2: A2,
-                    p_ref: 0.0,
-                    tolerance: 1.0,
-                    samples: 1,
-                })
-            },
-            "force_check.a1",
-        );
+        bad(|p| p.force_check = Some(ForceCheck { a1: 0.0, a2: A2, p_ref: 0.0, tolerance: 1.0, samples: 1 }), "force_check.a1");
         bad(|p| p.rho_start = 2.0, "rho_start");
         assert!(Supervised::new(law(), SupervisorParams::new(TS)).is_ok());
     }
@@ -1244,10 +998,7 @@ mod tests {
                     4 => s.f_h = near(500.0),
                     5 => s.x_p = prev.x_p + near(2.0 * TS),
                     6 => dt = TS + near(0.25 * TS) * if r & 1 == 0 { 1.0 } else { -1.0 },
-                    7 => {
-                        dt = [f64::NAN, 0.0, -TS, f64::INFINITY, 2.0 * TS, 1e-9]
-                            [(r >> 16) as usize % 6]
-                    }
+                    7 => dt = [f64::NAN, 0.0, -TS, f64::INFINITY, 2.0 * TS, 1e-9][(r >> 16) as usize % 6],
                     8 => s.p_s = near(5e6),
                     9 => s.p1 -= near(200.0) / A1,
                     10 => s.x_p = prev.x_p,
@@ -1272,10 +1023,7 @@ mod tests {
                     x.v_meas = if x.v_meas.is_nan() { 0.0 } else { x.v_meas };
                     x
                 };
-                assert!(
-                    a.v_meas.is_nan() == b.v_meas.is_nan() && nan_free(a) == nan_free(b),
-                    "k={k}: history differs\n{a:?}\n{b:?}"
-                );
+                assert!(a.v_meas.is_nan() == b.v_meas.is_nan() && nan_free(a) == nan_free(b), "k={k}: history differs\n{a:?}\n{b:?}");
                 screened += (got == (0, 0)) as u32;
                 sup.update(&mut st, &s, dt);
                 if (r >> 24) % 5 == 0 {
@@ -1283,9 +1031,6 @@ mod tests {
                 }
             }
         }
-        assert!(
-            screened > 10_000,
-            "too few clean samples to compare: {screened}"
-        );
+        assert!(screened > 10_000, "too few clean samples to compare: {screened}");
     }
 }

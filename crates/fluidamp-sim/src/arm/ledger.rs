@@ -37,19 +37,12 @@ pub struct ArmLedger {
 
 /// A ledger sample whose storage (ledger.rs, eq. 34) is exactly `w`.
 fn storage_sample(w: f64) -> LedgerSample {
-    LedgerSample {
-        w_fluid: w,
-        ..LedgerSample::default()
-    }
+    LedgerSample { w_fluid: w, ..LedgerSample::default() }
 }
 
 impl ArmLedger {
     pub fn new(m_v: [[f64; 2]; 2]) -> Self {
-        Self {
-            inner: Ledger::new(0.0),
-            m_v,
-            jumps: 0.0,
-        }
+        Self { inner: Ledger::new(0.0), m_v, jumps: 0.0 }
     }
 
     /// ½ vᵀ M_v v [J].
@@ -71,13 +64,7 @@ impl ArmLedger {
     /// ∫|P_total|] after a plant step; `w`, where given, is W(t) and updates
     /// the closure.
     pub fn update(&mut self, integrals: &[f64; 5], w: Option<f64>) {
-        let ints = [
-            integrals[0],
-            integrals[1],
-            integrals[2] + self.jumps,
-            integrals[3],
-            integrals[4],
-        ];
+        let ints = [integrals[0], integrals[1], integrals[2] + self.jumps, integrals[3], integrals[4]];
         match w {
             Some(w) => self.inner.update(&ints, Some(&storage_sample(w))),
             None => self.inner.update(&ints, None),
@@ -115,7 +102,7 @@ mod tests {
         let mut l = ArmLedger::new([[2.0, 0.0], [0.0, 3.0]]);
         l.start(1.0);
         l.virtual_jump(&[0.0, 0.0], &[1.0, 1.0]); // +2.5 J
-                                                  // S = 4, D = −1, E_disc = 2.5 − 0.5 = 2: closes for W = W0 + S + D + E_disc = 6.
+        // S = 4, D = −1, E_disc = 2.5 − 0.5 = 2: closes for W = W0 + S + D + E_disc = 6.
         l.update(&[4.0, -1.0, -0.5, 0.0, 4.0], Some(6.0));
         assert!(l.inner.closure.abs() < 1e-15, "{}", l.inner.closure);
         assert_eq!(l.inner.discretisation, 2.0);

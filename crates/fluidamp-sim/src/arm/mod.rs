@@ -19,11 +19,6 @@ pub mod trace;
 
 pub use ledger::ArmLedger;
 pub use rig::{ArmEval, ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
-pub use runner::{
-    ledger_rates, plant_rates, run_arm, storage, ArmMetrics, ArmRunConfig, ArmRunResult, ArmState,
-    AxisMetrics, ARM_NX,
-};
-pub use scenario::{
-    is_arm_scenario, run_arm_scenario, run_arm_scenario_json, ArmScenario, ArmSummary, Columns,
-};
+pub use runner::{ledger_rates, plant_rates, run_arm, storage, ArmMetrics, ArmRunConfig, ArmRunResult, ArmState, AxisMetrics, ARM_NX};
+pub use scenario::{is_arm_scenario, run_arm_scenario, run_arm_scenario_json, ArmScenario, ArmSummary, Columns};
 pub use trace::ArmTrace;

@@ -152,21 +152,11 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// where given. `drive` is the operator's drive (x and y) at this time,
     /// `u` the applied valve commands.
     #[inline(always)]
-    pub fn eval(
-        &self,
-        x: &[f64],
-        t_event: f64,
-        drive: &[Drive; 2],
-        u: &[f64; 2],
-        d: Option<&mut [f64]>,
-    ) -> ArmEval {
+    pub fn eval(&self, x: &[f64], t_event: f64, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
         let arm = &self.arm;
         let q = [x[0], x[1]];
         let qd = [x[2], x[3]];
-        let (xa1, xa2) = (
-            &x[X_ACT..X_ACT + P1::N],
-            &x[X_ACT + P1::N..X_ACT + P1::N + P2::N],
-        );
+        let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
 
         // Actuators in their own coordinates.
         let x_a = arm.actuator_positions(&q);
@@ -179,10 +169,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let p = arm.handle_position(&q);
         let jh = arm.handle_jacobian(&q);
         let pd = mat_vec(&jh, &qd);
-        let f_h = [
-            self.human[0].force_with(&drive[0], p[0], pd[0]),
-            self.human[1].force_with(&drive[1], p[1], pd[1]),
-        ];
+        let f_h = [self.human[0].force_with(&drive[0], p[0], pd[0]), self.human[1].force_with(&drive[1], p[1], pd[1])];
         let tau_h = mat_t_vec(&jh, &f_h);
         let mut f_wall = [0.0; 2];
         for w in self.walls.iter().flatten() {
@@ -211,10 +198,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let qdd = match self.locked {
             [false, false] => {
                 let det = mt[0][0] * mt[1][1] - mt[0][1] * mt[1][0];
-                [
-                    (mt[1][1] * b[0] - mt[0][1] * b[1]) / det,
-                    (mt[0][0] * b[1] - mt[1][0] * b[0]) / det,
-                ]
+                [(mt[1][1] * b[0] - mt[0][1] * b[1]) / det, (mt[0][0] * b[1] - mt[1][0] * b[0]) / det]
             }
             [true, false] => [0.0, b[1] / mt[1][1]],
             [false, true] => [b[0] / mt[0][0], 0.0],
@@ -225,44 +209,17 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let ma = arm.inertia(&q);
         let ca = mat_vec(&arm.coriolis(&q, &qd), &qd);
         let maq = mat_vec(&ma, &qdd);
-        let tau_env = [
-            maq[0] + ca[0] - tau_h[0] - tau_a[0],
-            maq[1] + ca[1] - tau_h[1] - tau_a[1],
-        ];
+        let tau_env = [maq[0] + ca[0] - tau_h[0] - tau_a[0], maq[1] + ca[1] - tau_h[1] - tau_a[1]];
 
         if let Some(d) = d {
             d[0] = qd[0];
             d[1] = qd[1];
             d[2] = qdd[0];
             d[3] = qdd[1];
-            self.pitch
-                .derivatives(x_a[0], v_a[0], xa1, u[0], &mut d[X_ACT..X_ACT + P1::N]);
-            self.reach.derivatives(
-                x_a[1],
-                v_a[1],
-                xa2,
-                u[1],
-                &mut d[X_ACT + P1::N..X_ACT + P1::N + P2::N],
-            );
+            self.pitch.derivatives(x_a[0], v_a[0], xa1, u[0], &mut d[X_ACT..X_ACT + P1::N]);
+            self.reach.derivatives(x_a[1], v_a[1], xa2, u[1], &mut d[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
         }
-        ArmEval {
-            q,
-            qd,
-            qdd,
-            p,
-            pd,
-            f_h,
-            tau_h,
-            f_wall,
-            x_a,
-            v_a,
-            jac_a,
-            f_a,
-            tau_a,
-            tau_env,
-            tau_friction,
-            m_payload,
-        }
+        ArmEval { q, qd, qdd, p, pd, f_h, tau_h, f_wall, x_a, v_a, jac_a, f_a, tau_a, tau_env, tau_friction, m_payload }
     }
 
     /// Kinetic energy of the arm and payload ½q̇ᵀM_tot q̇ and potential energy
@@ -271,10 +228,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let q = [x[0], x[1]];
         let qd = [x[2], x[3]];
         let tot = self.arm.with_payload(self.payload_mass(t_event));
-        (
-            0.5 * fluidamp_core::linalg::quad_form(&tot.inertia(&q), &qd),
-            tot.potential(&q, self.gravity),
-        )
+        (0.5 * fluidamp_core::linalg::quad_form(&tot.inertia(&q), &qd), tot.potential(&q, self.gravity))
     }
 
     /// Static load the operator and the actuators hold at rest at `q0`:
@@ -306,23 +260,14 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let tau_s = self.static_load(&q0);
         let p = self.arm.handle_position(&q0);
         let jh = self.arm.handle_jacobian(&q0);
-        let both_impedance = self
-            .human
-            .iter()
-            .all(|h| matches!(h, Human::Impedance { .. }));
+        let both_impedance = self.human.iter().all(|h| matches!(h, Human::Impedance { .. }));
         let tau_a0 = if both_impedance {
             let tau_h0 = [tau_s[0] / (1.0 + rho), tau_s[1] / (1.0 + rho)];
             // J_hᵀ f_h0 = τ_h0 (det J_h = −r: invertible for r > 0).
             let jt = [[jh[0][0], jh[1][0]], [jh[0][1], jh[1][1]]];
             let f_h0 = solve(&jt, &tau_h0).unwrap_or([0.0; 2]);
             for (i, h) in self.human.iter_mut().enumerate() {
-                if let Human::Impedance {
-                    stiffness,
-                    damping,
-                    preload,
-                    motion,
-                } = h
-                {
+                if let Human::Impedance { stiffness, damping, preload, motion } = h {
                     let (xh, vh) = motion.at(0.0);
                     *preload = f_h0[i] - *stiffness * (xh - p[i]) - *damping * vh;
                 }
@@ -334,10 +279,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
                     *preload = 0.0;
                 }
             }
-            let f_h0 = [
-                self.human[0].force(0.0, p[0], 0.0),
-                self.human[1].force(0.0, p[1], 0.0),
-            ];
+            let f_h0 = [self.human[0].force(0.0, p[0], 0.0), self.human[1].force(0.0, p[1], 0.0)];
             let th = mat_t_vec(&jh, &f_h0);
             [tau_s[0] - th[0], tau_s[1] - th[1]]
         };
@@ -349,13 +291,8 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let mut x = [0.0; K];
         x[0] = q0[0];
         x[1] = q0[1];
-        self.pitch
-            .init(x_a[0], f_a0[0], &mut x[X_ACT..X_ACT + P1::N]);
-        self.reach.init(
-            x_a[1],
-            f_a0[1],
-            &mut x[X_ACT + P1::N..X_ACT + P1::N + P2::N],
-        );
+        self.pitch.init(x_a[0], f_a0[0], &mut x[X_ACT..X_ACT + P1::N]);
+        self.reach.init(x_a[1], f_a0[1], &mut x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
         x
     }
 }
@@ -367,12 +304,7 @@ mod tests {
     #[test]
     fn wall_pushes_along_its_normal_and_never_pulls() {
         // A ceiling at y = 0.8: n = (0, −1), offset = −0.8.
-        let w = TaskWall {
-            normal: [0.0, -1.0],
-            offset: -0.8,
-            stiffness: 1e6,
-            damping: 1e3,
-        };
+        let w = TaskWall { normal: [0.0, -1.0], offset: -0.8, stiffness: 1e6, damping: 1e3 };
         assert_eq!(w.force(&[0.3, 0.79], &[0.0, 1.0]), [0.0, 0.0]);
         let f = w.force(&[0.3, 0.801], &[0.0, 0.0]);
         assert!((f[1] + 1000.0).abs() < 1e-6 && f[0] == 0.0);

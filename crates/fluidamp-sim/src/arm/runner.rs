@@ -25,8 +25,8 @@ use crate::plant::{ActuatorPlant, ActuatorReadout};
 use crate::runner::{count_status, merged_ticks, step_end_time, CommandQueue};
 use crate::sensors::SensorBank;
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::arm::Mechanism;
 use fluidamp_core::control::{ControllerN, OutputN, SensedN};
+use fluidamp_core::arm::Mechanism;
 use fluidamp_core::linalg::{mat_vec, quad_form, solve};
 
 /// Length of the arm's ODE state (room for two 6-state actuators).
@@ -138,10 +138,7 @@ struct Held {
 #[inline]
 fn drive_at(h: &Human, t: f64) -> Drive {
     match h {
-        Human::Force { .. } => Drive {
-            f: h.force(t, 0.0, 0.0),
-            ..Drive::default()
-        },
+        Human::Force { .. } => Drive { f: h.force(t, 0.0, 0.0), ..Drive::default() },
         Human::Impedance { motion, .. } => {
             let (x_h, v_h) = motion.at(t);
             Drive { x_h, v_h, f: 0.0 }
@@ -157,59 +154,30 @@ fn solve_transposed(j: &[[f64; 2]; 2], b: &[f64; 2]) -> [f64; 2] {
 
 /// What the controller's actuator model `i` sees at a true state.
 #[inline(always)]
-fn sensed_of<P: ActuatorPlant>(
-    plant: &P,
-    x_a: f64,
-    f_a: f64,
-    f_h_a: f64,
-    xa: &[f64],
-    p_s: f64,
-) -> Sensed {
+fn sensed_of<P: ActuatorPlant>(plant: &P, x_a: f64, f_a: f64, f_h_a: f64, xa: &[f64], p_s: f64) -> Sensed {
     let (p1, p2) = plant.pressures(x_a, xa);
-    Sensed {
-        x_p: x_a,
-        f_a,
-        f_h: f_h_a,
-        p1,
-        p2,
-        p_s,
-    }
+    Sensed { x_p: x_a, f_a, f_h: f_h_a, p1, p2, p_s }
 }
 
 /// The ledger integrands at one evaluation (module ledger.rs): d/dt of
 /// S, D, the continuous part of E_disc, the friction loss and ∫|P_total|.
 #[inline(always)]
-fn ledger_integrands<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
-    rig: &ArmRig<P1, P2>,
-    ctrl: &C,
-    e: &ArmEval,
-    x: &[f64],
-    held: &Held,
-) -> [f64; N_INT] {
+fn ledger_integrands<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(rig: &ArmRig<P1, P2>, ctrl: &C, e: &ArmEval, x: &[f64], held: &Held) -> [f64; N_INT] {
     let rho = ctrl.rho();
     let qd = &e.qd;
-    let p_total = qd[0] * ((1.0 + rho) * e.tau_h[0] + e.tau_env[0])
-        + qd[1] * ((1.0 + rho) * e.tau_h[1] + e.tau_env[1]);
+    let p_total = qd[0] * ((1.0 + rho) * e.tau_h[0] + e.tau_env[0]) + qd[1] * ((1.0 + rho) * e.tau_h[1] + e.tau_env[1]);
     // Human force in actuator coordinates (J_aᵀ F_h,a = τ_h); F_d,a = ρ F_h,a.
     let f_h_a = solve_transposed(&e.jac_a, &e.tau_h);
     let v_v_a = mat_vec(&e.jac_a, &held.v_v);
-    let (xa1, xa2) = (
-        &x[X_ACT..X_ACT + P1::N],
-        &x[X_ACT + P1::N..X_ACT + P1::N + P2::N],
-    );
+    let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
     let s0 = sensed_of(&rig.pitch, e.x_a[0], e.f_a[0], f_h_a[0], xa1, f64::NAN);
     let s1 = sensed_of(&rig.reach, e.x_a[1], e.f_a[1], f_h_a[1], xa2, f64::NAN);
-    let g = [
-        ctrl.gamma_1(0, held.u[0] >= 0.0, &s0),
-        ctrl.gamma_1(1, held.u[1] >= 0.0, &s1),
-    ];
+    let g = [ctrl.gamma_1(0, held.u[0] >= 0.0, &s0), ctrl.gamma_1(1, held.u[1] >= 0.0, &s1)];
     let mut d = 0.0;
     let mut e_cont = 0.0;
     let mut fr = 0.0;
     for i in 0..2 {
-        d += g[i] * e.f_a[i] * held.u[i]
-            - e.f_a[i] * v_v_a[i]
-            - rho * f_h_a[i] * (e.v_a[i] - v_v_a[i]);
+        d += g[i] * e.f_a[i] * held.u[i] - e.f_a[i] * v_v_a[i] - rho * f_h_a[i] * (e.v_a[i] - v_v_a[i]);
         e_cont -= (rho * e.tau_h[i] - e.tau_a[i]) * held.v_v[i];
         fr -= e.tau_friction[i] * qd[i];
     }
@@ -228,9 +196,7 @@ struct StepRhs<'a, P1, P2, C> {
     n_plant: usize,
 }
 
-impl<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>> Rhs<ARM_NX>
-    for StepRhs<'_, P1, P2, C>
-{
+impl<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>> Rhs<ARM_NX> for StepRhs<'_, P1, P2, C> {
     #[inline(always)]
     fn eval(&mut self, tt: f64, x: &ArmState, d: &mut ArmState) {
         let k = if tt == self.t {
@@ -244,18 +210,9 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>> Rhs<ARM_NX>
         };
         let dr = match k {
             Some(k) => [self.drive[0][k], self.drive[1][k]],
-            None => [
-                drive_at(&self.rig.human[0], tt),
-                drive_at(&self.rig.human[1], tt),
-            ],
+            None => [drive_at(&self.rig.human[0], tt), drive_at(&self.rig.human[1], tt)],
         };
-        let e = self.rig.eval(
-            &x[..],
-            self.held.t_event,
-            &dr,
-            &self.held.u,
-            Some(&mut d[..]),
-        );
+        let e = self.rig.eval(&x[..], self.held.t_event, &dr, &self.held.u, Some(&mut d[..]));
         let g = ledger_integrands(self.rig, self.ctrl, &e, &x[..], self.held);
         d[self.n_plant..self.n_plant + N_INT].copy_from_slice(&g);
     }
@@ -279,47 +236,18 @@ impl Snap {
     }
 }
 
-fn snapshot<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
-    rig: &ArmRig<P1, P2>,
-    ctrl: &C,
-    ledger: &ArmLedger,
-    t: f64,
-    x: &ArmState,
-    held: &Held,
-) -> Snap {
+fn snapshot<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(rig: &ArmRig<P1, P2>, ctrl: &C, ledger: &ArmLedger, t: f64, x: &ArmState, held: &Held) -> Snap {
     let drive = [drive_at(&rig.human[0], t), drive_at(&rig.human[1], t)];
     let e = rig.eval(&x[..], held.t_event, &drive, &held.u, None);
-    let (xa1, xa2) = (
-        &x[X_ACT..X_ACT + P1::N],
-        &x[X_ACT + P1::N..X_ACT + P1::N + P2::N],
-    );
-    let ro = [
-        rig.pitch.readout(e.x_a[0], xa1, held.u[0]),
-        rig.reach.readout(e.x_a[1], xa2, held.u[1]),
-    ];
+    let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
+    let ro = [rig.pitch.readout(e.x_a[0], xa1, held.u[0]), rig.reach.readout(e.x_a[1], xa2, held.u[1])];
     // Spool position: the third actuator state of the valve plants (hydraulic, motor, pneumatic), else the command.
-    let spool = [
-        if P1::N >= 4 { xa1[2] } else { held.u[0] },
-        if P2::N >= 4 { xa2[2] } else { held.u[1] },
-    ];
+    let spool = [if P1::N >= 4 { xa1[2] } else { held.u[0] }, if P2::N >= 4 { xa2[2] } else { held.u[1] }];
     let f_h_a = solve_transposed(&e.jac_a, &e.tau_h);
-    let fluid = ctrl.fluid_storage(
-        0,
-        &sensed_of(&rig.pitch, e.x_a[0], e.f_a[0], f_h_a[0], xa1, rig.p_s),
-    ) + ctrl.fluid_storage(
-        1,
-        &sensed_of(&rig.reach, e.x_a[1], e.f_a[1], f_h_a[1], xa2, rig.p_s),
-    );
+    let fluid = ctrl.fluid_storage(0, &sensed_of(&rig.pitch, e.x_a[0], e.f_a[0], f_h_a[0], xa1, rig.p_s))
+        + ctrl.fluid_storage(1, &sensed_of(&rig.reach, e.x_a[1], e.f_a[1], f_h_a[1], xa2, rig.p_s));
     let kinetic = 0.5 * quad_form(&rig.arm_inertia(&e.q), &e.qd);
-    Snap {
-        t,
-        e,
-        ro,
-        spool,
-        kinetic,
-        virtual_kinetic: ledger.virtual_kinetic(&held.v_v),
-        fluid,
-    }
+    Snap { t, e, ro, spool, kinetic, virtual_kinetic: ledger.virtual_kinetic(&held.v_v), fluid }
 }
 
 fn row(s: &Snap, l: &ArmLedger, out: &OutputN<2>, held: &Held, rho: f64) -> [f64; NCOL] {
@@ -397,14 +325,7 @@ impl<P1, P2> ArmRig<P1, P2> {
 /// The ledger rates at state `x`, time `t`, with commands `u` and virtual
 /// velocity `v_v` held: d/dt of [S, D, E_disc (continuous part), friction
 /// loss, ∫|P_total|] (what the runner integrates; for derivation checks).
-pub fn ledger_rates<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
-    rig: &ArmRig<P1, P2>,
-    ctrl: &C,
-    t: f64,
-    x: &ArmState,
-    u: [f64; 2],
-    v_v: [f64; 2],
-) -> [f64; 5] {
+pub fn ledger_rates<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(rig: &ArmRig<P1, P2>, ctrl: &C, t: f64, x: &ArmState, u: [f64; 2], v_v: [f64; 2]) -> [f64; 5] {
     let held = Held { u, v_v, t_event: t };
     let drive = [drive_at(&rig.human[0], t), drive_at(&rig.human[1], t)];
     let e = rig.eval(&x[..], t, &drive, &u, None);
@@ -413,29 +334,14 @@ pub fn ledger_rates<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
 
 /// The storage W = ½q̇ᵀM_arm q̇ + ½q̇_vᵀM_v q̇_v + Σ W_fluid,i at state `x`
 /// with virtual velocity `v_v` [J].
-pub fn storage<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
-    rig: &ArmRig<P1, P2>,
-    ctrl: &C,
-    t: f64,
-    x: &ArmState,
-    v_v: [f64; 2],
-) -> f64 {
-    let held = Held {
-        u: [0.0; 2],
-        v_v,
-        t_event: t,
-    };
+pub fn storage<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(rig: &ArmRig<P1, P2>, ctrl: &C, t: f64, x: &ArmState, v_v: [f64; 2]) -> f64 {
+    let held = Held { u: [0.0; 2], v_v, t_event: t };
     snapshot(rig, ctrl, &ArmLedger::new(ctrl.m_v()), t, x, &held).w()
 }
 
 /// dx/dt of the plant states at `x`, time `t`, commands `u` (entries past
 /// the plant states are left 0).
-pub fn plant_rates<P1: ActuatorPlant, P2: ActuatorPlant>(
-    rig: &ArmRig<P1, P2>,
-    t: f64,
-    x: &ArmState,
-    u: [f64; 2],
-) -> ArmState {
+pub fn plant_rates<P1: ActuatorPlant, P2: ActuatorPlant>(rig: &ArmRig<P1, P2>, t: f64, x: &ArmState, u: [f64; 2]) -> ArmState {
     let drive = [drive_at(&rig.human[0], t), drive_at(&rig.human[1], t)];
     let mut d = [0.0; ARM_NX];
     rig.eval(&x[..], t, &drive, &u, Some(&mut d[..]));
@@ -444,64 +350,38 @@ pub fn plant_rates<P1: ActuatorPlant, P2: ActuatorPlant>(
 
 /// Runs the rig under `ctrl`. Allocates the trace and the command queue up
 /// front; the stepping loop itself does not allocate.
-pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
-    mut rig: ArmRig<P1, P2>,
-    ctrl: &C,
-    cfg: &ArmRunConfig,
-) -> ArmRunResult {
+pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(mut rig: ArmRig<P1, P2>, ctrl: &C, cfg: &ArmRunConfig) -> ArmRunResult {
     let start = std::time::Instant::now();
     let n_plant = ArmRig::<P1, P2>::N_PLANT;
-    assert!(
-        n_plant + N_INT <= ARM_NX,
-        "actuator states do not fit the arm state ({} > {ARM_NX})",
-        n_plant + N_INT
-    );
+    assert!(n_plant + N_INT <= ARM_NX, "actuator states do not fit the arm state ({} > {ARM_NX})", n_plant + N_INT);
     let n_all = n_plant + N_INT;
     let h = cfg.h;
     let n_steps = (cfg.duration / h).round() as usize;
     let ts = h * cfg.ctrl_every as f64;
     let rho = ctrl.rho();
     let mut x: ArmState = rig.equilibrium(rho, cfg.q0);
-    let mut banks = [
-        SensorBank::new(rig.sensors.joint[0], cfg.seed),
-        SensorBank::new(rig.sensors.joint[1], cfg.seed ^ 0x9E37_79B9_7F4A_7C15),
-    ];
+    let mut banks = [SensorBank::new(rig.sensors.joint[0], cfg.seed), SensorBank::new(rig.sensors.joint[1], cfg.seed ^ 0x9E37_79B9_7F4A_7C15)];
     let mut queue = CommandQueue::new(cfg.delay_ticks, cfg.ctrl_every);
     let mut trace = ArmTrace::with_capacity(n_steps / cfg.record_every.max(1) + 2);
     let mut metrics = ArmMetrics::default();
     let mut ledger = ArmLedger::new(ctrl.m_v());
 
     // Sensor reading of the true state at time t with applied commands u.
-    let read = |banks: &mut [SensorBank; 2],
-                rig: &ArmRig<P1, P2>,
-                t: f64,
-                x: &ArmState,
-                u: &[f64; 2]|
-     -> SensedN<2> {
+    let read = |banks: &mut [SensorBank; 2], rig: &ArmRig<P1, P2>, t: f64, x: &ArmState, u: &[f64; 2]| -> SensedN<2> {
         let drive = [drive_at(&rig.human[0], t), drive_at(&rig.human[1], t)];
         let e = rig.eval(&x[..], t, &drive, u, None);
-        let (xa1, xa2) = (
-            &x[X_ACT..X_ACT + P1::N],
-            &x[X_ACT + P1::N..X_ACT + P1::N + P2::N],
-        );
+        let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
         let r0 = rig.pitch.readout(e.x_a[0], xa1, u[0]);
         let r1 = rig.reach.readout(e.x_a[1], xa2, u[1]);
         let s0 = banks[0].read(x[0], r0.f_a, e.f_h[0], r0.p1, r0.p2, rig.p_s);
         let s1 = banks[1].read(x[1], r1.f_a, e.f_h[1], r1.p1, r1.p2, rig.p_s);
-        SensedN {
-            q: [s0.x_p, s1.x_p],
-            f_a: [s0.f_a, s1.f_a],
-            f_h: [s0.f_h, s1.f_h],
-        }
+        SensedN { q: [s0.x_p, s1.x_p], f_a: [s0.f_a, s1.f_a], f_h: [s0.f_h, s1.f_h] }
     };
 
     let mut u_applied = [0.0; 2];
     let s0 = read(&mut banks, &rig, 0.0, &x, &u_applied);
     let mut cst = ctrl.init(&s0);
-    let mut out = OutputN::<2> {
-        q_v: s0.q,
-        ..OutputN::default()
-    };
+    let mut out = OutputN::<2> { q_v: s0.q, ..OutputN::default() };
     let mut diverged_at = None;
     let span = [
         (rig.joints[0].x_max - rig.joints[0].x_min).abs().max(1e-3),
@@ -509,11 +389,7 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
     ];
 
     let mut stepper = Stepper::new(cfg.integrator);
-    let mut held = Held {
-        u: u_applied,
-        v_v: out.v_v,
-        t_event: 0.5 * h,
-    };
+    let mut held = Held { u: u_applied, v_v: out.v_v, t_event: 0.5 * h };
     let cur = snapshot(&rig, ctrl, &ledger, 0.0, &x, &held);
     ledger.start(cur.w());
     let mut t_end = 0.0;
@@ -528,12 +404,7 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
             ledger.virtual_jump(&v_before, &out.v_v);
             queue.push(n, out.u);
             if t >= cfg.metric_start {
-                count_status(
-                    out.status,
-                    &mut metrics.ctrl_ticks,
-                    &mut metrics.saturated_ticks,
-                    &mut metrics.fault_ticks,
-                );
+                count_status(out.status, &mut metrics.ctrl_ticks, &mut metrics.saturated_ticks, &mut metrics.fault_ticks);
             }
         }
         queue.apply_due(n, &mut u_applied);
@@ -543,22 +414,9 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
         // and within both actuators' stiffness bounds at their own coordinates.
         let m = if max_ticks > 1 {
             let x_a = rig.arm.actuator_positions(&[x[0], x[1]]);
-            let s1 = rig
-                .pitch
-                .max_stable_step(x_a[0], &x[X_ACT..X_ACT + P1::N], u_applied[0]);
-            let s2 = rig
-                .reach
-                .max_stable_step(x_a[1], &x[X_ACT + P1::N..n_plant], u_applied[1]);
-            merged_ticks(
-                n,
-                cfg.ctrl_every,
-                cfg.record_every,
-                queue.next_due(),
-                n_steps,
-                max_ticks,
-                s1.min(s2),
-                h,
-            )
+            let s1 = rig.pitch.max_stable_step(x_a[0], &x[X_ACT..X_ACT + P1::N], u_applied[0]);
+            let s2 = rig.reach.max_stable_step(x_a[1], &x[X_ACT + P1::N..n_plant], u_applied[1]);
+            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, s1.min(s2), h)
         } else {
             1
         };
@@ -568,25 +426,8 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
             let cur = snapshot(&rig, ctrl, &ledger, t, &x, &held);
             trace.push(&row(&cur, &ledger, &out, &held, rho));
         }
-        let drive = [
-            rig.human[0].drive_stages(t, hs),
-            rig.human[1].drive_stages(t, hs),
-        ];
-        stepper.step_rhs(
-            StepRhs {
-                rig: &rig,
-                ctrl,
-                held: &held,
-                t,
-                h: hs,
-                drive,
-                n_plant,
-            },
-            t,
-            &mut x,
-            hs,
-            n_all,
-        );
+        let drive = [rig.human[0].drive_stages(t, hs), rig.human[1].drive_stages(t, hs)];
+        stepper.step_rhs(StepRhs { rig: &rig, ctrl, held: &held, t, h: hs, drive, n_plant }, t, &mut x, hs, n_all);
         rig.pitch.project(&mut x[X_ACT..X_ACT + P1::N]);
         rig.reach.project(&mut x[X_ACT + P1::N..n_plant]);
         let n1 = n + m;
@@ -604,13 +445,7 @@ pub fn run_arm<P1: ActuatorPlant, P2: ActuatorPlant, C: ControllerN<2>>(
         }
         if t1 > cfg.metric_start {
             // drive[·][2] is the drive at t + h = t1.
-            let e = rig.eval(
-                &x[..],
-                held.t_event,
-                &[drive[0][2], drive[1][2]],
-                &held.u,
-                None,
-            );
+            let e = rig.eval(&x[..], held.t_event, &[drive[0][2], drive[1][2]], &held.u, None);
             for i in 0..2 {
                 let m = &mut metrics.axes[i];
                 let err = e.tau_a[i] - rho * e.tau_h[i];

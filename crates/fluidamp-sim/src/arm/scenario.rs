@@ -19,13 +19,8 @@ use super::runner::{run_arm, ArmRunConfig, ArmRunResult};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
-use crate::plant::{
-    ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant,
-};
-use crate::scenario::{
-    from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec,
-    CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec,
-};
+use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
+use crate::scenario::{from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::arm::PolarArm;
 use fluidamp_core::control::{AxisGains, CoordinationN, CoordinationNParams};
@@ -252,11 +247,7 @@ impl Default for ReachSpec {
             beta: 1.0e9,
             leakage: 1.0e-13,
             p_cav: -0.95e5,
-            valve: ValveSpec {
-                k_v: 3.0e-8,
-                p2_init: 3.0e6,
-                ..ValveSpec::default()
-            },
+            valve: ValveSpec { k_v: 3.0e-8, p2_init: 3.0e6, ..ValveSpec::default() },
         }
     }
 }
@@ -358,16 +349,7 @@ pub struct AxisGainsSpec {
 
 impl Default for AxisGainsSpec {
     fn default() -> Self {
-        Self {
-            b: 400.0,
-            k_f: 200.0,
-            lambda: 0.0,
-            observer_bandwidth: 2000.0,
-            observer_force_weight: 0.0,
-            lead: 0.0,
-            lead_bandwidth: 0.0,
-            u_safe: 0.0,
-        }
+        Self { b: 400.0, k_f: 200.0, lambda: 0.0, observer_bandwidth: 2000.0, observer_force_weight: 0.0, lead: 0.0, lead_bandwidth: 0.0, u_safe: 0.0 }
     }
 }
 
@@ -394,30 +376,12 @@ impl Default for ArmSensorSpec {
     fn default() -> Self {
         Self {
             loop_delay: 1.0e-4,
-            theta: ChannelSpec {
-                noise_std: 0.0,
-                quantum: 5.0e-6,
-            },
-            r: ChannelSpec {
-                noise_std: 0.0,
-                quantum: 1.0e-6,
-            },
-            f_a_pitch: ChannelSpec {
-                noise_std: 0.5,
-                quantum: 0.0,
-            },
-            f_a_reach: ChannelSpec {
-                noise_std: 0.5,
-                quantum: 0.0,
-            },
-            f_h: ChannelSpec {
-                noise_std: 0.2,
-                quantum: 0.0,
-            },
-            pressure: ChannelSpec {
-                noise_std: 1.0e3,
-                quantum: 0.0,
-            },
+            theta: ChannelSpec { noise_std: 0.0, quantum: 5.0e-6 },
+            r: ChannelSpec { noise_std: 0.0, quantum: 1.0e-6 },
+            f_a_pitch: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
+            f_a_reach: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
+            f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
+            pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
         }
     }
 }
@@ -503,32 +467,22 @@ pub type Columns = Vec<(String, String, Vec<f64>)>;
 /// it has a top-level `arm` table.
 pub fn is_arm_scenario(text: &str) -> bool {
     if text.trim_start().starts_with('{') {
-        serde_json::from_str::<serde_json::Value>(text)
-            .ok()
-            .is_some_and(|v| v.get("arm").is_some())
+        serde_json::from_str::<serde_json::Value>(text).ok().is_some_and(|v| v.get("arm").is_some())
     } else {
-        text.parse::<toml::Table>()
-            .ok()
-            .is_some_and(|t| t.get("arm").is_some_and(|a| a.is_table()))
+        text.parse::<toml::Table>().ok().is_some_and(|t| t.get("arm").is_some_and(|a| a.is_table()))
     }
 }
 
 /// What the Python binding calls: parses and validates a TOML scenario
 /// (`source` names it in errors), runs it, and returns the trace as
 /// (name, unit, values) columns and the summary as JSON.
-pub fn run_arm_scenario(
-    text: &str,
-    source: &str,
-) -> Result<(Columns, serde_json::Value), ScenarioError> {
+pub fn run_arm_scenario(text: &str, source: &str) -> Result<(Columns, serde_json::Value), ScenarioError> {
     let sc = ArmScenario::from_toml(text, source)?;
     Ok(sc.run_columns())
 }
 
 /// [`run_arm_scenario`] for a JSON scenario (what the Python API sends after overrides).
-pub fn run_arm_scenario_json(
-    text: &str,
-    source: &str,
-) -> Result<(Columns, serde_json::Value), ScenarioError> {
+pub fn run_arm_scenario_json(text: &str, source: &str) -> Result<(Columns, serde_json::Value), ScenarioError> {
     let sc = ArmScenario::from_json(text, source)?;
     Ok(sc.run_columns())
 }
@@ -556,10 +510,7 @@ impl ArmScenario {
     /// The arm's geometry and inertias (truth, and the controller's nominal copy).
     pub fn polar_arm(&self) -> PolarArm {
         let a = &self.arm;
-        PolarArm::new(
-            a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid,
-        )
-        .expect("validated")
+        PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid).expect("validated")
     }
 
     // `!(a > b)` on purpose: NaN fails every check (as in scenario.rs).
@@ -569,20 +520,10 @@ impl ArmScenario {
         v.pos("duration", self.duration)?;
         v.nonneg("metric_start", self.metric_start)?;
         let a = &self.arm;
-        let arm = PolarArm::new(
-            a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid,
-        )
-        .or_else(|e| {
-            v.err(
-                &format!("arm.{}", e.field),
-                &format!("must be {}, got {}", e.requirement, e.value),
-            )
-        })?;
+        let arm = PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid)
+            .or_else(|e| v.err(&format!("arm.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
         v.finite("arm.gravity", a.gravity)?;
-        for (k, j) in [
-            ("pitch_joint", &a.pitch_joint),
-            ("reach_joint", &a.reach_joint),
-        ] {
+        for (k, j) in [("pitch_joint", &a.pitch_joint), ("reach_joint", &a.reach_joint)] {
             v.finite(&format!("arm.{k}.min"), j.min)?;
             v.finite(&format!("arm.{k}.max"), j.max)?;
             if !(j.max > j.min) {
@@ -598,16 +539,10 @@ impl ArmScenario {
         }
         let pj = &a.pitch_joint;
         if !(pj.min > 0.0 && pj.max < core::f64::consts::PI) {
-            return v.err(
-                "arm.pitch_joint",
-                "the pitch range must lie inside (0, π) rad",
-            );
+            return v.err("arm.pitch_joint", "the pitch range must lie inside (0, π) rad");
         }
         if !(a.reach_joint.min > 0.0) {
-            return v.err(
-                "arm.reach_joint.min",
-                "must be > 0 (the handle Jacobian is singular at r = 0)",
-            );
+            return v.err("arm.reach_joint.min", "must be > 0 (the handle Jacobian is singular at r = 0)");
         }
         v.range("arm.theta0", a.theta0, pj.min, pj.max)?;
         v.range("arm.r0", a.r0, a.reach_joint.min, a.reach_joint.max)?;
@@ -616,31 +551,14 @@ impl ArmScenario {
         let p = &self.pitch;
         let c = &p.cylinder;
         validate_cylinder(&mut v, "pitch.cylinder", c)?;
-        let (x_lo, x_hi) = (
-            arm.cylinder_length(pj.min) - a.l_mid,
-            arm.cylinder_length(pj.max) - a.l_mid,
-        );
+        let (x_lo, x_hi) = (arm.cylinder_length(pj.min) - a.l_mid, arm.cylinder_length(pj.max) - a.l_mid);
         if x_lo.abs().max(x_hi.abs()) > c.stroke / 2.0 {
             return v.err("pitch.cylinder.stroke", &format!("the linkage drives the cylinder to x_a1 = {x_lo:.4}..{x_hi:.4} m over the pitch range: outside ±stroke/2"));
         }
         validate_fluid(&mut v, "pitch.fluid", &p.fluid)?;
         validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
-        HydraulicModel::new(
-            c.a1,
-            c.a2,
-            c.l10,
-            c.l20,
-            p.fluid.beta,
-            p.valve.p_s,
-            p.valve.p_t,
-            p.valve.k_v,
-        )
-        .or_else(|e| {
-            v.err(
-                &format!("pitch.{}", e.field),
-                &format!("must be {}, got {}", e.requirement, e.value),
-            )
-        })?;
+        HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
 
         let r = &self.reach;
         v.pos("reach.displacement", r.displacement)?;
@@ -676,28 +594,15 @@ impl ArmScenario {
                 return v.err(&format!("wall[{i}].normal"), "must not be zero");
             }
             v.finite(&format!("wall[{i}].offset"), w.offset)?;
-            v.range(
-                &format!("wall[{i}].stiffness"),
-                w.stiffness,
-                f64::MIN_POSITIVE,
-                1.0e8,
-            )?;
+            v.range(&format!("wall[{i}].stiffness"), w.stiffness, f64::MIN_POSITIVE, 1.0e8)?;
             v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
             let tw = task_wall(w);
             if tw.offset - (tw.normal[0] * p0[0] + tw.normal[1] * p0[1]) >= 0.0 {
-                return v.err(
-                    &format!("wall[{i}].offset"),
-                    "the handle would start inside the wall",
-                );
+                return v.err(&format!("wall[{i}].offset"), "the handle would start inside the wall");
             }
         }
         match &self.human {
-            ArmHumanSpec::Impedance {
-                stiffness,
-                damping,
-                motion_x,
-                motion_y,
-            } => {
+            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
                 for i in 0..2 {
                     v.pos(&format!("human.stiffness[{i}]"), stiffness[i])?;
                     v.nonneg(&format!("human.damping[{i}]"), damping[i])?;
@@ -720,15 +625,8 @@ impl ArmScenario {
                 }
             }
             ArmHumanSpec::Force { times, f_x, f_y } => {
-                if times.is_empty()
-                    || times.len() != f_x.len()
-                    || times.len() != f_y.len()
-                    || times.len() > MAX_PROFILE
-                {
-                    return v.err(
-                        "human.times",
-                        "times, f_x and f_y need the same length, 1 to 32 points",
-                    );
+                if times.is_empty() || times.len() != f_x.len() || times.len() != f_y.len() || times.len() > MAX_PROFILE {
+                    return v.err("human.times", "times, f_x and f_y need the same length, 1 to 32 points");
                 }
                 if times.windows(2).any(|w| !(w[1] > w[0])) {
                     return v.err("human.times", "must be strictly increasing");
@@ -753,42 +651,15 @@ impl ArmScenario {
         v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
         v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
         for (k, g) in [("pitch", &c.pitch), ("reach", &c.reach)] {
-            axis_gains(g).validated().or_else(|e| {
-                v.err(
-                    &format!("controller.{k}.{}", e.field),
-                    &format!("must be {}, got {}", e.requirement, e.value),
-                )
-            })?;
+            axis_gains(g).validated().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
             v.range(&format!("controller.{k}.lead"), g.lead, 0.0, 0.1)?;
         }
-        CoordinationNParams::new(
-            arm,
-            self.actuator_models(),
-            c.rho,
-            c.m_v,
-            c.c_v,
-            [axis_gains(&c.pitch), axis_gains(&c.reach)],
-            1.0 / c.rate_hz,
-            c.horizon,
-            true,
-        )
-        .or_else(|e| {
-            v.err(
-                &format!("controller.{}", e.field),
-                &format!("must be {}, got {}", e.requirement, e.value),
-            )
-        })?;
+        CoordinationNParams::new(arm, self.actuator_models(), c.rho, c.m_v, c.c_v, [axis_gains(&c.pitch), axis_gains(&c.reach)], 1.0 / c.rate_hz, c.horizon, true)
+            .or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
         let s = &self.sensors;
         v.nonneg("sensors.loop_delay", s.loop_delay)?;
         v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
-        for (k, ch) in [
-            ("theta", &s.theta),
-            ("r", &s.r),
-            ("f_a_pitch", &s.f_a_pitch),
-            ("f_a_reach", &s.f_a_reach),
-            ("f_h", &s.f_h),
-            ("pressure", &s.pressure),
-        ] {
+        for (k, ch) in [("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)] {
             v.nonneg(&format!("sensors.{k}.noise_std"), ch.noise_std)?;
             v.nonneg(&format!("sensors.{k}.quantum"), ch.quantum)?;
         }
@@ -800,36 +671,14 @@ impl ArmScenario {
         let p = &self.pitch;
         let c = &p.cylinder;
         [
-            HydraulicDrive::Cylinder(
-                HydraulicModel::new(
-                    c.a1,
-                    c.a2,
-                    c.l10,
-                    c.l20,
-                    p.fluid.beta,
-                    p.valve.p_s,
-                    p.valve.p_t,
-                    p.valve.k_v,
-                )
-                .expect("validated"),
-            ),
+            HydraulicDrive::Cylinder(HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v).expect("validated")),
             HydraulicDrive::Motor(self.motor_model()),
         ]
     }
 
     fn motor_model(&self) -> HydraulicMotorModel {
         let r = &self.reach;
-        HydraulicMotorModel::new(
-            r.displacement,
-            r.pinion_radius,
-            r.v1,
-            r.v2,
-            r.beta,
-            r.valve.p_s,
-            r.valve.p_t,
-            r.valve.k_v,
-        )
-        .expect("validated")
+        HydraulicMotorModel::new(r.displacement, r.pinion_radius, r.v1, r.v2, r.beta, r.valve.p_s, r.valve.p_t, r.valve.k_v).expect("validated")
     }
 
     /// The n-DOF coordination controller the scenario describes.
@@ -914,11 +763,7 @@ impl ArmScenario {
     }
 
     /// The rig with the given actuator plants.
-    pub fn rig<P1: ActuatorPlant, P2: ActuatorPlant>(
-        &self,
-        pitch: P1,
-        reach: P2,
-    ) -> ArmRig<P1, P2> {
+    pub fn rig<P1: ActuatorPlant, P2: ActuatorPlant>(&self, pitch: P1, reach: P2) -> ArmRig<P1, P2> {
         let a = &self.arm;
         let arm = self.polar_arm();
         let joint = |j: &JointSpec| Axis {
@@ -938,11 +783,7 @@ impl ArmScenario {
         };
         let mut payloads = [None; MAX_PAYLOADS];
         for (slot, pl) in payloads.iter_mut().zip(&self.payload) {
-            *slot = Some(Payload {
-                mass: pl.mass,
-                attach: pl.attach,
-                detach: pl.detach,
-            });
+            *slot = Some(Payload { mass: pl.mass, attach: pl.attach, detach: pl.detach });
         }
         let mut walls = [None; MAX_TASK_WALLS];
         for (slot, w) in walls.iter_mut().zip(&self.wall) {
@@ -950,21 +791,13 @@ impl ArmScenario {
         }
         let p0 = arm.handle_position(&[a.theta0, a.r0]);
         let human = match &self.human {
-            ArmHumanSpec::Impedance {
-                stiffness,
-                damping,
-                motion_x,
-                motion_y,
-            } => {
+            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
                 let imp = |i: usize, m: &Motion| Human::Impedance {
                     stiffness: stiffness[i],
                     damping: damping[i],
                     preload: 0.0,
                     // Relative to the start: the absolute intended position.
-                    motion: Motion {
-                        offset: m.offset + p0[i],
-                        ..*m
-                    },
+                    motion: Motion { offset: m.offset + p0[i], ..*m },
                 };
                 [imp(0, motion_x), imp(1, motion_y)]
             }
@@ -974,27 +807,14 @@ impl ArmScenario {
                     let mut f = [0.0; MAX_PROFILE];
                     t[..times.len()].copy_from_slice(times);
                     f[..fs.len()].copy_from_slice(fs);
-                    Human::Force {
-                        times: t,
-                        forces: f,
-                        n: times.len(),
-                    }
+                    Human::Force { times: t, forces: f, n: times.len() }
                 };
                 [prof(f_x), prof(f_y)]
             }
         };
-        let ch = |c: &ChannelSpec| Channel {
-            noise_std: c.noise_std,
-            quantum: c.quantum,
-        };
+        let ch = |c: &ChannelSpec| Channel { noise_std: c.noise_std, quantum: c.quantum };
         let s = &self.sensors;
-        let bank = |enc: &ChannelSpec, fa: &ChannelSpec| Sensors {
-            x_p: ch(enc),
-            f_a: ch(fa),
-            f_h: ch(&s.f_h),
-            pressure: ch(&s.pressure),
-            f_a_from_pressures: None,
-        };
+        let bank = |enc: &ChannelSpec, fa: &ChannelSpec| Sensors { x_p: ch(enc), f_a: ch(fa), f_h: ch(&s.f_h), pressure: ch(&s.pressure), f_a_from_pressures: None };
         ArmRig {
             arm,
             gravity: a.gravity,
@@ -1004,9 +824,7 @@ impl ArmScenario {
             pitch,
             reach,
             human,
-            sensors: ArmSensors {
-                joint: [bank(&s.theta, &s.f_a_pitch), bank(&s.r, &s.f_a_reach)],
-            },
+            sensors: ArmSensors { joint: [bank(&s.theta, &s.f_a_pitch), bank(&s.r, &s.f_a_reach)] },
             p_s: self.pitch.valve.p_s,
             locked: [a.lock_pitch, a.lock_reach],
         }
@@ -1018,30 +836,16 @@ impl ArmScenario {
     pub fn run(&self) -> ArmRunResult {
         let ctrl = self.controller();
         let cfg = self.run_config();
-        let ideal_pitch = IdealHydraulicPlant {
-            model: match self.actuator_models()[0] {
-                HydraulicDrive::Cylinder(m) => m,
-                HydraulicDrive::Motor(_) => unreachable!("pitch is a cylinder"),
-            },
-        };
-        let ideal_reach = IdealMotorPlant {
-            model: self.motor_model(),
-        };
+        let ideal_pitch = IdealHydraulicPlant { model: match self.actuator_models()[0] {
+            HydraulicDrive::Cylinder(m) => m,
+            HydraulicDrive::Motor(_) => unreachable!("pitch is a cylinder"),
+        } };
+        let ideal_reach = IdealMotorPlant { model: self.motor_model() };
         match (self.pitch.kind, self.reach.kind) {
-            (PitchKind::Hydraulic, ReachKind::Motor) => run_arm(
-                self.rig(self.pitch_plant(), self.reach_plant()),
-                &ctrl,
-                &cfg,
-            ),
-            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => {
-                run_arm(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg)
-            }
-            (PitchKind::HydraulicIdeal, ReachKind::Motor) => {
-                run_arm(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg)
-            }
-            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => {
-                run_arm(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg)
-            }
+            (PitchKind::Hydraulic, ReachKind::Motor) => run_arm(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg),
+            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_arm(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg),
+            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run_arm(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg),
+            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run_arm(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg),
         }
     }
 
@@ -1106,12 +910,7 @@ impl ArmScenario {
 
 fn task_wall(w: &TaskWallSpec) -> TaskWall {
     let n = w.normal[0].hypot(w.normal[1]);
-    TaskWall {
-        normal: [w.normal[0] / n, w.normal[1] / n],
-        offset: w.offset,
-        stiffness: w.stiffness,
-        damping: w.damping,
-    }
+    TaskWall { normal: [w.normal[0] / n, w.normal[1] / n], offset: w.offset, stiffness: w.stiffness, damping: w.damping }
 }
 
 fn axis_gains(g: &AxisGainsSpec) -> AxisGains {
@@ -1126,3 +925,5 @@ fn axis_gains(g: &AxisGainsSpec) -> AxisGains {
         u_safe: g.u_safe,
     }
 }
+
+

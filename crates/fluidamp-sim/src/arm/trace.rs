@@ -135,9 +135,7 @@ pub struct ArmTrace {
 impl ArmTrace {
     /// Room for `n` rows in every column (pushing within it never allocates).
     pub fn with_capacity(n: usize) -> Self {
-        Self {
-            data: (0..NCOL).map(|_| Vec::with_capacity(n)).collect(),
-        }
+        Self { data: (0..NCOL).map(|_| Vec::with_capacity(n)).collect() }
     }
 
     #[inline]
@@ -157,27 +155,17 @@ impl ArmTrace {
 
     /// The values of column `name`.
     pub fn column(&self, name: &str) -> Option<&[f64]> {
-        COLUMNS
-            .iter()
-            .position(|c| c.0 == name)
-            .map(|i| self.data[i].as_slice())
+        COLUMNS.iter().position(|c| c.0 == name).map(|i| self.data[i].as_slice())
     }
 
     /// (name, unit, values) for every column.
     pub fn columns(&self) -> impl Iterator<Item = (&'static str, &'static str, &[f64])> {
-        COLUMNS
-            .iter()
-            .zip(&self.data)
-            .map(|(c, v)| (c.0, c.1, v.as_slice()))
+        COLUMNS.iter().zip(&self.data).map(|(c, v)| (c.0, c.1, v.as_slice()))
     }
 
     /// The trace as owned (name, unit, values) triples.
     pub fn into_columns(self) -> Vec<(String, String, Vec<f64>)> {
-        COLUMNS
-            .iter()
-            .zip(self.data)
-            .map(|(c, v)| (c.0.to_string(), c.1.to_string(), v))
-            .collect()
+        COLUMNS.iter().zip(self.data).map(|(c, v)| (c.0.to_string(), c.1.to_string(), v)).collect()
     }
 }
 

@@ -86,12 +86,7 @@ impl ActuatorPlant for HydraulicPlant {
     fn readout(&self, x_p: f64, xa: &[f64], u: f64) -> ActuatorReadout {
         let s = self.spool_pos(xa, u);
         let (q1, _) = four_way(self.k_v, s, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg);
-        ActuatorReadout {
-            f_a: self.force(x_p, xa),
-            p1: xa[0],
-            p2: xa[1],
-            q1,
-        }
+        ActuatorReadout { f_a: self.force(x_p, xa), p1: xa[0], p2: xa[1], q1 }
     }
 
     #[inline(always)]
@@ -138,18 +133,7 @@ impl ActuatorPlant for HydraulicPlant {
     fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
         let v1 = self.a1 * floor(self.l10 + x_p, 0.01 * self.l10);
         let v2 = self.a2 * floor(self.l20 - x_p, 0.01 * self.l20);
-        port_stable_step(
-            self.beta / v1.min(v2),
-            self.k_v,
-            self.spool_pos(xa, u),
-            u,
-            xa[0],
-            xa[1],
-            self.p_s,
-            self.p_t,
-            self.dp_reg,
-            0.0,
-        )
+        port_stable_step(self.beta / v1.min(v2), self.k_v, self.spool_pos(xa, u), u, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg, 0.0)
     }
 
     /// The cavitation floor, as `max(p, p_cav)` (a NaN pressure becomes
@@ -172,11 +156,7 @@ impl ActuatorPlant for HydraulicPlant {
 /// a non-finite state either way).
 #[inline(always)]
 fn floor(a: f64, lo: f64) -> f64 {
-    if a < lo {
-        lo
-    } else {
-        a
-    }
+    if a < lo { lo } else { a }
 }
 
 /// A rate that may not be negative (a chamber at the cavitation floor):
@@ -184,11 +164,7 @@ fn floor(a: f64, lo: f64) -> f64 {
 #[cold]
 #[inline(never)]
 fn no_fall(d: f64) -> f64 {
-    if d < 0.0 {
-        0.0
-    } else {
-        d
-    }
+    if d < 0.0 { 0.0 } else { d }
 }
 
 /// The cavitation floor itself, out of line for the same reason.

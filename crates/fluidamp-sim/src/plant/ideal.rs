@@ -26,12 +26,7 @@ impl ActuatorPlant for IdealHydraulicPlant {
     }
 
     fn readout(&self, x_p: f64, xa: &[f64], _u: f64) -> ActuatorReadout {
-        ActuatorReadout {
-            f_a: self.force(x_p, xa),
-            p1: f64::NAN,
-            p2: f64::NAN,
-            q1: f64::NAN,
-        }
+        ActuatorReadout { f_a: self.force(x_p, xa), p1: f64::NAN, p2: f64::NAN, q1: f64::NAN }
     }
 
     #[inline]

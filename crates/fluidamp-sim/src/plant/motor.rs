@@ -94,12 +94,7 @@ impl ActuatorPlant for HydraulicMotorPlant {
     fn readout(&self, x: f64, xa: &[f64], u: f64) -> ActuatorReadout {
         let s = self.spool_pos(xa, u);
         let (q1, _) = four_way(self.k_v, s, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg);
-        ActuatorReadout {
-            f_a: self.force(x, xa),
-            p1: xa[0],
-            p2: xa[1],
-            q1,
-        }
+        ActuatorReadout { f_a: self.force(x, xa), p1: xa[0], p2: xa[1], q1 }
     }
 
     #[inline(always)]
@@ -135,18 +130,7 @@ impl ActuatorPlant for HydraulicMotorPlant {
     /// port volumes, plus the cross-port leakage's own rate β(1/V1 + 1/V2)·leakage.
     fn max_stable_step(&self, _x: f64, xa: &[f64], u: f64) -> f64 {
         let leak = self.beta * (1.0 / self.v1 + 1.0 / self.v2) * self.leakage;
-        port_stable_step(
-            self.beta / self.v1.min(self.v2),
-            self.k_v,
-            self.spool_pos(xa, u),
-            u,
-            xa[0],
-            xa[1],
-            self.p_s,
-            self.p_t,
-            self.dp_reg,
-            leak,
-        )
+        port_stable_step(self.beta / self.v1.min(self.v2), self.k_v, self.spool_pos(xa, u), u, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg, leak)
     }
 }
 
@@ -174,12 +158,7 @@ impl ActuatorPlant for IdealMotorPlant {
     }
 
     fn readout(&self, x: f64, xa: &[f64], _u: f64) -> ActuatorReadout {
-        ActuatorReadout {
-            f_a: self.force(x, xa),
-            p1: f64::NAN,
-            p2: f64::NAN,
-            q1: f64::NAN,
-        }
+        ActuatorReadout { f_a: self.force(x, xa), p1: f64::NAN, p2: f64::NAN, q1: f64::NAN }
     }
 
     #[inline]
@@ -232,20 +211,9 @@ mod tests {
             p.init(0.0, 0.0, &mut x);
             let (h, u) = (1e-5, 0.1);
             for k in 0..200 {
-                rk4(
-                    |_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, u, d),
-                    k as f64 * h,
-                    &mut x,
-                    h,
-                    4,
-                );
+                rk4(|_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, u, d), k as f64 * h, &mut x, h, 4);
             }
-            assert!(
-                x[0] > p.p2_init && x[1] < p.p2_init,
-                "{spool_hz} Hz: p1 {} p2 {}",
-                x[0],
-                x[1]
-            );
+            assert!(x[0] > p.p2_init && x[1] < p.p2_init, "{spool_hz} Hz: p1 {} p2 {}", x[0], x[1]);
             assert!(p.force(0.0, &x) > 0.0);
             // Free rack of 12 kg: the velocity follows the force.
             let (m, mut s) = (12.0, [0.0; 6]);
@@ -263,12 +231,7 @@ mod tests {
                     6,
                 );
             }
-            assert!(
-                s[1] > 0.0 && s[0] > 0.0,
-                "{spool_hz} Hz: v {} x {}",
-                s[1],
-                s[0]
-            );
+            assert!(s[1] > 0.0 && s[0] > 0.0, "{spool_hz} Hz: v {} x {}", s[1], s[0]);
             // And u < 0 the other way.
             let mut x = [0.0; 4];
             p.init(0.0, 0.0, &mut x);
@@ -285,28 +248,15 @@ mod tests {
         // flow in through the supply land equals the leakage equals the flow
         // out through the tank land, k√(p_s − p1) = C_l(p1 − p2) = k√(p2 − p_t),
         // so p1 + p2 = p_s + p_t, and the leakage flow sets the difference.
-        let p = HydraulicMotorPlant {
-            leakage: 2e-12,
-            ..plant(0.0, 0.0)
-        };
+        let p = HydraulicMotorPlant { leakage: 2e-12, ..plant(0.0, 0.0) };
         let mut x = [0.0; 4];
         p.init(0.0, 0.0, &mut x);
         let (h, u) = (1e-5, 0.2);
         for k in 0..200_000 {
-            rk4(
-                |_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, u, d),
-                k as f64 * h,
-                &mut x,
-                h,
-                4,
-            );
+            rk4(|_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, u, d), k as f64 * h, &mut x, h, 4);
         }
         let (p1, p2) = (x[0], x[1]);
-        assert!(
-            (p1 + p2 - (p.p_s + p.p_t)).abs() < 1e-3,
-            "p1 + p2 = {}",
-            p1 + p2
-        );
+        assert!((p1 + p2 - (p.p_s + p.p_t)).abs() < 1e-3, "p1 + p2 = {}", p1 + p2);
         let k = p.k_v * u;
         assert!((k * (p.p_s - p1).sqrt() / (p.leakage * (p1 - p2)) - 1.0).abs() < 1e-6);
         // Without leakage the blocked rack sees the full supply difference.
@@ -314,30 +264,16 @@ mod tests {
         let mut x = [0.0; 4];
         p.init(0.0, 0.0, &mut x);
         for k in 0..100_000 {
-            rk4(
-                |_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, 0.5, d),
-                k as f64 * 1e-5,
-                &mut x,
-                1e-5,
-                4,
-            );
+            rk4(|_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, 0.5, d), k as f64 * 1e-5, &mut x, 1e-5, 4);
         }
-        assert!(
-            (x[0] - p.p_s).abs() < 1e3 && (x[1] - p.p_t).abs() < 1e3,
-            "{} {}",
-            x[0],
-            x[1]
-        );
+        assert!((x[0] - p.p_s).abs() < 1e3 && (x[1] - p.p_t).abs() < 1e3, "{} {}", x[0], x[1]);
     }
 
     #[test]
     fn leakage_decays_a_trapped_pressure_difference_at_beta_cl_sum_inv_v() {
         // Valve shut (critically lapped: no flow at s = 0), rack still:
         // d(p1 − p2)/dt = −β C_l (1/V1 + 1/V2)(p1 − p2), unequal volumes.
-        let p = HydraulicMotorPlant {
-            v2: 40e-6,
-            ..plant(0.0, 1e-12)
-        };
+        let p = HydraulicMotorPlant { v2: 40e-6, ..plant(0.0, 1e-12) };
         let lam = p.leakage_decay_rate();
         assert!((lam - 1e9 * 1e-12 * (1.0 / 25e-6 + 1.0 / 40e-6)).abs() < 1e-12);
         let mut x = [0.0; 4];
@@ -346,20 +282,10 @@ mod tests {
         let (h, t_end) = (1e-4, 0.02);
         let n = (t_end / h) as usize;
         for k in 0..n {
-            rk4(
-                |_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, 0.0, d),
-                k as f64 * h,
-                &mut x,
-                h,
-                4,
-            );
+            rk4(|_, s: &[f64; 4], d: &mut [f64; 4]| p.derivatives(0.0, 0.0, s, 0.0, d), k as f64 * h, &mut x, h, 4);
         }
         let expect = dp0 * (-lam * t_end).exp();
-        assert!(
-            ((x[0] - x[1]) / expect - 1.0).abs() < 1e-9,
-            "{} vs {expect}",
-            x[0] - x[1]
-        );
+        assert!(((x[0] - x[1]) / expect - 1.0).abs() < 1e-9, "{} vs {expect}", x[0] - x[1]);
         // The mean pressure weighted by volume is conserved (leakage moves oil between ports).
         let m0 = p.v1 * (p.p2_init + dp0) + p.v2 * p.p2_init;
         assert!(((p.v1 * x[0] + p.v2 * x[1]) / m0 - 1.0).abs() < 1e-12);
@@ -367,17 +293,7 @@ mod tests {
 
     #[test]
     fn ideal_plant_is_the_controllers_model() {
-        let model = HydraulicMotorModel::new(
-            20e-6 / (2.0 * core::f64::consts::PI),
-            0.025,
-            25e-6,
-            25e-6,
-            1.0e9,
-            6.895e6,
-            0.0,
-            3.0e-8,
-        )
-        .unwrap();
+        let model = HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap();
         let ip = IdealMotorPlant { model };
         let mut xa = [0.0];
         ip.init(0.03, 120.0, &mut xa);
@@ -388,8 +304,6 @@ mod tests {
         // Same stiffness as the truth plant's small-signal spring β A²(1/V1 + 1/V2).
         let p = plant(0.0, 0.0);
         let a = p.area();
-        assert!(
-            (model.stiffness() / (p.beta * a * a * (1.0 / p.v1 + 1.0 / p.v2)) - 1.0).abs() < 1e-12
-        );
+        assert!((model.stiffness() / (p.beta * a * a * (1.0 / p.v1 + 1.0 / p.v2)) - 1.0).abs() < 1e-12);
     }
 }

@@ -85,25 +85,10 @@ impl PneumaticPlant {
     /// x_p inside long before): a clamped chamber stops changing volume.
     #[inline(always)]
     fn chambers(&self, x_p: f64, xa: &[f64]) -> Chambers {
-        let (c1, dv1) = if self.l10 + x_p > 0.01 * self.l10 {
-            (self.l10 + x_p, self.a1)
-        } else {
-            (0.01 * self.l10, 0.0)
-        };
-        let (c2, dv2) = if self.l20 - x_p > 0.01 * self.l20 {
-            (self.l20 - x_p, -self.a2)
-        } else {
-            (0.01 * self.l20, 0.0)
-        };
+        let (c1, dv1) = if self.l10 + x_p > 0.01 * self.l10 { (self.l10 + x_p, self.a1) } else { (0.01 * self.l10, 0.0) };
+        let (c2, dv2) = if self.l20 - x_p > 0.01 * self.l20 { (self.l20 - x_p, -self.a2) } else { (0.01 * self.l20, 0.0) };
         let (v1, v2) = (self.a1 * c1, self.a2 * c2);
-        Chambers {
-            v1,
-            v2,
-            dv1,
-            dv2,
-            p1: xa[0] * self.r_gas * xa[4] / v1,
-            p2: xa[1] * self.r_gas * xa[5] / v2,
-        }
+        Chambers { v1, v2, dv1, dv2, p1: xa[0] * self.r_gas * xa[4] / v1, p2: xa[1] * self.r_gas * xa[5] / v2 }
     }
 
     /// Spool position from the actuator state (ideal spool: the command).
@@ -135,17 +120,7 @@ impl PneumaticPlant {
     /// the supply side (negative: leaving into it), `m_out` the flow leaving to
     /// the exhaust (negative: entering from it), `dv` the volume rate [m³/s].
     #[inline(always)]
-    fn temperature_rate(
-        &self,
-        m: f64,
-        t: f64,
-        p: f64,
-        v: f64,
-        dv: f64,
-        m_in: f64,
-        m_out: f64,
-        wall_area: f64,
-    ) -> f64 {
+    fn temperature_rate(&self, m: f64, t: f64, p: f64, v: f64, dv: f64, m_in: f64, m_out: f64, wall_area: f64) -> f64 {
         match self.thermal {
             Thermal::Polytropic { n } => {
                 if n == 1.0 {
@@ -185,10 +160,7 @@ impl PneumaticPlant {
         let rod = (4.0 * (self.a1 - self.a2).max(0.0) / pi).sqrt();
         let c1 = (self.l10 + x_p).max(0.01 * self.l10);
         let c2 = (self.l20 - x_p).max(0.01 * self.l20);
-        (
-            2.0 * self.a1 + pi * bore * c1,
-            2.0 * self.a2 + pi * (bore + rod) * c2,
-        )
+        (2.0 * self.a1 + pi * bore * c1, 2.0 * self.a2 + pi * (bore + rod) * c2)
     }
 
     /// Net air mass flows into the chambers [kg/s] and the flows through the
@@ -229,12 +201,7 @@ impl ActuatorPlant for PneumaticPlant {
         let (dm, _, _) = self.mass_flows(x_p, xa, u);
         // Volume flow into the cap chamber at its own density.
         let q1 = dm[0] * self.r_gas * xa[4] / c.p1;
-        ActuatorReadout {
-            f_a: self.force(x_p, xa),
-            p1: c.p1,
-            p2: c.p2,
-            q1,
-        }
+        ActuatorReadout { f_a: self.force(x_p, xa), p1: c.p1, p2: c.p2, q1 }
     }
 
     #[inline(always)]
@@ -311,12 +278,7 @@ impl ActuatorPlant for IdealPneumaticPlant {
         let (p1, p2) = self.model.pressures(xa[0], xa[1], x_p);
         let (g1, _) = self.model.gamma_m(u >= 0.0, p1, p2);
         let q1 = g1 * u * self.model.r_gas * self.model.temperature / p1;
-        ActuatorReadout {
-            f_a: self.force(x_p, xa),
-            p1,
-            p2,
-            q1,
-        }
+        ActuatorReadout { f_a: self.force(x_p, xa), p1, p2, q1 }
     }
 
     #[inline]
@@ -357,10 +319,7 @@ mod tests {
             p_s: 6.713e5,
             valve: Iso6358::new(2.7e-8, 0.3, 0.999).unwrap(),
             leakage,
-            spool: Spool {
-                omega: Some(2.0 * core::f64::consts::PI * 100.0),
-                zeta: 0.7,
-            },
+            spool: Spool { omega: Some(2.0 * core::f64::consts::PI * 100.0), zeta: 0.7 },
             thermal,
             p2_init: 3.5e5,
         }
@@ -368,12 +327,7 @@ mod tests {
 
     /// Open loop with a prescribed piston motion x(t) = a sin(ωt) and valve
     /// command u(t); extra state: ∫ supply flow, ∫ exhaust flow.
-    fn drive(
-        p: &PneumaticPlant,
-        u: impl Fn(f64) -> f64,
-        amp: f64,
-        t_end: f64,
-    ) -> ([f64; NX], f64, f64) {
+    fn drive(p: &PneumaticPlant, u: impl Fn(f64) -> f64, amp: f64, t_end: f64) -> ([f64; NX], f64, f64) {
         let w = 2.0 * core::f64::consts::PI * 2.0;
         let mut x = [0.0; NX];
         p.init(0.0, 20.0, &mut x[..6]);
@@ -401,27 +355,14 @@ mod tests {
     fn air_mass_is_conserved() {
         // ∫(supply flow − exhaust flow) = Δ(m1 + m2), with the valve swept
         // both ways, leakage on, the piston moving, and hot/cold chambers.
-        for thermal in [
-            Thermal::Polytropic { n: 1.0 },
-            Thermal::Polytropic { n: 1.3 },
-            Thermal::Energy {
-                heat_transfer: 20.0,
-            },
-        ] {
+        for thermal in [Thermal::Polytropic { n: 1.0 }, Thermal::Polytropic { n: 1.3 }, Thermal::Energy { heat_transfer: 20.0 }] {
             let p = plant(thermal, 1e-10);
             let mut x0 = [0.0; NX];
             p.init(0.0, 20.0, &mut x0[..6]);
             let (x, sup, exh) = drive(&p, |t| 0.3 * (7.0 * t).sin(), 0.03, 1.0);
             let dm = x[0] + x[1] - x0[0] - x0[1];
-            assert!(
-                sup.abs() > 1e-4 && exh.abs() > 1e-4,
-                "flows must not be trivial: {sup} {exh}"
-            );
-            assert!(
-                (dm - (sup - exh)).abs() <= 1e-9 * sup.abs().max(exh.abs()),
-                "{thermal:?}: Δm {dm} vs ∫ṁ {}",
-                sup - exh
-            );
+            assert!(sup.abs() > 1e-4 && exh.abs() > 1e-4, "flows must not be trivial: {sup} {exh}");
+            assert!((dm - (sup - exh)).abs() <= 1e-9 * sup.abs().max(exh.abs()), "{thermal:?}: Δm {dm} vs ∫ṁ {}", sup - exh);
         }
     }
 
@@ -429,11 +370,7 @@ mod tests {
     fn closed_chambers_compress_along_their_polytrope() {
         // Valve shut, no leakage: m constant, and p Vⁿ constant along the
         // stroke; the adiabatic energy equation gives the isentrope p V^κ.
-        for (thermal, n) in [
-            (Thermal::Polytropic { n: 1.0 }, 1.0),
-            (Thermal::Polytropic { n: 1.4 }, 1.4),
-            (Thermal::Energy { heat_transfer: 0.0 }, 1.4),
-        ] {
+        for (thermal, n) in [(Thermal::Polytropic { n: 1.0 }, 1.0), (Thermal::Polytropic { n: 1.4 }, 1.4), (Thermal::Energy { heat_transfer: 0.0 }, 1.4)] {
             let p = plant(thermal, 0.0);
             let mut x0 = [0.0; NX];
             p.init(0.0, 20.0, &mut x0[..6]);
@@ -444,18 +381,10 @@ mod tests {
             let c = p.chambers(xp, &x[..6]);
             let inv0 = c0.p1 * c0.v1.powf(n);
             let inv = c.p1 * c.v1.powf(n);
-            assert!(
-                (inv / inv0 - 1.0).abs() < 1e-8,
-                "{thermal:?}: p V^n drifted by {}",
-                inv / inv0 - 1.0
-            );
+            assert!((inv / inv0 - 1.0).abs() < 1e-8, "{thermal:?}: p V^n drifted by {}", inv / inv0 - 1.0);
             let inv0 = c0.p2 * c0.v2.powf(n);
             let inv = c.p2 * c.v2.powf(n);
-            assert!(
-                (inv / inv0 - 1.0).abs() < 1e-8,
-                "{thermal:?}: rod side p V^n drifted by {}",
-                inv / inv0 - 1.0
-            );
+            assert!((inv / inv0 - 1.0).abs() < 1e-8, "{thermal:?}: rod side p V^n drifted by {}", inv / inv0 - 1.0);
         }
     }
 
@@ -472,10 +401,7 @@ mod tests {
         let (c0, r0) = dev(0.0);
         let (c1, r1) = dev(50.0);
         assert!(c0 < -1.0 && r0 > 1.0, "adiabatic: cap {c0} K, rod {r0} K");
-        assert!(
-            c1 < 0.0 && c1 > c0 && r1 > 0.0 && r1 < r0,
-            "with heat transfer: cap {c1} K, rod {r1} K"
-        );
+        assert!(c1 < 0.0 && c1 > c0 && r1 > 0.0 && r1 < r0, "with heat transfer: cap {c1} K, rod {r1} K");
     }
 
     #[test]
@@ -487,25 +413,15 @@ mod tests {
         let mut d = [0.0; 6];
         x[2] = 0.2;
         p.derivatives(0.0, 0.0, &x, 0.2, &mut d);
-        assert!(
-            d[0] > 0.0 && d[1] < 0.0,
-            "s > 0 fills the cap and vents the rod side"
-        );
+        assert!(d[0] > 0.0 && d[1] < 0.0, "s > 0 fills the cap and vents the rod side");
         x[2] = -0.2;
         p.derivatives(0.0, 0.0, &x, -0.2, &mut d);
         assert!(d[0] < 0.0 && d[1] > 0.0);
         x[2] = 0.0;
         p.derivatives(0.0, 0.0, &x, 0.0, &mut d);
-        assert_eq!(
-            (d[0], d[1]),
-            (0.0, 0.0),
-            "critically lapped, no leakage: sealed at centre"
-        );
+        assert_eq!((d[0], d[1]), (0.0, 0.0), "critically lapped, no leakage: sealed at centre");
         let c = p.chambers(0.0, &x);
-        assert!(
-            (p.force(0.0, &x) - (c.p1 * p.a1 - c.p2 * p.a2 - p.p_atm * (p.a1 - p.a2))).abs()
-                < 1e-12
-        );
+        assert!((p.force(0.0, &x) - (c.p1 * p.a1 - c.p2 * p.a2 - p.p_atm * (p.a1 - p.a2))).abs() < 1e-12);
     }
 
     #[test]
@@ -524,39 +440,18 @@ mod tests {
         let r = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
         assert!(p.p_atm / (r * p.p_s) <= b);
         for pr in [c.p1, c.p2] {
-            assert!(
-                (pr / (r * p.p_s) - 1.0).abs() < 1e-4,
-                "{pr} vs {}",
-                r * p.p_s
-            );
+            assert!((pr / (r * p.p_s) - 1.0).abs() < 1e-4, "{pr} vs {}", r * p.p_s);
         }
     }
 
     #[test]
     fn ideal_plant_is_the_model() {
         let a1 = core::f64::consts::PI * 0.016 * 0.016;
-        let model = PneumaticModel::new(
-            a1,
-            a1 - core::f64::consts::PI * 0.006 * 0.006,
-            0.112,
-            0.114,
-            293.15,
-            101_325.0,
-            6.713e5,
-            Iso6358::new(2.7e-8, 0.3, 0.999).unwrap(),
-        )
-        .unwrap();
-        let ip = IdealPneumaticPlant {
-            model,
-            p2_init: 3.5e5,
-        };
+        let model = PneumaticModel::new(a1, a1 - core::f64::consts::PI * 0.006 * 0.006, 0.112, 0.114, 293.15, 101_325.0, 6.713e5, Iso6358::new(2.7e-8, 0.3, 0.999).unwrap()).unwrap();
+        let ip = IdealPneumaticPlant { model, p2_init: 3.5e5 };
         let mut x = [0.0; 2];
         ip.init(0.02, 37.0, &mut x);
-        assert!(
-            (ip.force(0.02, &x) - 37.0).abs() < 1e-9,
-            "{}",
-            ip.force(0.02, &x)
-        );
+        assert!((ip.force(0.02, &x) - 37.0).abs() < 1e-9, "{}", ip.force(0.02, &x));
         let (p1, p2) = ip.pressures(0.02, &x);
         let (m1, m2) = model.masses(p1, p2, 0.02);
         assert!((m1 / x[0] - 1.0).abs() < 1e-14 && (m2 / x[1] - 1.0).abs() < 1e-14);

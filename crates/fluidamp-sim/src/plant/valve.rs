@@ -49,10 +49,7 @@ pub fn ports(k_v: f64, s: f64, p1: f64, p2: f64, p_s: f64, p_t: f64) -> (f64, f6
 #[inline(always)]
 pub fn four_way(k_v: f64, s: f64, p1: f64, p2: f64, p_s: f64, p_t: f64, dp_reg: f64) -> (f64, f64) {
     let (g1, dp1, g2, dp2) = ports(k_v, s, p1, p2, p_s, p_t);
-    (
-        g1 * orifice_root(dp1, dp_reg),
-        g2 * orifice_root(dp2, dp_reg),
-    )
+    (g1 * orifice_root(dp1, dp_reg), g2 * orifice_root(dp2, dp_reg))
 }
 
 /// Second-order spool: s̈ = ω²(u − s) − 2ζω ṡ, position limited to ±1 by
@@ -69,10 +66,7 @@ impl Spool {
     /// A spool of bandwidth `hz` [Hz] (ω = 2π·hz; 0 = ideal) and damping `zeta`,
     /// as the scenario files give it.
     pub fn from_hz(hz: f64, zeta: f64) -> Self {
-        Self {
-            omega: (hz > 0.0).then_some(2.0 * core::f64::consts::PI * hz),
-            zeta,
-        }
+        Self { omega: (hz > 0.0).then_some(2.0 * core::f64::consts::PI * hz), zeta }
     }
 
     /// (ṡ, s̈) for spool position `s`, velocity `sd`, command `u`.
@@ -142,29 +136,10 @@ mod tests {
 /// [1/s] adds any other rate of the same chambers (leakage). h ≤ 2/λ
 /// (RK4's real-axis limit is 2.79).
 #[allow(clippy::too_many_arguments)]
-pub fn port_stable_step(
-    beta_over_v: f64,
-    k_v: f64,
-    spool: f64,
-    u: f64,
-    p1: f64,
-    p2: f64,
-    p_s: f64,
-    p_t: f64,
-    dp_reg: f64,
-    extra_rate: f64,
-) -> f64 {
+pub fn port_stable_step(beta_over_v: f64, k_v: f64, spool: f64, u: f64, p1: f64, p2: f64, p_s: f64, p_t: f64, dp_reg: f64, extra_rate: f64) -> f64 {
     let s = (1.1 * spool.abs().max(u.abs())).min(1.0);
     let dp = 0.25 * (p_s - p1).min(p1 - p_t).min(p_s - p2).min(p2 - p_t);
-    let slope = if dp > dp_reg {
-        0.5 / dp.sqrt()
-    } else {
-        1.25 / dp_reg.sqrt()
-    };
+    let slope = if dp > dp_reg { 0.5 / dp.sqrt() } else { 1.25 / dp_reg.sqrt() };
     let lambda = beta_over_v * k_v * s * slope + extra_rate;
-    if lambda > 0.0 {
-        2.0 / lambda
-    } else {
-        f64::INFINITY
-    }
+    if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY }
 }

@@ -94,15 +94,7 @@ pub struct PneumaticValveSpec {
 
 impl Default for PneumaticValveSpec {
     fn default() -> Self {
-        Self {
-            c: 2.7e-8,
-            b: 0.3,
-            laminar_ratio: 0.999,
-            p_s: 5.7e5 + 101_325.0,
-            leakage: 0.0,
-            spool_bandwidth_hz: 100.0,
-            spool_damping: 0.7,
-        }
+        Self { c: 2.7e-8, b: 0.3, laminar_ratio: 0.999, p_s: 5.7e5 + 101_325.0, leakage: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7 }
     }
 }
 
@@ -128,20 +120,13 @@ impl PlantSpec {
 pub(super) fn validate(p: &PlantSpec, v: &mut Validator<'_>) -> Result<(), ScenarioError> {
     let d = PlantSpec::default();
     if p.kind.is_pneumatic() {
-        for (key, unused) in [
-            ("plant.cylinder", p.cylinder != d.cylinder),
-            ("plant.fluid", p.fluid != d.fluid),
-            ("plant.valve", p.valve != d.valve),
-        ] {
+        for (key, unused) in [("plant.cylinder", p.cylinder != d.cylinder), ("plant.fluid", p.fluid != d.fluid), ("plant.valve", p.valve != d.valve)] {
             if unused {
                 return v.err(key, "is a hydraulic table; a pneumatic plant takes its cylinder, air and valve from plant.pneumatic");
             }
         }
     } else if p.pneumatic != d.pneumatic {
-        return v.err(
-            "plant.pneumatic",
-            "is used only with plant.kind = \"pneumatic\" or \"pneumatic_ideal\"",
-        );
+        return v.err("plant.pneumatic", "is used only with plant.kind = \"pneumatic\" or \"pneumatic_ideal\"");
     }
     let n = &p.pneumatic;
     v.pos("plant.pneumatic.a1", n.a1)?;
@@ -150,10 +135,7 @@ pub(super) fn validate(p: &PlantSpec, v: &mut Validator<'_>) -> Result<(), Scena
     v.pos("plant.pneumatic.l20", n.l20)?;
     v.pos("plant.pneumatic.stroke", n.stroke)?;
     if n.stroke / 2.0 >= n.l10.min(n.l20) {
-        return v.err(
-            "plant.pneumatic.stroke",
-            "half the stroke must be shorter than l10 and l20 (the chambers would vanish)",
-        );
+        return v.err("plant.pneumatic.stroke", "half the stroke must be shorter than l10 and l20 (the chambers would vanish)");
     }
     v.pos("plant.pneumatic.temperature", n.temperature)?;
     v.pos("plant.pneumatic.p_atm", n.p_atm)?;
@@ -163,23 +145,14 @@ pub(super) fn validate(p: &PlantSpec, v: &mut Validator<'_>) -> Result<(), Scena
     v.pos("plant.pneumatic.valve.c", c.c)?;
     v.range("plant.pneumatic.valve.b", c.b, 0.0, 0.99)?;
     if !(c.laminar_ratio > c.b && c.laminar_ratio < 1.0) {
-        return v.err(
-            "plant.pneumatic.valve.laminar_ratio",
-            "must lie between plant.pneumatic.valve.b and 1",
-        );
+        return v.err("plant.pneumatic.valve.laminar_ratio", "must lie between plant.pneumatic.valve.b and 1");
     }
     v.pos("plant.pneumatic.valve.p_s", c.p_s)?;
     if c.p_s <= n.p_atm {
-        return v.err(
-            "plant.pneumatic.valve.p_s",
-            "must be above plant.pneumatic.p_atm (pressures are absolute)",
-        );
+        return v.err("plant.pneumatic.valve.p_s", "must be above plant.pneumatic.p_atm (pressures are absolute)");
     }
     v.nonneg("plant.pneumatic.valve.leakage", c.leakage)?;
-    v.nonneg(
-        "plant.pneumatic.valve.spool_bandwidth_hz",
-        c.spool_bandwidth_hz,
-    )?;
+    v.nonneg("plant.pneumatic.valve.spool_bandwidth_hz", c.spool_bandwidth_hz)?;
     v.pos("plant.pneumatic.valve.spool_damping", c.spool_damping)?;
     v.range("plant.pneumatic.p2_init", n.p2_init, n.p_atm, c.p_s)?;
     Ok(())
@@ -190,17 +163,7 @@ impl Scenario {
     pub(super) fn pneumatic_model(&self) -> PneumaticModel {
         let n = &self.plant.pneumatic;
         let valve = Iso6358::new(n.valve.c, n.valve.b, n.valve.laminar_ratio).expect("validated");
-        PneumaticModel::new(
-            n.a1,
-            n.a2,
-            n.l10,
-            n.l20,
-            n.temperature,
-            n.p_atm,
-            n.valve.p_s,
-            valve,
-        )
-        .expect("validated")
+        PneumaticModel::new(n.a1, n.a2, n.l10, n.l20, n.temperature, n.p_atm, n.valve.p_s, valve).expect("validated")
     }
 
     /// The pneumatic truth plant.
@@ -221,9 +184,7 @@ impl Scenario {
             spool: Spool::from_hz(n.valve.spool_bandwidth_hz, n.valve.spool_damping),
             thermal: match n.thermal {
                 ThermalSpec::Polytropic => Thermal::Polytropic { n: n.n },
-                ThermalSpec::Energy => Thermal::Energy {
-                    heat_transfer: n.heat_transfer,
-                },
+                ThermalSpec::Energy => Thermal::Energy { heat_transfer: n.heat_transfer },
             },
             p2_init: n.p2_init,
         }
@@ -231,19 +192,12 @@ impl Scenario {
 
     /// The model-consistent pneumatic plant.
     pub(super) fn pneumatic_ideal_plant(&self) -> IdealPneumaticPlant {
-        IdealPneumaticPlant {
-            model: self.pneumatic_model(),
-            p2_init: self.plant.pneumatic.p2_init,
-        }
+        IdealPneumaticPlant { model: self.pneumatic_model(), p2_init: self.plant.pneumatic.p2_init }
     }
 
     /// F_a from the chamber pressure transducers (eq. 11), as on the paper's rig.
     pub(super) fn pressure_force(&self) -> PressureForce {
         let n = &self.plant.pneumatic;
-        PressureForce {
-            a1: n.a1,
-            a2: n.a2,
-            p_atm: n.p_atm,
-        }
+        PressureForce { a1: n.a1, a2: n.a2, p_atm: n.p_atm }
     }
 }

@@ -22,45 +22,17 @@ pub struct RefData {
 impl RefData {
     /// `tool` is "hopsan" or "rumoca", `case` "A" or "B".
     pub fn load(tool: &str, case: &str) -> RefData {
-        let path = format!(
-            "{}/tests/data/hydraulic-open-loop/{tool}_case_{case}.csv.gz",
-            env!("CARGO_MANIFEST_DIR")
-        );
+        let path = format!("{}/tests/data/hydraulic-open-loop/{tool}_case_{case}.csv.gz", env!("CARGO_MANIFEST_DIR"));
         let file = std::fs::File::open(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
         let mut text = String::new();
-        flate2::read::GzDecoder::new(file)
-            .read_to_string(&mut text)
-            .unwrap_or_else(|e| panic!("{path}: {e}"));
+        flate2::read::GzDecoder::new(file).read_to_string(&mut text).unwrap_or_else(|e| panic!("{path}: {e}"));
         let mut lines = text.lines();
-        assert_eq!(
-            lines.next(),
-            Some("t,u,x_p,v_p,p1,p2,f_a,q1,f_ext"),
-            "{path}: unexpected header"
-        );
+        assert_eq!(lines.next(), Some("t,u,x_p,v_p,p1,p2,f_a,q1,f_ext"), "{path}: unexpected header");
         let mut d = RefData::default();
         for (i, line) in lines.enumerate() {
-            let v: Vec<f64> = line
-                .split(',')
-                .map(|s| {
-                    s.parse()
-                        .unwrap_or_else(|e| panic!("{path}:{}: {e}", i + 2))
-                })
-                .collect();
+            let v: Vec<f64> = line.split(',').map(|s| s.parse().unwrap_or_else(|e| panic!("{path}:{}: {e}", i + 2))).collect();
             assert_eq!(v.len(), 9, "{path}:{}", i + 2);
-            for (col, x) in [
-                &mut d.t,
-                &mut d.u,
-                &mut d.x_p,
-                &mut d.v_p,
-                &mut d.p1,
-                &mut d.p2,
-                &mut d.f_a,
-                &mut d.q1,
-                &mut d.f_ext,
-            ]
-            .into_iter()
-            .zip(v)
-            {
+            for (col, x) in [&mut d.t, &mut d.u, &mut d.x_p, &mut d.v_p, &mut d.p1, &mut d.p2, &mut d.f_a, &mut d.q1, &mut d.f_ext].into_iter().zip(v) {
                 col.push(x);
             }
         }
@@ -103,11 +75,7 @@ impl MaxErr {
 
     /// Each error divided by its tolerance: ≤ 1 everywhere passes.
     pub fn worst_ratio(&self, tol: &MaxErr) -> f64 {
-        (self.x_p / tol.x_p)
-            .max(self.v_p / tol.v_p)
-            .max(self.p1 / tol.p1)
-            .max(self.p2 / tol.p2)
-            .max(self.f_a / tol.f_a)
+        (self.x_p / tol.x_p).max(self.v_p / tol.v_p).max(self.p1 / tol.p1).max(self.p2 / tol.p2).max(self.f_a / tol.f_a)
     }
 }
 
@@ -116,7 +84,11 @@ impl std::fmt::Display for MaxErr {
         write!(
             f,
             "x_p {:.3e} m, v_p {:.3e} m/s, p1 {:.3e} Pa, p2 {:.3e} Pa, f_a {:.3e} N",
-            self.x_p, self.v_p, self.p1, self.p2, self.f_a
+            self.x_p,
+            self.v_p,
+            self.p1,
+            self.p2,
+            self.f_a
         )
     }
 }
