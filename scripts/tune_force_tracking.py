@@ -2,13 +2,14 @@
 controller (docs/theory.md §6) and prints the chosen gains per rig.
 
 Stage 1 (sweeps/tune_force_tracking.toml): every gain combination on the
-full Fig. 5 scenario (10 s) at the nominal condition. Accepted: classified
-stable, and force error no worse than the passive controller's own tuning
-there (0.066 with the 100 Hz spool, 0.045 with the ideal spool).
+full Fig. 5 scenario (10 s) of both hydraulic rigs and the full Fig. 7
+scenario of the pneumatic rig, at the nominal condition. Accepted:
+classified stable, and force error no worse than the passive controller's
+own tuning there (REFERENCE_ERROR below).
 
 Stage 2: the accepted gain sets on the study's 2 s free-motion runs at
 growing loop delay; the chosen set has the largest maximum stable delay
-(ties: lowest Fig. 5 force error). So the baseline the study compares with
+(ties: lowest nominal force error). So the baseline the study compares with
 is the most delay-tolerant one that tracks as well as the passive
 controller at the nominal condition, not the best-tracking one.
 

@@ -187,14 +187,16 @@ def test_wall_error_is_the_contact_impacts_and_the_valve_makes_them():
     # ~0.7 at 1e3 N s/m); while the tool decelerates the lagging valve keeps
     # feeding the fluid spring. Measured: 89 % of the error energy in the
     # impact windows, 12 % of the time; 0.455 rms inside them against 0.142
-    # with an ideal spool; 0.059 outside them.
+    # with the ideal-spool file (an ideal spool with its own tuning, which a
+    # lag-free valve needs: this file's lead and horizon over-lead there);
+    # 0.059 outside them.
     runs = {}
     for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         runs[name] = _impact_split(fluidamp.simulate(sc).trace)
     share, time_share, inside, outside = runs["hydraulic_wall"]
     assert share > 0.8 and time_share < 0.15, runs
-    assert outside < 0.5 * inside, runs
+    assert outside < 0.25 * inside, runs  # measured 0.13
     assert inside > 2.5 * runs["hydraulic_wall_ideal_valve"][2], runs
 
 

@@ -46,6 +46,11 @@ static double gamma_q(const FaHydraulicConfig *c, int u_nonneg, double f_a) {
 }
 
 int main(void) {
+    /* Built against the header of the library it links? */
+    if (fluidamp_abi_version() != FLUIDAMP_ABI_VERSION) {
+        fprintf(stderr, "header ABI %d, library ABI %u\n", FLUIDAMP_ABI_VERSION, fluidamp_abi_version());
+        return 1;
+    }
     FaHydraulicConfig cfg;
     fluidamp_hydraulic_config_default(&cfg);
     cfg.x_p_min = -0.1;            /* stroke limits as a supervised range */

@@ -30,7 +30,7 @@ const A2: f64 = 3.78e-4;
 /// horizon, prediction correction and passivity controller on.
 fn law() -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(A1, A2, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
-    let obs = ObserverParams::new(20.0, 2000.0).unwrap();
+    let obs = ObserverParams::new(20.0, 2000.0).and_then(|o| o.with_force_weight(0.0)).unwrap();
     let p = CoordinationParams::new(m, 3.0, 0.2, 6000.0, 50.0, 0.0, obs, TS, Discretisation::Implicit)
         .and_then(|p| p.with_lead(2e-3, 0.0))
         .and_then(|p| p.with_horizon(2e-3))

@@ -11,6 +11,7 @@
 
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{
+    CoordinationState,
     status, Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised, SupervisorParams,
 };
 use fluidamp_core::estimator::ObserverParams;
@@ -28,13 +29,21 @@ struct Gains {
     ts: f64,
     lead: f64,
     implicit: bool,
+    /// Prediction horizon [s], its bias correction [Hz], passivity-controller damping [N s/m].
+    horizon: f64,
+    correction: f64,
+    po: f64,
 }
 
 fn law(g: &Gains) -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
     let obs = ObserverParams::new(20.0, 300.0).unwrap();
     let disc = if g.implicit { Discretisation::Implicit } else { Discretisation::Explicit };
-    let mut p = CoordinationParams::new(m, g.rho, g.m_v, g.b, g.k_f, g.lambda, obs, g.ts, disc).unwrap();
+    let mut p = CoordinationParams::new(m, g.rho, g.m_v, g.b, g.k_f, g.lambda, obs, g.ts, disc)
+        .and_then(|p| p.with_horizon(g.horizon))
+        .and_then(|p| p.with_horizon_correction(g.correction))
+        .and_then(|p| p.with_passivity_controller(g.po, 0.5))
+        .unwrap();
     p.lead = g.lead;
     Coordination::new(p)
 }
@@ -52,6 +61,13 @@ fn supervised(g: &Gains) -> Supervised<Coordination<HydraulicModel>> {
     p.p_s_min = Some(5e6);
     p.force_check = Some(ForceCheck { a1: 4.91e-4, a2: 3.78e-4, p_ref: 0.0, tolerance: 200.0, samples: 3 });
     Supervised::new(law(g), p).unwrap()
+}
+
+/// What carries over between updates must stay finite whatever came in
+/// (a NaN here would be hidden by the anti-windup's max/min).
+fn state_finite(kind: &str, st: &CoordinationState, s: &Sensed) -> Result<(), String> {
+    let v = [st.x_v, st.v_v, st.lead_acc, st.e_port, st.po_x, st.po_f, st.delta, st.xdot_i, st.f_a_prev, st.obs.v];
+    if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(format!("{kind}: state went non-finite {st:?} after {s:?}")) }
 }
 
 fn finite3(s: &Sensed) -> bool {
@@ -115,11 +131,13 @@ fn run_sequence(g: &Gains, first: &Sensed, steps: &[(Sensed, f64, bool)], with_b
         if plain_on {
             let o = plain.update(&mut a, s, *dt);
             check("coordination", o.u, o.status, s, *dt, false)?;
+            state_finite("coordination", &a, s)?;
             tally.updates += 1;
         }
         for (name, k, st) in [("supervised", &sup, &mut b), ("supervised (default limits)", &bare, &mut c)] {
             let o = k.update(st, s, *dt);
             check(name, o.u, o.status, s, *dt, true)?;
+            state_finite(name, &st.inner, s)?;
             tally.updates += 1;
             tally.law_ran += (o.status & status::FAULT == 0) as u64;
             if *reenable {
@@ -154,9 +172,13 @@ fn period() -> impl Strategy<Value = f64> {
 }
 
 fn gains() -> impl Strategy<Value = Gains> {
-    (0.0..20.0, 0.05..50.0, 0.0..5e3, 0.0..1e3, 0.0..0.999, prop_oneof![Just(1e-3), 1e-4..5e-3], 0.0..5e-3, any::<bool>()).prop_map(
-        |(rho, m_v, b, k_f, lambda, ts, lead, implicit)| Gains { rho, m_v, b, k_f, lambda, ts, lead, implicit },
+    (
+        (0.0..20.0, 0.05..50.0, 0.0..5e3, 0.0..1e3, 0.0..0.999, prop_oneof![Just(1e-3), 1e-4..5e-3], 0.0..5e-3, any::<bool>()),
+        (prop_oneof![Just(0.0), 1e-4..1e-2], prop_oneof![Just(0.0), 0.1..50.0], prop_oneof![Just(0.0), 0.0..1e3]),
     )
+        .prop_map(|((rho, m_v, b, k_f, lambda, ts, lead, implicit), (horizon, correction, po))| Gains {
+            rho, m_v, b, k_f, lambda, ts, lead, implicit, horizon, correction, po,
+        })
 }
 
 /// A step: a fresh sample, or a sign flip / repeat / small perturbation of
@@ -270,6 +292,9 @@ fn drive(seed: u64, updates: u64, with_bare: bool) -> Result<Tally, String> {
             ts: if r.next() % 2 == 0 { 1e-3 } else { r.range(1e-4, 5e-3) },
             lead: r.range(0.0, 5e-3),
             implicit: r.next() % 4 != 0,
+            horizon: if r.next() % 2 == 0 { 0.0 } else { r.range(1e-4, 1e-2) },
+            correction: if r.next() % 2 == 0 { 0.0 } else { r.range(0.1, 50.0) },
+            po: if r.next() % 2 == 0 { 0.0 } else { r.range(0.0, 1e3) },
         };
         let p_garbage = [0.0, 1e-4, 1e-3, 1e-2, 0.1, 0.5][(r.next() % 6) as usize];
         let p_bad_clock = [0.0, 1e-3, 0.05][(r.next() % 3) as usize];
@@ -359,7 +384,7 @@ fn bare_law_is_total() {
 /// Two inputs the bare law fails on, found by the fuzzer.
 #[test]
 fn bare_law_known_failures() {
-    let g = Gains { rho: 3.0, m_v: 2.0, b: 400.0, k_f: 100.0, lambda: 0.9, ts: 1e-3, lead: 1e-3, implicit: true };
+    let g = Gains { rho: 3.0, m_v: 2.0, b: 400.0, k_f: 100.0, lambda: 0.9, ts: 1e-3, lead: 1e-3, implicit: true, horizon: 2e-3, correction: 1.0, po: 400.0 };
     let c = law(&g);
     // 1. Initialised from a sample with a NaN load cell: every later command is NaN.
     let mut st = c.init(&Sensed::new(0.0, f64::NAN, 0.0));

@@ -7,6 +7,13 @@
 
 #include <stdint.h>
 
+// Version of this interface: bumped whenever `FaHydraulicConfig` or the
+// default configuration changes, so a caller can check it was built against
+// the header of the library it links (2: the horizon, prediction-correction
+// and passivity-controller fields were appended and the default became the
+// shipped reference-rig tuning).
+#define FLUIDAMP_ABI_VERSION 2
+
 // Size of a controller block in 64-bit words (2 KiB: room for the
 // parameters and state to grow without changing the ABI).
 #define FLUIDAMP_CONTROLLER_WORDS 256
@@ -174,6 +181,9 @@ typedef struct {
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
+
+// The [`FLUIDAMP_ABI_VERSION`] the library was built with.
+uint32_t fluidamp_abi_version(void);
 
 // Fills `cfg` with the reference rig (DESIGN §5): 25/12 mm cylinder,
 // 6.895 MPa supply, rho = 3, 1 kHz, and the controller tuning of

@@ -26,6 +26,19 @@ use fluidamp_core::error::ParamError;
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 
+/// Version of this interface: bumped whenever `FaHydraulicConfig` or the
+/// default configuration changes, so a caller can check it was built against
+/// the header of the library it links (2: the horizon, prediction-correction
+/// and passivity-controller fields were appended and the default became the
+/// shipped reference-rig tuning).
+pub const FLUIDAMP_ABI_VERSION: u32 = 2;
+
+/// The [`FLUIDAMP_ABI_VERSION`] the library was built with.
+#[no_mangle]
+pub extern "C" fn fluidamp_abi_version() -> u32 {
+    FLUIDAMP_ABI_VERSION
+}
+
 /// Size of a controller block in 64-bit words (2 KiB: room for the
 /// parameters and state to grow without changing the ABI).
 pub const FLUIDAMP_CONTROLLER_WORDS: usize = 256;
@@ -306,6 +319,10 @@ fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
         .with_horizon_correction(c.horizon_correction_hz)?
         .with_virtual_damping(c.c_v)?
         .with_passivity_controller(c.po_damping, c.po_energy)?;
+    // Above Nyquist the correction's low-pass is no filter (the scenario schema caps it the same way).
+    if c.horizon_correction_hz > 0.5 / c.ts {
+        return Err(ParamError { field: "horizon_correction_hz", requirement: "<= half the sample rate", value: c.horizon_correction_hz });
+    }
     let mut s = SupervisorParams::new(c.ts);
     s.u_safe = c.u_safe;
     s.deadline_tolerance = c.deadline_tolerance;
@@ -540,6 +557,7 @@ mod tests {
                 |c| c.horizon_correction_hz = f64::NAN,
                 "horizon_correction_hz",
             ),
+            (|c| c.horizon_correction_hz = 600.0, "horizon_correction_hz"),
             (|c| c.po_energy = 0.0, "po_energy"),
             (|c| c.observer_force_weight = 2.0, "observer_force_weight"),
             (|c| c.lead_bandwidth = -1.0, "lead_bandwidth"),

@@ -98,7 +98,9 @@ pub struct CoordinationParams<A> {
     /// operator's accelerations is 1.4 kg of extra inertia). The correction
     /// measures δ each period from the load cell and the encoder,
     /// δ = ΔF_a/(K T_s) + Δx_p/T_s − ẋ_I,prev, low-passes it at f_c and
-    /// adds it to the predicted speed (docs/theory.md §4.2).
+    /// adds it to the predicted speed (docs/theory.md §4.2). Implicit update
+    /// only (the explicit one has no prediction to correct). While the valve
+    /// saturates, δ also measures the shortfall of the clipped command.
     pub horizon_correction_hz: f64,
     /// Passivity controller: virtual damping [N·s/m] added to `c_v`, in
     /// full while the passivity observer's port energy E_port is at or
@@ -307,7 +309,8 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             bp_out: 0.0,
             e_port: 0.0,
             po_x: x_p,
-            po_f: self.p.rho * f_h - f_a,
+            // (finite but huge readings can overflow ρF_h − F_a)
+            po_f: fin(self.p.rho * f_h - f_a),
             delta: 0.0,
             xdot_i: 0.0,
             f_a_prev: f_a,
@@ -459,7 +462,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         };
         let (gq, inv_gq) = if cmd >= 0.0 { (gq_pos, inv_gq_pos) } else { (gq_neg, inv_gq_neg) };
         let mut u = cmd * inv_gq;
-        if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && obs.v.is_finite()) {
+        // Every state that carries over must be finite too: the anti-windup's
+        // max/min would turn a NaN v_v into a finite bound and hide it.
+        if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && obs.v.is_finite() && e_port.is_finite() && delta.is_finite() && xdot_i.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
             return Output { u: p.u_safe, status: status::INVALID_OUTPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
