@@ -284,7 +284,8 @@ def test_study_reports_each_nominal_point(tmp_path):
             for rho in rhos:
                 for d in (0.0, 3e-4, 1e-3):
                     ok = d < fails[(m, c)]
-                    rows.append({"map": m, "controller": c, "sensors.loop_delay": d, "controller.rho": rho, "stability": STABLE if ok else UNSTABLE, "passive": ok})
+                    amp = 10.0 * (1 + d * 1e3) if ok else 900.0  # grows with delay while stable
+                    rows.append({"map": m, "controller": c, "sensors.loop_delay": d, "controller.rho": rho, "stability": STABLE if ok else UNSTABLE, "passive": ok, "osc_amplitude_n": amp, "osc_threshold_n": 50.0})
     info = {"rows": len(rows), "failed": 0, "elapsed_s": 1.0, "runs_per_s": 1.0, "workers": 1}
     st = delay_study(spec, pd.DataFrame(rows), info)
     assert st["max_stable_delay_s"] == {"coordination": 3e-4, "force_tracking": 0.0}
@@ -293,6 +294,10 @@ def test_study_reports_each_nominal_point(tmp_path):
     assert second["nominal"] == {"map": "other", "controller.rho": 5.0}
     assert second["max_stable_delay_s"] == {"coordination": 0.0, "force_tracking": 1e-3}
     assert second["delay_margin_ratio"] == 0.0 and second["first_unstable_delay_s"]["force_tracking"] is None
+    # how close to the threshold each delay was, per controller (worst seed)
+    osc = st["oscillation_by_delay"]["coordination"]
+    assert osc["osc_amplitude_n"] == pytest.approx([10.0, 13.0, 900.0]) and osc["osc_threshold_n"] == [50.0] * 3
+    assert second["oscillation_by_delay"]["force_tracking"]["osc_amplitude_n"] == pytest.approx([10.0, 13.0, 20.0])
     bad = sw.load_spec(write_spec(tmp_path / "b.toml", two + 'nominals.second = { mapp = "other" }\n'))
     with pytest.raises(sw.SweepSpecError, match="study.nominals.second"):
         delay_study(bad, pd.DataFrame(rows), info)

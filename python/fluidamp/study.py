@@ -26,7 +26,11 @@ the map's other axis, the delays are sorted and
 over the baseline's at the nominal point; None (with a note) when it is
 undefined (baseline unstable at every delay tried, or stable at zero only).
 Each ``nominals.<label>`` point gets the same figures under
-``study.json["nominals"][label]``.
+``study.json["nominals"][label]``. With the classification columns in the
+rows, each point also gets ``oscillation_by_delay``: per controller, the
+worst sustained oscillation over the seeds at each grid delay and the
+threshold it was judged against, so a margin that sits on a threshold shows
+as one.
 """
 
 from __future__ import annotations
@@ -142,7 +146,24 @@ def _nominal(spec, rows, curves, nm, nominal, delay, passive, baseline, where) -
     fa = out["first_unstable_delay_s"].get(passive)
     fb = out["first_unstable_delay_s"].get(baseline)
     out["first_unstable_delay_ratio"] = (fa / fb) if (fa is not None and fb) else None
+    # The classes hide how close each delay is to a rule's threshold: the
+    # worst sustained oscillation over the seeds at each grid delay, and the
+    # threshold it was judged against, show it.
+    if "osc_amplitude_n" in rm and "osc_threshold_n" in rm:
+        amp: dict[str, Any] = {}
+        for c in per_c:
+            g = rm[rm["controller"] == c].groupby(delay)
+            worst = g["osc_amplitude_n"].max()
+            thr = g["osc_threshold_n"].min()
+            amp[c] = {"osc_amplitude_n": [_finite(worst.get(d)) for d in out["delay_grid_s"]],
+                      "osc_threshold_n": [_finite(thr.get(d)) for d in out["delay_grid_s"]]}
+        out["oscillation_by_delay"] = amp
     return out
+
+
+def _finite(v):
+    """A float for JSON, None where there is none (a missing or NaN value)."""
+    return float(v) if v is not None and np.isfinite(v) else None
 
 
 def _plain(v):
