@@ -282,3 +282,19 @@ def test_pneumatic_isothermal_assumption_costs_little(runs):
     adi = fluidamp.simulate(sc.with_overrides({"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.4})).summary
     assert adi["passive"] and iso["passive"]
     assert adi["force_tracking_rms_ratio"] <= 1.25 * iso["force_tracking_rms_ratio"]
+
+
+def test_mid_range_valve_files_are_passive_where_the_100hz_tuning_is_not():
+    # scenarios/valves/: the reference rig with a 300 Hz spool, gains from
+    # `fluidamp design` on the wall file. Measured: 0.053 / 0.101, both
+    # passive. The shipped 100 Hz tuning on the same valve over-leads
+    # (measured 3.5 / 9.4, the wall not passive), and so does the
+    # ideal-spool tuning (0.14 / 1.34) - why these files exist.
+    d = fluidamp.scenario.SCENARIO_DIR
+    mid = {n: fluidamp.simulate(fluidamp.load_scenario(d / "valves" / f"hydraulic_{n}_300hz_spool.toml")).summary for n in ("free_load", "wall")}
+    assert mid["free_load"]["passive"] and mid["wall"]["passive"], mid
+    assert mid["free_load"]["force_tracking_rms_ratio"] < 0.06 and mid["wall"]["force_tracking_rms_ratio"] < 0.11, mid
+    for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
+        sc = fluidamp.load_scenario(d / f"{name}.toml").with_overrides({"plant.valve.spool_bandwidth_hz": 300.0})
+        s = fluidamp.simulate(sc, allow_divergence=True).summary
+        assert not s["passive"] or s["force_tracking_rms_ratio"] > 1.0, (name, s["force_tracking_rms_ratio"], s["passive"])
