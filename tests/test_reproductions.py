@@ -29,7 +29,7 @@ TWO_DOF = ("hydraulic_2dof_free_load", "hydraulic_2dof_wall")
 
 
 def test_2dof_reproductions_meet_targets(runs):
-    # Issue 7 targets on the paper's 2-DOF rig at 1 kHz (ideal spool, the
+    # Targets on the paper's 2-DOF rig at 1 kHz (ideal spool, the
     # paper's lambda = 0 law per actuator): per-axis force error <= 0.05 and
     # passive (n-DOF supply rate). Measured 0.011 / 0.016 (free load) and
     # 0.015 / 0.012 (wall), pitch / reach (README).
@@ -142,7 +142,7 @@ def test_one_period_horizon_rings_on_contact_with_the_100hz_spool(runs):
 
 def test_ideal_valve_reproductions_meet_targets(runs):
     # Where the valve is not the limit, the paper's lambda = 0 law meets the
-    # issue's targets at 1 kHz with m_v = 2 kg: <= 5 % force error and
+    # reproduction targets at 1 kHz with m_v = 2 kg: <= 5 % force error and
     # passive in both figures (measured 0.046 and 0.0496 with the merged
     # steps of the files; 0.045 and 0.049 with every 1e-4 s tick).
     for name in IDEAL_VALVE:

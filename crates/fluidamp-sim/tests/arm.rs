@@ -1,4 +1,4 @@
-//! The 2-DOF rig (issue 7): physics of the truth arm, the n-DOF ledger, the
+//! The 2-DOF rig: physics of the truth arm, the n-DOF ledger, the
 //! signs of both drives, the reduction to the 1-DOF runner with the pitch
 //! joint held, the shipped scenarios, scenario errors, determinism and the
 //! allocation-free stepping loop. (M(q) SPD and Ṁ − 2C skew are tested in

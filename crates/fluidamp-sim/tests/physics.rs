@@ -254,7 +254,7 @@ fn quiet(extra: &[(&'static str, serde_json::Value)]) -> Scenario {
 /// Fig. 5 with quiet sensors: the closed loop is then smooth, so what
 /// differs from a 1e-5 s solution is integration error, not an encoder
 /// quantum that flipped. Over 4 s, payload attach included, it stays within
-/// a quarter of the two reference tools' agreement (issue 6: ≈ 2 µm,
+/// a quarter of the two reference tools' agreement (≈ 2 µm,
 /// 0.3 mm/s, 0.05 bar), in under a third of the steps. Measured 0.25 µm,
 /// 0.003 mm/s, 0.0009 bar, 0.04 N (docs/numerics.md).
 #[test]

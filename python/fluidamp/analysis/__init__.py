@@ -1,4 +1,4 @@
-"""Analysis and design of the coordination controller (issue 8).
+"""Analysis and design of the coordination controller.
 
 * :func:`linearise` — a scenario's closed loop about an operating point, as
   ``control.StateSpace`` models (``.ct``, ``.dt``), with the sampled

@@ -1,4 +1,4 @@
-//! The paper's 2-DOF hydraulic rig (issue 7): a polar arm with a pitch
+//! The paper's 2-DOF hydraulic rig: a polar arm with a pitch
 //! cylinder acting through its linkage and a reach motor driving a rack,
 //! simulated under any n-DOF controller with the sampled-data discipline
 //! and the energy ledger of the 1-DOF runner.

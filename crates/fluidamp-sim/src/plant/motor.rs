@@ -9,7 +9,7 @@
 //!   ṗ1 = β/V1 (q1 − D_m φ̇ − q_l),  ṗ2 = β/V2 (q2 + D_m φ̇ + q_l),
 //!   φ̇ = ẋ/r_p,  q_l = C_l (p1 − p2)   (cross-port leakage),
 //! with constant chamber volumes V1, V2 (motor, lines and manifold: they do
-//! not change with the shaft angle). The valve is the issue-2 one
+//! not change with the shaft angle). The valve is the reference rig's
 //! (valve.rs: critically lapped matched 4-way, turbulent orifices with the
 //! same laminar regularisation below `dp_reg`, second-order spool), and a
 //! chamber cannot fall below the cavitation floor. Pressures are gauge.
