@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import tomli_w
 
 from fluidamp.sweep import SWEEP_DIR, load_spec, run_sweep
 
@@ -32,17 +33,6 @@ from fluidamp.sweep import SWEEP_DIR, load_spec, run_sweep
 REFERENCE_ERROR = {"reference": 0.045, "ideal_valve": 0.046, "pneumatic": 0.0225}
 GAINS = ["controller.k_p", "controller.k_i", "controller.velocity_gain", "controller.observer_bandwidth", "controller.observer_force_weight", "controller.lead"]
 DELAYS = [0.0, 2e-4, 4e-4, 6e-4, 8e-4, 1e-3, 1.5e-3, 2e-3, 3e-3, 4e-3, 5e-3, 7e-3, 1e-2, 1.5e-2, 2e-2]
-
-
-def _inline(v) -> str:
-    """A TOML value: scalars, and tables of them written inline."""
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_inline(x)}" for k, x in v.items()) + " }"
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return repr(v)
 
 
 def main() -> None:
@@ -66,16 +56,15 @@ def main() -> None:
     out2 = a.out / "stage2"
     spec2 = out2 / "spec.toml"
     out2.mkdir(parents=True, exist_ok=True)
-    lines = ['name = "tune_force_tracking_margin"', "[defaults]", "duration = 2.0", "[controllers.force_tracking]", 'controller = { kind = "force_tracking" }']
-    for m, keys, pts in maps:
-        lines += ["[[map]]", f'name = "{m.name}"', f'base = "{m.base}"']
-        for ctrl, ov in m.controller_overrides.items():
-            # The map's own controller settings (e.g. the rig's rho) carry over.
-            lines += [f"[map.controller_overrides.{ctrl}]"] + [f"{k} = {_inline(v)}" for k, v in ov.items()]
-        lines += ["[map.grid]", f'"sensors.loop_delay" = {DELAYS}']
-        for p in pts:
-            lines += ["[[map.points]]"] + [f'"{k}" = {v!r}' for k, v in p.items()]
-    spec2.write_text("\n".join(lines) + "\n")
+    # The map's own controller settings (e.g. the rig's rho) carry over.
+    stage2 = {
+        "name": "tune_force_tracking_margin",
+        "defaults": {"duration": 2.0},
+        "controllers": {"force_tracking": {"controller": {"kind": "force_tracking"}}},
+        "map": [{"name": m.name, "base": str(m.base), "controller_overrides": m.controller_overrides,
+                 "grid": {"sensors.loop_delay": DELAYS}, "points": pts} for m, _, pts in maps],
+    }
+    spec2.write_text(tomli_w.dumps(stage2))
     res = run_sweep(spec2, out2, workers=a.workers, progress=True, plots=False)
     r2 = res.rows
     chosen = {}

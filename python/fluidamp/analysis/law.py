@@ -32,6 +32,11 @@ STATE_NAMES = ("obs_x", "obs_v", "obs_bias", "obs_a_known", "v_v", "lead_acc", "
 NC = len(STATE_NAMES)
 
 
+def _lp_gain_hz(f_hz: float, ts: float) -> float:
+    """Gain 1 − exp(−2π f T_s) of a first-order low-pass at f [Hz] (coordination.rs, low_pass_gain_hz)."""
+    return 1.0 - math.exp(-2.0 * math.pi * f_hz * ts)
+
+
 @dataclass(frozen=True)
 class HydraulicModel:
     """The controller's actuator model (hydraulic.rs), SI."""
@@ -212,7 +217,7 @@ class CoordinationLaw:
         c0 = self.lam * v_hat - kk * (f_a - f_d + self.b * v_hat)
         if self.horizon_correction_hz > 0.0:
             # prediction bias correction (coordination.rs, horizon_correction_hz)
-            a_c = 1.0 - math.exp(-2.0 * math.pi * self.horizon_correction_hz * ts)
+            a_c = _lp_gain_hz(self.horizon_correction_hz, ts)
             k_delta_raw = (f_a - f_a_old) / ts + k * ((x_p - po_x) / ts - xdot_i_old)
             k_delta = k * delta + a_c * (k_delta_raw - k * delta)
             delta = k_delta / k
@@ -234,8 +239,8 @@ class CoordinationLaw:
             lead_acc = xddot_i
         cmd = xdot_i + self.lead * lead_acc
         if self.resonance_gain != 0.0:
-            a_lo = 1.0 - math.exp(-2.0 * math.pi * self.bp_lo_hz * ts)
-            a_hi = 1.0 - math.exp(-2.0 * math.pi * self.bp_hi_hz * ts)
+            a_lo = _lp_gain_hz(self.bp_lo_hz, ts)
+            a_hi = _lp_gain_hz(self.bp_hi_hz, ts)
             bp_low = bp_low + a_lo * (f_a - bp_low)
             bp_out = bp_out + a_hi * ((f_a - bp_low) - bp_out)
             cmd += self.resonance_gain / k * bp_out

@@ -268,8 +268,7 @@ fn low_pass_gain_hz(f_hz: f64, ts: f64) -> f64 {
 /// Gains of the resonance damping's two first-order sections over `ts`.
 #[inline]
 fn band_pass_gains(lo_hz: f64, hi_hz: f64, ts: f64) -> (f64, f64) {
-    let two_pi = 2.0 * core::f64::consts::PI;
-    (1.0 - libm::exp(-two_pi * lo_hz * ts), 1.0 - libm::exp(-two_pi * hi_hz * ts))
+    (low_pass_gain_hz(lo_hz, ts), low_pass_gain_hz(hi_hz, ts))
 }
 
 impl<A: ActuatorModel> Coordination<A> {
@@ -357,10 +356,11 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // Prediction bias correction (theory.md §4.2): what the valve delivered
         // over the last period, from the load cell and the encoder, against
         // what the prediction assumed.
+        let n = &self.nominal;
         let mut delta = st.delta;
         if p.horizon_correction_hz > 0.0 {
-            let a = if ts == self.nominal.ts && p.horizon_correction_hz == self.nominal.horizon_correction_hz {
-                self.nominal.delta_a
+            let a = if ts == n.ts && p.horizon_correction_hz == n.horizon_correction_hz {
+                n.delta_a
             } else {
                 low_pass_gain_hz(p.horizon_correction_hz, ts)
             };
@@ -376,7 +376,6 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
 
         let mut resonance = 0.0;
         let (mut bp_low, mut bp_out) = (st.bp_low, st.bp_out);
-        let n = &self.nominal;
         // Passivity observer (theory.md §4.1): the energy the amplifier port
         // has absorbed, E_port = ∫(ρF_h − F_a) dx_p, by the trapezoid over the
         // encoder increment (no velocity estimate). The supply of eq. 3 is
