@@ -14,6 +14,7 @@
 //! `cargo bench -p fluidamp-core --bench controller_update` (`make bench`).
 
 use fluidamp_core::actuator::Sensed;
+use fluidamp_core::valve::{SpoolModel, ValveModel};
 use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, ForceCheck, Range, Supervised, SupervisorParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
@@ -26,15 +27,15 @@ const TS: f64 = 1e-3;
 const A1: f64 = 4.91e-4;
 const A2: f64 = 3.78e-4;
 
-/// The shipped reference-rig tuning (scenarios/hydraulic_free_load.toml):
-/// horizon, prediction correction and passivity controller on.
+/// A reference-rig law with everything on the update's path: the 100 Hz
+/// spool's model behind the 0.1 ms loop delay, acceleration in the
+/// prediction, and the passivity controller.
 fn law() -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(A1, A2, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
     let obs = ObserverParams::new(20.0, 2000.0).and_then(|o| o.with_force_weight(0.0)).unwrap();
     let p = CoordinationParams::new(m, 3.0, 0.2, 6000.0, 50.0, 0.0, obs, TS, Discretisation::Implicit)
-        .and_then(|p| p.with_lead(2e-3, 0.0))
-        .and_then(|p| p.with_horizon(2e-3))
-        .and_then(|p| p.with_horizon_correction(1.0))
+        .and_then(|p| p.with_valve(ValveModel::new(SpoolModel::from_hz(100.0, 0.7)?, 1e-4, TS, 2, 0.0)?))
+        .and_then(|p| p.with_accel_weight(2.0 / 3.0))
         .and_then(|p| p.with_passivity_controller(400.0, 0.5))
         .unwrap();
     Coordination::new(p)

@@ -15,6 +15,7 @@
 
 pub mod actuator;
 pub mod arm;
+pub mod config;
 pub mod control;
 pub mod decomposition;
 pub mod energy;
@@ -24,5 +25,6 @@ pub mod hydraulic;
 pub mod linalg;
 pub mod motor;
 pub mod pneumatic;
+pub mod valve;
 
 pub use error::ParamError;

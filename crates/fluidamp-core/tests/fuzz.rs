@@ -16,6 +16,7 @@ use fluidamp_core::control::{
 };
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
+use fluidamp_core::valve::{SpoolModel, ValveModel, MAX_PLAN};
 use proptest::prelude::*;
 
 /// Controller gains (any valid set) drawn by either engine.
@@ -27,11 +28,14 @@ struct Gains {
     k_f: f64,
     lambda: f64,
     ts: f64,
-    lead: f64,
+    /// The valve model: spool bandwidth [Hz] (0 = ideal), loop delay [s],
+    /// plan periods; the horizon's acceleration share; passivity-controller
+    /// damping [N s/m].
+    spool_hz: f64,
     implicit: bool,
-    /// Prediction horizon [s], its bias correction [Hz], passivity-controller damping [N s/m].
-    horizon: f64,
-    correction: f64,
+    delay: f64,
+    plan: usize,
+    accel: f64,
     po: f64,
 }
 
@@ -39,12 +43,14 @@ fn law(g: &Gains) -> Coordination<HydraulicModel> {
     let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
     let obs = ObserverParams::new(20.0, 300.0).unwrap();
     let disc = if g.implicit { Discretisation::Implicit } else { Discretisation::Explicit };
-    let mut p = CoordinationParams::new(m, g.rho, g.m_v, g.b, g.k_f, g.lambda, obs, g.ts, disc)
-        .and_then(|p| p.with_horizon(g.horizon))
-        .and_then(|p| p.with_horizon_correction(g.correction))
+    let spool = SpoolModel::from_hz(g.spool_hz, 0.7).unwrap();
+    // A plan too short for a second-order spool is refused at construction; take the shortest that is not.
+    let valve = (g.plan..=MAX_PLAN).find_map(|n| ValveModel::new(spool, g.delay, g.ts, n, 0.0).ok()).unwrap();
+    let p = CoordinationParams::new(m, g.rho, g.m_v, g.b, g.k_f, g.lambda, obs, g.ts, disc)
+        .and_then(|p| p.with_valve(valve))
+        .and_then(|p| p.with_accel_weight(g.accel))
         .and_then(|p| p.with_passivity_controller(g.po, 0.5))
         .unwrap();
-    p.lead = g.lead;
     Coordination::new(p)
 }
 
@@ -66,8 +72,8 @@ fn supervised(g: &Gains) -> Supervised<Coordination<HydraulicModel>> {
 /// What carries over between updates must stay finite whatever came in
 /// (a NaN here would be hidden by the anti-windup's max/min).
 fn state_finite(kind: &str, st: &CoordinationState, s: &Sensed) -> Result<(), String> {
-    let v = [st.x_v, st.v_v, st.lead_acc, st.e_port, st.po_x, st.po_f, st.delta, st.xdot_i, st.f_a_prev, st.obs.v];
-    if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(format!("{kind}: state went non-finite {st:?} after {s:?}")) }
+    let v = [st.x_v, st.v_v, st.e_port, st.po_x, st.po_f, st.obs.v, st.valve.x[0], st.valve.x[1], st.valve.x[2]];
+    if v.iter().all(|x| x.is_finite()) && st.valve.sent.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(format!("{kind}: state went non-finite {st:?} after {s:?}")) }
 }
 
 fn finite3(s: &Sensed) -> bool {
@@ -173,11 +179,11 @@ fn period() -> impl Strategy<Value = f64> {
 
 fn gains() -> impl Strategy<Value = Gains> {
     (
-        (0.0..20.0, 0.05..50.0, 0.0..5e3, 0.0..1e3, 0.0..0.999, prop_oneof![Just(1e-3), 1e-4..5e-3], 0.0..5e-3, any::<bool>()),
-        (prop_oneof![Just(0.0), 1e-4..1e-2], prop_oneof![Just(0.0), 0.1..50.0], prop_oneof![Just(0.0), 0.0..1e3]),
+        (0.0..20.0, 0.05..50.0, 0.0..5e3, 0.0..1e3, 0.0..0.999, prop_oneof![Just(1e-3), 1e-4..5e-3], prop_oneof![Just(0.0), 30.0..2000.0], any::<bool>()),
+        (prop_oneof![Just(0.0), 0.0..3e-3], 1usize..4, 0.0..1.0, prop_oneof![Just(0.0), 0.0..1e3]),
     )
-        .prop_map(|((rho, m_v, b, k_f, lambda, ts, lead, implicit), (horizon, correction, po))| Gains {
-            rho, m_v, b, k_f, lambda, ts, lead, implicit, horizon, correction, po,
+        .prop_map(|((rho, m_v, b, k_f, lambda, ts, spool_hz, implicit), (delay, plan, accel, po))| Gains {
+            rho, m_v, b, k_f, lambda, ts, spool_hz, implicit, delay, plan, accel, po,
         })
 }
 
@@ -290,10 +296,11 @@ fn drive(seed: u64, updates: u64, with_bare: bool) -> Result<Tally, String> {
             k_f: r.range(0.0, 1e3),
             lambda: r.range(0.0, 0.999),
             ts: if r.next() % 2 == 0 { 1e-3 } else { r.range(1e-4, 5e-3) },
-            lead: r.range(0.0, 5e-3),
+            spool_hz: if r.next() % 3 == 0 { 0.0 } else { r.range(30.0, 2000.0) },
             implicit: r.next() % 4 != 0,
-            horizon: if r.next() % 2 == 0 { 0.0 } else { r.range(1e-4, 1e-2) },
-            correction: if r.next() % 2 == 0 { 0.0 } else { r.range(0.1, 50.0) },
+            delay: if r.next() % 2 == 0 { 0.0 } else { r.range(0.0, 3e-3) },
+            plan: 1 + (r.next() % 3) as usize,
+            accel: r.range(0.0, 1.0),
             po: if r.next() % 2 == 0 { 0.0 } else { r.range(0.0, 1e3) },
         };
         let p_garbage = [0.0, 1e-4, 1e-3, 1e-2, 0.1, 0.5][(r.next() % 6) as usize];
@@ -384,7 +391,7 @@ fn bare_law_is_total() {
 /// Two inputs the bare law fails on, found by the fuzzer.
 #[test]
 fn bare_law_known_failures() {
-    let g = Gains { rho: 3.0, m_v: 2.0, b: 400.0, k_f: 100.0, lambda: 0.9, ts: 1e-3, lead: 1e-3, implicit: true, horizon: 2e-3, correction: 1.0, po: 400.0 };
+    let g = Gains { rho: 3.0, m_v: 2.0, b: 400.0, k_f: 100.0, lambda: 0.9, ts: 1e-3, spool_hz: 100.0, implicit: true, delay: 1e-4, plan: 2, accel: 0.67, po: 400.0 };
     let c = law(&g);
     // 1. Initialised from a sample with a NaN load cell: every later command is NaN.
     let mut st = c.init(&Sensed::new(0.0, f64::NAN, 0.0));

@@ -3,6 +3,7 @@
 #![no_std]
 
 use fluidamp_core::actuator::Sensed;
+use fluidamp_core::valve::{SpoolModel, ValveModel};
 use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, Supervised, SupervisorParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
@@ -26,7 +27,10 @@ pub extern "C" fn fluidamp_nostd_check(n: u32) -> f64 {
     let Ok(obs) = ObserverParams::new(20.0, 300.0) else {
         return f64::NAN;
     };
-    let Ok(p) = CoordinationParams::new(model, 3.0, 2.0, 400.0, 100.0, 0.9, obs, 1e-3, Discretisation::Implicit) else {
+    let Ok(valve) = SpoolModel::from_hz(100.0, 0.7).and_then(|s| ValveModel::new(s, 1e-4, 1e-3, 2, 0.0)) else {
+        return f64::NAN;
+    };
+    let Ok(p) = CoordinationParams::new(model, 3.0, 2.0, 400.0, 100.0, 0.9, obs, 1e-3, Discretisation::Implicit).and_then(|p| p.with_valve(valve)) else {
         return f64::NAN;
     };
     let Ok(ctrl) = Supervised::new(Coordination::new(p), SupervisorParams::new(1e-3)) else {

@@ -78,6 +78,28 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> Py
     Ok((cols, json))
 }
 
+/// The figures of a 1-DOF rig a controller design rests on (Scenario::facts), as JSON.
+#[pyfunction]
+fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
+    if is_arm_scenario(text) {
+        return Err(PyValueError::new_err(format!("{source}: rig facts are for one-axis rigs")));
+    }
+    Ok(parse(text, fmt, source)?.facts().to_string())
+}
+
+/// The stability verdict (fluidamp-sim stability.rs) of a force-error trace,
+/// with the rules given as JSON (`{}` for the defaults); returns it as JSON.
+#[pyfunction]
+#[pyo3(signature = (t, f_err, rho_f_h, status, diverged, t_start, rules))]
+fn stability_verdict(t: Vec<f64>, f_err: Vec<f64>, rho_f_h: Vec<f64>, status: Option<Vec<u32>>, diverged: bool, t_start: f64, rules: &str) -> PyResult<String> {
+    let r: fluidamp_sim::stability::Rules = serde_json::from_str(rules).map_err(|e| PyValueError::new_err(format!("classification rules: {e}")))?;
+    if let Err((key, what)) = r.validate() {
+        return Err(PyValueError::new_err(format!("classification rules: `{key}` must be {what}")));
+    }
+    let v = fluidamp_sim::stability::classify(&t, &f_err, &rho_f_h, status.as_deref(), diverged, t_start, &r);
+    serde_json::to_string(&v).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
 /// Column names and their unit descriptions, in trace order.
 #[pyfunction]
 fn trace_columns() -> Vec<(&'static str, &'static str)> {
@@ -90,5 +112,7 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(rig_facts, m)?)?;
+    m.add_function(wrap_pyfunction!(stability_verdict, m)?)?;
     Ok(())
 }

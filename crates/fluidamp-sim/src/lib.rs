@@ -13,6 +13,7 @@ pub mod reference;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
+pub mod stability;
 pub mod summary;
 pub mod trace;
 

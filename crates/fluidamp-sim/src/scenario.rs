@@ -15,8 +15,9 @@ use fluidamp_core::actuator::ActuatorModel;
 use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::runner::{Rig, RunConfig, RunResult};
 use crate::sensors::{Channel, Sensors};
-use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams};
-use fluidamp_core::estimator::ObserverParams;
+use fluidamp_core::actuator::Sensed;
+use fluidamp_core::config::RigValve;
+use fluidamp_core::control::{Coordination, ForceTracking};
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
 
@@ -309,123 +310,10 @@ impl ControllerSpec {
     }
 }
 
-/// Gains of the force-tracking baseline (control/force_tracking.rs).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ForceTrackingSpec {
-    /// Controller rate [Hz]; T_s must be a whole number of plant steps.
-    pub rate_hz: f64,
-    /// Amplification ρ [-].
-    pub rho: f64,
-    /// Proportional force-loop rate k_p [1/s].
-    pub k_p: f64,
-    /// Integral gain k_i [1/s²].
-    pub k_i: f64,
-    /// Gain of the velocity positive feedback g_v [-].
-    pub velocity_gain: f64,
-    /// Velocity-observer bandwidth [rad/s].
-    pub observer_bandwidth: f64,
-    /// Share of measured forces the observer uses as known acceleration [-].
-    pub observer_force_weight: f64,
-    /// Lead on the velocity feed-forward [s].
-    pub lead: f64,
-    /// Low-pass on the lead's acceleration [rad/s] (0 = none).
-    pub lead_bandwidth: f64,
-}
-
-impl Default for ForceTrackingSpec {
-    /// The tuning of docs/theory.md §6 for the reference rig at 1 kHz.
-    fn default() -> Self {
-        Self {
-            rate_hz: 1000.0,
-            rho: 3.0,
-            k_p: 300.0,
-            k_i: 1.0e5,
-            velocity_gain: 1.0,
-            observer_bandwidth: 2000.0,
-            observer_force_weight: 1.0,
-            lead: 1.0e-3,
-            lead_bandwidth: 0.0,
-        }
-    }
-}
-
-/// Gains of the coordination controller (control/coordination.rs).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CoordinationSpec {
-    /// Controller rate [Hz]; T_s must be a whole number of plant steps.
-    pub rate_hz: f64,
-    /// Amplification ρ [-].
-    pub rho: f64,
-    /// Virtual inertia M_v [kg].
-    pub m_v: f64,
-    /// Coordination damper b [N·s/m].
-    pub b: f64,
-    /// Force-loop rate k_f [1/s].
-    pub k_f: f64,
-    /// Share of measured velocity in the feedforward λ [-].
-    pub lambda: f64,
-    /// Velocity-observer bandwidth [rad/s].
-    pub observer_bandwidth: f64,
-    /// Share of measured forces the observer uses as known acceleration [-].
-    pub observer_force_weight: f64,
-    /// "implicit" or "explicit".
-    pub discretisation: DiscretisationSpec,
-    /// Lead time compensating spool lag and loop delay [s] (≈ 2ζ_s/ω_s + delay + T_s/2).
-    pub lead: f64,
-    /// Low-pass on the lead's acceleration [rad/s] (0 = none).
-    pub lead_bandwidth: f64,
-    /// Band-limited positive force feedback gain [1/s] (0 = off) and band [Hz].
-    pub resonance_gain: f64,
-    pub bp_lo_hz: f64,
-    pub bp_hi_hz: f64,
-    /// Virtual damper from the virtual mass to ground [N·s/m].
-    pub c_v: f64,
-    /// Prediction horizon of the implicit update [s] (0 = one period).
-    pub horizon: f64,
-    /// Bandwidth of the prediction's bias correction [Hz] (0 = none).
-    pub horizon_correction_hz: f64,
-    /// Passivity controller: virtual damping added while the passivity
-    /// observer's port energy is below `po_energy` [N·s/m] (0 = off).
-    pub po_damping: f64,
-    /// Energy credit above which the passivity controller is off [J] (> 0).
-    pub po_energy: f64,
-}
-
-/// Virtual-mass discretisation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DiscretisationSpec {
-    Implicit,
-    Explicit,
-}
-
-impl Default for CoordinationSpec {
-    fn default() -> Self {
-        Self {
-            rate_hz: 1000.0,
-            rho: 3.0,
-            m_v: 2.0,
-            b: 400.0,
-            k_f: 100.0,
-            lambda: 0.0,
-            observer_bandwidth: 300.0,
-            observer_force_weight: 1.0,
-            discretisation: DiscretisationSpec::Implicit,
-            lead: 0.0,
-            lead_bandwidth: 0.0,
-            resonance_gain: 0.0,
-            bp_lo_hz: 5.0,
-            bp_hi_hz: 40.0,
-            c_v: 0.0,
-            horizon: 0.0,
-            horizon_correction_hz: 0.0,
-            po_damping: 0.0,
-            po_energy: 1.0,
-        }
-    }
-}
+/// The baseline's settings (defined once, in fluidamp-core).
+pub type ForceTrackingSpec = fluidamp_core::config::ForceTrackingConfig;
+/// The coordination controller's settings (defined once, in fluidamp-core).
+pub type CoordinationSpec = fluidamp_core::config::CoordinationConfig;
 
 /// One sensor channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -644,40 +532,6 @@ impl Scenario {
         let rate_hz = self.controller.rate_hz();
         v.pos("controller.rate_hz", rate_hz)?;
         v.whole_ticks("controller.rate_hz", 1.0 / rate_hz, h)?;
-        match &self.controller {
-            ControllerSpec::Coordination(c) => {
-                v.nonneg("controller.rho", c.rho)?;
-                v.pos("controller.m_v", c.m_v)?;
-                v.nonneg("controller.b", c.b)?;
-                v.nonneg("controller.k_f", c.k_f)?;
-                v.range("controller.lambda", c.lambda, 0.0, 0.999)?;
-                v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
-                v.range("controller.observer_force_weight", c.observer_force_weight, 0.0, 1.0)?;
-                v.range("controller.lead", c.lead, 0.0, 0.1)?;
-                v.nonneg("controller.lead_bandwidth", c.lead_bandwidth)?;
-                v.range("controller.resonance_gain", c.resonance_gain, -1e4, 1e4)?;
-                v.pos("controller.bp_lo_hz", c.bp_lo_hz)?;
-                v.nonneg("controller.c_v", c.c_v)?;
-                v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
-                v.range("controller.horizon_correction_hz", c.horizon_correction_hz, 0.0, 0.5 * c.rate_hz)?;
-                v.nonneg("controller.po_damping", c.po_damping)?;
-                v.pos("controller.po_energy", c.po_energy)?;
-                v.pos("controller.bp_hi_hz", c.bp_hi_hz)?;
-                if c.bp_hi_hz <= c.bp_lo_hz {
-                    return v.err("controller.bp_hi_hz", "must be above controller.bp_lo_hz");
-                }
-            }
-            ControllerSpec::ForceTracking(c) => {
-                v.nonneg("controller.rho", c.rho)?;
-                v.nonneg("controller.k_p", c.k_p)?;
-                v.nonneg("controller.k_i", c.k_i)?;
-                v.range("controller.velocity_gain", c.velocity_gain, 0.0, 2.0)?;
-                v.pos("controller.observer_bandwidth", c.observer_bandwidth)?;
-                v.range("controller.observer_force_weight", c.observer_force_weight, 0.0, 1.0)?;
-                v.range("controller.lead", c.lead, 0.0, 0.1)?;
-                v.nonneg("controller.lead_bandwidth", c.lead_bandwidth)?;
-            }
-        }
         let s = &self.sensors;
         v.nonneg("sensors.loop_delay", s.loop_delay)?;
         v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
@@ -689,6 +543,9 @@ impl Scenario {
             return v.err("plant.supply_drop", "only supported with plant.kind = \"hydraulic\"");
         }
         crate::faults::validate(self, src)?;
+        // The controller's settings are validated where they are defined
+        // (fluidamp-core config.rs), by building them for this rig.
+        self.controller_params_check().map_err(|e| ScenarioError { source_name: src.into(), key: format!("controller.{}", e.field), message: format!("must be {}, got {}", e.requirement, e.value) })?;
         Ok(())
     }
 
@@ -699,8 +556,7 @@ impl Scenario {
     pub fn run(&self) -> RunResult {
         let p = &self.plant;
         let (axis, human, sensors) = self.mechanics();
-        let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
-            .expect("validated");
+        let model = self.hydraulic_model();
         match p.kind {
             PlantKind::Hydraulic => {
                 let actuator = HydraulicPlant {
@@ -766,39 +622,76 @@ impl Scenario {
     fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: Rig<P>, model: A) -> RunResult {
         let cfg = self.run_config();
         let ts = cfg.ctrl_every as f64 * cfg.h;
+        let rig_valve = self.rig_valve();
         match &self.controller {
             ControllerSpec::Coordination(c) => {
-                let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
-                    .and_then(|o| o.with_force_weight(c.observer_force_weight))
-                    .expect("validated");
-                let disc = match c.discretisation {
-                    DiscretisationSpec::Implicit => Discretisation::Implicit,
-                    DiscretisationSpec::Explicit => Discretisation::Explicit,
-                };
-                let ctrl = Coordination::new(
-                    CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ts, disc)
-                        .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
-                        .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
-                        .and_then(|p| p.with_virtual_damping(c.c_v))
-                        .and_then(|p| p.with_horizon(c.horizon))
-                        .and_then(|p| p.with_horizon_correction(c.horizon_correction_hz))
-                        .and_then(|p| p.with_passivity_controller(c.po_damping, c.po_energy))
-                        .expect("validated"),
-                );
+                let ctrl = Coordination::new(c.build(model, self.plant.m_p, &rig_valve, ts).expect("validated"));
                 crate::faults::run_supervisable(self, rig, ctrl, &cfg)
             }
             ControllerSpec::ForceTracking(c) => {
-                let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
-                    .and_then(|o| o.with_force_weight(c.observer_force_weight))
-                    .expect("validated");
-                let ctrl = ForceTracking::new(
-                    ForceTrackingParams::new(model, c.rho, c.k_p, c.k_i, c.velocity_gain, obs, ts)
-                        .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
-                        .expect("validated"),
-                );
+                let ctrl = ForceTracking::new(c.build(model, self.plant.m_p, ts).expect("validated"));
                 crate::faults::run_supervisable(self, rig, ctrl, &cfg)
             }
         }
+    }
+
+    /// The figures of the rig a controller design rests on (docs/theory.md
+    /// §4.4): the fluid spring's stiffness K at the start [N/m], the moving
+    /// mass [kg], the controller's valve model (horizon H [s], plan length,
+    /// overdrive) and Π = M/(K H²), for the coordination controller.
+    pub fn facts(&self) -> serde_json::Value {
+        let ts = self.controller_period();
+        let (x0, m_p) = (self.plant.x0, self.plant.m_p);
+        let s = Sensed { x_p: x0, f_a: 0.0, f_h: 0.0, p1: f64::NAN, p2: f64::NAN, p_s: f64::NAN };
+        let k = match self.plant.kind {
+            PlantKind::Pneumatic | PlantKind::PneumaticIdeal => {
+                let (p1, p2) = self.pneumatic_initial_pressures();
+                ActuatorModel::stiffness(&self.pneumatic_model(), &Sensed { p1, p2, ..s })
+            }
+            _ => ActuatorModel::stiffness(&self.hydraulic_model(), &s),
+        };
+        let mut out = serde_json::json!({ "stiffness_n_per_m": k, "moving_mass_kg": m_p, "controller_period_s": ts });
+        if let ControllerSpec::Coordination(c) = &self.controller {
+            if let Ok(vm) = c.valve_model.build(&self.rig_valve(), ts) {
+                let h = vm.horizon;
+                out["horizon_s"] = h.into();
+                out["plan_periods"] = vm.plan_periods.into();
+                out["horizon_periods"] = vm.horizon_periods.into();
+                out["overdrive"] = vm.overdrive().into();
+                out["pi"] = (m_p / (k * h * h)).into();
+            }
+        }
+        out
+    }
+
+    /// What the rig says about its valve and loop: the defaults of the
+    /// controller's valve model.
+    pub fn rig_valve(&self) -> RigValve {
+        let (hz, zeta) = match self.plant.kind {
+            PlantKind::Pneumatic | PlantKind::PneumaticIdeal => (self.plant.pneumatic.valve.spool_bandwidth_hz, self.plant.pneumatic.valve.spool_damping),
+            _ => (self.plant.valve.spool_bandwidth_hz, self.plant.valve.spool_damping),
+        };
+        RigValve { spool_bandwidth_hz: hz, spool_damping: zeta, loop_delay: self.sensors.loop_delay }
+    }
+
+    /// Builds the controller's parameters for this rig (and drops them):
+    /// the scenario's check of its `[controller]` table.
+    fn controller_params_check(&self) -> Result<(), fluidamp_core::ParamError> {
+        let ts = self.controller_period();
+        let rv = self.rig_valve();
+        let m_p = self.plant.m_p;
+        match (&self.controller, self.plant.kind) {
+            (ControllerSpec::Coordination(c), PlantKind::Pneumatic | PlantKind::PneumaticIdeal) => c.build(self.pneumatic_model(), m_p, &rv, ts).map(|_| ()),
+            (ControllerSpec::Coordination(c), _) => c.build(self.hydraulic_model(), m_p, &rv, ts).map(|_| ()),
+            (ControllerSpec::ForceTracking(c), PlantKind::Pneumatic | PlantKind::PneumaticIdeal) => c.build(self.pneumatic_model(), m_p, ts).map(|_| ()),
+            (ControllerSpec::ForceTracking(c), _) => c.build(self.hydraulic_model(), m_p, ts).map(|_| ()),
+        }
+    }
+
+    /// The controller's model of a hydraulic actuator (eq. 5-10).
+    fn hydraulic_model(&self) -> HydraulicModel {
+        let p = &self.plant;
+        HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v).expect("validated")
     }
 
     /// The axis mechanics, the operator and the sensors: everything but the actuator.

@@ -1,6 +1,7 @@
 //! summary.json: the figures of one run, each with a fixed meaning.
 
 use crate::runner::RunResult;
+use crate::stability::{classify, Rules, Stability, Verdict};
 use crate::scenario::{ControllerSpec, Scenario};
 use serde::Serialize;
 
@@ -27,6 +28,16 @@ pub struct Summary {
     pub passivity_tolerance_j: f64,
     /// min_t ∫P_total ≥ −W(0) − tol.
     pub passive: bool,
+    /// No sustained oscillation or growth of the force error after
+    /// metric_start (stability.rs: the sweeps' rule), and not diverged.
+    pub stable: bool,
+    /// stable / oscillating / unstable, and the figures of that verdict:
+    /// the largest 0.1 s window's rms of the detrended force error [N], the
+    /// amplitude that counts [N], the envelope's growth rate [1/s].
+    pub stability: String,
+    pub max_oscillation_n: f64,
+    pub oscillation_threshold_n: f64,
+    pub envelope_growth_per_s: f64,
     /// max|S − (W − W0 − D − E_disc)| / max(|S|, |W − W0|, |D|, |E_disc|).
     pub ledger_closure_rel_error: f64,
     /// Final D, E_disc, friction loss, ∫P_total [J].
@@ -62,6 +73,7 @@ impl Summary {
         let err = rms(m.err_sq);
         let reference = rms(m.ref_sq);
         let ticks = m.ctrl_ticks.max(1) as f64;
+        let v = r.stability(sc.metric_start);
         Summary {
             scenario: sc.name.clone(),
             controller: controller.into(),
@@ -76,6 +88,11 @@ impl Summary {
             initial_storage_j: l.w0,
             passivity_tolerance_j: l.tolerance(),
             passive: l.passive() && r.diverged_at.is_none(),
+            stable: v.stability == Stability::Stable,
+            stability: v.stability.as_str().into(),
+            max_oscillation_n: v.osc_amplitude_n,
+            oscillation_threshold_n: v.osc_threshold_n,
+            envelope_growth_per_s: v.envelope_growth_per_s,
             ledger_closure_rel_error: l.closure_rel_error(),
             controller_energy_j: l.controller,
             discretisation_energy_j: l.discretisation,
@@ -90,5 +107,16 @@ impl Summary {
             wall_time_s: r.wall_time_s,
             realtime_factor: r.sim_time_s / r.wall_time_s.max(1e-12),
         }
+    }
+}
+
+impl RunResult {
+    /// The run's stability verdict (stability.rs) from its trace, judged
+    /// from `t_start` on.
+    pub fn stability(&self, t_start: f64) -> Verdict {
+        let tr = &self.trace;
+        let err: Vec<f64> = tr.f_a.iter().zip(&tr.rho_f_h).map(|(a, b)| a - b).collect();
+        let bits: Vec<u32> = tr.status.iter().map(|&x| x as u32).collect();
+        classify(&tr.t, &err, &tr.rho_f_h, Some(&bits), self.diverged_at.is_some(), t_start, &Rules::default())
     }
 }

@@ -1,27 +1,31 @@
 //! The paper's passive virtual-coordination controller (eq. 32-49) with an
-//! energy-consistent backstepping shape law (docs/theory.md §3).
+//! energy-consistent backstepping shape law (docs/theory.md §3), one axis.
 //!
 //! A virtual mass M_v is pushed by F_d = ρ F_h and pulled back by the
-//! measured actuator force (eq. 32). The valve is commanded so the ideal
-//! actuator moves with the virtual mass plus a shape correction:
+//! actuator force (eq. 32). The valve is commanded so the ideal actuator
+//! moves with the virtual mass plus a shape correction:
 //!   u = v_v/γ1 + u1/γ_q                                   (eq. 32)
 //!   u1 = λ v_E − (k_f/K)(F_a − F_a*),  F_a* = F_d − b v_E
 //! with v_E = v̂_p − v_v (eq. 37). In continuous time, with
 //! z = F_a − F_a*, the storage W = ½M_p ẋ_p² + ½M_v ẋ_v² + z²/(2K(1−λ))
-//! obeys dW/dt ≤ P_total − b v_E² − k_f z²/(K(1−λ)) (theory.md): passive.
-//! λ ∈ [0, 1) lowers the shape stiffness the valve must control from K to
-//! (1 − λ)K; λ = 1 would be plain force tracking with velocity positive
-//! feedback, which the paper replaces.
+//! obeys dW/dt ≤ P_total − b v_E² − k_f z²/(K(1−λ)) (theory.md §3): passive.
 //!
-//! The sampled law with a lagging valve is passive only approximately; an
-//! optional passivity observer/controller (theory.md §4.1) measures the
-//! energy the amplifier port has absorbed and adds virtual damping only
-//! while that credit runs low.
+//! Sampled, behind a valve that lags and a loop that delays, the command
+//! path goes through the controller's model of the valve (valve.rs,
+//! shape.rs, theory.md §4): the virtual mass is pushed by the force the
+//! valve will deliver at the end of the model's horizon, taken implicitly
+//! (backward Euler on the virtual mass and the spring it drives), and the
+//! command is the one that starts the spool towards the opening the law
+//! asks for. An optional passivity observer/controller (theory.md §4.5)
+//! measures the energy the amplifier port has absorbed and adds virtual
+//! damping only while that credit runs low.
 
+use super::shape::{AxisLaw, ForceRate, ShapeGains, Terms};
 use super::{status, Output};
 use crate::actuator::{ActuatorModel, Sensed};
-use crate::error::{in_range, non_negative, positive, ParamError};
+use crate::error::{non_negative, positive, ParamError};
 use crate::estimator::{ObserverGains, ObserverParams, ObserverState};
+use crate::valve::{SpoolModel, ValveModel, ValveState};
 
 /// How the virtual mass is advanced between samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,89 +34,45 @@ pub enum Discretisation {
     /// loses stability once √(K/M_v)·T_s approaches 2.
     Explicit,
     /// Backward Euler on the virtual mass *and* the fluid spring it drives:
-    /// the force it will feel at the next sample is predicted from this
-    /// sample's command, F_a⁺ = F_a + K T_s (ẋ_I,cmd − v̂_p), and the update
-    /// is solved in closed form. Unconditionally stable for the ideal valve
-    /// and dissipative (backward Euler removes energy, never adds it).
+    /// the force it will feel when its command has taken effect is
+    /// predicted through the valve model (shape.rs), and the update is
+    /// solved in closed form. Dissipative (backward Euler removes energy).
     Implicit,
 }
 
 /// Parameters of the coordination controller for one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoordinationParams<A> {
-    /// Actuator model (fluid spring and valve gains).
-    pub actuator: A,
+    /// The axis: actuator model, shape-law gains (b, k_f, λ, w, u_safe) and
+    /// the controller's model of the valve.
+    pub axis: AxisLaw<A>,
     /// Amplification ρ: desired actuator force F_d = ρ F_h [-].
     pub rho: f64,
     /// Virtual inertia M_v [kg].
     pub m_v: f64,
-    /// Coordination damper b of F_a* = F_d − b v_E [N·s/m].
-    pub b: f64,
-    /// Force-loop rate k_f of the backstepping step [1/s].
-    pub k_f: f64,
-    /// Share λ of the measured plant velocity in the feedforward [-], 0 ≤ λ < 1.
-    pub lambda: f64,
     /// Velocity observer.
     pub observer: ObserverParams,
     /// Nominal controller period T_s [s], used when a measured dt is bad.
     pub ts: f64,
     /// Virtual-mass discretisation.
     pub discretisation: Discretisation,
-    /// Command sent when a measurement is not finite [-].
-    pub u_safe: f64,
-    /// Lead time τ_c [s] that compensates the spool lag and the loop delay:
-    /// the valve is commanded ẋ_I,des + τ_c d/dt ẋ_I,des. For a spool of
-    /// natural frequency ω_s and damping ζ_s, τ_c ≈ 2ζ_s/ω_s + delay + T_s/2.
-    /// The derivative needs no differentiation of a measurement: the virtual
-    /// mass knows its own acceleration (F_d − F_a)/M_v, and the observer
-    /// knows the plant's.
-    pub lead: f64,
-    /// Bandwidth of the first-order low-pass on the lead's acceleration
-    /// [rad/s]; 0 = unfiltered. Filtering keeps the lead out of the ≈ 96 Hz
-    /// hydraulic mode, where the uncompensated lag of the velocity
-    /// feed-forward is what damps it (docs/theory.md §4).
-    pub lead_bandwidth: f64,
-    /// Gain h [1/s] of band-limited positive force feedback,
-    /// ẋ_I += (h/K)·BP(F_a), that damps the hydraulic mode through the
-    /// lagging valve; band edges `bp_lo_hz`, `bp_hi_hz` [Hz]. 0 = off.
-    pub resonance_gain: f64,
-    pub bp_lo_hz: f64,
-    pub bp_hi_hz: f64,
     /// Virtual damper from the virtual mass to ground c_v [N·s/m]: passive
-    /// by construction (it only removes virtual kinetic energy); it damps the
-    /// virtual mass ringing on a contact stiffness, at the price of a felt
-    /// viscous drag c_v ẋ_p in free motion.
+    /// by construction (it only removes virtual kinetic energy), felt as a
+    /// viscous drag c_v ẋ_p.
     pub c_v: f64,
-    /// Prediction horizon T_p [s] of the implicit update: the virtual mass
-    /// is pushed by the force predicted T_p ahead, F_a + K T_p (ẋ_I,cmd − v̂),
-    /// i.e. F_a + T_p Ḟ_a computed from the command rather than by
-    /// differentiating the load cell. T_p = T_s is backward Euler; a longer
-    /// horizon adds phase lead that compensates the spool lag. 0 = T_s.
-    pub horizon: f64,
-    /// Bandwidth f_c [Hz] of the prediction's bias correction; 0 = none.
-    /// The implicit update predicts the force change K T_p (ẋ_I − v̂) from
-    /// the commanded ideal-actuator speed ẋ_I. Any low-frequency mismatch δ
-    /// between that and the speed the valve delivers (spool lag the lead
-    /// does not cancel, valve-gain error) becomes a felt force K T_p δ
-    /// (K T_p ≈ 14 500 N·s/m on the reference rig: 0.1 ms of lag at the
-    /// operator's accelerations is 1.4 kg of extra inertia). The correction
-    /// measures δ each period from the load cell and the encoder,
-    /// δ = ΔF_a/(K T_s) + Δx_p/T_s − ẋ_I,prev, low-passes it at f_c and
-    /// adds it to the predicted speed (docs/theory.md §4.2). Implicit update
-    /// only (the explicit one has no prediction to correct). While the valve
-    /// saturates, δ also measures the shortfall of the clipped command.
-    pub horizon_correction_hz: f64,
     /// Passivity controller: virtual damping [N·s/m] added to `c_v`, in
     /// full while the passivity observer's port energy E_port is at or
     /// below 0 and fading linearly to none at E_port = `po_energy`
-    /// (docs/theory.md §4.1). 0 = off.
+    /// (docs/theory.md §4.5). 0 = off.
     pub po_damping: f64,
     /// Energy credit E_on [J] above which the passivity controller is off (> 0).
     pub po_energy: f64,
 }
 
 impl<A: ActuatorModel> CoordinationParams<A> {
-    /// Validates ρ ≥ 0, M_v > 0, b ≥ 0, k_f ≥ 0, 0 ≤ λ < 1, T_s > 0, |u_safe| ≤ 1.
+    /// Validates ρ ≥ 0, M_v > 0, b ≥ 0, k_f ≥ 0, 0 ≤ λ < 1, T_s > 0. The
+    /// valve is modelled as ideal and immediate (the paper's assumption)
+    /// until [`Self::with_valve`] gives the real one.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         actuator: A,
@@ -127,32 +87,44 @@ impl<A: ActuatorModel> CoordinationParams<A> {
     ) -> Result<Self, ParamError> {
         non_negative("rho", rho)?;
         positive("m_v", m_v)?;
-        non_negative("b", b)?;
-        non_negative("k_f", k_f)?;
-        in_range("lambda", lambda, 0.0, 0.999, "in [0, 0.999]")?;
         positive("ts", ts)?;
-        Ok(Self {
-            actuator, rho, m_v, b, k_f, lambda, observer, ts, discretisation,
-            u_safe: 0.0, lead: 0.0, lead_bandwidth: 0.0, resonance_gain: 0.0, bp_lo_hz: 5.0, bp_hi_hz: 40.0, c_v: 0.0, horizon: 0.0, horizon_correction_hz: 0.0, po_damping: 0.0, po_energy: 1.0,
-        })
+        let gains = ShapeGains { b, k_f, lambda, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }.validated()?;
+        let valve = ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?;
+        Ok(Self { axis: AxisLaw::new(actuator, gains, valve), rho, m_v, observer, ts, discretisation, c_v: 0.0, po_damping: 0.0, po_energy: 1.0 })
     }
 
-    /// Sets the spool/delay lead time τ_c [s] (≥ 0) and its filter bandwidth [rad/s] (≥ 0, 0 = none).
-    pub fn with_lead(mut self, lead: f64, lead_bandwidth: f64) -> Result<Self, ParamError> {
-        self.lead = non_negative("lead", lead)?;
-        self.lead_bandwidth = non_negative("lead_bandwidth", lead_bandwidth)?;
+    /// Sets the controller's model of the valve (built for this T_s).
+    pub fn with_valve(mut self, valve: ValveModel) -> Result<Self, ParamError> {
+        if libm::fabs(valve.ts - self.ts) > 1e-12 * self.ts {
+            return Err(ParamError { field: "valve", requirement: "built for the controller period", value: valve.ts });
+        }
+        let g = self.axis.gains;
+        self.axis.set(g, valve);
         Ok(self)
     }
 
-    /// Sets the prediction horizon T_p [s] (≥ 0; 0 means T_s).
-    pub fn with_horizon(mut self, horizon: f64) -> Result<Self, ParamError> {
-        self.horizon = non_negative("horizon", horizon)?;
+    /// Sets the share w of the estimated acceleration in the horizon's prediction (0..1).
+    pub fn with_accel_weight(mut self, w: f64) -> Result<Self, ParamError> {
+        let g = ShapeGains { accel_weight: w, ..self.axis.gains }.validated()?;
+        let v = self.axis.valve;
+        self.axis.set(g, v);
         Ok(self)
     }
 
-    /// Sets the bandwidth f_c [Hz] (≥ 0; 0 = none) of the prediction's bias correction.
-    pub fn with_horizon_correction(mut self, horizon_correction_hz: f64) -> Result<Self, ParamError> {
-        self.horizon_correction_hz = non_negative("horizon_correction_hz", horizon_correction_hz)?;
+    /// Sets the bandwidth [Hz] of the desired force's rate in the horizon's
+    /// prediction (≥ 0; 0 = F_d held).
+    pub fn with_force_rate(mut self, force_rate_hz: f64) -> Result<Self, ParamError> {
+        let g = ShapeGains { force_rate_hz, ..self.axis.gains }.validated()?;
+        let v = self.axis.valve;
+        self.axis.set(g, v);
+        Ok(self)
+    }
+
+    /// Sets the command sent on a bad sample (in [−1, 1]).
+    pub fn with_u_safe(mut self, u_safe: f64) -> Result<Self, ParamError> {
+        let g = ShapeGains { u_safe, ..self.axis.gains }.validated()?;
+        let v = self.axis.valve;
+        self.axis.set(g, v);
         Ok(self)
     }
 
@@ -170,110 +142,52 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         Ok(self)
     }
 
-    /// Sets band-limited positive force feedback: gain h [1/s], band [Hz].
-    pub fn with_resonance_damping(mut self, h: f64, lo_hz: f64, hi_hz: f64) -> Result<Self, ParamError> {
-        self.resonance_gain = crate::error::in_range("resonance_gain", h, -1e4, 1e4, "in [-1e4, 1e4]")?;
-        self.bp_lo_hz = positive("bp_lo_hz", lo_hz)?;
-        self.bp_hi_hz = positive("bp_hi_hz", hi_hz)?;
-        if hi_hz <= lo_hz {
-            return Err(ParamError { field: "bp_hi_hz", requirement: "above bp_lo_hz", value: hi_hz });
-        }
-        Ok(self)
+    /// The actuator model.
+    pub fn actuator(&self) -> &A {
+        &self.axis.actuator
     }
 }
 
-/// Controller state: virtual mass and velocity observer.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// Controller state: virtual mass, velocity observer, passivity observer
+/// and the valve model.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoordinationState {
     /// Virtual-mass position x_v [m] and velocity v_v [m/s].
     pub x_v: f64,
     pub v_v: f64,
     /// Velocity observer.
     pub obs: ObserverState,
-    /// Filtered lead acceleration [m/s²].
-    pub lead_acc: f64,
-    /// Band-pass filter states of the resonance damping [N].
-    pub bp_low: f64,
-    pub bp_out: f64,
     /// Passivity observer: port energy ∫(ρF_h − F_a) dx_p so far [J], and the
     /// previous sample's x_p [m] and ρF_h − F_a [N].
     pub e_port: f64,
     pub po_x: f64,
     pub po_f: f64,
-    /// Prediction bias correction (`horizon_correction_hz`): the filtered
-    /// speed mismatch δ [m/s], the previous sample's ideal-actuator speed
-    /// ẋ_I [m/s] and measured F_a [N].
-    pub delta: f64,
-    pub xdot_i: f64,
-    pub f_a_prev: f64,
+    /// The valve model's spool state and the commands in flight.
+    pub valve: ValveState,
+    /// The desired force's rate estimate.
+    pub f_d_rate: ForceRate,
 }
 
 /// The controller: parameters plus the update law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coordination<A> {
     pub p: CoordinationParams<A>,
-    nominal: Nominal,
-}
-
-/// The exponentials of the observer and the filters at the nominal period,
-/// so that an on-time sample costs none. Each is used only while dt and the
-/// bandwidth it was computed from are the current ones; otherwise (a late
-/// sample, or `p` changed after construction) `update` computes it afresh,
-/// with the same expression, so the result is the same bit for bit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Nominal {
-    obs: ObserverGains,
-    ts: f64,
-    lead_bandwidth: f64,
-    lead_a: f64,
-    bp_lo_hz: f64,
-    bp_hi_hz: f64,
-    a_lo: f64,
-    a_hi: f64,
-    horizon_correction_hz: f64,
-    delta_a: f64,
-}
-
-impl Nominal {
-    fn new<A>(p: &CoordinationParams<A>) -> Self {
-        let ts = p.ts;
-        let (a_lo, a_hi) = band_pass_gains(p.bp_lo_hz, p.bp_hi_hz, ts);
-        Self {
-            obs: p.observer.gains(ts),
-            ts,
-            lead_bandwidth: p.lead_bandwidth,
-            lead_a: lead_gain(p.lead_bandwidth, ts),
-            bp_lo_hz: p.bp_lo_hz,
-            bp_hi_hz: p.bp_hi_hz,
-            a_lo,
-            a_hi,
-            horizon_correction_hz: p.horizon_correction_hz,
-            delta_a: low_pass_gain_hz(p.horizon_correction_hz, ts),
-        }
-    }
-}
-
-/// Gain of the lead's first-order low-pass over `ts`.
-#[inline]
-fn lead_gain(bandwidth: f64, ts: f64) -> f64 {
-    1.0 - libm::exp(-bandwidth * ts)
-}
-
-/// Gain 1 − exp(−2π f T_s) of a first-order low-pass at f [Hz] over `ts`.
-#[inline]
-fn low_pass_gain_hz(f_hz: f64, ts: f64) -> f64 {
-    1.0 - libm::exp(-2.0 * core::f64::consts::PI * f_hz * ts)
-}
-
-/// Gains of the resonance damping's two first-order sections over `ts`.
-#[inline]
-fn band_pass_gains(lo_hz: f64, hi_hz: f64, ts: f64) -> (f64, f64) {
-    (low_pass_gain_hz(lo_hz, ts), low_pass_gain_hz(hi_hz, ts))
+    /// The observer's gains at the nominal period, so that an on-time
+    /// sample costs no exponential; used only while dt and the bandwidth
+    /// are the ones they were computed for (otherwise computed afresh with
+    /// the same expression, so the result is the same bit for bit).
+    nominal: ObserverGains,
 }
 
 impl<A: ActuatorModel> Coordination<A> {
     pub fn new(p: CoordinationParams<A>) -> Self {
-        Self { nominal: Nominal::new(&p), p }
+        Self { nominal: p.observer.gains(p.ts), p }
+    }
+
+    fn safe(&self, st: &mut CoordinationState, bits: u32) -> Output {
+        // The valve model follows the command actually sent.
+        let u = self.p.axis.safe(&mut st.valve);
+        Output { u, status: bits, x_v: st.x_v, v_v: st.v_v, ..Output::default() }
     }
 }
 
@@ -287,15 +201,15 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         self.p.m_v
     }
     fn fluid_storage(&self, s: &Sensed) -> f64 {
-        self.p.actuator.storage(s)
+        self.p.axis.actuator.storage(s)
     }
     fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
-        self.p.actuator.gamma_1(u_nonneg, s)
+        self.p.axis.actuator.gamma_1(u_nonneg, s)
     }
 
-    /// State for a tool at rest at the first sample: x_v(0) = x_p(0), v_v = 0.
-    /// A non-finite reading is taken as 0 so that a bad first sample cannot
-    /// poison the state (the first finite sample then corrects the observer).
+    /// State for a tool at rest at the first sample: x_v(0) = x_p(0), v_v = 0,
+    /// the valve at rest at null. A non-finite reading is taken as 0 so that
+    /// a bad first sample cannot poison the state.
     fn init(&self, s: &Sensed) -> CoordinationState {
         let fin = |v: f64| if v.is_finite() { v } else { 0.0 };
         let (x_p, f_a, f_h) = (fin(s.x_p), fin(s.f_a), fin(s.f_h));
@@ -303,16 +217,12 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             x_v: x_p,
             v_v: 0.0,
             obs: ObserverState::at_rest(&self.p.observer, x_p, f_h + f_a),
-            lead_acc: 0.0,
-            bp_low: f_a,
-            bp_out: 0.0,
             e_port: 0.0,
             po_x: x_p,
             // (finite but huge readings can overflow ρF_h − F_a)
             po_f: fin(self.p.rho * f_h - f_a),
-            delta: 0.0,
-            xdot_i: 0.0,
-            f_a_prev: f_a,
+            valve: self.p.axis.valve.at_rest(0.0),
+            f_d_rate: ForceRate { prev: fin(self.p.rho * f_h), rate: 0.0 },
         }
     }
 
@@ -320,10 +230,11 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
     /// `dt` is the time since the previous update [s].
     fn update(&self, st: &mut CoordinationState, s: &Sensed, dt: f64) -> Output {
         let p = &self.p;
+        let axis = &p.axis;
         let mut flags = status::OK;
-        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && p.actuator.measurements_usable(s)) {
+        if !(s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite() && axis.actuator.measurements_usable(s)) {
             // Safe state: valve to u_safe, virtual state frozen.
-            return Output { u: p.u_safe, status: status::NONFINITE_INPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
+            return self.safe(st, status::NONFINITE_INPUT);
         }
         let ts = if dt.is_finite() && dt > 0.0 {
             dt
@@ -331,52 +242,15 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             flags |= status::BAD_PERIOD;
             p.ts
         };
-
-        // The gains first: x_I heads the update's longest chain of operations.
-        let g = p.actuator.gains(s);
-        // The observer and the filters advance on copies, stored at the end
-        // only if the update is valid (otherwise the state stays as it was).
+        // The observer advances on a copy, stored only if the update is valid.
         let mut obs = st.obs;
-        let v_hat = p.observer.update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal.obs);
+        let v_hat = p.observer.update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal);
+        let a_hat = obs.a_known + obs.bias;
         let f_d = p.rho * s.f_h;
-        let k = g.k.max(1.0);
-        let (gq_pos, gq_neg) = (g.gamma_q_pos, g.gamma_q_neg);
-        // Reciprocals the tail of the update multiplies by, computed while
-        // the virtual mass is being solved rather than after it.
-        let (inv_ts, inv_gq_pos, inv_gq_neg) = (1.0 / ts, 1.0 / gq_pos, 1.0 / gq_neg);
+        let mut f_d_rate = st.f_d_rate;
+        let f_d_ahead = axis.force_ahead(&mut f_d_rate, f_d, ts);
 
-        // Ideal-actuator speed as an affine function of the new v_v:
-        //   ẋ_I = c_g v_v + λ(v̂ − v_v) − (k_f/K)(F_a − F_d + b(v̂ − v_v)) = c0 + c1 v_v
-        let kk = p.k_f / k;
-        let e_f = s.f_a - f_d + p.b * v_hat;
-        let c0 = p.lambda * v_hat - kk * e_f;
-        // K(c0 − v̂), with K·(k_f/K) = k_f: the implicit solve below needs
-        // K c0 and K c1, not the division k_f/K.
-        let mut k_c0 = k * (p.lambda - 1.0) * v_hat - p.k_f * e_f;
-        // Prediction bias correction (theory.md §4.2): what the valve delivered
-        // over the last period, from the load cell and the encoder, against
-        // what the prediction assumed.
-        let n = &self.nominal;
-        let mut delta = st.delta;
-        if p.horizon_correction_hz > 0.0 {
-            let a = if ts == n.ts && p.horizon_correction_hz == n.horizon_correction_hz {
-                n.delta_a
-            } else {
-                low_pass_gain_hz(p.horizon_correction_hz, ts)
-            };
-            // K δ_raw = ΔF_a/T_s + K(Δx_p/T_s − ẋ_I,prev): K δ enters the solve
-            // without a division; δ itself is only stored.
-            let k_delta_raw = (s.f_a - st.f_a_prev) * inv_ts + k * ((s.x_p - st.po_x) * inv_ts - st.xdot_i);
-            let k_delta = k * delta + a * (k_delta_raw - k * delta);
-            k_c0 += k_delta;
-            delta = k_delta / k;
-        }
-        let (v_v_old, lead_old) = (st.v_v, st.lead_acc);
-        let a_p = obs.a_known + obs.bias;
-
-        let mut resonance = 0.0;
-        let (mut bp_low, mut bp_out) = (st.bp_low, st.bp_out);
-        // Passivity observer (theory.md §4.1): the energy the amplifier port
+        // Passivity observer (theory.md §4.5): the energy the amplifier port
         // has absorbed, E_port = ∫(ρF_h − F_a) dx_p, by the trapezoid over the
         // encoder increment (no velocity estimate). The supply of eq. 3 is
         // ΔKE_p + E_port, so E_port ≥ 0 keeps the loop passive whatever the
@@ -389,99 +263,55 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         } else {
             p.c_v
         };
-        if p.resonance_gain != 0.0 {
-            let (a_lo, a_hi) = if ts == n.ts && p.bp_lo_hz == n.bp_lo_hz && p.bp_hi_hz == n.bp_hi_hz {
-                (n.a_lo, n.a_hi)
-            } else {
-                band_pass_gains(p.bp_lo_hz, p.bp_hi_hz, ts)
-            };
-            bp_low += a_lo * (s.f_a - bp_low);
-            bp_out += a_hi * ((s.f_a - bp_low) - bp_out);
-            resonance = p.resonance_gain / k * bp_out;
-        }
 
-        // c_g = γ_q/γ1: ẋ_I = c_g v_v + u1 (eq. 33).
-        let mut ratio = g.gamma_1_pos / gq_pos;
-        let mut c_g = g.gamma_q_over_1_pos;
-        // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
-        // value serves both. The air spring's does (eq. 31); there the body
-        // below runs a second time with the u < 0 ratio when the command is
-        // negative, so that u = v_v/γ1 + u1/γ_q (eq. 32) holds with the γ's
-        // of the direction actually commanded.
-        let mut redo = p.actuator.gamma_ratio_depends_on_sign();
-        // Everything that depends on γ1/γ_q: the virtual-mass update, the
-        // anti-windup, the ideal-actuator speed and its lead; the result is
-        // (v_v, lead acceleration, command, ideal-actuator speed ẋ_I).
-        let (v_v, lead_acc, cmd, xdot_i) = loop {
-            let c1 = c_g - p.lambda + kk * p.b;
-            let mut v_v = match p.discretisation {
+        let v_v_old = st.v_v;
+        // The virtual mass, pushed by F_d and the force the valve will deliver
+        // (shape.rs): M_v(v⁺ − v) = T_s(F_d − F_a − c_v v⁺ − pred0 − pred1 v⁺).
+        let solve = |t: &Terms| -> f64 {
+            let v = match p.discretisation {
                 // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
                 Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v),
-                Discretisation::Implicit => {
-                    // M_v(v⁺ − v) = T_s (F_d − F_a − c_v v⁺ − K T_p (c0 + δ + c1 v⁺ − v̂))
-                    let tp = if p.horizon > 0.0 { p.horizon } else { ts };
-                    let k_c1 = k * (c_g - p.lambda) + p.k_f * p.b; // K c1
-                    (p.m_v * v_v_old + ts * (f_d - s.f_a) - ts * tp * k_c0) / (p.m_v + ts * c_v + ts * tp * k_c1)
-                }
+                Discretisation::Implicit => (p.m_v * v_v_old + ts * (f_d - s.f_a - t.pred0)) / (p.m_v + ts * c_v + ts * t.pred1),
             };
             // Anti-windup that cannot add energy: the virtual mass may not outrun
             // the speed the valve can give at full opening; clipping |v_v| only
             // ever removes virtual kinetic energy (an inelastic stop).
             // (max/min rather than clamp: outside the model's range γ1/γ_q can
             // turn negative and the bounds cross; this must not panic.)
-            v_v = v_v.max(-gq_neg / c_g).min(gq_pos / c_g);
-
-            // Lead: d/dt ẋ_I,des from the virtual mass's own acceleration and
-            // the observer's plant acceleration (the force-loop term's rate is left out):
-            //   ẍ_I = (c_g − λ)(v_v − v_v,old)/T_s + λ a_p, low-passed (gain a) or not.
-            // It and the command ẋ_I + τ_c ẍ_I,filtered are affine in v_v; their
-            // coefficients are ready before v_v is, which leaves one multiply-add
-            // after it: lead_acc = l0 + l1 v_v, cmd = m0 + m1 v_v.
-            let w = (c_g - p.lambda) * inv_ts;
-            let xddot_0 = p.lambda * a_p - w * v_v_old;
-            let (l0, l1) = if p.lead_bandwidth > 0.0 {
-                let a = if ts == n.ts && p.lead_bandwidth == n.lead_bandwidth { n.lead_a } else { lead_gain(p.lead_bandwidth, ts) };
-                (lead_old + a * (xddot_0 - lead_old), a * w)
-            } else {
-                (xddot_0, w)
-            };
-            let (m0, m1) = (c0 + p.lead * l0, c1 + p.lead * l1);
-            let lead_acc = l0 + l1 * v_v;
-            let mut cmd = m0 + m1 * v_v;
-            if p.resonance_gain != 0.0 {
-                cmd += resonance;
-            }
-            if redo && cmd < 0.0 {
-                redo = false;
-                ratio = p.actuator.gamma_1(false, s) / gq_neg;
-                c_g = 1.0 / ratio;
-                continue;
-            }
-            break (v_v, lead_acc, cmd, c0 + c1 * v_v);
+            let (lo, hi) = AxisLaw::<A>::reach(t);
+            v.max(-lo).min(hi)
         };
-        let (gq, inv_gq) = if cmd >= 0.0 { (gq_pos, inv_gq_pos) } else { (gq_neg, inv_gq_neg) };
-        let mut u = cmd * inv_gq;
+        let mut terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, true);
+        let mut v_v = solve(&terms);
+        // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
+        // value serves both. The air spring's does (eq. 31): when the command
+        // comes out negative the update is redone with the u < 0 ratio, so
+        // that u = v_v/γ1 + u1/γ_q (eq. 32) holds with the γ's of the
+        // direction actually commanded.
+        if axis.actuator.gamma_ratio_depends_on_sign() && AxisLaw::<A>::speed(&terms, v_v) < 0.0 {
+            terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, false);
+            v_v = solve(&terms);
+        }
+        let entry_valve = st.valve;
+        let mut saturated = false;
+        let (u, u1) = axis.command(&mut st.valve, &terms, v_v, &mut saturated);
         // Every state that carries over must be finite too: the anti-windup's
         // max/min would turn a NaN v_v into a finite bound and hide it.
-        if !(u.is_finite() && v_v.is_finite() && lead_acc.is_finite() && obs.v.is_finite() && e_port.is_finite() && delta.is_finite() && xdot_i.is_finite()) {
+        if !(AxisLaw::<A>::finite(u, &st.valve) && u1.is_finite() && v_v.is_finite() && obs.v.is_finite() && e_port.is_finite() && f_d_rate.rate.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
-            return Output { u: p.u_safe, status: status::INVALID_OUTPUT, x_v: st.x_v, v_v: st.v_v, ..Output::default() };
+            st.valve = entry_valve;
+            return self.safe(st, status::INVALID_OUTPUT);
+        }
+        if saturated {
+            flags |= status::SATURATED;
         }
         st.obs = obs;
-        (st.bp_low, st.bp_out) = (bp_low, bp_out);
-        st.lead_acc = lead_acc;
+        st.f_d_rate = f_d_rate;
         (st.e_port, st.po_x, st.po_f) = (e_port, s.x_p, po_f);
-        (st.delta, st.xdot_i, st.f_a_prev) = (delta, xdot_i, s.f_a);
-        if !(-1.0..=1.0).contains(&u) {
-            flags |= status::SATURATED;
-            u = u.clamp(-1.0, 1.0);
-        }
         st.v_v = v_v;
         st.x_v += ts * v_v;
-        // The shape term of the command, for the ledger (eq. 35): u1 = γ_q u − (γ_q/γ1) v_v.
-        let u1 = gq * u - c_g * v_v;
-        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: ratio, stiffness: k, c_v, e_port }
+        Output { u, status: flags, f_d, x_v: st.x_v, v_v, v_p_hat: v_hat, u1, gamma_ratio: terms.ratio, stiffness: terms.k, c_v, e_port }
     }
 }
 
@@ -491,73 +321,71 @@ mod tests {
     use crate::control::Controller;
     use crate::hydraulic::HydraulicModel;
 
-    fn params(ts: f64) -> CoordinationParams<HydraulicModel> {
-        let m = HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap();
-        let obs = ObserverParams::new(20.0, 300.0).unwrap();
-        CoordinationParams::new(m, 3.0, 2.0, 400.0, 100.0, 0.9, obs, ts, Discretisation::Implicit)
-            .unwrap()
-            .with_lead(1e-3, 400.0)
-            .unwrap()
-            .with_resonance_damping(50.0, 5.0, 40.0)
-            .unwrap()
-            .with_horizon_correction(1.0)
-            .unwrap()
+    fn model() -> HydraulicModel {
+        HydraulicModel::new(4.91e-4, 3.78e-4, 0.12, 0.12, 1e9, 6.895e6, 0.0, 8.9e-8).unwrap()
     }
 
-    /// Prediction bias correction. The estimator: samples made so that the
-    /// fluid spring integrated exactly the previous ideal-actuator speed plus
-    /// δ0 (ΔF_a = K (T_s (ẋ_I,prev + δ0) − Δx_p), K at the new sample), with
-    /// ẋ_I,prev set in the state, must give δ = δ0 (1 − (1 − a)^n), a the
-    /// low-pass gain. The prediction: with δ = δ0 against δ = 0 and all else
-    /// equal, v_v must move by the closed form of the implicit update,
-    /// −T_s T_p K δ0 / (M_v + T_s c_v + T_s T_p K c1). Off, δ stays 0.
+    fn params(ts: f64) -> CoordinationParams<HydraulicModel> {
+        let obs = ObserverParams::new(20.0, 300.0).unwrap();
+        CoordinationParams::new(model(), 3.0, 2.0, 400.0, 100.0, 0.9, obs, ts, Discretisation::Implicit).unwrap()
+    }
+
+    fn sample(k: u32) -> Sensed {
+        let t = k as f64 * 1e-3;
+        Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t))
+    }
+
+    /// With the paper's ideal, immediate valve the update is backward Euler
+    /// on the virtual mass and the spring over one period, computed here
+    /// from the law's definition: ẋ_I = c_g v⁺ + λ(v̂ − v⁺) − (k_f/K)(F_a −
+    /// F_d + b(v̂ − v⁺)), M_v(v⁺ − v) = T_s(F_d − F_a − K T_s(ẋ_I − v̂)), and
+    /// u = ẋ_I/γ_q.
     #[test]
-    fn horizon_correction_measures_the_delivered_speed_bias() {
-        let (ts, tp, delta0) = (1e-3, 2e-3, 2e-3);
-        let base = params(ts).with_horizon(tp).unwrap().with_horizon_correction(0.0).unwrap();
-        let on = Coordination::new(base.with_horizon_correction(5.0).unwrap());
-        let off = Coordination::new(base);
-        let f_h = 30.0;
-        for (ctrl, corrected) in [(&on, true), (&off, false)] {
-            let (mut x_p, mut f_a) = (0.01, 90.0);
-            let mut st = ctrl.init(&Sensed::new(x_p, f_a, f_h));
-            let n = 400;
-            for k in 1..=n {
-                let t = k as f64 * ts;
-                let q = 0.01 * libm::sin(7.0 * t); // ẋ_I,prev [m/s]
-                let x_new = 0.01 + 0.005 * libm::sin(2.0 * t);
-                let mut f_new = f_a;
-                for _ in 0..30 {
-                    let kk = ctrl.p.actuator.gains(&Sensed::new(x_new, f_new, f_h)).k;
-                    f_new = f_a + kk * (ts * (q + delta0) - (x_new - x_p));
-                }
-                (x_p, f_a) = (x_new, f_new);
-                st.xdot_i = q;
-                ctrl.update(&mut st, &Sensed::new(x_p, f_a, f_h), ts);
-            }
-            if corrected {
-                let expect = delta0 * (1.0 - libm::pow(1.0 - low_pass_gain_hz(5.0, ts), n as f64));
-                assert!((st.delta - expect).abs() < 1e-9 * delta0, "delta {} against {expect}", st.delta);
-            } else {
-                assert_eq!(st.delta, 0.0);
-            }
+    fn ideal_valve_update_is_backward_euler_over_one_period() {
+        let ts = 1e-3;
+        let c = Coordination::new(params(ts));
+        let p = &c.p;
+        let g = &p.axis.gains;
+        let mut st = c.init(&sample(0));
+        for k in 1..400u32 {
+            let s = sample(k);
+            let mut obs = st.obs;
+            let v_hat = p.observer.update(&mut obs, s.x_p, s.f_h + s.f_a, ts);
+            let gg = p.axis.actuator.gains(&s);
+            let (kk, c_g) = (gg.k, gg.gamma_q_over_1_pos);
+            let f_d = p.rho * s.f_h;
+            // ẋ_I = a0 + a1 v⁺
+            let a0 = g.lambda * v_hat - g.k_f / kk * (s.f_a - f_d + g.b * v_hat);
+            let a1 = c_g - g.lambda + g.k_f / kk * g.b;
+            let v = (p.m_v * st.v_v + ts * (f_d - s.f_a) - ts * kk * ts * (a0 - v_hat)) / (p.m_v + ts * kk * ts * a1);
+            let xdot = a0 + a1 * v;
+            let gq = if xdot >= 0.0 { gg.gamma_q_pos } else { gg.gamma_q_neg };
+            let o = c.update(&mut st, &s, ts);
+            assert!((o.v_v - v).abs() < 1e-12 * (1.0 + v.abs()), "k={k}: {} vs {v}", o.v_v);
+            assert!((o.u - (xdot / gq).clamp(-1.0, 1.0)).abs() < 1e-12, "k={k}");
         }
-        // Same sample as the last one (ΔF_a = Δx_p = 0): ẋ_I,prev = 0 gives
-        // δ_raw = 0, ẋ_I,prev = −δ0 gives δ_raw = δ0 = the held δ.
-        let s = Sensed::new(0.01, 90.0, f_h);
-        let mut b = on.init(&s);
-        let mut a = b;
-        (a.delta, a.xdot_i) = (delta0, -delta0);
-        let (oa, ob) = (on.update(&mut a, &s, ts), on.update(&mut b, &s, ts));
-        assert_eq!((a.delta, b.delta), (delta0, 0.0));
-        let p = &on.p;
-        let g = p.actuator.gains(&s);
-        let k = g.k.max(1.0);
-        let k_c1 = k * (g.gamma_q_over_1_pos - p.lambda) + p.k_f * p.b;
-        let dv = -ts * tp * k * delta0 / (p.m_v + ts * p.c_v + ts * tp * k_c1);
-        assert!(dv.abs() > 1e-4, "a visible effect: {dv}");
-        assert!(((oa.v_v - ob.v_v) - dv).abs() < 1e-9 * dv.abs(), "{} against {dv}", oa.v_v - ob.v_v);
-        assert!(base.with_horizon_correction(-1.0).is_err());
+    }
+
+    /// The valve model enters only through the prediction and the command:
+    /// a spool model and a loop delay change the command (the plan) and the
+    /// virtual mass (the horizon), and the same controller with the ideal
+    /// immediate model is the paper's update above.
+    #[test]
+    fn valve_model_changes_the_command_path() {
+        let ts = 1e-3;
+        let ideal = Coordination::new(params(ts));
+        let spool = ValveModel::new(SpoolModel::from_hz(100.0, 0.7).unwrap(), 1e-4, ts, 2, 0.0).unwrap();
+        let planned = Coordination::new(params(ts).with_valve(spool).unwrap());
+        let (mut a, mut b) = (ideal.init(&sample(0)), planned.init(&sample(0)));
+        let mut differ = 0;
+        for k in 1..200u32 {
+            let (oa, ob) = (ideal.update(&mut a, &sample(k), ts), planned.update(&mut b, &sample(k), ts));
+            differ += (oa.u != ob.u) as u32;
+            assert!(ob.u.is_finite() && ob.u.abs() <= 1.0);
+        }
+        assert!(differ > 190, "{differ}");
+        assert!(params(ts).with_valve(ValveModel::new(SpoolModel::Ideal, 0.0, 2e-3, 1, 0.0).unwrap()).is_err());
+        assert!(params(ts).with_accel_weight(1.5).is_err());
     }
 
     /// Passivity observer: E_port is the trapezoid sum of (ρF_h − F_a) over
@@ -567,16 +395,10 @@ mod tests {
     /// it is the plain law with c_v + po_damping.
     #[test]
     fn passivity_observer_and_controller() {
-        // (No prediction correction: the test steers po_x, which it reads too.)
-        let base = params(1e-3).with_virtual_damping(30.0).unwrap().with_horizon_correction(0.0).unwrap();
-        let with_pc = |e_on: f64| Coordination::new(base.with_passivity_controller(400.0, e_on).unwrap());
+        let base = params(1e-3).with_virtual_damping(30.0).unwrap();
         let plain = Coordination::new(base);
-        let pc = with_pc(0.5);
+        let pc = Coordination::new(base.with_passivity_controller(400.0, 0.5).unwrap());
         let damped = Coordination::new(base.with_virtual_damping(430.0).unwrap());
-        let sample = |k: u32| {
-            let t = k as f64 * 1e-3;
-            Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t))
-        };
         let s0 = sample(0);
         let (mut a, mut b) = (plain.init(&s0), pc.init(&s0));
         let mut e_ref = 0.0;
@@ -614,48 +436,22 @@ mod tests {
         assert!(base.with_passivity_controller(400.0, 0.0).is_err());
     }
 
-    /// The exponentials kept for the nominal period change nothing: a
-    /// controller whose cache was made for other parameters (so that every
-    /// update computes them afresh) gives the same outputs bit for bit, on
-    /// time and off time; and one whose `p` is changed after construction
-    /// follows the new `p`.
+    /// The observer gains kept for the nominal period change nothing: a
+    /// controller whose cache was made for another period gives the same
+    /// outputs bit for bit, on time and off time.
     #[test]
     fn nominal_period_cache_is_exact() {
         let cached = Coordination::new(params(1e-3));
-        let mut fresh = Coordination::new(params(2e-3)); // cache for another T_s and bandwidths
+        let mut fresh = Coordination::new(params(2e-3));
         fresh.p = params(1e-3);
-        assert_ne!(fresh.nominal.ts, fresh.p.ts);
-        let s0 = Sensed::new(0.01, 100.0, 30.0);
+        assert_ne!(fresh.nominal.dt, fresh.p.ts);
+        let s0 = sample(0);
         let (mut a, mut b) = (cached.init(&s0), fresh.init(&s0));
         for k in 1..3000u32 {
-            let t = k as f64 * 1e-3;
-            let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t));
             let dt = if k % 97 == 0 { 1.3e-3 } else { 1e-3 };
-            let (oa, ob) = (cached.update(&mut a, &s, dt), fresh.update(&mut b, &s, dt));
+            let (oa, ob) = (cached.update(&mut a, &sample(k), dt), fresh.update(&mut b, &sample(k), dt));
             assert_eq!(oa, ob, "k={k}");
             assert_eq!(a, b, "k={k}");
-        }
-        // A bandwidth changed in `p` after construction is not answered from
-        // the stale cache: each one alone, against a controller built with it.
-        let changes: [fn(&mut CoordinationParams<HydraulicModel>); 5] = [
-            |p| p.observer.bandwidth = 150.0,
-            |p| p.horizon_correction_hz = 3.0,
-            |p| p.lead_bandwidth = 250.0,
-            |p| p.bp_lo_hz = 8.0,
-            |p| p.bp_hi_hz = 30.0,
-        ];
-        for change in changes {
-            let mut changed = Coordination::new(params(1e-3));
-            change(&mut changed.p);
-            let mut built = params(1e-3);
-            change(&mut built);
-            let built = Coordination::new(built);
-            let (mut a, mut b) = (changed.init(&s0), built.init(&s0));
-            for k in 1..300u32 {
-                let t = k as f64 * 1e-3;
-                let s = Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0);
-                assert_eq!(changed.update(&mut a, &s, 1e-3), built.update(&mut b, &s, 1e-3), "k={k}");
-            }
         }
     }
 }

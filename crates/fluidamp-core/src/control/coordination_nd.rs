@@ -3,34 +3,37 @@
 //! of its refs. [3]-[5] in the M(q) metric.
 //!
 //! A virtual mechanical system of constant inertia matrix M_v (joint space)
-//! is pushed by ρ τ_h and pulled back by the measured actuator torques:
+//! is pushed by ρ τ_h and pulled back by the actuator torques:
 //!   M_v q̈_v = ρ τ_h − J_aᵀ F_a − C_v q̇_v,   τ_h = J_hᵀ f_h,
 //! so with q_v = q the locked system is the tool M_L(q) = M(q) + M_v driven
-//! by (1 + ρ) τ_h + τ_env. Each actuator i then runs the 1-DOF shape law of
-//! coordination.rs in its own coordinate, on the actuator-space coordination
-//! error v_E,a = J_a (q̇ − q̇_v):
+//! by (1 + ρ) τ_h + τ_env. Each actuator runs the per-actuator shape law of
+//! shape.rs (the one the 1-DOF controller runs) in its own coordinate, on
+//! the actuator-space coordination error v_E,a = J_a (q̇ − q̇_v):
 //!   ẋ_I,i = (γ_q/γ1)_i (J_a q̇_v)_i + u1_i,
-//!   u1_i = λ v_E,a,i − (k_f/K_i)(F_a,i − F*_a,i),  F*_a = J_a⁻ᵀ ρ τ_h − b v_E,a.
-//! The storage ½q̇ᵀM(q)q̇ + ½q̇_vᵀM_v q̇_v + Σ z_i²/(2K_i(1−λ_i)) then obeys the
-//! 1-DOF inequality term by term (theory.md §8): passive w.r.t.
-//! q̇ᵀ((1 + ρ) τ_h + τ_env).
+//!   u1_i = λ v_E,a,i − (k_f/K_i)(F_a,i − F*_a,i),  F*_a = J_a⁻ᵀ ρ τ_h − b v_E,a,
+//! planned through each valve's model. The storage ½q̇ᵀM(q)q̇ + ½q̇_vᵀM_v q̇_v
+//! + Σ z_i²/(2K_i(1−λ_i)) then obeys the 1-DOF inequality term by term
+//! (theory.md §8): passive w.r.t. q̇ᵀ((1 + ρ) τ_h + τ_env).
 //!
-//! Sampled as in 1-DOF: the virtual system is advanced implicitly together
-//! with the fluid springs it drives (one n×n solve), |virtual speed| is
-//! clipped at the valves' reach by scaling q̇_v (only removes virtual kinetic
-//! energy), and each valve gets the filtered lead of coordination.rs.
+//! Sampled as in 1-DOF: the virtual system is pushed by the forces the
+//! valves will deliver at the end of their models' horizons, implicitly (one
+//! n×n solve), |virtual speed| is clipped at the valves' reach by scaling
+//! q̇_v (only removes virtual kinetic energy), and the passivity observer sums
+//! the port energy of every actuator.
 
 // Index loops over the N×N arrays read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+use super::shape::{AxisLaw, ForceRate, ShapeGains, Terms};
 use super::{status, ControllerN, OutputN, SensedN};
 use crate::actuator::{ActuatorModel, Sensed};
 use crate::arm::Mechanism;
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::estimator::{ObserverParams, ObserverState};
 use crate::linalg::{is_spd, mat_t_vec, mat_vec, solve};
+use crate::valve::{SpoolModel, ValveModel, ValveState};
 
-/// Per-actuator gains of the shape law (meanings as in coordination.rs).
+/// Per-actuator gains: the shape law's and the joint observer's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisGains {
     /// Coordination damper b [N·s/m] (actuator coordinate).
@@ -42,25 +45,25 @@ pub struct AxisGains {
     /// Velocity observer bandwidth of the joint [rad/s] and measured-force share [0, 1].
     pub observer_bandwidth: f64,
     pub force_weight: f64,
-    /// Lead time [s] and its low-pass bandwidth [rad/s] (0 = unfiltered).
-    pub lead: f64,
-    pub lead_bandwidth: f64,
+    /// Share of the estimated acceleration in the horizon's prediction [-].
+    pub accel_weight: f64,
     /// Command on a bad sample [-].
     pub u_safe: f64,
+    /// Bandwidth of the desired force's rate in the horizon's prediction [Hz] (0 = held).
+    pub force_rate_hz: f64,
 }
 
 impl AxisGains {
     /// Validates the gains (b, k_f ≥ 0, 0 ≤ λ ≤ 0.999, bandwidth > 0, ...).
     pub fn validated(self) -> Result<Self, ParamError> {
-        non_negative("b", self.b)?;
-        non_negative("k_f", self.k_f)?;
-        in_range("lambda", self.lambda, 0.0, 0.999, "in [0, 0.999]")?;
+        self.shape().validated()?;
         positive("observer_bandwidth", self.observer_bandwidth)?;
         in_range("observer_force_weight", self.force_weight, 0.0, 1.0, "in [0, 1]")?;
-        non_negative("lead", self.lead)?;
-        non_negative("lead_bandwidth", self.lead_bandwidth)?;
-        in_range("u_safe", self.u_safe, -1.0, 1.0, "in [-1, 1]")?;
         Ok(self)
+    }
+
+    fn shape(&self) -> ShapeGains {
+        ShapeGains { b: self.b, k_f: self.k_f, lambda: self.lambda, accel_weight: self.accel_weight, u_safe: self.u_safe, force_rate_hz: self.force_rate_hz }
     }
 }
 
@@ -69,30 +72,34 @@ impl AxisGains {
 pub struct CoordinationNParams<M, A, const N: usize> {
     /// The controller's model of the mechanism (nominal inertia, linkage).
     pub mechanism: M,
-    /// One fluid actuator model per joint, in the actuator's own coordinate.
-    pub actuators: [A; N],
+    /// One actuator per joint: fluid model, shape gains, valve model.
+    pub axes: [AxisLaw<A>; N],
+    /// Joint observers' bandwidth [rad/s] and force share, per joint.
+    pub observers: [(f64, f64); N],
     /// Amplification ρ [-].
     pub rho: f64,
     /// Virtual inertia matrix M_v, symmetric positive definite (joint space).
     pub m_v: [[f64; N]; N],
     /// Virtual dampers to ground, one per joint (joint space) [N·m·s/rad, N·s/m].
     pub c_v: [f64; N],
-    /// Shape-law gains per actuator.
-    pub gains: [AxisGains; N],
-    /// Nominal period T_s [s] and implicit-update horizon T_p [s] (0 = T_s).
+    /// Nominal period T_s [s].
     pub ts: f64,
-    pub horizon: f64,
     /// Implicit (true) or explicit virtual-system update.
     pub implicit: bool,
+    /// Passivity controller: damping [N·s/m] added on every actuator's
+    /// virtual speed while the port energy credit is below `po_energy` [J].
+    pub po_damping: f64,
+    pub po_energy: f64,
 }
 
-impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationNParams<M, A, N> {
+impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNParams<M, A, N> {
     /// Validates ρ ≥ 0, M_v SPD, c_v ≥ 0, each axis' gains, T_s > 0, and
     /// that every actuator's γ1/γ_q is sign-independent (hydraulic; an air
     /// spring would need the 1-DOF controller's per-direction re-plan, which
-    /// does not decouple across axes).
+    /// does not decouple across axes). Valves ideal and immediate until
+    /// [`Self::with_valves`].
     #[allow(clippy::too_many_arguments)]
-    pub fn new(mechanism: M, actuators: [A; N], rho: f64, m_v: [[f64; N]; N], c_v: [f64; N], gains: [AxisGains; N], ts: f64, horizon: f64, implicit: bool) -> Result<Self, ParamError> {
+    pub fn new(mechanism: M, actuators: [A; N], rho: f64, m_v: [[f64; N]; N], c_v: [f64; N], gains: [AxisGains; N], ts: f64, implicit: bool) -> Result<Self, ParamError> {
         non_negative("rho", rho)?;
         if !is_spd(&m_v) {
             return Err(ParamError { field: "m_v", requirement: "symmetric positive definite", value: m_v[0][0] });
@@ -100,27 +107,57 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationNParams<M, A
         for c in c_v.iter() {
             non_negative("c_v", *c)?;
         }
-        for g in gains.iter() {
-            g.validated()?;
-        }
         positive("ts", ts)?;
-        non_negative("horizon", horizon)?;
         for a in actuators.iter() {
             if a.gamma_ratio_depends_on_sign() {
                 return Err(ParamError { field: "actuators", requirement: "with a sign-independent γ1/γ_q (hydraulic)", value: 0.0 });
             }
         }
-        Ok(Self { mechanism, actuators, rho, m_v, c_v, gains, ts, horizon, implicit })
+        let ideal = ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?;
+        let mut observers = [(0.0, 0.0); N];
+        for (o, g) in observers.iter_mut().zip(gains.iter()) {
+            g.validated()?;
+            *o = (g.observer_bandwidth, g.force_weight);
+        }
+        let axes = core::array::from_fn(|i| AxisLaw::new(actuators[i], gains[i].shape(), ideal));
+        Ok(Self { mechanism, axes, observers, rho, m_v, c_v, ts, implicit, po_damping: 0.0, po_energy: 1.0 })
+    }
+
+    /// Sets each actuator's valve model (built for this T_s).
+    pub fn with_valves(mut self, valves: [ValveModel; N]) -> Result<Self, ParamError> {
+        for (a, v) in self.axes.iter_mut().zip(valves) {
+            if libm::fabs(v.ts - self.ts) > 1e-12 * self.ts {
+                return Err(ParamError { field: "valve", requirement: "built for the controller period", value: v.ts });
+            }
+            let g = a.gains;
+            a.set(g, v);
+        }
+        Ok(self)
+    }
+
+    /// Sets the passivity observer/controller (damping ≥ 0 [N·s/m], 0 = off; credit > 0 [J]).
+    pub fn with_passivity_controller(mut self, po_damping: f64, po_energy: f64) -> Result<Self, ParamError> {
+        self.po_damping = non_negative("po_damping", po_damping)?;
+        self.po_energy = positive("po_energy", po_energy)?;
+        Ok(self)
     }
 }
 
-/// Controller state: virtual system, one observer per joint, lead filters.
+/// Controller state: virtual system, one observer and one valve model per
+/// joint, the passivity observer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoordinationNState<const N: usize> {
     pub q_v: [f64; N],
     pub v_v: [f64; N],
     pub obs: [ObserverState; N],
-    pub lead_acc: [f64; N],
+    pub valve: [ValveState; N],
+    /// Port energy Σ_i ∫(F_d,a − F_a)_i dx_a,i [J], and the previous sample's
+    /// actuator positions [m] and F_d,a − F_a [N].
+    pub e_port: f64,
+    pub po_x: [f64; N],
+    pub po_f: [f64; N],
+    /// The desired forces' rate estimates.
+    pub f_d_rate: [ForceRate; N],
 }
 
 /// The n-DOF controller.
@@ -137,8 +174,8 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationN<M, A, N> {
     /// The joint observer of axis j: inertia 1, fed the known joint
     /// acceleration M̂(q)⁻¹(τ_h + τ_a) as its "force".
     fn observer(&self, j: usize) -> ObserverParams {
-        let g = &self.p.gains[j];
-        ObserverParams { m_p: 1.0, bandwidth: g.observer_bandwidth, force_weight: g.force_weight }
+        let (bandwidth, force_weight) = self.p.observers[j];
+        ObserverParams { m_p: 1.0, bandwidth, force_weight }
     }
 
     /// Known joint acceleration M̂(q)⁻¹(τ_h + J_aᵀ F_a) (zero where M̂ is singular).
@@ -151,10 +188,11 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationN<M, A, N> {
         solve(&self.p.mechanism.inertia(q), &tau).unwrap_or([0.0; N])
     }
 
-    fn safe(&self, st: &CoordinationNState<N>, bits: u32) -> OutputN<N> {
+    /// The safe commands, as sent (the valve models follow them).
+    fn safe(&self, st: &mut CoordinationNState<N>, bits: u32) -> OutputN<N> {
         let mut u = [0.0; N];
         for i in 0..N {
-            u[i] = self.p.gains[i].u_safe;
+            u[i] = self.p.axes[i].safe(&mut st.valve[i]);
         }
         OutputN { u, status: bits, q_v: st.q_v, v_v: st.v_v, ..OutputN::default() }
     }
@@ -174,13 +212,14 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         self.p.m_v
     }
     fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
-        self.p.actuators[i].storage(s)
+        self.p.axes[i].actuator.storage(s)
     }
     fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
-        self.p.actuators[i].gamma_1(u_nonneg, s)
+        self.p.axes[i].actuator.gamma_1(u_nonneg, s)
     }
 
-    /// At rest at the first sample: q_v = q, q̇_v = 0; non-finite readings taken as 0.
+    /// At rest at the first sample: q_v = q, q̇_v = 0, valves at rest at
+    /// null; non-finite readings taken as 0.
     fn init(&self, s: &SensedN<N>) -> CoordinationNState<N> {
         let fin = |v: &[f64; N]| {
             let mut o = [0.0; N];
@@ -191,21 +230,32 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         };
         let (q, f_a, f_h) = (fin(&s.q), fin(&s.f_a), fin(&s.f_h));
         let m = &self.p.mechanism;
-        let acc = self.known_accel(&q, &m.human_generalized_force(&q, &f_h), &m.actuator_jacobian(&q), &f_a);
+        let tau_h = m.human_generalized_force(&q, &f_h);
+        let jac = m.actuator_jacobian(&q);
+        let acc = self.known_accel(&q, &tau_h, &jac, &f_a);
         let mut obs = [ObserverState::default(); N];
         for j in 0..N {
             obs[j] = ObserverState::at_rest(&self.observer(j), q[j], acc[j]);
         }
-        CoordinationNState { q_v: q, v_v: [0.0; N], obs, lead_acc: [0.0; N] }
+        let po_x = m.actuator_positions(&q);
+        let f_h_a = solve(&transpose(&jac), &tau_h).unwrap_or([0.0; N]);
+        let mut po_f = [0.0; N];
+        for i in 0..N {
+            let v = self.p.rho * f_h_a[i] - f_a[i];
+            po_f[i] = if v.is_finite() { v } else { 0.0 };
+        }
+        let valve = core::array::from_fn(|i| self.p.axes[i].valve.at_rest(0.0));
+        let f_d_rate = core::array::from_fn(|i| ForceRate { prev: self.p.rho * f_h_a[i], rate: 0.0 });
+        CoordinationNState { q_v: q, v_v: [0.0; N], obs, valve, e_port: 0.0, po_x, po_f, f_d_rate }
     }
 
     fn update(&self, st: &mut CoordinationNState<N>, s: &SensedN<N>, dt: f64) -> OutputN<N> {
         let p = &self.p;
         let m = &p.mechanism;
-        let entry = *st;
         if !(finite(&s.q) && finite(&s.f_a) && finite(&s.f_h)) {
             return self.safe(st, status::NONFINITE_INPUT);
         }
+        let entry = *st;
         let mut flags = status::OK;
         let ts = if dt.is_finite() && dt > 0.0 {
             dt
@@ -213,7 +263,6 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             flags |= status::BAD_PERIOD;
             p.ts
         };
-        let tp = if p.horizon > 0.0 { p.horizon } else { ts };
 
         // Kinematics at the measured configuration.
         let x_a = m.actuator_positions(&s.q);
@@ -225,7 +274,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             return self.safe(st, status::INVALID_OUTPUT);
         };
 
-        // Joint velocity observers, then actuator-space velocities.
+        // Joint velocity observers, then actuator-space velocity and acceleration.
         let acc = self.known_accel(&s.q, &tau_h, &jac, &s.f_a);
         let mut v_hat = [0.0; N];
         let mut a_p = [0.0; N];
@@ -236,32 +285,32 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let v_hat_a = mat_vec(&jac, &v_hat);
         let a_p_a = mat_vec(&jac, &a_p);
 
-        // Per actuator: ẋ_I,i = c0_i + c1_i (J_a q̇_v⁺)_i (the 1-DOF affine form).
-        let (mut f_d, mut k, mut gq_pos, mut gq_neg, mut ratio) = ([0.0; N], [0.0; N], [0.0; N], [0.0; N], [0.0; N]);
-        let (mut c0, mut c1, mut c_g) = ([0.0; N], [0.0; N], [0.0; N]);
+        // Passivity observer: the port energy of all actuators together.
+        let mut e_port = st.e_port;
+        let mut po_f = [0.0; N];
         for i in 0..N {
-            let g = &p.gains[i];
-            let si = Sensed::new(x_a[i], s.f_a[i], f_h_a[i]);
-            let act = &p.actuators[i];
-            f_d[i] = p.rho * f_h_a[i];
-            // One call: the hydraulic model solves x_I once for all of these.
-            let gi = act.gains(&si);
-            k[i] = gi.k.max(1.0);
-            gq_pos[i] = gi.gamma_q_pos;
-            gq_neg[i] = gi.gamma_q_neg;
-            ratio[i] = gi.gamma_1_pos / gq_pos[i];
-            c_g[i] = gi.gamma_q_over_1_pos;
-            let kk = g.k_f / k[i];
-            c0[i] = g.lambda * v_hat_a[i] - kk * (s.f_a[i] - f_d[i] + g.b * v_hat_a[i]);
-            c1[i] = c_g[i] - g.lambda + kk * g.b;
+            po_f[i] = p.rho * f_h_a[i] - s.f_a[i];
+            e_port += 0.5 * (po_f[i] + st.po_f[i]) * (x_a[i] - st.po_x[i]);
         }
+        let c_po = if p.po_damping > 0.0 { p.po_damping * ((p.po_energy - e_port) / p.po_energy).clamp(0.0, 1.0) } else { 0.0 };
 
-        // Virtual system, implicit with the springs it drives:
-        // M_v(v⁺ − v) = T_s(ρτ_h − J_aᵀ[F_a + K T_p(c0 + c1∘(J_a v⁺) − v̂_a)] − C_v v⁺).
+        // Per actuator: ẋ_I* = c0 + c1 v_a and the delivered force F_a + pred0 + pred1 v_a (shape.rs).
+        let mut f_d_rate = st.f_d_rate;
+        let terms: [Terms; N] = core::array::from_fn(|i| {
+            let si = Sensed::new(x_a[i], s.f_a[i], f_h_a[i]);
+            let f_d = p.rho * f_h_a[i];
+            let ahead = p.axes[i].force_ahead(&mut f_d_rate[i], f_d, ts);
+            p.axes[i].terms(&st.valve[i], &si, f_d, ahead, v_hat_a[i], a_p_a[i], true)
+        });
+
+        // Virtual system: (M_v + T C_v + T J_aᵀ diag(pred1 + c_po) J_a) q̇_v⁺
+        //   = M_v q̇_v + T(ρτ_h − J_aᵀ[F_a + pred0]) (explicit: pred = 0).
         let mut lhs = p.m_v;
-        let mut rhs_a = [0.0; N]; // actuator-space force acting on the virtual system
+        let mut rhs_a = [0.0; N];
+        let mut diag = [0.0; N];
         for i in 0..N {
-            rhs_a[i] = s.f_a[i] + if p.implicit { k[i] * tp * (c0[i] - v_hat_a[i]) } else { 0.0 };
+            rhs_a[i] = s.f_a[i] + if p.implicit { terms[i].pred0 } else { 0.0 };
+            diag[i] = c_po + if p.implicit { terms[i].pred1 } else { 0.0 };
         }
         let back = mat_t_vec(&jac, &rhs_a);
         let mv_v = mat_vec(&p.m_v, &st.v_v);
@@ -270,16 +319,13 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             rhs[j] = mv_v[j] + ts * (p.rho * tau_h[j] - back[j]);
             lhs[j][j] += ts * p.c_v[j];
         }
-        if p.implicit {
-            // + T_s T_p J_aᵀ diag(K c1) J_a
-            for a in 0..N {
-                for b in 0..N {
-                    let mut sum = 0.0;
-                    for i in 0..N {
-                        sum += jac[i][a] * k[i] * c1[i] * jac[i][b];
-                    }
-                    lhs[a][b] += ts * tp * sum;
+        for a in 0..N {
+            for b in 0..N {
+                let mut sum = 0.0;
+                for i in 0..N {
+                    sum += jac[i][a] * diag[i] * jac[i][b];
                 }
+                lhs[a][b] += ts * sum;
             }
         }
         let Some(mut v_v) = solve(&lhs, &rhs) else {
@@ -293,7 +339,8 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let mut v_a = mat_vec(&jac, &v_v);
         let mut scale = 1.0f64;
         for i in 0..N {
-            let lim = if v_a[i] >= 0.0 { gq_pos[i] / c_g[i] } else { gq_neg[i] / c_g[i] };
+            let (lo, hi) = AxisLaw::<A>::reach(&terms[i]);
+            let lim = if v_a[i] >= 0.0 { hi } else { lo };
             let lim = if lim.is_finite() { lim.max(0.0) } else { 0.0 };
             if v_a[i].abs() > lim {
                 scale = scale.min(lim / v_a[i].abs());
@@ -306,47 +353,30 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             v_a = mat_vec(&jac, &v_v);
         }
 
-        // Per actuator: ideal-actuator speed, lead, command.
-        let mut dv = [0.0; N];
-        for j in 0..N {
-            dv[j] = (v_v[j] - st.v_v[j]) / ts;
-        }
-        let a_v_a = mat_vec(&jac, &dv);
-        let mut out = OutputN::<N> { status: flags, f_d, v_hat, stiffness: k, gamma_ratio: ratio, ..OutputN::default() };
-        let mut lead_acc = [0.0; N];
+        let mut out = OutputN::<N> { status: flags, v_hat, ..OutputN::default() };
+        let mut saturated = false;
         for i in 0..N {
-            let g = &p.gains[i];
-            let xdot_i = c0[i] + c1[i] * v_a[i];
-            let xddot_i = (c_g[i] - g.lambda) * a_v_a[i] + g.lambda * a_p_a[i];
-            lead_acc[i] = if g.lead_bandwidth > 0.0 {
-                let a = 1.0 - libm::exp(-g.lead_bandwidth * ts);
-                st.lead_acc[i] + a * (xddot_i - st.lead_acc[i])
-            } else {
-                xddot_i
-            };
-            let cmd = xdot_i + g.lead * lead_acc[i];
-            let gq = if cmd >= 0.0 { gq_pos[i] } else { gq_neg[i] };
-            let mut u = cmd / gq;
-            if !u.is_finite() {
+            let (u, u1) = p.axes[i].command(&mut st.valve[i], &terms[i], v_a[i], &mut saturated);
+            if !(AxisLaw::<A>::finite(u, &st.valve[i]) && u1.is_finite()) {
                 *st = entry;
                 return self.safe(st, status::INVALID_OUTPUT);
             }
-            if !(-1.0..=1.0).contains(&u) {
-                out.status |= status::SATURATED;
-                u = u.clamp(-1.0, 1.0);
-            }
-            out.u[i] = u;
-            out.u1[i] = gq * u - c_g[i] * v_a[i];
+            (out.u[i], out.u1[i]) = (u, u1);
+            (out.f_d[i], out.stiffness[i], out.gamma_ratio[i]) = (terms[i].f_d, terms[i].k, terms[i].ratio);
         }
-        if !(finite(&v_v) && finite(&lead_acc) && st.obs.iter().all(|o| o.v.is_finite())) {
+        if saturated {
+            out.status |= status::SATURATED;
+        }
+        if !(finite(&v_v) && st.obs.iter().all(|o| o.v.is_finite()) && e_port.is_finite()) {
             *st = entry;
             return self.safe(st, status::INVALID_OUTPUT);
         }
-        st.lead_acc = lead_acc;
         st.v_v = v_v;
         for j in 0..N {
             st.q_v[j] += ts * v_v[j];
         }
+        (st.e_port, st.po_x, st.po_f) = (e_port, x_a, po_f);
+        st.f_d_rate = f_d_rate;
         out.q_v = st.q_v;
         out.v_v = v_v;
         out
@@ -368,6 +398,7 @@ mod tests {
     use super::*;
     use crate::arm::{PolarArm, Prismatic};
     use crate::control::{Controller, Coordination, CoordinationParams, Discretisation};
+    use crate::valve::{SpoolModel, ValveModel};
     use crate::hydraulic::HydraulicModel;
     use crate::motor::{HydraulicDrive, HydraulicMotorModel};
 
@@ -376,7 +407,12 @@ mod tests {
     }
 
     fn gains() -> AxisGains {
-        AxisGains { b: 500.0, k_f: 75.0, lambda: 0.6, observer_bandwidth: 1000.0, force_weight: 0.3, lead: 1e-3, lead_bandwidth: 100.0, u_safe: 0.0 }
+        AxisGains { b: 500.0, k_f: 75.0, lambda: 0.6, observer_bandwidth: 1000.0, force_weight: 0.3, accel_weight: 0.5, u_safe: 0.0, force_rate_hz: 50.0 }
+    }
+
+    /// A 100 Hz spool behind a 0.1 ms loop delay, planned over two periods.
+    fn spool() -> ValveModel {
+        ValveModel::new(SpoolModel::from_hz(100.0, 0.7).unwrap(), 1e-4, 1e-3, 2, 0.0).unwrap()
     }
 
     /// The 1-DOF controller with the same gains (m_p the observer's inertia).
@@ -384,12 +420,11 @@ mod tests {
         let g = gains();
         let obs = crate::estimator::ObserverParams::new(m_p, g.observer_bandwidth).unwrap().with_force_weight(g.force_weight).unwrap();
         let p = CoordinationParams::new(cylinder(), 3.0, m_v, g.b, g.k_f, g.lambda, obs, 1e-3, Discretisation::Implicit)
-            .unwrap()
-            .with_lead(g.lead, g.lead_bandwidth)
-            .unwrap()
-            .with_virtual_damping(c_v)
-            .unwrap()
-            .with_horizon(2e-3)
+            .and_then(|p| p.with_virtual_damping(c_v))
+            .and_then(|p| p.with_valve(spool()))
+            .and_then(|p| p.with_accel_weight(g.accel_weight))
+            .and_then(|p| p.with_force_rate(g.force_rate_hz))
+            .and_then(|p| p.with_passivity_controller(400.0, 0.5))
             .unwrap();
         Coordination::new(p)
     }
@@ -411,7 +446,7 @@ mod tests {
         let (m_p, m_v, c_v) = (20.0, 2.0, 30.0);
         let c1 = one_dof(m_p, m_v, c_v);
         let g = gains();
-        let p = CoordinationNParams::new(Prismatic { m_p }, [cylinder()], 3.0, [[m_v]], [c_v], [g], 1e-3, 2e-3, true).unwrap();
+        let p = CoordinationNParams::new(Prismatic { m_p }, [cylinder()], 3.0, [[m_v]], [c_v], [g], 1e-3, true).and_then(|p| p.with_valves([spool()])).and_then(|p| p.with_passivity_controller(400.0, 0.5)).unwrap();
         let cn = CoordinationN::new(p);
         let (x0, fa0, fh0) = sample(0);
         let mut s1 = c1.init(&Sensed::new(x0, fa0, fh0));
@@ -447,7 +482,7 @@ mod tests {
         let (m_v_r, c_v) = (2.0, 30.0);
         let g = gains();
         let drives = [HydraulicDrive::Cylinder(cylinder()), HydraulicDrive::Cylinder(cylinder())];
-        let p = CoordinationNParams::new(a, drives, 3.0, [[0.5, 0.0], [0.0, m_v_r]], [5.0, c_v], [g, g], 1e-3, 2e-3, true).unwrap();
+        let p = CoordinationNParams::new(a, drives, 3.0, [[0.5, 0.0], [0.0, m_v_r]], [5.0, c_v], [g, g], 1e-3, true).and_then(|p| p.with_valves([spool(), spool()])).and_then(|p| p.with_passivity_controller(400.0, 0.5)).unwrap();
         let cn = CoordinationN::new(p);
         let c1 = one_dof(a.m_r, m_v_r, c_v);
         let e = [libm::cos(theta0), libm::sin(theta0)];
@@ -473,7 +508,7 @@ mod tests {
         let motor = HydraulicMotorModel::new(20e-6 / (2.0 * core::f64::consts::PI), 0.025, 25e-6, 25e-6, 1.0e9, 6.895e6, 0.0, 3.0e-8).unwrap();
         let drives = [HydraulicDrive::Cylinder(cylinder()), HydraulicDrive::Motor(motor)];
         let m_v = [[0.6, -0.05], [-0.05, 3.0]];
-        CoordinationN::new(CoordinationNParams::new(arm(d), drives, 3.0, m_v, [2.0, 20.0], [gains(), gains()], 1e-3, 0.0, true).unwrap())
+        CoordinationN::new(CoordinationNParams::new(arm(d), drives, 3.0, m_v, [2.0, 20.0], [gains(), gains()], 1e-3, true).and_then(|p| p.with_valves([spool(), spool()])).unwrap())
     }
 
     #[test]
@@ -511,7 +546,9 @@ mod tests {
         let mut st = c.init(&s0);
         let push = SensedN { q, f_a: [0.0; 2], f_h: [4000.0, 3000.0] };
         let mut unclipped = c;
-        unclipped.p.actuators = [HydraulicDrive::Cylinder(HydraulicModel { k_v: 1.0, ..cylinder() }); 2];
+        for a in unclipped.p.axes.iter_mut() {
+            a.actuator = HydraulicDrive::Cylinder(HydraulicModel { k_v: 1.0, ..cylinder() });
+        }
         let mut st_u = unclipped.init(&s0);
         let o = c.update(&mut st, &push, 1e-3);
         let ou = unclipped.update(&mut st_u, &push, 1e-3);
@@ -522,7 +559,8 @@ mod tests {
         let v_a = mat_vec(&c.p.mechanism.actuator_jacobian(&q), &o.v_v);
         for i in 0..2 {
             let si = Sensed::new(c.p.mechanism.actuator_positions(&q)[i], 0.0, 0.0);
-            let reach = c.p.actuators[i].gamma_q(v_a[i] >= 0.0, &si) * c.p.actuators[i].gamma_1(true, &si) / c.p.actuators[i].gamma_q(true, &si);
+            let act = &c.p.axes[i].actuator;
+            let reach = act.gamma_q(v_a[i] >= 0.0, &si) * act.gamma_1(true, &si) / act.gamma_q(true, &si);
             assert!(v_a[i].abs() <= reach * (1.0 + 1e-12), "{i}: {} > {reach}", v_a[i]);
         }
     }
@@ -542,10 +580,17 @@ mod tests {
                     1 => b.f_a[0] = bad,
                     _ => b.f_h[1] = bad,
                 }
+                // Everything is kept but the valve models, which follow the
+                // safe command actually sent.
+                let mut expect = before;
+                for i in 0..2 {
+                    c.p.axes[i].valve.sent(&mut expect.valve[i], 0.0);
+                }
                 let o = c.update(&mut st, &b, 1e-3);
                 assert_eq!(o.u, [0.0, 0.0]);
                 assert_ne!(o.status & status::NONFINITE_INPUT, 0);
-                assert_eq!(st, before);
+                assert_eq!(st, expect);
+                st = before;
             }
         }
         // A singular actuator Jacobian (cylinder aligned with the boom) cannot be inverted: safe, state kept.

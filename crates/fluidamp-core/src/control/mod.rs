@@ -3,6 +3,7 @@
 //! returns a finite command in [−1, 1] and reports trouble in `status`.
 
 pub mod coordination;
+pub mod shape;
 pub mod coordination_nd;
 pub mod force_tracking;
 mod reenable;

@@ -14,9 +14,8 @@ impl<A: ActuatorModel + Copy> Reenable for Coordination<A> {
         *st = self.init(s);
         st.v_v = v_p;
         st.obs.v = v_p;
-        // The ideal actuator was moving with the tool: the prediction
-        // correction's first increment then starts from no mismatch.
-        st.xdot_i = v_p;
+        // While the fault was latched the valve held the safe command.
+        st.valve = self.p.axis.valve.at_rest(self.p.axis.gains.u_safe);
     }
 
     /// The same law with F_d = rho_scale·ρ·F_h. The observer still sees the

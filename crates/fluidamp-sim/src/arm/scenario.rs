@@ -23,7 +23,8 @@ use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydr
 use crate::scenario::{from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::arm::PolarArm;
-use fluidamp_core::control::{AxisGains, CoordinationN, CoordinationNParams};
+use fluidamp_core::config::{AxisConfig, RigValve};
+use fluidamp_core::control::{CoordinationN, CoordinationNParams};
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
 use serde::{Deserialize, Serialize};
@@ -318,39 +319,19 @@ pub struct ArmControllerSpec {
     pub c_v: [f64; 2],
     #[serde(default)]
     pub discretisation: ArmDiscretisation,
-    /// Prediction horizon of the implicit update [s] (0 = one period).
+    /// Passivity controller: damping [N·s/m] on every actuator's virtual
+    /// speed while the port's energy credit is below `po_energy` [J] (0 = off).
     #[serde(default)]
-    pub horizon: f64,
-    /// Shape-law gains of the pitch cylinder and of the reach rack.
-    pub pitch: AxisGainsSpec,
-    pub reach: AxisGainsSpec,
+    pub po_damping: f64,
+    #[serde(default = "default_po_energy")]
+    pub po_energy: f64,
+    /// Shape-law gains and valve model of the pitch cylinder and of the reach rack.
+    pub pitch: AxisConfig,
+    pub reach: AxisConfig,
 }
 
-/// Shape-law gains of one actuator (coordination_nd.rs `AxisGains`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AxisGainsSpec {
-    /// Coordination damper b [N·s/m], actuator coordinate.
-    pub b: f64,
-    /// Force-loop rate k_f [1/s].
-    pub k_f: f64,
-    /// Share λ of the measured velocity in the feed-forward [-], 0 ≤ λ ≤ 0.999.
-    pub lambda: f64,
-    /// Joint velocity-observer bandwidth [rad/s].
-    pub observer_bandwidth: f64,
-    /// Share of measured forces the observer uses as known acceleration [-].
-    pub observer_force_weight: f64,
-    /// Lead time on the valve command [s] and its low-pass [rad/s] (0 = none).
-    pub lead: f64,
-    pub lead_bandwidth: f64,
-    /// Command on a bad sample [-].
-    pub u_safe: f64,
-}
-
-impl Default for AxisGainsSpec {
-    fn default() -> Self {
-        Self { b: 400.0, k_f: 200.0, lambda: 0.0, observer_bandwidth: 2000.0, observer_force_weight: 0.0, lead: 0.0, lead_bandwidth: 0.0, u_safe: 0.0 }
-    }
+fn default_po_energy() -> f64 {
+    1.0
 }
 
 /// Sensors and loop timing.
@@ -649,13 +630,13 @@ impl ArmScenario {
         let c = &self.controller;
         v.pos("controller.rate_hz", c.rate_hz)?;
         v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
-        v.range("controller.horizon", c.horizon, 0.0, 1.0)?;
-        for (k, g) in [("pitch", &c.pitch), ("reach", &c.reach)] {
-            axis_gains(g).validated().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-            v.range(&format!("controller.{k}.lead"), g.lead, 0.0, 0.1)?;
+        let ts = self.ctrl_every() as f64 * h;
+        for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
+            g.gains().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+            g.valve_model.build(&rig, ts).or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
         }
-        CoordinationNParams::new(arm, self.actuator_models(), c.rho, c.m_v, c.c_v, [axis_gains(&c.pitch), axis_gains(&c.reach)], 1.0 / c.rate_hz, c.horizon, true)
-            .or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        let _ = arm;
+        self.controller_params().or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
         let s = &self.sensors;
         v.nonneg("sensors.loop_delay", s.loop_delay)?;
         v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
@@ -683,22 +664,24 @@ impl ArmScenario {
 
     /// The n-DOF coordination controller the scenario describes.
     pub fn controller(&self) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
+        CoordinationN::new(self.controller_params().expect("validated"))
+    }
+
+    /// Its parameters (one validation, in fluidamp-core config.rs).
+    fn controller_params(&self) -> Result<CoordinationNParams<PolarArm, HydraulicDrive, 2>, fluidamp_core::ParamError> {
         let c = &self.controller;
         let ts = self.ctrl_every() as f64 * self.sim.step;
-        CoordinationN::new(
-            CoordinationNParams::new(
-                self.polar_arm(),
-                self.actuator_models(),
-                c.rho,
-                c.m_v,
-                c.c_v,
-                [axis_gains(&c.pitch), axis_gains(&c.reach)],
-                ts,
-                c.horizon,
-                c.discretisation == ArmDiscretisation::Implicit,
-            )
-            .expect("validated"),
-        )
+        let implicit = c.discretisation == ArmDiscretisation::Implicit;
+        fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy)
+    }
+
+    /// Each actuator's valve and the loop delay: the defaults of the controller's valve models.
+    pub fn rig_valves(&self) -> [RigValve; 2] {
+        let d = self.sensors.loop_delay;
+        [
+            RigValve { spool_bandwidth_hz: self.pitch.valve.spool_bandwidth_hz, spool_damping: self.pitch.valve.spool_damping, loop_delay: d },
+            RigValve { spool_bandwidth_hz: self.reach.valve.spool_bandwidth_hz, spool_damping: self.reach.valve.spool_damping, loop_delay: d },
+        ]
     }
 
     fn ctrl_every(&self) -> usize {
@@ -911,19 +894,6 @@ impl ArmScenario {
 fn task_wall(w: &TaskWallSpec) -> TaskWall {
     let n = w.normal[0].hypot(w.normal[1]);
     TaskWall { normal: [w.normal[0] / n, w.normal[1] / n], offset: w.offset, stiffness: w.stiffness, damping: w.damping }
-}
-
-fn axis_gains(g: &AxisGainsSpec) -> AxisGains {
-    AxisGains {
-        b: g.b,
-        k_f: g.k_f,
-        lambda: g.lambda,
-        observer_bandwidth: g.observer_bandwidth,
-        force_weight: g.observer_force_weight,
-        lead: g.lead,
-        lead_bandwidth: g.lead_bandwidth,
-        u_safe: g.u_safe,
-    }
 }
 
 

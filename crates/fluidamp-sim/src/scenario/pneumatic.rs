@@ -166,6 +166,13 @@ impl Scenario {
         PneumaticModel::new(n.a1, n.a2, n.l10, n.l20, n.temperature, n.p_atm, n.valve.p_s, valve).expect("validated")
     }
 
+    /// Chamber pressures at rest with no actuator force (p2 = `p2_init`) [Pa, absolute].
+    pub(super) fn pneumatic_initial_pressures(&self) -> (f64, f64) {
+        let n = &self.plant.pneumatic;
+        let p2 = n.p2_init;
+        ((n.p_atm * (n.a1 - n.a2) + p2 * n.a2) / n.a1, p2)
+    }
+
     /// The pneumatic truth plant.
     pub(super) fn pneumatic_plant(&self) -> PneumaticPlant {
         let n = &self.plant.pneumatic;

@@ -1,0 +1,368 @@
+"""``fluidamp design RIG.toml --rate HZ``: the coordination controller for a
+user's own rig, checked in simulation on the load cases of a human power
+amplifier.
+
+The rule (docs/theory.md §4.6) takes the rig's valve and loop from the file
+— the spool's bandwidth and damping, the loop delay, the controller rate —
+into the controller's valve model, which fixes the command plan and the
+prediction horizon H. What is left to choose is how much of the plant's
+acceleration the horizon's prediction uses (w: felt inertia K H²(1 − w)/2,
+robust while the moving mass M stays above Π*(w)·K H², Π*(0) = 0.28,
+Π*(1/3) = 0.26, Π*(2/3) = 0.38), the observer's bandwidth and the virtual
+inertia. Candidates are tried in that order of preference, each on every
+load case:
+
+* free motion with the file's operator;
+* a payload attached and removed (the file's, else half the moving mass);
+* a wall at the stiffnesses of ``walls`` (default 1e5, 1e6, 1e7 N/m), the
+  file's wall position and damping if it has one;
+* the operator at the stiffnesses of ``operators`` (default 500 and
+  10 000 N/m, damping scaled with the square root);
+
+each judged passive (eq. 4) and stable (no sustained oscillation or growth,
+fluidamp-sim stability.rs). The recommendation is the passing candidate
+with the least worst-case force error. When none passes, the report says
+why in the rig's terms (Π against Π*, what rate or delay would do) and the
+best candidate found is returned, marked as not meeting the load cases.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fluidamp import _fluidamp
+from fluidamp.scenario import Scenario
+
+#: Robust mass ratio Π*(w) = M/(K H²) below which the delayed loop's
+#: predictor meets the tool's hydraulic mode in its active band
+#: (docs/theory.md §4.4; continuous-time limit of the implicit law).
+PI_CRIT = {2 / 3: 0.380, 1 / 2: 0.314, 1 / 3: 0.265, 0.0: 0.278}
+
+#: Accelerations shares tried, most tracking first.
+ACCEL_WEIGHTS = (2 / 3, 1 / 3, 0.0)
+#: Observer bandwidths tried, per unit of controller rate [rad/s per Hz].
+OBSERVER_PER_RATE = (2.0, 4.0, 1.0)
+#: Virtual inertias tried [kg].
+VIRTUAL_MASSES = (0.2, 1.0)
+#: Passivity observer/controller of every candidate: a safety net, not the mechanism.
+PO_DAMPING, PO_ENERGY = 400.0, 0.5
+
+DEFAULT_WALLS = (1e5, 1e6, 1e7)
+DEFAULT_OPERATORS = (500.0, 10_000.0)
+
+
+@dataclass
+class CaseResult:
+    """One load case's verdict."""
+
+    name: str
+    force_error: float
+    force_error_n: float
+    passive: bool
+    stable: bool
+    stability: str
+    max_oscillation_n: float
+
+    @property
+    def ok(self) -> bool:
+        return self.passive and self.stable
+
+
+@dataclass
+class Candidate:
+    settings: dict
+    results: list = field(default_factory=list)
+
+    @property
+    def passes(self) -> bool:
+        return bool(self.results) and all(r.ok for r in self.results)
+
+    @property
+    def worst_error(self) -> float:
+        """The largest rms force error over the load cases [N]: what the
+        operator feels (the ratio to rms(ρF_h) blows up where ρF_h is small)."""
+        return max((r.force_error_n for r in self.results), default=math.inf)
+
+    @property
+    def failed(self) -> list:
+        return [r.name for r in self.results if not r.ok]
+
+
+@dataclass
+class Design:
+    """What ``design`` returns."""
+
+    source: str
+    rate_hz: float
+    facts: dict
+    best: Candidate
+    passes: bool
+    candidates: list
+    case_names: list
+    why: str | None
+    felt_inertia_kg: float
+    felt_drag_n_s_per_m: float
+    elapsed_s: float
+
+    def controller_table(self) -> dict:
+        """The ``[controller]`` table the design writes."""
+        return copy.deepcopy(self.best.settings)
+
+
+def _base(data: dict, rate_hz: float) -> dict:
+    d = copy.deepcopy(data)
+    d["controller"]["rate_hz"] = float(rate_hz)
+    return d
+
+
+def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS) -> list[tuple[str, dict]]:
+    """The load cases of a one-axis rig, as scenario data (see the module header)."""
+    d0 = _base(sc.data, rate_hz)
+    if "plant" not in d0:
+        raise ValueError(f"{sc.source}: `fluidamp design` handles one-axis rigs (a `[plant]` table)")
+    m_p = d0["plant"]["m_p"]
+    free = copy.deepcopy(d0)
+    free["wall"] = []
+    free["payload"] = []
+    free["duration"], free["metric_start"] = 3.0, 0.5
+    hum = free["human"]
+    if hum["kind"] != "impedance":
+        raise ValueError(f"{sc.source}: `fluidamp design` needs an impedance operator (`human.kind = \"impedance\"`) to hold the tool")
+    cases = [("free", free)]
+    pay = copy.deepcopy(free)
+    mass = sc.data["payload"][0]["mass"] if sc.data.get("payload") else 0.5 * m_p
+    pay["payload"] = [{"mass": float(mass), "attach": 1.0, "detach": 2.0}]
+    cases.append((f"payload {mass:g} kg", pay))
+    for k in walls:
+        w = copy.deepcopy(free)
+        w["duration"] = 4.0
+        if sc.data.get("wall"):
+            wall = dict(sc.data["wall"][0])
+            w["human"]["motion"] = copy.deepcopy(sc.data["human"]["motion"])
+            w["duration"] = max(4.0, min(float(sc.data["duration"]), 6.0))
+        else:
+            x0 = d0["plant"]["x0"]
+            wall = {"position": x0 + 0.02, "side": "above", "damping": 1.0e3}
+            w["human"]["motion"] = {**w["human"]["motion"], "amplitude": 0.02, "frequency_hz": 1.0, "ramp_delta": 0.03,
+                                   "ramp_start": 0.0, "ramp_end": 1.0, "sine_start": 1.0, "offset": 0.0}
+        wall["stiffness"] = float(k)
+        w["wall"] = [wall]
+        cases.append((f"wall {k:.0e} N/m", w))
+    k0, c0 = hum["stiffness"], hum["damping"]
+    for k in operators:
+        o = copy.deepcopy(free)
+        o["human"]["stiffness"] = float(k)
+        o["human"]["damping"] = float(c0 * math.sqrt(k / k0)) if k0 > 0 else c0
+        cases.append((f"operator {k:g} N/m", o))
+    return cases
+
+
+def facts(data: dict, source: str = "rig") -> dict:
+    """Stiffness, moving mass, valve-model horizon and Π (fluidamp-sim Scenario::facts)."""
+    return json.loads(_fluidamp.rig_facts(json.dumps(data), "json", source))
+
+
+def rule(sc: Scenario, rate_hz: float) -> list[dict]:
+    """Candidate `[controller]` tables in order of preference (the module header)."""
+    c = sc.data["controller"]
+    base = {
+        "kind": "coordination",
+        "rate_hz": float(rate_hz),
+        "rho": float(c.get("rho", 3.0)),
+        "b": 0.0,
+        "k_f": 50.0,
+        "lambda": 0.0,
+        "observer_force_weight": 0.0,
+        "discretisation": "implicit",
+        "c_v": 0.0,
+        "po_damping": PO_DAMPING,
+        "po_energy": PO_ENERGY,
+        "u_safe": 0.0,
+        "valve_model": {},
+    }
+    d = _base(sc.data, rate_hz)
+    d["controller"] = {**base, "m_v": VIRTUAL_MASSES[0], "accel_weight": 0.0, "observer_bandwidth": 2.0 * rate_hz}
+    f = facts(d, sc.source)
+    pi = f.get("pi", math.inf)
+    # The valve model the rig's datasheet and loop give, written out so the file says so.
+    valve = {"plan_periods": int(f["plan_periods"]), "horizon_periods": int(f["horizon_periods"])}
+    ws = sorted(ACCEL_WEIGHTS, key=lambda w: (pi < 1.2 * PI_CRIT[w], -w))
+    out = []
+    for w in ws:
+        for k in OBSERVER_PER_RATE:
+            for m_v in VIRTUAL_MASSES:
+                out.append({**base, "m_v": m_v, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz, "valve_model": dict(valve)})
+    return out
+
+
+def _run(data: dict, source: str) -> dict:
+    cols, summary = _fluidamp.run_scenario(json.dumps(data), "json", source)
+    s = json.loads(summary)
+    s["_cols"] = cols
+    return s
+
+
+def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: ThreadPoolExecutor) -> Candidate:
+    """Runs every load case with `settings` as the controller table."""
+    runs = []
+    for name, d in cases:
+        dd = copy.deepcopy(d)
+        dd["controller"] = copy.deepcopy(settings)
+        runs.append((name, pool.submit(_run, dd, f"{source} [{name}]")))
+    cand = Candidate(settings)
+    for name, fut in runs:
+        try:
+            s = fut.result()
+        except ValueError as e:  # a setting the rig rejects
+            cand.results.append(CaseResult(name, math.inf, math.inf, False, False, f"invalid: {e}", math.nan))
+            continue
+        cand.results.append(CaseResult(name, float(s["force_tracking_rms_ratio"]), float(s["force_tracking_rms_error_n"]), bool(s["passive"]), bool(s["stable"]),
+                                       s["stability"], float(s["max_oscillation_n"] if s["max_oscillation_n"] is not None else math.nan)))
+    return cand
+
+
+def felt(data: dict, settings: dict, source: str) -> tuple[float, float]:
+    """What the operator feels in free motion: F_a − ρF_h ≈ −(m ẍ_p + c ẋ_p + f0)
+    fitted below 2 Hz (the error's slow part) [kg, N·s/m]."""
+    from scipy.signal import butter, filtfilt
+
+    dd = copy.deepcopy(data)
+    dd["controller"] = copy.deepcopy(settings)
+    dd["duration"] = 6.0
+    s = _run(dd, source)
+    c = {k: np.asarray(v) for k, v in s["_cols"].items()}
+    t = c["t"]
+    m = t >= 0.5
+    dt = float(np.median(np.diff(t)))
+    b, a = butter(2, 2.0 * 2.0 * dt)
+    e = filtfilt(b, a, (c["f_a"] - c["rho_f_h"])[m])
+    v = filtfilt(b, a, c["v_p"][m])
+    acc = np.gradient(v, t[m])
+    x = np.c_[acc, v, np.ones_like(v)]
+    coef = np.linalg.lstsq(x, -e, rcond=None)[0]
+    return float(coef[0]), float(coef[1])
+
+
+def why(f: dict, rate_hz: float, failed: dict) -> str:
+    """The reason no candidate passes, in the rig's terms."""
+    k, m, h = f["stiffness_n_per_m"], f["moving_mass_kg"], f.get("horizon_s", math.nan)
+    kh2 = k * h * h
+    pi = m / kh2 if kh2 > 0 else math.inf
+    lines = []
+    need = min(PI_CRIT.values()) * 1.2
+    if pi < need:
+        ts = f["controller_period_s"]
+        delay = h - f["horizon_periods"] * ts
+        # the rate at which Π reaches Π* (the horizon shrinks with the period)
+        rate_ok = next((r for r in (1000, 2000, 3000, 5000, 10000) if r > rate_hz and m / (k * (delay + f["horizon_periods"] * 1.0 / r) ** 2) >= need), None)
+        h_max = math.sqrt(m / (k * need))
+        delay_ok = h_max - f["horizon_periods"] * ts
+        lines.append(
+            f"the valve model's horizon H = {h * 1e3:.2f} ms (loop delay {delay * 1e3:.2f} ms + {f['horizon_periods']} periods of "
+            f"{ts * 1e3:.2f} ms to plan the spool) against the fluid spring K = {k / 1e6:.2f} MN/m makes K·H² = {kh2:.1f} kg: "
+            f"a passive coordination needs the moving mass above {need:.2f}·K·H² = {need * kh2:.1f} kg, and it is {m:.1f} kg"
+            + (f"; a controller rate of {rate_ok} Hz" if rate_ok else "")
+            + (f"{' or' if rate_ok else '; '} a loop delay of {delay_ok * 1e3:.2f} ms or less" if delay_ok > 0 else "")
+            + (" would suffice" if rate_ok or delay_ok > 0 else "")
+        )
+    for name, cases in failed.items():
+        lines.append(f"best candidate fails {', '.join(cases)}")
+    return "; ".join(lines) if lines else "no candidate passed every load case"
+
+
+def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, workers: int = 2) -> Design:
+    """The rule's recommendation for `sc` at `rate_hz` (see the module header)."""
+    t0 = time.perf_counter()
+    rate_hz = float(rate_hz)
+    sc.with_overrides({"controller.rate_hz": rate_hz})  # a rate that is not a whole number of plant steps fails here
+    cases = load_cases(sc, rate_hz, walls, operators)
+    cands = rule(sc, rate_hz)
+    tried = []
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for s in cands:
+            c = evaluate(cases, s, sc.source, pool)
+            tried.append(c)
+            # The rule's order is its preference: stop at the first w whose
+            # candidates pass, once all of that w have been tried.
+            if c.passes and len([t for t in tried if t.settings["accel_weight"] == s["accel_weight"]]) == len(OBSERVER_PER_RATE) * len(VIRTUAL_MASSES):
+                break
+    passing = [c for c in tried if c.passes]
+    if passing:
+        best = min(passing, key=lambda c: c.worst_error)
+        reason = None
+    else:
+        best = max(tried, key=lambda c: (sum(r.ok for r in c.results), -c.worst_error))
+    d = _base(sc.data, rate_hz)
+    d["controller"] = best.settings
+    f = facts(d, sc.source)
+    if not passing:
+        reason = why(f, rate_hz, {"best": best.failed})
+    m, c = felt(cases[0][1], best.settings, sc.source)
+    return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0)
+
+
+def report(res: Design) -> str:
+    """The short report the CLI prints."""
+    s = res.best.settings
+    f = res.facts
+    head = "recommended" if res.passes else "BEST FOUND — does not pass every load case"
+    lines = [
+        f"{head}: rate {res.rate_hz:g} Hz, m_v {s['m_v']:g} kg, accel_weight {s['accel_weight']:.3g}, observer {s['observer_bandwidth']:g} rad/s, "
+        f"valve model: plan {s['valve_model']['plan_periods']} and horizon {s['valve_model']['horizon_periods']} periods after the "
+        f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay (H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})",
+        f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {PI_CRIT[min(PI_CRIT, key=lambda w: abs(w - s['accel_weight']))]:.2f}), "
+        f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg",
+        f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion",
+        "load case                 force error [-]  [N rms]  passive  stable",
+    ]
+    for r in res.best.results:
+        lines.append(f"  {r.name:22s} {r.force_error:14.4f} {r.force_error_n:8.1f}  {str(r.passive):7s}  {r.stability}"
+                     + (f" ({r.max_oscillation_n:.0f} N)" if r.stability != "stable" and not math.isnan(r.max_oscillation_n) else ""))
+    if res.why:
+        lines.append(f"why: {res.why}")
+    lines.append(f"{len(res.candidates)} candidates in {res.elapsed_s:.1f} s")
+    return "\n".join(lines)
+
+
+def write(res: Design, rig: Path, out: Path | None = None) -> Path:
+    """Writes the rig file with only its ``[controller]`` table replaced (comments
+    and the rest kept; tomlkit), to `out` or in place."""
+    import tomlkit
+
+    rig = Path(rig)
+    doc = tomlkit.parse(rig.read_text())
+    t = tomlkit.table()
+    status = "meets" if res.passes else "does NOT meet"
+    t.comment(f"from `fluidamp design --rate {res.rate_hz:g}` ({status} its load cases: {', '.join(res.case_names)}; docs/theory.md 4.6)")
+    units = {"rate_hz": "Hz", "rho": "-", "m_v": "kg, virtual inertia", "b": "N s/m", "k_f": "1/s", "lambda": "-",
+             "accel_weight": "-, share of the estimated acceleration in the horizon's prediction",
+             "observer_bandwidth": "rad/s", "observer_force_weight": "-", "c_v": "N s/m",
+             "po_damping": "N s/m, passivity controller (safety net)", "po_energy": "J", "u_safe": "-"}
+    for k, v in res.controller_table().items():
+        if k == "valve_model":
+            continue
+        t.add(k, v)
+        if k in units:
+            t[k].comment(units[k])
+    vm = tomlkit.table()
+    vm.comment("the controller's model of the valve; left-out values are the rig's own (plant.valve, sensors.loop_delay)")
+    for k, v in res.controller_table()["valve_model"].items():
+        vm.add(k, v)
+    t.add("valve_model", vm)
+    doc["controller"] = t
+    dest = Path(out) if out is not None else rig
+    text = tomlkit.dumps(doc)
+    # The written file must load as a scenario before it replaces anything.
+    _fluidamp.validate_scenario(text, "toml", str(dest))
+    tmp = dest.with_name(dest.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(dest)
+    return dest
