@@ -49,7 +49,9 @@ PI_CRIT = {2 / 3: 0.380, 1 / 2: 0.314, 1 / 3: 0.265, 0.0: 0.278}
 #: Accelerations shares tried, most tracking first.
 ACCEL_WEIGHTS = (2 / 3, 1 / 3, 0.0)
 #: Observer bandwidths tried, per unit of controller rate [rad/s per Hz].
-OBSERVER_PER_RATE = (2.0, 4.0, 1.0)
+OBSERVER_PER_RATE = (2.0, 4.0)
+#: Crossovers of the encoder / fluid-spring position fusion tried [Hz] (0 = encoder only).
+SPRING_FUSION_HZ = (5.0, 0.0)
 #: Virtual inertias tried [kg].
 VIRTUAL_MASSES = (0.2, 1.0)
 #: Passivity observer/controller of every candidate: a safety net, not the mechanism.
@@ -196,10 +198,13 @@ def rule(sc: Scenario, rate_hz: float) -> list[dict]:
     valve = {"plan_periods": int(f["plan_periods"]), "horizon_periods": int(f["horizon_periods"])}
     ws = sorted(ACCEL_WEIGHTS, key=lambda w: (pi < 1.2 * PI_CRIT[w], -w))
     out = []
+    hydraulic = d["plant"]["kind"] in ("hydraulic", "hydraulic_ideal")
     for w in ws:
-        for k in OBSERVER_PER_RATE:
-            for m_v in VIRTUAL_MASSES:
-                out.append({**base, "m_v": m_v, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz, "valve_model": dict(valve)})
+        for fu in SPRING_FUSION_HZ if hydraulic else (0.0,):
+            for k in OBSERVER_PER_RATE:
+                for m_v in VIRTUAL_MASSES:
+                    out.append({**base, "m_v": m_v, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz,
+                                "observer_spring_fusion_hz": fu, "valve_model": dict(valve)})
     return out
 
 
@@ -239,6 +244,8 @@ def felt(data: dict, settings: dict, source: str) -> tuple[float, float]:
     dd["duration"] = 6.0
     s = _run(dd, source)
     c = {k: np.asarray(v) for k, v in s["_cols"].items()}
+    if s.get("diverged_at_s") is not None or not all(np.all(np.isfinite(c[k])) for k in ("f_a", "rho_f_h", "v_p")):
+        return math.nan, math.nan
     t = c["t"]
     m = t >= 0.5
     dt = float(np.median(np.diff(t)))
@@ -292,7 +299,8 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             tried.append(c)
             # The rule's order is its preference: stop at the first w whose
             # candidates pass, once all of that w have been tried.
-            if c.passes and len([t for t in tried if t.settings["accel_weight"] == s["accel_weight"]]) == len(OBSERVER_PER_RATE) * len(VIRTUAL_MASSES):
+            same_w = [t for t in tried if t.settings["accel_weight"] == s["accel_weight"]]
+            if any(t.passes for t in same_w) and len(same_w) == len([x for x in cands if x["accel_weight"] == s["accel_weight"]]):
                 break
     passing = [c for c in tried if c.passes]
     if passing:
@@ -320,7 +328,8 @@ def report(res: Design) -> str:
         f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay (H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})",
         f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {PI_CRIT[min(PI_CRIT, key=lambda w: abs(w - s['accel_weight']))]:.2f}), "
         f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg",
-        f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion",
+        f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion"
+        + (f"; observer fed the encoder below {s['observer_spring_fusion_hz']:g} Hz and the fluid spring above" if s.get("observer_spring_fusion_hz") else ""),
         "load case                 force error [-]  [N rms]  passive  stable",
     ]
     for r in res.best.results:

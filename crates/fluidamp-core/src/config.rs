@@ -111,13 +111,13 @@ impl ValveModelConfig {
 pub const MAX_OVERDRIVE: f64 = 30.0;
 
 /// The default plan length: one period for an ideal spool, a lag, or a
-/// spool that settles within a period (ω T ≥ 3); otherwise two, the fewest
+/// spool that settles well within a period (ω T ≥ 10); otherwise two, the fewest
 /// that put a second-order spool at rest at its target (one period can set
 /// its opening but not its rate: the replanned loop rings at the Nyquist
 /// frequency).
 pub fn default_plan_periods(spool: &SpoolModel, ts: f64) -> usize {
     match *spool {
-        SpoolModel::SecondOrder { omega, .. } if omega * ts < 3.0 => 2,
+        SpoolModel::SecondOrder { omega, .. } if omega * ts < 10.0 => 2,
         _ => 1,
     }
 }
@@ -196,6 +196,8 @@ pub struct CoordinationConfig {
     pub observer_force_weight: f64,
     pub u_safe: f64,
     pub force_rate_hz: f64,
+    /// Crossover of the encoder / fluid-spring position fusion [Hz] (0 = encoder only).
+    pub observer_spring_fusion_hz: f64,
     pub valve_model: ValveModelConfig,
 }
 
@@ -218,6 +220,7 @@ impl Default for CoordinationConfig {
             observer_force_weight: a.observer_force_weight,
             u_safe: a.u_safe,
             force_rate_hz: a.force_rate_hz,
+            observer_spring_fusion_hz: 0.0,
             valve_model: a.valve_model,
         }
     }
@@ -259,6 +262,7 @@ impl CoordinationConfig {
             .with_accel_weight(g.accel_weight)?
             .with_u_safe(g.u_safe)?
             .with_force_rate(g.force_rate_hz)?
+            .with_spring_fusion(self.observer_spring_fusion_hz)?
             .with_valve(self.valve_model.build(rig, ts)?)
     }
 }

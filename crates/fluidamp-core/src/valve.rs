@@ -219,11 +219,13 @@ pub struct ValveModel {
 pub struct ValveState {
     pub x: [f64; 3],
     pub sent: [f64; MAX_DELAY_PERIODS],
+    /// ∫s dt over the period that last elapsed [s] (the ideal actuator moved γ_q times it).
+    pub moved: f64,
 }
 
 impl Default for ValveState {
     fn default() -> Self {
-        Self { x: [0.0; 3], sent: [0.0; MAX_DELAY_PERIODS] }
+        Self { x: [0.0; 3], sent: [0.0; MAX_DELAY_PERIODS], moved: 0.0 }
     }
 }
 
@@ -419,6 +421,7 @@ impl ValveModel {
         let mut x = self.seg_f.apply(&st.x, st.sent[m]);
         let next = if m == 0 { u } else { st.sent[m - 1] };
         x = self.seg_r.apply(&x, next);
+        st.moved = x[2];
         x[2] = 0.0;
         st.x = x;
         for j in (1..=m + 1).rev() {

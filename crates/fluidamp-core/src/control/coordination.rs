@@ -67,6 +67,12 @@ pub struct CoordinationParams<A> {
     pub po_damping: f64,
     /// Energy credit E_on [J] above which the passivity controller is off (> 0).
     pub po_energy: f64,
+    /// Crossover [Hz] of the position the observer is fed: below it the
+    /// encoder, above it the load cell read through the fluid spring and the
+    /// valve model, x_p = x_I − F_a/K with x_I moved by what the valve model
+    /// delivered (docs/theory.md §4.3: the spring is a finer position sensor
+    /// than an encoder). 0 = the encoder alone.
+    pub spring_fusion_hz: f64,
 }
 
 impl<A: ActuatorModel> CoordinationParams<A> {
@@ -90,7 +96,7 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         positive("ts", ts)?;
         let gains = ShapeGains { b, k_f, lambda, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }.validated()?;
         let valve = ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?;
-        Ok(Self { axis: AxisLaw::new(actuator, gains, valve), rho, m_v, observer, ts, discretisation, c_v: 0.0, po_damping: 0.0, po_energy: 1.0 })
+        Ok(Self { axis: AxisLaw::new(actuator, gains, valve), rho, m_v, observer, ts, discretisation, c_v: 0.0, po_damping: 0.0, po_energy: 1.0, spring_fusion_hz: 0.0 })
     }
 
     /// Sets the controller's model of the valve (built for this T_s).
@@ -125,6 +131,12 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         let g = ShapeGains { u_safe, ..self.axis.gains }.validated()?;
         let v = self.axis.valve;
         self.axis.set(g, v);
+        Ok(self)
+    }
+
+    /// Sets the crossover [Hz] of the encoder / fluid-spring position fusion (≥ 0, 0 = off).
+    pub fn with_spring_fusion(mut self, hz: f64) -> Result<Self, ParamError> {
+        self.spring_fusion_hz = non_negative("observer_spring_fusion_hz", hz)?;
         Ok(self)
     }
 
@@ -166,6 +178,9 @@ pub struct CoordinationState {
     pub valve: ValveState,
     /// The desired force's rate estimate.
     pub f_d_rate: ForceRate,
+    /// The fused position the observer measures [m] and the previous sample's F_a [N].
+    pub x_f: f64,
+    pub f_a_prev: f64,
 }
 
 /// The controller: parameters plus the update law.
@@ -177,11 +192,23 @@ pub struct Coordination<A> {
     /// are the ones they were computed for (otherwise computed afresh with
     /// the same expression, so the result is the same bit for bit).
     nominal: ObserverGains,
+    fusion_nominal: f64,
 }
 
 impl<A: ActuatorModel> Coordination<A> {
     pub fn new(p: CoordinationParams<A>) -> Self {
-        Self { nominal: p.observer.gains(p.ts), p }
+        let fusion_nominal = 1.0 - libm::exp(-2.0 * core::f64::consts::PI * p.spring_fusion_hz * p.ts);
+        Self { nominal: p.observer.gains(p.ts), fusion_nominal, p }
+    }
+
+    /// The fusion's complementary gain over a period `ts`.
+    #[inline]
+    fn fusion_gain(&self, ts: f64) -> f64 {
+        if ts == self.p.ts {
+            self.fusion_nominal
+        } else {
+            1.0 - libm::exp(-2.0 * core::f64::consts::PI * self.p.spring_fusion_hz * ts)
+        }
     }
 
     fn safe(&self, st: &mut CoordinationState, bits: u32) -> Output {
@@ -223,6 +250,8 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             po_f: fin(self.p.rho * f_h - f_a),
             valve: self.p.axis.valve.at_rest(0.0),
             f_d_rate: ForceRate { prev: fin(self.p.rho * f_h), rate: 0.0 },
+            x_f: x_p,
+            f_a_prev: f_a,
         }
     }
 
@@ -242,9 +271,20 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             flags |= status::BAD_PERIOD;
             p.ts
         };
+        // The position the observer measures: the encoder, or the encoder
+        // below the fusion crossover and the fluid spring above it.
+        let x_f = if p.spring_fusion_hz > 0.0 {
+            let g = axis.actuator.gains(s);
+            let moved = st.valve.moved;
+            let dx_i = moved * if moved >= 0.0 { g.gamma_q_pos } else { g.gamma_q_neg };
+            let y = st.x_f + dx_i - (s.f_a - st.f_a_prev) / g.k.max(1.0);
+            y + self.fusion_gain(ts) * (s.x_p - y)
+        } else {
+            s.x_p
+        };
         // The observer advances on a copy, stored only if the update is valid.
         let mut obs = st.obs;
-        let v_hat = p.observer.update_with(&mut obs, s.x_p, s.f_h + s.f_a, ts, &self.nominal);
+        let v_hat = p.observer.update_with(&mut obs, x_f, s.f_h + s.f_a, ts, &self.nominal);
         let a_hat = obs.a_known + obs.bias;
         let f_d = p.rho * s.f_h;
         let mut f_d_rate = st.f_d_rate;
@@ -297,7 +337,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let (u, u1) = axis.command(&mut st.valve, &terms, v_v, &mut saturated);
         // Every state that carries over must be finite too: the anti-windup's
         // max/min would turn a NaN v_v into a finite bound and hide it.
-        if !(AxisLaw::<A>::finite(u, &st.valve) && u1.is_finite() && v_v.is_finite() && obs.v.is_finite() && e_port.is_finite() && f_d_rate.rate.is_finite()) {
+        if !(AxisLaw::<A>::finite(u, &st.valve) && u1.is_finite() && v_v.is_finite() && obs.v.is_finite() && e_port.is_finite() && f_d_rate.rate.is_finite() && x_f.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
             st.valve = entry_valve;
@@ -308,6 +348,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         }
         st.obs = obs;
         st.f_d_rate = f_d_rate;
+        (st.x_f, st.f_a_prev) = (x_f, s.f_a);
         (st.e_port, st.po_x, st.po_f) = (e_port, s.x_p, po_f);
         st.v_v = v_v;
         st.x_v += ts * v_v;
