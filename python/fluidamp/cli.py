@@ -26,12 +26,10 @@ def _run_one(sc: fluidamp.Scenario, out: Path) -> dict:
         typer.echo(f"error: {e} (partial results in {out / sc.name})", err=True)
         raise typer.Exit(2)
     d = res.save(out)
-    if res.is_arm:
-        s = res.summary
-        axes = ", ".join(f"{a['name']} force_tracking_rms_ratio={a['force_tracking_rms_ratio']:.4g}" for a in s["axes"])
-        line = f"{axes}, passive={s['passive']}, min_supply_j={s['min_supply_j']:.4g}"
-    else:
-        line = ", ".join(f"{k}={res.summary[k]:.4g}" if isinstance(res.summary[k], float) else f"{k}={res.summary[k]}" for k in HEADLINE)
+    s = res.summary
+    line = ", ".join(f"{k}={s[k]:.4g}" if isinstance(s[k], float) else f"{k}={s[k]}" for k in HEADLINE)
+    if len(s["axes"]) > 1:
+        line += "".join(f", {a['name']} force_tracking_rms_ratio={a['force_tracking_rms_ratio']:.4g}" for a in s["axes"])
     typer.echo(f"{sc.name}: {line} -> {d}")
     return res.summary
 

@@ -29,7 +29,8 @@ class Result:
     ----------
     scenario : Scenario
     trace : pandas.DataFrame
-        One row per recorded instant; columns and units in :data:`COLUMNS`.
+        One row per recorded instant; the units are in ``summary["trace_units"]``.
+        Per-axis columns of a rig of several axes end in ``_<axis>``.
     summary : dict
         The figures written to ``summary.json`` (see docs/scenarios.md).
     """
@@ -39,15 +40,10 @@ class Result:
     summary: dict
 
     def plot(self, path: str | Path | None = None):
-        """Figure: forces, motion, energy ledger, valve (per axis for a 2-DOF run). Saves to ``path`` if given."""
-        from fluidamp.plotting import plot_arm_result, plot_result
+        """Figure: forces, motion, valve per axis, then the energy ledger. Saves to ``path`` if given."""
+        from fluidamp.plotting import plot_result
 
-        return plot_arm_result(self, path) if self.is_arm else plot_result(self, path)
-
-    @property
-    def is_arm(self) -> bool:
-        """Whether this is a 2-DOF (polar arm) run: per-axis summary under ``axes``."""
-        return "arm" in self.scenario.data
+        return plot_result(self, path)
 
     def save(self, out_dir: str | Path) -> Path:
         """Writes ``trace.csv``, ``summary.json`` and ``figure.png`` under ``out_dir/<name>/``."""
@@ -63,7 +59,7 @@ class Result:
         return d
 
 
-#: Trace column names and unit descriptions.
+#: Trace column names and unit descriptions of a one-axis rig.
 COLUMNS = dict(_fluidamp.trace_columns())
 
 

@@ -153,13 +153,14 @@ fn main() {
         let text = std::fs::read_to_string(&p).unwrap();
         let src = p.display().to_string();
         let mut sim_time = 0.0;
-        // 1-DOF scenarios through runner.rs, 2-DOF ones ([arm] table) through arm/runner.rs.
-        let mut merged = (0.0, 0usize); // (sim.max_step, integrator steps): 1-DOF runner only
+        // Both rigs run on the one runner; the 2-DOF ones ([arm] table) have their own schema.
+        let mut merged = (0.0, 0usize); // (sim.max_step, integrator steps)
         let (name, step, integrator, (wall, cpu)) = if fluidamp_sim::arm::is_arm_scenario(&text) {
             let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
             let t = time_both(15, || {
                 let r = sc.run();
                 sim_time = r.sim_time_s;
+                merged = (sc.sim.max_step, r.plant_steps);
                 black_box(&r);
             });
             (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)

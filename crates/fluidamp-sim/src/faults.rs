@@ -21,7 +21,9 @@
 //! reaches the valve on the runner's schedule.
 
 use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicPlant};
-use crate::runner::{run as run_rig, Rig, RunConfig, RunResult};
+use crate::controller::Single;
+use crate::rig::AxisRig;
+use crate::runner::{run, RunConfig, RunResult};
 use crate::scenario::{Scenario, ScenarioError};
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, Supervised, SupervisorParams};
@@ -519,27 +521,27 @@ impl ActuatorPlant for SupplyDropPlant {
 /// Runs a controller that can be supervised: plain when the scenario has
 /// no faults and no `[supervisor]`, else through the injection and (if
 /// configured) the supervisor. `a1`, `a2` feed the force-agreement check.
-pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: Rig<P>, ctrl: C, cfg: &RunConfig) -> RunResult {
+pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: AxisRig<P>, ctrl: C, cfg: &RunConfig<1>) -> RunResult<1> {
     let inj = Injection::new(sc);
     match &sc.supervisor {
-        None if inj.is_empty() => run_rig(rig, &ctrl, cfg),
-        None => run_rig(rig, &Injected { inner: Bare(ctrl), inj }, cfg),
+        None if inj.is_empty() => run(rig, &Single(ctrl), cfg),
+        None => run(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg),
         Some(spec) => {
             let ts = cfg.ctrl_every as f64 * cfg.h;
             let p = spec.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2).expect("validated");
             let sup = Supervised::new(ctrl, p).expect("validated");
-            run_rig(rig, &Injected { inner: sup, inj }, cfg)
+            run(rig, &Single(Injected { inner: sup, inj }), cfg)
         }
     }
 }
 
 /// Runs a controller that has no supervisor support: faults are injected,
 /// a `[supervisor]` table is rejected at validation.
-pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(sc: &Scenario, rig: Rig<P>, ctrl: C, cfg: &RunConfig) -> RunResult {
+pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(sc: &Scenario, rig: AxisRig<P>, ctrl: C, cfg: &RunConfig<1>) -> RunResult<1> {
     let inj = Injection::new(sc);
     if inj.is_empty() {
-        run_rig(rig, &ctrl, cfg)
+        run(rig, &Single(ctrl), cfg)
     } else {
-        run_rig(rig, &Injected { inner: Bare(ctrl), inj }, cfg)
+        run(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg)
     }
 }

@@ -180,6 +180,18 @@ impl Human {
         }
     }
 
+    /// The drive at time t, evaluated directly: `force_with` of it is [`Human::force`].
+    #[inline]
+    pub fn drive_at(&self, t: f64) -> Drive {
+        match self {
+            Human::Force { .. } => Drive { f: self.force(t, 0.0, 0.0), ..Drive::default() },
+            Human::Impedance { motion, .. } => {
+                let (x_h, v_h) = motion.at(t);
+                Drive { x_h, v_h, f: 0.0 }
+            }
+        }
+    }
+
     /// The drive at t, t + h/2 and t + h (one RK4 step's stage times).
     #[inline]
     pub fn drive_stages(&self, t: f64, h: f64) -> [Drive; 3] {

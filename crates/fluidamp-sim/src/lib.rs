@@ -2,6 +2,7 @@
 //! the energy ledger and scenario files.
 
 pub mod arm;
+pub mod controller;
 pub mod faults;
 pub mod human;
 pub mod integrate;
@@ -10,6 +11,7 @@ pub mod mechanics;
 pub mod openloop;
 pub mod plant;
 pub mod reference;
+pub mod rig;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;

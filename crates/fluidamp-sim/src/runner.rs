@@ -1,293 +1,288 @@
-//! Sampled-data runner: one axis, integer ticks of the plant step h.
+//! The sampled-data runner: any rig of N axes ([`RigModel`]) under any
+//! controller ([`RigController`]), integer ticks of the plant step h.
 //!
 //! Order of operations at plant tick n (docs/conventions.md):
-//! 1. if n is a controller tick (n mod N = 0): sample the true state, pass
-//!    it through the sensors (noise, quantisation), run the controller, and
-//!    queue its command for tick n + d (d = loop delay in plant ticks);
-//! 2. the newest queued command whose tick ≤ n becomes the applied one
+//! 1. if n is a controller tick (n mod N_c = 0): sample the true state, pass
+//!    it through each axis' sensors (noise, quantisation), run the
+//!    controller, and queue its commands for tick n + d (d = loop delay in
+//!    plant ticks);
+//! 2. the newest queued commands whose tick ≤ n become the applied ones
 //!    (zero-order hold until the next);
 //! 3. record the row (every `record_every` ticks), then integrate the plant
-//!    from n h to (n + 1) h with the applied command held, the energy
+//!    from n h to (n + 1) h with the applied commands held, the energy
 //!    ledger's integrals with it (in the ODE state, or for RK4 as RK4's own
 //!    quadrature at its stages: [`rk4_step`], [`valve_port_energy`]);
 //! 4. check the ledger's closure where W is evaluated, and for divergence.
+//!
+//! Allocates the trace and the command queue before the loop; the stepping
+//! loop itself does not allocate.
 
-use crate::integrate::{Integrator, Rhs, State, Stepper, NX};
-use crate::ledger::{Ledger, LedgerSample};
-use crate::mechanics::{Axis, StepMass, Wall};
-use crate::human::{Drive, Human};
-use crate::plant::ActuatorPlant;
-use crate::sensors::{SensorBank, Sensors};
-use crate::trace::Trace;
+use crate::controller::{Command, RigController};
+use crate::human::{Drive, StageRotation};
+use crate::integrate::{Integrator, Rhs, Stepper};
+use crate::ledger::Ledger;
+use crate::rig::{Eval, RigModel};
+use crate::sensors::SensorBank;
+use crate::trace::{AxisRow, HandleRow, Row, Trace};
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{status, Controller, Output};
+use fluidamp_core::control::status;
+use fluidamp_core::linalg::mat_vec;
 use std::collections::VecDeque;
-
-/// A one-axis rig: mechanics, actuator, operator and sensors.
-#[derive(Debug, Clone, Copy)]
-pub struct Rig<P> {
-    pub axis: Axis,
-    pub actuator: P,
-    pub human: Human,
-    pub sensors: Sensors,
-    /// True supply pressure, for a supply sensor [Pa] (NaN if none).
-    pub p_s: f64,
-}
 
 /// Timing and bookkeeping of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RunConfig {
+pub struct RunConfig<const N: usize> {
     /// Simulated time [s].
     pub duration: f64,
     /// Plant integration step h [s].
     pub h: f64,
     /// Plant integrator.
     pub integrator: Integrator,
-    /// Controller period in plant ticks, T_s = N h.
+    /// Controller period in plant ticks, T_s = N_c h.
     pub ctrl_every: usize,
     /// Loop delay from sampling to applying the command, in plant ticks.
     pub delay_ticks: usize,
     /// Record a trace row every this many plant ticks.
     pub record_every: usize,
-    /// Sensor noise seed.
+    /// Sensor noise seed (axis 0's bank; the others derive theirs from it).
     pub seed: u64,
     /// Metrics ignore t < metric_start [s] (start-up transient).
     pub metric_start: f64,
-    /// Initial plant position [m]; the run starts at rest in equilibrium there.
-    pub x0: f64,
+    /// Initial joint positions [m or rad]; the run starts at rest in equilibrium there.
+    pub q0: [f64; N],
     /// Longest step in plant ticks: between events (controller ticks,
     /// command due times, trace rows) up to this many ticks are taken as
-    /// one step of m·h, where the plant says that is stable
-    /// ([`ActuatorPlant::max_stable_step`]). 1 = every tick.
+    /// one step of m·h, where the plants say that is stable
+    /// ([`crate::plant::ActuatorPlant::max_stable_step`]). 1 = every tick.
     pub max_ticks: usize,
 }
 
-/// Force-tracking and coordination metrics accumulated over t ≥ metric_start.
+/// Per-axis (joint-space) metrics over t ≥ metric_start.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Metrics {
+pub struct AxisMetrics {
+    /// ∫(τ_a,i − ρτ_h,i)² dt and ∫(ρτ_h,i)² dt (true values).
     pub err_sq: f64,
     pub ref_sq: f64,
+    /// ∫(q_i − q_v,i)² dt.
     pub coord_sq: f64,
-    pub time: f64,
+    /// max |q̇_i − q̇_v,i|.
     pub max_abs_v_e: f64,
+}
+
+/// Force-tracking and coordination metrics accumulated over t ≥ metric_start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Metrics<const N: usize> {
+    pub axes: [AxisMetrics; N],
+    /// Time the integrals cover [s].
+    pub time: f64,
     pub ctrl_ticks: u64,
     pub saturated_ticks: u64,
     pub fault_ticks: u64,
 }
 
+impl<const N: usize> Default for Metrics<N> {
+    fn default() -> Self {
+        Self { axes: [AxisMetrics::default(); N], time: 0.0, ctrl_ticks: 0, saturated_ticks: 0, fault_ticks: 0 }
+    }
+}
+
+impl<const N: usize> Metrics<N> {
+    /// rms of an integral of squares over the metric time (NaN if none).
+    pub fn rms(&self, sq: f64) -> f64 {
+        if self.time > 0.0 {
+            (sq / self.time).sqrt()
+        } else {
+            f64::NAN
+        }
+    }
+    /// rms(τ_a,i − ρτ_h,i)/rms(ρτ_h,i).
+    pub fn force_tracking_rms_ratio(&self, i: usize) -> f64 {
+        self.rms(self.axes[i].err_sq) / self.rms(self.axes[i].ref_sq)
+    }
+}
+
 /// Everything a run produces.
 #[derive(Debug, Clone)]
-pub struct RunResult {
+pub struct RunResult<const N: usize> {
     pub trace: Trace,
-    pub ledger: Ledger,
-    pub metrics: Metrics,
+    pub ledger: Ledger<N>,
+    pub metrics: Metrics<N>,
     /// Time at which the state became non-finite or left the plausible range [s].
     pub diverged_at: Option<f64>,
     pub wall_time_s: f64,
     pub sim_time_s: f64,
     pub ctrl_rate_hz: f64,
+    /// The controller's ρ.
+    pub rho: f64,
     /// Integrator steps taken (fewer than ticks where [`RunConfig::max_ticks`] merged them).
     pub plant_steps: usize,
 }
 
 /// Held controller outputs the plant and the ledger see during a step.
 #[derive(Debug, Clone, Copy)]
-struct Held {
-    u: f64,
-    v_v: f64,
+struct Held<const N: usize> {
+    u: [f64; N],
+    v_v: [f64; N],
     /// Start of the step + h/2: payload switching time (events land on ticks).
     t_event: f64,
 }
 
 /// Ledger integrals carried in the ODE state after the plant states, so
-/// they are integrated to the integrator's accuracy: ∫P_total, D, the
-/// continuous part of E_disc, friction loss, ∫|P_total|.
+/// they are integrated to the integrator's accuracy: S, D, the continuous
+/// part of E_disc, friction loss, ∫|P_total|.
 const N_INT: usize = 5;
 
 /// What a derivative evaluation needs besides the state and the drive:
 /// fixed during one plant step.
-struct StepCtx<'a, P> {
-    rig: &'a Rig<P>,
-    /// The axis' walls, packed ([`Axis::packed_walls`]).
-    walls: &'a [Wall],
-    sm: StepMass,
-    held: Held,
+struct StepCtx<'a, R: RigModel<N, K>, const N: usize, const K: usize> {
+    rig: &'a R,
+    st: R::Step,
+    held: Held<N>,
     rho: f64,
 }
 
-/// Plant derivatives at state `y` with the human drive `hd` at the
-/// evaluation time; returns what the ledger needs at this state.
+/// The ledger integrands at one evaluation (eq. 35 with the shape term
+/// the applied command implies, ledger.rs): d/dt of S, D, the continuous
+/// part of E_disc, the friction loss and ∫|P_total|. The valve ports' part
+/// of D, Σ γ1 F_a u, is included with `gamma_1` = γ1 and left out with
+/// `gamma_1` = 0 (RK4: [`valve_port_energy`] integrates it apart).
 #[inline(always)]
-fn plant_derivs<P: ActuatorPlant>(c: &StepCtx<P>, hd: &Drive, y: &State, d: &mut State) -> StageRecord {
-    let rig = c.rig;
-    let (x_p, v_p) = (y[0], y[1]);
-    let f_a = rig.actuator.force(x_p, &y[2..]);
-    let f_h = rig.human.force_with(hd, x_p, v_p);
-    let e = rig.axis.env_with_walls(&c.sm, c.walls, x_p, v_p);
-    let (a, f_env) = rig.axis.accel_in_step(&c.sm, &e, f_h, f_a);
-    d[0] = v_p;
-    d[1] = a;
-    rig.actuator.derivatives(x_p, v_p, &y[2..], c.held.u, &mut d[2..]);
-    StageRecord { x_p, v_p, f_a, f_h, f_env, f_friction: e.f_friction }
+fn ledger_integrands<const N: usize>(rho: f64, e: &Eval<N>, held: &Held<N>, gamma_1: &[f64; N]) -> [f64; N_INT] {
+    let v_v_a = mat_vec(&e.jac_a, &held.v_v);
+    let supply = |i: usize| fluidamp_core::energy::supply_rate(rho, e.tau_h[i], e.tau_env[i], e.qd[i]);
+    let ctrl = |i: usize| gamma_1[i] * e.f_a[i] * held.u[i] - e.f_a[i] * v_v_a[i] - rho * e.f_h_a[i] * (e.v_a[i] - v_v_a[i]);
+    let disc = |i: usize| -(rho * e.tau_h[i] - e.tau_a[i]) * held.v_v[i];
+    let fric = |i: usize| -e.tau_friction[i] * e.qd[i];
+    let (mut p, mut d, mut c, mut f) = (supply(0), ctrl(0), disc(0), fric(0));
+    for i in 1..N {
+        p += supply(i);
+        d += ctrl(i);
+        c += disc(i);
+        f += fric(i);
+    }
+    [p, d, c, f, p.abs()]
 }
 
-/// What the ledger integrands need from one evaluation of the plant.
-#[derive(Debug, Clone, Copy)]
-struct StageRecord {
-    x_p: f64,
-    v_p: f64,
-    f_a: f64,
-    f_h: f64,
-    f_env: f64,
-    f_friction: f64,
-}
-
-/// The measurements the controller's model would see at a plant state,
-/// for its γ1 (which depends on the actuator's state only, eq. 27, 31: the
-/// handle force is not needed and is left NaN).
-#[inline(always)]
-fn model_view<P: ActuatorPlant>(rig: &Rig<P>, x_p: f64, xa: &[f64], f_a: f64) -> Sensed {
-    // The pneumatic model's gains need the chamber pressures (NaN for hydraulic plants).
-    let (p1, p2) = rig.actuator.pressures(x_p, xa);
-    Sensed { x_p, f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
-}
-
-/// The ledger integrands at one plant state (eq. 35 with the shape term
-/// the applied command implies, ledger.rs): d/dt of ∫P_total, D, the
-/// continuous part of E_disc, the friction loss and ∫|P_total|. The valve
-/// port's part of D, γ1 F_a u, is included with `gamma_1` = γ1 and left out
-/// with `gamma_1` = 0 (RK4: [`valve_port_energy`] integrates it apart).
-#[inline(always)]
-fn ledger_integrands(rho: f64, r: &StageRecord, held: &Held, gamma_1: f64) -> [f64; N_INT] {
-    let f_d = rho * r.f_h;
-    let p_total = fluidamp_core::energy::supply_rate(rho, r.f_h, r.f_env, r.v_p);
-    [
-        p_total,
-        gamma_1 * r.f_a * held.u - r.f_a * held.v_v - f_d * (r.v_p - held.v_v),
-        -(f_d - r.f_a) * held.v_v,
-        -r.f_friction * r.v_p,
-        p_total.abs(),
-    ]
+/// What [`valve_port_energy`] needs of an RK4 step: the first stage's
+/// state, the mean of the second and third stages' states, the fourth's,
+/// and each F_a at the first, the sum at the second and third, at the fourth.
+struct PortStages<const N: usize, const K: usize> {
+    y: [[f64; K]; 3],
+    f_a: [[f64; 3]; N],
 }
 
 /// One classical RK4 step of the plant and the ledger integrals (without
-/// the valve-port term) from `x`, in place; returns what
-/// [`valve_port_energy`] needs of its stages. The plant states take exactly
+/// the valve-port term) from `x`, in place. The plant states take exactly
 /// the arithmetic of [`crate::integrate::rk4`], and so do the ledger
 /// integrals, RK4's quadrature h/6 (g1 + 2g2 + 2g3 + g4) of their
 /// integrands at the stages, on which no derivative depends (`tests`: the
-/// same bits), without carrying them through the stage states. The drive is
-/// `drive` at t, t + h/2 and t + h.
+/// same bits), without carrying them through the stage states. The drive of
+/// axis i is `drive[i]` at t, t + h/2 and t + h.
 #[inline(always)]
-fn rk4_step<P: ActuatorPlant>(c: &StepCtx<P>, drive: &[Drive; 3], x: &mut State, h: f64) -> PortStages {
-    let np = 2 + P::N;
-    let (mut k1, mut k2, mut k3, mut k4) = ([0.0; NX], [0.0; NX], [0.0; NX], [0.0; NX]);
+fn rk4_step<R: RigModel<N, K>, const N: usize, const K: usize>(c: &StepCtx<R, N, K>, drive: &[[Drive; 3]; N], x: &mut [f64; K], h: f64) -> PortStages<N, K> {
+    let np = R::N_PLANT;
+    let z = [0.0; N];
+    let dr = |k: usize| -> [Drive; N] { core::array::from_fn(|i| drive[i][k]) };
+    let (mut k1, mut k2, mut k3, mut k4) = ([0.0; K], [0.0; K], [0.0; K], [0.0; K]);
     let x0 = *x;
     let mut y = *x;
-    let r1 = plant_derivs(c, &drive[0], x, &mut k1);
-    let g1 = ledger_integrands(c.rho, &r1, &c.held, 0.0);
+    let r1 = c.rig.eval(&c.st, &dr(0), x, &c.held.u, Some(&mut k1));
+    let g1 = ledger_integrands(c.rho, &r1, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + 0.5 * h * k1[i];
     }
     let mut y23 = y;
-    let r2 = plant_derivs(c, &drive[1], &y, &mut k2);
-    let g2 = ledger_integrands(c.rho, &r2, &c.held, 0.0);
+    let r2 = c.rig.eval(&c.st, &dr(1), &y, &c.held.u, Some(&mut k2));
+    let g2 = ledger_integrands(c.rho, &r2, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + 0.5 * h * k2[i];
         y23[i] = 0.5 * (y23[i] + y[i]);
     }
-    let r3 = plant_derivs(c, &drive[1], &y, &mut k3);
-    let g3 = ledger_integrands(c.rho, &r3, &c.held, 0.0);
+    let r3 = c.rig.eval(&c.st, &dr(1), &y, &c.held.u, Some(&mut k3));
+    let g3 = ledger_integrands(c.rho, &r3, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + h * k3[i];
     }
-    let r4 = plant_derivs(c, &drive[2], &y, &mut k4);
-    let g4 = ledger_integrands(c.rho, &r4, &c.held, 0.0);
+    let r4 = c.rig.eval(&c.st, &dr(2), &y, &c.held.u, Some(&mut k4));
+    let g4 = ledger_integrands(c.rho, &r4, &c.held, &z);
     for i in 0..np {
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
     for j in 0..N_INT {
         x[np + j] += h / 6.0 * (g1[j] + 2.0 * g2[j] + 2.0 * g3[j] + g4[j]);
     }
-    PortStages { y: [x0, y23, y], f_a: [r1.f_a, r2.f_a + r3.f_a, r4.f_a] }
+    PortStages { y: [x0, y23, y], f_a: core::array::from_fn(|i| [r1.f_a[i], r2.f_a[i] + r3.f_a[i], r4.f_a[i]]) }
 }
 
-/// What the valve-port term needs from an RK4 step: the first stage's state,
-/// the mean of the second and third stages' states, the fourth's, and F_a
-/// at the first, the sum at the second and third, at the fourth.
-struct PortStages {
-    y: [State; 3],
-    f_a: [f64; 3],
-}
-
-/// ∫ γ1 F_a u dt over an RK4 step, the valve-port part of D: RK4's own
-/// quadrature h/6 (G1 + 2G2 + 2G3 + G4) of G = γ1 F_a u at its stages,
-/// with γ1 at the second and third stages taken once, at the mean of their
-/// states: 2γ1(Y2)F2 + 2γ1(Y3)F3 = 2γ1(Ȳ)(F2 + F3) + (γ1(Y2) − γ1(Y3))(F2 − F3)
-/// up to the curvature of γ1, and Y2 − Y3 = h/2 (k1 − k2) is O(h²), so the
-/// last term is O(h⁴) and the integral moves by O(h⁵) per step, as RK4's
-/// own error does (fourth order over a run; the ledger closes as well as
-/// with γ1 at every stage, or better: docs/numerics.md). Three γ1 (for
-/// the hydraulic model x_I from F_a and x_p, K, ∂K/∂x_I, γ_q: two square
-/// roots and four divisions) per step instead of four; none with the valve
-/// command at zero.
+/// ∫ γ1 F_a u dt of actuator `i` over an RK4 step, its valve-port part of
+/// D: RK4's own quadrature h/6 (G1 + 2G2 + 2G3 + G4) of G = γ1 F_a u at its
+/// stages, with γ1 at the second and third stages taken once, at the mean of
+/// their states: 2γ1(Y2)F2 + 2γ1(Y3)F3 = 2γ1(Ȳ)(F2 + F3) + (γ1(Y2) −
+/// γ1(Y3))(F2 − F3) up to the curvature of γ1, and Y2 − Y3 = h/2 (k1 − k2)
+/// is O(h²), so the last term is O(h⁴) and the integral moves by O(h⁵) per
+/// step, as RK4's own error does (fourth order over a run; the ledger closes
+/// as well as with γ1 at every stage, or better: docs/numerics.md). Three
+/// γ1 per actuator and step instead of four; none with its command at zero.
 #[inline(always)]
-fn valve_port_energy<P: ActuatorPlant, C: Controller>(rig: &Rig<P>, ctrl: &C, st: &PortStages, u: f64, h: f64) -> f64 {
+fn valve_port_energy<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, st: &PortStages<N, K>, i: usize, u: f64, h: f64) -> f64 {
     if u == 0.0 {
         return 0.0;
     }
-    let g = |y: &State| {
-        let f_a = rig.actuator.force(y[0], &y[2..]);
-        ctrl.gamma_1(u >= 0.0, &model_view(rig, y[0], &y[2..], f_a))
-    };
+    let g = |y: &[f64; K]| ctrl.gamma_1(i, u >= 0.0, &rig.model_view(i, y));
     let (a, b, c) = (g(&st.y[0]), g(&st.y[1]), g(&st.y[2]));
-    u * (h / 6.0) * (a * st.f_a[0] + 2.0 * b * st.f_a[1] + c * st.f_a[2])
+    let f = &st.f_a[i];
+    u * (h / 6.0) * (a * f[0] + 2.0 * b * f[1] + c * f[2])
 }
 
 /// The right-hand side of a step for the integrators other than RK4
 /// (Heun, the implicit trapezoid): plant and ledger derivatives, γ1
 /// included, at whatever times the integrator evaluates.
-struct StepRhs<'a, P, C> {
-    c: StepCtx<'a, P>,
+struct StepRhs<'a, R: RigModel<N, K>, C, const N: usize, const K: usize> {
+    c: StepCtx<'a, R, N, K>,
     ctrl: &'a C,
     t: f64,
     h: f64,
-    drive: [Drive; 3],
+    drive: [[Drive; 3]; N],
 }
 
-impl<P: ActuatorPlant, C: Controller> Rhs for StepRhs<'_, P, C> {
+impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Rhs<K> for StepRhs<'_, R, C, N, K> {
     #[inline(always)]
-    fn eval(&mut self, tt: f64, x: &State, d: &mut State) {
+    fn eval(&mut self, tt: f64, x: &[f64; K], d: &mut [f64; K]) {
         // Heun evaluates at t and t + h; any other time (the trapezoid's
         // Jacobian is taken at t) is evaluated directly.
-        let hd = if tt == self.t {
-            self.drive[0]
+        let k = if tt == self.t {
+            Some(0)
         } else if tt == self.t + 0.5 * self.h {
-            self.drive[1]
+            Some(1)
         } else if tt == self.t + self.h {
-            self.drive[2]
+            Some(2)
         } else {
-            self.c.rig.human.drive_stages(tt, 0.0)[0]
+            None
         };
-        let n = 2 + P::N;
-        let r = plant_derivs(&self.c, &hd, x, d);
-        let gamma_1 = self.ctrl.gamma_1(self.c.held.u >= 0.0, &model_view(self.c.rig, r.x_p, &x[2..], r.f_a));
-        d[n..n + N_INT].copy_from_slice(&ledger_integrands(self.c.rho, &r, &self.c.held, gamma_1));
+        let human = self.c.rig.human();
+        let hd: [Drive; N] = core::array::from_fn(|i| match k {
+            Some(k) => self.drive[i][k],
+            None => human[i].drive_stages(tt, 0.0)[0],
+        });
+        let n = R::N_PLANT;
+        let e = self.c.rig.eval(&self.c.st, &hd, x, &self.c.held.u, Some(d));
+        let g: [f64; N] = core::array::from_fn(|i| self.ctrl.gamma_1(i, self.c.held.u[i] >= 0.0, &self.c.rig.model_view(i, x)));
+        d[n..n + N_INT].copy_from_slice(&ledger_integrands(self.c.rho, &e, &self.c.held, &g));
     }
 }
 
 /// Steps between fresh evaluations of the operator's sine: in between its
-/// phase is rotated from step to step ([`Human::drive_stages_carry`]),
+/// phase is rotated from step to step ([`crate::human::Human::drive_stages_carry`]),
 /// which stays within an ulp or two of evaluating it.
 const PHASE_REFRESH: usize = 8;
 
 /// Cap on [`RunConfig::max_ticks`] (the stage rotations are kept in an array).
 pub const MAX_TICKS: usize = 64;
 
-/// Length in ticks of the step from tick `n` (shared with arm/runner.rs):
-/// up to the next event — controller tick, command due, trace row, the end
-/// — at most `max_ticks`, and no longer than `stable_step` [s] (the plants'
-/// bound, [`ActuatorPlant::max_stable_step`]); at least one tick.
+/// Length in ticks of the step from tick `n`: up to the next event —
+/// controller tick, command due, trace row, the end — at most `max_ticks`,
+/// and no longer than `stable_step` [s] (the plants' bound,
+/// [`crate::plant::ActuatorPlant::max_stable_step`]); at least one tick.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn merged_ticks(n: usize, ctrl_every: usize, record_every: usize, next_due: Option<usize>, n_steps: usize, max_ticks: usize, stable_step: f64, h: f64) -> usize {
@@ -307,61 +302,31 @@ pub(crate) fn step_end_time(t: f64, n1: usize, m: usize, h: f64) -> f64 {
     }
 }
 
-/// Sets the human preload and actuator states so that the tool starts at
-/// rest at x0 with F_a = ρ F_h holding it (impedance operator), or with the
-/// actuator balancing the force profile's first value.
-pub fn equilibrium<P: ActuatorPlant>(rig: &mut Rig<P>, rho: f64, x0: f64) -> State {
-    let e = rig.axis.env(0.0, x0, 0.0);
-    let f_a0 = match &mut rig.human {
-        Human::Impedance { stiffness, damping, preload, motion } => {
-            let f_h0 = -e.f_static / (1.0 + rho);
-            let (xh, vh) = motion.at(0.0);
-            *preload = f_h0 - *stiffness * (xh - x0) - *damping * vh;
-            rho * f_h0
-        }
-        Human::Force { .. } => -e.f_static - rig.human.force(0.0, x0, 0.0),
-    };
-    let mut x = [0.0; NX];
-    x[0] = x0;
-    rig.actuator.init(x0, f_a0, &mut x[2..]);
-    x
-}
-
-/// What a trace/ledger sample can take over from an earlier evaluation at
-/// the same instant and state instead of evaluating it again.
-#[derive(Debug, Clone, Copy, Default)]
-struct Known {
-    /// F_h at this instant.
-    f_h: Option<f64>,
-    /// The controller model's fluid storage at this state.
-    w_fluid: Option<f64>,
-}
-
-/// Valve commands between the controller and the valve: each applies from
+/// Valve commands between the controller and the valves: each applies from
 /// its due tick (sampling tick + loop delay) on, zero-order held until the
-/// next. Allocated once, before the stepping loop (shared with arm/runner.rs).
-pub(crate) struct CommandQueue<U> {
+/// next. Allocated once, before the stepping loop.
+struct CommandQueue<U> {
     due: VecDeque<(usize, U)>,
     delay_ticks: usize,
 }
 
 impl<U: Copy> CommandQueue<U> {
-    pub(crate) fn new(delay_ticks: usize, ctrl_every: usize) -> Self {
+    fn new(delay_ticks: usize, ctrl_every: usize) -> Self {
         Self { due: VecDeque::with_capacity(delay_ticks / ctrl_every.max(1) + 4), delay_ticks }
     }
 
     /// Queues the command computed at plant tick `n`.
-    pub(crate) fn push(&mut self, n: usize, u: U) {
+    fn push(&mut self, n: usize, u: U) {
         self.due.push_back((n + self.delay_ticks, u));
     }
 
     /// The tick the next queued command is due at, if any.
-    pub(crate) fn next_due(&self) -> Option<usize> {
+    fn next_due(&self) -> Option<usize> {
         self.due.front().map(|&(tick, _)| tick)
     }
 
     /// Makes the newest command due at or before tick `n` the applied one.
-    pub(crate) fn apply_due(&mut self, n: usize, applied: &mut U) {
+    fn apply_due(&mut self, n: usize, applied: &mut U) {
         while let Some(&(tick, u)) = self.due.front() {
             if tick > n {
                 break;
@@ -372,164 +337,252 @@ impl<U: Copy> CommandQueue<U> {
     }
 }
 
+/// Physical signals at one instant with the held outputs: for the
+/// sensors, the trace and W.
+#[derive(Debug, Clone, Copy)]
+struct Snap<const N: usize> {
+    t: f64,
+    /// The drives the evaluation used (a later sample at the same instant reuses them).
+    drive: [Drive; N],
+    e: Eval<N>,
+    ro: [crate::plant::ActuatorReadout; N],
+    kinetic: f64,
+    fluid: f64,
+}
+
+/// The rig at (t, x) with the held commands and the drives `drive` at t;
+/// `fluid`, where known, is the fluid storage at this state.
+#[inline]
+fn snapshot<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, t: f64, x: &[f64; K], held: &Held<N>, drive: [Drive; N], fluid: Option<f64>) -> Snap<N> {
+    let e = rig.eval(&rig.step(held.t_event), &drive, x, &held.u, None);
+    let ro: [_; N] = core::array::from_fn(|i| rig.readout(i, &e, x, held.u[i]));
+    let p_s = rig.p_s();
+    let fluid = fluid.unwrap_or_else(|| {
+        let w = |i: usize| ctrl.fluid_storage(i, &Sensed { x_p: e.x_a[i], f_a: ro[i].f_a, f_h: e.f_h_a[i], p1: ro[i].p1, p2: ro[i].p2, p_s });
+        let mut s = w(0);
+        for i in 1..N {
+            s += w(i);
+        }
+        s
+    });
+    Snap { t, drive, e, ro, kinetic: rig.kinetic(x), fluid }
+}
+
+/// W = ½q̇ᵀMq̇ + ½q̇_vᵀM_v q̇_v + Σ W_fluid (eq. 34).
+#[inline]
+fn storage<const N: usize>(s: &Snap<N>, ledger: &Ledger<N>, v_v: &[f64; N]) -> f64 {
+    s.kinetic + ledger.virtual_kinetic(v_v) + s.fluid
+}
+
+/// The operator drives at t, evaluated directly.
+#[inline]
+fn drive_at<R: RigModel<N, K>, const N: usize, const K: usize>(rig: &R, t: f64) -> [Drive; N] {
+    let h = rig.human();
+    core::array::from_fn(|i| h[i].drive_at(t))
+}
+
+fn push_row<R: RigModel<N, K>, const N: usize, const K: usize>(trace: &mut Trace, rig: &R, s: &Snap<N>, x: &[f64; K], l: &Ledger<N>, out: &Command<N>, held: &Held<N>, rho: f64) {
+    let e = &s.e;
+    let axes: [AxisRow; N] = core::array::from_fn(|i| AxisRow {
+        q: e.q[i],
+        qd: e.qd[i],
+        tau_h: e.tau_h[i],
+        rho_tau_h: rho * e.tau_h[i],
+        tau_a: e.tau_a[i],
+        tau_env: e.tau_env[i],
+        x_a: e.x_a[i],
+        f_a: s.ro[i].f_a,
+        f_d: out.f_d[i],
+        u: held.u[i],
+        spool: rig.spool(i, x, held.u[i]),
+        p1: s.ro[i].p1,
+        p2: s.ro[i].p2,
+        q1: s.ro[i].q1,
+        x_v: out.x_v[i],
+        v_v: held.v_v[i],
+        v_hat: out.v_hat[i],
+        c_v: out.c_v[i],
+        e_port: out.e_port[i],
+    });
+    let handle: [HandleRow; N] = core::array::from_fn(|i| HandleRow { p: e.p[i], pd: e.pd[i], f_h: e.f_h[i], f_wall: e.f_wall[i] });
+    let vk = l.virtual_kinetic(&held.v_v);
+    trace.push(&Row {
+        t: s.t,
+        m_payload: e.m_payload,
+        supply: l.supply.energy,
+        storage: l.w - l.w0,
+        controller: l.controller,
+        discretisation: l.discretisation,
+        friction: l.friction,
+        closure: l.closure,
+        kinetic: s.kinetic,
+        virtual_kinetic: vk,
+        fluid: s.fluid,
+        status: out.status as f64,
+        axes: &axes,
+        handle: &handle,
+    });
+}
+
 /// Counts one controller update in the metrics: every update, those that
-/// saturated the valve, those with any other status bit (a fault).
-pub(crate) fn count_status(bits: u32, ctrl_ticks: &mut u64, saturated_ticks: &mut u64, fault_ticks: &mut u64) {
-    *ctrl_ticks += 1;
+/// saturated a valve, those with any other status bit (a fault).
+fn count_status<const N: usize>(bits: u32, m: &mut Metrics<N>) {
+    m.ctrl_ticks += 1;
     if bits & status::SATURATED != 0 {
-        *saturated_ticks += 1;
+        m.saturated_ticks += 1;
     }
     if bits & !status::SATURATED != 0 {
-        *fault_ticks += 1;
+        m.fault_ticks += 1;
     }
 }
 
-/// Runs one scenario. Allocates the trace and the command queue up front;
-/// the stepping loop itself does not allocate.
-pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &RunConfig) -> RunResult {
+/// Runs `rig` under `ctrl`.
+pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(mut rig: R, ctrl: &C, cfg: &RunConfig<N>) -> RunResult<N> {
     let start = std::time::Instant::now();
-    let n_state = 2 + P::N;
-    let n_steps = (cfg.duration / cfg.h).round() as usize;
-    let ts = cfg.h * cfg.ctrl_every as f64;
+    let n_plant = R::N_PLANT;
+    assert!(n_plant + N_INT <= K, "actuator states do not fit the state ({} > {K})", n_plant + N_INT);
+    let n_all = n_plant + N_INT;
+    let h = cfg.h;
+    let n_steps = (cfg.duration / h).round() as usize;
+    let ts = h * cfg.ctrl_every as f64;
     let rho = ctrl.rho();
-    let m_v = ctrl.m_v();
-    let mut x = equilibrium(&mut rig, rho, cfg.x0);
-    let mut sensors = SensorBank::new(rig.sensors, cfg.seed);
+    let mut x = rig.equilibrium(rho, cfg.q0);
+    let sensors = rig.sensors();
+    // Each axis' bank its own stream (axis 0 the seed itself).
+    let mut banks: [SensorBank; N] = core::array::from_fn(|i| SensorBank::new(sensors[i], cfg.seed ^ 0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i as u64)));
     let mut queue = CommandQueue::new(cfg.delay_ticks, cfg.ctrl_every);
-    let mut trace = Trace::with_capacity(n_steps / cfg.record_every.max(1) + 2);
-    let mut metrics = Metrics::default();
-    let mut ledger = Ledger::new(m_v);
-    ledger.m_p = rig.axis.m_p;
+    let mut trace = Trace::new(&rig.axes(), n_steps / cfg.record_every.max(1) + 2);
+    let mut metrics = Metrics::<N>::default();
+    let mut ledger = Ledger::new(ctrl.m_v());
+    let p_s = rig.p_s();
+    let spans = rig.spans();
 
-    let readout = rig.actuator.readout(x[0], &x[2..], 0.0);
-    let f_h0 = rig.human.force(0.0, x[0], 0.0);
-    let s0 = sensors.read(x[0], readout.f_a, f_h0, readout.p1, readout.p2, rig.p_s);
-    let mut cst = ctrl.init(&s0);
-    let mut out = Output { x_v: s0.x_p, ..Output::default() };
-    let mut u_applied = 0.0;
-    let mut diverged_at = None;
-    let x_span = (rig.axis.x_max - rig.axis.x_min).abs().max(1e-3);
-
-    let n_int0 = n_state;
-    let n_all = n_state + N_INT;
-    // Physical signals at (t, x) with the held outputs, for the trace and W.
-    let sample = |rig: &Rig<P>, t: f64, x: &State, held: &Held, out: &Output, known: Known| -> LedgerSample {
-        let (x_p, v_p) = (x[0], x[1]);
-        let ro = rig.actuator.readout(x_p, &x[2..], held.u);
-        let f_h = known.f_h.unwrap_or_else(|| rig.human.force(t, x_p, v_p));
-        let e = rig.axis.env(held.t_event, x_p, v_p);
-        let (_, f_env) = rig.axis.accel(&e, f_h, ro.f_a);
-        let w_fluid = known.w_fluid.unwrap_or_else(|| ctrl.fluid_storage(&Sensed { x_p, f_a: ro.f_a, f_h, p1: ro.p1, p2: ro.p2, p_s: rig.p_s }));
-        LedgerSample {
-            t, x_p, v_p, f_a: ro.f_a, f_h, f_env, f_friction: e.f_friction, f_wall: e.f_wall, m_payload: e.m_payload,
-            p1: ro.p1, p2: ro.p2, q1: ro.q1, spool: if n_state > 4 { x[4] } else { held.u },
-            u: held.u, v_v: out.v_v, x_v: out.x_v, rho, m_v, w_fluid,
-        }
+    // The sensors' reading of the snapshot `s`.
+    let read = |banks: &mut [SensorBank; N], s: &Snap<N>, x: &[f64; K]| -> [Sensed; N] {
+        core::array::from_fn(|i| banks[i].read(x[i], s.ro[i].f_a, s.e.f_h[i], s.ro[i].p1, s.ro[i].p2, p_s))
     };
+
+    let mut u_applied = [0.0; N];
+    let mut held = Held { u: u_applied, v_v: [0.0; N], t_event: 0.5 * h };
+    let mut cur = snapshot(&rig, ctrl, 0.0, &x, &held, drive_at(&rig, 0.0), None);
+    let s0 = read(&mut banks, &cur, &x);
+    let mut cst = ctrl.init(&s0);
+    let mut out = Command::<N> { x_v: core::array::from_fn(|i| s0[i].x_p), ..Command::default() };
+    held.v_v = out.v_v;
+    let mut diverged_at = None;
 
     let mut stepper = Stepper::new(cfg.integrator);
     let rk4 = cfg.integrator == Integrator::Rk4;
-    let (walls, n_walls) = rig.axis.packed_walls();
     let max_ticks = cfg.max_ticks.clamp(1, MAX_TICKS);
-    // The motion's stage rotation for each step length 1..=max_ticks ticks.
-    let mut rots = [rig.human.stage_rotation(cfg.h); MAX_TICKS];
-    for (m, r) in rots.iter_mut().enumerate().take(max_ticks) {
-        *r = rig.human.stage_rotation((m + 1) as f64 * cfg.h);
-    }
-    let mut phase = None;
+    // Each operator's stage rotation for each step length 1..=max_ticks ticks.
+    let rots: [[StageRotation; MAX_TICKS]; N] = core::array::from_fn(|i| {
+        let hu = &rig.human()[i];
+        let mut r = [hu.stage_rotation(h); MAX_TICKS];
+        for (m, rm) in r.iter_mut().enumerate().take(max_ticks) {
+            *rm = hu.stage_rotation((m + 1) as f64 * h);
+        }
+        r
+    });
+    let mut phase = [None; N];
     let mut steps_taken = 0usize;
-    let mut held = Held { u: u_applied, v_v: out.v_v, t_event: 0.5 * cfg.h };
-    let mut cur = sample(&rig, 0.0, &x, &held, &out, Known::default());
-    ledger.start(&cur);
+    ledger.start(storage(&cur, &ledger, &held.v_v));
     let mut n = 0usize;
     while n < n_steps {
-        let t = n as f64 * cfg.h;
+        let t = n as f64 * h;
         // `cur` is the sample at this very state where the previous step
         // ended on a closure check (every controller tick) or at t = 0.
         let cur_is_now = cur.t == t;
         if n % cfg.ctrl_every == 0 {
-            let (f_a, p1, p2, f_h) = if cur_is_now {
-                (cur.f_a, cur.p1, cur.p2, cur.f_h)
+            let s = if cur_is_now {
+                read(&mut banks, &cur, &x)
             } else {
-                let ro = rig.actuator.readout(x[0], &x[2..], u_applied);
-                (ro.f_a, ro.p1, ro.p2, rig.human.force(t, x[0], x[1]))
+                let now = Held { u: u_applied, ..held };
+                read(&mut banks, &snapshot(&rig, ctrl, t, &x, &now, drive_at(&rig, t), Some(0.0)), &x)
             };
-            let s = sensors.read(x[0], f_a, f_h, p1, p2, rig.p_s);
             let v_before = out.v_v;
             out = ctrl.update(&mut cst, &s, ts);
-            ledger.virtual_jump(v_before, out.v_v);
+            ledger.virtual_jump(&v_before, &out.v_v);
             queue.push(n, out.u);
             if t >= cfg.metric_start {
-                count_status(out.status, &mut metrics.ctrl_ticks, &mut metrics.saturated_ticks, &mut metrics.fault_ticks);
+                count_status(out.status, &mut metrics);
             }
         }
         queue.apply_due(n, &mut u_applied);
         held.u = u_applied;
         held.v_v = out.v_v;
         // This step's length in ticks: up to the next event, at most
-        // max_ticks, and no longer than the plant can take stably.
+        // max_ticks, and no longer than the plants can take stably.
         let m = if max_ticks > 1 {
-            let stable = rig.actuator.max_stable_step(x[0], &x[2..n_state], held.u);
-            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, stable, cfg.h)
+            let stable = rig.max_stable_step(&x, &held.u);
+            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, stable, h)
         } else {
             1
         };
-        let hs = m as f64 * cfg.h;
-        let rot = &rots[m - 1];
+        let hs = m as f64 * h;
         held.t_event = t + 0.5 * hs;
         if n % cfg.record_every == 0 {
-            // Same instant and state as `cur` where that is now: F_h and W_fluid carry over.
-            let known = if cur_is_now { Known { f_h: Some(cur.f_h), w_fluid: Some(cur.w_fluid) } } else { Known::default() };
-            cur = sample(&rig, t, &x, &held, &out, known);
-            trace.push(&cur, &ledger, &out);
+            // Same instant and state as `cur` where that is now: the drives and W_fluid carry over.
+            cur = if cur_is_now {
+                snapshot(&rig, ctrl, t, &x, &held, cur.drive, Some(cur.fluid))
+            } else {
+                snapshot(&rig, ctrl, t, &x, &held, drive_at(&rig, t), None)
+            };
+            push_row(&mut trace, &rig, &cur, &x, &ledger, &out, &held, rho);
         }
         if steps_taken % PHASE_REFRESH == 0 {
-            phase = None;
+            phase = [None; N];
         }
         steps_taken += 1;
-        let drive = rig.human.drive_stages_carry(t, rot, &mut phase);
-        let c = StepCtx { rig: &rig, walls: &walls[..n_walls], sm: rig.axis.step_mass(held.t_event), held, rho };
+        let human = rig.human();
+        let drive: [[Drive; 3]; N] = core::array::from_fn(|i| human[i].drive_stages_carry(t, &rots[i][m - 1], &mut phase[i]));
+        let c = StepCtx { rig: &rig, st: rig.step(held.t_event), held, rho };
         if rk4 {
             let st = rk4_step(&c, &drive, &mut x, hs);
-            x[n_int0 + 1] += valve_port_energy(&rig, ctrl, &st, held.u, hs);
+            for i in 0..N {
+                x[n_plant + 1] += valve_port_energy(&rig, ctrl, &st, i, held.u[i], hs);
+            }
         } else {
             stepper.step_rhs(StepRhs { c, ctrl, t, h: hs, drive }, t, &mut x, hs, n_all);
         }
-        rig.actuator.project(&mut x[2..]);
+        rig.project(&mut x);
         let n1 = n + m;
-        let t1 = step_end_time(t, n1, m, cfg.h);
-        let integrals = [x[n_int0], x[n_int0 + 1], x[n_int0 + 2], x[n_int0 + 3], x[n_int0 + 4]];
+        let t1 = step_end_time(t, n1, m, h);
+        let mut integrals = [0.0; N_INT];
+        integrals.copy_from_slice(&x[n_plant..n_all]);
+        // drive[·][2] is the drive at t + h = t1.
+        let drive1: [Drive; N] = core::array::from_fn(|i| drive[i][2]);
         // W(t) needs the fluid storage; evaluate it only where it is used
         // (closure check every controller tick and at recorded rows).
         let need_w = n1 % cfg.ctrl_every == 0 || n1 % cfg.record_every == 0 || n1 == n_steps;
-        let (x_p, v_p) = (x[0], x[1]);
-        // drive[2] is the drive at t + h = t1
-        let f_h1 = rig.human.force_with(&drive[2], x_p, v_p);
         if need_w {
-            cur = sample(&rig, t1, &x, &held, &out, Known { f_h: Some(f_h1), w_fluid: None });
-            ledger.update(&integrals, Some(&cur));
+            cur = snapshot(&rig, ctrl, t1, &x, &held, drive1, None);
+            ledger.update(&integrals, Some(storage(&cur, &ledger, &held.v_v)));
         } else {
             ledger.update(&integrals, None);
         }
         if t1 > cfg.metric_start {
-            let f_a = rig.actuator.force(x_p, &x[2..]);
-            let e = f_a - rho * f_h1;
-            metrics.err_sq += e * e * hs;
-            metrics.ref_sq += (rho * f_h1) * (rho * f_h1) * hs;
-            let c = x_p - out.x_v;
-            metrics.coord_sq += c * c * hs;
+            let (tau_a, tau_h) = rig.tracking(&rig.step(held.t_event), &drive1, &x, &held.u);
+            for i in 0..N {
+                let am = &mut metrics.axes[i];
+                let err = tau_a[i] - rho * tau_h[i];
+                am.err_sq += err * err * hs;
+                am.ref_sq += (rho * tau_h[i]) * (rho * tau_h[i]) * hs;
+                let c = x[i] - out.x_v[i];
+                am.coord_sq += c * c * hs;
+                am.max_abs_v_e = am.max_abs_v_e.max((x[N + i] - out.v_v[i]).abs());
+            }
             metrics.time += hs;
-            metrics.max_abs_v_e = metrics.max_abs_v_e.max((v_p - out.v_v).abs());
         }
-        let bad = x[..n_state].iter().any(|v| !v.is_finite()) || (x[0] - cfg.x0).abs() > 10.0 * x_span || x[1].abs() > 100.0;
+        let bad = x[..n_plant].iter().any(|v| !v.is_finite()) || (0..N).any(|j| (x[j] - cfg.q0[j]).abs() > 10.0 * spans[j] || x[N + j].abs() > 100.0);
         if bad {
             diverged_at = Some(t1);
             break;
         }
         n = n1;
     }
-    cur = sample(&rig, cur.t.max(0.0), &x, &held, &out, Known::default());
-    trace.push(&cur, &ledger, &out);
+    let t_end = cur.t.max(0.0);
+    cur = snapshot(&rig, ctrl, t_end, &x, &held, drive_at(&rig, t_end), None);
+    push_row(&mut trace, &rig, &cur, &x, &ledger, &out, &held, rho);
     RunResult {
         trace,
         ledger,
@@ -538,20 +591,47 @@ pub fn run<P: ActuatorPlant, C: Controller>(mut rig: Rig<P>, ctrl: &C, cfg: &Run
         wall_time_s: start.elapsed().as_secs_f64(),
         sim_time_s: cur.t,
         ctrl_rate_hz: 1.0 / ts,
+        rho,
         plant_steps: steps_taken,
     }
+}
+
+/// The ledger rates at state `x`, time `t`, with commands `u` and virtual
+/// velocity `v_v` held: d/dt of [S, D, E_disc (continuous part), friction
+/// loss, ∫|P_total|] (what the runner integrates; for derivation checks).
+pub fn ledger_rates<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, t: f64, x: &[f64; K], u: [f64; N], v_v: [f64; N]) -> [f64; 5] {
+    let held = Held { u, v_v, t_event: t };
+    let e = rig.eval(&rig.step(t), &drive_at(rig, t), x, &u, None);
+    let g: [f64; N] = core::array::from_fn(|i| ctrl.gamma_1(i, u[i] >= 0.0, &rig.model_view(i, x)));
+    ledger_integrands(ctrl.rho(), &e, &held, &g)
+}
+
+/// The storage W at state `x` with virtual velocity `v_v` [J] (eq. 34).
+pub fn storage_at<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, t: f64, x: &[f64; K], v_v: [f64; N]) -> f64 {
+    let held = Held { u: [0.0; N], v_v, t_event: t };
+    storage(&snapshot(rig, ctrl, t, x, &held, drive_at(rig, t), None), &Ledger::new(ctrl.m_v()), &v_v)
+}
+
+/// dx/dt of the plant states at `x`, time `t`, commands `u` (entries past
+/// the plant states are left 0).
+pub fn plant_rates<R: RigModel<N, K>, const N: usize, const K: usize>(rig: &R, t: f64, x: &[f64; K], u: [f64; N]) -> [f64; K] {
+    let mut d = [0.0; K];
+    rig.eval(&rig.step(t), &drive_at(rig, t), x, &u, Some(&mut d));
+    d
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::human::Motion;
-    use crate::integrate::rk4;
-    use crate::mechanics::{Payload, MAX_PAYLOADS, MAX_WALLS};
+    use crate::human::{Human, Motion};
+    use crate::integrate::{rk4, NX};
+    use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
     use crate::plant::valve::Spool;
-    use crate::plant::HydraulicPlant;
+    use crate::plant::{ActuatorPlant, HydraulicPlant};
+    use crate::rig::AxisRig;
+    use crate::sensors::Sensors;
 
-    fn rig() -> Rig<HydraulicPlant> {
+    fn rig() -> AxisRig<HydraulicPlant> {
         let mut walls = [None; MAX_WALLS];
         walls[1] = Some(Wall { position: 0.01, side: 1.0, stiffness: 1e6, damping: 1e3 });
         let mut payloads = [None; MAX_PAYLOADS];
@@ -566,7 +646,7 @@ mod tests {
         };
         let motion = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
         let human = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 30.0, motion };
-        Rig { axis, actuator, human, sensors: Sensors::default(), p_s: f64::NAN }
+        AxisRig { axis, actuator, human, sensors: Sensors::default(), p_s: f64::NAN }
     }
 
     #[test]
@@ -576,7 +656,6 @@ mod tests {
         // states that move fast, slowly (friction's tanh) and into the wall:
         // the same bits.
         let r = rig();
-        let (walls, n_walls) = r.axis.packed_walls();
         let h = 1e-4;
         for (k, &(x_p, v_p, u)) in [(0.0, 0.3, 0.4), (0.005, 1e-3, -0.2), (0.0101, -2e-4, 0.05), (-0.03, -0.05, 0.0)].iter().enumerate() {
             let mut x0 = [0.0; NX];
@@ -584,17 +663,18 @@ mod tests {
             x0[1] = v_p;
             x0[2..6].copy_from_slice(&[3.1e6, 3.4e6, 0.1, -2.0]);
             let t = 0.37 + k as f64;
-            let held = Held { u, v_v: 0.02, t_event: t + 0.5 * h };
-            let c = StepCtx { rig: &r, walls: &walls[..n_walls], sm: r.axis.step_mass(held.t_event), held, rho: 3.0 };
-            let drive = r.human.drive_stages(t, h);
+            let held = Held { u: [u], v_v: [0.02], t_event: t + 0.5 * h };
+            let c = StepCtx { rig: &r, st: r.step(held.t_event), held, rho: 3.0 };
+            let drive = [r.human.drive_stages(t, h)];
             let mut a = x0;
             rk4_step(&c, &drive, &mut a, h);
             let mut b = x0;
             let np = 2 + HydraulicPlant::N;
             rk4(
                 |tt, y, d| {
-                    let hd = drive[if tt == t { 0 } else if tt == t + 0.5 * h { 1 } else { 2 }];
-                    let g = ledger_integrands(c.rho, &plant_derivs(&c, &hd, y, d), &c.held, 0.0);
+                    let hd = [drive[0][if tt == t { 0 } else if tt == t + 0.5 * h { 1 } else { 2 }]];
+                    let e = r.eval(&c.st, &hd, y, &c.held.u, Some(d));
+                    let g = ledger_integrands(c.rho, &e, &c.held, &[0.0]);
                     d[np..np + N_INT].copy_from_slice(&g);
                 },
                 t,
@@ -605,5 +685,4 @@ mod tests {
             assert_eq!(a[..np + N_INT], b[..np + N_INT], "case {k}");
         }
     }
-
 }

@@ -13,7 +13,9 @@ use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
 pub use self::pneumatic::{PneumaticSpec, PneumaticValveSpec, ThermalSpec};
 use fluidamp_core::actuator::ActuatorModel;
 use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
-use crate::runner::{Rig, RunConfig, RunResult};
+use crate::rig::AxisRig;
+use crate::runner::{RunConfig, RunResult};
+use crate::summary::{RigInfo, Summary};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams};
 use fluidamp_core::estimator::ObserverParams;
@@ -696,7 +698,7 @@ impl Scenario {
     /// controller's model of its actuator) → `run_with` builds the
     /// controller. A new plant adds one arm here, a new controller one arm
     /// in `run_with`.
-    pub fn run(&self) -> RunResult {
+    pub fn run(&self) -> RunResult<1> {
         let p = &self.plant;
         let (axis, human, sensors) = self.mechanics();
         let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
@@ -719,20 +721,41 @@ impl Scenario {
                     p2_init: p.valve.p2_init,
                 };
                 match p.supply_drop {
-                    Some(drop) => self.run_with(Rig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
-                    None => self.run_with(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
+                    Some(drop) => self.run_with(AxisRig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
+                    None => self.run_with(AxisRig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
                 }
             }
-            PlantKind::HydraulicIdeal => self.run_with(Rig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
+            PlantKind::HydraulicIdeal => self.run_with(AxisRig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
             // F_a from the chamber pressures, as on the paper's rig (eq. 11).
             PlantKind::Pneumatic => {
                 let sensors = Sensors { f_a_from_pressures: Some(self.pressure_force()), ..sensors };
-                self.run_with(Rig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model())
+                self.run_with(AxisRig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model())
             }
             // The model's spring force is not eq. 11 of its pressures (eq. 19):
             // here F_a is read from a load cell on the model's force.
-            PlantKind::PneumaticIdeal => self.run_with(Rig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
+            PlantKind::PneumaticIdeal => self.run_with(AxisRig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
         }
+    }
+
+    /// The summary of a run of this scenario.
+    pub fn summary(&self, r: &RunResult<1>) -> Summary {
+        let controller = match &self.controller {
+            ControllerSpec::Coordination(_) => "coordination",
+            ControllerSpec::ForceTracking(_) => "force_tracking",
+        };
+        let plant = serde_json::to_value(self.plant.kind).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
+        let spool = match self.plant.kind {
+            PlantKind::Pneumatic | PlantKind::PneumaticIdeal => 0.0,
+            _ => self.plant.valve.spool_bandwidth_hz,
+        };
+        let info = RigInfo {
+            scenario: self.name.clone(),
+            controller: controller.into(),
+            plants: [plant],
+            spool_bandwidth_hz: [spool],
+            axes: [crate::rig::axis::AXIS],
+        };
+        Summary::of(&info, r)
     }
 
     /// Controller period in plant ticks.
@@ -746,7 +769,7 @@ impl Scenario {
     }
 
     /// Timing and bookkeeping of the run.
-    fn run_config(&self) -> RunConfig {
+    fn run_config(&self) -> RunConfig<1> {
         let h = self.sim.step;
         RunConfig {
             duration: self.duration,
@@ -757,13 +780,13 @@ impl Scenario {
             record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
             seed: self.seed,
             metric_start: self.metric_start,
-            x0: self.plant.x0,
+            q0: [self.plant.x0],
             max_ticks: self.sim.max_ticks(),
         }
     }
 
     /// Builds the controller for the actuator model `model` and runs it on `rig`.
-    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: Rig<P>, model: A) -> RunResult {
+    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: AxisRig<P>, model: A) -> RunResult<1> {
         let cfg = self.run_config();
         let ts = cfg.ctrl_every as f64 * cfg.h;
         match &self.controller {
@@ -938,5 +961,58 @@ impl Validator<'_> {
             return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
         }
         Ok(())
+    }
+}
+
+/// A scenario of any rig: the one-axis schema (a `[plant]` table) or the
+/// polar arm's (an `[arm]` table, arm/scenario.rs). The rig kind is told by
+/// that table; both run on the one runner and give the one [`Summary`].
+#[derive(Debug, Clone)]
+pub enum RigScenario {
+    Axis(Scenario),
+    Arm(crate::arm::ArmScenario),
+}
+
+impl RigScenario {
+    /// Parses TOML text; `source_name` (a path) goes into every error.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        if crate::arm::is_arm_scenario(text) {
+            Ok(Self::Arm(crate::arm::ArmScenario::from_toml(text, source_name)?))
+        } else {
+            Ok(Self::Axis(Scenario::from_toml(text, source_name)?))
+        }
+    }
+
+    /// Parses JSON text (what the Python API sends after overrides).
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        if crate::arm::is_arm_scenario(text) {
+            Ok(Self::Arm(crate::arm::ArmScenario::from_json(text, source_name)?))
+        } else {
+            Ok(Self::Axis(Scenario::from_json(text, source_name)?))
+        }
+    }
+
+    /// The scenario with every default filled in, as JSON.
+    pub fn to_json(&self) -> String {
+        match self {
+            Self::Axis(s) => s.to_json(),
+            Self::Arm(s) => s.to_json(),
+        }
+    }
+
+    /// Runs it: the trace and the summary.
+    pub fn run(&self) -> (crate::trace::Trace, Summary) {
+        match self {
+            Self::Axis(s) => {
+                let r = s.run();
+                let sum = s.summary(&r);
+                (r.trace, sum)
+            }
+            Self::Arm(s) => {
+                let r = s.run();
+                let sum = s.summary(&r);
+                (r.trace, sum)
+            }
+        }
     }
 }

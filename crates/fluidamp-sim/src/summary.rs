@@ -1,23 +1,68 @@
-//! summary.json: the figures of one run, each with a fixed meaning.
+//! summary.json: the figures of one run, each with a fixed meaning, the
+//! same keys for every rig (docs/scenarios.md). Per-axis figures are under
+//! `axes`; on a one-axis rig they are also the top-level headline ones.
 
+use crate::rig::AxisInfo;
 use crate::runner::RunResult;
-use crate::scenario::{ControllerSpec, Scenario};
 use serde::Serialize;
+
+/// What a summary says about the rig besides the run: from the scenario.
+#[derive(Debug, Clone)]
+pub struct RigInfo<const N: usize> {
+    pub scenario: String,
+    pub controller: String,
+    /// Plant kind of each axis (scenario spelling).
+    pub plants: [String; N],
+    /// Spool bandwidth of each axis' valve [Hz] (0: ideal spool).
+    pub spool_bandwidth_hz: [f64; N],
+    pub axes: [AxisInfo; N],
+}
+
+/// Per-axis figures of a run (joint space).
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisSummary {
+    /// Axis name ("x" on a one-axis rig; "pitch", "reach").
+    pub name: String,
+    pub plant: String,
+    /// Units of the axis' force (torque) and position.
+    pub force_unit: String,
+    pub position_unit: String,
+    /// rms(τ_a,i − ρτ_h,i)/rms(ρτ_h,i) over t ≥ metric_start (true values).
+    pub force_tracking_rms_ratio: f64,
+    /// rms(τ_a,i − ρτ_h,i) and rms(ρτ_h,i) [N·m or N].
+    pub force_tracking_rms_error: f64,
+    pub reference_rms: f64,
+    /// rms(q_i − q_v,i) [rad or m].
+    pub coordination_rms: f64,
+    /// max |q̇_i − q̇_v,i| [rad/s or m/s].
+    pub max_abs_v_e: f64,
+    pub spool_bandwidth_hz: f64,
+}
+
+/// M_v: a number on one axis [kg], the joint-space matrix on several.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum VirtualInertia {
+    Scalar(f64),
+    Matrix(Vec<Vec<f64>>),
+}
 
 /// One run's headline numbers. Every field is SI; see docs/scenarios.md.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub scenario: String,
     pub controller: String,
+    /// Plant kind (several axes: the axes' kinds joined by "+").
     pub plant: String,
     pub control_rate_hz: f64,
     pub rho: f64,
-    pub m_v: f64,
-    /// rms(F_a − ρF_h)/rms(ρF_h) over t ≥ metric_start (true forces).
+    pub m_v: VirtualInertia,
+    /// rms(F_a − ρF_h)/rms(ρF_h) over t ≥ metric_start (true forces); on
+    /// several axes the largest of the axes'.
     pub force_tracking_rms_ratio: f64,
-    /// rms(F_a − ρF_h) [N].
+    /// rms(F_a − ρF_h) [N] (one axis; NaN, null in JSON, on several: see `axes`).
     pub force_tracking_rms_error_n: f64,
-    /// rms(x_p − x_v) with x_v(0) = x_p(0) [m].
+    /// rms(x_p − x_v) with x_v(0) = x_p(0) [m] (one axis; NaN/null on several).
     pub coordination_rms_m: f64,
     /// min_t ∫P_total [J].
     pub supply_energy_min_j: f64,
@@ -25,7 +70,7 @@ pub struct Summary {
     pub initial_storage_j: f64,
     /// Allowance of the verdict [J].
     pub passivity_tolerance_j: f64,
-    /// min_t ∫P_total ≥ −W(0) − tol.
+    /// min_t ∫P_total ≥ −W(0) − tol, and no divergence.
     pub passive: bool,
     /// max|S − (W − W0 − D − E_disc)| / max(|S|, |W − W0|, |D|, |E_disc|).
     pub ledger_closure_rel_error: f64,
@@ -34,12 +79,16 @@ pub struct Summary {
     pub discretisation_energy_j: f64,
     pub friction_energy_j: f64,
     pub supply_energy_final_j: f64,
-    /// max|v_p − v_v| over t ≥ metric_start [m/s].
+    /// max|v_p − v_v| over t ≥ metric_start [m/s] (one axis; NaN/null on several).
     pub max_abs_v_e_m_s: f64,
     /// Share of controller updates whose command was clipped.
     pub valve_saturation_fraction: f64,
     /// Share of controller updates that reported a fault.
     pub fault_fraction: f64,
+    /// Controller updates counted (t ≥ metric_start), of which clipped / faulted.
+    pub ctrl_ticks: u64,
+    pub saturated_ticks: u64,
+    pub fault_ticks: u64,
     /// Time the state diverged [s], or null.
     pub diverged_at_s: Option<f64>,
     pub sim_time_s: f64,
@@ -48,30 +97,44 @@ pub struct Summary {
     pub wall_time_s: f64,
     /// Simulated seconds per wall-clock second.
     pub realtime_factor: f64,
+    pub axes: Vec<AxisSummary>,
 }
 
 impl Summary {
-    pub fn new(sc: &Scenario, r: &RunResult) -> Self {
+    /// The summary of run `r` on the rig `info` describes.
+    pub fn of<const N: usize>(info: &RigInfo<N>, r: &RunResult<N>) -> Self {
         let m = &r.metrics;
         let l = &r.ledger;
-        let (controller, rho, m_v) = match &sc.controller {
-            ControllerSpec::Coordination(c) => ("coordination", c.rho, c.m_v),
-            ControllerSpec::ForceTracking(c) => ("force_tracking", c.rho, 0.0),
-        };
-        let rms = |sq: f64| if m.time > 0.0 { (sq / m.time).sqrt() } else { f64::NAN };
-        let err = rms(m.err_sq);
-        let reference = rms(m.ref_sq);
         let ticks = m.ctrl_ticks.max(1) as f64;
+        let axes: Vec<AxisSummary> = (0..N)
+            .map(|i| {
+                let ax = &info.axes[i];
+                let am = &m.axes[i];
+                AxisSummary {
+                    name: ax.name.into(),
+                    plant: info.plants[i].clone(),
+                    force_unit: if ax.rotary { "N*m" } else { "N" }.into(),
+                    position_unit: if ax.rotary { "rad" } else { "m" }.into(),
+                    force_tracking_rms_ratio: m.force_tracking_rms_ratio(i),
+                    force_tracking_rms_error: m.rms(am.err_sq),
+                    reference_rms: m.rms(am.ref_sq),
+                    coordination_rms: m.rms(am.coord_sq),
+                    max_abs_v_e: am.max_abs_v_e,
+                    spool_bandwidth_hz: info.spool_bandwidth_hz[i],
+                }
+            })
+            .collect();
+        let one = |f: fn(&AxisSummary) -> f64| if N == 1 { f(&axes[0]) } else { f64::NAN };
         Summary {
-            scenario: sc.name.clone(),
-            controller: controller.into(),
-            plant: serde_json::to_value(sc.plant.kind).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+            scenario: info.scenario.clone(),
+            controller: info.controller.clone(),
+            plant: info.plants.join("+"),
             control_rate_hz: r.ctrl_rate_hz,
-            rho,
-            m_v,
-            force_tracking_rms_ratio: err / reference,
-            force_tracking_rms_error_n: err,
-            coordination_rms_m: rms(m.coord_sq),
+            rho: r.rho,
+            m_v: if N == 1 { VirtualInertia::Scalar(l.m_v[0][0]) } else { VirtualInertia::Matrix(l.m_v.iter().map(|row| row.to_vec()).collect()) },
+            force_tracking_rms_ratio: axes.iter().map(|a| a.force_tracking_rms_ratio).fold(f64::NAN, f64::max),
+            force_tracking_rms_error_n: one(|a| a.force_tracking_rms_error),
+            coordination_rms_m: one(|a| a.coordination_rms),
             supply_energy_min_j: l.supply.min_energy,
             initial_storage_j: l.w0,
             passivity_tolerance_j: l.tolerance(),
@@ -81,14 +144,18 @@ impl Summary {
             discretisation_energy_j: l.discretisation,
             friction_energy_j: l.friction,
             supply_energy_final_j: l.supply.energy,
-            max_abs_v_e_m_s: m.max_abs_v_e,
+            max_abs_v_e_m_s: one(|a| a.max_abs_v_e),
             valve_saturation_fraction: m.saturated_ticks as f64 / ticks,
             fault_fraction: m.fault_ticks as f64 / ticks,
+            ctrl_ticks: m.ctrl_ticks,
+            saturated_ticks: m.saturated_ticks,
+            fault_ticks: m.fault_ticks,
             diverged_at_s: r.diverged_at,
             sim_time_s: r.sim_time_s,
             plant_steps: r.plant_steps,
             wall_time_s: r.wall_time_s,
             realtime_factor: r.sim_time_s / r.wall_time_s.max(1e-12),
+            axes,
         }
     }
 }

@@ -10,13 +10,15 @@ use fluidamp_core::control::{AxisGains, Coordination, CoordinationN, Coordinatio
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
-use fluidamp_sim::arm::{ledger_rates, plant_rates, run_arm, storage, ArmRig, ArmRunConfig, ArmScenario, ArmSensors, ArmState, TaskWall, ARM_NX};
+use fluidamp_sim::arm::{ArmRig, ArmScenario, ArmSensors, TaskWall, ARM_NX};
+use fluidamp_sim::controller::{Coupled, Single};
+use fluidamp_sim::rig::{AxisRig, RigModel};
+use fluidamp_sim::runner::{ledger_rates, plant_rates, run, storage_at as storage, RunConfig};
 use fluidamp_sim::human::{Human, Motion, MAX_PROFILE};
 use fluidamp_sim::integrate::{rk4, Integrator};
 use fluidamp_sim::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use fluidamp_sim::plant::valve::Spool;
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
-use fluidamp_sim::runner::{run, Rig, RunConfig};
 use fluidamp_sim::sensors::Sensors;
 
 const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_2dof_free_load.toml");
@@ -110,13 +112,16 @@ impl ControllerN<2> for Fixed {
     }
 }
 
-fn cfg(duration: f64, q0: [f64; 2]) -> ArmRunConfig {
-    ArmRunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, q0, max_ticks: 1 }
+fn cfg(duration: f64, q0: [f64; 2]) -> RunConfig<2> {
+    RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, q0, max_ticks: 1 }
 }
+
+/// The arm's ODE state.
+type ArmState = [f64; ARM_NX];
 
 /// Integrates the plant with fixed commands from `x`, returning the state after `n` steps of `h`.
 fn integrate<P1: ActuatorPlant, P2: ActuatorPlant>(r: &ArmRig<P1, P2>, x: &mut ArmState, h: f64, n: usize, mut each: impl FnMut(&ArmState)) {
-    let np = ArmRig::<P1, P2>::N_PLANT;
+    let np = <ArmRig<P1, P2> as RigModel<2, ARM_NX>>::N_PLANT;
     for k in 0..n {
         rk4(|t, s: &ArmState, d: &mut ArmState| *d = plant_rates(r, t, s, [0.0; 2]), k as f64 * h, x, h, np);
         each(x);
@@ -129,7 +134,7 @@ fn energy_is_conserved_with_valves_shut_on_the_ideal_actuators() {
     // are then fixed-x_I springs, and KE + PE + ½KΔ² (both) is constant.
     let model = cylinder_model();
     let mut r = rig(IdealHydraulicPlant { model }, IdealMotorPlant { model: motor_model() }, 0.05, 9.81);
-    let mut x: ArmState = r.equilibrium(0.0, [65f64.to_radians(), 0.6]);
+    let mut x: ArmState = r.equilibrium_state(0.0, [65f64.to_radians(), 0.6]);
     x[2] = 0.8; // θ̇ [rad/s]
     x[3] = -0.4; // ṙ [m/s]
     let energy = |r: &ArmRig<IdealHydraulicPlant, IdealMotorPlant>, x: &ArmState| {
@@ -152,7 +157,7 @@ fn energy_is_conserved_with_valves_shut_on_the_ideal_actuators() {
     assert!(worst < 1e-9 * ke0.max(1.0), "energy drift {worst} J (kinetic energy {ke0} J)");
     // Payload mass part of M: same check with 9.7 kg attached.
     r.payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1e9 });
-    let mut x: ArmState = r.equilibrium(0.0, [65f64.to_radians(), 0.6]);
+    let mut x: ArmState = r.equilibrium_state(0.0, [65f64.to_radians(), 0.6]);
     x[2] = -0.5;
     x[3] = 0.3;
     let e0 = energy(&r, &x);
@@ -168,7 +173,7 @@ fn energy_is_conserved_with_valves_shut_on_the_truth_plants() {
     // p = p0 − β ln(V/V0) and stores U = −∫p dV; the motor's fixed volumes
     // store V p²/(2β). KE + PE + U is constant.
     let mut r = rig(cylinder_plant(100.0), motor_plant(100.0, 0.0), 0.05, 9.81);
-    let mut x: ArmState = r.equilibrium(0.0, [60f64.to_radians(), 0.55]);
+    let mut x: ArmState = r.equilibrium_state(0.0, [60f64.to_radians(), 0.55]);
     // Small enough that no chamber reaches the cavitation floor (which is not conservative).
     x[2] = 0.15;
     x[3] = 0.1;
@@ -226,15 +231,15 @@ fn ledger_rates_reproduce_the_storage_derivative() {
     let m = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
     r.human = [Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 0.0, motion: m }, Human::Impedance { stiffness: 1500.0, damping: 80.0, preload: 0.0, motion: m }];
     r.payloads[0] = Some(Payload { mass: 9.7, attach: 0.0, detach: 1e9 });
-    let ctrl = ctrl_for(r.arm, [[0.3, 0.05], [0.05, 1.5]], [0.2, 5.0], 0.0);
-    let mut x: ArmState = r.equilibrium(3.0, [65f64.to_radians(), 0.6]);
+    let ctrl = Coupled(ctrl_for(r.arm, [[0.3, 0.05], [0.05, 1.5]], [0.2, 5.0], 0.0));
+    let mut x: ArmState = r.equilibrium_state(3.0, [65f64.to_radians(), 0.6]);
     for (qd, u, v_v, t) in [([0.3, -0.2], [0.2, -0.1], [0.25, -0.15], 0.7), ([-0.5, 0.1], [-0.3, 0.4], [-0.45, 0.2], 1.3), ([0.0, 0.0], [0.05, 0.0], [0.1, 0.1], 2.1)] {
         x[2] = qd[0];
         x[3] = qd[1];
         let d = plant_rates(&r, t, &x, u);
         let eps = 1e-7;
         let (mut xp, mut xm) = (x, x);
-        for i in 0..ArmRig::<IdealHydraulicPlant, IdealMotorPlant>::N_PLANT {
+        for i in 0..<ArmRig<IdealHydraulicPlant, IdealMotorPlant> as RigModel<2, ARM_NX>>::N_PLANT {
             xp[i] += eps * d[i];
             xm[i] -= eps * d[i];
         }
@@ -260,7 +265,7 @@ fn ledger_closes_on_the_model_consistent_plant() {
     let closure = |sc: &ArmScenario| {
         let r = sc.run();
         assert!(r.diverged_at.is_none());
-        assert!(r.ledger.inner.scale > 0.02, "{}: the ledger must see real energy flows ({} J)", sc.name, r.ledger.inner.scale);
+        assert!(r.ledger.scale > 0.02, "{}: the ledger must see real energy flows ({} J)", sc.name, r.ledger.scale);
         r.ledger.closure_rel_error()
     };
     let rel = closure(&ideal(FREE_LOAD, "free"));
@@ -289,25 +294,25 @@ fn opening_the_pitch_valve_lifts_the_boom_and_the_reach_valve_extends_the_rack()
         let r = rig(cylinder_plant(spool), motor_plant(spool, 1e-13), 0.05, 0.0);
         let q0 = [60f64.to_radians(), 0.6];
         // Pitch valve open positively: cap pressure rises, θ increases, r stays.
-        let res = run_arm(r, &Fixed { u: [0.1, 0.0] }, &cfg(0.2, q0));
+        let res = run(r, &Coupled(Fixed { u: [0.1, 0.0] }), &cfg(0.2, q0));
         let tr = &res.trace;
-        let (p1, th, rr) = (tr.column("p1_pitch").unwrap(), tr.column("theta").unwrap(), tr.column("r").unwrap());
+        let (p1, th, rr) = (tr.column("p1_pitch").unwrap(), tr.column("x_p_pitch").unwrap(), tr.column("x_p_reach").unwrap());
         assert!(p1[5] > p1[0], "spool {spool}: p1 {} -> {}", p1[0], p1[5]);
         assert!(th[th.len() - 1] > q0[0] + 0.01, "spool {spool}: θ {} -> {}", q0[0], th[th.len() - 1]);
         assert!((rr[rr.len() - 1] - q0[1]).abs() < 1e-4, "reach moved {}", rr[rr.len() - 1] - q0[1]);
         assert!(tr.column("tau_a_pitch").unwrap()[5] > 0.0);
         // Reach valve open positively: port-1 pressure rises, r increases.
-        let res = run_arm(r, &Fixed { u: [0.0, 0.1] }, &cfg(0.2, q0));
+        let res = run(r, &Coupled(Fixed { u: [0.0, 0.1] }), &cfg(0.2, q0));
         let tr = &res.trace;
-        let (p1, rr) = (tr.column("p1_reach").unwrap(), tr.column("r").unwrap());
+        let (p1, rr) = (tr.column("p1_reach").unwrap(), tr.column("x_p_reach").unwrap());
         assert!(p1[5] > p1[0], "spool {spool}: motor p1 {} -> {}", p1[0], p1[5]);
         assert!(rr[rr.len() - 1] > q0[1] + 0.005, "spool {spool}: r {} -> {}", q0[1], rr[rr.len() - 1]);
         assert!(tr.column("f_a_reach").unwrap()[5] > 0.0);
         // And negative commands the other way.
-        let res = run_arm(r, &Fixed { u: [-0.1, -0.1] }, &cfg(0.2, q0));
+        let res = run(r, &Coupled(Fixed { u: [-0.1, -0.1] }), &cfg(0.2, q0));
         let tr = &res.trace;
-        assert!(*tr.column("theta").unwrap().last().unwrap() < q0[0] - 0.01);
-        assert!(*tr.column("r").unwrap().last().unwrap() < q0[1] - 0.005);
+        assert!(*tr.column("x_p_pitch").unwrap().last().unwrap() < q0[0] - 0.01);
+        assert!(*tr.column("x_p_reach").unwrap().last().unwrap() < q0[1] - 0.005);
     }
 }
 
@@ -350,7 +355,7 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
         CoordinationNParams::new(r2.arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, [[0.3, 0.0], [0.0, m_v]], [0.2, c_v], [g(0.0), g(lambda)], 1e-3, 0.0, true).unwrap(),
     );
     let duration = 3.0;
-    let res2 = run_arm(r2, &c2, &cfg(duration, [theta, r0]));
+    let res2 = run(r2, &Coupled(c2), &cfg(duration, [theta, r0]));
 
     // 1-DOF, x_p = r − r_mid.
     let mut walls = [None; MAX_WALLS];
@@ -358,7 +363,7 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
     let mut payloads = [None; MAX_PAYLOADS];
     payloads[0] = Some(payload);
     let axis = Axis { m_p: 12.0, gravity: 9.81 * theta.sin(), walls, payloads, ..joint(-0.2, 0.2, 50.0, 20.0) };
-    let r1 = Rig { axis, actuator: reach, human: Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion }, sensors: quiet, p_s: 6.895e6 };
+    let r1 = AxisRig { axis, actuator: reach, human: Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion }, sensors: quiet, p_s: 6.895e6 };
     let obs = ObserverParams::new(12.0, obs_bw).unwrap().with_force_weight(fw).unwrap();
     let c1 = Coordination::new(
         CoordinationParams::new(motor_model(), 3.0, m_v, b, k_f, lambda, obs, 1e-3, Discretisation::Implicit)
@@ -366,28 +371,28 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
             .and_then(|p| p.with_virtual_damping(c_v))
             .unwrap(),
     );
-    let cfg1 = RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, x0: r0 - r_mid, max_ticks: 1 };
-    let res1 = run(r1, &c1, &cfg1);
+    let cfg1 = RunConfig { duration, h: 1e-4, integrator: Integrator::Rk4, ctrl_every: 10, delay_ticks: 1, record_every: 10, seed: 1, metric_start: 0.5, q0: [r0 - r_mid], max_ticks: 1 };
+    let res1 = run(r1, &Single(c1), &cfg1);
 
     assert!(res1.diverged_at.is_none() && res2.diverged_at.is_none());
     let (t1, t2) = (&res1.trace, &res2.trace);
     assert_eq!(t1.len(), t2.len());
-    let th = t2.column("theta").unwrap();
+    let th = t2.column("x_p_pitch").unwrap();
     assert!(th.iter().all(|v| *v == theta), "pitch must stay held");
     let max_abs = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let mut worst = [0.0f64; 4];
-    let rr = t2.column("r").unwrap();
+    let rr = t2.column("x_p_reach").unwrap();
     let (fa, u, vv) = (t2.column("f_a_reach").unwrap(), t2.column("u_reach").unwrap(), t2.column("v_v_reach").unwrap());
     for i in 0..t1.len() {
-        worst[0] = worst[0].max((rr[i] - r_mid - t1.x_p[i]).abs());
-        worst[1] = worst[1].max((fa[i] - t1.f_a[i]).abs());
-        worst[2] = worst[2].max((u[i] - t1.u[i]).abs());
-        worst[3] = worst[3].max((vv[i] - t1.v_v[i]).abs());
+        worst[0] = worst[0].max((rr[i] - r_mid - t1.column("x_p").unwrap()[i]).abs());
+        worst[1] = worst[1].max((fa[i] - t1.column("f_a").unwrap()[i]).abs());
+        worst[2] = worst[2].max((u[i] - t1.column("u").unwrap()[i]).abs());
+        worst[3] = worst[3].max((vv[i] - t1.column("v_v").unwrap()[i]).abs());
     }
     // The run must exercise contact and the payload.
-    assert!(max_abs(t2.column("wall_fy").unwrap()) > 10.0);
-    assert!(max_abs(&t1.f_wall) > 10.0);
-    let scale = [max_abs(&t1.x_p).max(1e-3), max_abs(&t1.f_a), 1.0, max_abs(&t1.v_v)];
+    assert!(max_abs(t2.column("f_wall_y").unwrap()) > 10.0);
+    assert!(max_abs(t1.column("f_wall").unwrap()) > 10.0);
+    let scale = [max_abs(t1.column("x_p").unwrap()).max(1e-3), max_abs(t1.column("f_a").unwrap()), 1.0, max_abs(t1.column("v_v").unwrap())];
     for (k, name) in ["x_p", "f_a", "u", "v_v"].iter().enumerate() {
         assert!(worst[k] <= 1e-10 * scale[k], "{name}: 2-DOF vs 1-DOF differ by {:e} (scale {:e})", worst[k], scale[k]);
     }
@@ -413,13 +418,13 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     }
     let r = sc.run();
     let tr = &r.trace;
-    for c in ["theta_dot", "r_dot"] {
+    for c in ["v_p_pitch", "v_p_reach"] {
         let m = tr.column(c).unwrap().iter().fold(0.0f64, |m, v| m.max(v.abs()));
         // (encoder quantisation alone stirs ≈ 1e-4 rad/s; the Fig. 5 motion is ≈ 0.3)
         assert!(m < 1e-3, "{c}: {m}");
     }
     for ax in ["pitch", "reach"] {
-        let (ta, rt) = (tr.column(&format!("tau_a_{ax}")).unwrap(), tr.column(&format!("rho_tau_h_{ax}")).unwrap());
+        let (ta, rt) = (tr.column(&format!("tau_a_{ax}")).unwrap(), tr.column(&format!("rho_f_h_{ax}")).unwrap());
         assert!(rt[0].abs() > 10.0, "{ax}: the operator holds a real load ({})", rt[0]);
         assert!((ta[0] - rt[0]).abs() < 1e-9 * rt[0].abs(), "{ax}: τ_a {} vs ρτ_h {}", ta[0], rt[0]);
         assert!((ta[ta.len() - 1] - rt[rt.len() - 1]).abs() < 0.01 * rt[0].abs(), "{ax}: still shared at the end: {} vs {} (start {})", ta[ta.len() - 1], rt[rt.len() - 1], rt[0]);
@@ -437,7 +442,7 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     let r = sc.run();
     assert!(r.diverged_at.is_none());
     let y = r.trace.column("handle_y").unwrap();
-    let th = r.trace.column("theta_dot").unwrap();
+    let th = r.trace.column("v_p_pitch").unwrap();
     assert!(th[..150].iter().all(|v| v.abs() < 1e-3), "at rest while the profile is 0");
     assert!(y[y.len() - 1] > y[0] + 0.01, "lifted: {} -> {}", y[0], y[y.len() - 1]);
 }
@@ -450,18 +455,18 @@ fn shipped_scenarios_run_and_meet_the_targets() {
         let r = sc.run();
         let s = sc.summary(&r);
         assert!(r.diverged_at.is_none(), "{name} diverged at {:?}", r.diverged_at);
-        assert!(s.passive, "{name}: min S {} J, W0 {} J", s.min_supply_j, s.w0_j);
+        assert!(s.passive, "{name}: min S {} J, W0 {} J", s.supply_energy_min_j, s.initial_storage_j);
         for a in &s.axes {
             assert!(a.force_tracking_rms_ratio <= 0.05, "{name} {}: ratio {}", a.name, a.force_tracking_rms_ratio);
         }
         assert_eq!(s.saturated_ticks, 0, "{name}");
         assert_eq!(s.fault_ticks, 0, "{name}");
-        assert!(s.controller_rate_hz == 1000.0);
+        assert!(s.control_rate_hz == 1000.0);
         if name.ends_with("free_load") {
-            let m = r.trace.column("payload_mass").unwrap();
+            let m = r.trace.column("m_payload").unwrap();
             assert!(m.contains(&9.7) && *m.last().unwrap() == 0.0);
         } else {
-            let f = r.trace.column("wall_fx").unwrap();
+            let f = r.trace.column("f_wall_x").unwrap();
             let touching = f.iter().filter(|v| **v < -1.0).count();
             assert!(touching > f.len() / 4 && touching < f.len(), "{name}: contact made and broken ({touching} of {} rows)", f.len());
         }
@@ -500,7 +505,7 @@ fn hundred_hz_spool_needs_the_blended_law_and_then_meets_the_targets() {
         hundred_hz(&mut sc, true);
         let r = sc.run();
         let s = sc.summary(&r);
-        assert!(s.passive && r.diverged_at.is_none(), "{name}: min S {}", s.min_supply_j);
+        assert!(s.passive && r.diverged_at.is_none(), "{name}: min S {}", s.supply_energy_min_j);
         for a in &s.axes {
             assert!(a.force_tracking_rms_ratio <= 0.045, "{name} {}: {}", a.name, a.force_tracking_rms_ratio);
         }
@@ -510,11 +515,11 @@ fn hundred_hz_spool_needs_the_blended_law_and_then_meets_the_targets() {
 #[test]
 fn run_arm_scenario_returns_named_columns_and_the_summary() {
     let (cols, s) = fluidamp_sim::arm::run_arm_scenario(&FREE_LOAD.replace("duration = 10.0", "duration = 1.0"), "free.toml").unwrap();
-    assert_eq!(cols.len(), fluidamp_sim::arm::trace::NCOL);
+    assert_eq!(cols.len(), fluidamp_sim::trace::layout(&fluidamp_sim::rig::polar::ARM_AXES).len());
     assert_eq!(cols[0].0, "t");
     assert_eq!(cols[0].1, "s");
     assert!(cols.iter().all(|c| c.2.len() == cols[0].2.len()));
-    for k in ["passive", "min_supply_j", "w0_j", "ledger_closure_rel_error", "diverged_at_s", "realtime_factor", "controller_rate_hz"] {
+    for k in ["passive", "supply_energy_min_j", "initial_storage_j", "ledger_closure_rel_error", "diverged_at_s", "realtime_factor", "control_rate_hz", "plant_steps"] {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     let axes = s["axes"].as_array().unwrap();
@@ -586,7 +591,7 @@ fn same_seed_same_trace() {
 }
 
 // The reference plants' states and the 5 ledger integrals fit the arm state.
-const _: () = assert!(ArmRig::<HydraulicPlant, HydraulicMotorPlant>::N_PLANT + 5 <= ARM_NX);
+const _: () = assert!(<ArmRig<HydraulicPlant, HydraulicMotorPlant> as RigModel<2, ARM_NX>>::N_PLANT + 5 <= ARM_NX);
 
 
 /// Merged steps on the 2-DOF runner (as tests/physics.rs for the 1-DOF

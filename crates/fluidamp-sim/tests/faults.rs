@@ -32,33 +32,33 @@ struct After {
     travel: f64,
 }
 
-fn after(r: &RunResult, m_p: f64) -> After {
+fn after(r: &RunResult<1>, m_p: f64) -> After {
     let tr = &r.trace;
-    let i0 = tr.t.iter().position(|&t| t >= T_FAULT).unwrap();
+    let i0 = tr.column("t").unwrap().iter().position(|&t| t >= T_FAULT).unwrap();
     let mut e = 0.0;
     let mut e_max: f64 = 0.0;
     let mut detected_at = None;
     let mut cause = 0;
-    let t_end = *tr.t.last().unwrap();
+    let t_end = *tr.column("t").unwrap().last().unwrap();
     let mut v_end: f64 = 0.0;
     let mut travel: f64 = 0.0;
     for i in i0..tr.len() {
-        let st = tr.status[i] as u32;
+        let st = tr.column("status").unwrap()[i] as u32;
         if detected_at.is_none() && st & status::FAULT != 0 {
-            detected_at = Some(tr.t[i]);
+            detected_at = Some(tr.column("t").unwrap()[i]);
             cause = st;
         }
         if i > i0 {
-            let dt = tr.t[i] - tr.t[i - 1];
-            e += 0.5 * dt * (-tr.f_h[i] * tr.v_p[i] - tr.f_h[i - 1] * tr.v_p[i - 1]);
+            let dt = tr.column("t").unwrap()[i] - tr.column("t").unwrap()[i - 1];
+            e += 0.5 * dt * (-tr.column("f_h").unwrap()[i] * tr.column("v_p").unwrap()[i] - tr.column("f_h").unwrap()[i - 1] * tr.column("v_p").unwrap()[i - 1]);
             e_max = e_max.max(e);
         }
-        if tr.t[i] >= t_end - 0.5 {
-            v_end = v_end.max(tr.v_p[i].abs());
+        if tr.column("t").unwrap()[i] >= t_end - 0.5 {
+            v_end = v_end.max(tr.column("v_p").unwrap()[i].abs());
         }
-        travel = travel.max((tr.x_p[i] - tr.x_p[i0]).abs());
+        travel = travel.max((tr.column("x_p").unwrap()[i] - tr.column("x_p").unwrap()[i0]).abs());
     }
-    After { detected_at, cause, energy_to_operator: e_max, v_end, kinetic_at_fault: 0.5 * m_p * tr.v_p[i0] * tr.v_p[i0], travel }
+    After { detected_at, cause, energy_to_operator: e_max, v_end, kinetic_at_fault: 0.5 * m_p * tr.column("v_p").unwrap()[i0] * tr.column("v_p").unwrap()[i0], travel }
 }
 
 fn scenario(text: &str, name: &str) -> Scenario {
@@ -99,9 +99,9 @@ fn every_fault_latches_the_safe_valve_and_the_tool_comes_to_rest() {
         // command is the safe one and stays so (latched).
         let tr = &r.trace;
         for i in 0..tr.len() {
-            if tr.t[i] >= t_det + 1e-3 {
-                assert_eq!(tr.u[i], 0.0, "{name}: valve not closed at t = {}", tr.t[i]);
-                assert!(tr.status[i] as u32 & status::FAULT != 0, "{name}: fault not latched at t = {}", tr.t[i]);
+            if tr.column("t").unwrap()[i] >= t_det + 1e-3 {
+                assert_eq!(tr.column("u").unwrap()[i], 0.0, "{name}: valve not closed at t = {}", tr.column("t").unwrap()[i]);
+                assert!(tr.column("status").unwrap()[i] as u32 & status::FAULT != 0, "{name}: fault not latched at t = {}", tr.column("t").unwrap()[i]);
             }
         }
         // At rest: the locked cylinder holds the tool.
@@ -145,7 +145,7 @@ fn no_false_alarm_in_normal_operation() {
         sc.supervisor = rig_supervisor();
         let r = sc.run();
         assert!(r.diverged_at.is_none());
-        let first = r.trace.t.iter().zip(&r.trace.status).find(|(_, s)| (**s as u32) & status::FAULTS != 0);
+        let first = r.trace.column("t").unwrap().iter().zip(r.trace.column("status").unwrap()).find(|(_, s)| (**s as u32) & status::FAULTS != 0);
         assert!(first.is_none(), "{name}: false alarm {first:?}");
     }
 }
@@ -163,8 +163,8 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
     assert!(r.diverged_at.is_none());
     let tr = &r.trace;
     let bits = |t: f64| {
-        let i = tr.t.iter().position(|&x| x >= t).unwrap();
-        tr.status[i] as u32
+        let i = tr.column("t").unwrap().iter().position(|&x| x >= t).unwrap();
+        tr.column("status").unwrap()[i] as u32
     };
     assert!(bits(1.05) & status::FAULT != 0);
     assert!(bits(1.3) & status::FAULT != 0, "the press at 1.1 s must have been refused");
@@ -173,10 +173,10 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
     // Tracking is back: F_a follows rho F_h over the last 0.5 s.
     let (mut e2, mut r2) = (0.0, 0.0);
     for i in 0..tr.len() {
-        if tr.t[i] >= 2.5 {
-            let e = tr.f_a[i] - tr.rho_f_h[i];
+        if tr.column("t").unwrap()[i] >= 2.5 {
+            let e = tr.column("f_a").unwrap()[i] - tr.column("rho_f_h").unwrap()[i];
             e2 += e * e;
-            r2 += tr.rho_f_h[i] * tr.rho_f_h[i];
+            r2 += tr.column("rho_f_h").unwrap()[i] * tr.column("rho_f_h").unwrap()[i];
         }
     }
     let ratio = (e2 / r2).sqrt();
@@ -184,9 +184,9 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
     // What the ρ ramp does on a vertical axis: with rho_start = 0 the
     // operator first carries the whole weight, so the tool sinks towards
     // the hand until the amplification is back (docs/scenarios.md).
-    let i = tr.t.iter().position(|&x| x >= 1.5).unwrap();
-    let j = tr.t.iter().position(|&x| x >= 2.0).unwrap();
-    let sink = tr.x_p[i] - tr.x_p[i..j].iter().cloned().fold(f64::INFINITY, f64::min);
+    let i = tr.column("t").unwrap().iter().position(|&x| x >= 1.5).unwrap();
+    let j = tr.column("t").unwrap().iter().position(|&x| x >= 2.0).unwrap();
+    let sink = tr.column("x_p").unwrap()[i] - tr.column("x_p").unwrap()[i..j].iter().cloned().fold(f64::INFINITY, f64::min);
     println!("re-enable: tool sank {:.1} mm during the rho ramp; force tracking afterwards {ratio:.3}", sink * 1e3);
     assert!(sink < 0.1, "sank {sink} m");
 }

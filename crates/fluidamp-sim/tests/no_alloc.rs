@@ -70,8 +70,9 @@ fn stepping_loop_allocates_nothing() {
 
 #[test]
 fn arm_stepping_loop_allocates_nothing() {
-    // The 2-DOF rig's runner (arm/runner.rs), both shipped scenarios.
-    use fluidamp_sim::arm::{run_arm, ArmScenario};
+    // The one runner on the 2-DOF rig, both shipped scenarios.
+    use fluidamp_sim::arm::ArmScenario;
+    use fluidamp_sim::controller::Coupled;
     for (name, text) in [
         ("hydraulic_2dof_free_load", include_str!("../../../scenarios/hydraulic_2dof_free_load.toml")),
         ("hydraulic_2dof_wall", include_str!("../../../scenarios/hydraulic_2dof_wall.toml")),
@@ -79,9 +80,9 @@ fn arm_stepping_loop_allocates_nothing() {
         let n = |duration: f64| {
             let mut sc = ArmScenario::from_toml(text, name).unwrap();
             sc.duration = duration;
-            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), sc.controller(), sc.run_config());
+            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), Coupled(sc.controller()), sc.run_config());
             allocations_of(|| {
-                std::hint::black_box(run_arm(rig, &ctrl, &cfg));
+                std::hint::black_box(fluidamp_sim::runner::run(rig, &ctrl, &cfg));
             })
         };
         let (short, long) = (n(0.05), n(1.0));

@@ -4,7 +4,6 @@ use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_sim::integrate::{rk4, NX};
 use fluidamp_sim::plant::valve::Spool;
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicPlant};
-use fluidamp_sim::summary::Summary;
 use fluidamp_sim::Scenario;
 
 const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_free_load.toml");
@@ -152,7 +151,7 @@ fn ledger_closes_on_model_consistent_lossless_plant() {
         ("sim.step", json!(1e-5)),
     ]);
     let r = sc.run();
-    let s = Summary::new(&sc, &r);
+    let s = sc.summary(&r);
     assert!(s.diverged_at_s.is_none());
     assert!(s.ledger_closure_rel_error <= 1e-6, "closure {}", s.ledger_closure_rel_error);
     // and the terms are not trivially zero
@@ -169,7 +168,7 @@ fn implicit_virtual_mass_is_stable_where_explicit_is_not() {
         o.extend([("plant.kind", json!("hydraulic_ideal")), ("duration", json!(3.0)), ("payload", json!([]))]);
         o.push(("controller.discretisation", json!(disc)));
         let sc = scenario(&o);
-        Summary::new(&sc, &sc.run())
+        sc.summary(&sc.run())
     };
     let imp = run("implicit");
     let exp = run("explicit");
@@ -183,8 +182,8 @@ fn runs_are_deterministic_for_a_seed() {
     let a = scenario(&[("duration", json!(0.5))]).run();
     let b = scenario(&[("duration", json!(0.5))]).run();
     let c = scenario(&[("duration", json!(0.5)), ("seed", json!(99))]).run();
-    assert_eq!(a.trace.f_a, b.trace.f_a);
-    assert_ne!(a.trace.f_a, c.trace.f_a);
+    assert_eq!(a.trace.column("f_a").unwrap(), b.trace.column("f_a").unwrap());
+    assert_ne!(a.trace.column("f_a").unwrap(), c.trace.column("f_a").unwrap());
 }
 
 #[test]
@@ -228,7 +227,7 @@ fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
         let mut o = paper_law_gains();
         o.push(("plant.valve.spool_bandwidth_hz", json!(bw)));
         let sc = scenario(&o);
-        Summary::new(&sc, &sc.run())
+        sc.summary(&sc.run())
     };
     let ideal = o(0.0);
     let real = o(100.0);
@@ -265,13 +264,13 @@ fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
     let merged = quiet(&[]).run();
     let fine = quiet(&[("sim.step", json!(1e-5)), ("sim.max_step", json!(0.0))]).run();
     let (a, b) = (&merged.trace, &fine.trace);
-    assert_eq!(a.t.len(), b.t.len());
+    assert_eq!(a.column("t").unwrap().len(), b.column("t").unwrap().len());
     let worst = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-    let (dx, dv) = (worst(&a.x_p, &b.x_p), worst(&a.v_p, &b.v_p));
-    let dp = worst(&a.p1, &b.p1).max(worst(&a.p2, &b.p2));
-    let df = worst(&a.f_a, &b.f_a);
+    let (dx, dv) = (worst(a.column("x_p").unwrap(), b.column("x_p").unwrap()), worst(a.column("v_p").unwrap(), b.column("v_p").unwrap()));
+    let dp = worst(a.column("p1").unwrap(), b.column("p1").unwrap()).max(worst(a.column("p2").unwrap(), b.column("p2").unwrap()));
+    let df = worst(a.column("f_a").unwrap(), b.column("f_a").unwrap());
     assert!(dx < 0.5e-6 && dv < 0.075e-3 && dp < 1250.0 && df < 0.5, "dx {dx:e} m, dv {dv:e} m/s, dp {dp} Pa, dF {df} N");
-    assert!(a.t.iter().zip(&b.t).all(|(p, q)| (p - q).abs() < 1e-9), "rows at the same instants");
+    assert!(a.column("t").unwrap().iter().zip(b.column("t").unwrap()).all(|(p, q)| (p - q).abs() < 1e-9), "rows at the same instants");
     assert!(merged.plant_steps < 40_000 / 3, "{} steps for 40 000 ticks", merged.plant_steps);
 }
 
@@ -293,7 +292,7 @@ fn merging_is_refused_where_the_valve_stalls_at_supply_pressure() {
         v["sim"]["max_step"] = json!(max_step);
         let sc = Scenario::from_json(&v.to_string(), "test").unwrap();
         let r = sc.run();
-        (Summary::new(&sc, &r), r.plant_steps)
+        (sc.summary(&r), r.plant_steps)
     };
     let (base, n_base) = push(0.0);
     let (merged, n_merged) = push(5e-4);

@@ -6,7 +6,6 @@ use fluidamp_sim::integrate::{rk4, NX};
 use fluidamp_sim::plant::pneumatic::Thermal;
 use fluidamp_sim::plant::valve::Spool;
 use fluidamp_sim::plant::{ActuatorPlant, PneumaticPlant};
-use fluidamp_sim::summary::Summary;
 use fluidamp_sim::Scenario;
 use serde_json::json;
 
@@ -48,7 +47,7 @@ fn ledger_closes_on_model_consistent_isothermal_plant() {
             ],
         );
         let r = sc.run();
-        let s = Summary::new(&sc, &r);
+        let s = sc.summary(&r);
         assert!(s.diverged_at_s.is_none(), "{name}");
         assert!(s.ledger_closure_rel_error <= 1e-6, "{name}: closure {}", s.ledger_closure_rel_error);
         // and the terms are not trivially zero
@@ -137,10 +136,10 @@ fn actuator_force_is_measured_from_the_pressures() {
     // their noise, and a noiseless run is different.
     let quiet = scenario(FREE_LOAD, &[("duration", json!(1.0)), ("sensors.pressure.noise_std", json!(0.0))]).run();
     let noisy = scenario(FREE_LOAD, &[("duration", json!(1.0)), ("sensors.pressure.noise_std", json!(2000.0))]).run();
-    assert!(quiet.trace.u != noisy.trace.u, "pressure noise must reach the command");
+    assert!(quiet.trace.column("u").unwrap() != noisy.trace.column("u").unwrap(), "pressure noise must reach the command");
     // The load-cell channel is unused: its noise changes nothing.
     let lc = scenario(FREE_LOAD, &[("duration", json!(1.0)), ("sensors.pressure.noise_std", json!(0.0)), ("sensors.f_a.noise_std", json!(50.0))]).run();
-    assert!(quiet.trace.u == lc.trace.u, "load-cell noise must not reach the command");
+    assert!(quiet.trace.column("u").unwrap() == lc.trace.column("u").unwrap(), "load-cell noise must not reach the command");
 }
 
 #[test]
@@ -155,7 +154,7 @@ fn adiabatic_chambers_run_with_the_isothermal_controller() {
             o.push((k.as_str(), v.clone()));
         }
         let sc = scenario(FREE_LOAD, &o);
-        let s = Summary::new(&sc, &sc.run());
+        let s = sc.summary(&sc.run());
         assert!(s.diverged_at_s.is_none() && s.passive, "{th}: {s:?}");
         assert!(s.force_tracking_rms_ratio < 0.1, "{th}: {}", s.force_tracking_rms_ratio);
     }

@@ -14,8 +14,11 @@
 //! `[pitch.fluid]`, `[*.valve]`, `[sim]`, `[[payload]]`, sensor channels,
 //! motions) take scenario.rs's defaults for omitted keys.
 
-use super::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
-use super::runner::{run_arm, ArmRunConfig, ArmRunResult};
+use crate::controller::Coupled;
+use crate::rig::polar::ARM_AXES;
+use crate::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
+use crate::runner::{run, RunConfig, RunResult};
+use crate::summary::{RigInfo, Summary};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::valve::Spool;
@@ -402,64 +405,6 @@ pub struct TaskWallSpec {
     pub damping: f64,
 }
 
-/// Per-axis figures of a run (joint space).
-#[derive(Debug, Clone, Serialize)]
-pub struct AxisSummary {
-    /// "pitch" or "reach".
-    pub name: String,
-    /// Units of the axis' torque/force and position.
-    pub force_unit: String,
-    pub position_unit: String,
-    /// rms(τ_a,i − ρτ_h,i)/rms(ρτ_h,i) over t ≥ metric_start (true values).
-    pub force_tracking_rms_ratio: f64,
-    /// rms(τ_a,i − ρτ_h,i) and rms(ρτ_h,i) [N·m or N].
-    pub force_tracking_rms_error: f64,
-    pub reference_rms: f64,
-    /// rms(q_i − q_v,i) [rad or m].
-    pub coordination_rms: f64,
-    /// max |q̇_i − q̇_v,i| [rad/s or m/s].
-    pub max_abs_v_e: f64,
-}
-
-/// A 2-DOF run's headline numbers (SI).
-#[derive(Debug, Clone, Serialize)]
-pub struct ArmSummary {
-    pub scenario: String,
-    pub controller: String,
-    pub pitch_plant: String,
-    pub reach_plant: String,
-    pub controller_rate_hz: f64,
-    pub rho: f64,
-    pub pitch_spool_bandwidth_hz: f64,
-    pub reach_spool_bandwidth_hz: f64,
-    pub axes: Vec<AxisSummary>,
-    /// min_t S ≥ −W(0) − tol, and no divergence.
-    pub passive: bool,
-    /// min_t S [J], W(0) [J], the verdict's allowance [J].
-    pub min_supply_j: f64,
-    pub w0_j: f64,
-    pub passivity_tolerance_j: f64,
-    /// max|S − (W − W0 − D − E_disc)| / max(|S|, |W − W0|, |D|, |E_disc|).
-    pub ledger_closure_rel_error: f64,
-    /// Final S, D, E_disc, friction loss [J].
-    pub supply_energy_final_j: f64,
-    pub controller_energy_j: f64,
-    pub discretisation_energy_j: f64,
-    pub friction_energy_j: f64,
-    /// Controller updates counted (t ≥ metric_start), of which clipped / faulted.
-    pub ctrl_ticks: u64,
-    pub saturated_ticks: u64,
-    pub fault_ticks: u64,
-    pub valve_saturation_fraction: f64,
-    pub fault_fraction: f64,
-    /// Time the state diverged [s], or null.
-    pub diverged_at_s: Option<f64>,
-    pub sim_time_s: f64,
-    pub wall_time_s: f64,
-    /// Simulated seconds per wall-clock second.
-    pub realtime_factor: f64,
-}
-
 /// A run's trace as (name, unit, values) columns.
 pub type Columns = Vec<(String, String, Vec<f64>)>;
 
@@ -706,9 +651,9 @@ impl ArmScenario {
     }
 
     /// Timing and bookkeeping of the run.
-    pub fn run_config(&self) -> ArmRunConfig {
+    pub fn run_config(&self) -> RunConfig<2> {
         let h = self.sim.step;
-        ArmRunConfig {
+        RunConfig {
             duration: self.duration,
             h,
             integrator: self.sim.integrator.integrator(),
@@ -833,8 +778,8 @@ impl ArmScenario {
     /// Builds and runs the scenario: the plant kinds pick the truth or the
     /// model-consistent actuator plants; the controller is always
     /// [`ArmScenario::controller`].
-    pub fn run(&self) -> ArmRunResult {
-        let ctrl = self.controller();
+    pub fn run(&self) -> RunResult<2> {
+        let ctrl = Coupled(self.controller());
         let cfg = self.run_config();
         let ideal_pitch = IdealHydraulicPlant { model: match self.actuator_models()[0] {
             HydraulicDrive::Cylinder(m) => m,
@@ -842,62 +787,24 @@ impl ArmScenario {
         } };
         let ideal_reach = IdealMotorPlant { model: self.motor_model() };
         match (self.pitch.kind, self.reach.kind) {
-            (PitchKind::Hydraulic, ReachKind::Motor) => run_arm(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg),
-            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_arm(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg),
-            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run_arm(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg),
-            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run_arm(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg),
+            (PitchKind::Hydraulic, ReachKind::Motor) => run(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg),
+            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg),
+            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg),
+            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg),
         }
     }
 
     /// The run's summary.
-    pub fn summary(&self, r: &ArmRunResult) -> ArmSummary {
-        let m = &r.metrics;
-        let l = &r.ledger;
-        let ticks = m.ctrl_ticks.max(1) as f64;
+    pub fn summary(&self, r: &RunResult<2>) -> Summary {
         let name = |v: serde_json::Value| v.as_str().map(String::from).unwrap_or_default();
-        let axes = [("pitch", "N*m", "rad"), ("reach", "N", "m")]
-            .iter()
-            .enumerate()
-            .map(|(i, (n, fu, pu))| AxisSummary {
-                name: (*n).into(),
-                force_unit: (*fu).into(),
-                position_unit: (*pu).into(),
-                force_tracking_rms_ratio: m.force_tracking_rms_ratio(i),
-                force_tracking_rms_error: m.force_tracking_rms_error(i),
-                reference_rms: m.reference_rms(i),
-                coordination_rms: m.coordination_rms(i),
-                max_abs_v_e: m.axes[i].max_abs_v_e,
-            })
-            .collect();
-        ArmSummary {
+        let info = RigInfo {
             scenario: self.name.clone(),
             controller: "coordination".into(),
-            pitch_plant: name(serde_json::to_value(self.pitch.kind).unwrap_or_default()),
-            reach_plant: name(serde_json::to_value(self.reach.kind).unwrap_or_default()),
-            controller_rate_hz: r.ctrl_rate_hz,
-            rho: self.controller.rho,
-            pitch_spool_bandwidth_hz: self.pitch.valve.spool_bandwidth_hz,
-            reach_spool_bandwidth_hz: self.reach.valve.spool_bandwidth_hz,
-            axes,
-            passive: l.passive() && r.diverged_at.is_none(),
-            min_supply_j: l.min_supply(),
-            w0_j: l.w0(),
-            passivity_tolerance_j: l.tolerance(),
-            ledger_closure_rel_error: l.closure_rel_error(),
-            supply_energy_final_j: l.supply(),
-            controller_energy_j: l.inner.controller,
-            discretisation_energy_j: l.inner.discretisation,
-            friction_energy_j: l.inner.friction,
-            ctrl_ticks: m.ctrl_ticks,
-            saturated_ticks: m.saturated_ticks,
-            fault_ticks: m.fault_ticks,
-            valve_saturation_fraction: m.saturated_ticks as f64 / ticks,
-            fault_fraction: m.fault_ticks as f64 / ticks,
-            diverged_at_s: r.diverged_at,
-            sim_time_s: r.sim_time_s,
-            wall_time_s: r.wall_time_s,
-            realtime_factor: r.sim_time_s / r.wall_time_s.max(1e-12),
-        }
+            plants: [name(serde_json::to_value(self.pitch.kind).unwrap_or_default()), name(serde_json::to_value(self.reach.kind).unwrap_or_default())],
+            spool_bandwidth_hz: [self.pitch.valve.spool_bandwidth_hz, self.reach.valve.spool_bandwidth_hz],
+            axes: ARM_AXES,
+        };
+        Summary::of(&info, r)
     }
 
     /// Runs and returns (columns, summary as JSON).

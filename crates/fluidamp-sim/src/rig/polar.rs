@@ -19,15 +19,20 @@
 //! and payload, the payload's inertial reaction, friction, stops, walls and
 //! (for a locked joint) the constraint torque, which does no work.
 //!
-//! State layout (arm/runner.rs): x = [θ, r, θ̇, ṙ, pitch actuator states,
+//! State layout (rig/mod.rs): x = [θ, r, θ̇, ṙ, pitch actuator states,
 //! reach actuator states, ledger integrals].
 
+use super::{AxisInfo, Eval, RigModel};
 use crate::human::{Drive, Human};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS};
-use crate::plant::ActuatorPlant;
+use crate::plant::{ActuatorPlant, ActuatorReadout};
 use crate::sensors::Sensors;
+use fluidamp_core::actuator::Sensed;
 use fluidamp_core::arm::{Mechanism, PolarArm};
-use fluidamp_core::linalg::{mat_t_vec, mat_vec, solve};
+use fluidamp_core::linalg::{mat_t_vec, mat_vec, quad_form, solve};
+
+/// Length of the arm's ODE state (room for two 6-state actuators and the ledger).
+pub const ARM_NX: usize = 24;
 
 /// Up to this many task-space walls (fixed, no heap in the loop).
 pub const MAX_TASK_WALLS: usize = 4;
@@ -128,8 +133,130 @@ pub struct ArmRig<P1, P2> {
     pub locked: [bool; 2],
 }
 
+/// The arm's axes: the pitch joint θ (revolute; its operator and load-cell
+/// channel along world x) and the reach r (prismatic; world y).
+pub const ARM_AXES: [AxisInfo; 2] = [AxisInfo { name: "pitch", rotary: true, handle: "x" }, AxisInfo { name: "reach", rotary: false, handle: "y" }];
+
 /// Index of the first pitch-actuator state.
 pub const X_ACT: usize = 4;
+
+/// J⁻ᵀ b for a 2×2 J (zeros where singular: never inside the workspace).
+#[inline(always)]
+fn solve_transposed(j: &[[f64; 2]; 2], b: &[f64; 2]) -> [f64; 2] {
+    solve(&[[j[0][0], j[1][0]], [j[0][1], j[1][1]]], b).unwrap_or([0.0; 2])
+}
+
+impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2> {
+    const N_PLANT: usize = X_ACT + P1::N + P2::N;
+    /// The payload switching time of the step.
+    type Step = f64;
+
+    #[inline(always)]
+    fn step(&self, t_event: f64) -> f64 {
+        t_event
+    }
+
+    #[inline(always)]
+    fn eval(&self, t_event: &f64, drive: &[Drive; 2], x: &[f64; ARM_NX], u: &[f64; 2], d: Option<&mut [f64; ARM_NX]>) -> Eval<2> {
+        let e = self.eval_arm(&x[..], *t_event, drive, u, d.map(|d| &mut d[..]));
+        Eval {
+            q: e.q,
+            qd: e.qd,
+            tau_h: e.tau_h,
+            tau_a: e.tau_a,
+            tau_env: e.tau_env,
+            tau_friction: e.tau_friction,
+            x_a: e.x_a,
+            v_a: e.v_a,
+            f_a: e.f_a,
+            // Human force in actuator coordinates (J_aᵀ F_h,a = τ_h).
+            f_h_a: solve_transposed(&e.jac_a, &e.tau_h),
+            jac_a: e.jac_a,
+            p: e.p,
+            pd: e.pd,
+            f_h: e.f_h,
+            f_wall: e.f_wall,
+            m_payload: e.m_payload,
+        }
+    }
+
+    #[inline(always)]
+    fn model_view(&self, i: usize, x: &[f64; ARM_NX]) -> Sensed {
+        let x_a = self.arm.actuator_positions(&[x[0], x[1]]);
+        let (xa, f_a, (p1, p2)) = if i == 0 {
+            let xa = &x[X_ACT..X_ACT + P1::N];
+            (x_a[0], self.pitch.force(x_a[0], xa), self.pitch.pressures(x_a[0], xa))
+        } else {
+            let xa = &x[X_ACT + P1::N..X_ACT + P1::N + P2::N];
+            (x_a[1], self.reach.force(x_a[1], xa), self.reach.pressures(x_a[1], xa))
+        };
+        Sensed { x_p: xa, f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
+    }
+
+    fn human(&self) -> &[Human; 2] {
+        &self.human
+    }
+
+    #[inline]
+    fn readout(&self, i: usize, e: &Eval<2>, x: &[f64; ARM_NX], u: f64) -> ActuatorReadout {
+        if i == 0 {
+            self.pitch.readout(e.x_a[0], &x[X_ACT..X_ACT + P1::N], u)
+        } else {
+            self.reach.readout(e.x_a[1], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N], u)
+        }
+    }
+
+    /// The third actuator state of the valve plants (hydraulic, motor, pneumatic), else the command.
+    #[inline]
+    fn spool(&self, i: usize, x: &[f64; ARM_NX], u: f64) -> f64 {
+        match i {
+            0 if P1::N >= 4 => x[X_ACT + 2],
+            1 if P2::N >= 4 => x[X_ACT + P1::N + 2],
+            _ => u,
+        }
+    }
+
+    /// Both actuators' bounds at their own coordinates.
+    #[inline]
+    fn max_stable_step(&self, x: &[f64; ARM_NX], u: &[f64; 2]) -> f64 {
+        let x_a = self.arm.actuator_positions(&[x[0], x[1]]);
+        let s1 = self.pitch.max_stable_step(x_a[0], &x[X_ACT..X_ACT + P1::N], u[0]);
+        let s2 = self.reach.max_stable_step(x_a[1], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N], u[1]);
+        s1.min(s2)
+    }
+
+    #[inline]
+    fn project(&self, x: &mut [f64; ARM_NX]) {
+        self.pitch.project(&mut x[X_ACT..X_ACT + P1::N]);
+        self.reach.project(&mut x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
+    }
+
+    fn equilibrium(&mut self, rho: f64, q0: [f64; 2]) -> [f64; ARM_NX] {
+        self.equilibrium_state(rho, q0)
+    }
+
+    /// ½ q̇ᵀ M_arm(q) q̇ (payload excluded: it is environment).
+    #[inline]
+    fn kinetic(&self, x: &[f64; ARM_NX]) -> f64 {
+        0.5 * quad_form(&self.arm.inertia(&[x[0], x[1]]), &[x[2], x[3]])
+    }
+
+    fn sensors(&self) -> [Sensors; 2] {
+        self.sensors.joint
+    }
+
+    fn p_s(&self) -> f64 {
+        self.p_s
+    }
+
+    fn spans(&self) -> [f64; 2] {
+        [(self.joints[0].x_max - self.joints[0].x_min).abs().max(1e-3), (self.joints[1].x_max - self.joints[1].x_min).abs().max(1e-3)]
+    }
+
+    fn axes(&self) -> [AxisInfo; 2] {
+        ARM_AXES
+    }
+}
 
 impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// Number of plant states: 4 mechanical + both actuators'.
@@ -152,7 +279,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// where given. `drive` is the operator's drive (x and y) at this time,
     /// `u` the applied valve commands.
     #[inline(always)]
-    pub fn eval(&self, x: &[f64], t_event: f64, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
+    pub fn eval_arm(&self, x: &[f64], t_event: f64, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
         let arm = &self.arm;
         let q = [x[0], x[1]];
         let qd = [x[2], x[3]];
@@ -250,13 +377,13 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     }
 
     /// Sets the operator's preloads and the actuator states so the arm starts
-    /// at rest at `q0` in equilibrium, as runner.rs `equilibrium` does: with
+    /// at rest at `q0` in equilibrium, as the one-axis rig does (rig/axis.rs): with
     /// an impedance operator on both handle axes, the static load is shared
     /// (1 : ρ) between operator and actuators, τ_h = τ_s/(1 + ρ), τ_a = ρ τ_h
     /// (f_h = J_h⁻ᵀ τ_h sets the two preloads); otherwise (any open-loop
     /// force profile) the actuators hold τ_s − J_hᵀ f_h(0) and impedance
     /// axes start without preload. Returns the state (ledger integrals 0).
-    pub fn equilibrium<const K: usize>(&mut self, rho: f64, q0: [f64; 2]) -> [f64; K] {
+    pub fn equilibrium_state<const K: usize>(&mut self, rho: f64, q0: [f64; 2]) -> [f64; K] {
         let tau_s = self.static_load(&q0);
         let p = self.arm.handle_position(&q0);
         let jh = self.arm.handle_jacobian(&q0);
