@@ -153,27 +153,16 @@ fn main() {
         let text = std::fs::read_to_string(&p).unwrap();
         let src = p.display().to_string();
         let mut sim_time = 0.0;
-        // Both rigs run on the one runner; the 2-DOF ones ([arm] table) have their own schema.
-        let mut merged = (0.0, 0usize); // (sim.max_step, integrator steps)
-        let (name, step, integrator, (wall, cpu)) = if fluidamp_sim::arm::is_arm_scenario(&text) {
-            let sc = fluidamp_sim::arm::ArmScenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
-            let t = time_both(15, || {
-                let r = sc.run();
-                sim_time = r.sim_time_s;
-                merged = (sc.sim.max_step, r.plant_steps);
-                black_box(&r);
-            });
-            (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
-        } else {
-            let sc = fluidamp_sim::Scenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
-            let t = time_both(15, || {
-                let r = sc.run();
-                sim_time = r.sim_time_s;
-                merged = (sc.sim.max_step, r.plant_steps);
-                black_box(&r);
-            });
-            (sc.name.clone(), sc.sim.step, sc.sim.integrator, t)
-        };
+        // Every rig on the one runner.
+        let sc = fluidamp_sim::scenario::RigScenario::from_toml(&text, &src).unwrap_or_else(|e| panic!("{e}"));
+        let mut merged = (sc.sim().max_step, 0usize); // (sim.max_step, integrator steps)
+        let t = time_both(15, || {
+            let r = sc.run();
+            sim_time = r.1.sim_time_s;
+            merged.1 = r.1.plant_steps;
+            black_box(&r);
+        });
+        let (name, step, integrator, (wall, cpu)) = (sc.name().to_string(), sc.sim().step, sc.sim().integrator, t);
         rtf.insert(name, json!({
             "realtime_factor": sim_time / wall,
             "realtime_factor_cpu": sim_time / cpu,

@@ -1000,6 +1000,21 @@ impl RigScenario {
         }
     }
 
+    /// Name, duration and the `[sim]` table.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::Axis(s) => &s.name,
+            Self::Arm(s) => &s.name,
+        }
+    }
+
+    pub fn sim(&self) -> &SimSpec {
+        match self {
+            Self::Axis(s) => &s.sim,
+            Self::Arm(s) => &s.sim,
+        }
+    }
+
     /// Runs it: the trace and the summary.
     pub fn run(&self) -> (crate::trace::Trace, Summary) {
         match self {

@@ -145,21 +145,14 @@ pub fn layout(axes: &[AxisInfo]) -> Vec<(String, &'static str, &'static str, usi
     for (k, c) in REGISTRY.iter().enumerate() {
         match c.scope {
             Scope::Global => out.push((c.name.to_string(), c.unit, c.doc, k, 0)),
-            Scope::Axis { both } => {
+            Scope::Axis { both } | Scope::Handle { both } => {
+                let per_axis = matches!(c.scope, Scope::Axis { .. });
+                let unit = |ax: &AxisInfo| if per_axis && ax.rotary { c.unit_rotary } else { c.unit };
                 if one && both {
-                    out.push((c.name.to_string(), if axes[0].rotary { c.unit_rotary } else { c.unit }, c.doc, k, 0));
+                    out.push((c.name.to_string(), unit(&axes[0]), c.doc, k, 0));
                 } else if !one {
                     for (i, ax) in axes.iter().enumerate() {
-                        out.push((format!("{}_{}", c.name, ax.name), if ax.rotary { c.unit_rotary } else { c.unit }, c.doc, k, i));
-                    }
-                }
-            }
-            Scope::Handle { both } => {
-                if one && both {
-                    out.push((c.name.to_string(), c.unit, c.doc, k, 0));
-                } else if !one {
-                    for (i, ax) in axes.iter().enumerate() {
-                        out.push((format!("{}_{}", c.name, ax.handle), c.unit, c.doc, k, i));
+                        out.push((format!("{}_{}", c.name, if per_axis { ax.name } else { ax.handle }), unit(ax), c.doc, k, i));
                     }
                 }
             }
