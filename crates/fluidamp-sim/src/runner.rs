@@ -136,7 +136,7 @@ const N_INT: usize = 5;
 /// fixed during one plant step.
 struct StepCtx<'a, R: RigModel<N, K>, const N: usize, const K: usize> {
     rig: &'a R,
-    st: R::Step,
+    st: &'a R::Step,
     held: Held<N>,
     rho: f64,
 }
@@ -186,24 +186,24 @@ fn rk4_step<R: RigModel<N, K>, const N: usize, const K: usize>(c: &StepCtx<R, N,
     let (mut k1, mut k2, mut k3, mut k4) = ([0.0; K], [0.0; K], [0.0; K], [0.0; K]);
     let x0 = *x;
     let mut y = *x;
-    let r1 = c.rig.eval(&c.st, &dr(0), x, &c.held.u, Some(&mut k1));
+    let r1 = c.rig.eval(c.st, &dr(0), x, &c.held.u, Some(&mut k1));
     let g1 = ledger_integrands(c.rho, &r1, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + 0.5 * h * k1[i];
     }
     let mut y23 = y;
-    let r2 = c.rig.eval(&c.st, &dr(1), &y, &c.held.u, Some(&mut k2));
+    let r2 = c.rig.eval(c.st, &dr(1), &y, &c.held.u, Some(&mut k2));
     let g2 = ledger_integrands(c.rho, &r2, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + 0.5 * h * k2[i];
         y23[i] = 0.5 * (y23[i] + y[i]);
     }
-    let r3 = c.rig.eval(&c.st, &dr(1), &y, &c.held.u, Some(&mut k3));
+    let r3 = c.rig.eval(c.st, &dr(1), &y, &c.held.u, Some(&mut k3));
     let g3 = ledger_integrands(c.rho, &r3, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + h * k3[i];
     }
-    let r4 = c.rig.eval(&c.st, &dr(2), &y, &c.held.u, Some(&mut k4));
+    let r4 = c.rig.eval(c.st, &dr(2), &y, &c.held.u, Some(&mut k4));
     let g4 = ledger_integrands(c.rho, &r4, &c.held, &z);
     for i in 0..np {
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -265,7 +265,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Rhs
             None => human[i].drive_stages(tt, 0.0)[0],
         });
         let n = R::N_PLANT;
-        let e = self.c.rig.eval(&self.c.st, &hd, x, &self.c.held.u, Some(d));
+        let e = self.c.rig.eval(self.c.st, &hd, x, &self.c.held.u, Some(d));
         let g: [f64; N] = core::array::from_fn(|i| self.ctrl.gamma_1(i, self.c.held.u[i] >= 0.0, &self.c.rig.model_view(i, x)));
         d[n..n + N_INT].copy_from_slice(&ledger_integrands(self.c.rho, &e, &self.c.held, &g));
     }
@@ -485,6 +485,7 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
     });
     let mut phase = [None; N];
     let mut steps_taken = 0usize;
+    let mut st = rig.step(held.t_event);
     ledger.start(storage(&cur, &ledger, &held.v_v));
     let mut n = 0usize;
     while n < n_steps {
@@ -535,7 +536,8 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
         steps_taken += 1;
         let human = rig.human();
         let drive: [[Drive; 3]; N] = core::array::from_fn(|i| human[i].drive_stages_carry(t, &rots[i][m - 1], &mut phase[i]));
-        let c = StepCtx { rig: &rig, st: rig.step(held.t_event), held, rho };
+        rig.next_step(&mut st, held.t_event);
+        let c = StepCtx { rig: &rig, st: &st, held, rho };
         if rk4 {
             let st = rk4_step(&c, &drive, &mut x, hs);
             for i in 0..N {
@@ -561,7 +563,7 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
             ledger.update(&integrals, None);
         }
         if t1 > cfg.metric_start {
-            let (tau_a, tau_h) = rig.tracking(&rig.step(held.t_event), &drive1, &x, &held.u);
+            let (tau_a, tau_h) = rig.tracking(&st, &drive1, &x, &held.u);
             for i in 0..N {
                 let am = &mut metrics.axes[i];
                 let err = tau_a[i] - rho * tau_h[i];
@@ -664,7 +666,8 @@ mod tests {
             x0[2..6].copy_from_slice(&[3.1e6, 3.4e6, 0.1, -2.0]);
             let t = 0.37 + k as f64;
             let held = Held { u: [u], v_v: [0.02], t_event: t + 0.5 * h };
-            let c = StepCtx { rig: &r, st: r.step(held.t_event), held, rho: 3.0 };
+            let st = r.step(held.t_event);
+            let c = StepCtx { rig: &r, st: &st, held, rho: 3.0 };
             let drive = [r.human.drive_stages(t, h)];
             let mut a = x0;
             rk4_step(&c, &drive, &mut a, h);
@@ -673,7 +676,7 @@ mod tests {
             rk4(
                 |tt, y, d| {
                     let hd = [drive[0][if tt == t { 0 } else if tt == t + 0.5 * h { 1 } else { 2 }]];
-                    let e = r.eval(&c.st, &hd, y, &c.held.u, Some(d));
+                    let e = r.eval(c.st, &hd, y, &c.held.u, Some(d));
                     let g = ledger_integrands(c.rho, &e, &c.held, &[0.0]);
                     d[np..np + N_INT].copy_from_slice(&g);
                 },

@@ -65,7 +65,8 @@ pub struct Row<'a> {
 /// Where a column lives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scope {
-    Global,
+    /// One column; `both` = false: only on rigs of several axes.
+    Global { both: bool },
     /// One column per axis; `both` = false: only on rigs of several axes
     /// (on one axis it repeats another column, e.g. x_a = x_p).
     Axis { both: bool },
@@ -86,7 +87,10 @@ pub struct Column {
 }
 
 const fn g(name: &'static str, unit: &'static str, doc: &'static str, get: fn(&Row, usize) -> f64) -> Column {
-    Column { name, unit, unit_rotary: unit, doc, scope: Scope::Global, get }
+    Column { name, unit, unit_rotary: unit, doc, scope: Scope::Global { both: true }, get }
+}
+const fn g_multi(name: &'static str, unit: &'static str, doc: &'static str, get: fn(&Row, usize) -> f64) -> Column {
+    Column { name, unit, unit_rotary: unit, doc, scope: Scope::Global { both: false }, get }
 }
 const fn a(name: &'static str, unit: &'static str, unit_rotary: &'static str, doc: &'static str, get: fn(&Row, usize) -> f64) -> Column {
     Column { name, unit, unit_rotary, doc, scope: Scope::Axis { both: true }, get }
@@ -133,9 +137,9 @@ pub const REGISTRY: &[Column] = &[
     h("handle", "m", false, "handle position (world frame)", |r, i| r.handle[i].p),
     h("handle_v", "m/s", false, "handle velocity", |r, i| r.handle[i].pd),
     h("handle_f_h", "N", false, "operator force on the handle (true)", |r, i| r.handle[i].f_h),
-    g("kinetic_j", "J", "kinetic energy of the rig's own inertia 1/2 qd^T M qd", |r, _| r.kinetic),
-    g("virtual_kinetic_j", "J", "virtual kinetic energy 1/2 qd_v^T M_v qd_v", |r, _| r.virtual_kinetic),
-    g("fluid_j", "J", "fluid-spring storage by the controller's model, all actuators", |r, _| r.fluid),
+    g_multi("kinetic_j", "J", "kinetic energy of the rig's own inertia 1/2 qd^T M qd", |r, _| r.kinetic),
+    g_multi("virtual_kinetic_j", "J", "virtual kinetic energy 1/2 qd_v^T M_v qd_v", |r, _| r.virtual_kinetic),
+    g_multi("fluid_j", "J", "fluid-spring storage by the controller's model, all actuators", |r, _| r.fluid),
 ];
 
 /// The columns of a rig with axes `axes`: (name, unit, description, registry index, axis index).
@@ -144,7 +148,11 @@ pub fn layout(axes: &[AxisInfo]) -> Vec<(String, &'static str, &'static str, usi
     let mut out = Vec::new();
     for (k, c) in REGISTRY.iter().enumerate() {
         match c.scope {
-            Scope::Global => out.push((c.name.to_string(), c.unit, c.doc, k, 0)),
+            Scope::Global { both } => {
+                if both || !one {
+                    out.push((c.name.to_string(), c.unit, c.doc, k, 0));
+                }
+            }
             Scope::Axis { both } | Scope::Handle { both } => {
                 let per_axis = matches!(c.scope, Scope::Axis { .. });
                 let unit = |ax: &AxisInfo| if per_axis && ax.rotary { c.unit_rotary } else { c.unit };
@@ -254,7 +262,7 @@ mod tests {
         let l = layout(&[AxisInfo { name: "x", rotary: false, handle: "x" }]);
         let names: Vec<&str> = l.iter().map(|c| c.0.as_str()).collect();
         assert_eq!(
-            &names[..28],
+            &names[..],
             &[
                 "t", "x_p", "v_p", "f_a", "f_h", "rho_f_h", "f_d_ctrl", "f_env", "f_wall", "m_payload", "u", "spool", "p1", "p2", "q1", "x_v", "v_v", "v_e",
                 "v_p_hat", "c_v_ctrl", "e_port_ctrl", "supply_j", "storage_j", "controller_j", "discretisation_j", "friction_j", "closure_j", "status"

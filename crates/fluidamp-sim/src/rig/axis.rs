@@ -46,6 +46,12 @@ impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
         AxisStep { sm: self.axis.step_mass(t_event), walls, n_walls }
     }
 
+    /// The walls stay packed; only the payload set and its mass change.
+    #[inline(always)]
+    fn next_step(&self, st: &mut AxisStep, t_event: f64) {
+        st.sm = self.axis.step_mass(t_event);
+    }
+
     #[inline(always)]
     fn eval(&self, st: &AxisStep, drive: &[Drive; 1], y: &[f64; AXIS_NX], u: &[f64; 1], d: Option<&mut [f64; AXIS_NX]>) -> Eval<1> {
         let (x_p, v_p) = (y[0], y[1]);

@@ -72,6 +72,12 @@ pub trait RigModel<const N: usize, const K: usize> {
     type Step;
     /// The step whose payload switching time is `t_event`.
     fn step(&self, t_event: f64) -> Self::Step;
+    /// `st` made the step whose payload switching time is `t_event`, doing
+    /// only what changes from step to step (the runner calls it every step).
+    #[inline(always)]
+    fn next_step(&self, st: &mut Self::Step, t_event: f64) {
+        *st = self.step(t_event);
+    }
     /// Dynamics at `x` with the operator drives `drive` at this time and the
     /// valve commands `u`; writes dx/dt of the plant states into `d` where given.
     fn eval(&self, st: &Self::Step, drive: &[Drive; N], x: &[f64; K], u: &[f64; N], d: Option<&mut [f64; K]>) -> Eval<N>;
