@@ -326,6 +326,7 @@ pub fn coordination_n<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize>(
     implicit: bool,
     po_damping: f64,
     po_energy: f64,
+    spring_fusion_hz: f64,
 ) -> Result<CoordinationNParams<M, A, N>, ParamError> {
     let mut gains = [AxisGains { b: 0.0, k_f: 0.0, lambda: 0.0, observer_bandwidth: 1.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }; N];
     let mut valves = [ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?; N];
@@ -333,5 +334,8 @@ pub fn coordination_n<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize>(
         gains[i] = axes[i].gains()?;
         valves[i] = axes[i].valve_model.build(&rigs[i], ts)?;
     }
-    CoordinationNParams::new(mechanism, actuators, rho, m_v, c_v, gains, ts, implicit)?.with_valves(valves)?.with_passivity_controller(po_damping, po_energy)
+    CoordinationNParams::new(mechanism, actuators, rho, m_v, c_v, gains, ts, implicit)?
+        .with_valves(valves)?
+        .with_passivity_controller(po_damping, po_energy)?
+        .with_spring_fusion(spring_fusion_hz)
 }

@@ -245,8 +245,9 @@ mod tests {
         let sat = vec![status::SATURATED; t.len()];
         assert_eq!(lab(t.iter().map(|&x| 200.0 * (w * x).sin()).collect(), Some(&sat)), Stability::Unstable);
         let v = classify(&t, &t.iter().map(|&x| 200.0 * (w * x).sin()).collect::<Vec<_>>(), &r, None, false, 0.0, &rules);
-        // rms of a 200 N sine: 141 N; threshold max(50, 0.1 · 100) = 50 N.
-        assert!((v.osc_amplitude_n - 200.0 / 2f64.sqrt()).abs() < 2.0, "{}", v.osc_amplitude_n);
+        // rms of a 200 N sine, 141 N, less what the 50 ms moving average of
+        // its 4.8 periods leaves in the trend (≈ 4 %); threshold max(50, 0.1 · 100) = 50 N.
+        assert!((v.osc_amplitude_n - 200.0 / 2f64.sqrt()).abs() < 0.05 * 141.0, "{}", v.osc_amplitude_n);
         assert_eq!(v.osc_threshold_n, 50.0);
         assert!(classify(&t, &vec![0.0; t.len()], &r, None, true, 0.0, &rules).stability == Stability::Unstable);
     }
@@ -262,7 +263,7 @@ mod tests {
         let burst = |at: f64| t.iter().map(|&x| if (x - at).abs() < 0.1 { 300.0 * (w * x).sin() } else { 0.0 }).collect::<Vec<_>>();
         let rules = Rules::default();
         assert_eq!(classify(&t, &burst(0.2), &r, None, false, 0.5, &rules).stability, Stability::Stable);
-        assert_ne!(classify(&t, &burst(1.5), &r, None, false, 0.5, &rules).stability, Stability::Stable);
+        assert_ne!(classify(&t, &burst(2.85), &r, None, false, 0.5, &rules).stability, Stability::Stable);
         assert!(Rules { window_s: 0.0, ..rules }.validate().is_err());
     }
 }

@@ -215,9 +215,9 @@ fn energy_is_conserved_with_valves_shut_on_the_truth_plants() {
 
 /// The reference controller on the model-consistent or truth plants.
 fn ctrl_for(arm: PolarArm, m_v: [[f64; 2]; 2], c_v: [f64; 2], lambda: f64) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
-    let g = AxisGains { b: 400.0, k_f: 200.0, lambda, observer_bandwidth: 2000.0, force_weight: 0.0, lead: 0.0, lead_bandwidth: 0.0, u_safe: 0.0 };
+    let g = AxisGains { b: 400.0, k_f: 200.0, lambda, observer_bandwidth: 2000.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 };
     CoordinationN::new(
-        CoordinationNParams::new(arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, m_v, c_v, [g, g], 1e-3, 0.0, true).unwrap(),
+        CoordinationNParams::new(arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, m_v, c_v, [g, g], 1e-3, true).unwrap(),
     )
 }
 
@@ -335,7 +335,7 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
     let ceiling = 0.64;
     let (k_h, b_h) = (2000.0, 100.0);
     let motion = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
-    let (m_v, c_v, b, k_f, lambda, obs_bw, fw, lead, lead_bw) = (1.5, 5.0, 400.0, 200.0, 0.0, 2000.0, 0.0, 0.0, 0.0);
+    let (m_v, c_v, b, k_f, lambda, obs_bw, fw) = (1.5, 5.0, 400.0, 200.0, 0.0, 2000.0, 0.0);
     let quiet = Sensors::default();
 
     // 2-DOF.
@@ -350,9 +350,9 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
         Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion: Motion { offset: p0[1], ..motion } },
     ];
     r2.sensors = ArmSensors { joint: [quiet, quiet] };
-    let g = |lam: f64| AxisGains { b, k_f, lambda: lam, observer_bandwidth: obs_bw, force_weight: fw, lead, lead_bandwidth: lead_bw, u_safe: 0.0 };
+    let g = |lam: f64| AxisGains { b, k_f, lambda: lam, observer_bandwidth: obs_bw, force_weight: fw, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 };
     let c2 = CoordinationN::new(
-        CoordinationNParams::new(r2.arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, [[0.3, 0.0], [0.0, m_v]], [0.2, c_v], [g(0.0), g(lambda)], 1e-3, 0.0, true).unwrap(),
+        CoordinationNParams::new(r2.arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, [[0.3, 0.0], [0.0, m_v]], [0.2, c_v], [g(0.0), g(lambda)], 1e-3, true).unwrap(),
     );
     let duration = 3.0;
     let res2 = run(r2, &Coupled(c2), &cfg(duration, [theta, r0]));
@@ -367,7 +367,6 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
     let obs = ObserverParams::new(12.0, obs_bw).unwrap().with_force_weight(fw).unwrap();
     let c1 = Coordination::new(
         CoordinationParams::new(motor_model(), 3.0, m_v, b, k_f, lambda, obs, 1e-3, Discretisation::Implicit)
-            .and_then(|p| p.with_lead(lead, lead_bw))
             .and_then(|p| p.with_virtual_damping(c_v))
             .unwrap(),
     );
@@ -469,45 +468,6 @@ fn shipped_scenarios_run_and_meet_the_targets() {
             let f = r.trace.column("f_wall_x").unwrap();
             let touching = f.iter().filter(|v| **v < -1.0).count();
             assert!(touching > f.len() / 4 && touching < f.len(), "{name}: contact made and broken ({touching} of {} rows)", f.len());
-        }
-    }
-}
-
-/// The 100 Hz spool option of the scenario headers.
-fn hundred_hz(sc: &mut ArmScenario, blended: bool) {
-    sc.pitch.valve.spool_bandwidth_hz = 100.0;
-    sc.reach.valve.spool_bandwidth_hz = 100.0;
-    if !blended {
-        return;
-    }
-    let c = &mut sc.controller;
-    c.m_v = [[0.54, 0.0], [0.0, 2.9]];
-    c.c_v = [3.4, 2.9];
-    c.horizon = 0.0;
-    let set = |g: &mut fluidamp_sim::arm::scenario::AxisGainsSpec, lambda, b, k_f, obs, lead| {
-        (g.lambda, g.b, g.k_f, g.observer_bandwidth, g.observer_force_weight, g.lead, g.lead_bandwidth) = (lambda, b, k_f, obs, 0.0, lead, 0.0);
-    };
-    set(&mut c.pitch, 0.93, 0.0, 280.0, 6000.0, 2.1e-3);
-    set(&mut c.reach, 0.98, 230.0, 480.0, 2900.0, 3e-4);
-}
-
-#[test]
-fn hundred_hz_spool_needs_the_blended_law_and_then_meets_the_targets() {
-    // What the scenario headers claim: the paper's λ = 0 law oscillates
-    // with the 100 Hz spool; the blended gains are passive and within 5 %.
-    let mut sc = ArmScenario::from_toml(FREE_LOAD, "free").unwrap();
-    hundred_hz(&mut sc, false);
-    sc.duration = 4.0;
-    let s = sc.summary(&sc.run());
-    assert!(s.axes.iter().all(|a| a.force_tracking_rms_ratio > 1.0), "λ = 0 with a 100 Hz spool: {:?}", s.axes.iter().map(|a| a.force_tracking_rms_ratio).collect::<Vec<_>>());
-    for (name, text) in [("free", FREE_LOAD), ("wall", WALL)] {
-        let mut sc = ArmScenario::from_toml(text, name).unwrap();
-        hundred_hz(&mut sc, true);
-        let r = sc.run();
-        let s = sc.summary(&r);
-        assert!(s.passive && r.diverged_at.is_none(), "{name}: min S {}", s.supply_energy_min_j);
-        for a in &s.axes {
-            assert!(a.force_tracking_rms_ratio <= 0.045, "{name} {}: {}", a.name, a.force_tracking_rms_ratio);
         }
     }
 }

@@ -112,18 +112,19 @@ fn scenario(overrides: &[(&str, serde_json::Value)]) -> Scenario {
     Scenario::from_json(&v.to_string(), "test").unwrap()
 }
 
-/// The paper's structure (λ = 0, no lead, no virtual damper or passivity controller, one-period
-/// horizon, m_v = 2 kg) with plain gains: every controller gain pinned, so
-/// the shipped file's tuning can change without moving these tests.
+/// The paper's structure (λ = 0, no virtual damper or passivity controller,
+/// m_v = 2 kg, the valve modelled as the paper assumes it: ideal and
+/// immediate, so the implicit update's horizon is one period) with plain
+/// gains: every controller gain pinned, so the shipped file's tuning can
+/// change without moving these tests.
 fn paper_law_gains() -> Vec<(&'static str, serde_json::Value)> {
     use serde_json::json;
     vec![
         ("controller.m_v", json!(2.0)),
-        ("controller.horizon", json!(0.0)),
-        ("controller.lead_bandwidth", json!(0.0)),
-        ("controller.resonance_gain", json!(0.0)),
+        ("controller.valve_model", json!({"spool_bandwidth_hz": 0.0, "loop_delay": 0.0})),
+        ("controller.accel_weight", json!(0.0)),
+        ("controller.observer_spring_fusion_hz", json!(0.0)),
         ("controller.lambda", json!(0.0)),
-        ("controller.lead", json!(0.0)),
         ("controller.b", json!(400.0)),
         ("controller.k_f", json!(100.0)),
         ("controller.c_v", json!(0.0)),
@@ -213,8 +214,9 @@ fn bad_value_is_named() {
     }
     let bad = FREE_LOAD.replace("po_energy = 0.5", "po_energy = 0.0");
     assert_eq!(Scenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.po_energy");
-    let bad = FREE_LOAD.replace("horizon_correction_hz = 1.0", "horizon_correction_hz = 900.0"); // above Nyquist
-    assert_eq!(Scenario::from_toml(&bad, "rig.toml").unwrap_err().key, "controller.horizon_correction_hz");
+    let bad = FREE_LOAD.replace("[controller]", "[controller.valve_model]\nplan_periods = 0\n[controller]");
+    let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "controller.valve_model.plan_periods", "{e}");
 }
 
 #[test]
@@ -234,6 +236,33 @@ fn paper_law_tracks_on_truth_plant_with_ideal_spool_and_not_with_100hz_spool() {
     assert!(ideal.force_tracking_rms_ratio < 0.05, "ideal spool {}", ideal.force_tracking_rms_ratio);
     assert!(ideal.max_abs_v_e_m_s < 0.02, "ideal spool v_e {}", ideal.max_abs_v_e_m_s);
     assert!(real.force_tracking_rms_ratio > 1.0, "100 Hz spool {}", real.force_tracking_rms_ratio);
+    assert!(!real.stable, "100 Hz spool: {}", real.stability);
+}
+
+#[test]
+fn the_valve_in_the_model_makes_the_paper_law_work_on_the_100hz_spool() {
+    // The same gains as above on the reference rig's 100 Hz spool and
+    // 0.1 ms loop delay, with only the controller's valve model changed
+    // from ideal and immediate to the rig's own (the datasheet spool and
+    // the known delay: the command is planned through the spool and the
+    // virtual mass pushed by the force the valve will deliver): stable and
+    // tracking within 10 % (against > 100 % above). Passive with the
+    // passivity controller as the safety net (docs/theory.md §4.5): without
+    // it the loop leaks a little energy through the delay, with it none.
+    use serde_json::json;
+    let mut o = paper_law_gains();
+    o.retain(|(k, _)| *k != "controller.valve_model");
+    o.push(("plant.valve.spool_bandwidth_hz", json!(100.0)));
+    let sc = scenario(&o);
+    let bare = sc.summary(&sc.run());
+    assert!(bare.stable, "stability {} (A = {} N)", bare.stability, bare.max_oscillation_n);
+    assert!(bare.force_tracking_rms_ratio < 0.10, "{}", bare.force_tracking_rms_ratio);
+    o.retain(|(k, _)| *k != "controller.po_damping");
+    o.push(("controller.po_damping", json!(400.0)));
+    let sc = scenario(&o);
+    let net = sc.summary(&sc.run());
+    assert!(net.passive && net.stable, "with the passivity controller: passive {} ({} J), {}", net.passive, net.supply_energy_min_j, net.stability);
+    assert!(net.force_tracking_rms_ratio < 0.10, "{}", net.force_tracking_rms_ratio);
 }
 
 fn quiet(extra: &[(&'static str, serde_json::Value)]) -> Scenario {

@@ -273,15 +273,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         };
         // The position the observer measures: the encoder, or the encoder
         // below the fusion crossover and the fluid spring above it.
-        let x_f = if p.spring_fusion_hz > 0.0 {
-            let g = axis.actuator.gains(s);
-            let moved = st.valve.moved;
-            let dx_i = moved * if moved >= 0.0 { g.gamma_q_pos } else { g.gamma_q_neg };
-            let y = st.x_f + dx_i - (s.f_a - st.f_a_prev) / g.k.max(1.0);
-            y + self.fusion_gain(ts) * (s.x_p - y)
-        } else {
-            s.x_p
-        };
+        let x_f = if p.spring_fusion_hz > 0.0 { axis.fused_position(&st.valve, s, st.x_f, st.f_a_prev, self.fusion_gain(ts)) } else { s.x_p };
         // The observer advances on a copy, stored only if the update is valid.
         let mut obs = st.obs;
         let v_hat = p.observer.update_with(&mut obs, x_f, s.f_h + s.f_a, ts, &self.nominal);

@@ -90,6 +90,8 @@ pub struct CoordinationNParams<M, A, const N: usize> {
     /// virtual speed while the port energy credit is below `po_energy` [J].
     pub po_damping: f64,
     pub po_energy: f64,
+    /// Crossover [Hz] of the encoder / fluid-spring position fusion (0 = encoders only).
+    pub spring_fusion_hz: f64,
 }
 
 impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNParams<M, A, N> {
@@ -120,7 +122,7 @@ impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNPara
             *o = (g.observer_bandwidth, g.force_weight);
         }
         let axes = core::array::from_fn(|i| AxisLaw::new(actuators[i], gains[i].shape(), ideal));
-        Ok(Self { mechanism, axes, observers, rho, m_v, c_v, ts, implicit, po_damping: 0.0, po_energy: 1.0 })
+        Ok(Self { mechanism, axes, observers, rho, m_v, c_v, ts, implicit, po_damping: 0.0, po_energy: 1.0, spring_fusion_hz: 0.0 })
     }
 
     /// Sets each actuator's valve model (built for this T_s).
@@ -132,6 +134,12 @@ impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNPara
             let g = a.gains;
             a.set(g, v);
         }
+        Ok(self)
+    }
+
+    /// Sets the crossover [Hz] of the encoder / fluid-spring position fusion (≥ 0, 0 = off).
+    pub fn with_spring_fusion(mut self, hz: f64) -> Result<Self, ParamError> {
+        self.spring_fusion_hz = non_negative("observer_spring_fusion_hz", hz)?;
         Ok(self)
     }
 
@@ -158,6 +166,9 @@ pub struct CoordinationNState<const N: usize> {
     pub po_f: [f64; N],
     /// The desired forces' rate estimates.
     pub f_d_rate: [ForceRate; N],
+    /// Fused actuator positions [m] and the previous sample's actuator forces [N].
+    pub x_f: [f64; N],
+    pub f_a_prev: [f64; N],
 }
 
 /// The n-DOF controller.
@@ -246,7 +257,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         }
         let valve = core::array::from_fn(|i| self.p.axes[i].valve.at_rest(0.0));
         let f_d_rate = core::array::from_fn(|i| ForceRate { prev: self.p.rho * f_h_a[i], rate: 0.0 });
-        CoordinationNState { q_v: q, v_v: [0.0; N], obs, valve, e_port: 0.0, po_x, po_f, f_d_rate }
+        CoordinationNState { q_v: q, v_v: [0.0; N], obs, valve, e_port: 0.0, po_x, po_f, f_d_rate, x_f: po_x, f_a_prev: f_a }
     }
 
     fn update(&self, st: &mut CoordinationNState<N>, s: &SensedN<N>, dt: f64) -> OutputN<N> {
@@ -274,12 +285,32 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             return self.safe(st, status::INVALID_OUTPUT);
         };
 
+        // The positions the observers measure: the encoders, or, with the
+        // spring fusion, each actuator's position below the crossover from
+        // its encoder and above it from its load cell through the fluid
+        // spring and the valve model (as coordination.rs), mapped to the
+        // joints by J_a⁻¹.
+        let mut x_f = x_a;
+        let mut q_meas = s.q;
+        if p.spring_fusion_hz > 0.0 {
+            let gain = 1.0 - libm::exp(-2.0 * core::f64::consts::PI * p.spring_fusion_hz * ts);
+            let mut dx = [0.0; N];
+            for i in 0..N {
+                x_f[i] = p.axes[i].fused_position(&st.valve[i], &Sensed::new(x_a[i], s.f_a[i], f_h_a[i]), st.x_f[i], st.f_a_prev[i], gain);
+                dx[i] = x_f[i] - x_a[i];
+            }
+            if let Some(dq) = solve(&jac, &dx) {
+                for j in 0..N {
+                    q_meas[j] += dq[j];
+                }
+            }
+        }
         // Joint velocity observers, then actuator-space velocity and acceleration.
         let acc = self.known_accel(&s.q, &tau_h, &jac, &s.f_a);
         let mut v_hat = [0.0; N];
         let mut a_p = [0.0; N];
         for j in 0..N {
-            v_hat[j] = self.observer(j).update(&mut st.obs[j], s.q[j], acc[j], ts);
+            v_hat[j] = self.observer(j).update(&mut st.obs[j], q_meas[j], acc[j], ts);
             a_p[j] = st.obs[j].a_known + st.obs[j].bias;
         }
         let v_hat_a = mat_vec(&jac, &v_hat);
@@ -367,7 +398,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         if saturated {
             out.status |= status::SATURATED;
         }
-        if !(finite(&v_v) && st.obs.iter().all(|o| o.v.is_finite()) && e_port.is_finite()) {
+        if !(finite(&v_v) && finite(&x_f) && st.obs.iter().all(|o| o.v.is_finite()) && e_port.is_finite()) {
             *st = entry;
             return self.safe(st, status::INVALID_OUTPUT);
         }
@@ -377,6 +408,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         }
         (st.e_port, st.po_x, st.po_f) = (e_port, x_a, po_f);
         st.f_d_rate = f_d_rate;
+        (st.x_f, st.f_a_prev) = (x_f, s.f_a);
         out.q_v = st.q_v;
         out.v_v = v_v;
         out

@@ -132,6 +132,20 @@ impl<A> AxisLaw<A> {
 }
 
 impl<A: ActuatorModel> AxisLaw<A> {
+    /// The position the observer is fed (docs/theory.md §4.3): `x_f`, the
+    /// previous one, moved by what the valve model says the ideal actuator
+    /// did over the last period less the fluid spring's change of length
+    /// (ΔF_a/K), then pulled towards the encoder reading `s.x_p` with the
+    /// complementary filter's `gain` per period: the encoder below the
+    /// crossover, the spring, a finer position sensor, above it.
+    #[inline]
+    pub fn fused_position(&self, vs: &ValveState, s: &Sensed, x_f: f64, f_a_prev: f64, gain: f64) -> f64 {
+        let g = self.actuator.gains(s);
+        let dx_i = vs.moved * if vs.moved >= 0.0 { g.gamma_q_pos } else { g.gamma_q_neg };
+        let y = x_f + dx_i - (s.f_a - f_a_prev) / g.k.max(1.0);
+        y + gain * (s.x_p - y)
+    }
+
     /// The terms at a sample: measurements `s` (in the actuator's own
     /// coordinate), desired force `f_d` and its predicted change over the
     /// horizon `f_d_ahead` (which pred0 carries: the virtual system is

@@ -328,6 +328,9 @@ pub struct ArmControllerSpec {
     pub po_damping: f64,
     #[serde(default = "default_po_energy")]
     pub po_energy: f64,
+    /// Crossover of the encoder / fluid-spring position fusion [Hz] (0 = encoders only).
+    #[serde(default)]
+    pub observer_spring_fusion_hz: f64,
     /// Shape-law gains and valve model of the pitch cylinder and of the reach rack.
     pub pitch: AxisConfig,
     pub reach: AxisConfig,
@@ -617,7 +620,7 @@ impl ArmScenario {
         let c = &self.controller;
         let ts = self.ctrl_every() as f64 * self.sim.step;
         let implicit = c.discretisation == ArmDiscretisation::Implicit;
-        fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy)
+        fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy, c.observer_spring_fusion_hz)
     }
 
     /// Each actuator's valve and the loop delay: the defaults of the controller's valve models.
