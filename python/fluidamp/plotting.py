@@ -138,3 +138,42 @@ def plot_arm_result(res, path: str | Path | None = None):
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig
+
+
+def plot_plant(res, path: str | Path | None = None, measured=None):
+    """Open-loop run (fluidamp.plant): valve command and spool, forces, motion,
+    chamber pressures, energy. ``measured`` (a DataFrame with ``t`` and any of
+    x_p, f_a, p1, p2) is drawn over the simulated signals."""
+    tr = res.trace
+    t = tr["t"].to_numpy()
+    fig, ax = plt.subplots(5, 1, figsize=(9, 11), sharex=True, constrained_layout=True)
+    ax[0].plot(t, tr["u"], color="C4", lw=0.9, label="u command")
+    ax[0].plot(t, tr["spool"], color="C5", lw=0.8, ls=":", label="spool")
+    ax[0].set_ylabel("valve [-]")
+    ax[0].set_title(f"{res.scenario.name}: open loop", fontsize=9)
+    ax[1].plot(t, tr["f_a"], color="C0", lw=0.9, label=r"$F_a$ actuator")
+    ax[1].plot(t, tr["f_h"], color="C1", lw=0.9, label=r"$F_h$ operator")
+    if tr["f_ext"].abs().max() > 0:
+        ax[1].plot(t, tr["f_ext"], color="C3", lw=0.8, label=r"$f_{ext}$")
+    ax[1].set_ylabel("force [N]")
+    ax[2].plot(t, 1e3 * tr["x_p"], color="C0", lw=1.0, label=r"$x_p$")
+    ax[2].set_ylabel("position [mm]")
+    ax[3].plot(t, 1e-5 * tr["p1"], color="C0", lw=0.9, label=r"$p_1$")
+    ax[3].plot(t, 1e-5 * tr["p2"], color="C1", lw=0.9, label=r"$p_2$")
+    ax[3].set_ylabel("pressure [bar]")
+    if measured is not None:
+        tm = measured["t"].to_numpy()
+        for a, col, k in ((ax[1], "f_a", 1.0), (ax[2], "x_p", 1e3), (ax[3], "p1", 1e-5), (ax[3], "p2", 1e-5)):
+            if col in measured:
+                a.plot(tm, k * measured[col].to_numpy(), color="k", lw=0.5, alpha=0.6, label=f"{col} measured")
+    ax[4].plot(t, tr["supply_j"], color="C0", lw=1.2, label=r"$\int P_{total}\,dt$ (eq. 3)")
+    ax[4].plot(t, tr["storage_j"], color="C1", lw=0.9, label=r"$W - W(0)$ (plant and fluid spring)")
+    ax[4].plot(t, tr["friction_j"], color="C2", lw=0.9, label="friction loss")
+    ax[4].set_ylabel("energy [J]")
+    ax[4].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, lw=0.3)
+        a.legend(loc="upper right", fontsize=8)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig

@@ -2,6 +2,7 @@
 //! exception here and nowhere else.
 
 use fluidamp_sim::arm::scenario::{is_arm_scenario, ArmScenario};
+use fluidamp_sim::openloop::{run_table, Hold, TableInput};
 use fluidamp_sim::summary::Summary;
 use fluidamp_sim::Scenario;
 use numpy::IntoPyArray;
@@ -78,6 +79,45 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> Py
     Ok((cols, json))
 }
 
+/// Drives a 1-DOF scenario's rig open loop through an input table (time
+/// from 0 [s], valve command u [-], operator force f_h [N], external force
+/// f_ext [N]); u is held ("zoh") or interpolated ("linear"), the forces
+/// linear, a repeated time is a jump. Returns (columns: dict[str, ndarray],
+/// units: dict[str, str], diverged_at or None).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn simulate_plant<'py>(
+    py: Python<'py>,
+    text: &str,
+    fmt: &str,
+    source: &str,
+    t: Vec<f64>,
+    u: Vec<f64>,
+    f_h: Vec<f64>,
+    f_ext: Vec<f64>,
+    u_hold: &str,
+    with_operator: bool,
+    measure: bool,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Option<f64>)> {
+    if is_arm_scenario(text) {
+        return Err(ScenarioError::new_err(format!("{source}: the open-loop plant takes one-axis scenarios; this one has an `arm` table")));
+    }
+    let sc = parse(text, fmt, source)?;
+    let hold = match u_hold {
+        "zoh" => Hold::Zoh,
+        "linear" => Hold::Linear,
+        other => return Err(PyValueError::new_err(format!("u_hold {other:?}: use \"zoh\" or \"linear\""))),
+    };
+    let table = TableInput::new(t, u, f_h, f_ext, hold).map_err(PyValueError::new_err)?;
+    let run = py.detach(|| run_table(&sc, &table, with_operator, measure));
+    let (cols, units) = (PyDict::new(py), PyDict::new(py));
+    for (name, unit, values) in run.columns() {
+        units.set_item(name, unit)?;
+        cols.set_item(name, values.into_pyarray(py))?;
+    }
+    Ok((cols, units, run.diverged_at))
+}
+
 /// Column names and their unit descriptions, in trace order.
 #[pyfunction]
 fn trace_columns() -> Vec<(&'static str, &'static str)> {
@@ -90,5 +130,6 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_plant, m)?)?;
     Ok(())
 }

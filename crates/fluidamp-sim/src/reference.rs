@@ -4,7 +4,8 @@
 //! provenance). Shared by the fidelity tests and the benchmark so that both
 //! drive the plant with exactly the same inputs.
 
-use crate::openloop::{OpenLoopInput, OpenLoopRig};
+use crate::mechanics::{Axis, MAX_PAYLOADS, MAX_WALLS};
+use crate::openloop::{Inputs, OpenLoopInput, OpenLoopRig};
 use crate::plant::valve::Spool;
 use crate::plant::HydraulicPlant;
 
@@ -57,7 +58,13 @@ impl Case {
             spool: Spool { omega, zeta: 0.7 },
             p2_init: P1_INIT * a1 / a2,
         };
-        OpenLoopRig { actuator, m: MASS, viscous: VISCOUS }
+        // No gravity, no Coulomb friction, no stops (the data never reach them).
+        let axis = Axis {
+            m_p: MASS, gravity: 0.0, viscous: VISCOUS, coulomb: 0.0, coulomb_v: 1e-3, stribeck: 0.0, stribeck_v: 0.01,
+            x_min: f64::NEG_INFINITY, x_max: f64::INFINITY, stop_stiffness: 0.0, stop_damping: 0.0,
+            walls: [None; MAX_WALLS], payloads: [None; MAX_PAYLOADS],
+        };
+        OpenLoopRig::new(actuator, axis, None, 0.0)
     }
 }
 
@@ -82,26 +89,27 @@ impl ReferenceInput {
 
 impl OpenLoopInput for ReferenceInput {
     #[inline(always)]
-    fn at(&self, t: f64, t_event: f64) -> (f64, f64) {
-        let f = if t_event < 1.0 { 0.0 } else { -300.0 };
-        (Self::u(t, t_event), f)
+    fn at(&self, t: f64, t_event: f64) -> Inputs {
+        let f_ext = if t_event < 1.0 { 0.0 } else { -300.0 };
+        Inputs { u: Self::u(t, t_event), f_h: 0.0, f_ext }
     }
 
     /// In the sine piece: one sincos at t, rotated by ω h/2 and ω h
     /// (equal to `at` to rounding; `tests` below).
     #[inline(always)]
-    fn at_stages(&self, t: f64, h: f64) -> [(f64, f64); 3] {
+    fn at_stages(&self, t: f64, h: f64) -> [Inputs; 3] {
         let te = t + 0.5 * h;
         if te < 0.6 {
             let s = self.at(t, te);
             return [s, s, s];
         }
-        let f = if te < 1.0 { 0.0 } else { -300.0 };
+        let f_ext = if te < 1.0 { 0.0 } else { -300.0 };
         let w = 2.0 * core::f64::consts::PI * 2.0;
         let (s0, c0) = libm::sincos(w * (t - 0.6));
         let (sh, ch) = libm::sincos(0.5 * w * h);
         let (s1, c1) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
-        [(0.3 * s0, f), (0.3 * (s0 * ch + c0 * sh), f), (0.3 * (s0 * c1 + c0 * s1), f)]
+        let i = |u: f64| Inputs { u, f_h: 0.0, f_ext };
+        [i(0.3 * s0), i(0.3 * (s0 * ch + c0 * sh)), i(0.3 * (s0 * c1 + c0 * s1))]
     }
 }
 
@@ -116,8 +124,8 @@ mod tests {
                 let st = ReferenceInput.at_stages(t, h);
                 let te = t + 0.5 * h;
                 for (i, tt) in [t, t + 0.5 * h, t + h].into_iter().enumerate() {
-                    let (u, f) = ReferenceInput.at(tt, te);
-                    assert!((st[i].0 - u).abs() < 1e-15 && st[i].1 == f, "t = {tt}, h = {h}: {:?} vs {:?}", st[i], (u, f));
+                    let r = ReferenceInput.at(tt, te);
+                    assert!((st[i].u - r.u).abs() < 1e-15 && st[i].f_ext == r.f_ext, "t = {tt}, h = {h}: {:?} vs {:?}", st[i], r);
                 }
             }
         }

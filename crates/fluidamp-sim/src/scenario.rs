@@ -307,6 +307,14 @@ impl ControllerSpec {
             ControllerSpec::ForceTracking(c) => c.rate_hz,
         }
     }
+
+    /// Amplification ρ [-], whatever the kind.
+    pub fn rho(&self) -> f64 {
+        match self {
+            ControllerSpec::Coordination(c) => c.rho,
+            ControllerSpec::ForceTracking(c) => c.rho,
+        }
+    }
 }
 
 /// Gains of the force-tracking baseline (control/force_tracking.rs).
@@ -699,25 +707,10 @@ impl Scenario {
     pub fn run(&self) -> RunResult {
         let p = &self.plant;
         let (axis, human, sensors) = self.mechanics();
-        let model = HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
-            .expect("validated");
+        let model = self.hydraulic_model();
         match p.kind {
             PlantKind::Hydraulic => {
-                let actuator = HydraulicPlant {
-                    a1: p.cylinder.a1,
-                    a2: p.cylinder.a2,
-                    l10: p.cylinder.l10,
-                    l20: p.cylinder.l20,
-                    beta: p.fluid.beta,
-                    air_fraction: p.fluid.air_fraction,
-                    p_s: p.valve.p_s,
-                    p_t: p.valve.p_t,
-                    k_v: p.valve.k_v,
-                    dp_reg: p.valve.dp_reg,
-                    p_cav: p.fluid.p_cav,
-                    spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
-                    p2_init: p.valve.p2_init,
-                };
+                let actuator = self.hydraulic_plant();
                 match p.supply_drop {
                     Some(drop) => self.run_with(Rig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
                     None => self.run_with(Rig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
@@ -732,6 +725,33 @@ impl Scenario {
             // The model's spring force is not eq. 11 of its pressures (eq. 19):
             // here F_a is read from a load cell on the model's force.
             PlantKind::PneumaticIdeal => self.run_with(Rig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
+        }
+    }
+
+    /// The controller's model of the hydraulic actuator (eq. 5-10).
+    pub(crate) fn hydraulic_model(&self) -> HydraulicModel {
+        let p = &self.plant;
+        HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .expect("validated")
+    }
+
+    /// The hydraulic truth plant.
+    pub(crate) fn hydraulic_plant(&self) -> HydraulicPlant {
+        let p = &self.plant;
+        HydraulicPlant {
+            a1: p.cylinder.a1,
+            a2: p.cylinder.a2,
+            l10: p.cylinder.l10,
+            l20: p.cylinder.l20,
+            beta: p.fluid.beta,
+            air_fraction: p.fluid.air_fraction,
+            p_s: p.valve.p_s,
+            p_t: p.valve.p_t,
+            k_v: p.valve.k_v,
+            dp_reg: p.valve.dp_reg,
+            p_cav: p.fluid.p_cav,
+            spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
+            p2_init: p.valve.p2_init,
         }
     }
 
@@ -802,7 +822,7 @@ impl Scenario {
     }
 
     /// The axis mechanics, the operator and the sensors: everything but the actuator.
-    fn mechanics(&self) -> (Axis, Human, Sensors) {
+    pub(crate) fn mechanics(&self) -> (Axis, Human, Sensors) {
         let p = &self.plant;
         let half = p.stroke() / 2.0;
         let mut walls = [None; MAX_WALLS];

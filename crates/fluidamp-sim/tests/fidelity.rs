@@ -69,8 +69,8 @@ fn check_case(case: Case) {
     // The input the plant sees is the data's, including at the event samples.
     for i in 0..rumoca.len() {
         let t = rumoca.t[i];
-        let (u, f) = fluidamp_sim::openloop::OpenLoopInput::at(&ReferenceInput, t, t + 0.5 * SAMPLE);
-        assert!((u - rumoca.u[i]).abs() < 1e-12 && f == rumoca.f_ext[i], "input at t = {t}: {u}, {f}");
+        let r = fluidamp_sim::openloop::OpenLoopInput::at(&ReferenceInput, t, t + 0.5 * SAMPLE);
+        assert!((r.u - rumoca.u[i]).abs() < 1e-12 && r.f_ext == rumoca.f_ext[i], "input at t = {t}: {r:?}");
     }
     let e = max_err(case, integrator, sim.step, &rumoca);
     println!("case {} ({:?}, h = {:e}) vs rumoca: {e}", case.name(), integrator, sim.step);

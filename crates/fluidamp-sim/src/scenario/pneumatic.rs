@@ -160,14 +160,14 @@ pub(super) fn validate(p: &PlantSpec, v: &mut Validator<'_>) -> Result<(), Scena
 
 impl Scenario {
     /// The controller's isothermal model of the pneumatic actuator.
-    pub(super) fn pneumatic_model(&self) -> PneumaticModel {
+    pub(crate) fn pneumatic_model(&self) -> PneumaticModel {
         let n = &self.plant.pneumatic;
         let valve = Iso6358::new(n.valve.c, n.valve.b, n.valve.laminar_ratio).expect("validated");
         PneumaticModel::new(n.a1, n.a2, n.l10, n.l20, n.temperature, n.p_atm, n.valve.p_s, valve).expect("validated")
     }
 
     /// The pneumatic truth plant.
-    pub(super) fn pneumatic_plant(&self) -> PneumaticPlant {
+    pub(crate) fn pneumatic_plant(&self) -> PneumaticPlant {
         let n = &self.plant.pneumatic;
         PneumaticPlant {
             a1: n.a1,
@@ -191,12 +191,12 @@ impl Scenario {
     }
 
     /// The model-consistent pneumatic plant.
-    pub(super) fn pneumatic_ideal_plant(&self) -> IdealPneumaticPlant {
+    pub(crate) fn pneumatic_ideal_plant(&self) -> IdealPneumaticPlant {
         IdealPneumaticPlant { model: self.pneumatic_model(), p2_init: self.plant.pneumatic.p2_init }
     }
 
     /// F_a from the chamber pressure transducers (eq. 11), as on the paper's rig.
-    pub(super) fn pressure_force(&self) -> PressureForce {
+    pub(crate) fn pressure_force(&self) -> PressureForce {
         let n = &self.plant.pneumatic;
         PressureForce { a1: n.a1, a2: n.a2, p_atm: n.p_atm }
     }
