@@ -161,6 +161,12 @@ def design(
         raise typer.Exit(1)
 
 
+# A user's own rig: plant, fit, export-fmu (cli_rig.py).
+from fluidamp import cli_rig  # noqa: E402
+
+cli_rig.register(app)
+
+
 def main():
     app()
 

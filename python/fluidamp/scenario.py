@@ -15,8 +15,8 @@ from typing import Any, Mapping
 
 from fluidamp import _fluidamp
 
-#: Folder of the shipped scenarios (the repository's ``scenarios/``).
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+#: Folder of the shipped scenarios (package data; the repository's ``scenarios/``).
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
 #: The paper's experiments that ``fluidamp reproduce`` runs, in figure order.
 PAPER_SCENARIOS = (
@@ -84,17 +84,40 @@ def _child(node, p, path, source):
         raise _fluidamp.ScenarioError(f"{source}: `{path}`: no such key") from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Reads and validates a TOML scenario file.
+def shipped_scenarios() -> list[str]:
+    """Names of the shipped scenarios (``valves/...`` and ``faults/...`` for the sub-folders)."""
+    return sorted(p.relative_to(SCENARIO_DIR).with_suffix("").as_posix() for p in SCENARIO_DIR.rglob("*.toml"))
+
+
+def resolve_scenario(name: str | Path) -> Path:
+    """A scenario file: ``name`` itself where it exists, else the shipped
+    scenario of that name (``hydraulic_wall``, ``valves/...``).
 
     Raises
     ------
     FileNotFoundError
-        If the file does not exist.
+        Naming the file and the shipped names.
+    """
+    path = Path(name)
+    if path.exists():
+        return path
+    shipped = SCENARIO_DIR / f"{Path(str(name)).with_suffix('').as_posix()}.toml"
+    if path.suffix in ("", ".toml") and shipped.is_file():
+        return shipped
+    raise FileNotFoundError(f"{name}: no such file, and no shipped scenario of that name (shipped: {', '.join(shipped_scenarios())})")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Reads and validates a TOML scenario file, or a shipped scenario by name.
+
+    Raises
+    ------
+    FileNotFoundError
+        If neither the file nor a shipped scenario of that name exists.
     fluidamp.ScenarioError
         If a key is unknown or a value is out of range; the message names both.
     """
-    path = Path(path)
+    path = resolve_scenario(path)
     text = path.read_text()
     data = json.loads(_fluidamp.validate_scenario(text, "toml", str(path)))
     return Scenario(data, str(path))

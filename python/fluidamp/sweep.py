@@ -40,7 +40,7 @@ from fluidamp import _fluidamp
 from fluidamp.scenario import Scenario, load_scenario
 
 #: Folder of the shipped sweep specs (the repository's ``sweeps/``).
-SWEEP_DIR = Path(__file__).resolve().parents[2] / "sweeps"
+SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
 
 #: Classification labels.
 STABLE, OSCILLATING, UNSTABLE = "stable", "oscillating", "unstable"
