@@ -118,6 +118,24 @@ fn simulate_plant<'py>(
     Ok((cols, units, run.diverged_at))
 }
 
+/// The files of an FMU of `part` ("controller" or "plant") for a 1-DOF
+/// scenario besides the binary: (modelDescription.xml, resources/fmu.json).
+#[pyfunction]
+fn fmu_export_files(text: &str, fmt: &str, source: &str, part: &str) -> PyResult<(String, String)> {
+    if is_arm_scenario(text) {
+        return Err(ScenarioError::new_err(format!("{source}: FMUs are exported for one-axis scenarios; this one has an `arm` table")));
+    }
+    let sc = parse(text, fmt, source)?;
+    let part = fluidamp_fmu::Part::parse(part).map_err(PyValueError::new_err)?;
+    Ok(fluidamp_fmu::export_files(&sc, part))
+}
+
+/// The FMU binary for this platform (a shared library exporting the fmi2 functions).
+#[pyfunction]
+fn fmu_binary(py: Python<'_>) -> Bound<'_, pyo3::types::PyBytes> {
+    pyo3::types::PyBytes::new(py, include_bytes!(env!("FLUIDAMP_FMU_BINARY")))
+}
+
 /// Column names and their unit descriptions, in trace order.
 #[pyfunction]
 fn trace_columns() -> Vec<(&'static str, &'static str)> {
@@ -131,5 +149,7 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_plant, m)?)?;
+    m.add_function(wrap_pyfunction!(fmu_export_files, m)?)?;
+    m.add_function(wrap_pyfunction!(fmu_binary, m)?)?;
     Ok(())
 }

@@ -15,12 +15,18 @@ use fluidamp_core::actuator::ActuatorModel;
 use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::runner::{Rig, RunConfig, RunResult};
 use crate::sensors::{Channel, Sensors};
-use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams};
+use fluidamp_core::control::{Coordination, CoordinationParams, Discretisation, ForceTracking, ForceTrackingParams, Reenable};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
 
 mod pneumatic;
+
+/// Receives a scenario's controller, whatever its type ([`Scenario::visit_controller`]).
+pub trait ControllerVisitor {
+    type Out;
+    fn visit<C: Reenable + 'static>(self, ctrl: C) -> Self::Out;
+}
 
 /// A scenario error: the file, the key path and what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -761,7 +767,7 @@ impl Scenario {
     }
 
     /// Controller period T_s [s].
-    pub(crate) fn controller_period(&self) -> f64 {
+    pub fn controller_period(&self) -> f64 {
         self.ctrl_every() as f64 * self.sim.step
     }
 
@@ -783,9 +789,37 @@ impl Scenario {
     }
 
     /// Builds the controller for the actuator model `model` and runs it on `rig`.
-    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: Rig<P>, model: A) -> RunResult {
+    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy + 'static>(&self, rig: Rig<P>, model: A) -> RunResult {
+        struct Run<'a, P> {
+            sc: &'a Scenario,
+            rig: Rig<P>,
+            cfg: RunConfig,
+        }
+        impl<P: ActuatorPlant> ControllerVisitor for Run<'_, P> {
+            type Out = RunResult;
+            fn visit<C: Reenable + 'static>(self, ctrl: C) -> RunResult {
+                crate::faults::run_supervisable(self.sc, self.rig, ctrl, &self.cfg)
+            }
+        }
         let cfg = self.run_config();
-        let ts = cfg.ctrl_every as f64 * cfg.h;
+        self.controller_with(model, cfg.ctrl_every as f64 * cfg.h, Run { sc: self, rig, cfg })
+    }
+
+    /// The scenario's controller (its `[controller]` table on the actuator
+    /// model of its plant kind, period T_s = [`Scenario::controller_period`]),
+    /// handed to `v`; without the `[supervisor]`, which
+    /// [`crate::faults::run_supervisable`] adds.
+    pub fn visit_controller<V: ControllerVisitor>(&self, v: V) -> V::Out {
+        let ts = self.controller_period();
+        if self.plant.kind.is_pneumatic() {
+            self.controller_with(self.pneumatic_model(), ts, v)
+        } else {
+            self.controller_with(self.hydraulic_model(), ts, v)
+        }
+    }
+
+    /// The controller for the actuator model `model` at period `ts`, handed to `v`.
+    fn controller_with<A: ActuatorModel + Copy + 'static, V: ControllerVisitor>(&self, model: A, ts: f64, v: V) -> V::Out {
         match &self.controller {
             ControllerSpec::Coordination(c) => {
                 let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
@@ -795,7 +829,7 @@ impl Scenario {
                     DiscretisationSpec::Implicit => Discretisation::Implicit,
                     DiscretisationSpec::Explicit => Discretisation::Explicit,
                 };
-                let ctrl = Coordination::new(
+                v.visit(Coordination::new(
                     CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, ts, disc)
                         .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
                         .and_then(|p| p.with_resonance_damping(c.resonance_gain, c.bp_lo_hz, c.bp_hi_hz))
@@ -804,19 +838,17 @@ impl Scenario {
                         .and_then(|p| p.with_horizon_correction(c.horizon_correction_hz))
                         .and_then(|p| p.with_passivity_controller(c.po_damping, c.po_energy))
                         .expect("validated"),
-                );
-                crate::faults::run_supervisable(self, rig, ctrl, &cfg)
+                ))
             }
             ControllerSpec::ForceTracking(c) => {
                 let obs = ObserverParams::new(self.plant.m_p, c.observer_bandwidth)
                     .and_then(|o| o.with_force_weight(c.observer_force_weight))
                     .expect("validated");
-                let ctrl = ForceTracking::new(
+                v.visit(ForceTracking::new(
                     ForceTrackingParams::new(model, c.rho, c.k_p, c.k_i, c.velocity_gain, obs, ts)
                         .and_then(|p| p.with_lead(c.lead, c.lead_bandwidth))
                         .expect("validated"),
-                );
-                crate::faults::run_supervisable(self, rig, ctrl, &cfg)
+                ))
             }
         }
     }
