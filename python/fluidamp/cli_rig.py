@@ -69,6 +69,22 @@ def fit(
     typer.echo(f"-> {written} ({written.with_suffix('.png').name}, {written.with_suffix('.json').name})")
 
 
+def export_fmu(
+    scenario: str = typer.Argument(..., help="scenario: a TOML file or a shipped scenario's name"),
+    part: str = typer.Option(..., "--part", help="controller or plant"),
+    out: Path = typer.Option(..., "--out", help="FMU file to write, e.g. controller.fmu"),
+):
+    """Write an FMI 2.0 co-simulation FMU of the scenario's controller or plant."""
+    from fluidamp.fmu import export_fmu as run_export
+
+    try:
+        path = run_export(scenario, part, out)
+    except (fluidamp.ScenarioError, FileNotFoundError, ValueError) as e:
+        _fail(e)
+    typer.echo(f"{part} FMU of {scenario} -> {path}")
+
+
 def register(app: typer.Typer) -> None:
     app.command()(plant)
     app.command()(fit)
+    app.command("export-fmu")(export_fmu)
