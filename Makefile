@@ -7,7 +7,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: run test build venv bench clean
+.PHONY: run test build venv bench clean wheel wheel-check
 
 $(VENV)/.deps: requirements-dev.txt
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,18 @@ test: build
 
 clean:
 	rm -rf $(VENV) target results
+
+# --- the installed package -------------------------------------------------
+# `make wheel` builds the wheel into target/wheels; `make wheel-check`
+# installs it into a fresh virtual environment outside the checkout and runs
+# `fluidamp reproduce` there (scripts/wheel_check.sh; CI runs it).
+WHEEL_DIR := target/wheels
+wheel: venv
+	rm -rf $(WHEEL_DIR)
+	$(VENV)/bin/maturin build --release -q -o $(WHEEL_DIR)
+
+wheel-check: wheel
+	bash scripts/wheel_check.sh $(WHEEL_DIR) $(PYTHON)
 
 # --- real-time core (fluidamp-core, fluidamp-ffi) ---------------------------
 .PHONY: realtime-check nostd-check c-example header fuzz bench-controller
@@ -94,6 +106,14 @@ bench-sim: venv
 bench: bench-sweep
 bench-sweep: build
 	$(PY) bench/sweep_bench.py --json results/bench.json
+
+# --- calibration (python/fluidamp/fit.py, docs/your_rig.md) -----------------
+# Accuracy and wall time of fitting five rig parameters to synthetic logs,
+# merged into results/bench.json (fit_5_params_*).
+.PHONY: bench-fit
+bench: bench-fit
+bench-fit: build
+	$(PY) bench/fit_bench.py --json results/bench.json
 
 study-robustness: build
 	$(VENV)/bin/fluidamp study robustness --out results/robustness

@@ -1,0 +1,80 @@
+"""The rig commands from the command line: `fluidamp plant`, `fluidamp fit`,
+`fluidamp export-fmu`, a shipped scenario by name; bad input gets one line
+naming the file or option, no traceback, nothing written."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "fluidamp.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def _table(path: Path) -> Path:
+    t = np.arange(0, 1001) * 1e-3
+    pd.DataFrame({"t": t, "u": 0.05 * np.sin(2 * np.pi * 2 * t), "f_h": 20.0 * np.ones_like(t)}).to_csv(path, index=False)
+    return path
+
+
+def test_plant_writes_trace_summary_figure(tmp_path):
+    r = _cli("plant", "hydraulic_free_load", "--input", _table(tmp_path / "in.csv"), "--out", tmp_path / "out", "--measure")
+    assert r.returncode == 0, r.stderr
+    d = tmp_path / "out" / "hydraulic_free_load"
+    tr = pd.read_csv(d / "trace.csv")
+    assert {"t", "x_p", "f_a", "p1", "p2", "u", "supply_j", "x_p_meas", "f_a_meas"} <= set(tr.columns)
+    assert tr["t"].iloc[-1] == 1.0 and (d / "figure.png").stat().st_size > 10_000
+    assert json.loads((d / "summary.json").read_text())["mode"] == "open_loop"
+
+
+def test_plant_bad_input_is_one_line(tmp_path):
+    bad = tmp_path / "bad.csv"
+    pd.DataFrame({"time": [0.0, 1.0], "u": [0.0, 0.1]}).to_csv(bad, index=False)
+    r = _cli("plant", "hydraulic_free_load", "--input", bad, "--out", tmp_path / "out")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().count("\n") == 0 and "bad.csv" in r.stderr and "`t`" in r.stderr
+    assert not (tmp_path / "out").exists()
+    r = _cli("plant", "no_such_rig", "--input", bad, "--out", tmp_path / "out")
+    assert r.returncode == 2 and "no shipped scenario" in r.stderr and "hydraulic_wall" in r.stderr
+
+
+def test_fit_cli_writes_fitted_rig(tmp_path):
+    from fluidamp.fit import excitation, measured_log
+    from fluidamp.plant import simulate_plant
+    import fluidamp
+
+    rig = fluidamp.load_scenario("hydraulic_free_load")
+    truth = rig.with_overrides({"plant.fluid.beta": 1.25e9, "payload": []})
+    measured_log(simulate_plant(truth, excitation(duration=2.0), measure=True))[["t", "u", "x_p", "f_a"]].to_csv(tmp_path / "log.csv", index=False)
+    out = tmp_path / "rig_fitted.toml"
+    r = _cli("fit", ROOT / "scenarios" / "hydraulic_free_load.toml", tmp_path / "log.csv", "--params", "plant.fluid.beta", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert "plant.fluid.beta" in r.stdout
+    fitted = fluidamp.load_scenario(out)
+    assert abs(fitted.data["plant"]["fluid"]["beta"] / 1.25e9 - 1) < 0.01
+    assert out.with_suffix(".png").exists() and "ci95" in out.with_suffix(".json").read_text()
+    r = _cli("fit", "hydraulic_free_load", tmp_path / "log.csv", "--params", "plant.fluid.bta", "--out", tmp_path / "x.toml")
+    assert r.returncode == 2 and "plant.fluid.bta" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_export_fmu_cli(tmp_path):
+    r = _cli("export-fmu", "hydraulic_wall", "--part", "plant", "--out", tmp_path / "p.fmu")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "p.fmu").stat().st_size > 100_000
+    r = _cli("export-fmu", "hydraulic_wall", "--part", "valve", "--out", tmp_path / "v.fmu")
+    assert r.returncode == 2 and "--part" in r.stderr and not (tmp_path / "v.fmu").exists()
+
+
+def test_run_takes_a_shipped_name(tmp_path):
+    r = _cli("run", "hydraulic_free_load", "--out", tmp_path, "--set", "duration=0.6", "--set", "payload=[]")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "hydraulic_free_load" / "summary.json").exists()
