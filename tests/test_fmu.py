@@ -69,8 +69,20 @@ def test_bad_parameter_is_an_error_naming_the_key(fmus, tmp_path):
     fmu, vr, _ = _open(c, tmp_path, "bad")
     fmu.enterInitializationMode()
     fmu.setReal([vr["controller.m_v"]], [-1.0])
-    with pytest.raises(Exception):
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
         fmu.exitInitializationMode()
+    fmu.freeInstance()
+
+
+def test_parameters_are_fixed_after_initialisation(fmus, tmp_path):
+    _, c, _, _ = fmus
+    fmu, vr, _ = _open(c, tmp_path, "fixed")
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(Exception, match="fmi2SetReal"):
+        fmu.setReal([vr["controller.m_v"]], [0.5])
+    fmu.reset()
+    fmu.setReal([vr["controller.m_v"]], [0.5])
     fmu.freeInstance()
 
 

@@ -117,3 +117,22 @@ def test_bad_tables_are_named():
         simulate_plant(sc, pd.DataFrame({"t": [0.0, 1.0, 0.5], "u": [0.0, 0.1, 0.2]}))
     with pytest.raises(InputTableError, match="`u` has empty"):
         simulate_plant(sc, pd.DataFrame({"t": [0.0, 1.0], "u": [0.0, np.nan]}))
+
+
+def test_gravity_and_end_stops_from_the_scenario():
+    # Vertical axis (gravity 9.81), valve shut: the actuator holds the
+    # tool's weight from the first instant, so it stays at rest.
+    sc = fluidamp.load_scenario("hydraulic_free_load").with_overrides({"payload": []})
+    t = np.linspace(0.0, 1.0, 11)
+    tr = simulate_plant(sc, pd.DataFrame({"t": t, "u": 0.0})).trace
+    m_g = sc.data["plant"]["m_p"] * sc.data["plant"]["gravity"]
+    assert tr["f_a"].iloc[0] == pytest.approx(m_g, rel=1e-12)
+    assert tr["x_p"].abs().max() < 1e-9 and tr["v_p"].abs().max() < 1e-8
+    # Valve open: the tool runs into the upper end stop at stroke/2 and is
+    # held there by the stop's stiffness (1e8 N/m: penetration below 0.1 mm
+    # at the supply's full force).
+    tr = simulate_plant(sc, pd.DataFrame({"t": np.linspace(0.0, 3.0, 31), "u": 0.3})).trace
+    half = sc.data["plant"]["cylinder"]["stroke"] / 2
+    f_max = sc.data["plant"]["valve"]["p_s"] * sc.data["plant"]["cylinder"]["a1"]
+    assert half < tr["x_p"].max() < half + f_max / sc.data["plant"]["end_stops"]["stiffness"]
+    assert tr["x_p"].iloc[-1] == pytest.approx(half, abs=1e-3) and abs(tr["v_p"].iloc[-1]) < 1e-3

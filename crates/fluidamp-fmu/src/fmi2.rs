@@ -254,6 +254,10 @@ fn set<T: Copy>(c: *mut c_void, vr: *const c_uint, n: usize, vals: *const T, kin
                 comp.log(ERROR, &format!("{} cannot be set as this type", var.name));
                 return ERROR;
             }
+            if var.causality == super::Causality::Parameter && comp.inst.initialised() {
+                comp.log(ERROR, &format!("{} is a fixed parameter: set it before initialisation ends (or after fmi2Reset)", var.name));
+                return ERROR;
+            }
             // SAFETY: `vals` holds `n` values.
             comp.inst.values[r as usize] = conv(unsafe { *vals.add(i) });
         }

@@ -569,6 +569,11 @@ impl Instance {
         }
     }
 
+    /// Whether initialisation has ended (parameters are fixed from then on).
+    pub fn initialised(&self) -> bool {
+        self.running.is_some()
+    }
+
     /// Back to the state after instantiation (start values, not initialised).
     pub fn reset(&mut self) {
         self.values = self.vars.iter().map(|v| v.start.clone()).collect();
@@ -618,6 +623,6 @@ mod tests {
         inst.values[i] = Value::Real(-1.0);
         let e = inst.exit_initialization().unwrap_err();
         assert!(e.contains("controller.m_v"), "{e}");
-        assert!(Instance::new(&res, "{wrong}").unwrap_err().contains("GUID"));
+        assert!(Instance::new(&res, "{wrong}").err().unwrap().contains("GUID"));
     }
 }

@@ -140,15 +140,69 @@ impl OpenLoopInput for TableInput {
     }
 }
 
+/// The tool's mechanics as the open-loop rig integrates them: fixed during
+/// a step (payloads switch at step boundaries) and evaluated per stage.
+pub trait Mechanics: Copy {
+    /// What stays fixed during one step.
+    type Step: Copy;
+    fn at_step(&self, t_event: f64) -> Self::Step;
+    /// (ẍ_p, F_env with f_ext, friction force) at x_p, ẋ_p with the
+    /// handle, actuator and external forces.
+    fn accel(&self, st: &Self::Step, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64);
+}
+
+/// A scenario's axis: gravity, friction, end stops, walls, payloads (mechanics.rs).
+impl Mechanics for Axis {
+    type Step = (StepMass, [Wall; MAX_WALLS], usize);
+    #[inline(always)]
+    fn at_step(&self, t_event: f64) -> Self::Step {
+        let (w, n) = self.packed_walls();
+        (self.step_mass(t_event), w, n)
+    }
+    #[inline(always)]
+    fn accel(&self, st: &Self::Step, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64) {
+        let (sm, walls, n) = st;
+        let mut e = self.env_with_walls(sm, &walls[..*n], x, v);
+        e.f_static += f_ext;
+        let (a, f_env) = self.accel_in_step(sm, &e, f_h, f_a);
+        (a, f_env, e.f_friction)
+    }
+}
+
+/// A mass on viscous friction alone, m ẍ_p = F_a + f_h + f_ext − c ẋ_p: the
+/// open-loop reference rig (no gravity, Coulomb friction or stops), whose
+/// benchmark measures the actuator plant's own cost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mass {
+    /// [kg]
+    pub m: f64,
+    /// [N·s/m]
+    pub viscous: f64,
+}
+
+impl Mechanics for Mass {
+    /// 1/m [1/kg]: a multiplication on the velocity's chain instead of a division.
+    type Step = f64;
+    #[inline(always)]
+    fn at_step(&self, _t_event: f64) -> f64 {
+        1.0 / self.m
+    }
+    #[inline(always)]
+    fn accel(&self, inv_m: &f64, _x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64) {
+        let f_friction = -(self.viscous * v);
+        ((f_a + (f_h + f_ext) - self.viscous * v) * inv_m, f_ext + f_friction, f_friction)
+    }
+}
+
 /// Ledger integrals carried after the plant states: ∫P_total, the
 /// friction loss ∫−F_friction ẋ_p and ∫|P_total|.
 pub const N_LEDGER: usize = 3;
 
 /// An actuator plant on its axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OpenLoopRig<P> {
+pub struct OpenLoopRig<P, M = Axis> {
     pub actuator: P,
-    pub axis: Axis,
+    pub axis: M,
     /// The operator's model acting at the handle on top of the input's
     /// f_h (None: the input's f_h alone).
     pub human: Option<Human>,
@@ -165,22 +219,19 @@ struct Eval {
 }
 
 /// The right-hand side during one step (inputs and payloads fixed by `t_event`).
-struct StepRhs<'a, P, I: ?Sized> {
-    rig: &'a OpenLoopRig<P>,
+struct StepRhs<'a, P, M: Mechanics, I: ?Sized> {
+    rig: &'a OpenLoopRig<P, M>,
     input: &'a I,
     t: f64,
     h: f64,
-    sm: StepMass,
-    /// The axis' walls, packed ([`Axis::packed_walls`]).
-    walls: [Wall; MAX_WALLS],
-    n_walls: usize,
+    st: M::Step,
     /// The input and the operator's drive at the stage times t, t + h/2, t + h.
     stages: [Inputs; 3],
     drive: [Drive; 3],
     ledger: bool,
 }
 
-impl<P: ActuatorPlant, I: OpenLoopInput + ?Sized> Rhs for StepRhs<'_, P, I> {
+impl<P: ActuatorPlant, M: Mechanics, I: OpenLoopInput + ?Sized> Rhs for StepRhs<'_, P, M, I> {
     #[inline(always)]
     fn eval(&mut self, t: f64, x: &State, d: &mut State) {
         // The integrators compute their stage times as t, t + 0.5 h, t + h.
@@ -201,7 +252,7 @@ impl<P: ActuatorPlant, I: OpenLoopInput + ?Sized> Rhs for StepRhs<'_, P, I> {
                 (self.input.at(t, te), hd)
             }
         };
-        let e = self.rig.derivatives_in_step(&self.sm, &self.walls[..self.n_walls], x, &inp, &hd, d);
+        let e = self.rig.derivatives_in_step(&self.st, x, &inp, &hd, d);
         if self.ledger {
             let n = 2 + P::N;
             let p = fluidamp_core::energy::supply_rate(self.rig.rho, e.f_h, e.f_env, x[1]);
@@ -212,11 +263,11 @@ impl<P: ActuatorPlant, I: OpenLoopInput + ?Sized> Rhs for StepRhs<'_, P, I> {
     }
 }
 
-impl<P: ActuatorPlant> OpenLoopRig<P> {
+impl<P: ActuatorPlant, M: Mechanics> OpenLoopRig<P, M> {
     /// Number of plant states: x_p, v_p and the actuator's.
     pub const N: usize = 2 + P::N;
 
-    pub fn new(actuator: P, axis: Axis, human: Option<Human>, rho: f64) -> Self {
+    pub fn new(actuator: P, axis: M, human: Option<Human>, rho: f64) -> Self {
         Self { actuator, axis, human, rho }
     }
 
@@ -230,27 +281,24 @@ impl<P: ActuatorPlant> OpenLoopRig<P> {
     /// dx/dt of the plant states with the step's payload mass `sm`, the
     /// input `inp` and the operator's drive `hd`; what the ledger needs.
     #[inline(always)]
-    fn derivatives_in_step(&self, sm: &StepMass, walls: &[Wall], x: &State, inp: &Inputs, hd: &Drive, d: &mut State) -> Eval {
+    fn derivatives_in_step(&self, st: &M::Step, x: &State, inp: &Inputs, hd: &Drive, d: &mut State) -> Eval {
         let (x_p, v_p) = (x[0], x[1]);
         let f_a = self.actuator.force(x_p, &x[2..]);
         let f_h = match &self.human {
             Some(h) => h.force_with(hd, x_p, v_p) + inp.f_h,
             None => inp.f_h,
         };
-        let mut e = self.axis.env_with_walls(sm, walls, x_p, v_p);
-        e.f_static += inp.f_ext;
-        let (a, f_env) = self.axis.accel_in_step(sm, &e, f_h, f_a);
+        let (a, f_env, f_friction) = self.axis.accel(st, x_p, v_p, f_h, f_a, inp.f_ext);
         d[0] = v_p;
         d[1] = a;
         self.actuator.derivatives(x_p, v_p, &x[2..], inp.u, &mut d[2..]);
-        Eval { f_h, f_env, f_friction: e.f_friction }
+        Eval { f_h, f_env, f_friction }
     }
 
     /// dx/dt at state `x` with inputs `inp` at time `t` (payloads by `t`).
     pub fn derivatives(&self, t: f64, x: &State, inp: &Inputs, d: &mut State) {
         let hd = self.human.map(|h| h.drive_stages(t, 0.0)[0]).unwrap_or_default();
-        let (walls, n) = self.axis.packed_walls();
-        self.derivatives_in_step(&self.axis.step_mass(t), &walls[..n], x, inp, &hd, d);
+        self.derivatives_in_step(&self.axis.at_step(t), x, inp, &hd, d);
     }
 
     /// Advances the plant states of `x` from `t` by one step `h`.
@@ -268,8 +316,7 @@ impl<P: ActuatorPlant> OpenLoopRig<P> {
     fn step_impl<I: OpenLoopInput + ?Sized>(&self, input: &I, stepper: &mut Stepper, t: f64, x: &mut State, h: f64, ledger: bool) {
         let te = t + 0.5 * h;
         let drive = self.human.map(|hu| hu.drive_stages(t, h)).unwrap_or_default();
-        let (walls, n_walls) = self.axis.packed_walls();
-        let rhs = StepRhs { rig: self, input, t, h, sm: self.axis.step_mass(te), walls, n_walls, stages: input.at_stages(t, h), drive, ledger };
+        let rhs = StepRhs { rig: self, input, t, h, st: self.axis.at_step(te), stages: input.at_stages(t, h), drive, ledger };
         stepper.step_rhs(rhs, t, x, h, Self::N + if ledger { N_LEDGER } else { 0 });
         self.actuator.project(&mut x[2..]);
     }

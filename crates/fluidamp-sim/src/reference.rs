@@ -4,8 +4,7 @@
 //! provenance). Shared by the fidelity tests and the benchmark so that both
 //! drive the plant with exactly the same inputs.
 
-use crate::mechanics::{Axis, MAX_PAYLOADS, MAX_WALLS};
-use crate::openloop::{Inputs, OpenLoopInput, OpenLoopRig};
+use crate::openloop::{Inputs, Mass, OpenLoopInput, OpenLoopRig};
 use crate::plant::valve::Spool;
 use crate::plant::HydraulicPlant;
 
@@ -35,7 +34,7 @@ impl Case {
 
     /// The rig of DESIGN §5 with this case's spool, from the README's
     /// initial state (spool closed, f_a = 0, p1 = 2.9 MPa).
-    pub fn rig(self) -> OpenLoopRig<HydraulicPlant> {
+    pub fn rig(self) -> OpenLoopRig<HydraulicPlant, Mass> {
         let (a1, a2) = (4.91e-4, 3.78e-4);
         let omega = match self {
             Case::A => None,
@@ -59,12 +58,7 @@ impl Case {
             p2_init: P1_INIT * a1 / a2,
         };
         // No gravity, no Coulomb friction, no stops (the data never reach them).
-        let axis = Axis {
-            m_p: MASS, gravity: 0.0, viscous: VISCOUS, coulomb: 0.0, coulomb_v: 1e-3, stribeck: 0.0, stribeck_v: 0.01,
-            x_min: f64::NEG_INFINITY, x_max: f64::INFINITY, stop_stiffness: 0.0, stop_damping: 0.0,
-            walls: [None; MAX_WALLS], payloads: [None; MAX_PAYLOADS],
-        };
-        OpenLoopRig::new(actuator, axis, None, 0.0)
+        OpenLoopRig::new(actuator, Mass { m: MASS, viscous: VISCOUS }, None, 0.0)
     }
 }
 
