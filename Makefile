@@ -7,7 +7,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: run test build venv bench clean wheel wheel-check
+.PHONY: run test build venv bench clean wheel wheel-check fmu-lib
 
 $(VENV)/.deps: requirements-dev.txt
 	$(PYTHON) -m venv $(VENV)
@@ -17,8 +17,15 @@ $(VENV)/.deps: requirements-dev.txt
 
 venv: $(VENV)/.deps
 
-build: venv
-	$(VENV)/bin/maturin develop --release -q
+# The FMU binary the extension carries (crates/fluidamp-py/build.rs), built
+# here in the workspace's target folder, which `cargo test` shares; a plain
+# `pip install .` builds it inside the extension's build instead.
+FMU_LIB = $(abspath $(CARGO_OUT))/release/libfluidamp_fmu.so
+fmu-lib:
+	cargo build --release -q -p fluidamp-fmu
+
+build: venv fmu-lib
+	FLUIDAMP_FMU_LIB=$(FMU_LIB) $(VENV)/bin/maturin develop --release -q
 
 run: build
 	$(VENV)/bin/fluidamp reproduce --out results
@@ -36,9 +43,9 @@ clean:
 # installs it into a fresh virtual environment outside the checkout and runs
 # `fluidamp reproduce` there (scripts/wheel_check.sh; CI runs it).
 WHEEL_DIR := target/wheels
-wheel: venv
+wheel: venv fmu-lib
 	rm -rf $(WHEEL_DIR)
-	$(VENV)/bin/maturin build --release -q -o $(WHEEL_DIR)
+	FLUIDAMP_FMU_LIB=$(FMU_LIB) $(VENV)/bin/maturin build --release -q -o $(WHEEL_DIR)
 
 wheel-check: wheel
 	bash scripts/wheel_check.sh $(WHEEL_DIR) $(PYTHON)

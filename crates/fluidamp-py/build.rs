@@ -1,4 +1,5 @@
-//! Builds the FMU binary (crates/fluidamp-fmu as a cdylib) so that the
+//! Builds the FMU binary (crates/fluidamp-fmu as a cdylib), unless
+//! FLUIDAMP_FMU_LIB names one already built, so that the
 //! Python extension can carry it: `fluidamp export-fmu` writes it into
 //! every FMU. A separate cargo run with its own target folder (under
 //! OUT_DIR), so it never waits on the outer build's lock; release profile
@@ -9,6 +10,16 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn main() {
+    // A binary built beforehand (the Makefile builds it in the workspace's
+    // target folder, where `cargo test` builds the same crate) saves the
+    // second build.
+    println!("cargo:rerun-if-env-changed=FLUIDAMP_FMU_LIB");
+    if let Ok(lib) = env::var("FLUIDAMP_FMU_LIB") {
+        assert!(PathBuf::from(&lib).is_file(), "FLUIDAMP_FMU_LIB={lib}: no such file");
+        println!("cargo:rerun-if-changed={lib}");
+        println!("cargo:rustc-env=FLUIDAMP_FMU_BINARY={lib}");
+        return;
+    }
     let manifest_dir = PathBuf::from(env::var("CARGO_MANIFEST_DIR").unwrap());
     let fmu_manifest = manifest_dir.join("../fluidamp-fmu/Cargo.toml");
     let out = PathBuf::from(env::var("OUT_DIR").unwrap());
