@@ -1,6 +1,7 @@
 //! Thin PyO3 layer over fluidamp-sim. Every Rust error becomes a Python
 //! exception here and nowhere else.
 
+use fluidamp_sim::openloop::{run_table, Hold, TableInput};
 use fluidamp_sim::scenario::RigScenario;
 use fluidamp_sim::ScenarioError as SimError;
 use numpy::IntoPyArray;
@@ -48,6 +49,61 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> Py
     Ok((cols, json))
 }
 
+/// Drives a 1-DOF scenario's rig open loop through an input table (time
+/// from 0 [s], valve command u [-], operator force f_h [N], external force
+/// f_ext [N]); u is held ("zoh") or interpolated ("linear"), the forces
+/// linear, a repeated time is a jump. Returns (columns: dict[str, ndarray],
+/// units: dict[str, str], diverged_at or None).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn simulate_plant<'py>(
+    py: Python<'py>,
+    text: &str,
+    fmt: &str,
+    source: &str,
+    t: Vec<f64>,
+    u: Vec<f64>,
+    f_h: Vec<f64>,
+    f_ext: Vec<f64>,
+    u_hold: &str,
+    with_operator: bool,
+    measure: bool,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Option<f64>)> {
+    let RigScenario::Axis(sc) = parse(text, fmt, source)? else {
+        return Err(ScenarioError::new_err(format!("{source}: the open-loop plant takes one-axis scenarios; this one has an `arm` table")));
+    };
+    let hold = match u_hold {
+        "zoh" => Hold::Zoh,
+        "linear" => Hold::Linear,
+        other => return Err(PyValueError::new_err(format!("u_hold {other:?}: use \"zoh\" or \"linear\""))),
+    };
+    let table = TableInput::new(t, u, f_h, f_ext, hold).map_err(PyValueError::new_err)?;
+    let run = py.detach(|| run_table(&sc, &table, with_operator, measure));
+    let (cols, units) = (PyDict::new(py), PyDict::new(py));
+    for (name, unit, values) in run.columns() {
+        units.set_item(name, unit)?;
+        cols.set_item(name, values.into_pyarray(py))?;
+    }
+    Ok((cols, units, run.diverged_at))
+}
+
+/// The files of an FMU of `part` ("controller" or "plant") for a 1-DOF
+/// scenario besides the binary: (modelDescription.xml, resources/fmu.json).
+#[pyfunction]
+fn fmu_export_files(text: &str, fmt: &str, source: &str, part: &str) -> PyResult<(String, String)> {
+    let RigScenario::Axis(sc) = parse(text, fmt, source)? else {
+        return Err(ScenarioError::new_err(format!("{source}: FMUs are exported for one-axis scenarios; this one has an `arm` table")));
+    };
+    let part = fluidamp_fmu::Part::parse(part).map_err(PyValueError::new_err)?;
+    Ok(fluidamp_fmu::export_files(&sc, part))
+}
+
+/// The FMU binary for this platform (a shared library exporting the fmi2 functions).
+#[pyfunction]
+fn fmu_binary(py: Python<'_>) -> Bound<'_, pyo3::types::PyBytes> {
+    pyo3::types::PyBytes::new(py, include_bytes!(env!("FLUIDAMP_FMU_BINARY")))
+}
+
 /// The figures of a 1-DOF rig a controller design rests on (Scenario::facts), as JSON.
 #[pyfunction]
 fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
@@ -84,5 +140,8 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;
     m.add_function(wrap_pyfunction!(rig_facts, m)?)?;
     m.add_function(wrap_pyfunction!(stability_verdict, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_plant, m)?)?;
+    m.add_function(wrap_pyfunction!(fmu_export_files, m)?)?;
+    m.add_function(wrap_pyfunction!(fmu_binary, m)?)?;
     Ok(())
 }

@@ -19,11 +19,17 @@ use crate::summary::{RigInfo, Summary};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::config::RigValve;
-use fluidamp_core::control::{Coordination, ForceTracking};
+use fluidamp_core::control::{Coordination, ForceTracking, Reenable};
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
 
 mod pneumatic;
+
+/// Receives a scenario's controller, whatever its type ([`Scenario::visit_controller`]).
+pub trait ControllerVisitor {
+    type Out;
+    fn visit<C: Reenable + 'static>(self, ctrl: C) -> Self::Out;
+}
 
 /// A scenario error: the file, the key path and what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -310,6 +316,14 @@ impl ControllerSpec {
             ControllerSpec::ForceTracking(c) => c.rate_hz,
         }
     }
+
+    /// Amplification ρ [-], whatever the kind.
+    pub fn rho(&self) -> f64 {
+        match self {
+            ControllerSpec::Coordination(c) => c.rho,
+            ControllerSpec::ForceTracking(c) => c.rho,
+        }
+    }
 }
 
 /// The baseline's settings (defined once, in fluidamp-core).
@@ -561,21 +575,7 @@ impl Scenario {
         let model = self.hydraulic_model();
         match p.kind {
             PlantKind::Hydraulic => {
-                let actuator = HydraulicPlant {
-                    a1: p.cylinder.a1,
-                    a2: p.cylinder.a2,
-                    l10: p.cylinder.l10,
-                    l20: p.cylinder.l20,
-                    beta: p.fluid.beta,
-                    air_fraction: p.fluid.air_fraction,
-                    p_s: p.valve.p_s,
-                    p_t: p.valve.p_t,
-                    k_v: p.valve.k_v,
-                    dp_reg: p.valve.dp_reg,
-                    p_cav: p.fluid.p_cav,
-                    spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
-                    p2_init: p.valve.p2_init,
-                };
+                let actuator = self.hydraulic_plant();
                 match p.supply_drop {
                     Some(drop) => self.run_with(AxisRig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
                     None => self.run_with(AxisRig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
@@ -615,13 +615,40 @@ impl Scenario {
         Summary::of(&info, r)
     }
 
+    /// The controller's model of the hydraulic actuator (eq. 5-10).
+    pub(crate) fn hydraulic_model(&self) -> HydraulicModel {
+        let p = &self.plant;
+        HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .expect("validated")
+    }
+
+    /// The hydraulic truth plant.
+    pub(crate) fn hydraulic_plant(&self) -> HydraulicPlant {
+        let p = &self.plant;
+        HydraulicPlant {
+            a1: p.cylinder.a1,
+            a2: p.cylinder.a2,
+            l10: p.cylinder.l10,
+            l20: p.cylinder.l20,
+            beta: p.fluid.beta,
+            air_fraction: p.fluid.air_fraction,
+            p_s: p.valve.p_s,
+            p_t: p.valve.p_t,
+            k_v: p.valve.k_v,
+            dp_reg: p.valve.dp_reg,
+            p_cav: p.fluid.p_cav,
+            spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
+            p2_init: p.valve.p2_init,
+        }
+    }
+
     /// Controller period in plant ticks.
     fn ctrl_every(&self) -> usize {
         ((1.0 / self.controller.rate_hz()) / self.sim.step).round() as usize
     }
 
     /// Controller period T_s [s].
-    pub(crate) fn controller_period(&self) -> f64 {
+    pub fn controller_period(&self) -> f64 {
         self.ctrl_every() as f64 * self.sim.step
     }
 
@@ -643,19 +670,40 @@ impl Scenario {
     }
 
     /// Builds the controller for the actuator model `model` and runs it on `rig`.
-    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy>(&self, rig: AxisRig<P>, model: A) -> RunResult<1> {
+    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy + 'static>(&self, rig: AxisRig<P>, model: A) -> RunResult<1> {
+        struct Run<'a, P> {
+            sc: &'a Scenario,
+            rig: AxisRig<P>,
+            cfg: RunConfig<1>,
+        }
+        impl<P: ActuatorPlant> ControllerVisitor for Run<'_, P> {
+            type Out = RunResult<1>;
+            fn visit<C: Reenable + 'static>(self, ctrl: C) -> RunResult<1> {
+                crate::faults::run_supervisable(self.sc, self.rig, ctrl, &self.cfg)
+            }
+        }
         let cfg = self.run_config();
-        let ts = cfg.ctrl_every as f64 * cfg.h;
-        let rig_valve = self.rig_valve();
+        self.controller_with(model, cfg.ctrl_every as f64 * cfg.h, Run { sc: self, rig, cfg })
+    }
+
+    /// The scenario's controller (its `[controller]` table on the actuator
+    /// model of its plant kind, period T_s = [`Scenario::controller_period`]),
+    /// handed to `v`; without the `[supervisor]`, which
+    /// [`crate::faults::run_supervisable`] adds.
+    pub fn visit_controller<V: ControllerVisitor>(&self, v: V) -> V::Out {
+        let ts = self.controller_period();
+        if self.plant.kind.is_pneumatic() {
+            self.controller_with(self.pneumatic_model(), ts, v)
+        } else {
+            self.controller_with(self.hydraulic_model(), ts, v)
+        }
+    }
+
+    /// The controller for the actuator model `model` at period `ts`, handed to `v`.
+    fn controller_with<A: ActuatorModel + Copy + 'static, V: ControllerVisitor>(&self, model: A, ts: f64, v: V) -> V::Out {
         match &self.controller {
-            ControllerSpec::Coordination(c) => {
-                let ctrl = Coordination::new(c.build(model, self.plant.m_p, &rig_valve, ts).expect("validated"));
-                crate::faults::run_supervisable(self, rig, ctrl, &cfg)
-            }
-            ControllerSpec::ForceTracking(c) => {
-                let ctrl = ForceTracking::new(c.build(model, self.plant.m_p, ts).expect("validated"));
-                crate::faults::run_supervisable(self, rig, ctrl, &cfg)
-            }
+            ControllerSpec::Coordination(c) => v.visit(Coordination::new(c.build(model, self.plant.m_p, &self.rig_valve(), ts).expect("validated"))),
+            ControllerSpec::ForceTracking(c) => v.visit(ForceTracking::new(c.build(model, self.plant.m_p, ts).expect("validated"))),
         }
     }
 
@@ -712,14 +760,8 @@ impl Scenario {
         }
     }
 
-    /// The controller's model of a hydraulic actuator (eq. 5-10).
-    fn hydraulic_model(&self) -> HydraulicModel {
-        let p = &self.plant;
-        HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v).expect("validated")
-    }
-
     /// The axis mechanics, the operator and the sensors: everything but the actuator.
-    fn mechanics(&self) -> (Axis, Human, Sensors) {
+    pub(crate) fn mechanics(&self) -> (Axis, Human, Sensors) {
         let p = &self.plant;
         let half = p.stroke() / 2.0;
         let mut walls = [None; MAX_WALLS];
