@@ -320,11 +320,42 @@ def test_theory_law_is_passive_only_with_the_rate_feedforward():
     assert 100 < r.f_min_re < 1000  # at the shape mode √(K/M_E) ≈ 318 Hz
 
 
-@pytest.mark.parametrize("name", ["hydraulic_free_load", "hydraulic_free_load_ideal_valve"])
-def test_port_verdicts_sweep_and_lmi_agree_on_shipped_rigs(name):
-    r = pv.port_report(load(name))
-    assert r.human.passive == r.ispassive_human
-    assert r.environment.passive == r.ispassive_environment
+#: The sweep's resolution, relative to max|Y|: positive_real's tolerance.
+#: Y is evaluated at each frequency by a dense solve; on the ports whose
+#: true min Re Y is 0 (the bare ideal-valve environment port at Nyquist)
+#: it returns |min Re Y| ≤ 1e-17·max|Y|, so 1e-9 is conservative.
+SWEEP_RESOLUTION = 1e-9
+
+#: Ports compared: the shipped hydraulic rigs (bare tool), and one built to
+#: be decisively passive: the ideal-valve rig with 500 N·s/m of viscous
+#: friction kept in the plant (environment="scenario"), whose environment
+#: port has Re Y ≥ +6.6e-5·max|Y| (its minimum, at Nyquist).
+PORT_CASES = [
+    ("hydraulic_free_load", {}, "bare"),
+    ("hydraulic_free_load_ideal_valve", {}, "bare"),
+    ("hydraulic_wall", {}, "bare"),
+    ("hydraulic_wall_ideal_valve", {}, "bare"),
+    ("hydraulic_free_load_ideal_valve", {"plant.friction.viscous": 500.0}, "scenario"),
+]
+
+
+def test_port_verdicts_sweep_and_lmi_agree_where_both_are_decisive():
+    # Two methods, compared only where each is decisive: the sweep when
+    # |min Re Y| ≥ 10× its resolution, the LMI when cvxopt converged to a
+    # certificate either way (pv.ispassive is None otherwise; on
+    # hydraulic_free_load_ideal_valve's human port, min Re Y = −8.8e-4·max|Y|,
+    # it stops at status "unknown", which control.ispassive alone calls
+    # passive). Margins of every port: docs/analysis.md.
+    decided = []
+    for name, ov, env in PORT_CASES:
+        r = pv.port_report(load(name, **ov), environment=env)
+        for v, lmi in ((r.human, r.ispassive_human), (r.environment, r.ispassive_environment)):
+            if lmi is None or abs(v.relative_min_re) < 10 * SWEEP_RESOLUTION:
+                continue
+            assert v.passive == lmi, (name, ov, v.relative_min_re, lmi)
+            decided.append(v.passive)
+    # the comparison has teeth: decisive cases of both verdicts
+    assert decided.count(True) >= 1 and decided.count(False) >= 4, decided
 
 
 def test_continuous_force_admittance_predicts_the_ledger():

@@ -143,17 +143,39 @@ def _equilibrate(a, b, c):
     return a * (1 / t)[:, None] * t[None, :], b / t[:, None], c * t[None, :]
 
 
-def ispassive(sys) -> bool:
+def ispassive(sys) -> bool | None:
     """``control.ispassive`` (an LMI solved by cvxopt) after removing
-    unobservable integrators and equilibrating the state scaling."""
+    unobservable integrators and equilibrating the state scaling, with the
+    solver's status: True when cvxopt found a storage matrix P (status
+    ``optimal``), False when it proved the LMI infeasible (``primal
+    infeasible``), None when it did not converge (``unknown``), which
+    ``control.ispassive`` alone would report as passive."""
     import control
+    import cvxopt.solvers
 
     ts = sys.dt if sys.isdtime() else None
     a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
     a, b, c, d = _drop_unobservable_integrators(a, b, c, d, ts)
     a, b, c = _equilibrate(a, b, c)
     red = control.ss(a, b, c, d, ts) if ts else control.ss(a, b, c, d)
-    return bool(control.ispassive(red))
+    # python-control returns only the solution vector; the status is read
+    # from the one sdp call it makes
+    status = []
+    sdp = cvxopt.solvers.sdp
+
+    def _sdp(*args, **kw):
+        sol = sdp(*args, **kw)
+        status.append(sol["status"])
+        return sol
+
+    cvxopt.solvers.sdp = _sdp
+    try:
+        verdict = bool(control.ispassive(red))
+    finally:
+        cvxopt.solvers.sdp = sdp
+    if status and status[-1] not in ("optimal", "primal infeasible"):
+        return None
+    return verdict
 
 
 # ----------------------------------------------------------------- the ports
@@ -205,7 +227,7 @@ class PortReport:
     human: PRVerdict
     environment: PRVerdict
     two_port_mismatch: float  # max |Y_h − Y_e| / max |Y_h| over the sweep
-    ispassive_human: bool | None
+    ispassive_human: bool | None  # None: not asked (use_lmi=False) or the LMI solver did not converge
     ispassive_environment: bool | None
 
 

@@ -112,7 +112,7 @@ def passivity_table(fig_dir: Path | None = None) -> str:
         agree_probe = led == cf.passive
         agree_run = run["passive"] == (cf.passive and pred["stable"])
         agree = ("probe: yes" if agree_probe else "probe: NO") + "; run: " + ("yes" if agree_run else "differs, explained in §2")
-        out.append(f"| {sc.name} | {'stable' if pred['stable'] else 'unstable'} ({loop}) | {pr_txt} | {'passive' if lmi else 'not passive'} | "
+        out.append(f"| {sc.name} | {'stable' if pred['stable'] else 'unstable'} ({loop}) | {pr_txt} | {'undecided (solver did not converge)' if lmi is None else 'passive' if lmi else 'not passive'} | "
                    f"{'passive' if run['passive'] else 'not passive'} (min ∫P {run['supply_energy_min_j']:.2g} J) | {probe} | {agree} |")
     if fig_dir is not None and items:
         pv.plot_admittance(items, fig_dir / "analysis_re_y_human_port.png",
