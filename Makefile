@@ -85,7 +85,7 @@ bench: bench-sim
 bench-sim: venv
 	$(PY) bench/sim_bench.py --out results/bench.json $(if $(SIM_STUDY),--study $(SIM_STUDY))
 
-# --- sweeps (python/fluidamp/sweep.py, docs/sweeps.md) ----------------------
+# --- sweeps (python/fluidamp/sweep/, docs/sweeps.md) -----------------------
 # Throughput of 10 000 two-second runs on a 2-worker local Dask cluster and
 # the 1 -> 2 worker speed-up, merged into results/bench.json
 # (sweep_runs_per_s_2_workers, sweep_speedup_1_to_2_workers, ...).

@@ -22,7 +22,7 @@ def test_unknown_key_names_key_and_file(tmp_path, free_load_path):
     with pytest.raises(fluidamp.ScenarioError) as e:
         fluidamp.load_scenario(bad)
     msg = str(e.value)
-    assert "plant.valve.spool_dampin" in msg and "bad.toml" in msg and "unknown field" in msg
+    assert "plant.valve.spool_dampin" in msg and "bad.toml" in msg and "unknown key" in msg
 
 
 def test_bad_value_names_key(tmp_path, free_load_path):

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 from fluidamp import sweep as sw
+from fluidamp.errors import OutputError
 from fluidamp.sweep import OSCILLATING, STABLE, UNSTABLE, Rules, classify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,7 +125,7 @@ nominal = { "controller.rho" = 3.0 }
 def test_spec_errors_name_the_key(tmp_path):
     with pytest.raises(sw.SweepSpecError, match="unknown top-level key.*gird"):
         sw.load_spec(write_spec(tmp_path / "a.toml", "gird = 1\n" + SMALL))
-    bad = SMALL.replace('"controller.rho" = [2.0, 3.0]', '"controller.m_v" = [2.0, 3.0]')
+    bad = SMALL.replace('"controller.rho" = [2.0, 3.0]', '"controller.m_v" = [2.0, 3.0]').replace('"controller.rho"]', '"controller.m_v"]')
     spec = sw.load_spec(write_spec(tmp_path / "b.toml", bad.replace('nominal = { "controller.rho" = 3.0 }', "")))
     # m_v is the coordination controller's; the baseline has none
     with pytest.raises(sw.SweepSpecError, match="force_tracking.*controller.m_v"):
@@ -233,9 +234,16 @@ def test_sweep_on_a_running_cluster_and_rows_reproduce(tmp_path, dask_cluster):
             assert again[k] == row[k], k
 
 
-def test_worker_killed_mid_sweep_loses_no_finished_rows(tmp_path, dask_cluster):
+def test_worker_killed_mid_sweep_costs_its_chunk_and_resume_reruns_it(tmp_path, dask_cluster):
     # The scheduler allows no retries (ALLOWED_FAILURES=0), so the chunk a
-    # killed worker was running fails and is reported instead of rerun.
+    # killed worker was running fails and is reported instead of rerun; the
+    # sweep gives each worker one chunk at a time, so that is all it loses.
+    # The worker is stopped (SIGSTOP) and killed only if the scheduler still
+    # sees a task on it: then it dies mid-chunk, whatever the machine's speed.
+    import signal
+
+    from dask.distributed import Client
+
     address, workers = dask_cluster
     body = "chunk_size = 1\n" + SMALL.split("[study]")[0]
     body = body.replace("duration = 1.0", "duration = 4.0").replace("[0.0, 3e-4, 1e-3]", "[0.0, 1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 6e-4, 7e-4, 8e-4, 9e-4]")
@@ -245,13 +253,18 @@ def test_worker_killed_mid_sweep_loses_no_finished_rows(tmp_path, dask_cluster):
     killed = {}
 
     def killer():
-        # wait for the first finished row, then kill one worker
-        for _ in range(2000):
-            if partial.exists() and partial.read_text().count("\n") >= 2:
-                break
-            time.sleep(0.005)
-        killed["rows_before"] = [json.loads(l)["sample"] for l in partial.read_text().splitlines()]
-        workers[0].kill()
+        with Client(address, timeout="30s") as c:
+            w0 = next(a for a, w in c.scheduler_info(n_workers=-1)["workers"].items() if w["name"] == "w0")
+            for _ in range(2000):
+                if partial.exists() and partial.read_text().count("\n") >= 2:
+                    os.kill(workers[0].pid, signal.SIGSTOP)
+                    time.sleep(0.3)  # a result it sent before the stop has arrived by now
+                    if c.processing([w0])[w0]:
+                        killed["rows_before"] = [json.loads(ln)["sample"] for ln in partial.read_text().splitlines()]
+                        workers[0].kill()
+                        return
+                    os.kill(workers[0].pid, signal.SIGCONT)
+                time.sleep(0.005)
 
     th = threading.Thread(target=killer)
     th.start()
@@ -260,18 +273,28 @@ def test_worker_killed_mid_sweep_loses_no_finished_rows(tmp_path, dask_cluster):
     n = 2 * 10 * 2
     done = set(res.rows["sample"])
     lost = set(res.failed["sample"])
+    assert "rows_before" in killed, "the worker was never caught mid-chunk"
     assert done.isdisjoint(lost) and done | lost == set(range(n))
     assert set(killed["rows_before"]) <= done  # nothing finished was lost
-    assert len(lost) >= 1  # the killed worker's chunk is reported...
-    assert all("KilledWorker" in r or "died" in r.lower() for r in res.failed["reason"])
+    assert len(lost) == 1, sorted(lost)  # its one chunk (one sample), reported...
+    assert all("KilledWorker" in r or "died" in r.lower() for r in res.failed["reason"]), list(res.failed["reason"])
     assert res.info["failed_samples"] == sorted(lost)  # ...by sample id
     assert (out / "failed.csv").exists() and len(pd.read_csv(out / "failed.csv")) == len(lost)
+    # a rerun without --resume refuses the folder; with it, only the lost sample runs
+    with pytest.raises(OutputError, match="not empty.*--resume"):
+        sw.run_sweep(spec, out, scheduler=address, plots=False)
+    again = sw.run_sweep(spec, out, scheduler=address, plots=False, resume=True)
+    assert again.info["resumed_rows"] == n - 1 and again.info["failed"] == 0
+    assert sorted(again.rows["sample"]) == list(range(n))
+    old = res.rows.set_index("sample")["run_s"]
+    new = again.rows.set_index("sample")["run_s"]
+    assert (new[old.index] == old).all()  # the kept rows were not run again
 
 
 def test_study_reports_each_nominal_point(tmp_path):
     # study.json's headline and its `nominals` from constructed rows: two
     # maps, a margin known by construction in each, and a bad entry named.
-    from fluidamp.study import delay_study
+    from fluidamp.sweep.study import delay_study
 
     two = SMALL.replace("[study]", '[[map]]\nname = "other"\nbase = "@FREE@"\naxes = ["sensors.loop_delay", "controller.rho"]\n[map.grid]\n"sensors.loop_delay" = [0.0, 3e-4, 1e-3]\n"controller.rho" = [5.0]\n[study]')
     spec = sw.load_spec(write_spec(tmp_path / "n.toml", two + 'nominals.second = { map = "other", point = { "controller.rho" = 5.0 } }\n'))
@@ -298,9 +321,9 @@ def test_study_reports_each_nominal_point(tmp_path):
     osc = st["oscillation_by_delay"]["coordination"]
     assert osc["osc_amplitude_n"] == pytest.approx([10.0, 13.0, 900.0]) and osc["osc_threshold_n"] == [50.0] * 3
     assert second["oscillation_by_delay"]["force_tracking"]["osc_amplitude_n"] == pytest.approx([10.0, 13.0, 20.0])
-    bad = sw.load_spec(write_spec(tmp_path / "b.toml", two + 'nominals.second = { mapp = "other" }\n'))
+    # a bad entry is found when the spec is read, before anything runs
     with pytest.raises(sw.SweepSpecError, match="study.nominals.second"):
-        delay_study(bad, pd.DataFrame(rows), info)
+        sw.load_spec(write_spec(tmp_path / "b.toml", two + 'nominals.second = { mapp = "other" }\n'))
 
 
 def test_local_cluster_default(tmp_path):

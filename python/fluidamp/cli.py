@@ -1,6 +1,12 @@
 """Command line: ``fluidamp run SCENARIO.toml --out DIR``, ``fluidamp reproduce --out DIR``,
 ``fluidamp sweep SPEC.toml --out DIR``, ``fluidamp study NAME --out DIR`` and
-``fluidamp design RIG.toml --rate HZ [--out FILE]``."""
+``fluidamp design RIG.toml --rate HZ [--out FILE]``.
+
+Every mistake a user can make ends in one line, ``error: ...``, naming the
+file, key or option and what is allowed, and an exit code of
+:mod:`fluidamp.errors` (docs/cli.md); ``--debug`` shows the traceback
+instead. Results go to ``--out`` complete or not at all (:mod:`fluidamp.output`).
+"""
 
 from __future__ import annotations
 
@@ -10,159 +16,246 @@ from pathlib import Path
 
 import typer
 
+try:  # typer carries its own copy of click since 0.2x
+    from typer._click import exceptions as _click_errors
+except ImportError:  # older typer: click itself
+    from click import exceptions as _click_errors
+
 import fluidamp
+from fluidamp import errors
+from fluidamp.errors import EXIT_CODES, EXIT_DIVERGED, EXIT_FAILED_SAMPLES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NOT_MET, UserError
+from fluidamp.output import atomic_write, lock_for, out_dir
 from fluidamp.scenario import PAPER_SCENARIOS, SCENARIO_DIR
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="fluidamp: passive control of fluid-powered human power amplifiers.")
+EPILOG = "Exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()) + ". Add --debug anywhere to see a traceback instead of the one-line error (docs/cli.md)."
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="fluidamp: passive control of fluid-powered human power amplifiers.",
+    epilog=EPILOG,
+)
 
 HEADLINE = ("force_tracking_rms_ratio", "passive", "supply_energy_min_j", "max_abs_v_e_m_s", "valve_saturation_fraction", "realtime_factor")
 
 
-def _run_one(sc: fluidamp.Scenario, out: Path) -> dict:
-    try:
-        res = fluidamp.simulate(sc)
-    except fluidamp.DivergenceError as e:
-        e.result.save(out)
-        typer.echo(f"error: {e} (partial results in {out / sc.name})", err=True)
-        raise typer.Exit(2)
-    d = res.save(out)
+@app.callback()
+def _root(debug: bool = typer.Option(False, "--debug", help="on an error, show the traceback instead of the one-line message")):
+    """fluidamp: passive control of fluid-powered human power amplifiers."""
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "n/a"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _run_one(sc: fluidamp.Scenario, out: Path) -> tuple[dict, bool]:
+    """Runs and saves one scenario under ``out``; (summary, diverged)."""
+    with lock_for(out, sc.name):
+        try:
+            res = fluidamp.simulate(sc)
+        except fluidamp.DivergenceError as e:
+            d = e.result.save(out)
+            typer.echo(f"error: {e} (partial results in {d})", err=True)
+            return e.result.summary, True
+        d = res.save(out)
     if res.is_arm:
         s = res.summary
-        axes = ", ".join(f"{a['name']} force_tracking_rms_ratio={a['force_tracking_rms_ratio']:.4g}" for a in s["axes"])
-        line = f"{axes}, passive={s['passive']}, min_supply_j={s['min_supply_j']:.4g}"
+        axes = ", ".join(f"{a['name']} force_tracking_rms_ratio={_fmt(a['force_tracking_rms_ratio'])}" for a in s["axes"])
+        line = f"{axes}, passive={s['passive']}, min_supply_j={_fmt(s['min_supply_j'])}"
     else:
-        line = ", ".join(f"{k}={res.summary[k]:.4g}" if isinstance(res.summary[k], float) else f"{k}={res.summary[k]}" for k in HEADLINE)
+        line = ", ".join(f"{k}={_fmt(res.summary[k])}" for k in HEADLINE)
     typer.echo(f"{sc.name}: {line} -> {d}")
-    return res.summary
+    if sc.data["metric_start"] >= sc.data["duration"]:
+        typer.echo(f"warning: {sc.source}: `metric_start` = {sc.data['metric_start']:g} s is not below `duration` = "
+                   f"{sc.data['duration']:g} s: the tracking metrics cover no time (n/a)", err=True)
+    return res.summary, False
 
 
 def _parse_sets(sets: list[str]) -> dict:
     out = {}
     for kv in sets:
-        if "=" not in kv:
-            raise fluidamp.ScenarioError(f"--set {kv!r}: expected KEY=VALUE, e.g. controller.rate_hz=2000")
-        k, v = kv.split("=", 1)
+        k, eq, v = kv.partition("=")
+        if not eq or not k.strip():
+            raise UserError(f"--set {kv!r}: expected KEY=VALUE with a dotted key, e.g. --set controller.rate_hz=2000")
         try:
-            out[k] = json.loads(v)
+            out[k.strip()] = json.loads(v)
         except json.JSONDecodeError:
-            out[k] = v
+            out[k.strip()] = v  # a bare word is a string (an enum value, a name)
     return out
+
+
+def _load(path: Path, sets: list[str]) -> fluidamp.Scenario:
+    sc = fluidamp.load_scenario(path)
+    return sc.with_overrides(_parse_sets(sets)) if sets else sc
 
 
 @app.command()
 def run(
     scenario: Path = typer.Argument(..., help="scenario TOML file"),
-    out: Path = typer.Option(Path("results"), help="output folder"),
+    out: Path = typer.Option(Path("results"), help="output folder; the run writes OUT/<name>/"),
     set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE by dotted path, e.g. controller.rate_hz=2000 (repeatable)"),
 ):
-    """Run one scenario; writes OUT/<name>/{trace.csv, summary.json, figure.png}."""
-    try:
-        sc = fluidamp.load_scenario(scenario)
-        if set_:
-            sc = sc.with_overrides(_parse_sets(set_))
-    except (fluidamp.ScenarioError, FileNotFoundError) as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2)
-    _run_one(sc, out)
+    """Run one scenario; writes OUT/<name>/{trace.csv, summary.json, scenario.json, figure.png}."""
+    sc = _load(scenario, set_)
+    out = out_dir(out)
+    _, diverged = _run_one(sc, out)
+    if diverged:
+        raise typer.Exit(EXIT_DIVERGED)
 
 
 @app.command()
 def reproduce(out: Path = typer.Option(Path("results"), help="output folder")):
     """Run every shipped paper scenario (Figs. 5-8, and 5-6 on the 2-DOF rig) and write OUT/summary.json with all of them."""
-    summaries = {}
-    for name in PAPER_SCENARIOS:
-        sc = fluidamp.load_scenario(SCENARIO_DIR / f"{name}.toml")
-        summaries[name] = _run_one(sc, out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
+    scenarios = [fluidamp.load_scenario(SCENARIO_DIR / f"{name}.toml") for name in PAPER_SCENARIOS]
+    out = out_dir(out)
+    summaries, diverged = {}, []
+    for sc in scenarios:
+        summaries[sc.name], d = _run_one(sc, out)
+        if d:
+            diverged.append(sc.name)
+    atomic_write(out / "summary.json", json.dumps(summaries, indent=2) + "\n")
+    if diverged:
+        typer.echo(f"error: {len(diverged)} scenario(s) diverged: {', '.join(diverged)}", err=True)
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+_WORKERS = typer.Option(None, "--workers", min=1, help="local cluster size, >= 1 (default: one per CPU)")
+_SCHEDULER = typer.Option(None, "--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
+_RESUME = typer.Option(False, "--resume", help="continue the sweep in OUT: keep its finished rows, run the rest (and its failed samples)")
+_FORCE = typer.Option(False, "--force", help="replace the sweep results already in OUT")
 
 
 @app.command()
 def sweep(
     spec: Path = typer.Argument(..., help="sweep spec TOML (docs/sweeps.md)"),
-    out: Path = typer.Option(..., "--out", help="output folder"),
-    workers: int = typer.Option(None, "--workers", help="local cluster size (default: one per CPU)"),
-    scheduler: str = typer.Option(None, "--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786"),
+    out: Path = typer.Option(..., "--out", help="output folder (empty, or use --resume / --force)"),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
     no_plots: bool = typer.Option(False, "--no-plots", help="skip the heatmap PNGs"),
+    resume: bool = _RESUME,
+    force: bool = _FORCE,
 ):
     """Run a parameter sweep on Dask; writes OUT/{rows.parquet, rows.csv, failed.csv, sweep.json, *.png} (and study.json)."""
-    _sweep(spec, out, workers, scheduler, not no_plots)
+    _sweep(spec, out, workers, scheduler, not no_plots, resume, force)
 
 
 @app.command()
 def study(
     name: str = typer.Argument(..., help="a shipped study: sweeps/NAME.toml, e.g. robustness"),
-    out: Path = typer.Option(..., "--out", help="output folder"),
-    workers: int = typer.Option(None, "--workers", help="local cluster size (default: one per CPU)"),
-    scheduler: str = typer.Option(None, "--scheduler", help="address of a running Dask scheduler"),
+    out: Path = typer.Option(..., "--out", help="output folder (empty, or use --resume / --force)"),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
+    resume: bool = _RESUME,
+    force: bool = _FORCE,
 ):
     """Run a shipped study (sweeps/NAME.toml), e.g. `fluidamp study robustness --out DIR`."""
     from fluidamp.sweep import SWEEP_DIR
 
-    path = SWEEP_DIR / f"{name}.toml"
-    if not path.exists():
-        known = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
-        typer.echo(f"error: no study {name!r}; shipped: {', '.join(known)}", err=True)
-        raise typer.Exit(2)
-    _sweep(path, out, workers, scheduler, True)
+    known = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
+    if name not in known:
+        raise UserError(f"study {name!r}: no such study; shipped: {', '.join(known)}")
+    _sweep(SWEEP_DIR / f"{name}.toml", out, workers, scheduler, True, resume, force)
 
 
-def _sweep(spec: Path, out: Path, workers, scheduler, plots: bool) -> None:
-    from fluidamp.sweep import SweepSpecError, run_sweep
+def _sweep(spec: Path, out: Path, workers, scheduler, plots: bool, resume: bool, force: bool) -> None:
+    from fluidamp.sweep import run_sweep
 
-    try:
-        res = run_sweep(spec, out, workers=workers, scheduler=scheduler, progress=True, plots=plots)
-    except (SweepSpecError, fluidamp.ScenarioError, FileNotFoundError) as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2)
+    res = run_sweep(spec, out, workers=workers, scheduler=scheduler, progress=True, plots=plots, resume=resume, force=force)
     i = res.info
-    typer.echo(f"{i['rows']} runs in {i['elapsed_s']:.1f} s on {i['workers']} workers ({i['runs_per_s']:.1f} runs/s) -> {out}")
+    resumed = f" ({i['resumed_rows']} kept from before)" if i.get("resumed_rows") else ""
+    typer.echo(f"{i['rows']} runs{resumed} in {i['elapsed_s']:.1f} s on {i['workers']} workers ({i['runs_per_s']:.1f} runs/s) -> {out}")
     if len(res.rows):
         counts = res.rows.groupby(["map", "controller"])["stability"].value_counts().unstack(fill_value=0)
         typer.echo(counts.to_string())
-    if i["failed"]:
-        typer.echo(f"{i['failed']} samples failed (see {out / 'failed.csv'}): {i['failed_samples'][:20]}{' ...' if i['failed'] > 20 else ''}", err=True)
     if res.study is not None:
         s = res.study
         typer.echo(f"max stable loop delay at {s['nominal']}: {s['max_stable_delay_s']}; delay_margin_ratio = {s['delay_margin_ratio']} ({s['delay_margin_note']})")
     if i["failed"]:
-        raise typer.Exit(1)
+        more = " ..." if i["failed"] > 20 else ""
+        typer.echo(f"error: {i['failed']} samples failed (see {out / 'failed.csv'}; --resume reruns them): {i['failed_samples'][:20]}{more}", err=True)
+        raise typer.Exit(EXIT_FAILED_SAMPLES)
 
 
 @app.command()
 def design(
     rig: Path = typer.Argument(..., help="rig scenario TOML file (its gains are the starting point)"),
-    rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz]; 1/rate must be a whole number of plant steps"),
+    rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz] > 0; 1/rate must be a whole number of plant steps"),
     out: Path = typer.Option(None, "--out", help="scenario file to write (default: <rig>_design_<rate>hz.toml beside the rig)"),
-    margin: float = typer.Option(0.05, "--margin", help="least damping ratio every mode of the sampled loop must have, in every load case"),
+    margin: float = typer.Option(0.05, "--margin", min=0.0, max=1.0, help="least damping ratio in [0, 1] every mode of the sampled loop must have, in every load case"),
     set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE before designing (repeatable)"),
 ):
     """Smallest m_v (and shape gains) meeting a stability margin at RATE; writes a scenario and checks it in simulation."""
     from fluidamp.analysis.design import design as run_design
     from fluidamp.analysis.design import report, write_scenario
 
+    sc = _load(rig, set_)
+    path = out if out is not None else rig.with_name(f"{rig.stem}_design_{rate:g}hz.toml")
+    if path.is_dir():
+        raise errors.OutputError(f"--out {path}: is a folder, expected the scenario file to write")
+    out_dir(path.parent, "--out")
     try:
-        sc = fluidamp.load_scenario(rig)
-        if set_:
-            sc = sc.with_overrides(_parse_sets(set_))
         res = run_design(sc, rate, margin=margin)
-    except (fluidamp.ScenarioError, FileNotFoundError, ValueError) as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2)
+    except ValueError as e:
+        if isinstance(e, fluidamp.ScenarioError):
+            raise
+        raise UserError(f"{rig}: {e}") from None
     typer.echo(report(res))
     if res.recommended is None:
-        raise typer.Exit(1)
-    path = out if out is not None else rig.with_name(f"{rig.stem}_design_{rate:g}hz.toml")
+        raise typer.Exit(EXIT_NOT_MET)
     write_scenario(res, path, str(rig))
     typer.echo(f"-> {path}")
     probe = res.checks.get("recommended_probe")
     if probe is not None and not probe["stable"]:
         typer.echo("warning: the recommendation is not stable in the simulated probe (see docs/analysis.md)", err=True)
-        raise typer.Exit(1)
+        raise typer.Exit(EXIT_NOT_MET)
 
 
-def main():
-    app()
+def _one_line(text: str) -> str:
+    return " ".join(ln.strip() for ln in str(text).splitlines() if ln.strip())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``fluidamp`` command; returns its exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    try:
+        rv = app(args=argv, prog_name="fluidamp", standalone_mode=False)
+        if rv == EXIT_INTERRUPTED:  # typer turns a KeyboardInterrupt into this code
+            typer.echo("error: interrupted", err=True)
+        return rv if isinstance(rv, int) else 0
+    except _click_errors.NoArgsIsHelpError as e:
+        typer.echo(e.format_message())
+        return errors.EXIT_BAD_INPUT
+    except _click_errors.UsageError as e:
+        if debug:
+            raise
+        cmd = e.ctx.command_path if e.ctx is not None else "fluidamp"
+        typer.echo(f"error: {cmd}: {_one_line(e.format_message())} (see `{cmd} --help`)", err=True)
+        return errors.EXIT_BAD_INPUT
+    except _click_errors.ClickException as e:
+        if debug:
+            raise
+        typer.echo(f"error: {_one_line(e.format_message())}", err=True)
+        return errors.EXIT_BAD_INPUT
+    except (typer.Abort, KeyboardInterrupt):
+        if debug:
+            raise
+        typer.echo("error: interrupted", err=True)
+        return EXIT_INTERRUPTED
+    except (UserError, fluidamp.ScenarioError) as e:
+        if debug:
+            raise
+        typer.echo(f"error: {_one_line(e)}", err=True)
+        return getattr(e, "exit_code", errors.EXIT_BAD_INPUT)
+    except BaseException as e:  # noqa: BLE001 - a fault in fluidamp (or a Rust panic): one line, the traceback with --debug
+        if debug or isinstance(e, (SystemExit, GeneratorExit)):
+            raise
+        typer.echo(f"error: internal error: {type(e).__name__}: {_one_line(e)[:300]} (a fault in fluidamp; rerun with --debug for the traceback)", err=True)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

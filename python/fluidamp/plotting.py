@@ -10,6 +10,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def _g(v, spec: str) -> str:
+    """A summary figure for a title; "n/a" where the summary has none (a run
+    that diverged or ended before metric_start)."""
+    return "n/a" if v is None else format(v, spec)
+
+
 def plot_result(res, path: str | Path | None = None):
     """Four panels: actuator force vs. ρ F_h, force error, motion, energy ledger."""
     tr, s = res.trace, res.summary
@@ -23,7 +29,7 @@ def plot_result(res, path: str | Path | None = None):
     ax[0].legend(loc="upper right", fontsize=8)
     ax[0].set_title(
         f"{s['scenario']}: {s['controller']} at {s['control_rate_hz']:g} Hz, $m_v$ = {s['m_v']:g} kg — "
-        f"rms(F_a − ρF_h)/rms(ρF_h) = {s['force_tracking_rms_ratio']:.3f}",
+        f"rms(F_a − ρF_h)/rms(ρF_h) = {_g(s['force_tracking_rms_ratio'], '.3f')}",
         fontsize=9,
     )
 
@@ -62,7 +68,7 @@ def plot_result(res, path: str | Path | None = None):
         ax[3].plot(t, tr["e_port_ctrl"], color="C7", lw=0.9, ls=":", label=r"$E_{port}$ (controller's observer)")
     ax[3].axhline(-w0 - s["passivity_tolerance_j"], color="C3", lw=1.0, ls="--", label=r"$-W(0)$ − tol (passivity bound)")
     verdict = "passive" if s["passive"] else "NOT passive"
-    ax[3].set_title(f"energy ledger: min ∫P_total = {s['supply_energy_min_j']:.4g} J, {verdict}", fontsize=9)
+    ax[3].set_title(f"energy ledger: min ∫P_total = {_g(s['supply_energy_min_j'], '.4g')} J, {verdict}", fontsize=9)
     ax[3].set_ylabel("energy [J]")
     ax[3].set_xlabel("time [s]")
     ax[3].legend(loc="upper left", fontsize=8)
@@ -95,7 +101,7 @@ def plot_arm_result(res, path: str | Path | None = None):
         a0.plot(t, tr[f"tau_a_{name}"], color="C0", lw=0.9, label=r"$\tau_a = J_a^T F_a$")
         a0.set_ylabel(f"{name} [{fu}]")
         a0.legend(loc="upper right", fontsize=8)
-        a0.set_title(f"{name}: rms(τ_a − ρτ_h)/rms(ρτ_h) = {ax_s['force_tracking_rms_ratio']:.3f}", fontsize=9)
+        a0.set_title(f"{name}: rms(τ_a − ρτ_h)/rms(ρτ_h) = {_g(ax_s['force_tracking_rms_ratio'], '.3f')}", fontsize=9)
         a1 = fig.add_subplot(gs[1, j], sharex=a0)
         a1.plot(t, tr[f"tau_a_{name}"] - tr[f"rho_tau_h_{name}"], color="C3", lw=0.8)
         a1.axhline(0, color="k", lw=0.5)
@@ -128,7 +134,7 @@ def plot_arm_result(res, path: str | Path | None = None):
     verdict = "passive" if s["passive"] else "NOT passive"
     a4.set_title(
         f"{s['scenario']}: {s['controller']} at {s['controller_rate_hz']:g} Hz — energy ledger: "
-        f"min ∫P_total = {s['min_supply_j']:.4g} J, {verdict}",
+        f"min ∫P_total = {_g(s['min_supply_j'], '.4g')} J, {verdict}",
         fontsize=9,
     )
     a4.set_ylabel("energy [J]")

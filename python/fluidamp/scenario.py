@@ -3,17 +3,28 @@
 Validation (unknown keys, bad values, non-integer tick ratios) happens in
 one place, ``fluidamp-sim/src/scenario.rs``; every error is a
 :class:`fluidamp.ScenarioError` whose message names the file and the key.
+Here its message is made one line (a TOML syntax error's source excerpt
+dropped, serde's type names said in words), and an override's value is
+checked against the type of the value it replaces, so ``--set
+controller.rate_hz=abc`` names ``controller.rate_hz``.
 """
 
 from __future__ import annotations
 
 import copy
 import json
+import re
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 from fluidamp import _fluidamp
+from fluidamp.errors import read_text
 
 #: Folder of the shipped scenarios (the repository's ``scenarios/``).
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
@@ -62,26 +73,129 @@ class Scenario:
         for path, value in overrides.items():
             node = data
             parts = path.split(".")
-            for p in parts[:-1]:
-                node = _child(node, p, path, self.source)
+            for i, p in enumerate(parts[:-1]):
+                node = _child(node, p, path, ".".join(parts[: i + 1]), self.source)
             last = _index(parts[-1])
+            where = ".".join(parts[:-1])
+            if not isinstance(node, (dict, list)):
+                raise _error(self.source, path, f"no such key (`{where}` is {_kind(node)}, not a table)")
             if isinstance(node, dict) and last not in node:
-                raise _fluidamp.ScenarioError(f"{self.source}: `{path}`: no such key")
+                raise _error(self.source, path, f"no such key; `{where or '<top level>'}` has {_keys(node)}")
+            if isinstance(node, list) and not (isinstance(last, int) and last < len(node)):
+                raise _error(self.source, path, f"no such entry; `{where}` has {len(node)} (indices 0 to {len(node) - 1})")
+            old = node[last]
+            if old is not None and _kind(old) != _kind(value):
+                raise _error(self.source, path, f"expected {_kind(old)} (now {json.dumps(old)}), got {json.dumps(value)}")
             node[last] = value
         text = json.dumps(data)
-        return Scenario(json.loads(_fluidamp.validate_scenario(text, "json", self.source)), self.source)
+        return Scenario(json.loads(_validate(text, "json", self.source, data)), self.source)
 
 
 def _index(p: str):
     return int(p) if p.isdigit() else p
 
 
-def _child(node, p, path, source):
+def _child(node, p, path, prefix, source):
     key = _index(p)
-    try:
+    if isinstance(node, dict) and key in node or isinstance(node, list) and isinstance(key, int) and key < len(node):
         return node[key]
-    except (KeyError, IndexError, TypeError):
-        raise _fluidamp.ScenarioError(f"{source}: `{path}`: no such key") from None
+    raise _error(source, path, f"no such key (`{prefix}` is not {'an entry' if isinstance(node, list) else 'a key'})")
+
+
+def _kind(v) -> str:
+    """A JSON value's type in words (an int is a number where a float is)."""
+    if isinstance(v, bool):
+        return "true or false"
+    if isinstance(v, (int, float)):
+        return "a number"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, list):
+        return "a list"
+    if isinstance(v, dict):
+        return "a table"
+    return "null"
+
+
+def _keys(node: dict) -> str:
+    ks = sorted(node)
+    return ", ".join(f"`{k}`" for k in ks[:30]) + (" ..." if len(ks) > 30 else "")
+
+
+def _error(source: str, key: str, message: str) -> "_fluidamp.ScenarioError":
+    return _fluidamp.ScenarioError(f"{source}: `{key}`: {message}")
+
+
+#: serde's names of the expected types, in words.
+_SERDE_TYPES = {"f64": "a number", "f32": "a number", "u64": "a whole number >= 0", "u32": "a whole number >= 0",
+                "usize": "a whole number >= 0", "i64": "a whole number", "a sequence": "a list", "a boolean": "true or false"}
+_UNEXPECTED = re.compile(r"invalid (?:type|value): (string \"(?P<s>.*)\"|integer `(?P<i>-?\d+)`|floating point `(?P<f>[^`]+)`|boolean `(?P<b>true|false)`|(?P<seq>sequence)|(?P<map>map))")
+
+
+def _one_line(message: str, raw) -> str:
+    """A Rust scenario error as one line; for a type error inside a tagged
+    table (`controller`, `human`, `plant`), whose path serde loses, the key
+    is found in the file's own TOML when one value matches."""
+    m = re.match(r"^(?P<src>.*?): `(?P<key>[^`]*)`: (?P<msg>.*)$", message, re.S)
+    if not m:
+        return " ".join(message.split())
+    src, key, msg = m["src"], m["key"], m["msg"]
+    if msg.startswith("TOML parse error"):
+        lines = [ln.strip() for ln in msg.splitlines() if ln.strip()]
+        where = re.search(r"line \d+, column \d+", lines[0])
+        return f"{src}: {where.group(0) if where else 'TOML'}: {lines[-1]}"
+    msg = re.sub(r" at line \d+ column \d+$", "", " ".join(msg.split()))
+    f = re.match(r"unknown field `([^`]+)`, (expected .*|there are no fields)$", msg)
+    if f:
+        if re.split(r"[.\[\]]", key)[-1] != f[1]:
+            key = f"{key}.{f[1]}" if key not in ("<top level>", "") else f[1]
+        msg = f"unknown key, {f[2]}"
+    u = _UNEXPECTED.search(msg)
+    if u and raw is not None:
+        hits = _find_value(_lookup(raw, key), u)
+        if len(hits) == 1:
+            key = f"{key}.{hits[0]}" if key not in ("<top level>", "") else hits[0]
+    for rust, words in _SERDE_TYPES.items():
+        msg = re.sub(rf"expected {re.escape(rust)}\b", f"expected {words}", msg)
+    return f"{src}: `{key}`: {msg}"
+
+
+def _lookup(raw, key: str):
+    node = raw
+    for p in re.split(r"\.|\[(\d+)\]", key):
+        if not p:
+            continue
+        try:
+            node = node[int(p)] if isinstance(node, list) else node[p]
+        except (KeyError, IndexError, ValueError, TypeError):
+            return None
+    return node
+
+
+def _find_value(node, u: re.Match, prefix: str = "") -> list:
+    """Dotted paths under ``node`` of the leaves serde's message describes."""
+    out = []
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in items:
+        path = f"{prefix}{k}"
+        if isinstance(v, dict) and u["map"] is None or isinstance(v, list) and u["seq"] is None:
+            out += _find_value(v, u, path + ".")
+        hit = (u["s"] is not None and v == u["s"] and isinstance(v, str)
+               or u["i"] is not None and isinstance(v, int) and not isinstance(v, bool) and str(v) == u["i"]
+               or u["f"] is not None and isinstance(v, float)
+               or u["b"] is not None and isinstance(v, bool) and str(v).lower() == u["b"]
+               or u["seq"] is not None and isinstance(v, list)
+               or u["map"] is not None and isinstance(v, dict))
+        if hit:
+            out.append(path)
+    return out
+
+
+def _validate(text: str, fmt: str, source: str, raw=None) -> str:
+    try:
+        return _fluidamp.validate_scenario(text, fmt, source)
+    except _fluidamp.ScenarioError as e:
+        raise _fluidamp.ScenarioError(_one_line(str(e), raw)) from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -89,14 +203,18 @@ def load_scenario(path: str | Path) -> Scenario:
 
     Raises
     ------
-    FileNotFoundError
-        If the file does not exist.
+    fluidamp.errors.InputFileError
+        If the file does not exist, is a folder or is not UTF-8 text.
     fluidamp.ScenarioError
         If a key is unknown or a value is out of range; the message names both.
     """
     path = Path(path)
-    text = path.read_text()
-    data = json.loads(_fluidamp.validate_scenario(text, "toml", str(path)))
+    text = read_text(path, "scenario file")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        raw = None  # the Rust parser names the line
+    data = json.loads(_validate(text, "toml", str(path), raw))
     return Scenario(data, str(path))
 
 

@@ -50,17 +50,25 @@ class Result:
         return "arm" in self.scenario.data
 
     def save(self, out_dir: str | Path) -> Path:
-        """Writes ``trace.csv``, ``summary.json`` and ``figure.png`` under ``out_dir/<name>/``."""
-        d = Path(out_dir) / self.scenario.name
-        d.mkdir(parents=True, exist_ok=True)
-        self.trace.to_csv(d / "trace.csv", index=False, float_format="%.9g")
-        (d / "summary.json").write_text(json.dumps(self.summary, indent=2) + "\n")
-        (d / "scenario.json").write_text(json.dumps(self.scenario.data, indent=2) + "\n")
-        fig = self.plot(d / "figure.png")
+        """Writes ``trace.csv``, ``summary.json``, ``scenario.json`` and
+        ``figure.png`` under ``out_dir/<name>/``, all or nothing: into a
+        temporary folder renamed into place when complete, under a lock that
+        refuses a second process writing the same folder
+        (:mod:`fluidamp.output`; :class:`fluidamp.errors.OutputBusyError`)."""
         import matplotlib.pyplot as plt
 
-        plt.close(fig)
-        return d
+        from fluidamp.output import atomic_dir, lock_for
+        from fluidamp.output import out_dir as checked
+
+        out = checked(out_dir)
+        name = self.scenario.name
+        with lock_for(out, name), atomic_dir(out, name) as d:
+            self.trace.to_csv(d / "trace.csv", index=False, float_format="%.9g")
+            (d / "summary.json").write_text(json.dumps(self.summary, indent=2) + "\n")
+            (d / "scenario.json").write_text(json.dumps(self.scenario.data, indent=2) + "\n")
+            fig = self.plot(d / "figure.png")
+            plt.close(fig)
+        return out / name
 
 
 #: Trace column names and unit descriptions.

@@ -52,6 +52,9 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> Py
         // under `trace_units` (the 1-DOF units are `trace_columns()`).
         let sc = parse_arm(text, fmt, source)?;
         let (columns, mut summary) = py.detach(|| sc.run_columns());
+        // a Ctrl-C that came during the run: raised here as KeyboardInterrupt,
+        // not inside numpy's first import below (a panic)
+        py.check_signals()?;
         let cols = PyDict::new(py);
         let mut units = serde_json::Map::new();
         for (name, unit, values) in columns {
@@ -70,6 +73,7 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> Py
         let s = Summary::new(&sc, &r);
         (r, s)
     });
+    py.check_signals()?;
     let cols = PyDict::new(py);
     for (name, values) in result.trace.columns() {
         cols.set_item(name, values.clone().into_pyarray(py))?;
@@ -86,6 +90,9 @@ fn trace_columns() -> Vec<(&'static str, &'static str)> {
 
 #[pymodule]
 fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Load numpy's C API now, at import: loaded lazily by the first result
+    // array instead, a Ctrl-C pending from the run aborts it in a panic.
+    let _ = numpy::PyArray1::<f64>::zeros(m.py(), 0, false);
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;

@@ -560,6 +560,7 @@ impl Scenario {
 
     fn validate(&self, src: &str) -> Result<(), ScenarioError> {
         let mut v = Validator { src };
+        v.name("name", &self.name)?;
         v.pos("duration", self.duration)?;
         v.nonneg("metric_start", self.metric_start)?;
         let p = &self.plant;
@@ -928,6 +929,11 @@ impl Validator<'_> {
     }
     pub(crate) fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
         if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
+    }
+    /// A scenario name is the folder `<out>/<name>/` its results go to.
+    pub(crate) fn name(&mut self, key: &str, s: &str) -> Result<(), ScenarioError> {
+        let ok = (1..=100).contains(&s.len()) && !s.starts_with('.') && s.bytes().all(|b| b.is_ascii_alphanumeric() || b"_.-".contains(&b));
+        if ok { Ok(()) } else { self.err(key, &format!("must be 1 to 100 of the characters A-Z a-z 0-9 _ . - and not start with . (it names the folder <out>/<name>), got {s:?}")) }
     }
     pub(crate) fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
         if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }

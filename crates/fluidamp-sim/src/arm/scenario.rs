@@ -517,6 +517,7 @@ impl ArmScenario {
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn validate(&self, src: &str) -> Result<(), ScenarioError> {
         let mut v = Validator { src };
+        v.name("name", &self.name)?;
         v.pos("duration", self.duration)?;
         v.nonneg("metric_start", self.metric_start)?;
         let a = &self.arm;

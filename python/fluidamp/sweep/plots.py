@@ -19,7 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 
-from fluidamp.sweep import _SEVERITY, SweepSpec  # noqa: E402
+from fluidamp.sweep.classify import _SEVERITY  # noqa: E402
+from fluidamp.sweep.spec import SweepSpec  # noqa: E402
 
 _CLASS_COLORS = ListedColormap(["#4caf50", "#ffb300", "#d32f2f"])  # stable, oscillating, unstable
 _PASS_COLORS = ListedColormap(["#d32f2f", "#4caf50"])

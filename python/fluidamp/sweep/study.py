@@ -40,7 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from fluidamp.sweep import STABLE, SweepSpec, SweepSpecError
+from fluidamp.errors import SweepSpecError
+from fluidamp.sweep.classify import STABLE
+from fluidamp.sweep.spec import SweepSpec
 
 
 def _margins(sub, delay: str) -> dict:
@@ -60,14 +62,12 @@ def _margins(sub, delay: str) -> dict:
 
 
 def delay_study(spec: SweepSpec, rows, info: dict) -> dict:
-    """study.json from a finished sweep's rows (see the module doc)."""
+    """study.json from a finished sweep's rows (see the module doc); the
+    spec's ``[study]`` table was checked by :func:`fluidamp.sweep.load_spec`."""
     st: dict[str, Any] = dict(spec.study or {})
     delay = st.get("delay", "sensors.loop_delay")
     passive = st.get("passive", "coordination")
     baseline = st.get("baseline", "force_tracking")
-    for c in (passive, baseline):
-        if c not in spec.controllers:
-            raise SweepSpecError(f"{spec.source}: study: controller {c!r} is not in [controllers]")
     curves: dict[str, Any] = {}
     for m in spec.maps:
         if delay not in m.grid:
@@ -100,14 +100,9 @@ def delay_study(spec: SweepSpec, rows, info: dict) -> dict:
     }
     nm = st.get("nominal_map") or next(iter(curves), None)
     out.update(_nominal(spec, rows, curves, nm, dict(st.get("nominal", {})), delay, passive, baseline, "study"))
-    extra = st.get("nominals", {})
-    if not isinstance(extra, dict) or not all(isinstance(v, dict) for v in extra.values()):
-        raise SweepSpecError(f"{spec.source}: study.nominals: must be a table of {{ map = ..., point = {{...}} }} tables")
+    # the spec's [study] table was checked by load_spec
     out["nominals"] = {}
-    for label, e in extra.items():
-        unknown = set(e) - {"map", "point"}
-        if unknown or "map" not in e:
-            raise SweepSpecError(f"{spec.source}: study.nominals.{label}: needs `map` (and optionally `point`), got {sorted(e)}")
+    for label, e in st.get("nominals", {}).items():
         out["nominals"][label] = _nominal(spec, rows, curves, e["map"], dict(e.get("point", {})), delay, passive, baseline, f"study.nominals.{label}")
     return out
 

@@ -1,0 +1,178 @@
+"""Classification of one sweep run from its trace: stable, oscillating or
+unstable (rules in :class:`Rules`, docs/sweeps.md "Classification")."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
+
+import numpy as np
+
+from fluidamp.errors import SweepSpecError
+
+#: Classification labels.
+STABLE, OSCILLATING, UNSTABLE = "stable", "oscillating", "unstable"
+_SEVERITY = {STABLE: 0, OSCILLATING: 1, UNSTABLE: 2}
+
+SATURATED_BIT = 1  # control::status::SATURATED
+
+
+@dataclass(frozen=True)
+class Rules:
+    """How a trace is classified (docs/sweeps.md, "Classification").
+
+    The signal is the force-tracking error ``e = F_a − ρF_h`` (true forces).
+    Its slow part (the operator's motion, payload steps) is removed by a
+    centred moving average of ``detrend_s``; what remains, ``o(t)``, is the
+    oscillation an instability shows up as (the ≈ 96 Hz hydraulic mode, the
+    shape mode, contact bouncing). Over the last ``tail_s`` seconds (for the
+    2 s sweep runs: everything after the 0.5 s start-up), split into
+    windows of ``window_s``, ``A_k`` = rms of ``o`` in window k, and
+    ``g`` = least-squares slope of ``ln A_k`` against time [1/s].
+
+    With ``A = max_k A_k`` (bursts count: a loop that goes unstable at
+    every motion reversal is not stable), the threshold
+    ``A* = max(amplitude_floor_n, amplitude_rel · S)`` and the scale
+    ``S = rms(ρF_h)`` over the tail:
+
+    1. the runner flagged divergence (non-finite or implausible state) → unstable;
+    2. ``max |e|`` over the tail exceeds ``runaway_rel · max(S, amplitude_floor_n)``
+       → unstable: a slow runaway (a negative effective mass, a swing into
+       an end stop) that the detrending would hide;
+    3. ``A ≤ A*`` → stable;
+    4. ``g > growth_per_s`` (growing envelope) → unstable;
+    5. valve saturated in more than ``saturation_fraction`` of the tail's
+       samples → unstable (only the valve limit bounds the oscillation);
+    6. ``g < −growth_per_s`` (decaying envelope) → stable;
+    7. otherwise → oscillating (sustained oscillation, a limit cycle).
+
+    A stable run can still track badly: the force error is a separate column.
+    """
+
+    detrend_s: float = 0.05
+    tail_s: float = 1.5
+    window_s: float = 0.1
+    amplitude_floor_n: float = 50.0
+    amplitude_rel: float = 0.1
+    growth_per_s: float = 1.0
+    saturation_fraction: float = 0.2
+    runaway_rel: float = 3.0
+
+    @classmethod
+    def from_mapping(cls, m: Mapping[str, Any], source: str = "spec") -> "Rules":
+        """The rules of a spec's ``[classify]`` table; ``source`` (the file) names it in errors."""
+        if not isinstance(m, Mapping):
+            raise SweepSpecError(f"{source}: `classify`: must be a table of rule values")
+        known = {f.name for f in fields(cls)}
+        bad = set(m) - known
+        if bad:
+            raise SweepSpecError(f"{source}: `classify`: unknown key(s) {sorted(bad)}; expected some of {sorted(known)}")
+        out = {}
+        for k, v in m.items():
+            lo, hi, closed = _RULE_RANGES[k]
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (v >= lo if closed else v > lo) and v <= hi
+            if not ok:
+                rng = f"{'>=' if closed else '>'} {lo:g}" + (f" and <= {hi:g}" if hi < math.inf else "")
+                raise SweepSpecError(f"{source}: `classify.{k}`: must be a number {rng}, got {v!r}")
+            out[k] = float(v)
+        return cls(**out)
+
+
+#: Allowed values of each rule: (lower bound, upper bound, lower bound included).
+_RULE_RANGES = {
+    "detrend_s": (0.0, math.inf, False), "tail_s": (0.0, math.inf, False), "window_s": (0.0, math.inf, False),
+    "amplitude_floor_n": (0.0, math.inf, True), "amplitude_rel": (0.0, math.inf, True), "growth_per_s": (0.0, math.inf, True),
+    "saturation_fraction": (0.0, 1.0, True), "runaway_rel": (0.0, math.inf, False),
+}
+
+
+def _moving_average(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred moving average of n samples, edges by the shorter window."""
+    if n <= 1:
+        return x.copy()
+    c = np.concatenate(([0.0], np.cumsum(x)))
+    half = n // 2
+    i = np.arange(x.size)
+    lo = np.clip(i - half, 0, x.size)
+    hi = np.clip(i - half + n, 0, x.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def classify(
+    t: np.ndarray,
+    f_err: np.ndarray,
+    *,
+    rho_f_h: np.ndarray | None = None,
+    status: np.ndarray | None = None,
+    diverged_at_s: float | None = None,
+    rules: Rules = Rules(),
+) -> dict:
+    """Classifies one run from its trace (rules in :class:`Rules`).
+
+    Parameters
+    ----------
+    t : array
+        Sample times [s], uniformly spaced.
+    f_err : array
+        Force-tracking error F_a − ρF_h [N].
+    rho_f_h : array, optional
+        Desired force ρF_h [N], for the relative amplitude threshold.
+    status : array, optional
+        Controller status bits per sample (bit 0 = valve saturated).
+    diverged_at_s : float, optional
+        Time the runner flagged divergence, or None.
+
+    Returns
+    -------
+    dict
+        ``stability`` (stable / oscillating / unstable), ``osc_amplitude_n``
+        (A, the largest window's), ``osc_threshold_n`` (A*), ``envelope_growth_per_s`` (g),
+        ``tail_saturation_fraction``, ``peak_error_n`` (max |e| in the tail).
+
+    Examples
+    --------
+    >>> t = np.arange(0, 2, 1e-3)
+    >>> classify(t, 300 * np.exp(2 * t) * np.sin(2 * np.pi * 96 * t))["stability"]
+    'unstable'
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(f_err, dtype=float)
+    out = {"stability": UNSTABLE, "osc_amplitude_n": math.nan, "osc_threshold_n": math.nan, "envelope_growth_per_s": math.nan, "tail_saturation_fraction": math.nan, "peak_error_n": math.nan}
+    if t.size < 4 or not np.all(np.isfinite(e)):
+        return out
+    dt = float(np.median(np.diff(t)))
+    o = e - _moving_average(e, max(1, int(round(rules.detrend_s / dt))))
+    tail = t >= t[-1] - rules.tail_s
+    # windows counted back from the end, so the last one is always full
+    nw = max(1, int(round(rules.window_s / dt)))
+    idx = np.flatnonzero(tail)
+    k = idx.size // nw
+    if k == 0:
+        return out
+    blocks = o[idx[idx.size - k * nw :]].reshape(k, nw)
+    amp = np.sqrt(np.mean(blocks * blocks, axis=1))
+    tc = t[idx[idx.size - k * nw :]].reshape(k, nw).mean(axis=1)
+    a = float(amp.max())
+    scale = float(np.sqrt(np.mean(np.asarray(rho_f_h, dtype=float)[tail] ** 2))) if rho_f_h is not None else 0.0
+    thr = max(rules.amplitude_floor_n, rules.amplitude_rel * scale)
+    g = float(np.polyfit(tc, np.log(np.maximum(amp, 1e-12)), 1)[0]) if k >= 3 else 0.0
+    sat = float(np.mean((np.asarray(status, dtype=np.int64)[tail] & SATURATED_BIT) != 0)) if status is not None else 0.0
+    peak = float(np.max(np.abs(e[tail])))
+    out.update(osc_amplitude_n=a, osc_threshold_n=thr, envelope_growth_per_s=g, tail_saturation_fraction=sat, peak_error_n=peak)
+    if diverged_at_s is not None:
+        label = UNSTABLE
+    elif peak > rules.runaway_rel * max(scale, rules.amplitude_floor_n):
+        label = UNSTABLE
+    elif a <= thr:
+        label = STABLE
+    elif g > rules.growth_per_s:
+        label = UNSTABLE
+    elif sat > rules.saturation_fraction:
+        label = UNSTABLE
+    elif g < -rules.growth_per_s:
+        label = STABLE
+    else:
+        label = OSCILLATING
+    out["stability"] = label
+    return out
