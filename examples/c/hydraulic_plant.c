@@ -75,6 +75,14 @@ int main(void) {
         fprintf(stderr, "bad beta not reported\n");
         return 1;
     }
+    /* So is a physically absurd one the law would accept but not compute with. */
+    bad = cfg;
+    bad.ts = 5e-324;
+    if (fluidamp_hydraulic_init(&ctrl, &bad, &(FaSensed){0, 0, 0, NAN, NAN, NAN}, &err) != FLUIDAMP_ERR_PARAM ||
+        strcmp(err.field, "ts") != 0) {
+        fprintf(stderr, "absurd ts not reported\n");
+        return 1;
+    }
 
     /* Plant at rest at mid stroke: operator and actuator share the weight
      * as F_h = m g/(1+rho), F_a = rho F_h; the oil is compressed by F_a/K. */

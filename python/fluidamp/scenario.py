@@ -129,7 +129,8 @@ def _error(source: str, key: str, message: str) -> "_fluidamp.ScenarioError":
 #: serde's names of the expected types, in words.
 _SERDE_TYPES = {"f64": "a number", "f32": "a number", "u64": "a whole number >= 0", "u32": "a whole number >= 0",
                 "usize": "a whole number >= 0", "i64": "a whole number", "a sequence": "a list", "a boolean": "true or false"}
-_UNEXPECTED = re.compile(r"invalid (?:type|value): (string \"(?P<s>.*)\"|integer `(?P<i>-?\d+)`|floating point `(?P<f>[^`]+)`|boolean `(?P<b>true|false)`|(?P<seq>sequence)|(?P<map>map))")
+_UNEXPECTED = re.compile(r"invalid (?:type|value): (string \"(?P<s>.*)\"|integer `(?P<i>-?\d+)`|floating point `(?P<f>[^`]+)`|boolean `(?P<b>true|false)`|(?P<seq>sequence)|(?P<map>map))"
+                         r"|unknown variant `(?P<v>[^`]*)`")
 
 
 def _one_line(message: str, raw) -> str:
@@ -181,6 +182,7 @@ def _find_value(node, u: re.Match, prefix: str = "") -> list:
         if isinstance(v, dict) and u["map"] is None or isinstance(v, list) and u["seq"] is None:
             out += _find_value(v, u, path + ".")
         hit = (u["s"] is not None and v == u["s"] and isinstance(v, str)
+               or u["v"] is not None and v == u["v"] and isinstance(v, str)
                or u["i"] is not None and isinstance(v, int) and not isinstance(v, bool) and str(v) == u["i"]
                or u["f"] is not None and isinstance(v, float)
                or u["b"] is not None and isinstance(v, bool) and str(v).lower() == u["b"]

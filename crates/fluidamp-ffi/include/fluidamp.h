@@ -60,38 +60,52 @@
 // Everything the controller and its supervisor need, SI. Start from
 // `fluidamp_hydraulic_config_default` (the reference rig) and change what
 // differs. In the supervisor fields, +/-INFINITY switches a limit off.
+// `fluidamp_hydraulic_init` refuses, with FLUIDAMP_ERR_PARAM and the
+// field's name, any value outside the range given with each field: wide
+// enough for any fluid-powered tool a person holds or wears, narrow enough
+// that the update's arithmetic neither overflows nor underflows.
 typedef struct {
-  // Cylinder: cap area A1, rod-side area A2 [m^2]; effective chamber
-  // lengths at x = 0, dead volume included, L10, L20 [m].
+  // Cylinder: cap area A1, rod-side area A2 [m^2], each in [1e-6, 1]
+  // (a 1.1 mm to 1.1 m bore) with A2 <= A1; effective chamber lengths at
+  // x = 0, dead volume included, L10, L20 [m], in [1e-4, 10].
   double a1;
   double a2;
   double l10;
   double l20;
-  // Effective bulk modulus [Pa].
+  // Effective bulk modulus [Pa], in [1e6, 1e10] (oil with much entrained
+  // air to stiffer than any liquid).
   double beta;
-  // Supply and tank pressure [Pa gauge].
+  // Supply pressure [Pa gauge], in [1e4, 1e8] (0.1 to 1000 bar); tank
+  // pressure [Pa gauge], in [0, p_s).
   double p_s;
   double p_t;
-  // Valve flow gain per land at full opening, Q = k_v u sqrt(dp) [m^3/(s sqrt(Pa))].
+  // Valve flow gain per land at full opening, Q = k_v u sqrt(dp)
+  // [m^3/(s sqrt(Pa))], in [1e-12, 1e-3] (1e-4 to 1e5 L/min at 35 bar).
   double k_v;
-  // Amplification rho [-], virtual inertia M_v [kg], coordination damper b [N s/m],
-  // force-loop rate k_f [1/s], share lambda of measured velocity in the feedforward [-].
+  // Amplification rho [-] in [0, 1000], virtual inertia M_v [kg] in
+  // [1e-6, 1e5], coordination damper b [N s/m] in [0, 1e9], force-loop
+  // rate k_f [1/s] in [0, 1e7], share lambda of measured velocity in the
+  // feedforward [-] in [0, 0.999].
   double rho;
   double m_v;
   double b;
   double k_f;
   double lambda;
-  // Nominal plant inertia for the velocity observer [kg] and its bandwidth [rad/s].
+  // Nominal plant inertia for the velocity observer [kg], in [1e-3, 1e5],
+  // and its bandwidth [rad/s], in (0, 1e8].
   double m_p;
   double observer_bandwidth;
-  // Nominal controller period T_s [s].
+  // Nominal controller period T_s [s], in [1e-6, 1] (1 MHz to 1 Hz).
   double ts;
-  // Spool-lag / loop-delay lead time [s].
+  // Spool-lag / loop-delay lead time [s], in [0, 0.1].
   double lead;
-  // Supervisor: safe valve command [-] and deadline tolerance (fraction of T_s).
+  // Supervisor: safe valve command [-] in [-1, 1] and deadline tolerance
+  // (fraction of T_s) in (0, 1].
   double u_safe;
   double deadline_tolerance;
-  // Ranges: position [m], actuator and human force [N], chamber pressures [Pa].
+  // Ranges, min < max, each finite or -INFINITY / +INFINITY (off):
+  // position [m] within +/-100, actuator and human force [N] within
+  // +/-1e8, chamber pressures [Pa] within +/-1e9.
   double x_p_min;
   double x_p_max;
   double f_a_min;
@@ -100,38 +114,43 @@ typedef struct {
   double f_h_max;
   double pressure_min;
   double pressure_max;
-  // Largest plausible rates [m/s, N/s, N/s, Pa/s].
+  // Largest plausible rates, > 0 and at most 1e4 m/s, 1e12 N/s, 1e12 N/s,
+  // 1e15 Pa/s, or +INFINITY (off).
   double max_rate_x_p;
   double max_rate_f_a;
   double max_rate_f_h;
   double max_rate_pressure;
   // Bit-identical repeats that make a noisy channel stale (0 = off).
   uint32_t stale_samples;
-  // Stuck-encoder residual [m] (INFINITY = off).
+  // Stuck-encoder residual [m], in (0, 100], or INFINITY (off).
   double stuck_displacement;
   // Nonzero if p1 and p2 are measured (checked for finiteness, range, rate).
   uint32_t has_pressures;
-  // Minimum supply pressure [Pa]; 0 = no supply sensor.
+  // Minimum supply pressure [Pa], in [0, p_s]; 0 = no supply sensor.
   double p_s_min;
-  // Load cell vs chamber-pressure force: tolerance [N] (0 = off), consecutive samples.
+  // Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
+  // (0 = off), consecutive samples.
   double force_tolerance;
   uint32_t force_samples;
-  // Velocity filter for re-enable [s]; rho ramp duration [s] and starting fraction [-].
+  // Velocity filter for re-enable [s] in [0, 10]; rho ramp duration [s]
+  // in [0, 100] and starting fraction [-] in [0, 1].
   double velocity_tau;
   double ramp_time;
   double rho_start;
   // Share of the measured F_h + F_a fed to the velocity observer as known
   // acceleration [-], in [0, 1].
   double observer_force_weight;
-  // Low-pass on the lead's acceleration [rad/s] (0 = none).
+  // Low-pass on the lead's acceleration [rad/s] in [0, 1e8] (0 = none).
   double lead_bandwidth;
-  // Prediction horizon T_p of the implicit update [s] (0 = T_s), and the
-  // bandwidth of its bias correction [Hz] (0 = off; docs/theory.md 4.2).
+  // Prediction horizon T_p of the implicit update [s] in [0, 1] (0 = T_s),
+  // and the bandwidth of its bias correction [Hz] in [0, 1/(2 T_s)]
+  // (0 = off; docs/theory.md 4.2).
   double horizon;
   double horizon_correction_hz;
-  // Virtual damper to ground c_v [N s/m]; passivity controller: damping
-  // added while the port's energy credit is below `po_energy` [N s/m]
-  // (0 = off), and that credit [J] (> 0; docs/theory.md 4.1).
+  // Virtual damper to ground c_v [N s/m] in [0, 1e9]; passivity
+  // controller: damping added while the port's energy credit is below
+  // `po_energy` [N s/m] in [0, 1e9] (0 = off), and that credit [J] in
+  // (0, 1e6] (docs/theory.md 4.1).
   double c_v;
   double po_damping;
   double po_energy;
@@ -206,6 +225,9 @@ int32_t fluidamp_hydraulic_init(FaController *ctrl,
 // One control period: `s` sampled now, `dt` the measured time since the
 // previous update [s]. Never fails: a null or uninitialised block, or a
 // null sample, returns u = 0 with FAULT | NOT_INITIALISED (resp. NONFINITE_INPUT).
+// Whenever the command is the safe one because of a fault, FAULT is set
+// with its cause bits (INVALID_OUTPUT when the law itself could not
+// compute a command), and stays set until `fluidamp_reenable`.
 FaOutput fluidamp_update(FaController *ctrl, const FaSensed *s, double dt);
 
 // Leaves a latched fault (operator action): refused with

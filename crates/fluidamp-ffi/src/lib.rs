@@ -110,40 +110,54 @@ pub struct FaOutput {
 /// Everything the controller and its supervisor need, SI. Start from
 /// `fluidamp_hydraulic_config_default` (the reference rig) and change what
 /// differs. In the supervisor fields, +/-INFINITY switches a limit off.
+/// `fluidamp_hydraulic_init` refuses, with FLUIDAMP_ERR_PARAM and the
+/// field's name, any value outside the range given with each field: wide
+/// enough for any fluid-powered tool a person holds or wears, narrow enough
+/// that the update's arithmetic neither overflows nor underflows.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct FaHydraulicConfig {
-    /// Cylinder: cap area A1, rod-side area A2 [m^2]; effective chamber
-    /// lengths at x = 0, dead volume included, L10, L20 [m].
+    /// Cylinder: cap area A1, rod-side area A2 [m^2], each in [1e-6, 1]
+    /// (a 1.1 mm to 1.1 m bore) with A2 <= A1; effective chamber lengths at
+    /// x = 0, dead volume included, L10, L20 [m], in [1e-4, 10].
     pub a1: f64,
     pub a2: f64,
     pub l10: f64,
     pub l20: f64,
-    /// Effective bulk modulus [Pa].
+    /// Effective bulk modulus [Pa], in [1e6, 1e10] (oil with much entrained
+    /// air to stiffer than any liquid).
     pub beta: f64,
-    /// Supply and tank pressure [Pa gauge].
+    /// Supply pressure [Pa gauge], in [1e4, 1e8] (0.1 to 1000 bar); tank
+    /// pressure [Pa gauge], in [0, p_s).
     pub p_s: f64,
     pub p_t: f64,
-    /// Valve flow gain per land at full opening, Q = k_v u sqrt(dp) [m^3/(s sqrt(Pa))].
+    /// Valve flow gain per land at full opening, Q = k_v u sqrt(dp)
+    /// [m^3/(s sqrt(Pa))], in [1e-12, 1e-3] (1e-4 to 1e5 L/min at 35 bar).
     pub k_v: f64,
-    /// Amplification rho [-], virtual inertia M_v [kg], coordination damper b [N s/m],
-    /// force-loop rate k_f [1/s], share lambda of measured velocity in the feedforward [-].
+    /// Amplification rho [-] in [0, 1000], virtual inertia M_v [kg] in
+    /// [1e-6, 1e5], coordination damper b [N s/m] in [0, 1e9], force-loop
+    /// rate k_f [1/s] in [0, 1e7], share lambda of measured velocity in the
+    /// feedforward [-] in [0, 0.999].
     pub rho: f64,
     pub m_v: f64,
     pub b: f64,
     pub k_f: f64,
     pub lambda: f64,
-    /// Nominal plant inertia for the velocity observer [kg] and its bandwidth [rad/s].
+    /// Nominal plant inertia for the velocity observer [kg], in [1e-3, 1e5],
+    /// and its bandwidth [rad/s], in (0, 1e8].
     pub m_p: f64,
     pub observer_bandwidth: f64,
-    /// Nominal controller period T_s [s].
+    /// Nominal controller period T_s [s], in [1e-6, 1] (1 MHz to 1 Hz).
     pub ts: f64,
-    /// Spool-lag / loop-delay lead time [s].
+    /// Spool-lag / loop-delay lead time [s], in [0, 0.1].
     pub lead: f64,
-    /// Supervisor: safe valve command [-] and deadline tolerance (fraction of T_s).
+    /// Supervisor: safe valve command [-] in [-1, 1] and deadline tolerance
+    /// (fraction of T_s) in (0, 1].
     pub u_safe: f64,
     pub deadline_tolerance: f64,
-    /// Ranges: position [m], actuator and human force [N], chamber pressures [Pa].
+    /// Ranges, min < max, each finite or -INFINITY / +INFINITY (off):
+    /// position [m] within +/-100, actuator and human force [N] within
+    /// +/-1e8, chamber pressures [Pa] within +/-1e9.
     pub x_p_min: f64,
     pub x_p_max: f64,
     pub f_a_min: f64,
@@ -152,38 +166,43 @@ pub struct FaHydraulicConfig {
     pub f_h_max: f64,
     pub pressure_min: f64,
     pub pressure_max: f64,
-    /// Largest plausible rates [m/s, N/s, N/s, Pa/s].
+    /// Largest plausible rates, > 0 and at most 1e4 m/s, 1e12 N/s, 1e12 N/s,
+    /// 1e15 Pa/s, or +INFINITY (off).
     pub max_rate_x_p: f64,
     pub max_rate_f_a: f64,
     pub max_rate_f_h: f64,
     pub max_rate_pressure: f64,
     /// Bit-identical repeats that make a noisy channel stale (0 = off).
     pub stale_samples: u32,
-    /// Stuck-encoder residual [m] (INFINITY = off).
+    /// Stuck-encoder residual [m], in (0, 100], or INFINITY (off).
     pub stuck_displacement: f64,
     /// Nonzero if p1 and p2 are measured (checked for finiteness, range, rate).
     pub has_pressures: u32,
-    /// Minimum supply pressure [Pa]; 0 = no supply sensor.
+    /// Minimum supply pressure [Pa], in [0, p_s]; 0 = no supply sensor.
     pub p_s_min: f64,
-    /// Load cell vs chamber-pressure force: tolerance [N] (0 = off), consecutive samples.
+    /// Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
+    /// (0 = off), consecutive samples.
     pub force_tolerance: f64,
     pub force_samples: u32,
-    /// Velocity filter for re-enable [s]; rho ramp duration [s] and starting fraction [-].
+    /// Velocity filter for re-enable [s] in [0, 10]; rho ramp duration [s]
+    /// in [0, 100] and starting fraction [-] in [0, 1].
     pub velocity_tau: f64,
     pub ramp_time: f64,
     pub rho_start: f64,
     /// Share of the measured F_h + F_a fed to the velocity observer as known
     /// acceleration [-], in [0, 1].
     pub observer_force_weight: f64,
-    /// Low-pass on the lead's acceleration [rad/s] (0 = none).
+    /// Low-pass on the lead's acceleration [rad/s] in [0, 1e8] (0 = none).
     pub lead_bandwidth: f64,
-    /// Prediction horizon T_p of the implicit update [s] (0 = T_s), and the
-    /// bandwidth of its bias correction [Hz] (0 = off; docs/theory.md 4.2).
+    /// Prediction horizon T_p of the implicit update [s] in [0, 1] (0 = T_s),
+    /// and the bandwidth of its bias correction [Hz] in [0, 1/(2 T_s)]
+    /// (0 = off; docs/theory.md 4.2).
     pub horizon: f64,
     pub horizon_correction_hz: f64,
-    /// Virtual damper to ground c_v [N s/m]; passivity controller: damping
-    /// added while the port's energy credit is below `po_energy` [N s/m]
-    /// (0 = off), and that credit [J] (> 0; docs/theory.md 4.1).
+    /// Virtual damper to ground c_v [N s/m] in [0, 1e9]; passivity
+    /// controller: damping added while the port's energy credit is below
+    /// `po_energy` [N s/m] in [0, 1e9] (0 = off), and that credit [J] in
+    /// (0, 1e6] (docs/theory.md 4.1).
     pub c_v: f64,
     pub po_damping: f64,
     pub po_energy: f64,
@@ -310,7 +329,82 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
     unsafe { cfg.write(c) };
 }
 
+/// The physically plausible range of every configuration field (stated
+/// with each field of [`FaHydraulicConfig`]). The core's constructors check
+/// what the law needs (finite, positive); these bounds also refuse values no
+/// rig has, with which the update's arithmetic would overflow or underflow
+/// (a1 = 1e308, ts = 5e-324) and every update be lost. A plain function of
+/// the config, so that it moves with the parameters if they gain a home.
+fn check_physical(c: &FaHydraulicConfig) -> Result<(), ParamError> {
+    // NaN fails every comparison, so it is refused everywhere.
+    fn within(field: &'static str, v: f64, lo: f64, hi: f64, requirement: &'static str) -> Result<(), ParamError> {
+        if v >= lo && v <= hi { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
+    }
+    // A supervisor limit: finite within +/-sane, or the infinity that switches it off.
+    fn limit(field: &'static str, v: f64, sane: f64, off: f64, requirement: &'static str) -> Result<(), ParamError> {
+        if v == off || v.abs() <= sane { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
+    }
+    fn rate(field: &'static str, v: f64, sane: f64, requirement: &'static str) -> Result<(), ParamError> {
+        if v == f64::INFINITY || (v > 0.0 && v <= sane) { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
+    }
+    within("a1", c.a1, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
+    within("a2", c.a2, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
+    within("a2", c.a2, 0.0, c.a1, "<= a1 (the rod side is the cap side less the rod)")?;
+    within("l10", c.l10, 1e-4, 10.0, "in [1e-4, 10] m")?;
+    within("l20", c.l20, 1e-4, 10.0, "in [1e-4, 10] m")?;
+    within("beta", c.beta, 1e6, 1e10, "in [1e6, 1e10] Pa")?;
+    within("p_s", c.p_s, 1e4, 1e8, "in [1e4, 1e8] Pa")?;
+    within("p_t", c.p_t, 0.0, c.p_s, "in [0, p_s) Pa")?;
+    if c.p_t == c.p_s {
+        return Err(ParamError { field: "p_t", requirement: "in [0, p_s) Pa", value: c.p_t });
+    }
+    within("k_v", c.k_v, 1e-12, 1e-3, "in [1e-12, 1e-3] m^3/(s sqrt(Pa))")?;
+    within("rho", c.rho, 0.0, 1000.0, "in [0, 1000]")?;
+    within("m_v", c.m_v, 1e-6, 1e5, "in [1e-6, 1e5] kg")?;
+    within("b", c.b, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+    within("k_f", c.k_f, 0.0, 1e7, "in [0, 1e7] 1/s")?;
+    within("m_p", c.m_p, 1e-3, 1e5, "in [1e-3, 1e5] kg")?;
+    within("observer_bandwidth", c.observer_bandwidth, f64::MIN_POSITIVE, 1e8, "in (0, 1e8] rad/s")?;
+    within("ts", c.ts, 1e-6, 1.0, "in [1e-6, 1] s")?;
+    within("lead", c.lead, 0.0, 0.1, "in [0, 0.1] s")?;
+    limit("x_p_min", c.x_p_min, 100.0, f64::NEG_INFINITY, "within +/-100 m, or -INFINITY")?;
+    limit("x_p_max", c.x_p_max, 100.0, f64::INFINITY, "within +/-100 m, or +INFINITY")?;
+    limit("f_a_min", c.f_a_min, 1e8, f64::NEG_INFINITY, "within +/-1e8 N, or -INFINITY")?;
+    limit("f_a_max", c.f_a_max, 1e8, f64::INFINITY, "within +/-1e8 N, or +INFINITY")?;
+    limit("f_h_min", c.f_h_min, 1e8, f64::NEG_INFINITY, "within +/-1e8 N, or -INFINITY")?;
+    limit("f_h_max", c.f_h_max, 1e8, f64::INFINITY, "within +/-1e8 N, or +INFINITY")?;
+    limit("pressure_min", c.pressure_min, 1e9, f64::NEG_INFINITY, "within +/-1e9 Pa, or -INFINITY")?;
+    limit("pressure_max", c.pressure_max, 1e9, f64::INFINITY, "within +/-1e9 Pa, or +INFINITY")?;
+    for (field, lo, hi) in [("x_p_max", c.x_p_min, c.x_p_max), ("f_a_max", c.f_a_min, c.f_a_max), ("f_h_max", c.f_h_min, c.f_h_max), ("pressure_max", c.pressure_min, c.pressure_max)] {
+        if !(hi > lo) {
+            return Err(ParamError { field, requirement: "above its min", value: hi });
+        }
+    }
+    rate("max_rate_x_p", c.max_rate_x_p, 1e4, "in (0, 1e4] m/s, or +INFINITY")?;
+    rate("max_rate_f_a", c.max_rate_f_a, 1e12, "in (0, 1e12] N/s, or +INFINITY")?;
+    rate("max_rate_f_h", c.max_rate_f_h, 1e12, "in (0, 1e12] N/s, or +INFINITY")?;
+    rate("max_rate_pressure", c.max_rate_pressure, 1e15, "in (0, 1e15] Pa/s, or +INFINITY")?;
+    rate("stuck_displacement", c.stuck_displacement, 100.0, "in (0, 100] m, or +INFINITY")?;
+    within("p_s_min", c.p_s_min, 0.0, c.p_s, "in [0, p_s] Pa")?;
+    within("force_tolerance", c.force_tolerance, 0.0, 1e8, "in [0, 1e8] N")?;
+    within("velocity_tau", c.velocity_tau, 0.0, 10.0, "in [0, 10] s")?;
+    within("ramp_time", c.ramp_time, 0.0, 100.0, "in [0, 100] s")?;
+    within("rho_start", c.rho_start, 0.0, 1.0, "in [0, 1]")?;
+    within("lead_bandwidth", c.lead_bandwidth, 0.0, 1e8, "in [0, 1e8] rad/s")?;
+    within("horizon", c.horizon, 0.0, 1.0, "in [0, 1] s")?;
+    within("c_v", c.c_v, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+    within("po_damping", c.po_damping, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+    within("po_energy", c.po_energy, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] J")?;
+    Ok(())
+}
+
 fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
+    check_physical(c)?;
+    assemble(c)
+}
+
+/// The supervised controller of a configuration, with the core's own checks only.
+fn assemble(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
     let model = HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, c.beta, c.p_s, c.p_t, c.k_v)?;
     let obs = ObserverParams::new(c.m_p, c.observer_bandwidth)?.with_force_weight(c.observer_force_weight)?;
     let p = CoordinationParams::new(model, c.rho, c.m_v, c.b, c.k_f, c.lambda, obs, c.ts, Discretisation::Implicit)?
@@ -400,6 +494,9 @@ pub extern "C" fn fluidamp_hydraulic_init(
 /// One control period: `s` sampled now, `dt` the measured time since the
 /// previous update [s]. Never fails: a null or uninitialised block, or a
 /// null sample, returns u = 0 with FAULT | NOT_INITIALISED (resp. NONFINITE_INPUT).
+/// Whenever the command is the safe one because of a fault, FAULT is set
+/// with its cause bits (INVALID_OUTPUT when the law itself could not
+/// compute a command), and stays set until `fluidamp_reenable`.
 #[no_mangle]
 pub extern "C" fn fluidamp_update(ctrl: *mut FaController, s: *const FaSensed, dt: f64) -> FaOutput {
     let Some(sl) = slot(ctrl) else {
@@ -412,6 +509,14 @@ pub extern "C" fn fluidamp_update(ctrl: *mut FaController, s: *const FaSensed, d
         Sensed::from(unsafe { &*s })
     };
     let o = sl.ctrl.update(&mut sl.st, &sensed, dt);
+    if o.status & status::INVALID_OUTPUT != 0 && o.status & status::FAULT == 0 {
+        // The law could not compute a command (a non-finite intermediate)
+        // and sent the safe one: latch that as a fault like any other, so the
+        // caller sees FAULT with its cause and the valve stays safe until a
+        // re-enable.
+        sl.st.cause = status::INVALID_OUTPUT;
+        return FaOutput { u: sl.ctrl.params().u_safe, status: status::FAULT | status::INVALID_OUTPUT, f_d: 0.0, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat };
+    }
     FaOutput { u: o.u, status: o.status, f_d: o.f_d, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat }
 }
 
@@ -601,5 +706,179 @@ mod tests {
         fluidamp_update(&mut block, &sample(), 1e-3);
         assert_eq!(fluidamp_reenable(&mut block, &sample(), &mut v), FLUIDAMP_OK);
         assert_eq!(fluidamp_fault_cause(&mut block), 0);
+    }
+
+    type Get = fn(&FaHydraulicConfig) -> f64;
+    type Set = fn(&mut FaHydraulicConfig, f64);
+
+    /// Every f64 field of the configuration, with a getter and a setter.
+    macro_rules! setters {
+        ($($f:ident),* $(,)?) => {
+            vec![$((stringify!($f), (|c: &FaHydraulicConfig| c.$f) as Get, (|c: &mut FaHydraulicConfig, v: f64| c.$f = v) as Set)),*]
+        };
+    }
+    fn f64_fields() -> Vec<(&'static str, Get, Set)> {
+        setters!(a1, a2, l10, l20, beta, p_s, p_t, k_v, rho, m_v, b, k_f, lambda, m_p, observer_bandwidth, ts, lead, u_safe,
+            deadline_tolerance, x_p_min, x_p_max, f_a_min, f_a_max, f_h_min, f_h_max, pressure_min, pressure_max, max_rate_x_p,
+            max_rate_f_a, max_rate_f_h, max_rate_pressure, stuck_displacement, p_s_min, force_tolerance, velocity_tau, ramp_time,
+            rho_start, observer_force_weight, lead_bandwidth, horizon, horizon_correction_hz, c_v, po_damping, po_energy)
+    }
+
+    fn default_config() -> FaHydraulicConfig {
+        let mut cfg = core::mem::MaybeUninit::<FaHydraulicConfig>::uninit();
+        fluidamp_hydraulic_config_default(cfg.as_mut_ptr());
+        // SAFETY: written by the call above.
+        unsafe { cfg.assume_init() }
+    }
+
+    fn field_name(e: &FaParamError) -> String {
+        e.field.iter().take_while(|&&c| c != 0).map(|&c| c as u8 as char).collect()
+    }
+
+    /// What every update through the ABI must give: a finite command in
+    /// [-1, 1]; FAULT exactly when a cause bit is set (a safe command is
+    /// never sent without saying why, nor a cause without the safe command).
+    fn check_output(o: &FaOutput, what: &str) {
+        let causes = status::FAULTS & !status::FAULT;
+        assert!(o.u.is_finite() && (-1.0..=1.0).contains(&o.u), "{what}: u = {}", o.u);
+        assert_eq!(o.status & status::FAULT != 0, o.status & causes != 0, "{what}: status {:#x}", o.status);
+    }
+
+    fn drive(block: &mut FaController, cfg: &FaHydraulicConfig, seed: &mut u64, n: usize, what: &str) -> u32 {
+        let mut seen = 0;
+        for k in 0..n {
+            // a plausible rig sample most of the time, wild values sometimes
+            let r = lcg(seed);
+            let wild = r < 0.1;
+            let s = FaSensed {
+                x_p: if wild { (lcg(seed) - 0.5) * 1e6 } else { 0.05 * (k as f64 * 0.01).sin() },
+                f_a: if wild { (lcg(seed) - 0.5) * 1e12 } else { 150.0 + 100.0 * (lcg(seed) - 0.5) },
+                f_h: if wild { (lcg(seed) - 0.5) * 1e12 } else { 50.0 + 30.0 * (lcg(seed) - 0.5) },
+                p1: f64::NAN,
+                p2: f64::NAN,
+                p_s: f64::NAN,
+            };
+            let o = fluidamp_update(block, &s, cfg.ts * (0.9 + 0.2 * lcg(seed)));
+            check_output(&o, what);
+            seen |= o.status;
+        }
+        seen
+    }
+
+    fn lcg(s: &mut u64) -> f64 {
+        *s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn absurd_settings_are_refused_at_init_naming_the_field() {
+        let base = default_config();
+        let absurd = [5e-324, -5e-324, 1e308, -1e308, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -1.0, 1e30, 1e-30];
+        let mut seed = 7u64;
+        let (mut refused, mut accepted) = (0, 0);
+        for (name, _, set) in f64_fields() {
+            let mut refused_here = 0;
+            for &v in &absurd {
+                let mut cfg = base;
+                set(&mut cfg, v);
+                let mut block = FaController { opaque: [0; FLUIDAMP_CONTROLLER_WORDS] };
+                let mut err = FaParamError { field: [0; 48], value: 0.0 };
+                match fluidamp_hydraulic_init(&mut block, &cfg, &sample(), &mut err) {
+                    FLUIDAMP_ERR_PARAM => {
+                        assert_eq!(field_name(&err), name, "{name} = {v:e}");
+                        assert!(err.value.to_bits() == v.to_bits() || name.ends_with("_max"), "{name} = {v:e}: reported {}", err.value);
+                        refused_here += 1;
+                    }
+                    FLUIDAMP_OK => {
+                        accepted += 1;
+                        drive(&mut block, &cfg, &mut seed, 200, &format!("{name} = {v:e}"));
+                    }
+                    other => panic!("{name} = {v:e}: {other}"),
+                }
+            }
+            assert!(refused_here >= 3, "{name}: only {refused_here} of the absurd values refused");
+            refused += refused_here;
+        }
+        // the settings of the report, each named
+        for (name, v) in [("ts", 5e-324), ("lead", 1e308), ("a1", 1e308), ("beta", 5e-324), ("k_v", 1e308), ("m_v", 5e-324)] {
+            let mut cfg = base;
+            f64_fields().iter().find(|(n, _, _)| *n == name).unwrap().2(&mut cfg, v);
+            let e = build(&cfg).err().unwrap_or_else(|| panic!("{name} = {v:e} accepted"));
+            assert_eq!(e.field, name);
+        }
+        assert!(refused > 300 && accepted > 20, "{refused} refused, {accepted} accepted");
+    }
+
+    #[test]
+    fn no_accepted_setting_gives_a_safe_command_without_fault() {
+        // Configurations out to the edges of the accepted ranges: one to four
+        // fields of the default scaled by up to 1e6 either way (about half
+        // are refused); each accepted one is driven with plausible and wild
+        // samples, and no update may send the safe command without FAULT and
+        // a cause. (Measured: none of the accepted ones reaches the law's
+        // INVALID_OUTPUT guard, which the bounds are there to keep away;
+        // `invalid_output_of_the_law_latches_a_fault` covers that path.)
+        let base = default_config();
+        let fields = f64_fields();
+        let mut seed = 11u64;
+        let (mut accepted, mut invalid) = (0, 0);
+        for i in 0..3000 {
+            let mut cfg = base;
+            for _ in 0..1 + (lcg(&mut seed) * 4.0) as usize {
+                let (_, get, set) = fields[(lcg(&mut seed) * fields.len() as f64) as usize];
+                let v = get(&cfg);
+                // zero and infinite defaults (limits off) get a finite value to scale
+                let v = if v.is_finite() && v != 0.0 { v } else { 1.0 };
+                set(&mut cfg, v * 10f64.powf(12.0 * lcg(&mut seed) - 6.0));
+            }
+            let mut block = FaController { opaque: [0; FLUIDAMP_CONTROLLER_WORDS] };
+            if fluidamp_hydraulic_init(&mut block, &cfg, &sample(), core::ptr::null_mut()) != FLUIDAMP_OK {
+                continue;
+            }
+            accepted += 1;
+            let seen = drive(&mut block, &cfg, &mut seed, 100, &format!("config #{i}"));
+            if seen & FLUIDAMP_STATUS_INVALID_OUTPUT != 0 {
+                invalid += 1;
+                assert!(fluidamp_fault_cause(&mut block) != 0 || seen & FLUIDAMP_STATUS_FAULT != 0);
+            }
+        }
+        println!("{accepted} of 3000 perturbed configurations accepted; {invalid} of them reached INVALID_OUTPUT");
+        assert!(accepted >= 300, "{accepted}");
+    }
+
+    #[test]
+    fn invalid_output_of_the_law_latches_a_fault() {
+        // What the ABI did with a1 = 1e308 before the bounds: the core's own
+        // checks pass it, the law's arithmetic overflows on every update and
+        // it sends the safe command with INVALID_OUTPUT. Through the ABI
+        // that is now a latched fault with its cause, until a re-enable.
+        // (init refuses the config, so the block is written as init would.)
+        let mut cfg = default_config();
+        cfg.a1 = 1e308;
+        assert_eq!(build(&cfg).err().map(|e| e.field), Some("a1"));
+        let k = assemble(&cfg).expect("the core alone accepts it");
+        let raw = k.update(&mut k.init(&sample().into_sensed()), &sample().into_sensed(), cfg.ts);
+        assert_eq!(raw.status & (status::INVALID_OUTPUT | status::FAULT), status::INVALID_OUTPUT, "the law's guard, no FAULT");
+        let mut block = FaController { opaque: [0; FLUIDAMP_CONTROLLER_WORDS] };
+        let st = k.init(&sample().into_sensed());
+        // SAFETY: as in fluidamp_hydraulic_init: a caller-owned block large and aligned enough for a Slot.
+        unsafe { (&mut block as *mut FaController as *mut Slot).write(Slot { magic: MAGIC, ctrl: k, st }) };
+        let o = fluidamp_update(&mut block, &sample(), cfg.ts);
+        check_output(&o, "a1 = 1e308");
+        assert_eq!(o.status, FLUIDAMP_STATUS_FAULT | FLUIDAMP_STATUS_INVALID_OUTPUT);
+        assert_eq!((o.u, fluidamp_fault_cause(&mut block)), (cfg.u_safe, FLUIDAMP_STATUS_INVALID_OUTPUT));
+        let next = fluidamp_update(&mut block, &sample(), cfg.ts);
+        assert!(next.status & FLUIDAMP_STATUS_FAULT != 0 && next.u == cfg.u_safe, "stays latched: {:#x}", next.status);
+        let mut v = 0;
+        assert_eq!(fluidamp_reenable(&mut block, &sample(), &mut v), FLUIDAMP_OK);
+        let again = fluidamp_update(&mut block, &sample(), cfg.ts);
+        check_output(&again, "after re-enable");
+        assert!(again.status & FLUIDAMP_STATUS_INVALID_OUTPUT != 0, "the same config fails again, and says so");
+    }
+
+    impl FaSensed {
+        fn into_sensed(self) -> Sensed {
+            Sensed::from(&self)
+        }
     }
 }
