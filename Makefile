@@ -74,6 +74,16 @@ bench: bench-controller
 bench-controller:
 	FLUIDAMP_BENCH_JSON=$(abspath results/bench.json) cargo bench -q -p fluidamp-core --bench controller_update
 
+# Worst case a VM can show (docs/realtime.md): the instruction count of one
+# supervised update, maximum over the fuzz corpus and the shipped scenarios'
+# samples (valgrind callgrind), and its code size and stack on a Cortex-M4F
+# build (thumbv7em-none-eabihf), merged into results/bench.json
+# (controller_update_max_instructions, controller_update_m4f_stack_bytes, ...).
+.PHONY: bench-bound
+bench: bench-bound
+bench-bound: build
+	$(PY) bench/controller_bound.py --out results/bench.json
+
 # --- simulator benchmark (crates/fluidamp-sim/benches/sim_speed.rs) ---------
 # Open-loop plant ns/step, time to Hopsan's accuracy, real-time factor of
 # every scenarios/*.toml, and the same plant in numpy run side by side;

@@ -87,9 +87,12 @@ def test_python_law_replays_the_rust_controller_bit_for_bit(name, ov):
 def test_own_expm_matches_scipy():
     import scipy.linalg
 
+    # exp(A T) of the plant is ill-conditioned (cond 5e7: its modes span
+    # 1e7 in magnitude), so two correct implementations may differ by
+    # ~cond·eps = 1e-8; measured 2e-10 (docs/test_margins.md)
     a = linearise(load("hydraulic_free_load")).plant.a * 1e-3
     e = scipy.linalg.expm(a)
-    assert np.max(np.abs(expm(a) - e)) <= 1e-9 * np.max(np.abs(e))
+    assert np.max(np.abs(expm(a) - e)) <= 1e-8 * np.max(np.abs(e))
 
 
 # ------------------------------------------------- against python-control/scipy
@@ -258,6 +261,12 @@ def test_small_signal_force_step_matches_model_plant():
 
 
 # -------------------------------------------------------------- passivity
+#: The sweep's resolution, relative to max|Y|: positive_real's tolerance.
+#: Y is evaluated at each frequency by a dense solve; on the ports whose
+#: true min Re Y is 0 (the bare ideal-valve environment port at Nyquist)
+#: it returns |min Re Y| ≤ 1e-17·max|Y|, so 1e-9 is conservative.
+SWEEP_RESOLUTION = 1e-9
+
 KNOWN_PASSIVE = [
     control.tf([1.0], [1.0, 1.0]),  # damper-like admittance 1/(s+1)
     control.tf([1.0, 2.0], [1.0, 1.0]),  # lead with positive real part
@@ -274,18 +283,27 @@ KNOWN_ACTIVE = [
 
 @pytest.mark.parametrize("g", KNOWN_PASSIVE + KNOWN_ACTIVE)
 def test_sweep_verdict_matches_ispassive_continuous(g):
+    # Both methods decisive: the grid stops two decades short of where the
+    # passive ones' Re Y tends to 0 (ω → 0 or ∞), so their least Re Y is
+    # ≥ 6e-7·max|Y| (600x the sweep's 1e-9 threshold), the active ones' ≤ −0.125;
+    # and the LMI ends with a certificate either way (pv.ispassive not None).
     s = control.ss(g)
-    sweep = pv.positive_real(s, np.logspace(-3, 3, 3000)).passive
-    assert sweep == control.ispassive(s) == (g in KNOWN_PASSIVE)
+    sweep = pv.positive_real(s, np.logspace(-2, 2, 3000))
+    assert abs(sweep.relative_min_re) >= 10 * SWEEP_RESOLUTION or not sweep.stable
+    assert sweep.passive == control.ispassive(s) == pv.ispassive(s) == (g in KNOWN_PASSIVE)
 
 
 @pytest.mark.parametrize("g", KNOWN_PASSIVE + KNOWN_ACTIVE[:2] + KNOWN_ACTIVE[3:])
 def test_sweep_verdict_matches_ispassive_discrete(g):
     # Discrete passivity needs feedthrough (D + Dᵀ ≥ BᵀPB), so compare on
-    # the bilinear (Tustin) map, which preserves positive realness.
-    s = control.ss(control.c2d(g, 0.05, "tustin"))
-    sweep = pv.positive_real(s).passive
-    assert sweep == control.ispassive(s) == (g in KNOWN_PASSIVE)
+    # the bilinear (Tustin) map, which preserves positive realness. A
+    # strictly proper G maps to Re Y = 0 exactly at Nyquist, a verdict on
+    # the threshold; + 0.1 (a parallel damper) keeps the passive ones at
+    # Re Y ≥ 0.1, decisively, and the active ones still reach ≤ −0.02.
+    s = control.ss(control.c2d(g + 0.1, 0.05, "tustin"))
+    sweep = pv.positive_real(s)
+    assert abs(sweep.min_re) >= 0.01
+    assert sweep.passive == control.ispassive(s) == pv.ispassive(s) == (g in KNOWN_PASSIVE)
 
 
 def _theory_law(with_rate_feedforward: bool):
@@ -313,18 +331,15 @@ def test_theory_law_is_passive_only_with_the_rate_feedforward():
     # non-passive (the same law without Ḟ_a*, as implemented) systems built
     # by hand: sweep and LMI agree on both.
     full, impl = _theory_law(True), _theory_law(False)
-    f = np.logspace(-2, 4, 4000)
+    # up to 1 kHz: the passive law's Re Y tends to 0 above (strictly proper),
+    # which would put its least Re Y (3.5e-10·max|Y| at 10 kHz) on the
+    # sweep's threshold; below 1 kHz it is ≥ 4.7e-7·max|Y|, the other's −2.3e-3
+    f = np.logspace(-1, 3, 4000)
     assert pv.positive_real(full, f).passive and pv.ispassive(full)
     r = pv.positive_real(impl, f)
     assert not r.passive and not pv.ispassive(impl)
     assert 100 < r.f_min_re < 1000  # at the shape mode √(K/M_E) ≈ 318 Hz
 
-
-#: The sweep's resolution, relative to max|Y|: positive_real's tolerance.
-#: Y is evaluated at each frequency by a dense solve; on the ports whose
-#: true min Re Y is 0 (the bare ideal-valve environment port at Nyquist)
-#: it returns |min Re Y| ≤ 1e-17·max|Y|, so 1e-9 is conservative.
-SWEEP_RESOLUTION = 1e-9
 
 #: Ports compared: the shipped hydraulic rigs (bare tool), and one built to
 #: be decisively passive: the ideal-valve rig with 500 N·s/m of viscous

@@ -35,4 +35,8 @@ def test_reference_tuning_is_the_default_and_stable_at_the_nominal_condition():
     tr = res.trace
     r = classify(tr["t"].to_numpy(), (tr["f_a"] - tr["rho_f_h"]).to_numpy(), rho_f_h=tr["rho_f_h"].to_numpy(), status=tr["status"].to_numpy())
     assert r["stability"] == STABLE
-    assert res.summary["force_tracking_rms_ratio"] < 0.045  # the passive controller's Fig. 5 figure
+    # Measured 0.042, about the passive controller's Fig. 5 figure (0.045);
+    # that comparison is not decisive (a few-ulp change of the rig's mass
+    # moves it by 0.0011), so the guard sits more than 10x that above
+    # (docs/test_margins.md).
+    assert res.summary["force_tracking_rms_ratio"] < 0.06

@@ -58,8 +58,10 @@ def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
     # delay, lambda = 0, passivity controller, 1 Hz prediction correction):
     # passive in free motion and against the wall with the 100 Hz spool at
     # 1 kHz. Measured 0.045 / 0.165 force error (README); the bounds guard
-    # against regressions.
-    for name, err in (("hydraulic_free_load", 0.05), ("hydraulic_wall", 0.175)):
+    # against regressions. The wall figure moves by up to 0.0026 when the
+    # rig's mass changes by a few ulp (the contacts make it chaotic), so its
+    # bound sits more than 10x that above it (docs/test_margins.md).
+    for name, err in (("hydraulic_free_load", 0.05), ("hydraulic_wall", 0.2)):
         s = runs[name]
         assert s["passive"], name
         assert s["force_tracking_rms_ratio"] < err, name
@@ -195,7 +197,9 @@ def test_wall_error_is_the_contact_impacts_and_the_valve_makes_them():
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         runs[name] = _impact_split(fluidamp.simulate(sc).trace)
     share, time_share, inside, outside = runs["hydraulic_wall"]
-    assert share > 0.8 and time_share < 0.15, runs
+    # the share moves by 0.012 under a few-ulp change of the rig's mass: its
+    # bound sits more than 10x that below the measured 0.886 (docs/test_margins.md)
+    assert share > 0.7 and time_share < 0.15, runs
     assert outside < 0.25 * inside, runs  # measured 0.13
     assert inside > 2.5 * runs["hydraulic_wall_ideal_valve"][2], runs
 

@@ -84,7 +84,8 @@ class Scenario:
             if isinstance(node, list) and not (isinstance(last, int) and last < len(node)):
                 raise _error(self.source, path, f"no such entry; `{where}` has {len(node)} (indices 0 to {len(node) - 1})")
             old = node[last]
-            if old is not None and _kind(old) != _kind(value):
+            # null clears an optional table (`supervisor`); the schema says where it may
+            if old is not None and value is not None and _kind(old) != _kind(value):
                 raise _error(self.source, path, f"expected {_kind(old)} (now {json.dumps(old)}), got {json.dumps(value)}")
             node[last] = value
         text = json.dumps(data)

@@ -3,7 +3,7 @@
 #![no_std]
 
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, Supervised, SupervisorParams};
+use fluidamp_core::control::{Controller, Coordination, CoordinationParams, Discretisation, Output, Supervised, SupervisorParams};
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 
@@ -39,4 +39,16 @@ pub extern "C" fn fluidamp_nostd_check(n: u32) -> f64 {
         u = ctrl.update(&mut st, &s, 1e-3).u;
     }
     u
+}
+
+/// The supervised hydraulic controller the C ABI ships.
+pub type Ctrl = Supervised<Coordination<HydraulicModel>>;
+
+/// One supervised update, as its own symbol: `make bench` links a
+/// Cortex-M4F image from this entry alone and measures the code it reaches
+/// and the deepest stack along its calls (bench/controller_bound.py).
+#[no_mangle]
+#[inline(never)]
+pub fn fluidamp_nostd_update(ctrl: &Ctrl, st: &mut <Ctrl as Controller>::State, s: &Sensed, dt: f64) -> Output {
+    ctrl.update(st, s, dt)
 }

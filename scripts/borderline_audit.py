@@ -1,0 +1,491 @@
+"""Margins of the tests' comparisons against bounds and between methods
+(docs/test_margins.md): for each, the measured value, the bound, the margin
+between them, and the value's spread under rounding-level perturbations of
+the run (the rig's mass scaled by 1 + k·2⁻⁵⁰, k = ±1, ±2, ±4, ±8: what
+another machine's libm or compiler changes), and margin / spread. A comparison is
+decisive when the margin is at least 10x that spread, or, for a comparison
+against a numerical tolerance, when the error is at most a tenth of it.
+
+    .venv/bin/python scripts/borderline_audit.py > /tmp/margins.md
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+import fluidamp  # noqa: E402
+
+D = fluidamp.scenario.SCENARIO_DIR
+EPS = 2.0 ** -50
+#: The perturbations: the rig's mass times 1 + k·2⁻⁵⁰.
+KS = (-8, -4, -2, -1, 1, 2, 4, 8)
+ROWS = []
+
+
+def load(name, **ov):
+    sc = fluidamp.load_scenario(D / f"{name}.toml")
+    return sc.with_overrides(ov) if ov else sc
+
+
+def perturbed(sc, k):
+    """The scenario with its moving mass scaled by 1 + k·2⁻⁵⁰."""
+    if "arm" in sc.data:
+        return sc.with_overrides({"arm.m_b": sc.data["arm"]["m_b"] * (1 + k * EPS)})
+    return sc.with_overrides({"plant.m_p": sc.data["plant"]["m_p"] * (1 + k * EPS)})
+
+
+def spread(f, sc):
+    """f at the nominal scenario and max |f(perturbed) − f(nominal)|."""
+    v0 = f(sc)
+    dv = max(abs(f(perturbed(sc, k)) - v0) for k in KS)
+    return v0, dv
+
+
+def bound_row(test, what, value, dv, bound, sense):
+    """A value against a bound (sense '<' or '>')."""
+    margin = (bound - value) if sense == "<" else (value - bound)
+    ratio = margin / dv if dv > 0 else math.inf
+    ok = margin > 0 and ratio >= 10
+    ROWS.append((test, what, f"{value:.6g}", f"{sense} {bound:.6g}", f"{margin:.3g}", f"{dv:.2g}", "∞" if ratio == math.inf else f"{ratio:.3g}", "yes" if ok else "NO"))
+
+
+def tol_row(test, what, err, tol):
+    """An error against a numerical tolerance: decisive when err ≤ tol/10."""
+    ratio = tol / err if err > 0 else math.inf
+    ROWS.append((test, what, f"{err:.3g}", f"≤ {tol:.3g}", f"{tol - err:.3g}", "-", "∞" if ratio == math.inf else f"{ratio:.3g}", "yes" if ratio >= 10 else "NO"))
+
+
+def summary(sc, allow=True):
+    return fluidamp.simulate(sc, allow_divergence=allow).summary
+
+
+def fig(key, **ov):
+    return lambda sc: summary(sc.with_overrides(ov) if ov else sc)[key]
+
+
+def passive_margin(sc):
+    """min ∫P_total − (−W(0) − tol): > 0 passive, < 0 not (eq. 4)."""
+    s = summary(sc)
+    w0 = s.get("initial_storage_j", s.get("w0_j"))
+    smin = s.get("supply_energy_min_j", s.get("min_supply_j"))
+    return smin + w0 + s["passivity_tolerance_j"]
+
+
+def reproductions():
+    t = "test_reproductions"
+    for name in ("hydraulic_free_load", "hydraulic_wall"):
+        sc = load(name)
+        v, dv = spread(fig("force_tracking_rms_ratio"), sc)
+        bound_row(f"{t}::reference_rig_passive…", f"{name} force error", v, dv, 0.05 if name.endswith("load") else 0.2, "<")
+        v, dv = spread(passive_margin, sc)
+        bound_row(f"{t}::reference_rig_passive…", f"{name} passive: min S + W(0) + tol [J]", v, dv, 0.0, ">")
+        v, dv = spread(fig("coordination_rms_m"), sc)
+        bound_row(f"{t}::reference_rig_passive…", f"{name} coordination rms [m]", v, dv, 1e-3, "<")
+        v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.po_damping": 0.0})), sc)
+        bound_row(f"{t}::passivity_controller…", f"{name} without PC: not passive, min S + W(0) + tol [J]", v, dv, 0.0, "<")
+        v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.horizon": 0.0})), sc) if name.endswith("wall") else (None, None)
+        if v is not None:
+            bound_row(f"{t}::one_period_horizon…", "wall, T_p = T_s: not passive [J]", v, dv, 0.0, "<")
+            v, dv = spread(fig("force_tracking_rms_ratio", **{"controller.horizon": 0.0}), sc)
+            bound_row(f"{t}::one_period_horizon…", "wall, T_p = T_s: force error", v, dv, 1.0, ">")
+    sc = load("hydraulic_free_load")
+    on = spread(fig("force_tracking_rms_ratio"), sc)
+    off = spread(fig("force_tracking_rms_ratio", **{"controller.po_damping": 0.0}), sc)
+    bound_row(f"{t}::passivity_controller…", "free: on / (1.05 off)", on[0] / (1.05 * off[0]), on[1] / off[0] + off[1] * on[0] / off[0] ** 2, 1.0, "<")
+    const = spread(fig("force_tracking_rms_ratio", **{"controller.po_damping": 0.0, "controller.c_v": 200.0}), sc)
+    bound_row(f"{t}::passivity_controller…", "free: const c_v / (2 on)", const[0] / (2 * on[0]), const[1] / on[0] + on[1] * const[0] / on[0] ** 2, 1.0, ">")
+    v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.po_damping": 0.0, "controller.c_v": 200.0})), sc)
+    bound_row(f"{t}::passivity_controller…", "free, const c_v = 200: passive [J]", v, dv, 0.0, ">")
+    for name in ("hydraulic_free_load_ideal_valve", "hydraulic_wall_ideal_valve"):
+        sc = load(name)
+        v, dv = spread(fig("force_tracking_rms_ratio"), sc)
+        bound_row(f"{t}::ideal_valve_reproductions…", f"{name} force error", v, dv, 0.05, "<")
+        v, dv = spread(passive_margin, sc)
+        bound_row(f"{t}::ideal_valve_reproductions…", f"{name} passive [J]", v, dv, 0.0, ">")
+        imp = v0 = summary(sc)["force_tracking_rms_ratio"]
+        e = spread(fig("force_tracking_rms_ratio", **{"controller.discretisation": "explicit"}), sc)
+        bound_row(f"{t}::implicit_virtual_mass…", f"{name} explicit / (10 implicit)", e[0] / (10 * imp), e[1] / (10 * imp), 1.0, ">")
+    for name, c in (("pneumatic_free_load", 1e-3), ("pneumatic_hard_contacts", 3.5e-3)):
+        sc = load(name)
+        v, dv = spread(fig("force_tracking_rms_ratio"), sc)
+        bound_row(f"{t}::pneumatic_reproductions…", f"{name} force error", v, dv, 0.10, "<")
+        v, dv = spread(fig("coordination_rms_m"), sc)
+        bound_row(f"{t}::pneumatic_reproductions…", f"{name} coordination [m]", v, dv, c, "<")
+        v, dv = spread(passive_margin, sc)
+        bound_row(f"{t}::pneumatic_reproductions…", f"{name} passive [J]", v, dv, 0.0, ">")
+        v, dv = spread(lambda s: float(np.max(np.abs(fluidamp.simulate(s).trace["u"]))), sc)
+        bound_row(f"{t}::pneumatic_reproductions…", f"{name} valve never saturated: max |u|", v, dv, 1.0, "<")
+    sc = load("pneumatic_free_load")
+    iso = spread(fig("force_tracking_rms_ratio", **{"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.0}), sc)
+    adi = spread(fig("force_tracking_rms_ratio", **{"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.4}), sc)
+    bound_row(f"{t}::pneumatic_isothermal…", "adiabatic / (1.25 isothermal)", adi[0] / (1.25 * iso[0]), (adi[1] + iso[1]) / (1.25 * iso[0]), 1.0, "<")
+    for n, b in (("free_load", 0.06), ("wall", 0.11)):
+        sc = fluidamp.load_scenario(D / "valves" / f"hydraulic_{n}_300hz_spool.toml")
+        v, dv = spread(fig("force_tracking_rms_ratio"), sc)
+        bound_row(f"{t}::mid_range_valve_files…", f"300 Hz spool, {n} force error", v, dv, b, "<")
+        v, dv = spread(passive_margin, sc)
+        bound_row(f"{t}::mid_range_valve_files…", f"300 Hz spool, {n} passive [J]", v, dv, 0.0, ">")
+    for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
+        sc = load(name, **{"plant.valve.spool_bandwidth_hz": 300.0})
+        v, dv = spread(fig("force_tracking_rms_ratio"), sc)
+        p, dp = spread(passive_margin, sc)
+        bound_row(f"{t}::mid_range_valve_files…", f"{name} tuning on 300 Hz: force error (or not passive: {p:.3g} J)", v, dv, 1.0, ">")
+    for name in ("hydraulic_2dof_free_load", "hydraulic_2dof_wall"):
+        sc = load(name)
+        for i in (0, 1):
+            v, dv = spread(lambda s, i=i: summary(s)["axes"][i]["force_tracking_rms_ratio"], sc)
+            bound_row(f"{t}::2dof_reproductions…", f"{name} axis {i} force error", v, dv, 0.05, "<")
+        v, dv = spread(passive_margin, sc)
+        bound_row(f"{t}::2dof_reproductions…", f"{name} passive [J]", v, dv, 0.0, ">")
+    sc = load("hydraulic_2dof_free_load")
+    leak = spread(fig("ledger_closure_rel_error"), sc)
+    tight = spread(fig("ledger_closure_rel_error", **{"reach.leakage": 0.0}), sc)
+    bound_row(f"{t}::2dof_ledger_gap…", "closure without leakage", tight[0], tight[1], 0.03, "<")
+    bound_row(f"{t}::2dof_ledger_gap…", "closure with leakage / (10 without)", leak[0] / (10 * tight[0]), (leak[1] + 10 * tight[1]) / (10 * tight[0]), 1.0, ">")
+
+
+def reproduction_traces():
+    import test_reproductions as tr
+
+    t = "test_reproductions"
+    sc = load("hydraulic_free_load")
+
+    def identity(s):
+        s = s.with_overrides({"duration": 8.0, "sim.record_rate_hz": 1e4})
+        x = fluidamp.simulate(s).trace.iloc[:-1]
+        tt, v, rho = x.t.to_numpy(), x.v_p.to_numpy(), s.data["controller"]["rho"]
+        p = (rho * x.f_h.to_numpy() - x.f_a.to_numpy()) * v
+        e = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(tt))])
+        ke = 0.5 * s.data["plant"]["m_p"] * v * v
+        sl = x.supply_j.to_numpy()
+        return np.max(np.abs(ke - ke[0] + e - sl)) / np.max(np.abs(sl))
+
+    v, dv = spread(identity, sc)
+    bound_row(f"{t}::supply_is_tool_kinetic…", "gap / max S", v, dv, 1e-4, "<")
+    for name in tr.REFERENCE_RIG:
+        def obs(s):
+            s = s.with_overrides({"sim.record_rate_hz": 1e4})
+            x = fluidamp.simulate(s).trace.iloc[:-1]
+            tt, v, rho = x.t.to_numpy(), x.v_p.to_numpy(), s.data["controller"]["rho"]
+            p = (rho * x.f_h.to_numpy() - x.f_a.to_numpy()) * v
+            e = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(tt))])
+            tick = np.round(tt * 1e4).astype(int) % 10 == 0
+            return np.max(np.abs(x.e_port_ctrl.to_numpy()[tick] - e[tick])) / np.max(np.abs(e))
+        v, dv = spread(obs, load(name))
+        bound_row(f"{t}::passivity_observer…", f"{name} |E_port − true| / max", v, dv, 0.05, "<")
+    split = {n: [tr._impact_split(fluidamp.simulate(perturbed(load(n), k)).trace) for k in (0, *KS)] for n in ("hydraulic_wall", "hydraulic_wall_ideal_valve")}
+    w, iv = split["hydraulic_wall"], split["hydraulic_wall_ideal_valve"]
+    sp = lambda xs: max(abs(x - xs[0]) for x in xs[1:])  # noqa: E731
+    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "error share in impact windows", w[0][0], sp([x[0] for x in w]), 0.7, ">")
+    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "time share", w[0][1], sp([x[1] for x in w]), 0.15, "<")
+    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "outside / (0.25 inside)", w[0][3] / (0.25 * w[0][2]), sp([x[3] / (0.25 * x[2]) for x in w]), 1.0, "<")
+    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "inside / (2.5 ideal inside)", w[0][2] / (2.5 * iv[0][2]), sp([a[2] / (2.5 * b[2]) for a, b in zip(w, iv)]), 1.0, ">")
+    fits = [(tr._low_frequency_fit(fluidamp.simulate(perturbed(sc, k)).trace), tr._low_frequency_fit(fluidamp.simulate(perturbed(sc, k).with_overrides({"controller.horizon_correction_hz": 0.0})).trace)) for k in (0, *KS)]
+    bound_row(f"{t}::prediction_correction…", "felt inertia without correction [kg]", fits[0][1][0], sp([f[1][0] for f in fits]), 8.0, ">")
+    bound_row(f"{t}::prediction_correction…", "m_on / (0.75 m_off)", fits[0][0][0] / (0.75 * fits[0][1][0]), sp([f[0][0] / (0.75 * f[1][0]) for f in fits]), 1.0, "<")
+    bound_row(f"{t}::prediction_correction…", "rms_on / (0.75 rms_off)", fits[0][0][2] / (0.75 * fits[0][1][2]), sp([f[0][2] / (0.75 * f[1][2]) for f in fits]), 1.0, "<")
+    on = spread(fig("force_tracking_rms_ratio"), sc)
+    off = spread(fig("force_tracking_rms_ratio", **{"controller.horizon_correction_hz": 0.0}), sc)
+    bound_row(f"{t}::prediction_correction…", "ratio_on / (0.9 ratio_off)", on[0] / (0.9 * off[0]), (on[1] + off[1]) / (0.9 * off[0]), 1.0, "<")
+    v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.horizon_correction_hz": 0.0})), sc)
+    bound_row(f"{t}::prediction_correction…", "off: passive [J]", v, dv, 0.0, ">")
+    sc = load("pneumatic_hard_contacts")
+
+    def contacts(s):
+        x = fluidamp.simulate(s).trace
+        touch = (x["f_wall"] > 1.0).to_numpy()
+        return int((touch[1:] & ~touch[:-1]).sum())
+
+    v, dv = spread(contacts, sc)
+    bound_row(f"{t}::pneumatic_contacts…", "separate contacts (count)", v, dv, 6, ">")
+
+
+def force_tracking():
+    from fluidamp.sweep import classify
+
+    t = "test_force_tracking"
+    sc = load("hydraulic_free_load", duration=2.0, controller={"kind": "force_tracking"})
+    v, dv = spread(fig("force_tracking_rms_ratio"), sc)
+    bound_row(f"{t}::reference_tuning…", "baseline force error", v, dv, 0.06, "<")
+
+    def amp(s):
+        x = fluidamp.simulate(s).trace
+        r = classify(x["t"].to_numpy(), (x["f_a"] - x["rho_f_h"]).to_numpy(), rho_f_h=x["rho_f_h"].to_numpy(), status=x["status"].to_numpy())
+        return r["osc_amplitude_n"] / r["osc_threshold_n"]
+
+    v, dv = spread(amp, sc)
+    bound_row(f"{t}::reference_tuning…", "stable: oscillation / threshold", v, dv, 1.0, "<")
+
+
+def analysis():
+    import test_analysis as ta
+    from fluidamp.analysis import passivity as pv
+    from fluidamp.analysis import stability as st
+
+    t = "test_analysis"
+    import control
+
+    for g in ta.KNOWN_PASSIVE + ta.KNOWN_ACTIVE:
+        s = control.ss(g)
+        r = pv.positive_real(s, np.logspace(-2, 2, 3000))
+        m = abs(r.relative_min_re) if r.stable else math.inf
+        ROWS.append((f"{t}::sweep_verdict_matches_ispassive_continuous", f"{g.num[0][0]} / {g.den[0][0]}: |min Re Y|/max|Y| vs 1e-9", f"{r.relative_min_re:.3g}", "sign", f"{m:.3g}", "1e-9", f"{m / 1e-9:.3g}" if m < math.inf else "unstable", "yes" if m >= 1e-8 else "NO"))
+    for g in ta.KNOWN_PASSIVE + ta.KNOWN_ACTIVE[:2] + ta.KNOWN_ACTIVE[3:]:
+        s = control.ss(control.c2d(g + 0.1, 0.05, "tustin"))
+        r = pv.positive_real(s)
+        ROWS.append((f"{t}::sweep_verdict_matches_ispassive_discrete", f"{g.num[0][0]} / {g.den[0][0]} + 0.1, Tustin: min Re Y", f"{r.min_re:.3g}", "sign", f"{abs(r.min_re):.3g}", "1e-9", f"{abs(r.relative_min_re) / 1e-9:.3g}", "yes" if abs(r.relative_min_re) >= 1e-8 else "NO"))
+    # port verdicts: the rows of the test itself
+    for name, ov, env in ta.PORT_CASES:
+        r = pv.port_report(load(name, **ov), environment=env)
+        for port, v, lmi in (("human", r.human, r.ispassive_human), ("environment", r.environment, r.ispassive_environment)):
+            dec = lmi is not None and abs(v.relative_min_re) >= 10 * ta.SWEEP_RESOLUTION
+            ROWS.append((f"{t}::port_verdicts…", f"{name} {ov or ''} {port}: min Re Y/max|Y|, LMI {lmi}", f"{v.relative_min_re:.3g}", "sign", f"{abs(v.relative_min_re):.3g}", "1e-9", f"{abs(v.relative_min_re) / 1e-9:.3g}", "yes" if dec else "not asserted"))
+    sc = ta.load_pinned()
+    for m_v, stable in ((3.0, False), (5.0, True)):
+        p = st.predicted(sc, {"controller.m_v": m_v})
+        bound_row(f"{t}::reference_rig_boundary…", f"m_v = {m_v}: least damping", p["min_damping"], 1e-12, 0.0, ">" if stable else "<")
+        s = st.simulated(sc, {"controller.m_v": m_v})
+        g = max(c.growth_rate for c in s["cases"].values())
+        ROWS.append((f"{t}::reference_rig_boundary…", f"m_v = {m_v}: probe growth rate [1/s] ({'stable' if s['stable'] else 'unstable'})", f"{g:.3g}", "stability rule", "-", "-", "-", "see docs"))
+
+
+def probe_rows(t, label, sc, ov):
+    """The three conditions of a simulated probe (stability.simulated_probe):
+    envelope growth g < 0, end amplitude ≤ kick amplitude, valve saturated
+    ≤ 1 % of the time; each with its spread."""
+    from fluidamp.analysis import stability as st
+
+    def one(s):
+        return st.simulated(s, ov)["cases"]
+
+    base = one(sc)
+    pert = [one(perturbed(sc, k)) for k in KS]
+    for case, p in base.items():
+        if p.diverged:
+            ROWS.append((t, f"{label}, {case}: diverged", "-", "-", "-", "-", "-", "yes"))
+            continue
+        g = [q[case].growth_rate for q in pert]
+        r = [q[case].amplitude_end / q[case].amplitude_kick for q in pert]
+        stable = p.stable
+        bound_row(t, f"{label}, {case}: envelope growth [1/s]", p.growth_rate, max(abs(x - p.growth_rate) for x in g), 0.0, "<" if stable else ">")
+        if stable:
+            bound_row(t, f"{label}, {case}: end / kick amplitude", p.amplitude_end / p.amplitude_kick, max(abs(x - p.amplitude_end / p.amplitude_kick) for x in r), 1.0, "<")
+
+
+def analysis_tolerances():
+    import control
+    import scipy.linalg
+    import test_analysis as ta
+    from fluidamp.analysis import linearise
+    from fluidamp.analysis import passivity as pv
+    from fluidamp.analysis import stability as st
+    from fluidamp.analysis.law import CoordinationLaw
+    from fluidamp.analysis.linear import _zoh, expm
+
+    t = "test_analysis"
+    for name, ov in [("hydraulic_free_load", {"controller.resonance_gain": 50.0}), ("hydraulic_wall_ideal_valve", {}),
+                     ("hydraulic_free_load", {"controller.discretisation": "explicit", "controller.lead_bandwidth": 0.0}),
+                     ("hydraulic_free_load", {"controller.horizon": 2e-3, "sensors.loop_delay": 1.2e-3})]:
+        sc = ta.load(name, duration=0.4, **{"sim.record_rate_hz": 1e4}, **ta.QUIET, **ov)
+        tr = fluidamp.simulate(sc).trace.iloc[:-1]
+        law = CoordinationLaw.from_scenario(sc.data)
+        n = round(law.ts / sc.data["sim"]["step"])
+        d = round(sc.data["sensors"]["loop_delay"] / sc.data["sim"]["step"])
+        x, fa, fh = tr.x_p.to_numpy(), tr.f_a.to_numpy(), tr.f_h.to_numpy()
+        s_ = law.init(x[0], fa[0], fh[0])
+        worst = 0.0
+        for k in range(0, len(tr) - n - d, n):
+            s_, o = law.update(s_, x[k], fa[k], fh[k])
+            worst = max(worst, abs(o["v_v"] - tr.v_v[k]), abs(o["v_hat"] - tr.v_p_hat[k]), abs(o["u"] - tr.u[k + d]))
+        tol_row(f"{t}::python_law_replays…", f"{name} {ov}: worst |Python − Rust|", worst, 1e-12)
+    a = linearise(ta.load("hydraulic_free_load")).plant.a * 1e-3
+    e = scipy.linalg.expm(a)
+    tol_row(f"{t}::own_expm_matches_scipy", "max |expm − scipy| / max |scipy|", np.max(np.abs(expm(a) - e)) / np.max(np.abs(e)), 1e-8)
+    sc = ta.load("hydraulic_free_load_ideal_valve", **{"plant.gravity": 0.0})
+    lm = linearise(sc, human="force")
+    p = lm.plant_ct
+    g = p[p.output_labels.index("x_p"), p.input_labels.index("f_h")]
+    m, c = sc.data["plant"]["m_p"], sc.data["plant"]["friction"]["viscous"]
+    k = lm.plant.a[2, 1] * -1.0
+    tol_row(f"{t}::open_valve_closed_plant…", "K vs 7.2417e6 (rel)", abs(k / 7.2417e6 - 1), 1e-4)
+    ref = control.tf([1.0], [m, c, k])
+    w = np.logspace(0, 4, 50)
+    tol_row(f"{t}::open_valve_closed_plant…", "G vs 1/(Ms²+cs+K) (rel)", np.max(np.abs(g(1j * w) / ref(1j * w) - 1)), 1e-10)
+    gd, ref_d = control.c2d(g, 1e-3, "zoh"), control.c2d(ref, 1e-3, "zoh")
+    zs = np.exp(1j * w * 1e-3)
+    scale = np.max(np.abs(ref_d(zs)))
+    tol_row(f"{t}::open_valve_closed_plant…", "c2d(G) vs c2d(ref): max |Δ| / (1e-6 |ref| + 1e-9 max)", np.max(np.abs(gd(zs) - ref_d(zs)) / (1e-6 * np.abs(ref_d(zs)) + 1e-9 * scale)), 1.0)
+    from scipy.signal import cont2discrete
+    phi, gam = _zoh(lm.plant.a, lm.plant.b, 1e-3)
+    ad, bd, *_ = cont2discrete((lm.plant.a, lm.plant.b, lm.plant.c, lm.plant.d), 1e-3, method="zoh")
+    tol_row(f"{t}::open_valve_closed_plant…", "own ZOH Φ vs scipy: max |Δ| / (1e-8 |Φ| + 1e-12 max)", np.max(np.abs(phi - ad) / (1e-8 * np.abs(ad) + 1e-12 * np.max(np.abs(ad)))), 1.0)
+    for name, rate, ov, tol in (("hydraulic_free_load_ideal_valve", 1000.0, {"plant.valve.p2_init": ta._load_matched_p2(ta.load("hydraulic_free_load_ideal_valve"))}, {"v_p": 0.01, "x_p": 0.01, "f_a": 0.02}),
+                                ("hydraulic_free_load", 10000.0, {**ta.PINNED, "plant.valve.p2_init": ta._load_matched_p2(ta.load("hydraulic_free_load"))}, {"v_p": 0.01, "x_p": 0.01, "f_a": 0.10}),
+                                ("hydraulic_free_load", 5000.0, {**ta.PINNED, "plant.kind": "hydraulic_ideal"}, {"v_p": 1e-3, "x_p": 1e-3, "f_a": 0.01})):
+        err = ta._force_step(name, rate, **ov)
+        for col, b in tol.items():
+            bound_row(f"{t}::small_signal_force_step…", f"{name} at {rate:g} Hz{' (model plant)' if 'plant.kind' in ov else ''}: {col} error / peak", err[col], 0.0, b, "<")
+    # the sampled-loop interconnection and replay: errors against their tolerances
+    lm = linearise(ta.load("hydraulic_free_load", **{"controller.rate_hz": 1e4}))
+    plant = control.c2d(lm.plant_ct, lm.ts, "zoh")
+    plant = control.ss(plant.A, plant.B, plant.C, plant.D, lm.ts, inputs=lm.plant.inputs, outputs=lm.plant.outputs, name="p")
+    ctrl = lm.controller_dt
+    ctrl = control.ss(ctrl.A, ctrl.B, ctrl.C, ctrl.D, lm.ts, inputs=["x_p", "f_a", "f_h"], outputs=["u_cmd"], name="c")
+    delay = control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], lm.ts, inputs=["u_cmd"], outputs=["u"], name="d")
+    cl = control.interconnect([plant, ctrl, delay], inplist=["p.x_h", "p.v_h", "p.f_env"], outlist=["p.v_p", "p.f_a"], inputs=["x_h", "v_h", "f_env"], outputs=["v_p", "f_a"])
+    tol_row(f"{t}::sampled_loop_equals_python_control…", "eigenvalues: max |Δ|", np.max(np.abs(np.sort_complex(np.linalg.eigvals(cl.A)) - np.sort_complex(lm.eigenvalues()))), 1e-9)
+    # passivity: continuous admittance against the ledger
+    sc = ta.load("hydraulic_free_load_ideal_valve", **{"plant.kind": "hydraulic_ideal"})
+    lm = pv.port_model(sc)
+    rho = lm.law.rho
+    for f_, sign in ((3.0, +1), (43.0, -1)):
+        yc = pv.continuous_force_admittance(lm, "human", np.array([f_])).y[0]
+        dur = 4.0 if f_ < 10 else 1.0
+        pr = sc.with_overrides({"duration": dur, "payload": [], "wall": [], "plant.gravity": 0.0, "plant.friction.coulomb": 0.0,
+                                "plant.friction.viscous": 0.0, "human.motion": {"amplitude": 1e-5, "frequency_hz": f_}, "sim.record_rate_hz": 1e4, **ta.QUIET})
+
+        def ysim(s):
+            res = fluidamp.simulate(s)
+            x = res.trace.iloc[:-1]
+            tt = x.t.to_numpy()
+            m_ = tt > dur / 2
+            e = np.exp(-2j * np.pi * f_ * tt[m_])
+            return (2 * np.mean(x.v_p.to_numpy()[m_] * e)) / ((1 + rho) * 2 * np.mean(x.f_h.to_numpy()[m_] * e))
+
+        y0 = ysim(pr)
+        dy = max(abs(ysim(perturbed(pr, k)).real - y0.real) for k in KS)
+        bound_row(f"{t}::continuous_force_admittance_predicts_the_ledger", f"{f_:g} Hz: |Re Y sim − pred| / (0.03 |Re Y pred|)", abs(y0.real - yc.real) / (0.03 * abs(yc.real)), dy / (0.03 * abs(yc.real)), 1.0, "<")
+        bound_row(f"{t}::continuous_force_admittance_predicts_the_ledger", f"{f_:g} Hz: sign of Re Y pred ({'+' if sign > 0 else '−'}), |Re Y|/max", abs(yc.real) / np.max(np.abs(pv.continuous_force_admittance(lm, 'human').y)), 1e-12, 0.0, ">")
+        v, dv = spread(passive_margin, pr)
+        bound_row(f"{t}::continuous_force_admittance_predicts_the_ledger", f"{f_:g} Hz: ledger {'passive' if sign > 0 else 'not passive'} [J]", v, dv, 0.0, ">" if sign > 0 else "<")
+    # stability and design
+    sc = ta.load_pinned()
+    for m_v in (3.0, 5.0):
+        probe_rows(f"{t}::reference_rig_boundary…", f"m_v = {m_v:g}", sc, {"controller.m_v": m_v})
+    ov = {"controller.rate_hz": 5000.0, "controller.m_v": 5.0}
+    pp, ss_ = st.predicted(sc, ov), st.simulated(sc, ov)
+    for case in ("free", "payload"):
+        gp, gs = -pp["cases"][case]["min_decay_rate"], ss_["cases"][case].growth_rate
+        bound_row(f"{t}::predicted_decay_rate_matches_probe…", f"{case}: |g_sim − g_pred| / (0.15 |g_pred|)", abs(gs - gp) / (0.15 * abs(gp)), 0.0, 1.0, "<")
+    m = st.stability_map(sc, "controller.m_v", [1.0, 5.0], "controller.rate_hz", [1000.0, 5000.0])
+    bound_row(f"{t}::stability_map_shape", "m_v 1 kg at 1 kHz: least damping", m["min_damping"][0, 0], 0.0, 0.0, "<")
+    bound_row(f"{t}::stability_map_shape", "m_v 5 kg at 5 kHz: least damping", m["min_damping"][1, 1], 0.0, 0.0, ">")
+    from fluidamp.analysis.design import design
+    res = design(sc, 1000.0, margin=0.0, candidates=(0.5, 0.7, 1.0, 1.5, 2.0))
+    for cand in res.searched:
+        bound_row(f"{t}::design_recommendation…", f"m_v = {cand.m_v:g}: best least damping vs margin 0", cand.min_damping, 0.0, 0.0, ">" if cand.meets else "<")
+    probe_rows(f"{t}::design_recommendation…", "recommended probe", res.scenario, {})
+    ns = sc.with_overrides({"controller.rate_hz": 1000.0, "controller.m_v": res.next_smaller.m_v, **res.next_smaller.gains})
+    probe_rows(f"{t}::design_recommendation…", "next-smaller probe", ns, {})
+    v, dv = spread(fig("force_tracking_rms_ratio"), res.scenario)
+    bound_row(f"{t}::design_recommendation…", "recommended run: force error", v, dv, 0.07, "<")
+    v, dv = spread(passive_margin, res.scenario)
+    bound_row(f"{t}::design_recommendation…", "recommended run: passive [J]", v, dv, 0.0, ">")
+    r5 = design(sc, 5000.0, margin=0.02)
+    for cand in r5.searched:
+        bound_row(f"{t}::design_cli_writes…", f"5 kHz, m_v = {cand.m_v:g}: best least damping vs margin 0.02", cand.min_damping, 0.0, 0.02, ">" if cand.meets else "<")
+    iv = ta.load("hydraulic_free_load_ideal_valve")
+    for mv in (1e-4, 0.01):
+        bound_row(f"{t}::design_ideal_spool…", f"ideal spool, m_v = {mv:g}: least damping", st.predicted(iv, {"controller.m_v": mv})["min_damping"], 0.0, 0.05 if mv == 0.01 else 0.0, ">")
+    full, impl = ta._theory_law(True), ta._theory_law(False)
+    f = np.logspace(-1, 3, 4000)
+    r = pv.positive_real(full, f)
+    ROWS.append((f"{t}::theory_law…", "with Ḟ_a*: min Re Y / max|Y| (passive)", f"{r.relative_min_re:.3g}", "≥ −1e-9", "-", "-", "-", "yes" if r.relative_min_re >= 1e-8 else "NO"))
+    r = pv.positive_real(impl, f)
+    ROWS.append((f"{t}::theory_law…", f"without Ḟ_a*: min Re Y / max|Y| at {r.f_min_re:.3g} Hz (in 100…1000)", f"{r.relative_min_re:.3g}", "< 0", "-", "-", "-", "yes" if r.relative_min_re <= -1e-8 else "NO"))
+
+
+PAPER_LAW = {"controller.m_v": 2.0, "controller.horizon": 0.0, "controller.lead_bandwidth": 0.0, "controller.resonance_gain": 0.0,
+             "controller.lambda": 0.0, "controller.lead": 0.0, "controller.b": 400.0, "controller.k_f": 100.0, "controller.c_v": 0.0,
+             "controller.po_damping": 0.0, "controller.observer_bandwidth": 300.0, "controller.observer_force_weight": 1.0}
+
+
+def rust_sim_figures():
+    """The figures of crates/fluidamp-sim/tests that come from closed-loop
+    runs, reproduced here through the same scenarios for their spread."""
+    t = "sim tests/physics.rs"
+    imp = load("hydraulic_free_load", **PAPER_LAW, **{"plant.kind": "hydraulic_ideal", "duration": 3.0, "payload": []})
+    v, dv = spread(fig("force_tracking_rms_ratio"), imp)
+    bound_row(f"{t}::implicit_virtual_mass_is_stable…", "implicit force error", v, dv, 0.06, "<")
+    e = spread(fig("force_tracking_rms_ratio", **{"controller.discretisation": "explicit"}), imp)
+    bound_row(f"{t}::implicit_virtual_mass_is_stable…", "explicit / (10 implicit)", e[0] / (10 * v), (e[1] + 10 * dv) / (10 * v), 1.0, ">")
+    ideal = load("hydraulic_free_load", **PAPER_LAW, **{"plant.valve.spool_bandwidth_hz": 0.0})
+    v, dv = spread(fig("force_tracking_rms_ratio"), ideal)
+    bound_row(f"{t}::paper_law_tracks_on_truth_plant…", "ideal spool force error", v, dv, 0.05, "<")
+    v, dv = spread(fig("max_abs_v_e_m_s"), ideal)
+    bound_row(f"{t}::paper_law_tracks_on_truth_plant…", "ideal spool max |v_E| [m/s]", v, dv, 0.02, "<")
+    v, dv = spread(fig("force_tracking_rms_ratio"), load("hydraulic_free_load", **PAPER_LAW, **{"plant.valve.spool_bandwidth_hz": 100.0}))
+    bound_row(f"{t}::paper_law_tracks_on_truth_plant…", "100 Hz spool force error", v, dv, 1.0, ">")
+    t = "sim tests/faults.rs"
+    for name, allowed in (("load_cell_nan", 1e-9), ("stuck_encoder", 0.25), ("supply_drop", 0.02), ("late_sample", 1e-9)):
+        sc = fluidamp.load_scenario(D / "faults" / f"{name}.toml")
+
+        def after(s, bare=False):
+            x = fluidamp.simulate(s.with_overrides({"supervisor": None}) if bare else s, allow_divergence=True).trace
+            tt = x.t.to_numpy()
+            i0 = int(np.argmax(tt >= 1.0))
+            st = x.status.to_numpy().astype(np.int64)
+            fault = np.flatnonzero((st[i0:] & 8) != 0)
+            det = tt[i0 + fault[0]] - 1.0 if len(fault) else math.inf
+            vp, fh, xp = x.v_p.to_numpy(), x.f_h.to_numpy(), x.x_p.to_numpy()
+            pw = -fh[i0:] * vp[i0:]
+            e = np.concatenate([[0.0], np.cumsum(0.5 * (pw[1:] + pw[:-1]) * np.diff(tt[i0:]))])
+            v_end = float(np.max(np.abs(vp[tt >= tt[-1] - 0.5])))
+            travel = float(np.max(np.abs(xp[i0:] - xp[i0])))
+            ke = 0.5 * s.data["plant"]["m_p"] * vp[i0] ** 2
+            bound = ke + s.data["plant"]["m_p"] * s.data["plant"]["gravity"] * travel
+            return det, v_end, travel, float(np.max(e)), bound
+
+        base = after(sc)
+        pert = [after(perturbed(sc, k)) for k in KS]
+        sp = lambda i: max(abs(p[i] - base[i]) for p in pert)  # noqa: E731
+        if allowed > 1e-6:
+            bound_row(f"{t}::every_fault_latches…", f"{name}: detection latency [s]", base[0], sp(0), allowed, "<")
+        else:
+            ROWS.append((f"{t}::every_fault_latches…", f"{name}: detected in the same update", f"{base[0]:.3g}", "≤ 1e-9 s", "-", f"{sp(0):.2g}", "-", "yes" if base[0] <= 1e-9 and sp(0) == 0 else "NO"))
+        bound_row(f"{t}::every_fault_latches…", f"{name}: v_end [m/s]", base[1], sp(1), 1e-3, "<")
+        bound_row(f"{t}::every_fault_latches…", f"{name}: travel [m]", base[2], sp(2), 2e-3, "<")
+        bound_row(f"{t}::every_fault_latches…", f"{name}: energy to operator / bound", base[3] / base[4], max(abs(p[3] / p[4] - base[3] / base[4]) for p in pert), 1.0, "<")
+        if name in ("stuck_encoder", "supply_drop"):
+            b = after(sc, bare=True)
+            bp = [after(perturbed(sc, k), bare=True) for k in KS]
+            bound_row(f"{t}::without_the_supervisor…", f"{name}, bare law: v_end [m/s] (or travel {b[2]:.4g} m > 5e-3)", b[1], max(abs(p[1] - b[1]) for p in bp), 1e-3, ">")
+    t = "sim tests/arm.rs"
+    for name in ("hydraulic_2dof_free_load", "hydraulic_2dof_wall"):
+        ov = {"pitch.valve.spool_bandwidth_hz": 100.0, "reach.valve.spool_bandwidth_hz": 100.0, "controller.m_v": [[0.54, 0.0], [0.0, 2.9]],
+              "controller.c_v": [3.4, 2.9], "controller.horizon": 0.0}
+        for ax, g in (("pitch", (0.93, 0.0, 280.0, 6000.0, 2.1e-3)), ("reach", (0.98, 230.0, 480.0, 2900.0, 3e-4))):
+            for k_, v_ in zip(("lambda", "b", "k_f", "observer_bandwidth", "lead"), g):
+                ov[f"controller.{ax}.{k_}"] = v_
+            ov[f"controller.{ax}.observer_force_weight"] = 0.0
+            ov[f"controller.{ax}.lead_bandwidth"] = 0.0
+        sc = load(name, **ov)
+        for i in (0, 1):
+            v, dv = spread(lambda s, i=i: summary(s)["axes"][i]["force_tracking_rms_ratio"], sc)
+            bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}, axis {i}: force error", v, dv, 0.045, "<")
+        v, dv = spread(passive_margin, sc)
+        bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}: passive [J]", v, dv, 0.0, ">")
+
+
+def main():
+    rust_sim_figures()
+    analysis_tolerances()
+    reproductions()
+    reproduction_traces()
+    force_tracking()
+    analysis()
+    print("| test | comparison | measured | bound | margin | spread | margin/spread | decisive |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in ROWS:
+        print("| " + " | ".join(str(x) for x in r) + " |")
+
+
+if __name__ == "__main__":
+    main()
