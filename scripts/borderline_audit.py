@@ -251,9 +251,6 @@ def analysis():
     for m_v, stable in ((3.0, False), (5.0, True)):
         p = st.predicted(sc, {"controller.m_v": m_v})
         bound_row(f"{t}::reference_rig_boundary…", f"m_v = {m_v}: least damping", p["min_damping"], 1e-12, 0.0, ">" if stable else "<")
-        s = st.simulated(sc, {"controller.m_v": m_v})
-        g = max(c.growth_rate for c in s["cases"].values())
-        ROWS.append((f"{t}::reference_rig_boundary…", f"m_v = {m_v}: probe growth rate [1/s] ({'stable' if s['stable'] else 'unstable'})", f"{g:.3g}", "stability rule", "-", "-", "-", "see docs"))
 
 
 def probe_rows(t, label, sc, ov):
@@ -469,12 +466,47 @@ def rust_sim_figures():
         sc = load(name, **ov)
         for i in (0, 1):
             v, dv = spread(lambda s, i=i: summary(s)["axes"][i]["force_tracking_rms_ratio"], sc)
-            bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}, axis {i}: force error", v, dv, 0.045, "<")
+            bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}, axis {i}: force error", v, dv, 0.05, "<")
         v, dv = spread(passive_margin, sc)
         bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}: passive [J]", v, dv, 0.0, ">")
 
 
+def rust_closures():
+    """Integration-error figures of the Rust tests, through the same scenarios."""
+    t = "sim tests/arm.rs::ledger_closes…"
+    for name, ov, b in (("hydraulic_2dof_free_load", {}, 1e-9), ("hydraulic_2dof_wall", {}, 1e-6),
+                        ("hydraulic_2dof_wall", {"wall.0.damping": 0.0, "sim.step": 5e-5}, 5e-9)):
+        sc = load(name, **{"pitch.kind": "hydraulic_ideal", "reach.kind": "motor_ideal", "duration": 5.0, **ov})
+        v, dv = spread(fig("ledger_closure_rel_error"), sc)
+        bound_row(t, f"{name} {ov or ''}: closure", v, dv, b, "<")
+    sc = load("hydraulic_2dof_wall", **{"pitch.kind": "hydraulic_ideal", "reach.kind": "motor_ideal", "duration": 5.0})
+    coarse = spread(fig("ledger_closure_rel_error"), sc)
+    fine = spread(fig("ledger_closure_rel_error", **{"sim.step": 2.5e-5}), sc)
+    bound_row(t, "wall: closure at h/4 / (closure at h / 8)", fine[0] / (coarse[0] / 8), (fine[1] + fine[0] * coarse[1] / coarse[0]) / (coarse[0] / 8), 1.0, "<")
+    t = "sim tests/pneumatic.rs::ledger_closes…"
+    for name, step in (("pneumatic_free_load", 1e-4), ("pneumatic_hard_contacts", 5e-5)):
+        sc = load(name, **{"plant.kind": "pneumatic_ideal", "plant.friction.viscous": 0.0, "plant.friction.coulomb": 0.0, "plant.friction.stribeck": 0.0,
+                           "duration": 4.0, "sim.step": step})
+        v, dv = spread(fig("ledger_closure_rel_error"), sc)
+        bound_row(t, f"{name}: closure", v, dv, 1e-6, "<")
+    t = "sim tests/physics.rs::merged_steps_stay_within…"
+    q = {"sensors.x_p.quantum": 0.0, "sensors.f_a.noise_std": 0.0, "sensors.f_h.noise_std": 0.0, "sensors.pressure.noise_std": 0.0, "duration": 4.0}
+
+    def gaps(s):
+        a = fluidamp.simulate(s).trace
+        b = fluidamp.simulate(s.with_overrides({"sim.step": 1e-5, "sim.max_step": 0.0})).trace
+        w = lambda c: float(np.max(np.abs(a[c].to_numpy() - b[c].to_numpy())))  # noqa: E731
+        return w("x_p"), w("v_p"), max(w("p1"), w("p2")), w("f_a")
+
+    sc = load("hydraulic_free_load", **q)
+    base = gaps(sc)
+    pert = [gaps(perturbed(sc, k)) for k in KS]
+    for i, (label, b) in enumerate((("x_p [m]", 0.5e-6), ("v_p [m/s]", 0.075e-3), ("pressure [Pa]", 1250.0), ("F_a [N]", 0.5))):
+        bound_row(t, f"merged vs 1e-5 s steps: {label}", base[i], max(abs(p[i] - base[i]) for p in pert), b, "<")
+
+
 def main():
+    rust_closures()
     rust_sim_figures()
     analysis_tolerances()
     reproductions()

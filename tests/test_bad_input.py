@@ -159,6 +159,8 @@ def invocation_cases() -> list[Case]:
         Case("cli/set_bad_name", good + ["--set", "name=../x"], 2, rf"{g}: `name`: must be 1 to 100 of the characters"),
         Case("cli/set_bad_kind", good + ["--set", "controller.kind=bogus"], 2, rf"{g}: `controller.kind`: unknown variant `bogus`"),
         Case("cli/set_delay_not_whole", good + ["--set", "sensors.loop_delay=1.5e-4"], 2, rf"{g}: `sensors.loop_delay`: .*not a whole number of plant steps"),
+        Case("cli/set_null_for_number", good + ["--set", "duration=null"], 2, rf"{g}: `duration`: invalid type: null, expected a number"),
+        Case("cli/set_two_errors_first_named", good + ["--set", "controller.m_v=-1", "--set", "duration=0"], 2, rf"{g}: `duration`: must be > 0|{g}: `controller.m_v`: must be > 0"),
         Case("cli/set_whole_controller_bad_value", good + ["--set", 'controller={"kind": "coordination", "rate_hz": "abc"}'], 2, rf"{g}: `controller.rate_hz`: invalid type: string \"abc\", expected a number"),
         Case("cli/out_is_a_file", good, 2, r"--out \S*out: is a file, expected a folder", setup="out_file"),
         Case("cli/out_under_proc", ["run", "@good", "--out", "/proc/fluidamp-test/x"], 2, r"--out /proc/fluidamp-test/x: cannot create the folder"),

@@ -192,7 +192,7 @@ def design(
     from fluidamp.analysis.design import report, write_scenario
 
     sc = _load(rig, set_)
-    path = out if out is not None else rig.with_name(f"{rig.stem}_design_{rate:g}hz.toml")
+    path = out if out is not None else rig.with_name(f"{rig.stem}_design_{rate:g}hz.toml".replace("+", ""))
     if path.is_dir():
         raise errors.OutputError(f"--out {path}: is a folder, expected the scenario file to write")
     out_dir(path.parent, "--out")

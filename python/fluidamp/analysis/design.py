@@ -166,15 +166,18 @@ def write_scenario(res: DesignResult, path: Path, source: str) -> Path:
     """The recommended scenario as TOML, with a header saying where it came from."""
     import tomli_w
 
+    from fluidamp.output import atomic_write
+
     data = json.loads(json.dumps(res.scenario.data))
-    data["name"] = f"{data['name']}_design_{res.rate_hz:g}hz"
+    # a scenario name is a folder name: "1e+06" would not be one
+    data["name"] = f"{data['name']}_design_{res.rate_hz:g}hz".replace("+", "")
     r = res.recommended
     data["description"] = (f"fluidamp design {source} --rate {res.rate_hz:g}: smallest m_v with every mode of the sampled loop "
                            f"at damping >= {res.margin:g} in all load cases (least {r.min_damping:.3f})")
     head = (f"# Written by `fluidamp design {source} --rate {res.rate_hz:g} --margin {res.margin:g}`.\n"
             f"# m_v = {r.m_v:g} kg: the smallest candidate whose sampled, linearised loop keeps every mode at\n"
             f"# damping ratio >= {res.margin:g} (least: {r.min_damping:.3f}) free, with payloads and in contact (docs/analysis.md).\n")
-    path.write_text(head + tomli_w.dumps(data))
+    atomic_write(path, head + tomli_w.dumps(data))
     return path
 
 
