@@ -49,11 +49,17 @@ def spread(f, sc):
 
 
 def bound_row(test, what, value, dv, bound, sense):
-    """A value against a bound (sense '<' or '>')."""
+    """A value against a bound (sense '<' or '>'). ``dv`` None: not
+    perturbed (linear algebra on the linearised loop, or a small-signal
+    run); its numerical tolerance is taken as 1e-9 of its magnitude (the
+    non-chaotic runs above move by ≤ 1e-12 relative, LAPACK on these
+    ~15-state models agrees to ~1e-12)."""
     margin = (bound - value) if sense == "<" else (value - bound)
+    shown = "not perturbed" if dv is None else f"{dv:.2g}"
+    dv = 1e-9 * max(abs(value), abs(bound)) if dv is None else dv
     ratio = margin / dv if dv > 0 else math.inf
     ok = margin > 0 and ratio >= 10
-    ROWS.append((test, what, f"{value:.6g}", f"{sense} {bound:.6g}", f"{margin:.3g}", f"{dv:.2g}", "∞" if ratio == math.inf else f"{ratio:.3g}", "yes" if ok else "NO"))
+    ROWS.append((test, what, f"{value:.6g}", f"{sense} {bound:.6g}", f"{margin:.3g}", shown, "∞" if ratio == math.inf else f"{ratio:.3g}", "yes" if ok else "NO"))
 
 
 def tol_row(test, what, err, tol):
@@ -328,7 +334,7 @@ def analysis_tolerances():
                                 ("hydraulic_free_load", 5000.0, {**ta.PINNED, "plant.kind": "hydraulic_ideal"}, {"v_p": 1e-3, "x_p": 1e-3, "f_a": 0.01})):
         err = ta._force_step(name, rate, **ov)
         for col, b in tol.items():
-            bound_row(f"{t}::small_signal_force_step…", f"{name} at {rate:g} Hz{' (model plant)' if 'plant.kind' in ov else ''}: {col} error / peak", err[col], 0.0, b, "<")
+            bound_row(f"{t}::small_signal_force_step…", f"{name} at {rate:g} Hz{' (model plant)' if 'plant.kind' in ov else ''}: {col} error / peak", err[col], None, b, "<")
     # the sampled-loop interconnection and replay: errors against their tolerances
     lm = linearise(ta.load("hydraulic_free_load", **{"controller.rate_hz": 1e4}))
     plant = control.c2d(lm.plant_ct, lm.ts, "zoh")
@@ -370,14 +376,14 @@ def analysis_tolerances():
     pp, ss_ = st.predicted(sc, ov), st.simulated(sc, ov)
     for case in ("free", "payload"):
         gp, gs = -pp["cases"][case]["min_decay_rate"], ss_["cases"][case].growth_rate
-        bound_row(f"{t}::predicted_decay_rate_matches_probe…", f"{case}: |g_sim − g_pred| / (0.15 |g_pred|)", abs(gs - gp) / (0.15 * abs(gp)), 0.0, 1.0, "<")
+        bound_row(f"{t}::predicted_decay_rate_matches_probe…", f"{case}: |g_sim − g_pred| / (0.15 |g_pred|)", abs(gs - gp) / (0.15 * abs(gp)), None, 1.0, "<")
     m = st.stability_map(sc, "controller.m_v", [1.0, 5.0], "controller.rate_hz", [1000.0, 5000.0])
-    bound_row(f"{t}::stability_map_shape", "m_v 1 kg at 1 kHz: least damping", m["min_damping"][0, 0], 0.0, 0.0, "<")
-    bound_row(f"{t}::stability_map_shape", "m_v 5 kg at 5 kHz: least damping", m["min_damping"][1, 1], 0.0, 0.0, ">")
+    bound_row(f"{t}::stability_map_shape", "m_v 1 kg at 1 kHz: least damping", m["min_damping"][0, 0], None, 0.0, "<")
+    bound_row(f"{t}::stability_map_shape", "m_v 5 kg at 5 kHz: least damping", m["min_damping"][1, 1], None, 0.0, ">")
     from fluidamp.analysis.design import design
     res = design(sc, 1000.0, margin=0.0, candidates=(0.5, 0.7, 1.0, 1.5, 2.0))
     for cand in res.searched:
-        bound_row(f"{t}::design_recommendation…", f"m_v = {cand.m_v:g}: best least damping vs margin 0", cand.min_damping, 0.0, 0.0, ">" if cand.meets else "<")
+        bound_row(f"{t}::design_recommendation…", f"m_v = {cand.m_v:g}: best least damping vs margin 0", cand.min_damping, None, 0.0, ">" if cand.meets else "<")
     probe_rows(f"{t}::design_recommendation…", "recommended probe", res.scenario, {})
     ns = sc.with_overrides({"controller.rate_hz": 1000.0, "controller.m_v": res.next_smaller.m_v, **res.next_smaller.gains})
     probe_rows(f"{t}::design_recommendation…", "next-smaller probe", ns, {})
@@ -387,10 +393,10 @@ def analysis_tolerances():
     bound_row(f"{t}::design_recommendation…", "recommended run: passive [J]", v, dv, 0.0, ">")
     r5 = design(sc, 5000.0, margin=0.02)
     for cand in r5.searched:
-        bound_row(f"{t}::design_cli_writes…", f"5 kHz, m_v = {cand.m_v:g}: best least damping vs margin 0.02", cand.min_damping, 0.0, 0.02, ">" if cand.meets else "<")
+        bound_row(f"{t}::design_cli_writes…", f"5 kHz, m_v = {cand.m_v:g}: best least damping vs margin 0.02", cand.min_damping, None, 0.02, ">" if cand.meets else "<")
     iv = ta.load("hydraulic_free_load_ideal_valve")
     for mv in (1e-4, 0.01):
-        bound_row(f"{t}::design_ideal_spool…", f"ideal spool, m_v = {mv:g}: least damping", st.predicted(iv, {"controller.m_v": mv})["min_damping"], 0.0, 0.05 if mv == 0.01 else 0.0, ">")
+        bound_row(f"{t}::design_ideal_spool…", f"ideal spool, m_v = {mv:g}: least damping", st.predicted(iv, {"controller.m_v": mv})["min_damping"], None, 0.05 if mv == 0.01 else 0.0, ">")
     full, impl = ta._theory_law(True), ta._theory_law(False)
     f = np.logspace(-1, 3, 4000)
     r = pv.positive_real(full, f)
