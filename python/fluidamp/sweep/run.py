@@ -343,11 +343,17 @@ def run_sweep(
                 futs[f] = (gi, items)
                 ac.add(f)
 
+            alive = {"n": n_workers, "t": time.perf_counter()}
+
             def top_up():
                 # one chunk per live worker: a worker that dies then holds no
-                # queued chunk besides the one it was running
-                alive = max(1, len(client.nthreads())) if pending else 0
-                while pending and len(futs) < alive:
+                # queued chunk besides the one it was running (the count of
+                # live workers is asked of the scheduler at most once a second)
+                if not pending:
+                    return
+                if time.perf_counter() - alive["t"] > 1.0:
+                    alive["n"], alive["t"] = max(1, len(client.nthreads())), time.perf_counter()
+                while pending and len(futs) < alive["n"]:
                     submit_next()
 
             top_up()
@@ -362,6 +368,7 @@ def run_sweep(
                     except Exception as e:  # noqa: BLE001 - a lost worker or a crash: the chunk's samples failed
                         reason = f"{type(e).__name__}: {e}"
                         res = [{"sample": sid, "error": reason} for sid, _ in items]
+                        alive["t"] = 0.0  # a worker may be gone: count them again before the next submit
                     for (sid, p), r in zip(items, res):
                         base = {"sample": sid, "map": g.map, "controller": g.controller, **p}
                         if r.get("error"):
