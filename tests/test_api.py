@@ -60,19 +60,18 @@ def test_same_seed_same_trace(short):
     assert a.equals(b)
 
 
-def test_divergence_is_reported_with_time(short):
-    # Forward Euler on a 0.05 kg virtual mass at 1 kHz: √(K/m_v)·T_s ≈ 12, far past 2.
-    sc = short.with_overrides({"controller.m_v": 0.05, "controller.discretisation": "explicit",
-                               "controller.lambda": 0.0, "plant.end_stops.stiffness": 1e4,
-                               "plant.end_stops.damping": 0.0})
-    try:
-        res = fluidamp.simulate(sc)
-    except fluidamp.DivergenceError as e:
-        assert "diverged at t =" in str(e)
-        assert e.result.summary["diverged_at_s"] > 0
-    else:
-        # Bounded by the valve and the stops instead: then it must be flagged as bad tracking.
-        assert res.summary["force_tracking_rms_ratio"] > 1.0
+def test_divergence_is_reported_with_time_and_the_partial_result_saves(tmp_path):
+    # A wall far too stiff for the plant step (|λh| beyond RK4's stability):
+    # the state leaves the plausible range, the run stops and says when, and
+    # the partial result (summary, trace up to then, figure) still saves.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_wall.toml")
+    sc = sc.with_overrides({"duration": 2.5, "wall.0.stiffness": 1e12, "payload": []})
+    with pytest.raises(fluidamp.DivergenceError, match="diverged at t =") as e:
+        fluidamp.simulate(sc)
+    t = e.value.result.summary["diverged_at_s"]
+    assert 0.5 < t < 2.5 and e.value.result.trace["t"].iloc[-1] <= t + 1e-9
+    d = e.value.result.save(tmp_path)
+    assert sorted(p.name for p in d.iterdir()) == ["figure.png", "scenario.json", "summary.json", "trace.csv"]
 
 
 def test_cli_run_writes_files(tmp_path, short):
