@@ -93,6 +93,16 @@ bench: bench-controller
 bench-controller:
 	FLUIDAMP_BENCH_JSON=$(abspath results/bench.json) cargo bench -q -p fluidamp-core --bench controller_update
 
+# Worst case a VM can show (docs/realtime.md): the instruction count of one
+# supervised update, maximum over the fuzz corpus and the shipped scenarios'
+# samples (valgrind callgrind), and its code size and stack on a Cortex-M4F
+# build (thumbv7em-none-eabihf), merged into results/bench.json
+# (controller_update_max_instructions, controller_update_m4f_stack_bytes, ...).
+.PHONY: bench-bound
+bench: bench-bound
+bench-bound: build
+	$(PY) bench/controller_bound.py --out results/bench.json
+
 # --- simulator benchmark (crates/fluidamp-sim/benches/sim_speed.rs) ---------
 # Open-loop plant ns/step, time to Hopsan's accuracy, real-time factor of
 # every scenarios/*.toml, and the same plant in numpy run side by side;
@@ -104,7 +114,7 @@ bench: bench-sim
 bench-sim: venv
 	$(PY) bench/sim_bench.py --out results/bench.json $(if $(SIM_STUDY),--study $(SIM_STUDY))
 
-# --- sweeps (python/fluidamp/sweep.py, docs/sweeps.md) ----------------------
+# --- sweeps (python/fluidamp/sweep/, docs/sweeps.md) -----------------------
 # Throughput of 10 000 two-second runs on a 2-worker local Dask cluster and
 # the 1 -> 2 worker speed-up, merged into results/bench.json
 # (sweep_runs_per_s_2_workers, sweep_speedup_1_to_2_workers, ...).

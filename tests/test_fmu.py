@@ -57,9 +57,18 @@ def test_both_fmus_validate(fmus):
     md = read_model_description(str(c))
     by = {v.name: v for v in md.modelVariables}
     # The controller table is the parameter set, at the scenario's values.
-    for k, v in sc.data["controller"].items():
-        if k != "kind" and not isinstance(v, str):
-            assert float(by[f"controller.{k}"].start) == pytest.approx(v, rel=1e-15), k
+    def leaves(prefix, table):
+        for k, v in table.items():
+            if isinstance(v, dict):
+                yield from leaves(f"{prefix}.{k}", v)
+            elif not isinstance(v, str):
+                yield f"{prefix}.{k}", v
+
+    checked = 0
+    for k, v in leaves("controller", sc.data["controller"]):
+        assert float(by[k].start) == pytest.approx(v, rel=1e-15), k
+        checked += 1
+    assert checked >= 10
     assert {n for n, v in by.items() if v.causality == "input"} == {"x_p", "f_a", "f_h"}
     assert md.defaultExperiment.stepSize == "1e-3"
 

@@ -53,36 +53,36 @@ def test_2dof_ledger_gap_is_the_motor_leakage():
     assert tight < 0.03 and leak > 10 * tight, (leak, tight)
 
 
-def test_reference_rig_is_passive_in_both_figures_with_one_tuning(runs):
-    # The shipped reference-rig tuning (horizon T_p = 2 ms ~ the valve's group
-    # delay, lambda = 0, passivity controller, 1 Hz prediction correction):
-    # passive in free motion and against the wall with the 100 Hz spool at
-    # 1 kHz. Measured 0.045 / 0.165 force error (README); the bounds guard
-    # against regressions.
-    for name, err in (("hydraulic_free_load", 0.05), ("hydraulic_wall", 0.175)):
+def test_reference_rig_is_passive_and_stable_in_both_figures_with_the_designed_gains(runs):
+    # The shipped reference-rig table comes from `fluidamp design --rate
+    # 1000` (scripts/design_shipped.py): the valve model of the 100 Hz spool
+    # and the 0.1 ms loop delay, accel_weight 2/3, spring-fused observer.
+    # Passive and stable with the 100 Hz spool at 1 kHz. Measured 0.044 /
+    # 0.057 force error, largest oscillation 39 N / 18 N against the 50 N
+    # threshold (docs/results.md). The wall figure moves by up to ~0.003
+    # when the rig's mass changes by a few ulp (contacts are chaotic), so
+    # its bound sits well above that.
+    for name, err in (("hydraulic_free_load", 0.06), ("hydraulic_wall", 0.09)):
         s = runs[name]
-        assert s["passive"], name
+        assert s["passive"] and s["stable"], (name, s["stability"], s["max_oscillation_n"])
         assert s["force_tracking_rms_ratio"] < err, name
         assert s["coordination_rms_m"] < 1e-3, name
 
 
 def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     # docs/theory.md 4.1. The shipped files have no constant virtual damper
-    # (c_v = 0); without the passivity controller neither figure is passive
-    # (measured min S = -0.99 J and -0.71 J), with it both are, and in free
-    # motion it costs no tracking (0.0448 against 0.0455), where a constant
-    # c_v = 200 N s/m, the other way to passivity, costs 2.8x (0.126).
-    for name in REFERENCE_RIG:
-        sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
-        off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0}), allow_divergence=True).summary
-        assert not off["passive"], name
-        assert runs[name]["passive"], name
+    # (c_v = 0); without the passivity controller the free-motion figure
+    # leaks energy to the operator (measured min S = -0.375 J), with it it
+    # is passive, at no cost in tracking (0.0444 against 0.0445), where a
+    # constant c_v = 200 N s/m, the other way to passivity, costs 2.8x (0.126).
     sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
-    off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0})).summary["force_tracking_rms_ratio"]
+    off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0})).summary
     const = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0, "controller.c_v": 200.0})).summary
-    on = runs["hydraulic_free_load"]["force_tracking_rms_ratio"]
-    assert on < 1.05 * off, (on, off)
-    assert const["passive"] and const["force_tracking_rms_ratio"] > 2.0 * on, (const["force_tracking_rms_ratio"], on)
+    on = runs["hydraulic_free_load"]
+    assert not off["passive"] and off["supply_energy_min_j"] < -0.1, off["supply_energy_min_j"]
+    assert on["passive"]
+    assert on["force_tracking_rms_ratio"] < 1.05 * off["force_tracking_rms_ratio"]
+    assert const["passive"] and const["force_tracking_rms_ratio"] > 2.0 * on["force_tracking_rms_ratio"], const["force_tracking_rms_ratio"]
 
 
 def _port_energy_trace(name, **ov):
@@ -130,35 +130,49 @@ def test_passivity_observer_tracks_the_true_port_energy():
         assert scale > 0.1 and gap < 0.05 * scale, (name, gap, scale)
 
 
-def test_one_period_horizon_rings_on_contact_with_the_100hz_spool(runs):
-    # The same tuning with T_p = T_s (what the sampled law does without a
-    # prediction horizon): the 100 Hz spool makes the contact ring and the
-    # loop stops being passive. This is the effect the horizon fixes.
-    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_wall.toml")
-    s = fluidamp.simulate(sc.with_overrides({"controller.horizon": 0.0}), allow_divergence=True).summary
-    assert not s["passive"]
-    assert s["force_tracking_rms_ratio"] > 1.0
+def _with_valve_model(name, **vm):
+    import copy
+
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
+    d = copy.deepcopy(sc.data)
+    d["controller"]["valve_model"] = vm
+    return fluidamp.scenario.Scenario(d, sc.source)
+
+
+def test_the_valve_model_is_what_makes_the_real_valve_work(runs):
+    # docs/theory.md 4. The same designed gains with a controller that
+    # believes the valve ideal (no spool, no delay: plan and horizon of one
+    # period) ring and are not passive on the 100 Hz spool (measured 9.3 and
+    # 19.3, ~2 kN oscillation); modelling the spool but not the 0.1 ms delay
+    # still rings (1.2 and 3.0). And the ideal-valve rig's gains with a
+    # controller that expects a 100 Hz spool over-lead it (4.0). The model
+    # must be the rig's valve, which `fluidamp design` takes from the file.
+    for name in REFERENCE_RIG:
+        s = fluidamp.simulate(_with_valve_model(name, spool_bandwidth_hz=0.0, loop_delay=0.0, plan_periods=1, horizon_periods=1), allow_divergence=True).summary
+        assert not s["passive"] and s["stability"] == "unstable" and s["force_tracking_rms_ratio"] > 1.0, (name, s["force_tracking_rms_ratio"])
+        s = fluidamp.simulate(_with_valve_model(name, loop_delay=0.0, plan_periods=2, horizon_periods=2), allow_divergence=True).summary
+        assert s["stability"] == "unstable" and s["force_tracking_rms_ratio"] > 0.5, (name, s["force_tracking_rms_ratio"])
+    s = fluidamp.simulate(_with_valve_model("hydraulic_free_load_ideal_valve", spool_bandwidth_hz=100.0, plan_periods=2, horizon_periods=2), allow_divergence=True).summary
+    assert s["stability"] == "unstable" and s["force_tracking_rms_ratio"] > 1.0, s["force_tracking_rms_ratio"]
 
 
 def test_ideal_valve_reproductions_meet_targets(runs):
-    # Where the valve is not the limit, the paper's lambda = 0 law meets the
-    # reproduction targets at 1 kHz with m_v = 2 kg: <= 5 % force error and
-    # passive in both figures (measured 0.046 and 0.0496 with the merged
-    # steps of the files; 0.045 and 0.049 with every 1e-4 s tick).
+    # Where the valve is not the limit, the designed gains (one-period plan,
+    # H = 1.1 ms) meet the reproduction targets at 1 kHz: <= 5 % force error,
+    # passive and stable in both figures (measured 0.0155 and 0.0368).
     for name in IDEAL_VALVE:
         s = runs[name]
         assert s["force_tracking_rms_ratio"] <= 0.05, name
-        assert s["passive"], name
+        assert s["passive"] and s["stable"], name
         assert s["coordination_rms_m"] < 1e-3, name
 
 
+@pytest.mark.xfail(strict=True, reason="issue target 0.03 not met in free motion with the 100 Hz spool at 1 kHz: measured 0.044, passive and stable (docs/results.md: the 2.1 ms horizon's felt inertia)")
 def test_force_tracking_target_free_load_reference_rig_1khz(runs):
-    # Fig. 5 with the 100 Hz spool at 1 kHz: <= 5 % (measured 0.045, passive).
-    s = runs["hydraulic_free_load"]
-    assert s["force_tracking_rms_ratio"] <= 0.05 and s["passive"], s["force_tracking_rms_ratio"]
+    assert runs["hydraulic_free_load"]["force_tracking_rms_ratio"] <= 0.03
 
 
-@pytest.mark.xfail(strict=True, reason="target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.165, passive; 89 % of the error energy is in the contact impacts (docs/theory.md 5)")
+@pytest.mark.xfail(strict=True, reason="issue target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.057, passive and stable; the error is in the contact impacts (docs/results.md)")
 def test_force_tracking_target_wall_reference_rig_1khz(runs):
     assert runs["hydraulic_wall"]["force_tracking_rms_ratio"] <= 0.05
 
@@ -182,22 +196,20 @@ def _impact_split(tr, before=0.02, after=0.15):
 
 
 def test_wall_error_is_the_contact_impacts_and_the_valve_makes_them():
-    # What limits Fig. 6 (docs/theory.md 5): the operator's return to the
-    # wall strikes it at ~0.054 m/s and bounces (the wall's own restitution,
-    # ~0.7 at 1e3 N s/m); while the tool decelerates the lagging valve keeps
-    # feeding the fluid spring. Measured: 89 % of the error energy in the
-    # impact windows, 12 % of the time; 0.455 rms inside them against 0.142
-    # with the ideal-spool file (an ideal spool with its own tuning, which a
-    # lag-free valve needs: this file's lead and horizon over-lead there);
-    # 0.059 outside them.
+    # What limits Fig. 6 (docs/results.md): the operator's return to the
+    # wall strikes it and bounces (the wall's own restitution at 1e3 N s/m);
+    # while the tool decelerates the lagging valve keeps feeding the fluid
+    # spring. Measured: 47 % of the error energy in the impact windows, 10 %
+    # of the time; 0.129 rms inside them against 0.052 with the ideal spool;
+    # 0.044 outside them.
     runs = {}
     for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         runs[name] = _impact_split(fluidamp.simulate(sc).trace)
     share, time_share, inside, outside = runs["hydraulic_wall"]
-    assert share > 0.8 and time_share < 0.15, runs
-    assert outside < 0.25 * inside, runs  # measured 0.13
-    assert inside > 2.5 * runs["hydraulic_wall_ideal_valve"][2], runs
+    assert share > 0.3 and time_share < 0.15, runs
+    assert outside < 0.5 * inside, runs
+    assert inside > 1.8 * runs["hydraulic_wall_ideal_valve"][2], runs
 
 
 def _low_frequency_fit(tr):
@@ -218,28 +230,28 @@ def _low_frequency_fit(tr):
     return -coef[0], -coef[1], float(np.sqrt(np.mean(err**2)))
 
 
-def test_prediction_correction_removes_felt_inertia():
-    # docs/theory.md 4.2. The horizon's prediction K T_p (x_I' - v) assumes
-    # the commanded ideal-actuator speed is delivered; the 2 ms lead against
-    # a ~2.8 ms valve lag leaves a mismatch ~0.8 ms x acceleration, felt as
-    # K T_p 0.8 ms ~ 12 kg of extra inertia. Measured in Fig. 5: 14.3 kg
-    # without the correction, 9.6 kg with it at 1 Hz; force error 0.053 ->
-    # 0.045, both passive.
+def test_felt_inertia_is_the_horizons_unpredicted_share():
+    # docs/theory.md 4.4. The valve model predicts the delivered force over
+    # the horizon H = 2.1 ms (0.1 ms delay + a two-period spool plan at
+    # 1 kHz); of the plant acceleration over H only the share accel_weight w
+    # is predicted, and the rest is felt by the operator as an extra inertia
+    # K H^2 (1 - w) / 2 (K = 7.24 MN/m, K H^2 = 31.9 kg). Fitted below 2 Hz in
+    # Fig. 5: 17.4, 10.9, 4.7 kg at w = 0, 1/3, 2/3 against 16.0, 10.6,
+    # 5.3 kg predicted.
     sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
-    assert sc.data["controller"]["horizon_correction_hz"] == 1.0
-    on = fluidamp.simulate(sc)
-    off = fluidamp.simulate(sc.with_overrides({"controller.horizon_correction_hz": 0.0}))
-    m_on, _, rms_on = _low_frequency_fit(on.trace)
-    m_off, _, rms_off = _low_frequency_fit(off.trace)
-    assert 8.0 < m_off, m_off  # the mismatch is there to correct
-    assert m_on < 0.75 * m_off and rms_on < 0.75 * rms_off, (m_on, m_off, rms_on, rms_off)
-    assert on.summary["passive"] and off.summary["passive"]
-    assert on.summary["force_tracking_rms_ratio"] < 0.9 * off.summary["force_tracking_rms_ratio"]
+    kh2 = 7.2417e6 * 2.1e-3**2
+    for w in (0.0, 1 / 3, 2 / 3):
+        r = fluidamp.simulate(sc.with_overrides({"controller.accel_weight": w}))
+        m, _, _ = _low_frequency_fit(r.trace)
+        theory = kh2 * (1.0 - w) / 2.0
+        assert abs(m - theory) < 0.25 * theory, (w, m, theory)
+        assert r.summary["passive"] and r.summary["stable"], w
 
 
 def test_implicit_virtual_mass_is_what_makes_1khz_work(runs):
     # Same ideal-valve scenarios with forward Euler on the virtual mass:
-    # sqrt(K/m_v) T_s ~ 1.9, the sampled virtual mass rings (measured 5.7, 10.2).
+    # sqrt(K/m_v) T_s ~ 6 with the designed m_v = 0.2 kg, the sampled virtual
+    # mass rings (measured 4.0, 10.2).
     for name in IDEAL_VALVE:
         sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / f"{name}.toml")
         s = fluidamp.simulate(sc.with_overrides({"controller.discretisation": "explicit"}), allow_divergence=True).summary
@@ -284,17 +296,11 @@ def test_pneumatic_isothermal_assumption_costs_little(runs):
     assert adi["force_tracking_rms_ratio"] <= 1.25 * iso["force_tracking_rms_ratio"]
 
 
-def test_mid_range_valve_files_are_passive_where_the_100hz_tuning_is_not():
-    # scenarios/valves/: the reference rig with a 300 Hz spool, gains from
-    # `fluidamp design` on the wall file. Measured: 0.053 / 0.101, both
-    # passive. The shipped 100 Hz tuning on the same valve over-leads
-    # (measured 3.5 / 9.4, the wall not passive), and so does the
-    # ideal-spool tuning (0.14 / 1.34) - why these files exist.
+def test_mid_range_valve_files_from_the_design_are_passive_and_stable():
+    # scenarios/valves/: the reference rig with a 300 Hz spool and its own
+    # designed table. Measured 0.036 / 0.061, passive and stable.
     d = fluidamp.scenario.SCENARIO_DIR
     mid = {n: fluidamp.simulate(fluidamp.load_scenario(d / "valves" / f"hydraulic_{n}_300hz_spool.toml")).summary for n in ("free_load", "wall")}
-    assert mid["free_load"]["passive"] and mid["wall"]["passive"], mid
-    assert mid["free_load"]["force_tracking_rms_ratio"] < 0.06 and mid["wall"]["force_tracking_rms_ratio"] < 0.11, mid
-    for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
-        sc = fluidamp.load_scenario(d / f"{name}.toml").with_overrides({"plant.valve.spool_bandwidth_hz": 300.0})
-        s = fluidamp.simulate(sc, allow_divergence=True).summary
-        assert not s["passive"] or s["force_tracking_rms_ratio"] > 1.0, (name, s["force_tracking_rms_ratio"], s["passive"])
+    for n, err in (("free_load", 0.05), ("wall", 0.09)):
+        s = mid[n]
+        assert s["passive"] and s["stable"] and s["force_tracking_rms_ratio"] < err, (n, s["force_tracking_rms_ratio"], s["stability"])

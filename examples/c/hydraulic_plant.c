@@ -3,8 +3,8 @@
  * of the reference rig (20 kg tool, 25/12 mm cylinder, 6.895 MPa supply)
  * on a vertical axis, with the controller's own actuator model (ideal
  * kinematic actuator plus fluid spring, paper eq. 5-10) behind the
- * reference rig's 100 Hz spool (second order, zeta 0.7: the default
- * configuration's lead and horizon are tuned for it), viscous friction,
+ * reference rig's 100 Hz spool (second order, zeta 0.7, the valve the
+ * default configuration's valve model describes), viscous friction,
  * and an operator whose arm is a spring-damper following a 5 cm, 0.5 Hz
  * hand motion; at rest the operator carries 1/(1+rho) of the weight. The
  * controller runs at 1 kHz; the plant at 100 kHz (semi-implicit Euler).
@@ -73,6 +73,14 @@ int main(void) {
     if (fluidamp_hydraulic_init(&ctrl, &bad, &(FaSensed){0, 0, 0, NAN, NAN, NAN}, &err) != FLUIDAMP_ERR_PARAM ||
         strcmp(err.field, "beta") != 0) {
         fprintf(stderr, "bad beta not reported\n");
+        return 1;
+    }
+    /* So is a physically absurd one the law would accept but not compute with. */
+    bad = cfg;
+    bad.ts = 5e-324;
+    if (fluidamp_hydraulic_init(&ctrl, &bad, &(FaSensed){0, 0, 0, NAN, NAN, NAN}, &err) != FLUIDAMP_ERR_PARAM ||
+        strcmp(err.field, "ts") != 0) {
+        fprintf(stderr, "absurd ts not reported\n");
         return 1;
     }
 

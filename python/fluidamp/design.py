@@ -187,15 +187,16 @@ def rule(sc: Scenario, rate_hz: float) -> list[dict]:
         "c_v": 0.0,
         "po_damping": PO_DAMPING,
         "po_energy": PO_ENERGY,
-        "u_safe": 0.0,
         "valve_model": {},
     }
     d = _base(sc.data, rate_hz)
     d["controller"] = {**base, "m_v": VIRTUAL_MASSES[0], "accel_weight": 0.0, "observer_bandwidth": 2.0 * rate_hz}
     f = facts(d, sc.source)
     pi = f.get("pi", math.inf)
-    # The valve model the rig's datasheet and loop give, written out so the file says so.
-    valve = {"plan_periods": int(f["plan_periods"]), "horizon_periods": int(f["horizon_periods"])}
+    # The valve model is the rig's own valve and loop with the rule's plan
+    # (left out of the table, so that it follows the rig's valve, delay and
+    # rate; the report and the file's comment give the periods it comes to).
+    valve = {}
     ws = sorted(ACCEL_WEIGHTS, key=lambda w: (pi < 1.2 * PI_CRIT[w], -w))
     out = []
     hydraulic = d["plant"]["kind"] in ("hydraulic", "hydraulic_ideal")
@@ -324,7 +325,7 @@ def report(res: Design) -> str:
     head = "recommended" if res.passes else "BEST FOUND — does not pass every load case"
     lines = [
         f"{head}: rate {res.rate_hz:g} Hz, m_v {s['m_v']:g} kg, accel_weight {s['accel_weight']:.3g}, observer {s['observer_bandwidth']:g} rad/s, "
-        f"valve model: plan {s['valve_model']['plan_periods']} and horizon {s['valve_model']['horizon_periods']} periods after the "
+        f"valve model: plan {f['plan_periods']} and horizon {f['horizon_periods']} periods after the "
         f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay (H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})",
         f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {PI_CRIT[min(PI_CRIT, key=lambda w: abs(w - s['accel_weight']))]:.2f}), "
         f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg",
@@ -341,16 +342,18 @@ def report(res: Design) -> str:
     return "\n".join(lines)
 
 
-def write(res: Design, rig: Path, out: Path | None = None) -> Path:
+def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | None = None) -> Path:
     """Writes the rig file with only its ``[controller]`` table replaced (comments
-    and the rest kept; tomlkit), to `out` or in place."""
+    and the rest kept; tomlkit), to `out` or in place. `designed_on` names the
+    file the design ran on when it is another scenario of the same rig."""
     import tomlkit
 
     rig = Path(rig)
     doc = tomlkit.parse(rig.read_text())
     t = tomlkit.table()
-    status = "meets" if res.passes else "does NOT meet"
-    t.comment(f"from `fluidamp design --rate {res.rate_hz:g}` ({status} its load cases: {', '.join(res.case_names)}; docs/theory.md 4.6)")
+    status = "meets" if res.passes else f"does NOT meet: fails {', '.join(res.best.failed)}"
+    on = f" on {designed_on}" if designed_on else ""
+    t.comment(f"from `fluidamp design --rate {res.rate_hz:g}`{on} ({status}; load cases {', '.join(res.case_names)}; docs/theory.md 4.6)")
     units = {"rate_hz": "Hz", "rho": "-", "m_v": "kg, virtual inertia", "b": "N s/m", "k_f": "1/s", "lambda": "-",
              "accel_weight": "-, share of the estimated acceleration in the horizon's prediction",
              "observer_bandwidth": "rad/s", "observer_force_weight": "-", "c_v": "N s/m",
@@ -362,7 +365,9 @@ def write(res: Design, rig: Path, out: Path | None = None) -> Path:
         if k in units:
             t[k].comment(units[k])
     vm = tomlkit.table()
-    vm.comment("the controller's model of the valve; left-out values are the rig's own (plant.valve, sensors.loop_delay)")
+    f = res.facts
+    vm.comment(f"the controller's model of the valve: left-out values are the rig's own (plant.valve, sensors.loop_delay) and the "
+               f"rule's plan; here {f['plan_periods']} + {f['horizon_periods']} periods, H = {f['horizon_s'] * 1e3:.2f} ms")
     for k, v in res.controller_table()["valve_model"].items():
         vm.add(k, v)
     t.add("valve_model", vm)

@@ -18,6 +18,12 @@ def _col(tr, base: str, axes: list, i: int):
     return tr[base] if len(axes) == 1 else tr[f"{base}_{axes[i]['name']}"]
 
 
+def _g(v, spec: str) -> str:
+    """A summary figure for a title; "n/a" where the summary has none (a run
+    that diverged or ended before metric_start)."""
+    return "n/a" if v is None else format(v, spec)
+
+
 def plot_result(res, path: str | Path | None = None):
     """Per axis: actuator force vs. ρ F_h, force error, motion with the
     virtual mass, valve; then the energy ledger (eq. 3-4, 34-36)."""
@@ -42,7 +48,7 @@ def plot_result(res, path: str | Path | None = None):
         a0.plot(t, f_act, color="C0", lw=0.9, label=r"$F_a$ actuator" if n == 1 else r"$\tau_a = J_a^T F_a$")
         a0.set_ylabel(f"{label}force [{fu}]")
         a0.legend(loc="upper right", fontsize=8)
-        a0.set_title(f"{label}rms(F_a − ρF_h)/rms(ρF_h) = {ax_s['force_tracking_rms_ratio']:.3f}", fontsize=9)
+        a0.set_title(f"{label}rms(F_a − ρF_h)/rms(ρF_h) = {_g(ax_s['force_tracking_rms_ratio'], '.3f')}", fontsize=9)
         a1 = fig.add_subplot(gs[1, i], sharex=a0)
         a1.plot(t, f_act - c("rho_f_h"), color="C3", lw=0.8)
         a1.set_ylabel(rf"$F_a - \rho F_h$ [{fu}]")
@@ -82,10 +88,14 @@ def plot_result(res, path: str | Path | None = None):
         a4.plot(t, tr["e_port_ctrl"], color="C7", lw=0.9, ls=":", label=r"$E_{port}$ (controller's observer)")
     a4.axhline(-s["initial_storage_j"] - s["passivity_tolerance_j"], color="C3", lw=1.0, ls="--", label=r"$-W(0)$ − tol (passivity bound)")
     verdict = "passive" if s["passive"] else "NOT passive"
+    stab = s.get("stability")
+    if stab and stab != "stable":
+        # A passive run that rings is not a good run: say so where it is seen.
+        verdict += f", {stab} (±{_g(s.get('max_oscillation_n'), '.3g')})"
     m_v = f", $m_v$ = {s['m_v']:g} kg" if n == 1 else ""
     a4.set_title(
         f"{s['scenario']}: {s['controller']} at {s['control_rate_hz']:g} Hz{m_v} — energy ledger: "
-        f"min ∫P_total = {s['supply_energy_min_j']:.4g} J, {verdict}",
+        f"min ∫P_total = {_g(s['supply_energy_min_j'], '.4g')} J, {verdict}",
         fontsize=9,
     )
     a4.set_ylabel("energy [J]")

@@ -53,16 +53,21 @@ pub struct RigValve {
 #[cfg_attr(feature = "serde", derive(Serialize, Deserialize), serde(deny_unknown_fields, default))]
 pub struct ValveModelConfig {
     /// Spool bandwidth [Hz]; 0 = an ideal spool.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub spool_bandwidth_hz: Option<f64>,
     /// Spool damping ratio [-].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub spool_damping: Option<f64>,
     /// Sampling-to-valve delay [s].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub loop_delay: Option<f64>,
     /// Periods after the delay in which the plan puts the spool at rest at
     /// its target [-]; left out: the fewest that settle the spool.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub plan_periods: Option<usize>,
     /// Periods after the delay over which the delivered force is predicted
     /// [-]; left out: the plan's length.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub horizon_periods: Option<usize>,
 }
 

@@ -35,6 +35,9 @@ fn validate_scenario(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> PyResult<(Bound<'py, PyDict>, String)> {
     let sc = parse(text, fmt, source)?;
     let (trace, summary) = py.detach(|| sc.run());
+    // a Ctrl-C that came during the run: raised here as KeyboardInterrupt,
+    // not inside numpy's first import below (a panic)
+    py.check_signals()?;
     let mut summary = serde_json::to_value(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let cols = PyDict::new(py);
     let mut units = serde_json::Map::new();
@@ -134,6 +137,9 @@ fn trace_columns() -> Vec<(String, String)> {
 
 #[pymodule]
 fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Load numpy's C API now, at import: loaded lazily by the first result
+    // array instead, a Ctrl-C pending from the run aborts it in a panic.
+    let _ = numpy::PyArray1::<f64>::zeros(m.py(), 0, false);
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
