@@ -18,6 +18,8 @@ load case:
   file's wall position and damping if it has one;
 * the operator at the stiffnesses of ``operators`` (default 500 and
   10 000 N/m, damping scaled with the square root);
+* free motion with one plant step more loop delay than the controller's
+  valve model knows (the margin a real rig's uncertain delay needs);
 
 each judged passive (eq. 4) and stable (no sustained oscillation or growth,
 fluidamp-sim stability.rs). The recommendation is the passing candidate
@@ -158,6 +160,14 @@ def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFA
         wall["stiffness"] = float(k)
         w["wall"] = [wall]
         cases.append((f"wall {k:.0e} N/m", w))
+    # A loop delay one plant step longer than the controller's model knows:
+    # the margin a user's rig needs, whose delay is never known exactly.
+    late = copy.deepcopy(free)
+    step = float(late.get("sim", {}).get("step", 1e-4))
+    nominal = float(late.get("sensors", {}).get("loop_delay", 0.0))
+    late.setdefault("sensors", {})["loop_delay"] = nominal + step
+    late["_valve_model"] = {"loop_delay": nominal}
+    cases.append((f"delay +{step * 1e3:g} ms unmodelled", late))
     k0, c0 = hum["stiffness"], hum["damping"]
     for k in operators:
         o = copy.deepcopy(free)
@@ -222,6 +232,7 @@ def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: T
     for name, d in cases:
         dd = copy.deepcopy(d)
         dd["controller"] = copy.deepcopy(settings)
+        dd["controller"]["valve_model"] = {**dd["controller"].get("valve_model", {}), **dd.pop("_valve_model", {})}
         runs.append((name, pool.submit(_run, dd, f"{source} [{name}]")))
     cand = Candidate(settings)
     for name, fut in runs:

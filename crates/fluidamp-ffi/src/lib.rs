@@ -293,7 +293,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         p_t: 0.0,
         k_v: 8.9e-8,
         rho: 3.0,
-        m_v: 0.2,
+        m_v: 1.0,
         b: 0.0,
         k_f: 50.0,
         lambda: 0.0,
@@ -307,7 +307,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         horizon_periods: 0,
         accel_weight: 0.6667,
         force_rate_hz: 0.0,
-        observer_spring_fusion_hz: 5.0,
+        observer_spring_fusion_hz: 0.0,
         u_safe: 0.0,
         deadline_tolerance: 0.5,
         // The reference stroke: the law's model is meaningless outside it.
