@@ -87,18 +87,6 @@ _RULE_RANGES = {
 }
 
 
-def _moving_average(x: np.ndarray, n: int) -> np.ndarray:
-    """Centred moving average of n samples, edges by the shorter window."""
-    if n <= 1:
-        return x.copy()
-    c = np.concatenate(([0.0], np.cumsum(x)))
-    half = n // 2
-    i = np.arange(x.size)
-    lo = np.clip(i - half, 0, x.size)
-    hi = np.clip(i - half + n, 0, x.size)
-    return (c[hi] - c[lo]) / (hi - lo)
-
-
 def classify(
     t: np.ndarray,
     f_err: np.ndarray,
@@ -136,43 +124,19 @@ def classify(
     >>> classify(t, 300 * np.exp(2 * t) * np.sin(2 * np.pi * 96 * t))["stability"]
     'unstable'
     """
+    # One rule for a run's summary and a sweep's row: the Rust classifier
+    # (fluidamp-sim stability.rs) through the extension.
+    import json
+
+    from fluidamp import _fluidamp
+
     t = np.asarray(t, dtype=float)
     e = np.asarray(f_err, dtype=float)
-    out = {"stability": UNSTABLE, "osc_amplitude_n": math.nan, "osc_threshold_n": math.nan, "envelope_growth_per_s": math.nan, "tail_saturation_fraction": math.nan, "peak_error_n": math.nan}
-    if t.size < 4 or not np.all(np.isfinite(e)):
-        return out
-    dt = float(np.median(np.diff(t)))
-    o = e - _moving_average(e, max(1, int(round(rules.detrend_s / dt))))
-    tail = t >= t[-1] - rules.tail_s
-    # windows counted back from the end, so the last one is always full
-    nw = max(1, int(round(rules.window_s / dt)))
-    idx = np.flatnonzero(tail)
-    k = idx.size // nw
-    if k == 0:
-        return out
-    blocks = o[idx[idx.size - k * nw :]].reshape(k, nw)
-    amp = np.sqrt(np.mean(blocks * blocks, axis=1))
-    tc = t[idx[idx.size - k * nw :]].reshape(k, nw).mean(axis=1)
-    a = float(amp.max())
-    scale = float(np.sqrt(np.mean(np.asarray(rho_f_h, dtype=float)[tail] ** 2))) if rho_f_h is not None else 0.0
-    thr = max(rules.amplitude_floor_n, rules.amplitude_rel * scale)
-    g = float(np.polyfit(tc, np.log(np.maximum(amp, 1e-12)), 1)[0]) if k >= 3 else 0.0
-    sat = float(np.mean((np.asarray(status, dtype=np.int64)[tail] & SATURATED_BIT) != 0)) if status is not None else 0.0
-    peak = float(np.max(np.abs(e[tail])))
-    out.update(osc_amplitude_n=a, osc_threshold_n=thr, envelope_growth_per_s=g, tail_saturation_fraction=sat, peak_error_n=peak)
-    if diverged_at_s is not None:
-        label = UNSTABLE
-    elif peak > rules.runaway_rel * max(scale, rules.amplitude_floor_n):
-        label = UNSTABLE
-    elif a <= thr:
-        label = STABLE
-    elif g > rules.growth_per_s:
-        label = UNSTABLE
-    elif sat > rules.saturation_fraction:
-        label = UNSTABLE
-    elif g < -rules.growth_per_s:
-        label = STABLE
-    else:
-        label = OSCILLATING
-    out["stability"] = label
-    return out
+    r = np.asarray(rho_f_h, dtype=float) if rho_f_h is not None else np.zeros_like(e)
+    st = None if status is None else [int(x) for x in np.asarray(status, dtype=np.int64)]
+    rules_json = json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
+    t0 = float(t[0]) if t.size else 0.0
+    v = json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, diverged_at_s is not None, t0, rules_json))
+    v["stability"] = str(v["stability"]).lower()
+    return {k: (math.nan if v.get(k) is None else v[k]) if k != "stability" else v[k]
+            for k in ("stability", "osc_amplitude_n", "osc_threshold_n", "envelope_growth_per_s", "tail_saturation_fraction", "peak_error_n")}
