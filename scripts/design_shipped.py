@@ -5,8 +5,9 @@ gain is tuned by hand:
     .venv/bin/python scripts/design_shipped.py          # rewrites scenarios/ in place
     .venv/bin/python scripts/design_shipped.py --check  # exit 1 if any file differs
 
-Each rig is designed once, on its free-motion file, and the same table goes
-into every scenario of that rig (the wall figure, the fault scenarios).
+Each rig is designed once, on its free-motion file (the arm: its wall file,
+whose wall the contact cases use), and the same table goes into every
+scenario of that rig (the wall figure, the fault scenarios).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ RIGS = {
                                  "faults/load_cell_nan.toml", "faults/stuck_encoder.toml", "faults/supply_drop.toml"],
     "hydraulic_free_load_ideal_valve.toml": ["hydraulic_free_load_ideal_valve.toml", "hydraulic_wall_ideal_valve.toml"],
     "valves/hydraulic_free_load_300hz_spool.toml": ["valves/hydraulic_free_load_300hz_spool.toml", "valves/hydraulic_wall_300hz_spool.toml"],
+    # the arm: designed on its wall file (the wall cases take that wall)
+    "hydraulic_2dof_wall.toml": ["hydraulic_2dof_free_load.toml", "hydraulic_2dof_wall.toml"],
+    "valves/hydraulic_2dof_wall_100hz_spool.toml": ["valves/hydraulic_2dof_free_load_100hz_spool.toml", "valves/hydraulic_2dof_wall_100hz_spool.toml"],
 }
 
 

@@ -185,7 +185,6 @@ def invocation_cases() -> list[Case]:
         Case("cli/design_walls_not_numbers", ["design", "@good", "--rate", "1000", "--walls", "1e5,stiff"], 2, r"--walls '1e5,stiff': expected a comma-separated list of positive numbers"),
         Case("cli/design_operators_negative", ["design", "@good", "--rate", "1000", "--operators", "-500"], 2, r"--operators '-500': expected a comma-separated list of positive numbers"),
         Case("cli/design_without_rate", ["design", "@good"], 2, r"fluidamp design: Missing option '--rate'"),
-        Case("cli/design_arm_rig", ["design", str(ROOT / "scenarios" / "hydraulic_2dof_free_load.toml"), "--rate", "1000", "--out", "@out/x.toml"], 2, r"hydraulic_2dof_free_load\.toml: `fluidamp design` handles one-axis rigs", setup="out_exists"),
         Case("cli/design_out_is_a_folder", ["design", "@good", "--rate", "1000", "--out", "@out"], 2, r"--out \S*out: is a folder, expected the scenario file to write", setup="out_exists"),
         Case("cli/design_missing_rig", ["design", "nope.toml", "--rate", "1000"], 2, r"nope\.toml: no such file, and no shipped scenario of that name"),
     ]

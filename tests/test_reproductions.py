@@ -29,16 +29,31 @@ TWO_DOF = ("hydraulic_2dof_free_load", "hydraulic_2dof_wall")
 
 
 def test_2dof_reproductions_meet_targets(runs):
-    # Targets on the paper's 2-DOF rig at 1 kHz (ideal spool, the
-    # paper's lambda = 0 law per actuator): per-axis force error <= 0.05 and
-    # passive (n-DOF supply rate). Measured 0.011 / 0.016 (free load) and
-    # 0.015 / 0.012 (wall), pitch / reach (README).
+    # Targets on the paper's 2-DOF rig at 1 kHz (ideal spools), with the
+    # table `fluidamp design` gives (scripts/design_shipped.py): per-axis
+    # force error <= 0.05, passive (n-DOF supply rate) and stable. Measured
+    # 0.013 / 0.015 (free load) and 0.015 / 0.012 (wall), pitch / reach.
     for name in TWO_DOF:
         s = runs[name]
-        assert s["passive"], name
+        assert s["passive"] and s["stable"], name
         assert [a["name"] for a in s["axes"]] == ["pitch", "reach"]
         for a in s["axes"]:
             assert a["force_tracking_rms_ratio"] <= 0.05, (name, a)
+
+
+def test_2dof_rig_with_100hz_spools_meets_targets_with_the_designed_table():
+    # The same arm with the one-axis reference rig's 100 Hz spool on both
+    # actuators (scenarios/valves/), its table from `fluidamp design`: the
+    # valve model per actuator. Measured 0.021 / 0.023 (free load) and
+    # 0.025 / 0.020 (wall), passive and stable.
+    d = fluidamp.scenario.SCENARIO_DIR / "valves"
+    for n in ("free_load", "wall"):
+        sc = fluidamp.load_scenario(d / f"hydraulic_2dof_{n}_100hz_spool.toml")
+        assert sc.data["pitch"]["valve"]["spool_bandwidth_hz"] == 100.0 and sc.data["reach"]["valve"]["spool_bandwidth_hz"] == 100.0
+        s = fluidamp.simulate(sc).summary
+        assert s["passive"] and s["stable"], n
+        for a in s["axes"]:
+            assert a["force_tracking_rms_ratio"] <= 0.05, (n, a)
 
 
 def test_2dof_ledger_gap_is_the_motor_leakage():

@@ -156,10 +156,29 @@ def study(
     """Run a shipped study (sweeps/NAME.toml), e.g. `fluidamp study robustness --out DIR`."""
     from fluidamp.sweep import SWEEP_DIR
 
-    known = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
+    families = {p.stem: p for p in (SWEEP_DIR / "families").glob("*.toml")}
+    known = sorted({p.stem for p in SWEEP_DIR.glob("*.toml")} | set(families))
     if name not in known:
         raise UserError(f"study {name!r}: no such study; shipped: {', '.join(known)}")
+    if name in families:
+        _family(families[name], out, workers, scheduler, resume, force)
+        return
     _sweep(SWEEP_DIR / f"{name}.toml", out, workers, scheduler, True, resume, force)
+
+
+def _family(spec: Path, out: Path, workers, scheduler, resume: bool, force: bool) -> None:
+    from fluidamp.family import run_family
+
+    out = out_dir(out)
+    if (out / "study.json").exists() and not force:
+        raise errors.OutputError(f"--out {out}: holds a study already (study.json); use --force to replace it")
+    if resume:
+        raise UserError(f"--resume: a rig-family study has no partial rows to resume; rerun it with --force")
+    s = run_family(spec, out, workers=workers, scheduler=scheduler, progress=True)
+    for kind, f in s["families"].items():
+        typer.echo(f"{kind}: {f['rigs']} rigs, passive and stable {f['passive_and_stable_fraction']:.1%}, "
+                   f"force error <= 0.05 {f['force_error_le_0.05_fraction']:.1%}, design {f['design_time_median_s']:.1f} s median")
+    typer.echo(f"-> {out}")
 
 
 def _sweep(spec: Path, out: Path, workers, scheduler, plots: bool, resume: bool, force: bool) -> None:
@@ -193,7 +212,7 @@ def _floats(text: str, option: str) -> tuple[float, ...]:
 
 @app.command()
 def design(
-    rig: Path = typer.Argument(..., help="rig scenario TOML file (one-axis, `[plant]`)"),
+    rig: Path = typer.Argument(..., help="rig scenario TOML file (one-axis `[plant]` or the 2-DOF `[arm]`)"),
     rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz] > 0; 1/rate must be a whole number of plant steps"),
     out: Path = typer.Option(None, "--out", help="scenario file to write (default: the rig file itself when the design meets its load cases, else <rig>_best_<rate>hz.toml beside it)"),
     walls: str = typer.Option("1e5,1e6,1e7", "--walls", help="wall stiffnesses of the contact load cases [N/m], comma-separated"),

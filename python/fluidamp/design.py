@@ -22,7 +22,8 @@ load case:
   valve model knows (the margin a real rig's uncertain delay needs);
 
 each judged passive (eq. 4) and stable (no sustained oscillation or growth,
-fluidamp-sim stability.rs). The recommendation is the passing candidate
+fluidamp-sim stability.rs). The 2-DOF arm gets the same rule per actuator
+(:func:`rule_arm`, :func:`load_cases_arm`). The recommendation is the passing candidate
 with the least worst-case force error. When none passes, the report says
 why in the rig's terms (Π against Π*, what rate or delay would do) and the
 best candidate found is returned, marked as not meeting the load cases.
@@ -56,8 +57,11 @@ OBSERVER_PER_RATE = (2.0, 4.0)
 SPRING_FUSION_HZ = (5.0, 0.0)
 #: Virtual inertias tried [kg].
 VIRTUAL_MASSES = (0.2, 1.0)
-#: Passivity observer/controller of every candidate: a safety net, not the mechanism.
-PO_DAMPING, PO_ENERGY = 400.0, 0.5
+#: Passivity observer/controller of every candidate, a safety net, not the
+#: mechanism: damping and energy credit per kg of the moving mass [N·s/m/kg,
+#: J/kg] (the damper's time constant M/c = 50 ms whatever the tool; 400 N·s/m
+#: and 0.5 J on a 20 kg tool).
+PO_DAMPING_PER_KG, PO_ENERGY_PER_KG = 20.0, 0.025
 
 DEFAULT_WALLS = (1e5, 1e6, 1e7)
 DEFAULT_OPERATORS = (500.0, 10_000.0)
@@ -195,13 +199,14 @@ def rule(sc: Scenario, rate_hz: float) -> list[dict]:
         "observer_force_weight": 0.0,
         "discretisation": "implicit",
         "c_v": 0.0,
-        "po_damping": PO_DAMPING,
-        "po_energy": PO_ENERGY,
         "valve_model": {},
     }
     d = _base(sc.data, rate_hz)
-    d["controller"] = {**base, "m_v": VIRTUAL_MASSES[0], "accel_weight": 0.0, "observer_bandwidth": 2.0 * rate_hz}
+    d["controller"] = {**base, "m_v": VIRTUAL_MASSES[0], "accel_weight": 0.0, "observer_bandwidth": 2.0 * rate_hz,
+                       "po_damping": 400.0, "po_energy": 0.5}
     f = facts(d, sc.source)
+    m = float(f["moving_mass_kg"])
+    base["po_damping"], base["po_energy"] = round(PO_DAMPING_PER_KG * m, 1), round(PO_ENERGY_PER_KG * m, 4)
     pi = f.get("pi", math.inf)
     # The valve model is the rig's own valve and loop with the rule's plan
     # (left out of the table, so that it follows the rig's valve, delay and
@@ -232,7 +237,12 @@ def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: T
     for name, d in cases:
         dd = copy.deepcopy(d)
         dd["controller"] = copy.deepcopy(settings)
-        dd["controller"]["valve_model"] = {**dd["controller"].get("valve_model", {}), **dd.pop("_valve_model", {})}
+        vm = dd.pop("_valve_model", {})
+        if "arm" in dd:  # the valve model is per actuator
+            for ax in _ARM_AXES:
+                dd["controller"][ax]["valve_model"] = {**dd["controller"][ax].get("valve_model", {}), **vm}
+        else:
+            dd["controller"]["valve_model"] = {**dd["controller"].get("valve_model", {}), **vm}
         runs.append((name, pool.submit(_run, dd, f"{source} [{name}]")))
     cand = Candidate(settings)
     for name, fut in runs:
@@ -241,7 +251,10 @@ def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: T
         except ValueError as e:  # a setting the rig rejects
             cand.results.append(CaseResult(name, math.inf, math.inf, False, False, f"invalid: {e}", math.nan))
             continue
-        cand.results.append(CaseResult(name, float(s["force_tracking_rms_ratio"]), float(s["force_tracking_rms_error_n"]), bool(s["passive"]), bool(s["stable"]),
+        err_n = s["force_tracking_rms_error_n"]
+        if err_n is None:  # n axes: the worst axis [N or N·m]
+            err_n = max(a["force_tracking_rms_error"] for a in s["axes"])
+        cand.results.append(CaseResult(name, float(s["force_tracking_rms_ratio"]), float(err_n), bool(s["passive"]), bool(s["stable"]),
                                        s["stability"], float(s["max_oscillation_n"] if s["max_oscillation_n"] is not None else math.nan)))
     return cand
 
@@ -297,13 +310,78 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
     return "; ".join(lines) if lines else "no candidate passed every load case"
 
 
+_ARM_AXES = ("pitch", "reach")
+
+
+def load_cases_arm(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS) -> list[tuple[str, dict]]:
+    """The load cases of the 2-DOF arm: as for one axis, with the file's
+    wall (its normal and position) at the stiffnesses of `walls`, and the
+    operator's stiffness the same along both world axes."""
+    d0 = _base(sc.data, rate_hz)
+    free = copy.deepcopy(d0)
+    free["wall"], free["payload"] = [], []
+    free["duration"], free["metric_start"] = 3.0, 0.5
+    hum = free["human"]
+    if hum["kind"] != "impedance":
+        raise ValueError(f"{sc.source}: `fluidamp design` needs an impedance operator (`human.kind = \"impedance\"`) to hold the tool")
+    cases = [("free", free)]
+    pay = copy.deepcopy(free)
+    mass = sc.data["payload"][0]["mass"] if sc.data.get("payload") else 5.0
+    pay["payload"] = [{"mass": float(mass), "attach": 1.0, "detach": 2.0}]
+    cases.append((f"payload {mass:g} kg", pay))
+    if sc.data.get("wall"):
+        for k in walls:
+            w = copy.deepcopy(d0)
+            w["payload"] = []
+            w["duration"] = max(4.0, min(float(sc.data["duration"]), 6.0))
+            w["wall"] = [{**sc.data["wall"][0], "stiffness": float(k)}]
+            cases.append((f"wall {k:.0e} N/m", w))
+    late = copy.deepcopy(free)
+    step = float(late.get("sim", {}).get("step", 1e-4))
+    nominal = float(late["sensors"].get("loop_delay", 0.0))
+    late["sensors"]["loop_delay"] = nominal + step
+    late["_valve_model"] = {"loop_delay": nominal}
+    cases.append((f"delay +{step * 1e3:g} ms unmodelled", late))
+    k0, c0 = hum["stiffness"][0], hum["damping"][0]
+    for k in operators:
+        o = copy.deepcopy(free)
+        o["human"]["stiffness"] = [float(k), float(k)]
+        c = float(c0 * math.sqrt(k / k0)) if k0 > 0 else c0
+        o["human"]["damping"] = [c, c]
+        cases.append((f"operator {k:g} N/m", o))
+    return cases
+
+
+def rule_arm(sc: Scenario, rate_hz: float) -> list[dict]:
+    """Candidate `[controller]` tables of the arm: the one-axis rule per
+    actuator (b = 0, k_f = 50 s⁻¹, λ = 0, the valve model from each
+    actuator's valve), the file's virtual inertia and dampers to ground, and
+    the same w and observer candidates on both axes."""
+    c = sc.data["controller"]
+    out = []
+    for w in ACCEL_WEIGHTS:
+        for k in OBSERVER_PER_RATE:
+            for scale in (1.0, 3.0):
+                axis = {"b": 0.0, "k_f": 50.0, "lambda": 0.0, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz,
+                        "observer_force_weight": 0.0, "valve_model": {}}
+                out.append({"kind": "coordination", "rate_hz": float(rate_hz), "rho": float(c.get("rho", 3.0)),
+                            "m_v": [[scale * v for v in row] for row in c["m_v"]], "c_v": list(c["c_v"]), "discretisation": "implicit",
+                            **{ax: dict(axis) for ax in _ARM_AXES}})
+    return out
+
+
+def _weight(settings: dict) -> float:
+    return settings["accel_weight"] if "accel_weight" in settings else settings[_ARM_AXES[0]]["accel_weight"]
+
+
 def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, workers: int = 2) -> Design:
     """The rule's recommendation for `sc` at `rate_hz` (see the module header)."""
     t0 = time.perf_counter()
     rate_hz = float(rate_hz)
     sc.with_overrides({"controller.rate_hz": rate_hz})  # a rate that is not a whole number of plant steps fails here
-    cases = load_cases(sc, rate_hz, walls, operators)
-    cands = rule(sc, rate_hz)
+    arm = "arm" in sc.data
+    cases = (load_cases_arm if arm else load_cases)(sc, rate_hz, walls, operators)
+    cands = (rule_arm if arm else rule)(sc, rate_hz)
     tried = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for s in cands:
@@ -311,8 +389,8 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             tried.append(c)
             # The rule's order is its preference: stop at the first w whose
             # candidates pass, once all of that w have been tried.
-            same_w = [t for t in tried if t.settings["accel_weight"] == s["accel_weight"]]
-            if any(t.passes for t in same_w) and len(same_w) == len([x for x in cands if x["accel_weight"] == s["accel_weight"]]):
+            same_w = [t for t in tried if _weight(t.settings) == _weight(s)]
+            if any(t.passes for t in same_w) and len(same_w) == len([x for x in cands if _weight(x) == _weight(s)]):
                 break
     passing = [c for c in tried if c.passes]
     if passing:
@@ -322,10 +400,12 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
         best = max(tried, key=lambda c: (sum(r.ok for r in c.results), -c.worst_error))
     d = _base(sc.data, rate_hz)
     d["controller"] = best.settings
-    f = facts(d, sc.source)
+    # The rig's figures (K, H, Π) are computed for one-axis rigs.
+    f = {} if arm else facts(d, sc.source)
     if not passing:
-        reason = why(f, rate_hz, {"best": best.failed})
-    m, c = felt(cases[0][1], best.settings, sc.source)
+        reason = why(f, rate_hz, {"best": best.failed}) if f else f"best candidate fails {', '.join(best.failed)}"
+    # What the operator feels means something only where free motion is stable.
+    m, c = felt(cases[0][1], best.settings, sc.source) if best.results[0].ok and not arm else (math.nan, math.nan)
     return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0)
 
 
@@ -334,16 +414,24 @@ def report(res: Design) -> str:
     s = res.best.settings
     f = res.facts
     head = "recommended" if res.passes else "BEST FOUND — does not pass every load case"
-    lines = [
-        f"{head}: rate {res.rate_hz:g} Hz, m_v {s['m_v']:g} kg, accel_weight {s['accel_weight']:.3g}, observer {s['observer_bandwidth']:g} rad/s, "
-        f"valve model: plan {f['plan_periods']} and horizon {f['horizon_periods']} periods after the "
-        f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay (H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})",
-        f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {PI_CRIT[min(PI_CRIT, key=lambda w: abs(w - s['accel_weight']))]:.2f}), "
-        f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg",
-        f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion"
-        + (f"; observer fed the encoder below {s['observer_spring_fusion_hz']:g} Hz and the fluid spring above" if s.get("observer_spring_fusion_hz") else ""),
-        "load case                 force error [-]  [N rms]  passive  stable",
-    ]
+    ax = s if "accel_weight" in s else s[_ARM_AXES[0]]
+    m_v = f"{s['m_v']:g} kg" if not isinstance(s["m_v"], list) else f"{s['m_v']} (joint space)"
+    lines = [f"{head}: rate {res.rate_hz:g} Hz, m_v {m_v}, accel_weight {ax['accel_weight']:.3g}, observer {ax['observer_bandwidth']:g} rad/s"
+             + ("" if ax is s else " on every axis")]
+    if f:
+        lines[0] += (f", valve model: plan {f['plan_periods']} and horizon {f['horizon_periods']} periods after the "
+                     f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay "
+                     f"(H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})")
+        lines.append(f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {PI_CRIT[min(PI_CRIT, key=lambda w: abs(w - ax['accel_weight']))]:.2f}), "
+                     f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg")
+    else:
+        lines[0] += ", each actuator's valve model from its own valve and the loop delay"
+    if math.isfinite(res.felt_inertia_kg):
+        lines.append(f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion"
+                     + (f"; observer fed the encoder below {s['observer_spring_fusion_hz']:g} Hz and the fluid spring above" if s.get("observer_spring_fusion_hz") else ""))
+    elif ax is s:
+        lines.append("felt inertia and drag: not measured, free motion is not passive and stable")
+    lines.append("load case                 force error [-]  [N rms]  passive  stable")
     for r in res.best.results:
         lines.append(f"  {r.name:22s} {r.force_error:14.4f} {r.force_error_n:8.1f}  {str(r.passive):7s}  {r.stability}"
                      + (f" ({r.max_oscillation_n:.0f} N)" if r.stability != "stable" and not math.isnan(r.max_oscillation_n) else ""))
@@ -369,19 +457,30 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
              "accel_weight": "-, share of the estimated acceleration in the horizon's prediction",
              "observer_bandwidth": "rad/s", "observer_force_weight": "-", "c_v": "N s/m",
              "po_damping": "N s/m, passivity controller (safety net)", "po_energy": "J", "u_safe": "-"}
-    for k, v in res.controller_table().items():
-        if k == "valve_model":
-            continue
-        t.add(k, v)
-        if k in units:
-            t[k].comment(units[k])
-    vm = tomlkit.table()
+    if "arm" in doc:
+        units.update(m_v="joint space [[kg m^2, kg m], [kg m, kg]]", c_v="N m s/rad, N s/m: virtual dampers to ground")
     f = res.facts
-    vm.comment(f"the controller's model of the valve: left-out values are the rig's own (plant.valve, sensors.loop_delay) and the "
-               f"rule's plan; here {f['plan_periods']} + {f['horizon_periods']} periods, H = {f['horizon_s'] * 1e3:.2f} ms")
-    for k, v in res.controller_table()["valve_model"].items():
-        vm.add(k, v)
-    t.add("valve_model", vm)
+    vm_note = ("the controller's model of the valve: left-out values are the rig's own (plant.valve, sensors.loop_delay) and the rule's plan"
+               + (f"; here {f['plan_periods']} + {f['horizon_periods']} periods, H = {f['horizon_s'] * 1e3:.2f} ms" if f else ""))
+
+    def fill(table, values):
+        for k, v in values.items():
+            if k == "valve_model":
+                vm = tomlkit.table()
+                vm.comment(vm_note)
+                for kk, vv in v.items():
+                    vm.add(kk, vv)
+                table.add(k, vm)
+            elif isinstance(v, dict):  # an actuator's table (the arm)
+                sub = tomlkit.table()
+                fill(sub, v)
+                table.add(k, sub)
+            else:
+                table.add(k, v)
+                if k in units:
+                    table[k].comment(units[k])
+
+    fill(t, res.controller_table())
     doc["controller"] = t
     dest = Path(out) if out is not None else rig
     text = tomlkit.dumps(doc)

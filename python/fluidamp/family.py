@@ -81,6 +81,57 @@ def sample_hydraulic(n: int, seed: int, r: Ranges = Ranges(), step: float = 1e-4
     return out
 
 
+@dataclass(frozen=True)
+class PneumaticRanges:
+    """Sampling ranges of a pneumatic family around Figs. 7 and 8."""
+
+    spool_hz: tuple = (50.0, 1000.0)
+    ideal_share: float = 0.125
+    delay_s: tuple = (0.0, 1.0e-3)
+    rate_hz: tuple = (500.0, 5000.0)
+    mass_kg: tuple = (1.0, 16.0)
+    bore_m: tuple = (0.020, 0.050)
+    supply_gauge_pa: tuple = (4.0e5, 8.0e5)
+    rho: tuple = (2.0, 10.0)
+    operator_n_per_m: tuple = (500.0, 10_000.0)
+    wall_n_per_m: tuple = (1.0e5, 1.0e7)
+
+
+def sample_pneumatic(n: int, seed: int, r: PneumaticRanges = PneumaticRanges(), step: float = 1e-4, p_atm: float = 101325.0) -> list[dict]:
+    """`n` rigs as dotted-key overrides of the one-axis pneumatic base scenario."""
+    rng = np.random.default_rng(seed)
+    rates = [x for x in RATES if r.rate_hz[0] <= x <= r.rate_hz[1]]
+    out = []
+    for i in range(n):
+        bore = _log(rng, *r.bore_m)
+        a1 = math.pi * bore**2 / 4
+        a2 = a1 - math.pi * (0.375 * bore) ** 2 / 4  # the base rig's 12 mm rod on 32 mm
+        p_s = p_atm + float(rng.uniform(*r.supply_gauge_pa))
+        ideal = rng.random() < r.ideal_share
+        k_h = _log(rng, *r.operator_n_per_m)
+        out.append({
+            "plant.pneumatic.valve.spool_bandwidth_hz": 0.0 if ideal else round(_log(rng, *r.spool_hz), 1),
+            "sensors.loop_delay": round(rng.uniform(*r.delay_s) / step) * step,
+            "controller.rate_hz": float(rates[int(rng.integers(len(rates)))]),
+            "plant.m_p": round(_log(rng, *r.mass_kg), 2),
+            "plant.pneumatic.a1": a1,
+            "plant.pneumatic.a2": a2,
+            # valve sized with the bore (sonic conductance per unit piston area of the base rig)
+            "plant.pneumatic.valve.c": 2.7e-8 * a1 / 8.0425e-4,
+            "plant.pneumatic.valve.p_s": p_s,
+            "plant.pneumatic.p2_init": p_atm + 0.6 * (p_s - p_atm),
+            "controller.rho": round(float(rng.uniform(*r.rho)), 2),
+            "human.stiffness": round(k_h, 1),
+            "human.damping": round(20.0 * math.sqrt(k_h / 1000.0), 1),
+            "_wall": _log(rng, *r.wall_n_per_m),
+            "_id": i,
+        })
+    return out
+
+
+SAMPLERS = {"hydraulic": (sample_hydraulic, Ranges), "pneumatic": (sample_pneumatic, PneumaticRanges)}
+
+
 def design_one(base_json: str, source: str, ov: dict) -> dict:
     """Design one sampled rig; a row of the study (runs on a Dask worker)."""
     from fluidamp.design import design
@@ -93,14 +144,16 @@ def design_one(base_json: str, source: str, ov: dict) -> dict:
     try:
         sc = Scenario(json.loads(base_json), source)
         sc = sc.with_overrides({k: v for k, v in ov.items() if not k.startswith("_")})
+        # the rig's own load cases: its operator (free motion, payload, its
+        # wall, unmodelled delay) and its wall
         d = design(sc, ov["controller.rate_hz"], walls=(ov["_wall"],), operators=(), workers=1)
-        free = d.best.results[0]
+        res = {r.name.split(" ")[0]: r for r in d.best.results}
         row.update(
             passes=d.passes,
             worst_error=max(r.force_error for r in d.best.results),
-            free_error=free.force_error,
-            payload_error=d.best.results[1].force_error,
-            wall_error=d.best.results[2].force_error,
+            free_error=res["free"].force_error,
+            payload_error=res["payload"].force_error,
+            wall_error=res["wall"].force_error,
             failed=";".join(d.best.failed),
             pi=d.facts.get("pi", math.nan),
             horizon_s=d.facts.get("horizon_s", math.nan),
@@ -141,3 +194,143 @@ def _count(xs):
         for part in (x or "none").split(";"):
             out[part] = out.get(part, 0) + 1
     return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def load_family_spec(path: Path) -> dict:
+    """A family spec (sweeps/families/*.toml): per family its base scenario,
+    sample size and seed, and optional range overrides."""
+    import tomllib
+
+    from fluidamp.errors import SweepSpecError
+
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as e:
+        raise SweepSpecError(f"{path}: cannot read ({e})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SweepSpecError(f"{path}: {e}") from None
+    fams = {}
+    for kind, t in raw.get("family", {}).items():
+        if kind not in SAMPLERS:
+            raise SweepSpecError(f"{path}: `family.{kind}`: unknown family; expected one of {', '.join(SAMPLERS)}")
+        bad = set(t) - {"base", "rigs", "seed", "ranges"}
+        if bad:
+            raise SweepSpecError(f"{path}: `family.{kind}.{sorted(bad)[0]}`: unknown key; expected base, rigs, seed, ranges")
+        rigs, seed = t.get("rigs", 500), t.get("seed", 1)
+        if not isinstance(rigs, int) or isinstance(rigs, bool) or rigs < 1:
+            raise SweepSpecError(f"{path}: `family.{kind}.rigs`: must be a whole number >= 1, got {rigs!r}")
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise SweepSpecError(f"{path}: `family.{kind}.seed`: must be a whole number >= 0, got {seed!r}")
+        ranges_cls = SAMPLERS[kind][1]
+        known = set(ranges_cls.__dataclass_fields__)
+        rg = t.get("ranges", {})
+        for k, v in rg.items():
+            if k not in known:
+                raise SweepSpecError(f"{path}: `family.{kind}.ranges.{k}`: unknown range; expected one of {', '.join(sorted(known))}")
+        ranges = ranges_cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in rg.items()})
+        fams[kind] = {"base": (path.parent / t["base"]).resolve(), "rigs": rigs, "seed": seed, "ranges": ranges}
+    if not fams:
+        raise SweepSpecError(f"{path}: no `[family.hydraulic]` or `[family.pneumatic]` table")
+    return {"name": raw.get("name", path.stem), "families": fams}
+
+
+def run_family(spec_path: Path, out: Path, *, workers: int | None = None, scheduler: str | None = None, progress: bool = False) -> dict:
+    """Runs the family study on Dask; writes OUT/{study.json, rows.csv,
+    rows.parquet, *.png} complete or not at all. Returns study.json's content."""
+    import pandas as pd
+
+    import fluidamp
+    from fluidamp.output import atomic_write, lock_for
+    from fluidamp.sweep.run import _client, _write_table
+
+    from fluidamp.output import out_dir
+
+    spec = load_family_spec(spec_path)
+    out = out_dir(out)
+    with lock_for(out, "study.json"):
+        client, cluster = _client(workers, scheduler)
+        t0 = time.perf_counter()
+        try:
+            n_workers = len(client.scheduler_info().get("workers", {})) or 1
+            futures = []
+            for kind, f in spec["families"].items():
+                sc = fluidamp.load_scenario(f["base"])
+                base_json = json.dumps(sc.data)
+                for ov in SAMPLERS[kind][0](f["rigs"], f["seed"], f["ranges"]):
+                    futures.append(client.submit(design_one, base_json, str(f["base"]), ov, pure=False))
+            rows = []
+            from dask.distributed import as_completed
+
+            done = 0
+            for fut in as_completed(futures):
+                rows.append(fut.result())
+                done += 1
+                if progress and (done % 20 == 0 or done == len(futures)):
+                    print(f"\r{done}/{len(futures)} rigs designed", end="", flush=True)
+            if progress:
+                print()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        elapsed = time.perf_counter() - t0
+    for r in rows:
+        r["family"] = "pneumatic" if "plant.pneumatic.a1" in r else "hydraulic"
+    study = {"name": spec["name"], "elapsed_s": elapsed, "workers": n_workers, "families": {}}
+    for kind in spec["families"]:
+        sub = [r for r in rows if r["family"] == kind]
+        study["families"][kind] = summarise(sub)
+    df = pd.DataFrame(rows).sort_values(["family", "_id"])
+    _write_table(df, out / "rows")
+    _plots(df, out)
+    atomic_write(out / "study.json", json.dumps(study, indent=2, default=float) + "\n")
+    return study
+
+
+def _plots(df, out: Path) -> None:
+    """force_error.png: distribution of the designed rigs' worst-case force
+    error; pass_vs_pi.png: which rigs pass against Π = M/(K H²)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from fluidamp.output import atomic_write
+
+    import io
+
+    fams = sorted(df["family"].unique())
+    fig, axes = plt.subplots(1, len(fams), figsize=(5 * len(fams), 3.6), squeeze=False)
+    for ax, kind in zip(axes[0], fams):
+        d = df[(df.family == kind) & (df.error == "")]
+        ok = d[d.passes]
+        ax.hist(np.clip(ok.worst_error, 1e-3, 1.0), bins=np.logspace(-3, 0, 31), color="tab:green", label=f"passive and stable ({len(ok)})")
+        ax.axvline(0.05, color="k", ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_xlabel("worst-case force error rms(F_a − ρF_h)/rms(ρF_h) [-]")
+        ax.set_ylabel("rigs")
+        ax.set_title(f"{kind}: {len(ok)}/{len(df[df.family == kind])} rigs designed passive and stable")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    atomic_write(out / "force_error.png", buf.getvalue())
+    fig, axes = plt.subplots(1, len(fams), figsize=(5 * len(fams), 3.6), squeeze=False)
+    for ax, kind in zip(axes[0], fams):
+        d = df[(df.family == kind) & (df.error == "")]
+        for passes, c, lab in ((True, "tab:green", "passes"), (False, "tab:red", "refused")):
+            e = d[d.passes == passes]
+            ax.scatter(e.pi, e.worst_error.clip(1e-3, 10.0), s=8, c=c, label=f"{lab} ({len(e)})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("Π = M/(K H²) [-]")
+        ax.set_ylabel("worst-case force error [-]")
+        ax.set_title(kind)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    atomic_write(out / "pass_vs_pi.png", buf.getvalue())

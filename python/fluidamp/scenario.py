@@ -68,8 +68,20 @@ class Scenario:
         """A copy with values replaced by dotted key path, re-validated.
 
         >>> sc2 = sc.with_overrides({"controller.m_v": 3.0, "sensors.loop_delay": 2e-4})
+
+        ``controller.kind`` set to another controller replaces the controller
+        table by that controller's defaults (rate and ρ kept); other
+        ``controller.*`` overrides then apply to it.
         """
         data = copy.deepcopy(self.data)
+        overrides = dict(overrides)
+        kind = overrides.pop("controller.kind", None)
+        if kind is not None and isinstance(data.get("controller"), dict) and kind != data["controller"].get("kind"):
+            # Another controller on the same rig: its own gains at their
+            # defaults (the shipped tuning), the rig's rate and amplification kept.
+            old = data["controller"]
+            data["controller"] = {"kind": kind, **{k: old[k] for k in ("rate_hz", "rho") if k in old}}
+            data = json.loads(_validate(json.dumps(data), "json", self.source, data))  # its defaults, for the overrides below
         for path, value in overrides.items():
             node = data
             parts = path.split(".")

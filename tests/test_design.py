@@ -1,0 +1,127 @@
+"""`fluidamp design` and the rig-family study: the rule's answers on rigs
+whose outcome is known, the file it writes, and the study's outputs."""
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+import fluidamp
+from fluidamp.cli import main
+from fluidamp.design import design
+from fluidamp.scenario import SCENARIO_DIR
+
+WALLS = (1e5, 1e6)
+
+
+def test_ideal_valve_rig_meets_every_load_case_passive_and_stable():
+    # The reference rig with an ideal spool at 1 kHz: every load case
+    # passive and stable (the one-period plan, H = 1.1 ms, Π = 2.3 against
+    # Π* <= 0.38); measured worst force error 0.063 (the 1e7 N/m wall).
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load_ideal_valve.toml")
+    res = design(sc, 1000.0)
+    assert res.passes, res.best.failed
+    assert all(r.passive and r.stable for r in res.best.results)
+    assert {"free", "payload 9.7 kg", "wall 1e+07 N/m", "operator 500 N/m", "operator 10000 N/m"} <= set(res.case_names)
+    assert any(n.startswith("delay +") for n in res.case_names)
+    assert res.facts["pi"] > 2.0 and res.facts["plan_periods"] == 1
+    # What the operator feels: K H^2 (1 - w)/2 = 1.46 kg at w = 2/3 (fitted 1.3 kg).
+    kh2 = res.facts["stiffness_n_per_m"] * res.facts["horizon_s"] ** 2
+    assert 0.5 * kh2 * (1 - res.best.settings["accel_weight"]) / 2 < res.felt_inertia_kg < 2.0 * kh2 * (1 - res.best.settings["accel_weight"]) / 2
+
+
+def test_too_slow_a_controller_is_refused_with_the_rate_that_would_do(tmp_path):
+    # The reference rig at 500 Hz: the valve model's horizon is 4.1 ms,
+    # Π = 0.16, far below Π*; every candidate rings (measured > 900 N).
+    # The report must say so in the rig's terms and name a rate; at that
+    # rate the same rig and load cases pass.
+    rig = tmp_path / "rig.toml"
+    shutil.copy(SCENARIO_DIR / "hydraulic_free_load.toml", rig)
+    sc = fluidamp.load_scenario(rig)
+    slow = design(sc, 500.0, walls=WALLS)
+    assert not slow.passes and slow.why
+    assert "K·H²" in slow.why and "moving mass" in slow.why
+    m = re.search(r"a controller rate of (\d+) Hz would suffice", slow.why)
+    assert m, slow.why
+    fast = design(sc, float(m.group(1)), walls=WALLS)
+    assert fast.passes, fast.best.failed
+
+
+def test_cli_writes_only_the_controller_table_and_marks_a_refusal(tmp_path, capsys):
+    rig = tmp_path / "rig.toml"
+    shutil.copy(SCENARIO_DIR / "hydraulic_free_load_ideal_valve.toml", rig)
+    before = rig.read_text()
+    assert main(["design", str(rig), "--rate", "1000", "--walls", "1e5,1e6", "--operators", "2000"]) == 0
+    after = rig.read_text()
+    head = lambda t: t[: t.index("[controller]")]  # noqa: E731
+    tail = lambda t: t[t.index("[sensors]"):]  # noqa: E731
+    assert head(after) == head(before) and tail(after) == tail(before)  # comments and the rest kept
+    assert "from `fluidamp design --rate 1000`" in after and "meets" in after
+    assert fluidamp.load_scenario(rig).data["controller"]["kind"] == "coordination"
+    out = capsys.readouterr().out
+    assert "wall 1e+05 N/m" in out and "operator 2000 N/m" in out and "Π = M/(K H²)" in out
+    # The 100 Hz spool rig at 500 Hz: nothing passes, exit 6, the rig file
+    # untouched, the best found written beside it and marked.
+    slow = tmp_path / "slow.toml"
+    shutil.copy(SCENARIO_DIR / "hydraulic_free_load.toml", slow)
+    before = slow.read_text()
+    assert main(["design", str(slow), "--rate", "500", "--walls", "1e5"]) == 6
+    assert slow.read_text() == before
+    best = tmp_path / "slow_best_500hz.toml"
+    assert "does NOT meet" in best.read_text()
+    fluidamp.load_scenario(best)
+
+
+def test_pneumatic_rig_is_designed_too():
+    # Fig. 7's rig: the air spring is soft (Π = 145), every load case passes.
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "pneumatic_free_load.toml")
+    res = design(sc, 1000.0, walls=WALLS, operators=(1000.0,))
+    assert res.passes, res.best.failed
+    # the passivity controller scaled with the 4.3 kg tool (20 N s/m per kg)
+    assert res.best.settings["po_damping"] == pytest.approx(86.0)
+
+
+def test_arm_with_100hz_spools_is_designed_per_actuator():
+    # The 2-DOF arm: the one-axis rule on each actuator, every load case
+    # (the file's wall at 1e5-1e7 N/m) passive and stable; measured worst
+    # axis 0.045 (the 1e7 N/m wall).
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "valves" / "hydraulic_2dof_wall_100hz_spool.toml")
+    res = design(sc, 1000.0, operators=(2000.0,))
+    assert res.passes, res.best.failed
+    assert "wall 1e+07 N/m" in res.case_names
+    for ax in ("pitch", "reach"):
+        assert res.best.settings[ax]["b"] == 0.0 and res.best.settings[ax]["valve_model"] == {}
+
+
+def test_force_tracking_baseline_on_the_same_rig_by_one_override():
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml")
+    ft = sc.with_overrides({"controller.kind": "force_tracking", "controller.k_p": 50.0})
+    c = ft.data["controller"]
+    assert c["kind"] == "force_tracking" and c["rate_hz"] == 1000.0 and c["rho"] == 3.0 and c["k_p"] == 50.0
+    default = sc.with_overrides({"controller.kind": "force_tracking"}).data["controller"]
+    assert default["k_i"] == c["k_i"] and "m_v" not in default
+
+
+def test_rig_family_study_writes_its_outputs(tmp_path):
+    from fluidamp.family import run_family
+
+    spec = tmp_path / "fam.toml"
+    spec.write_text(
+        f'name = "tiny"\n[family.hydraulic]\nbase = "{SCENARIO_DIR / "hydraulic_free_load.toml"}"\nrigs = 2\nseed = 3\n'
+        f'[family.pneumatic]\nbase = "{SCENARIO_DIR / "pneumatic_free_load.toml"}"\nrigs = 2\nseed = 4\n'
+    )
+    s = run_family(spec, tmp_path / "out", workers=1)
+    out = tmp_path / "out"
+    assert json.loads((out / "study.json").read_text()) == json.loads(json.dumps(s, default=float))
+    for kind in ("hydraulic", "pneumatic"):
+        f = s["families"][kind]
+        assert f["rigs"] == 2 and f["designed"] + f["invalid"] == 2
+        assert 0.0 <= f["passive_and_stable_fraction"] <= 1.0
+    import pandas as pd
+
+    rows = pd.read_csv(out / "rows.csv")
+    assert len(rows) == 4 and set(rows.family) == {"hydraulic", "pneumatic"}
+    assert (out / "force_error.png").stat().st_size > 1000 and (out / "pass_vs_pi.png").stat().st_size > 1000
+    assert not list(Path(out).glob(".*tmp*"))
