@@ -125,3 +125,14 @@ def test_rig_family_study_writes_its_outputs(tmp_path):
     assert len(rows) == 4 and set(rows.family) == {"hydraulic", "pneumatic"}
     assert (out / "force_error.png").stat().st_size > 1000 and (out / "pass_vs_pi.png").stat().st_size > 1000
     assert not list(Path(out).glob(".*tmp*"))
+
+
+def test_shipped_tables_are_the_rules_output():
+    # Every shipped hydraulic [controller] table is what `fluidamp design`
+    # gives for its rig (no hand tuning left in them).
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, str(root / "scripts" / "design_shipped.py"), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]

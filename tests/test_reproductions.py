@@ -285,6 +285,16 @@ def test_pneumatic_reproductions_meet_targets(runs):
         assert s["valve_saturation_fraction"] == 0.0, name
 
 
+def test_pneumatic_hard_contacts_with_valve_centre_leakage():
+    # A real proportional valve leaks at its centre, about 1e-10 m^3/(s Pa)
+    # per edge: Fig. 8 must still coordinate within 3.5 mm, passive and
+    # stable. Measured 3.31 mm (1.38 mm without leakage), force error 0.042;
+    # a 1e-6 change of the mass moves it by 4e-9 m.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "pneumatic_hard_contacts.toml")
+    s = fluidamp.simulate(sc.with_overrides({"plant.pneumatic.valve.leakage": 1e-10})).summary
+    assert s["coordination_rms_m"] <= 3.5e-3 and s["passive"] and s["stable"], s["coordination_rms_m"]
+
+
 def test_pneumatic_contacts_are_made_and_held():
     # Fig. 8 must really strike the obstacle several times (contact force
     # > 50 N, six separate contacts), not just approach it.
