@@ -85,26 +85,31 @@ def passive_margin(sc):
 
 
 def reproductions():
+    import test_reproductions as tr
+
     t = "test_reproductions"
-    for name in ("hydraulic_free_load", "hydraulic_wall"):
+    for name, err in (("hydraulic_free_load", 0.08), ("hydraulic_wall", 0.15)):
         sc = load(name)
         v, dv = spread(fig("force_tracking_rms_ratio"), sc)
-        bound_row(f"{t}::reference_rig_passive…", f"{name} force error", v, dv, 0.05 if name.endswith("load") else 0.2, "<")
+        bound_row(f"{t}::reference_rig_is_passive_and_stable…", f"{name} force error", v, dv, err, "<")
         v, dv = spread(passive_margin, sc)
-        bound_row(f"{t}::reference_rig_passive…", f"{name} passive: min S + W(0) + tol [J]", v, dv, 0.0, ">")
+        bound_row(f"{t}::reference_rig_is_passive_and_stable…", f"{name} passive: min S + W(0) + tol [J]", v, dv, 0.0, ">")
+        v, dv = spread(osc_ratio, sc)
+        bound_row(f"{t}::reference_rig_is_passive_and_stable…", f"{name} stable: oscillation / threshold", v, dv, 1.0, "<")
         v, dv = spread(fig("coordination_rms_m"), sc)
-        bound_row(f"{t}::reference_rig_passive…", f"{name} coordination rms [m]", v, dv, 1e-3, "<")
-        v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.po_damping": 0.0})), sc)
-        bound_row(f"{t}::passivity_controller…", f"{name} without PC: not passive, min S + W(0) + tol [J]", v, dv, 0.0, "<")
-        v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.horizon": 0.0})), sc) if name.endswith("wall") else (None, None)
-        if v is not None:
-            bound_row(f"{t}::one_period_horizon…", "wall, T_p = T_s: not passive [J]", v, dv, 0.0, "<")
-            v, dv = spread(fig("force_tracking_rms_ratio", **{"controller.horizon": 0.0}), sc)
-            bound_row(f"{t}::one_period_horizon…", "wall, T_p = T_s: force error", v, dv, 1.0, ">")
+        bound_row(f"{t}::reference_rig_is_passive_and_stable…", f"{name} coordination rms [m]", v, dv, 1e-3, "<")
+        s = tr._with_valve_model(name, spool_bandwidth_hz=0.0, loop_delay=0.0, plan_periods=1, horizon_periods=1)
+        v, dv = spread(fig("force_tracking_rms_ratio"), s)
+        bound_row(f"{t}::the_valve_model_is_what_makes…", f"{name}, valve believed ideal: force error", v, dv, 1.0, ">")
+    s = tr._with_valve_model("hydraulic_free_load_ideal_valve", spool_bandwidth_hz=100.0, plan_periods=2, horizon_periods=2)
+    v, dv = spread(fig("force_tracking_rms_ratio"), s)
+    bound_row(f"{t}::the_valve_model_is_what_makes…", "ideal valve believed 100 Hz: force error", v, dv, 1.0, ">")
     sc = load("hydraulic_free_load")
     on = spread(fig("force_tracking_rms_ratio"), sc)
     off = spread(fig("force_tracking_rms_ratio", **{"controller.po_damping": 0.0}), sc)
-    bound_row(f"{t}::passivity_controller…", "free: on / (1.05 off)", on[0] / (1.05 * off[0]), on[1] / off[0] + off[1] * on[0] / off[0] ** 2, 1.0, "<")
+    bound_row(f"{t}::passivity_controller…", "free: on / (1.1 off)", on[0] / (1.1 * off[0]), on[1] / off[0] + off[1] * on[0] / off[0] ** 2, 1.0, "<")
+    v, dv = spread(fig("supply_energy_min_j", **{"controller.po_damping": 0.0}), sc)
+    bound_row(f"{t}::passivity_controller…", "free without PC: min S [J]", v, dv, -0.1, "<")
     const = spread(fig("force_tracking_rms_ratio", **{"controller.po_damping": 0.0, "controller.c_v": 200.0}), sc)
     bound_row(f"{t}::passivity_controller…", "free: const c_v / (2 on)", const[0] / (2 * on[0]), const[1] / on[0] + on[1] * const[0] / on[0] ** 2, 1.0, ">")
     v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.po_damping": 0.0, "controller.c_v": 200.0})), sc)
@@ -115,7 +120,7 @@ def reproductions():
         bound_row(f"{t}::ideal_valve_reproductions…", f"{name} force error", v, dv, 0.05, "<")
         v, dv = spread(passive_margin, sc)
         bound_row(f"{t}::ideal_valve_reproductions…", f"{name} passive [J]", v, dv, 0.0, ">")
-        imp = v0 = summary(sc)["force_tracking_rms_ratio"]
+        imp = summary(sc)["force_tracking_rms_ratio"]
         e = spread(fig("force_tracking_rms_ratio", **{"controller.discretisation": "explicit"}), sc)
         bound_row(f"{t}::implicit_virtual_mass…", f"{name} explicit / (10 implicit)", e[0] / (10 * imp), e[1] / (10 * imp), 1.0, ">")
     for name, c in (("pneumatic_free_load", 1e-3), ("pneumatic_hard_contacts", 3.5e-3)):
@@ -128,33 +133,38 @@ def reproductions():
         bound_row(f"{t}::pneumatic_reproductions…", f"{name} passive [J]", v, dv, 0.0, ">")
         v, dv = spread(lambda s: float(np.max(np.abs(fluidamp.simulate(s).trace["u"]))), sc)
         bound_row(f"{t}::pneumatic_reproductions…", f"{name} valve never saturated: max |u|", v, dv, 1.0, "<")
+    v, dv = spread(fig("coordination_rms_m"), load("pneumatic_hard_contacts", **{"plant.pneumatic.valve.leakage": 1e-10}))
+    bound_row(f"{t}::pneumatic_hard_contacts_with_valve_centre_leakage", "coordination [m]", v, dv, 3.5e-3, "<")
     sc = load("pneumatic_free_load")
     iso = spread(fig("force_tracking_rms_ratio", **{"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.0}), sc)
     adi = spread(fig("force_tracking_rms_ratio", **{"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.4}), sc)
     bound_row(f"{t}::pneumatic_isothermal…", "adiabatic / (1.25 isothermal)", adi[0] / (1.25 * iso[0]), (adi[1] + iso[1]) / (1.25 * iso[0]), 1.0, "<")
-    for n, b in (("free_load", 0.06), ("wall", 0.11)):
+    for n, b in (("free_load", 0.07), ("wall", 0.13)):
         sc = fluidamp.load_scenario(D / "valves" / f"hydraulic_{n}_300hz_spool.toml")
         v, dv = spread(fig("force_tracking_rms_ratio"), sc)
         bound_row(f"{t}::mid_range_valve_files…", f"300 Hz spool, {n} force error", v, dv, b, "<")
         v, dv = spread(passive_margin, sc)
         bound_row(f"{t}::mid_range_valve_files…", f"300 Hz spool, {n} passive [J]", v, dv, 0.0, ">")
-    for name in ("hydraulic_wall", "hydraulic_wall_ideal_valve"):
-        sc = load(name, **{"plant.valve.spool_bandwidth_hz": 300.0})
-        v, dv = spread(fig("force_tracking_rms_ratio"), sc)
-        p, dp = spread(passive_margin, sc)
-        bound_row(f"{t}::mid_range_valve_files…", f"{name} tuning on 300 Hz: force error (or not passive: {p:.3g} J)", v, dv, 1.0, ">")
-    for name in ("hydraulic_2dof_free_load", "hydraulic_2dof_wall"):
+    for name in ("hydraulic_2dof_free_load", "hydraulic_2dof_wall", "valves/hydraulic_2dof_free_load_100hz_spool", "valves/hydraulic_2dof_wall_100hz_spool"):
         sc = load(name)
         for i in (0, 1):
             v, dv = spread(lambda s, i=i: summary(s)["axes"][i]["force_tracking_rms_ratio"], sc)
-            bound_row(f"{t}::2dof_reproductions…", f"{name} axis {i} force error", v, dv, 0.05, "<")
+            bound_row(f"{t}::2dof…", f"{name} axis {i} force error", v, dv, 0.05, "<")
         v, dv = spread(passive_margin, sc)
-        bound_row(f"{t}::2dof_reproductions…", f"{name} passive [J]", v, dv, 0.0, ">")
+        bound_row(f"{t}::2dof…", f"{name} passive [J]", v, dv, 0.0, ">")
+        v, dv = spread(osc_ratio, sc)
+        bound_row(f"{t}::2dof…", f"{name} stable: oscillation / threshold", v, dv, 1.0, "<")
     sc = load("hydraulic_2dof_free_load")
     leak = spread(fig("ledger_closure_rel_error"), sc)
     tight = spread(fig("ledger_closure_rel_error", **{"reach.leakage": 0.0}), sc)
     bound_row(f"{t}::2dof_ledger_gap…", "closure without leakage", tight[0], tight[1], 0.03, "<")
     bound_row(f"{t}::2dof_ledger_gap…", "closure with leakage / (10 without)", leak[0] / (10 * tight[0]), (leak[1] + 10 * tight[1]) / (10 * tight[0]), 1.0, ">")
+
+
+def osc_ratio(sc):
+    """The verdict's largest oscillation over its threshold: < 1 stable."""
+    s = summary(sc)
+    return s["max_oscillation_n"] / s["oscillation_threshold_n"]
 
 
 def reproduction_traces():
@@ -189,19 +199,15 @@ def reproduction_traces():
     split = {n: [tr._impact_split(fluidamp.simulate(perturbed(load(n), k)).trace) for k in (0, *KS)] for n in ("hydraulic_wall", "hydraulic_wall_ideal_valve")}
     w, iv = split["hydraulic_wall"], split["hydraulic_wall_ideal_valve"]
     sp = lambda xs: max(abs(x - xs[0]) for x in xs[1:])  # noqa: E731
-    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "error share in impact windows", w[0][0], sp([x[0] for x in w]), 0.7, ">")
+    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "error share in impact windows", w[0][0], sp([x[0] for x in w]), 0.3, ">")
     bound_row(f"{t}::wall_error_is_the_contact_impacts…", "time share", w[0][1], sp([x[1] for x in w]), 0.15, "<")
-    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "outside / (0.25 inside)", w[0][3] / (0.25 * w[0][2]), sp([x[3] / (0.25 * x[2]) for x in w]), 1.0, "<")
+    bound_row(f"{t}::wall_error_is_the_contact_impacts…", "outside / (0.5 inside)", w[0][3] / (0.5 * w[0][2]), sp([x[3] / (0.5 * x[2]) for x in w]), 1.0, "<")
     bound_row(f"{t}::wall_error_is_the_contact_impacts…", "inside / (2.5 ideal inside)", w[0][2] / (2.5 * iv[0][2]), sp([a[2] / (2.5 * b[2]) for a, b in zip(w, iv)]), 1.0, ">")
-    fits = [(tr._low_frequency_fit(fluidamp.simulate(perturbed(sc, k)).trace), tr._low_frequency_fit(fluidamp.simulate(perturbed(sc, k).with_overrides({"controller.horizon_correction_hz": 0.0})).trace)) for k in (0, *KS)]
-    bound_row(f"{t}::prediction_correction…", "felt inertia without correction [kg]", fits[0][1][0], sp([f[1][0] for f in fits]), 8.0, ">")
-    bound_row(f"{t}::prediction_correction…", "m_on / (0.75 m_off)", fits[0][0][0] / (0.75 * fits[0][1][0]), sp([f[0][0] / (0.75 * f[1][0]) for f in fits]), 1.0, "<")
-    bound_row(f"{t}::prediction_correction…", "rms_on / (0.75 rms_off)", fits[0][0][2] / (0.75 * fits[0][1][2]), sp([f[0][2] / (0.75 * f[1][2]) for f in fits]), 1.0, "<")
-    on = spread(fig("force_tracking_rms_ratio"), sc)
-    off = spread(fig("force_tracking_rms_ratio", **{"controller.horizon_correction_hz": 0.0}), sc)
-    bound_row(f"{t}::prediction_correction…", "ratio_on / (0.9 ratio_off)", on[0] / (0.9 * off[0]), (on[1] + off[1]) / (0.9 * off[0]), 1.0, "<")
-    v, dv = spread(lambda s: passive_margin(s.with_overrides({"controller.horizon_correction_hz": 0.0})), sc)
-    bound_row(f"{t}::prediction_correction…", "off: passive [J]", v, dv, 0.0, ">")
+    kh2 = 7.2417e6 * 2.1e-3**2
+    for wgt in (0.0, 1 / 3, 2 / 3):
+        theory = kh2 * (1.0 - wgt) / 2.0
+        ms = [tr._low_frequency_fit(fluidamp.simulate(perturbed(sc, k).with_overrides({"controller.accel_weight": wgt})).trace)[0] for k in (0, *KS)]
+        bound_row(f"{t}::felt_inertia_is_the_horizons…", f"w = {wgt:.3g}: |m − K H²(1 − w)/2| / (0.25 theory)", abs(ms[0] - theory) / (0.25 * theory), sp([abs(m - theory) / (0.25 * theory) for m in ms]), 1.0, "<")
     sc = load("pneumatic_hard_contacts")
 
     def contacts(s):
@@ -230,9 +236,9 @@ def force_tracking():
     bound_row(f"{t}::reference_tuning…", "stable: oscillation / threshold", v, dv, 1.0, "<")
 
 
-PAPER_LAW = {"controller.m_v": 2.0, "controller.horizon": 0.0, "controller.lead_bandwidth": 0.0, "controller.resonance_gain": 0.0,
-             "controller.lambda": 0.0, "controller.lead": 0.0, "controller.b": 400.0, "controller.k_f": 100.0, "controller.c_v": 0.0,
-             "controller.po_damping": 0.0, "controller.observer_bandwidth": 300.0, "controller.observer_force_weight": 1.0}
+PAPER_LAW = {"controller.m_v": 2.0, "controller.valve_model": {"spool_bandwidth_hz": 0.0, "loop_delay": 0.0}, "controller.accel_weight": 0.0,
+             "controller.observer_spring_fusion_hz": 0.0, "controller.lambda": 0.0, "controller.b": 400.0, "controller.k_f": 100.0,
+             "controller.c_v": 0.0, "controller.po_damping": 0.0, "controller.observer_bandwidth": 300.0, "controller.observer_force_weight": 1.0}
 
 
 def rust_sim_figures():
@@ -251,6 +257,15 @@ def rust_sim_figures():
     bound_row(f"{t}::paper_law_tracks_on_truth_plant…", "ideal spool max |v_E| [m/s]", v, dv, 0.02, "<")
     v, dv = spread(fig("force_tracking_rms_ratio"), load("hydraulic_free_load", **PAPER_LAW, **{"plant.valve.spool_bandwidth_hz": 100.0}))
     bound_row(f"{t}::paper_law_tracks_on_truth_plant…", "100 Hz spool force error", v, dv, 1.0, ">")
+    law = {k: v for k, v in PAPER_LAW.items() if k != "controller.valve_model"}
+    real = load("hydraulic_free_load", **law, **{"controller.valve_model": {}, "plant.valve.spool_bandwidth_hz": 100.0})
+    v, dv = spread(fig("force_tracking_rms_ratio"), real)
+    bound_row(f"{t}::the_valve_in_the_model…", "100 Hz spool, valve model: force error", v, dv, 0.10, "<")
+    v, dv = spread(osc_ratio, real)
+    bound_row(f"{t}::the_valve_in_the_model…", "stable: oscillation / threshold", v, dv, 1.0, "<")
+    net = real.with_overrides({"controller.po_damping": 400.0})
+    v, dv = spread(passive_margin, net)
+    bound_row(f"{t}::the_valve_in_the_model…", "with the PC: passive [J]", v, dv, 0.0, ">")
     t = "sim tests/faults.rs"
     for name, allowed in (("load_cell_nan", 1e-9), ("stuck_encoder", 0.25), ("supply_drop", 0.02), ("late_sample", 1e-9)):
         sc = fluidamp.load_scenario(D / "faults" / f"{name}.toml")
@@ -285,21 +300,6 @@ def rust_sim_figures():
             b = after(sc, bare=True)
             bp = [after(perturbed(sc, k), bare=True) for k in KS]
             bound_row(f"{t}::without_the_supervisor…", f"{name}, bare law: v_end [m/s] (or travel {b[2]:.4g} m > 5e-3)", b[1], max(abs(p[1] - b[1]) for p in bp), 1e-3, ">")
-    t = "sim tests/arm.rs"
-    for name in ("hydraulic_2dof_free_load", "hydraulic_2dof_wall"):
-        ov = {"pitch.valve.spool_bandwidth_hz": 100.0, "reach.valve.spool_bandwidth_hz": 100.0, "controller.m_v": [[0.54, 0.0], [0.0, 2.9]],
-              "controller.c_v": [3.4, 2.9], "controller.horizon": 0.0}
-        for ax, g in (("pitch", (0.93, 0.0, 280.0, 6000.0, 2.1e-3)), ("reach", (0.98, 230.0, 480.0, 2900.0, 3e-4))):
-            for k_, v_ in zip(("lambda", "b", "k_f", "observer_bandwidth", "lead"), g):
-                ov[f"controller.{ax}.{k_}"] = v_
-            ov[f"controller.{ax}.observer_force_weight"] = 0.0
-            ov[f"controller.{ax}.lead_bandwidth"] = 0.0
-        sc = load(name, **ov)
-        for i in (0, 1):
-            v, dv = spread(lambda s, i=i: summary(s)["axes"][i]["force_tracking_rms_ratio"], sc)
-            bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}, axis {i}: force error", v, dv, 0.05, "<")
-        v, dv = spread(passive_margin, sc)
-        bound_row(f"{t}::hundred_hz_spool_needs_the_blended_law…", f"{name}: passive [J]", v, dv, 0.0, ">")
 
 
 def rust_closures():

@@ -242,6 +242,9 @@ def design(
     # set_ overrides are for the design's runs; the file written keeps the rig's own values.
     dest = write(res, rig, out)
     typer.echo(f"-> {dest}")
+    rig_sets = [a for a in set_ if not a.startswith("controller.")]
+    if rig_sets:
+        typer.echo(f"note: designed with {', '.join(rig_sets)}, which {dest} does not contain: its [controller] table is for the rig with them", err=True)
     if not res.passes:
         raise typer.Exit(EXIT_NOT_MET)
 
