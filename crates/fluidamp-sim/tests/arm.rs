@@ -501,7 +501,9 @@ fn a_diverging_run_stops_and_says_when() {
     sc.arm.reach_joint.stop_stiffness = 1e10;
     sc.sim.step = 1e-3;
     sc.sensors.loop_delay = 0.0;
-    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_y, .. } = &mut sc.human {
+    // The operator swings the handle 0.4 m both ways: the rack strikes both stops.
+    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_x, motion_y, .. } = &mut sc.human {
+        motion_x.amplitude = 0.4;
         motion_y.amplitude = 0.4;
     }
     let r = sc.run();
@@ -520,7 +522,7 @@ fn misspelled_key_is_named_with_its_path() {
     assert_eq!(e.key, "reach.valve.k_vv", "{e}");
     assert!(e.message.contains("unknown field `k_vv`"), "{e}");
     assert!(e.to_string().starts_with("rig.toml"), "{e}");
-    let bad = FREE_LOAD.replace("observer_bandwidth = 2000.0 # rad/s", "observer_bandwith = 2000.0 # rad/s");
+    let bad = FREE_LOAD.replace("observer_bandwidth = 4000.0 # rad/s", "observer_bandwith = 4000.0 # rad/s");
     let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "controller.pitch.observer_bandwith", "{e}");
     let bad = FREE_LOAD.replace("viscous = 50.0 ", "viscus = 50.0 ");

@@ -324,17 +324,17 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, false);
             v_v = solve(&terms);
         }
-        let entry_valve = st.valve;
         let mut saturated = false;
-        let (u, u1) = axis.command(&mut st.valve, &terms, v_v, &mut saturated);
+        let (u, u1) = axis.command(&terms, v_v, &mut saturated);
         // Every state that carries over must be finite too: the anti-windup's
         // max/min would turn a NaN v_v into a finite bound and hide it.
         if !(AxisLaw::<A>::finite(u, &st.valve) && u1.is_finite() && v_v.is_finite() && obs.v.is_finite() && e_port.is_finite() && f_d_rate.rate.is_finite() && x_f.is_finite()) {
             // Arithmetic left the model's range (a wild but finite sample):
             // safe command, state as it was before this update.
-            st.valve = entry_valve;
             return self.safe(st, status::INVALID_OUTPUT);
         }
+        // A finite command in [−1, 1] moves a finite spool state to a finite one.
+        axis.send(&mut st.valve, u);
         if saturated {
             flags |= status::SATURATED;
         }

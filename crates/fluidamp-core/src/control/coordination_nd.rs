@@ -387,11 +387,12 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let mut out = OutputN::<N> { status: flags, v_hat, ..OutputN::default() };
         let mut saturated = false;
         for i in 0..N {
-            let (u, u1) = p.axes[i].command(&mut st.valve[i], &terms[i], v_a[i], &mut saturated);
+            let (u, u1) = p.axes[i].command(&terms[i], v_a[i], &mut saturated);
             if !(AxisLaw::<A>::finite(u, &st.valve[i]) && u1.is_finite()) {
                 *st = entry;
                 return self.safe(st, status::INVALID_OUTPUT);
             }
+            p.axes[i].send(&mut st.valve[i], u);
             (out.u[i], out.u1[i]) = (u, u1);
             (out.f_d[i], out.stiffness[i], out.gamma_ratio[i]) = (terms[i].f_d, terms[i].k, terms[i].ratio);
         }

@@ -192,10 +192,11 @@ impl<A: ActuatorModel> AxisLaw<A> {
 
     /// The command that starts the plan towards ẋ_I*, clipped to [−1, 1]
     /// (`saturated` set if it was), and the shape term u1 = γ_q u − c_g v of
-    /// the command actually sent (eq. 32, for the ledger). The valve model
-    /// is told what was sent.
+    /// the command (eq. 32, for the ledger). The valve model is not told:
+    /// [`AxisLaw::send`] does that once the caller keeps the command, so
+    /// that a rejected update needs no copy of the model's state.
     #[inline]
-    pub fn command(&self, vs: &mut ValveState, t: &Terms, v: f64, saturated: &mut bool) -> (f64, f64) {
+    pub fn command(&self, t: &Terms, v: f64, saturated: &mut bool) -> (f64, f64) {
         let xdot = Self::speed(t, v);
         let gq = if xdot >= 0.0 { t.gq_pos } else { t.gq_neg };
         let mut u = self.valve.command(&t.plan, xdot / gq);
@@ -203,9 +204,14 @@ impl<A: ActuatorModel> AxisLaw<A> {
             *saturated = true;
             u = u.clamp(-1.0, 1.0);
         }
-        self.valve.sent(vs, u);
         let gq_u = if u >= 0.0 { t.gq_pos } else { t.gq_neg };
         (u, gq_u * u - t.c_g * v)
+    }
+
+    /// Tells the valve model the command `u` was sent.
+    #[inline]
+    pub fn send(&self, vs: &mut ValveState, u: f64) {
+        self.valve.sent(vs, u);
     }
 
     /// The safe command, as sent (the valve model follows it).

@@ -625,12 +625,9 @@ impl<C: Reenable> Controller for Supervised<C> {
             (st.ramp, 1.0)
         };
         let ramping = k < 1.0;
-        // The law runs on a copy of its state, before the checks, and the
-        // copy is kept only if the sample passes them: the same result as
-        // checking first, but the checks then execute while the law's long
-        // chain of divisions is in flight instead of delaying its start.
-        let mut inner = st.inner;
-        let mut out = if ramping { self.inner.update_scaled(&mut inner, s, dt, k) } else { self.inner.update(&mut inner, s, dt) };
+        // Checks first, then the law on its own state in place: a copy of
+        // the law's state (the valve model's command history is most of
+        // it) would double the update's stack on a small target.
         let (viol, ch) = self.check(st, s, dt);
         st.last_violations = viol;
         if viol != 0 {
@@ -639,8 +636,8 @@ impl<C: Reenable> Controller for Supervised<C> {
             st.cmd_valid = false;
             return self.safe(st);
         }
+        let mut out = if ramping { self.inner.update_scaled(&mut st.inner, s, dt, k) } else { self.inner.update(&mut st.inner, s, dt) };
         st.ramp = ramp;
-        st.inner = inner;
         if !(out.u.is_finite() && (-1.0..=1.0).contains(&out.u)) {
             st.cause = status::INVALID_OUTPUT;
             st.channels = 0;
