@@ -50,6 +50,13 @@ wheel: venv fmu-lib
 wheel-check: wheel
 	bash scripts/wheel_check.sh $(WHEEL_DIR) $(PYTHON)
 
+# --- the browser workbench (python/fluidamp/workbench/, fluidamp workbench) --
+# Rebuilds its WebAssembly from the Rust sources into the package (committed:
+# `make test` checks it is the sources', CI does not build it).
+.PHONY: wasm
+wasm:
+	$(PYTHON) scripts/build_wasm.py
+
 # --- real-time core (fluidamp-core, fluidamp-ffi) ---------------------------
 .PHONY: realtime-check nostd-check c-example header fuzz bench-controller
 

@@ -229,8 +229,11 @@ def design(
 
 # A user's own rig: plant, fit, export-fmu (cli_rig.py).
 from fluidamp import cli_rig  # noqa: E402
+# The browser workbench (cli_workbench.py).
+from fluidamp import cli_workbench  # noqa: E402
 
 cli_rig.register(app)
+cli_workbench.register(app)
 
 
 def _one_line(text: str) -> str:

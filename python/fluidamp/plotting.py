@@ -35,7 +35,7 @@ def plot_result(res, path: str | Path | None = None):
     fig = plt.figure(figsize=(9 if n == 1 else 6 * n, 12), constrained_layout=True)
     gs = fig.add_gridspec(5, n)
     pl = tr["m_payload"].to_numpy() > 0
-    walls = res.scenario.data.get("wall", []) if n == 1 else []
+    walls = res.scenario.data.get("wall", []) if n == 1 and res.scenario is not None else []
     for i, ax_s in enumerate(axes):
         c = lambda base: _col(tr, base, axes, i)  # noqa: E731
         rotary = ax_s["position_unit"] == "rad"
@@ -86,8 +86,9 @@ def plot_result(res, path: str | Path | None = None):
     if n == 1 and tr["c_v_ctrl"].max() > tr["c_v_ctrl"].min():
         # What the passivity observer saw (docs/theory.md §4.1), where it acts.
         a4.plot(t, tr["e_port_ctrl"], color="C7", lw=0.9, ls=":", label=r"$E_{port}$ (controller's observer)")
-    a4.axhline(-s["initial_storage_j"] - s["passivity_tolerance_j"], color="C3", lw=1.0, ls="--", label=r"$-W(0)$ − tol (passivity bound)")
-    verdict = "passive" if s["passive"] else "NOT passive"
+    if s.get("initial_storage_j") is not None:  # (a workbench recording does not carry W(0))
+        a4.axhline(-s["initial_storage_j"] - s["passivity_tolerance_j"], color="C3", lw=1.0, ls="--", label=r"$-W(0)$ − tol (passivity bound)")
+    verdict = {True: "passive", False: "NOT passive", None: "passivity bound not recorded"}[s.get("passive")]
     stab = s.get("stability")
     if stab and stab != "stable":
         # A passive run that rings is not a good run: say so where it is seen.

@@ -129,6 +129,31 @@ fn stability_verdict(t: Vec<f64>, f_err: Vec<f64>, rho_f_h: Vec<f64>, status: Op
     serde_json::to_string(&v).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
+/// Replays a workbench session natively (fluidamp-sim workbench.rs): the
+/// one-axis scenario under the recorded inputs (JSON, what the page's
+/// `inputs_json` gives). Returns (columns: dict[str, ndarray], JSON of
+/// [W(0), passivity tolerance, min ∫P_total] in J).
+#[pyfunction]
+fn workbench_replay<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str, inputs: &str) -> PyResult<(Bound<'py, PyDict>, String)> {
+    let RigScenario::Axis(sc) = parse(text, fmt, source)? else {
+        return Err(ScenarioError::new_err(format!("{source}: the workbench takes one-axis scenarios; this one has an `arm` table")));
+    };
+    let inputs: Vec<fluidamp_sim::workbench::Input> = serde_json::from_str(inputs).map_err(|e| PyValueError::new_err(format!("workbench inputs: {e}")))?;
+    let (trace, bound) = py.detach(|| {
+        let mut b = fluidamp_sim::workbench::start(&sc);
+        for i in &inputs {
+            b.apply(i);
+        }
+        let (w0, tol) = b.passivity_bound();
+        (b.trace().clone(), [w0, tol, b.supply_min()])
+    });
+    let cols = PyDict::new(py);
+    for (name, _, values) in trace.into_columns() {
+        cols.set_item(name, values.into_pyarray(py))?;
+    }
+    Ok((cols, serde_json::to_string(&bound).map_err(|e| PyValueError::new_err(e.to_string()))?))
+}
+
 /// Column names and their descriptions with units of a one-axis rig, in trace order.
 #[pyfunction]
 fn trace_columns() -> Vec<(String, String)> {
@@ -149,5 +174,6 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_plant, m)?)?;
     m.add_function(wrap_pyfunction!(fmu_export_files, m)?)?;
     m.add_function(wrap_pyfunction!(fmu_binary, m)?)?;
+    m.add_function(wrap_pyfunction!(workbench_replay, m)?)?;
     Ok(())
 }

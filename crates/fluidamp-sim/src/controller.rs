@@ -57,6 +57,35 @@ pub trait RigController<const N: usize> {
     fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64;
 }
 
+/// A borrowed controller drives as the controller itself ([`crate::runner::run`] borrows).
+impl<const N: usize, C: RigController<N>> RigController<N> for &C {
+    type State = C::State;
+    #[inline(always)]
+    fn init(&self, s: &[Sensed; N]) -> C::State {
+        (**self).init(s)
+    }
+    #[inline(always)]
+    fn update(&self, st: &mut C::State, s: &[Sensed; N], dt: f64) -> Command<N> {
+        (**self).update(st, s, dt)
+    }
+    #[inline(always)]
+    fn rho(&self) -> f64 {
+        (**self).rho()
+    }
+    #[inline(always)]
+    fn m_v(&self) -> [[f64; N]; N] {
+        (**self).m_v()
+    }
+    #[inline(always)]
+    fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
+        (**self).fluid_storage(i, s)
+    }
+    #[inline(always)]
+    fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
+        (**self).gamma_1(i, u_nonneg, s)
+    }
+}
+
 /// A one-axis [`Controller`] on a one-axis rig.
 #[derive(Debug, Clone, Copy)]
 pub struct Single<C>(pub C);

@@ -18,5 +18,6 @@ pub mod sensors;
 pub mod stability;
 pub mod summary;
 pub mod trace;
+pub mod workbench;
 
 pub use scenario::{Scenario, ScenarioError};

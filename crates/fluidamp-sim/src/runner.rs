@@ -436,166 +436,320 @@ fn count_status<const N: usize>(bits: u32, m: &mut Metrics<N>) {
     }
 }
 
-/// Runs `rig` under `ctrl`.
-pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(mut rig: R, ctrl: &C, cfg: &RunConfig<N>) -> RunResult<N> {
-    let start = std::time::Instant::now();
-    let n_plant = R::N_PLANT;
-    assert!(n_plant + N_INT <= K, "actuator states do not fit the state ({} > {K})", n_plant + N_INT);
-    let n_all = n_plant + N_INT;
-    let h = cfg.h;
-    let n_steps = (cfg.duration / h).round() as usize;
-    let ts = h * cfg.ctrl_every as f64;
-    let rho = ctrl.rho();
-    let mut x = rig.equilibrium(rho, cfg.q0);
-    let sensors = rig.sensors();
-    // Each axis' bank its own stream (axis 0 the seed itself).
-    let mut banks: [SensorBank; N] = core::array::from_fn(|i| SensorBank::new(sensors[i], cfg.seed ^ 0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i as u64)));
-    let mut queue = CommandQueue::new(cfg.delay_ticks, cfg.ctrl_every);
-    let mut trace = Trace::new(&rig.axes(), n_steps / cfg.record_every.max(1) + 2);
-    let mut metrics = Metrics::<N>::default();
-    let mut ledger = Ledger::new(ctrl.m_v());
-    let p_s = rig.p_s();
-    let spans = rig.spans();
+/// A run in progress: [`Stepping::advance`] steps it to a given tick,
+/// [`Stepping::finish`] closes it. [`run`] is `new`, one `advance` to the
+/// end and `finish`; an interactive caller (the workbench) advances in
+/// pieces and may change the rig between them ([`Stepping::rig_mut`]),
+/// which takes effect from the next step on. Advancing in pieces with the
+/// rig unchanged gives the same bits as one `advance` where the pieces end
+/// on controller ticks (a merged step ends at the piece's end).
+pub struct Stepping<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> {
+    rig: R,
+    ctrl: C,
+    cfg: RunConfig<N>,
+    start: Clock,
+    n_plant: usize,
+    n_all: usize,
+    n_steps: usize,
+    ts: f64,
+    rho: f64,
+    x: [f64; K],
+    banks: [SensorBank; N],
+    queue: CommandQueue<[f64; N]>,
+    trace: Trace,
+    metrics: Metrics<N>,
+    ledger: Ledger<N>,
+    p_s: f64,
+    spans: [f64; N],
+    u_applied: [f64; N],
+    held: Held<N>,
+    cur: Snap<N>,
+    cst: C::State,
+    out: Command<N>,
+    diverged_at: Option<f64>,
+    stepper: Stepper,
+    rk4: bool,
+    max_ticks: usize,
+    rots: [[StageRotation; MAX_TICKS]; N],
+    phase: [Option<(f64, f64)>; N],
+    steps_taken: usize,
+    st: R::Step,
+    n: usize,
+}
 
-    // The sensors' reading of the snapshot `s`.
-    let read = |banks: &mut [SensorBank; N], s: &Snap<N>, x: &[f64; K]| -> [Sensed; N] {
-        core::array::from_fn(|i| banks[i].read(x[i], s.ro[i].f_a, s.e.f_h[i], s.ro[i].p1, s.ro[i].p2, p_s))
-    };
+/// Wall-clock time of a run (none on wasm32, where `std::time` has no clock:
+/// the wall time reads 0 and the page measures its own).
+#[derive(Clone, Copy)]
+struct Clock(#[cfg(not(target_arch = "wasm32"))] std::time::Instant);
 
-    let mut u_applied = [0.0; N];
-    let mut held = Held { u: u_applied, v_v: [0.0; N], t_event: 0.5 * h };
-    let mut cur = snapshot(&rig, ctrl, 0.0, &x, &held, drive_at(&rig, 0.0), None);
-    let s0 = read(&mut banks, &cur, &x);
-    let mut cst = ctrl.init(&s0);
-    let mut out = Command::<N> { x_v: core::array::from_fn(|i| s0[i].x_p), ..Command::default() };
-    held.v_v = out.v_v;
-    let mut diverged_at = None;
+impl Clock {
+    fn now() -> Self {
+        #[cfg(not(target_arch = "wasm32"))]
+        return Clock(std::time::Instant::now());
+        #[cfg(target_arch = "wasm32")]
+        return Clock();
+    }
+    fn elapsed_s(&self) -> f64 {
+        #[cfg(not(target_arch = "wasm32"))]
+        return self.0.elapsed().as_secs_f64();
+        #[cfg(target_arch = "wasm32")]
+        return 0.0;
+    }
+}
 
-    let mut stepper = Stepper::new(cfg.integrator);
-    let rk4 = cfg.integrator == Integrator::Rk4;
-    let max_ticks = cfg.max_ticks.clamp(1, MAX_TICKS);
-    // Each operator's stage rotation for each step length 1..=max_ticks ticks.
-    let rots: [[StageRotation; MAX_TICKS]; N] = core::array::from_fn(|i| {
-        let hu = &rig.human()[i];
-        let mut r = [hu.stage_rotation(h); MAX_TICKS];
-        for (m, rm) in r.iter_mut().enumerate().take(max_ticks) {
-            *rm = hu.stage_rotation((m + 1) as f64 * h);
-        }
-        r
-    });
-    let mut phase = [None; N];
-    let mut steps_taken = 0usize;
-    let mut st = rig.step(held.t_event);
-    ledger.start(storage(&cur, &ledger, &held.v_v));
-    let mut n = 0usize;
-    while n < n_steps {
-        let t = n as f64 * h;
-        // `cur` is the sample at this very state where the previous step
-        // ended on a closure check (every controller tick) or at t = 0.
-        let cur_is_now = cur.t == t;
-        if n % cfg.ctrl_every == 0 {
-            let s = if cur_is_now {
-                read(&mut banks, &cur, &x)
-            } else {
-                let now = Held { u: u_applied, ..held };
-                read(&mut banks, &snapshot(&rig, ctrl, t, &x, &now, drive_at(&rig, t), Some(0.0)), &x)
-            };
-            let v_before = out.v_v;
-            out = ctrl.update(&mut cst, &s, ts);
-            ledger.virtual_jump(&v_before, &out.v_v);
-            queue.push(n, out.u);
-            if t >= cfg.metric_start {
-                count_status(out.status, &mut metrics);
-            }
-        }
-        queue.apply_due(n, &mut u_applied);
-        held.u = u_applied;
+impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Stepping<R, C, N, K> {
+    /// The run at t = 0: the rig at rest in equilibrium, the first sample taken.
+    pub fn new(mut rig: R, ctrl: C, cfg: &RunConfig<N>) -> Self {
+        let start = Clock::now();
+        let n_plant = R::N_PLANT;
+        assert!(n_plant + N_INT <= K, "actuator states do not fit the state ({} > {K})", n_plant + N_INT);
+        let n_all = n_plant + N_INT;
+        let h = cfg.h;
+        let n_steps = (cfg.duration / h).round() as usize;
+        let ts = h * cfg.ctrl_every as f64;
+        let rho = ctrl.rho();
+        let x = rig.equilibrium(rho, cfg.q0);
+        let sensors = rig.sensors();
+        // Each axis' bank its own stream (axis 0 the seed itself).
+        let mut banks: [SensorBank; N] = core::array::from_fn(|i| SensorBank::new(sensors[i], cfg.seed ^ 0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i as u64)));
+        let queue = CommandQueue::new(cfg.delay_ticks, cfg.ctrl_every);
+        // Room for the rows up front (a long interactive session grows as it goes).
+        let trace = Trace::new(&rig.axes(), (n_steps / cfg.record_every.max(1) + 2).min(1 << 20));
+        let metrics = Metrics::<N>::default();
+        let mut ledger = Ledger::new(ctrl.m_v());
+        let p_s = rig.p_s();
+        let spans = rig.spans();
+
+        let u_applied = [0.0; N];
+        let mut held = Held { u: u_applied, v_v: [0.0; N], t_event: 0.5 * h };
+        let cur = snapshot(&rig, &ctrl, 0.0, &x, &held, drive_at(&rig, 0.0), None);
+        let s0 = read_sensors(&mut banks, &cur, &x, p_s);
+        let cst = ctrl.init(&s0);
+        let out = Command::<N> { x_v: core::array::from_fn(|i| s0[i].x_p), ..Command::default() };
         held.v_v = out.v_v;
-        // This step's length in ticks: up to the next event, at most
-        // max_ticks, and no longer than the plants can take stably.
-        let m = if max_ticks > 1 {
-            let stable = rig.max_stable_step(&x, &held.u);
-            merged_ticks(n, cfg.ctrl_every, cfg.record_every, queue.next_due(), n_steps, max_ticks, stable, h)
-        } else {
-            1
-        };
-        let hs = m as f64 * h;
-        held.t_event = t + 0.5 * hs;
-        if n % cfg.record_every == 0 {
-            // Same instant and state as `cur` where that is now: the drives and W_fluid carry over.
-            cur = if cur_is_now {
-                snapshot(&rig, ctrl, t, &x, &held, cur.drive, Some(cur.fluid))
+
+        let stepper = Stepper::new(cfg.integrator);
+        let rk4 = cfg.integrator == Integrator::Rk4;
+        let max_ticks = cfg.max_ticks.clamp(1, MAX_TICKS);
+        // Each operator's stage rotation for each step length 1..=max_ticks ticks.
+        let rots: [[StageRotation; MAX_TICKS]; N] = core::array::from_fn(|i| {
+            let hu = &rig.human()[i];
+            let mut r = [hu.stage_rotation(h); MAX_TICKS];
+            for (m, rm) in r.iter_mut().enumerate().take(max_ticks) {
+                *rm = hu.stage_rotation((m + 1) as f64 * h);
+            }
+            r
+        });
+        let st = rig.step(held.t_event);
+        ledger.start(storage(&cur, &ledger, &held.v_v));
+        Self {
+            rig, ctrl, cfg: *cfg, start, n_plant, n_all, n_steps, ts, rho, x, banks, queue, trace, metrics, ledger, p_s, spans, u_applied, held, cur, cst, out,
+            diverged_at: None, stepper, rk4, max_ticks, rots, phase: [None; N], steps_taken: 0, st, n: 0,
+        }
+    }
+
+    /// The plant tick reached.
+    pub fn tick(&self) -> usize {
+        self.n
+    }
+
+    /// The last tick of the run (duration / h).
+    pub fn end_tick(&self) -> usize {
+        self.n_steps
+    }
+
+    /// Whether the run has stopped: the end reached or the state diverged.
+    pub fn done(&self) -> bool {
+        self.n >= self.n_steps || self.diverged_at.is_some()
+    }
+
+    /// Time the state diverged at, if it did [s].
+    pub fn diverged_at(&self) -> Option<f64> {
+        self.diverged_at
+    }
+
+    /// The rows recorded so far.
+    pub fn trace(&self) -> &Trace {
+        &self.trace
+    }
+
+    /// The metrics accumulated so far.
+    pub fn metrics(&self) -> &Metrics<N> {
+        &self.metrics
+    }
+
+    /// The energy ledger so far.
+    pub fn ledger(&self) -> &Ledger<N> {
+        &self.ledger
+    }
+
+    /// The controller's ρ.
+    pub fn rho(&self) -> f64 {
+        self.rho
+    }
+
+    /// The rig, to change its operator, payloads or walls between
+    /// `advance` calls; the step's fixed part (walls, payload set) is
+    /// rebuilt from it, and the operator's phase taken afresh.
+    pub fn rig_mut(&mut self) -> &mut R {
+        self.phase = [None; N];
+        self.st = self.rig.step(self.held.t_event);
+        &mut self.rig
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &R {
+        &self.rig
+    }
+
+    /// The sensors' reading of the snapshot `s`.
+    fn read(&mut self, s: &Snap<N>) -> [Sensed; N] {
+        read_sensors(&mut self.banks, s, &self.x, self.p_s)
+    }
+
+    /// Steps on to tick `until` (at most the end), or until the state diverges.
+    pub fn advance(&mut self, until: usize) {
+        let until = until.min(self.n_steps);
+        let h = self.cfg.h;
+        let (n_plant, n_all, rho) = (self.n_plant, self.n_all, self.rho);
+        if self.diverged_at.is_some() {
+            return;
+        }
+        while self.n < until {
+            let n = self.n;
+            let cfg = self.cfg;
+            let t = n as f64 * h;
+            // `cur` is the sample at this very state where the previous step
+            // ended on a closure check (every controller tick) or at t = 0.
+            let cur_is_now = self.cur.t == t;
+            if n % cfg.ctrl_every == 0 {
+                let s = if cur_is_now {
+                    let cur = self.cur;
+                    self.read(&cur)
+                } else {
+                    let now = Held { u: self.u_applied, ..self.held };
+                    let snap = snapshot(&self.rig, &self.ctrl, t, &self.x, &now, drive_at(&self.rig, t), Some(0.0));
+                    self.read(&snap)
+                };
+                let v_before = self.out.v_v;
+                self.out = self.ctrl.update(&mut self.cst, &s, self.ts);
+                self.ledger.virtual_jump(&v_before, &self.out.v_v);
+                self.queue.push(n, self.out.u);
+                if t >= cfg.metric_start {
+                    count_status(self.out.status, &mut self.metrics);
+                }
+            }
+            self.queue.apply_due(n, &mut self.u_applied);
+            self.held.u = self.u_applied;
+            self.held.v_v = self.out.v_v;
+            // This step's length in ticks: up to the next event, at most
+            // max_ticks, and no longer than the plants can take stably.
+            let m = if self.max_ticks > 1 {
+                let stable = self.rig.max_stable_step(&self.x, &self.held.u);
+                merged_ticks(n, cfg.ctrl_every, cfg.record_every, self.queue.next_due(), until, self.max_ticks, stable, h)
             } else {
-                snapshot(&rig, ctrl, t, &x, &held, drive_at(&rig, t), None)
+                1
             };
-            push_row(&mut trace, &rig, &cur, &x, &ledger, &out, &held, rho);
-        }
-        if steps_taken % PHASE_REFRESH == 0 {
-            phase = [None; N];
-        }
-        steps_taken += 1;
-        let human = rig.human();
-        let drive: [[Drive; 3]; N] = core::array::from_fn(|i| human[i].drive_stages_carry(t, &rots[i][m - 1], &mut phase[i]));
-        rig.next_step(&mut st, held.t_event);
-        let c = StepCtx { rig: &rig, st: &st, held, rho };
-        if rk4 {
-            let st = rk4_step(&c, &drive, &mut x, hs);
-            for i in 0..N {
-                x[n_plant + 1] += valve_port_energy(&rig, ctrl, &st, i, held.u[i], hs);
+            let hs = m as f64 * h;
+            self.held.t_event = t + 0.5 * hs;
+            let held = self.held;
+            if n % cfg.record_every == 0 {
+                // Same instant and state as `cur` where that is now: the drives and W_fluid carry over.
+                self.cur = if cur_is_now {
+                    snapshot(&self.rig, &self.ctrl, t, &self.x, &held, self.cur.drive, Some(self.cur.fluid))
+                } else {
+                    snapshot(&self.rig, &self.ctrl, t, &self.x, &held, drive_at(&self.rig, t), None)
+                };
+                push_row(&mut self.trace, &self.rig, &self.cur, &self.x, &self.ledger, &self.out, &held, rho);
             }
-        } else {
-            stepper.step_rhs(StepRhs { c, ctrl, t, h: hs, drive }, t, &mut x, hs, n_all);
-        }
-        rig.project(&mut x);
-        let n1 = n + m;
-        let t1 = step_end_time(t, n1, m, h);
-        let mut integrals = [0.0; N_INT];
-        integrals.copy_from_slice(&x[n_plant..n_all]);
-        // drive[·][2] is the drive at t + h = t1.
-        let drive1: [Drive; N] = core::array::from_fn(|i| drive[i][2]);
-        // W(t) needs the fluid storage; evaluate it only where it is used
-        // (closure check every controller tick and at recorded rows).
-        let need_w = n1 % cfg.ctrl_every == 0 || n1 % cfg.record_every == 0 || n1 == n_steps;
-        if need_w {
-            cur = snapshot(&rig, ctrl, t1, &x, &held, drive1, None);
-            ledger.update(&integrals, Some(storage(&cur, &ledger, &held.v_v)));
-        } else {
-            ledger.update(&integrals, None);
-        }
-        if t1 > cfg.metric_start {
-            let (tau_a, tau_h) = rig.tracking(&st, &drive1, &x, &held.u);
-            for i in 0..N {
-                let am = &mut metrics.axes[i];
-                let err = tau_a[i] - rho * tau_h[i];
-                am.err_sq += err * err * hs;
-                am.ref_sq += (rho * tau_h[i]) * (rho * tau_h[i]) * hs;
-                let c = x[i] - out.x_v[i];
-                am.coord_sq += c * c * hs;
-                am.max_abs_v_e = am.max_abs_v_e.max((x[N + i] - out.v_v[i]).abs());
+            if self.steps_taken % PHASE_REFRESH == 0 {
+                self.phase = [None; N];
             }
-            metrics.time += hs;
+            self.steps_taken += 1;
+            let human = self.rig.human();
+            let drive: [[Drive; 3]; N] = core::array::from_fn(|i| human[i].drive_stages_carry(t, &self.rots[i][m - 1], &mut self.phase[i]));
+            self.rig.next_step(&mut self.st, held.t_event);
+            let rig = &self.rig;
+            let ctrl = &self.ctrl;
+            let x = &mut self.x;
+            let c = StepCtx { rig, st: &self.st, held, rho };
+            if self.rk4 {
+                let st = rk4_step(&c, &drive, x, hs);
+                for i in 0..N {
+                    x[n_plant + 1] += valve_port_energy(rig, ctrl, &st, i, held.u[i], hs);
+                }
+            } else {
+                self.stepper.step_rhs(StepRhs { c, ctrl, t, h: hs, drive }, t, x, hs, n_all);
+            }
+            rig.project(x);
+            let n1 = n + m;
+            let t1 = step_end_time(t, n1, m, h);
+            let mut integrals = [0.0; N_INT];
+            integrals.copy_from_slice(&x[n_plant..n_all]);
+            // drive[·][2] is the drive at t + h = t1.
+            let drive1: [Drive; N] = core::array::from_fn(|i| drive[i][2]);
+            // W(t) needs the fluid storage; evaluate it only where it is used
+            // (closure check every controller tick and at recorded rows).
+            let need_w = n1 % cfg.ctrl_every == 0 || n1 % cfg.record_every == 0 || n1 == self.n_steps;
+            if need_w {
+                self.cur = snapshot(rig, ctrl, t1, x, &held, drive1, None);
+                self.ledger.update(&integrals, Some(storage(&self.cur, &self.ledger, &held.v_v)));
+            } else {
+                self.ledger.update(&integrals, None);
+            }
+            if t1 > cfg.metric_start {
+                let (tau_a, tau_h) = rig.tracking(&self.st, &drive1, x, &held.u);
+                for i in 0..N {
+                    let am = &mut self.metrics.axes[i];
+                    let err = tau_a[i] - rho * tau_h[i];
+                    am.err_sq += err * err * hs;
+                    am.ref_sq += (rho * tau_h[i]) * (rho * tau_h[i]) * hs;
+                    let c = x[i] - self.out.x_v[i];
+                    am.coord_sq += c * c * hs;
+                    am.max_abs_v_e = am.max_abs_v_e.max((x[N + i] - self.out.v_v[i]).abs());
+                }
+                self.metrics.time += hs;
+            }
+            let bad = x[..n_plant].iter().any(|v| !v.is_finite()) || (0..N).any(|j| (x[j] - cfg.q0[j]).abs() > 10.0 * self.spans[j] || x[N + j].abs() > 100.0);
+            if bad {
+                self.diverged_at = Some(t1);
+                break;
+            }
+            self.n = n1;
         }
-        let bad = x[..n_plant].iter().any(|v| !v.is_finite()) || (0..N).any(|j| (x[j] - cfg.q0[j]).abs() > 10.0 * spans[j] || x[N + j].abs() > 100.0);
-        if bad {
-            diverged_at = Some(t1);
-            break;
+    }
+
+    /// Closes the run where it stands: the last row, the result.
+    pub fn finish(mut self) -> RunResult<N> {
+        let t_end = self.cur.t.max(0.0);
+        let held = self.held;
+        self.cur = snapshot(&self.rig, &self.ctrl, t_end, &self.x, &held, drive_at(&self.rig, t_end), None);
+        push_row(&mut self.trace, &self.rig, &self.cur, &self.x, &self.ledger, &self.out, &held, self.rho);
+        RunResult {
+            trace: self.trace,
+            ledger: self.ledger,
+            metrics: self.metrics,
+            diverged_at: self.diverged_at,
+            wall_time_s: self.start.elapsed_s(),
+            sim_time_s: self.cur.t,
+            ctrl_rate_hz: 1.0 / self.ts,
+            rho: self.rho,
+            plant_steps: self.steps_taken,
         }
-        n = n1;
     }
-    let t_end = cur.t.max(0.0);
-    cur = snapshot(&rig, ctrl, t_end, &x, &held, drive_at(&rig, t_end), None);
-    push_row(&mut trace, &rig, &cur, &x, &ledger, &out, &held, rho);
-    RunResult {
-        trace,
-        ledger,
-        metrics,
-        diverged_at,
-        wall_time_s: start.elapsed().as_secs_f64(),
-        sim_time_s: cur.t,
-        ctrl_rate_hz: 1.0 / ts,
-        rho,
-        plant_steps: steps_taken,
-    }
+}
+
+/// The sensors' reading of the snapshot `s` at state `x`.
+#[inline]
+fn read_sensors<const N: usize, const K: usize>(banks: &mut [SensorBank; N], s: &Snap<N>, x: &[f64; K], p_s: f64) -> [Sensed; N] {
+    core::array::from_fn(|i| banks[i].read(x[i], s.ro[i].f_a, s.e.f_h[i], s.ro[i].p1, s.ro[i].p2, p_s))
+}
+
+/// Runs `rig` under `ctrl`.
+pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: R, ctrl: &C, cfg: &RunConfig<N>) -> RunResult<N> {
+    let mut s = Stepping::new(rig, ctrl, cfg);
+    s.advance(usize::MAX);
+    s.finish()
 }
 
 /// The ledger rates at state `x`, time `t`, with commands `u` and virtual

@@ -25,6 +25,12 @@ use serde::{Deserialize, Serialize};
 
 mod pneumatic;
 
+/// Receives a scenario's one-axis rig, whatever its plant ([`Scenario::visit_rig`]).
+pub trait RigVisitor {
+    type Out;
+    fn visit<P: ActuatorPlant + 'static>(self, rig: AxisRig<P>) -> Self::Out;
+}
+
 /// Receives a scenario's controller, whatever its type ([`Scenario::visit_controller`]).
 pub trait ControllerVisitor {
     type Out;
@@ -566,32 +572,44 @@ impl Scenario {
         Ok(())
     }
 
-    /// Builds and runs the scenario: plant kind → (truth plant, the
-    /// controller's model of its actuator) → `run_with` builds the
-    /// controller. A new plant adds one arm here, a new controller one arm
-    /// in `run_with`.
-    pub fn run(&self) -> RunResult<1> {
+    /// The scenario's rig, whatever its plant kind, handed to `v`: plant
+    /// kind → truth plant (with its supply drop), mechanics, operator and
+    /// sensors. A new plant adds one arm here.
+    pub fn visit_rig<V: RigVisitor>(&self, v: V) -> V::Out {
         let p = &self.plant;
         let (axis, human, sensors) = self.mechanics();
-        let model = self.hydraulic_model();
         match p.kind {
             PlantKind::Hydraulic => {
                 let actuator = self.hydraulic_plant();
                 match p.supply_drop {
-                    Some(drop) => self.run_with(AxisRig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, model),
-                    None => self.run_with(AxisRig { axis, actuator, human, sensors, p_s: p.valve.p_s }, model),
+                    Some(drop) => v.visit(AxisRig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }),
+                    None => v.visit(AxisRig { axis, actuator, human, sensors, p_s: p.valve.p_s }),
                 }
             }
-            PlantKind::HydraulicIdeal => self.run_with(AxisRig { axis, actuator: IdealHydraulicPlant { model }, human, sensors, p_s: p.valve.p_s }, model),
+            PlantKind::HydraulicIdeal => v.visit(AxisRig { axis, actuator: IdealHydraulicPlant { model: self.hydraulic_model() }, human, sensors, p_s: p.valve.p_s }),
             // F_a from the chamber pressures, as on the paper's rig (eq. 11).
             PlantKind::Pneumatic => {
                 let sensors = Sensors { f_a_from_pressures: Some(self.pressure_force()), ..sensors };
-                self.run_with(AxisRig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model())
+                v.visit(AxisRig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s })
             }
             // The model's spring force is not eq. 11 of its pressures (eq. 19):
             // here F_a is read from a load cell on the model's force.
-            PlantKind::PneumaticIdeal => self.run_with(AxisRig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
+            PlantKind::PneumaticIdeal => v.visit(AxisRig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }),
         }
+    }
+
+    /// Builds and runs the scenario: its rig ([`Scenario::visit_rig`]) under
+    /// its controller ([`Scenario::visit_controller`]); a new controller adds
+    /// one arm in `controller_with`.
+    pub fn run(&self) -> RunResult<1> {
+        struct Rig<'a>(&'a Scenario);
+        impl RigVisitor for Rig<'_> {
+            type Out = RunResult<1>;
+            fn visit<P: ActuatorPlant + 'static>(self, rig: AxisRig<P>) -> RunResult<1> {
+                self.0.run_with(rig)
+            }
+        }
+        self.visit_rig(Rig(self))
     }
 
     /// The summary of a run of this scenario.
@@ -654,7 +672,7 @@ impl Scenario {
     }
 
     /// Timing and bookkeeping of the run.
-    fn run_config(&self) -> RunConfig<1> {
+    pub(crate) fn run_config(&self) -> RunConfig<1> {
         let h = self.sim.step;
         RunConfig {
             duration: self.duration,
@@ -670,8 +688,8 @@ impl Scenario {
         }
     }
 
-    /// Builds the controller for the actuator model `model` and runs it on `rig`.
-    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy + 'static>(&self, rig: AxisRig<P>, model: A) -> RunResult<1> {
+    /// Builds the scenario's controller and runs it on `rig`.
+    fn run_with<P: ActuatorPlant>(&self, rig: AxisRig<P>) -> RunResult<1> {
         struct Run<'a, P> {
             sc: &'a Scenario,
             rig: AxisRig<P>,
@@ -683,8 +701,7 @@ impl Scenario {
                 crate::faults::run_supervisable(self.sc, self.rig, ctrl, &self.cfg)
             }
         }
-        let cfg = self.run_config();
-        self.controller_with(model, cfg.ctrl_every as f64 * cfg.h, Run { sc: self, rig, cfg })
+        self.visit_controller(Run { sc: self, rig, cfg: self.run_config() })
     }
 
     /// The scenario's controller (its `[controller]` table on the actuator

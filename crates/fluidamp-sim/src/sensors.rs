@@ -1,8 +1,59 @@
 //! Sensor models: seeded Gaussian noise, then quantisation, per channel.
 
-use rand::rngs::SmallRng;
-use rand::SeedableRng;
+use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
+
+/// The noise stream: xoshiro256++ seeded by SplitMix64, the generator and
+/// seeding of rand's `SmallRng` on 64-bit targets, here on every target
+/// (`SmallRng` is xoshiro128++ where pointers are 32 bits wide, as on
+/// wasm32: the browser workbench draws the same noise as the native runs).
+#[derive(Debug, Clone)]
+pub struct Noise {
+    s: [u64; 4],
+}
+
+impl Noise {
+    pub fn seed_from_u64(mut state: u64) -> Self {
+        const PHI: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut s = [0; 4];
+        for v in s.iter_mut() {
+            state = state.wrapping_add(PHI);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            *v = z ^ (z >> 31);
+        }
+        Self { s }
+    }
+}
+
+impl RngCore for Noise {
+    #[inline]
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    #[inline]
+    fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let res = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        res
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let b = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&b[..chunk.len()]);
+        }
+    }
+}
 
 /// One measured channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -14,7 +65,7 @@ pub struct Channel {
 }
 
 impl Channel {
-    fn read(&self, truth: f64, rng: &mut SmallRng) -> f64 {
+    fn read(&self, truth: f64, rng: &mut Noise) -> f64 {
         let mut y = truth;
         if self.noise_std > 0.0 {
             let n: f64 = StandardNormal.sample(rng);
@@ -54,13 +105,13 @@ pub struct PressureForce {
 #[derive(Debug, Clone)]
 pub struct SensorBank {
     pub cfg: Sensors,
-    rng: SmallRng,
+    rng: Noise,
 }
 
 impl SensorBank {
     /// Deterministic for a given seed.
     pub fn new(cfg: Sensors, seed: u64) -> Self {
-        Self { cfg, rng: SmallRng::seed_from_u64(seed) }
+        Self { cfg, rng: Noise::seed_from_u64(seed) }
     }
 
     /// Reads all channels from true values.
@@ -85,6 +136,18 @@ impl SensorBank {
 
 #[cfg(test)]
 mod tests {
+    #[cfg(target_pointer_width = "64")]
+    #[test]
+    fn noise_is_small_rng_of_64_bit_targets() {
+        use rand::{RngCore, SeedableRng};
+        for seed in [0u64, 1, 42, u64::MAX] {
+            let (mut a, mut b) = (super::Noise::seed_from_u64(seed), rand::rngs::SmallRng::seed_from_u64(seed));
+            for _ in 0..1000 {
+                assert_eq!(a.next_u64(), b.next_u64());
+            }
+        }
+    }
+
     use super::*;
 
     #[test]
