@@ -69,11 +69,23 @@ def _run_one(sc: fluidamp.Scenario, out: Path) -> tuple[dict, bool]:
     if s.get("stability") not in (None, "stable"):
         # Passive is not enough: a run that rings says so on its own line.
         line += f", {s['stability']} (max_oscillation_n={_fmt(s.get('max_oscillation_n'))})"
+    line += "".join(_fault_text(f) for f in s.get("faults", []))
     typer.echo(f"{sc.name}: {line} -> {d}")
     if sc.data["metric_start"] >= sc.data["duration"]:
         typer.echo(f"warning: {sc.source}: `metric_start` = {sc.data['metric_start']:g} s is not below `duration` = "
                    f"{sc.data['duration']:g} s: the tracking metrics cover no time (n/a)", err=True)
     return res.summary, False
+
+
+def _fault_text(f: dict) -> str:
+    """A fault of summary.json `faults` for the console line."""
+    what = ",".join(f["injected"]) or "supervisor"
+    if f["detected_at_s"] is None:
+        head = f"fault {what} undetected (injected_at_s={_fmt(f['injected_at_s'])})"
+    else:
+        head = f"fault {what} cause={f['cause']} detected_at_s={_fmt(f['detected_at_s'])} safe_state_at_s={_fmt(f['safe_state_at_s'])}"
+    return (f", {head} at_rest_at_s={_fmt(f['at_rest_at_s'])} travel_after_m={_fmt(f['travel_after_m'])} "
+            f"energy_to_operator_j={_fmt(f['energy_to_operator_j'])}")
 
 
 def _parse_sets(sets: list[str]) -> dict:
@@ -297,5 +309,26 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then exit with its code.
+
+    After a Ctrl-C the process ends at once: by then the run has stopped,
+    its temporary output is removed and the message is printed, and
+    Python's own teardown (freeing numpy, pandas, matplotlib: 0.1-0.3 s on
+    a busy machine) would only delay the exit. Where other threads still
+    run (a sweep's), the ordinary exit lets them finish.
+    """
+    import os
+    import threading
+
+    code = main()
+    others = [t for t in threading.enumerate() if t is not threading.current_thread() and t.is_alive()]
+    if code == EXIT_INTERRUPTED and not others:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

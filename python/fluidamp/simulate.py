@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,6 +72,39 @@ class Result:
 COLUMNS = dict(_fluidamp.trace_columns())
 
 
+def _run_interruptibly(text: str, source: str):
+    """``_fluidamp.run_scenario``, stoppable by Ctrl-C.
+
+    On the main thread the run goes to a worker thread (it holds no GIL)
+    while the main thread waits, where a Ctrl-C raises KeyboardInterrupt at
+    once; that asks the Rust loop to stop (``_fluidamp.request_stop``: it
+    checks at every controller tick), waits for it, and re-raises.
+    Elsewhere (threads of a sweep) the run is called directly.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return _fluidamp.run_scenario(text, "json", source)
+    count = _fluidamp.stop_requests()
+    box: dict = {}
+
+    def work():
+        try:
+            box["out"] = _fluidamp.run_scenario(text, "json", source, count)
+        except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
+            box["err"] = e
+
+    worker = threading.Thread(target=work, name="fluidamp-run", daemon=True)
+    worker.start()
+    try:
+        worker.join()
+    except BaseException:
+        _fluidamp.request_stop()
+        worker.join()
+        raise
+    if "err" in box:
+        raise box["err"]
+    return box["out"]
+
+
 def simulate(scenario: Scenario, *, allow_divergence: bool = False) -> Result:
     """Runs a scenario.
 
@@ -79,8 +113,13 @@ def simulate(scenario: Scenario, *, allow_divergence: bool = False) -> Result:
     DivergenceError
         If the state diverged (unless ``allow_divergence``); the message says
         when, and ``.result`` has the trace up to that time.
+    KeyboardInterrupt
+        On Ctrl-C: the simulation stops at its next controller tick.
+    fluidamp.ScenarioError
+        Also when the trace would exceed ``sim.max_trace_mb`` (checked
+        before the run, docs/cli.md "Memory").
     """
-    cols, summary_json = _fluidamp.run_scenario(scenario.to_json(), "json", scenario.source)
+    cols, summary_json = _run_interruptibly(scenario.to_json(), scenario.source)
     trace = pd.DataFrame({k: np.asarray(v) for k, v in cols.items()})
     res = Result(scenario, trace, json.loads(summary_json))
     t_div = res.summary.get("diverged_at_s")

@@ -31,10 +31,17 @@ fn validate_scenario(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 /// Runs a scenario. Returns (columns: dict[str, ndarray], summary JSON);
 /// the columns' units ride in the summary under `trace_units`. The
 /// simulation runs without the GIL so threads can run several at once.
+/// `stop_count`: the [`stop_requests`] count noted before the call (default:
+/// the count now); a [`request_stop`] after it ends the run at its next
+/// controller tick and raises KeyboardInterrupt.
 #[pyfunction]
-fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> PyResult<(Bound<'py, PyDict>, String)> {
+#[pyo3(signature = (text, fmt, source, stop_count = None))]
+fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str, stop_count: Option<u64>) -> PyResult<(Bound<'py, PyDict>, String)> {
     let sc = parse(text, fmt, source)?;
-    let (trace, summary) = py.detach(|| sc.run());
+    let count = stop_count.unwrap_or_else(fluidamp_sim::interrupt::requests);
+    let Some((trace, summary)) = py.detach(|| sc.run_unless_stopped(count)) else {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"));
+    };
     // a Ctrl-C that came during the run: raised here as KeyboardInterrupt,
     // not inside numpy's first import below (a panic)
     py.check_signals()?;
@@ -50,6 +57,18 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str) -> Py
     }
     let json = serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok((cols, json))
+}
+
+/// Stop requests made so far in this process (fluidamp-sim interrupt.rs).
+#[pyfunction]
+fn stop_requests() -> u64 {
+    fluidamp_sim::interrupt::requests()
+}
+
+/// Asks every run in progress in this process to stop (Ctrl-C).
+#[pyfunction]
+fn request_stop() {
+    fluidamp_sim::interrupt::request_stop()
 }
 
 /// Drives a 1-DOF scenario's rig open loop through an input table (time
@@ -143,6 +162,8 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(stop_requests, m)?)?;
+    m.add_function(wrap_pyfunction!(request_stop, m)?)?;
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;
     m.add_function(wrap_pyfunction!(rig_facts, m)?)?;
     m.add_function(wrap_pyfunction!(stability_verdict, m)?)?;

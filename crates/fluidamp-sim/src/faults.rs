@@ -545,3 +545,189 @@ pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(sc: &Scenario, rig: Axi
         run(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg)
     }
 }
+
+// ---------------------------------------------------------------------------
+// What became of each fault: summary.json `faults` (docs/scenarios.md)
+// ---------------------------------------------------------------------------
+
+/// Speed below which the tool counts as at rest [m/s].
+pub const AT_REST_M_S: f64 = 1e-3;
+
+/// Names of the supervisor's cause bits, as summary.json spells them.
+const CAUSES: [(u32, &str); 10] = [
+    (fluidamp_core::control::status::NONFINITE_INPUT, "nonfinite_input"),
+    (fluidamp_core::control::status::BAD_PERIOD, "bad_period"),
+    (fluidamp_core::control::status::OUT_OF_RANGE, "out_of_range"),
+    (fluidamp_core::control::status::RATE, "rate"),
+    (fluidamp_core::control::status::STUCK, "stuck"),
+    (fluidamp_core::control::status::DEADLINE, "deadline"),
+    (fluidamp_core::control::status::SUPPLY_LOST, "supply_lost"),
+    (fluidamp_core::control::status::FORCE_MISMATCH, "force_mismatch"),
+    (fluidamp_core::control::status::INVALID_OUTPUT, "invalid_output"),
+    (fluidamp_core::control::status::NOT_INITIALISED, "not_initialised"),
+];
+
+/// The cause bits of `bits` by name, joined with "+" ("" for none).
+pub fn cause_names(bits: u32) -> String {
+    CAUSES.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect::<Vec<_>>().join("+")
+}
+
+/// One fault of a run and what followed it, from the trace: a latched
+/// supervisor fault (a rising edge of the FAULT status bit) with the
+/// injected faults whose onsets led to it, or an injected fault that was
+/// never detected. Times are trace rows' [s].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    /// Key paths of the injected faults behind it (`sensors.fault[0]`,
+    /// `plant.supply_drop`); empty: the supervisor tripped on its own.
+    pub injected: Vec<String>,
+    /// Onset of the first of them [s], or null.
+    pub injected_at_s: Option<f64>,
+    /// Supervisor cause bits at detection, by name, joined with "+"; "" if not detected.
+    pub cause: String,
+    /// First row with the fault latched [s], or null (not detected).
+    pub detected_at_s: Option<f64>,
+    /// detected_at_s − injected_at_s [s], or null.
+    pub detection_latency_s: Option<f64>,
+    /// First row from detection on from which the applied valve command is
+    /// the supervisor's safe one up to the episode's end [s], or null.
+    pub safe_state_at_s: Option<f64>,
+    /// First row from which the tool's speed stays below AT_REST_M_S up to
+    /// the episode's end [s], or null (still moving at its end).
+    pub at_rest_at_s: Option<f64>,
+    /// End of the episode: the row the latch was released (re-enable), or the run's end [s].
+    pub episode_end_s: f64,
+    /// Largest distance of the tool from where it was at the onset (or
+    /// detection), up to the episode's end [m].
+    pub travel_after_m: f64,
+    /// Largest ∫(−F_h · v) dt from the onset on (trapezoid over the trace
+    /// rows): energy the tool gave the operator [J].
+    pub energy_to_operator_j: f64,
+    /// Kinetic energy of the moving mass (payload included) at the onset, ½ m v² [J].
+    pub kinetic_energy_at_onset_j: f64,
+}
+
+/// The columns a fault report reads: time, status bits, the applied valve
+/// commands, and per handle coordinate (position, velocity, operator force).
+pub struct FaultColumns<'a> {
+    pub t: &'a [f64],
+    pub status: &'a [f64],
+    pub u: Vec<&'a [f64]>,
+    pub handle: Vec<(&'a [f64], &'a [f64], &'a [f64])>,
+    /// Attached payload mass [kg].
+    pub m_payload: &'a [f64],
+}
+
+impl<'a> FaultColumns<'a> {
+    /// Those of a one-axis trace (`x_p`, `v_p`, `f_h`, `u`).
+    pub fn of_axis(tr: &'a crate::trace::Trace) -> Option<Self> {
+        let c = |n: &str| tr.column(n);
+        Some(Self { t: c("t")?, status: c("status")?, u: vec![c("u")?], handle: vec![(c("x_p")?, c("v_p")?, c("f_h")?)], m_payload: c("m_payload")? })
+    }
+}
+
+/// The fault reports of a run: `injected` = (key path, onset [s]) of every
+/// injected fault, `u_safe` the supervisor's safe command (None: no
+/// supervisor), `mass` the rig's own moving mass [kg] (the payload's comes
+/// from the trace; for the kinetic energy).
+pub fn report(c: &FaultColumns, injected: &[(String, f64)], u_safe: Option<f64>, mass: f64) -> Vec<FaultReport> {
+    use fluidamp_core::control::status;
+    let n = c.t.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let latched = |i: usize| (c.status[i] as u32) & status::FAULT != 0;
+    // Episodes: [rise, end) row ranges of the latched FAULT bit.
+    let mut episodes = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if latched(i) {
+            let rise = i;
+            while i < n && latched(i) {
+                i += 1;
+            }
+            episodes.push((rise, i));
+        } else {
+            i += 1;
+        }
+    }
+    let row_at = |t: f64| c.t.iter().position(|&x| x >= t).unwrap_or(n - 1);
+    let mut order: Vec<&(String, f64)> = injected.iter().collect();
+    order.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut out = Vec::new();
+    let mut next = 0; // first injected fault not yet accounted for
+    let mut from = 0; // first row after the previous episode
+    for &(rise, end) in &episodes {
+        let mut names = Vec::new();
+        let mut onset = None;
+        while next < order.len() && row_at(order[next].1) < end {
+            names.push(order[next].0.clone());
+            onset.get_or_insert(order[next].1);
+            next += 1;
+        }
+        let i0 = onset.map_or(rise, row_at).clamp(from, rise);
+        out.push(after(c, names, onset, Some(rise), i0, end, u_safe, mass));
+        from = end;
+    }
+    // Injected faults the supervisor never latched: what followed each, to the run's end.
+    for (name, t) in &order[next..] {
+        out.push(after(c, vec![name.clone()], Some(*t), None, row_at(*t), n, u_safe, mass));
+    }
+    out
+}
+
+/// The report of rows `i0..end` (`rise`: the detection row, if any).
+#[allow(clippy::too_many_arguments)]
+fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Option<usize>, i0: usize, end: usize, u_safe: Option<f64>, mass: f64) -> FaultReport {
+    let t = c.t;
+    let speed = |i: usize| c.handle.iter().map(|h| h.1[i] * h.1[i]).sum::<f64>().sqrt();
+    let power = |i: usize| c.handle.iter().map(|h| -h.2[i] * h.1[i]).sum::<f64>();
+    let (mut e, mut e_max, mut travel) = (0.0, 0.0f64, 0.0f64);
+    for i in i0..end {
+        if i > i0 {
+            e += 0.5 * (t[i] - t[i - 1]) * (power(i) + power(i - 1));
+            e_max = e_max.max(e);
+        }
+        travel = travel.max(c.handle.iter().map(|h| (h.0[i] - h.0[i0]).powi(2)).sum::<f64>().sqrt());
+    }
+    // First row of the run of rows up to `end` for which `ok` holds.
+    let settled = |from: usize, ok: &dyn Fn(usize) -> bool| -> Option<f64> {
+        let mut first = None;
+        for i in from..end {
+            if !ok(i) {
+                first = None;
+            } else if first.is_none() {
+                first = Some(i);
+            }
+        }
+        first.map(|i| t[i])
+    };
+    let safe = match (rise, u_safe) {
+        (Some(r), Some(us)) => settled(r, &|i| c.u.iter().all(|u| u[i] == us)),
+        _ => None,
+    };
+    let v0 = speed(i0);
+    FaultReport {
+        cause: rise.map_or(String::new(), |r| cause_names(c.status[r] as u32)),
+        detected_at_s: rise.map(|r| t[r]),
+        detection_latency_s: rise.zip(onset).map(|(r, o)| t[r] - o),
+        injected,
+        injected_at_s: onset,
+        safe_state_at_s: safe,
+        at_rest_at_s: settled(i0, &|i| speed(i) < AT_REST_M_S),
+        episode_end_s: t[end.min(t.len() - 1)],
+        travel_after_m: travel,
+        energy_to_operator_j: e_max,
+        kinetic_energy_at_onset_j: 0.5 * (mass + c.m_payload[i0]) * v0 * v0,
+    }
+}
+
+/// The fault reports of a run of `sc` (one-axis rig).
+pub fn scenario_report(sc: &Scenario, tr: &crate::trace::Trace) -> Vec<FaultReport> {
+    let Some(c) = FaultColumns::of_axis(tr) else { return Vec::new() };
+    let mut injected: Vec<(String, f64)> = sc.sensors.fault.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start)).collect();
+    if let Some(d) = &sc.plant.supply_drop {
+        injected.push(("plant.supply_drop".into(), d.start));
+    }
+    report(&c, &injected, sc.supervisor.as_ref().map(|s| s.u_safe), sc.plant.m_p)
+}

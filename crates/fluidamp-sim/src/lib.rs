@@ -6,6 +6,7 @@ pub mod controller;
 pub mod faults;
 pub mod human;
 pub mod integrate;
+pub mod interrupt;
 pub mod ledger;
 pub mod mechanics;
 pub mod openloop;

@@ -487,6 +487,7 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
     let mut steps_taken = 0usize;
     let mut st = rig.step(held.t_event);
     ledger.start(storage(&cur, &ledger, &held.v_v));
+    let stop = crate::interrupt::Watch::start();
     let mut n = 0usize;
     while n < n_steps {
         let t = n as f64 * h;
@@ -494,6 +495,10 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
         // ended on a closure check (every controller tick) or at t = 0.
         let cur_is_now = cur.t == t;
         if n % cfg.ctrl_every == 0 {
+            // A stop request (crate::interrupt): end here, as at the end of the run.
+            if stop.stopped() {
+                break;
+            }
             let s = if cur_is_now {
                 read(&mut banks, &cur, &x)
             } else {

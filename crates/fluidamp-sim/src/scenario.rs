@@ -390,6 +390,11 @@ pub struct SimSpec {
     /// to this much as one step where the plant's stiffest mode allows it
     /// (runner.rs, docs/numerics.md). A multiple of `step`, at most 64 of them.
     pub max_step: f64,
+    /// Largest trace a run may record [MB = 1e6 B]: rows × columns × 8 B.
+    /// A longer `duration` (or a higher `record_rate_hz`) is refused when
+    /// the scenario is read, before anything runs: the trace is held in
+    /// memory whole (docs/cli.md, "Memory").
+    pub max_trace_mb: f64,
 }
 
 /// Plant integrator (integrate.rs).
@@ -427,18 +432,48 @@ impl SimSpec {
         Ok(())
     }
 
+    /// Trace rows a run of `duration` records (what the runner reserves).
+    pub fn trace_rows(&self, duration: f64) -> f64 {
+        let every = ((1.0 / self.record_rate_hz) / self.step).round().max(1.0);
+        ((duration / self.step).round() / every).floor() + 2.0
+    }
+
+    /// `max_trace_mb` > 0, and the trace of a run of `duration` with
+    /// `columns` columns within it (shared with the [arm] schema).
+    pub(crate) fn validate_trace_size(&self, v: &mut Validator, duration: f64, columns: usize) -> Result<(), ScenarioError> {
+        v.pos("sim.max_trace_mb", self.max_trace_mb)?;
+        let rows = self.trace_rows(duration);
+        let mb = rows * columns as f64 * 8.0 / 1e6;
+        if mb > self.max_trace_mb {
+            let size = if mb < 10.0 { format!("{mb:.2}") } else { format!("{mb:.0}") };
+            return v.err(
+                "duration",
+                &format!(
+                    "{duration} s at sim.record_rate_hz = {} Hz records {rows:.3e} rows x {columns} columns x 8 B = {size} MB, above the limit sim.max_trace_mb = {} MB; shorten `duration`, lower `sim.record_rate_hz`, or raise the limit (--set sim.max_trace_mb=...)",
+                    self.record_rate_hz, self.max_trace_mb
+                ),
+            );
+        }
+        Ok(())
+    }
+
     /// `max_step` in plant ticks (1 = no merging).
     pub(crate) fn max_ticks(&self) -> usize {
         if self.max_step > 0.0 { (self.max_step / self.step).round().max(1.0) as usize } else { 1 }
     }
 }
 
+/// Default `sim.max_trace_mb` [MB]: about 75 simulated minutes of a
+/// one-axis rig at the default 1 kHz record rate (a run's resident memory
+/// is about 4.5 times its trace, docs/cli.md "Memory").
+pub const DEFAULT_MAX_TRACE_MB: f64 = 1000.0;
+
 impl Default for SimSpec {
     fn default() -> Self {
         // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
         // solution (tests/fidelity.rs), and a divisor of the 1 ms control
         // period and of the 0.1 ms loop delay.
-        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0 }
+        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0, max_trace_mb: DEFAULT_MAX_TRACE_MB }
     }
 }
 
@@ -545,6 +580,7 @@ impl Scenario {
         }
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
         self.sim.validate_max_step(&mut v)?;
+        self.sim.validate_trace_size(&mut v, self.duration, crate::trace::layout(&[crate::rig::axis::AXIS]).len())?;
         // Common to every controller: its rate must give a whole number of plant steps.
         let rate_hz = self.controller.rate_hz();
         v.pos("controller.rate_hz", rate_hz)?;
@@ -613,7 +649,9 @@ impl Scenario {
             axes: [crate::rig::axis::AXIS],
             metric_start: self.metric_start,
         };
-        Summary::of(&info, r)
+        let mut s = Summary::of(&info, r);
+        s.faults = crate::faults::scenario_report(self, &r.trace);
+        s
     }
 
     /// The controller's model of the hydraulic actuator (eq. 5-10).
@@ -955,6 +993,23 @@ impl RigScenario {
             Self::Axis(s) => &s.sim,
             Self::Arm(s) => &s.sim,
         }
+    }
+
+    /// Runs it as if started at stop-request count `count`
+    /// ([`crate::interrupt`]): the trace and the summary, or None when a stop
+    /// was requested since (the run ended early; no summary is computed).
+    pub fn run_unless_stopped(&self, count: u64) -> Option<(crate::trace::Trace, Summary)> {
+        fn done<const N: usize>(r: RunResult<N>, summary: impl FnOnce(&RunResult<N>) -> Summary) -> Option<(crate::trace::Trace, Summary)> {
+            if crate::interrupt::Watch::start().stopped() {
+                return None;
+            }
+            let s = summary(&r);
+            Some((r.trace, s))
+        }
+        crate::interrupt::with_count(count, || match self {
+            Self::Axis(s) => done(s.run(), |r| s.summary(r)),
+            Self::Arm(s) => done(s.run(), |r| s.summary(r)),
+        })
     }
 
     /// Runs it: the trace and the summary.

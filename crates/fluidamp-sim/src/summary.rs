@@ -115,6 +115,9 @@ pub struct Summary {
     /// Simulated seconds per wall-clock second.
     pub realtime_factor: f64,
     pub axes: Vec<AxisSummary>,
+    /// Each fault and what followed it (faults.rs [`crate::faults::FaultReport`]);
+    /// empty without faults.
+    pub faults: Vec<crate::faults::FaultReport>,
 }
 
 impl Summary {
@@ -184,6 +187,7 @@ impl Summary {
             wall_time_s: r.wall_time_s,
             realtime_factor: r.sim_time_s / r.wall_time_s.max(1e-12),
             axes,
+            faults: Vec::new(),
         }
     }
 }

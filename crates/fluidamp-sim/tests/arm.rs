@@ -520,7 +520,7 @@ fn misspelled_key_is_named_with_its_path() {
     assert_eq!(e.key, "reach.valve.k_vv", "{e}");
     assert!(e.message.contains("unknown field `k_vv`"), "{e}");
     assert!(e.to_string().starts_with("rig.toml"), "{e}");
-    let bad = FREE_LOAD.replace("observer_bandwidth = 2000.0 # rad/s", "observer_bandwith = 2000.0 # rad/s");
+    let bad = FREE_LOAD.replacen("observer_bandwidth = 4000.0 # rad/s", "observer_bandwith = 4000.0 # rad/s", 1);
     let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "controller.pitch.observer_bandwith", "{e}");
     let bad = FREE_LOAD.replace("viscous = 50.0 ", "viscus = 50.0 ");

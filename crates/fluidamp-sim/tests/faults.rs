@@ -4,6 +4,7 @@
 //! below a stated bound.
 
 use fluidamp_core::control::status;
+use fluidamp_sim::faults::{cause_names, FaultReport};
 use fluidamp_sim::runner::RunResult;
 use fluidamp_sim::Scenario;
 
@@ -17,48 +18,19 @@ const CASES: [(&str, &str, u32); 4] = [
 /// Fault onset in every scenario [s].
 const T_FAULT: f64 = 1.0;
 
-struct After {
-    /// First recorded time with the FAULT bit [s].
-    detected_at: Option<f64>,
-    /// Status bits at detection.
-    cause: u32,
-    /// max over t ≥ t_f of ∫_{t_f}^t (−F_h v_p) dτ: energy the tool gave the operator [J].
-    energy_to_operator: f64,
-    /// Largest |v_p| in the last 0.5 s of the run [m/s].
-    v_end: f64,
-    /// Kinetic energy of the tool at the fault [J].
-    kinetic_at_fault: f64,
-    /// Largest |x_p - x_p(t_f)| after the fault [m].
-    travel: f64,
+/// What followed the scenario's one injected fault: the library's report
+/// (summary.json `faults`, fluidamp_sim::faults::report).
+fn after(sc: &Scenario, r: &RunResult<1>) -> FaultReport {
+    let reps = fluidamp_sim::faults::scenario_report(sc, &r.trace);
+    assert_eq!(reps.len(), 1, "{reps:?}");
+    let rep = reps.into_iter().next().unwrap();
+    assert_eq!(rep.injected_at_s, Some(T_FAULT));
+    rep
 }
 
-fn after(r: &RunResult<1>, m_p: f64) -> After {
-    let tr = &r.trace;
-    let i0 = tr.column("t").unwrap().iter().position(|&t| t >= T_FAULT).unwrap();
-    let mut e = 0.0;
-    let mut e_max: f64 = 0.0;
-    let mut detected_at = None;
-    let mut cause = 0;
-    let t_end = *tr.column("t").unwrap().last().unwrap();
-    let mut v_end: f64 = 0.0;
-    let mut travel: f64 = 0.0;
-    for i in i0..tr.len() {
-        let st = tr.column("status").unwrap()[i] as u32;
-        if detected_at.is_none() && st & status::FAULT != 0 {
-            detected_at = Some(tr.column("t").unwrap()[i]);
-            cause = st;
-        }
-        if i > i0 {
-            let dt = tr.column("t").unwrap()[i] - tr.column("t").unwrap()[i - 1];
-            e += 0.5 * dt * (-tr.column("f_h").unwrap()[i] * tr.column("v_p").unwrap()[i] - tr.column("f_h").unwrap()[i - 1] * tr.column("v_p").unwrap()[i - 1]);
-            e_max = e_max.max(e);
-        }
-        if tr.column("t").unwrap()[i] >= t_end - 0.5 {
-            v_end = v_end.max(tr.column("v_p").unwrap()[i].abs());
-        }
-        travel = travel.max((tr.column("x_p").unwrap()[i] - tr.column("x_p").unwrap()[i0]).abs());
-    }
-    After { detected_at, cause, energy_to_operator: e_max, v_end, kinetic_at_fault: 0.5 * m_p * tr.column("v_p").unwrap()[i0] * tr.column("v_p").unwrap()[i0], travel }
+/// Came to rest within the last 0.5 s of the run at the latest.
+fn at_rest(r: &RunResult<1>, a: &FaultReport) -> bool {
+    a.at_rest_at_s.is_some_and(|t| t <= r.sim_time_s - 0.5)
 }
 
 fn scenario(text: &str, name: &str) -> Scenario {
@@ -69,8 +41,8 @@ fn scenario(text: &str, name: &str) -> Scenario {
 /// fault [J]: its kinetic energy at the fault plus the work gravity does on
 /// it while it comes to rest (M_p g Δx). A passive tool that stops cannot
 /// return more than the energy it held; the controller must add none.
-fn energy_bound(sc: &Scenario, a: &After) -> f64 {
-    a.kinetic_at_fault + sc.plant.m_p * sc.plant.gravity * a.travel
+fn energy_bound(sc: &Scenario, a: &FaultReport) -> f64 {
+    a.kinetic_energy_at_onset_j + sc.plant.m_p * sc.plant.gravity * a.travel_after_m
 }
 
 #[test]
@@ -79,16 +51,17 @@ fn every_fault_latches_the_safe_valve_and_the_tool_comes_to_rest() {
         let sc = scenario(text, name);
         let r = sc.run();
         assert!(r.diverged_at.is_none(), "{name}: diverged");
-        let a = after(&r, sc.plant.m_p);
-        let t_det = a.detected_at.unwrap_or_else(|| panic!("{name}: fault not detected"));
-        assert!(a.cause & want != 0, "{name}: cause {:#x}, wanted {want:#x}", a.cause);
+        let a = after(&sc, &r);
+        let t_det = a.detected_at_s.unwrap_or_else(|| panic!("{name}: fault not detected"));
+        assert!(a.cause.split('+').any(|c| c == cause_names(want)), "{name}: cause {}, wanted {}", a.cause, cause_names(want));
         // Detection latency: the same update for NaN and the late sample;
         // the supply within the 20 ms fall to p_s_min; the stuck encoder
         // once the commanded travel exceeds stuck_displacement. That one is
         // slow (150 ms with the reference gains) because the law, seeing the
         // tool stand still, itself stops commanding much motion: slow to
         // convict the encoder, and harmless meanwhile (energy bound below).
-        let latency = t_det - T_FAULT;
+        let latency = a.detection_latency_s.unwrap();
+        assert!((latency - (t_det - T_FAULT)).abs() < 1e-12);
         let allowed = match name {
             "stuck_encoder" => 0.25,
             "supply_drop" => 0.02,
@@ -96,23 +69,21 @@ fn every_fault_latches_the_safe_valve_and_the_tool_comes_to_rest() {
         };
         assert!(latency <= allowed, "{name}: detected {latency} s after the fault");
         // From one control period after detection on, the applied valve
-        // command is the safe one and stays so (latched).
-        let tr = &r.trace;
-        for i in 0..tr.len() {
-            if tr.column("t").unwrap()[i] >= t_det + 1e-3 {
-                assert_eq!(tr.column("u").unwrap()[i], 0.0, "{name}: valve not closed at t = {}", tr.column("t").unwrap()[i]);
-                assert!(tr.column("status").unwrap()[i] as u32 & status::FAULT != 0, "{name}: fault not latched at t = {}", tr.column("t").unwrap()[i]);
-            }
-        }
+        // command is the safe one and stays so (latched to the run's end).
+        let safe = a.safe_state_at_s.unwrap_or_else(|| panic!("{name}: valve never stays closed"));
+        assert!(safe <= t_det + 1e-3, "{name}: valve closed for good only at t = {safe}");
+        assert_eq!(a.episode_end_s, r.sim_time_s, "{name}: fault not latched to the end");
         // At rest: the locked cylinder holds the tool.
-        assert!(a.v_end < 1e-3, "{name}: still moving at {} m/s", a.v_end);
-        assert!(a.travel < 2e-3, "{name}: travelled {} m after the fault", a.travel);
+        assert!(at_rest(&r, &a), "{name}: not at rest in the last 0.5 s (at rest from {:?} s)", a.at_rest_at_s);
+        assert!(a.travel_after_m < 2e-3, "{name}: travelled {} m after the fault", a.travel_after_m);
         let bound = energy_bound(&sc, &a);
         println!(
-            "{name}: detected after {:.1} ms, cause {:#x}; energy to operator {:.3} J <= bound {:.3} J (KE {:.3} J + M g dx); travel {:.2} mm",
-            latency * 1e3, a.cause, a.energy_to_operator, bound, a.kinetic_at_fault, a.travel * 1e3
+            "{name}: detected after {:.1} ms, cause {}; energy to operator {:.3} J <= bound {:.3} J (KE {:.3} J + M g dx); travel {:.2} mm",
+            latency * 1e3, a.cause, a.energy_to_operator_j, bound, a.kinetic_energy_at_onset_j, a.travel_after_m * 1e3
         );
-        assert!(a.energy_to_operator <= bound, "{name}: {} J delivered, bound {bound} J", a.energy_to_operator);
+        assert!(a.energy_to_operator_j <= bound, "{name}: {} J delivered, bound {bound} J", a.energy_to_operator_j);
+        // summary.json carries the same report.
+        assert_eq!(sc.summary(&r).faults, vec![a], "{name}");
     }
 }
 
@@ -123,8 +94,10 @@ fn without_the_supervisor_a_stuck_encoder_or_a_supply_loss_is_not_survived() {
     for (name, text, _) in &CASES[1..3] {
         let mut sc = scenario(text, name);
         sc.supervisor = None;
-        let a = after(&sc.run(), sc.plant.m_p);
-        assert!(a.v_end > 1e-3 || a.travel > 5e-3, "{name}: the bare law came to rest too (v {} m/s, travel {} m)", a.v_end, a.travel);
+        let r = sc.run();
+        let a = after(&sc, &r);
+        assert!(a.detected_at_s.is_none() && a.cause.is_empty(), "{name}: {a:?}");
+        assert!(!at_rest(&r, &a) || a.travel_after_m > 5e-3, "{name}: the bare law came to rest too (at rest from {:?} s, travel {} m)", a.at_rest_at_s, a.travel_after_m);
     }
 }
 
@@ -170,6 +143,11 @@ fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
     assert!(bits(1.3) & status::FAULT != 0, "the press at 1.1 s must have been refused");
     assert!(bits(1.6) & status::FAULT == 0 && bits(1.6) & status::RAMPING != 0, "running and ramping after 1.5 s");
     assert!(bits(2.1) & (status::FAULTS | status::RAMPING) == 0, "ramp over after 0.5 s");
+    // The report: one episode, from the NaN at 1.0 s to the accepted press at 1.5 s.
+    let a = after(&sc, &r);
+    assert_eq!(a.cause, "nonfinite_input");
+    // (released within a few controller periods of the press, not at the refused one)
+    assert!(a.episode_end_s >= 1.5 && a.episode_end_s < 1.505, "episode ended at {} s", a.episode_end_s);
     // Tracking is back: F_a follows rho F_h over the last 0.5 s.
     let (mut e2, mut r2) = (0.0, 0.0);
     for i in 0..tr.len() {
@@ -203,12 +181,13 @@ fn a_drifting_load_cell_is_caught_by_the_chamber_pressures() {
     v["sensors"]["fault"][0]["value"] = json!(500.0);
     let sc = Scenario::from_json(&v.to_string(), "offset").unwrap();
     let r = sc.run();
-    let a = after(&r, sc.plant.m_p);
-    let t_det = a.detected_at.expect("drift not detected");
-    assert!(a.cause & status::FORCE_MISMATCH != 0, "cause {:#x}", a.cause);
+    let a = after(&sc, &r);
+    assert!(a.detected_at_s.is_some(), "drift not detected");
+    assert!(a.cause.split('+').any(|c| c == "force_mismatch"), "cause {}", a.cause);
     // force_samples = 3 updates at 1 kHz.
-    assert!(t_det - T_FAULT <= 3e-3 + 1e-9, "detected after {} s", t_det - T_FAULT);
-    assert!(a.v_end < 1e-3 && a.energy_to_operator <= energy_bound(&sc, &a));
+    let latency = a.detection_latency_s.unwrap();
+    assert!(latency <= 3e-3 + 1e-9, "detected after {latency} s");
+    assert!(at_rest(&r, &a) && a.energy_to_operator_j <= energy_bound(&sc, &a));
 }
 
 #[test]

@@ -576,6 +576,7 @@ impl ArmScenario {
         }
         self.sim.validate_max_step(&mut v)?;
         v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
+        self.sim.validate_trace_size(&mut v, self.duration, crate::trace::layout(&crate::rig::polar::ARM_AXES).len())?;
         let c = &self.controller;
         v.pos("controller.rate_hz", c.rate_hz)?;
         v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
