@@ -448,6 +448,8 @@ pub struct Stepping<R: RigModel<N, K>, C: RigController<N>, const N: usize, cons
     ctrl: C,
     cfg: RunConfig<N>,
     start: Clock,
+    /// Stop requests from outside the run (crate::interrupt).
+    stop: crate::interrupt::Watch,
     n_plant: usize,
     n_all: usize,
     n_steps: usize,
@@ -542,7 +544,9 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
         });
         let st = rig.step(held.t_event);
         ledger.start(storage(&cur, &ledger, &held.v_v));
+        let stop = crate::interrupt::Watch::start();
         Self {
+            stop,
             rig, ctrl, cfg: *cfg, start, n_plant, n_all, n_steps, ts, rho, x, banks, queue, trace, metrics, ledger, p_s, spans, u_applied, held, cur, cst, out,
             diverged_at: None, stepper, rk4, max_ticks, rots, phase: [None; N], steps_taken: 0, st, n: 0,
         }
@@ -623,6 +627,11 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
             // ended on a closure check (every controller tick) or at t = 0.
             let cur_is_now = self.cur.t == t;
             if n % cfg.ctrl_every == 0 {
+                // A stop request (crate::interrupt): end here, as at the end of the run.
+                if self.stop.stopped() {
+                    self.n_steps = n;
+                    break;
+                }
                 let s = if cur_is_now {
                     let cur = self.cur;
                     self.read(&cur)
