@@ -131,24 +131,40 @@ def _base(data: dict, rate_hz: float) -> dict:
     return d
 
 
+def _free_and_payload(sc: Scenario, d0: dict, default_mass: float) -> list[tuple[str, dict]]:
+    """The free-motion case (no wall, no payload, 3 s) and the payload
+    attached and removed (the file's mass, else `default_mass` [kg])."""
+    free = copy.deepcopy(d0)
+    free["wall"], free["payload"] = [], []
+    free["duration"], free["metric_start"] = 3.0, 0.5
+    if free["human"]["kind"] != "impedance":
+        raise ValueError(f"{sc.source}: `fluidamp design` needs an impedance operator (`human.kind = \"impedance\"`) to hold the tool")
+    pay = copy.deepcopy(free)
+    mass = sc.data["payload"][0]["mass"] if sc.data.get("payload") else default_mass
+    pay["payload"] = [{"mass": float(mass), "attach": 1.0, "detach": 2.0}]
+    return [("free", free), (f"payload {mass:g} kg", pay)]
+
+
+def _unmodelled_delay(free: dict) -> tuple[str, dict]:
+    """Free motion with one plant step more loop delay than the controller's
+    valve model knows: the margin a user's rig needs, whose delay is never
+    known exactly."""
+    late = copy.deepcopy(free)
+    step = float(late.get("sim", {}).get("step", 1e-4))
+    nominal = float(late.get("sensors", {}).get("loop_delay", 0.0))
+    late.setdefault("sensors", {})["loop_delay"] = nominal + step
+    late["_valve_model"] = {"loop_delay": nominal}
+    return (f"delay +{step * 1e3:g} ms unmodelled", late)
+
+
 def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS) -> list[tuple[str, dict]]:
     """The load cases of a one-axis rig, as scenario data (see the module header)."""
     d0 = _base(sc.data, rate_hz)
     if "plant" not in d0:
         raise ValueError(f"{sc.source}: `fluidamp design` handles one-axis rigs (a `[plant]` table)")
-    m_p = d0["plant"]["m_p"]
-    free = copy.deepcopy(d0)
-    free["wall"] = []
-    free["payload"] = []
-    free["duration"], free["metric_start"] = 3.0, 0.5
+    cases = _free_and_payload(sc, d0, 0.5 * d0["plant"]["m_p"])
+    free = cases[0][1]
     hum = free["human"]
-    if hum["kind"] != "impedance":
-        raise ValueError(f"{sc.source}: `fluidamp design` needs an impedance operator (`human.kind = \"impedance\"`) to hold the tool")
-    cases = [("free", free)]
-    pay = copy.deepcopy(free)
-    mass = sc.data["payload"][0]["mass"] if sc.data.get("payload") else 0.5 * m_p
-    pay["payload"] = [{"mass": float(mass), "attach": 1.0, "detach": 2.0}]
-    cases.append((f"payload {mass:g} kg", pay))
     for k in walls:
         w = copy.deepcopy(free)
         w["duration"] = 4.0
@@ -164,14 +180,7 @@ def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFA
         wall["stiffness"] = float(k)
         w["wall"] = [wall]
         cases.append((f"wall {k:.0e} N/m", w))
-    # A loop delay one plant step longer than the controller's model knows:
-    # the margin a user's rig needs, whose delay is never known exactly.
-    late = copy.deepcopy(free)
-    step = float(late.get("sim", {}).get("step", 1e-4))
-    nominal = float(late.get("sensors", {}).get("loop_delay", 0.0))
-    late.setdefault("sensors", {})["loop_delay"] = nominal + step
-    late["_valve_model"] = {"loop_delay": nominal}
-    cases.append((f"delay +{step * 1e3:g} ms unmodelled", late))
+    cases.append(_unmodelled_delay(free))
     k0, c0 = hum["stiffness"], hum["damping"]
     for k in operators:
         o = copy.deepcopy(free)
@@ -318,17 +327,9 @@ def load_cases_arm(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=
     wall (its normal and position) at the stiffnesses of `walls`, and the
     operator's stiffness the same along both world axes."""
     d0 = _base(sc.data, rate_hz)
-    free = copy.deepcopy(d0)
-    free["wall"], free["payload"] = [], []
-    free["duration"], free["metric_start"] = 3.0, 0.5
+    cases = _free_and_payload(sc, d0, 5.0)
+    free = cases[0][1]
     hum = free["human"]
-    if hum["kind"] != "impedance":
-        raise ValueError(f"{sc.source}: `fluidamp design` needs an impedance operator (`human.kind = \"impedance\"`) to hold the tool")
-    cases = [("free", free)]
-    pay = copy.deepcopy(free)
-    mass = sc.data["payload"][0]["mass"] if sc.data.get("payload") else 5.0
-    pay["payload"] = [{"mass": float(mass), "attach": 1.0, "detach": 2.0}]
-    cases.append((f"payload {mass:g} kg", pay))
     if sc.data.get("wall"):
         for k in walls:
             w = copy.deepcopy(d0)
@@ -336,12 +337,7 @@ def load_cases_arm(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=
             w["duration"] = max(4.0, min(float(sc.data["duration"]), 6.0))
             w["wall"] = [{**sc.data["wall"][0], "stiffness": float(k)}]
             cases.append((f"wall {k:.0e} N/m", w))
-    late = copy.deepcopy(free)
-    step = float(late.get("sim", {}).get("step", 1e-4))
-    nominal = float(late["sensors"].get("loop_delay", 0.0))
-    late["sensors"]["loop_delay"] = nominal + step
-    late["_valve_model"] = {"loop_delay": nominal}
-    cases.append((f"delay +{step * 1e3:g} ms unmodelled", late))
+    cases.append(_unmodelled_delay(free))
     k0, c0 = hum["stiffness"][0], hum["damping"][0]
     for k in operators:
         o = copy.deepcopy(free)
