@@ -43,7 +43,7 @@ def test_too_slow_a_controller_is_refused_with_the_rate_that_would_do(tmp_path):
     slow = design(sc, 500.0, walls=WALLS)
     assert not slow.passes and slow.why
     assert "K·H²" in slow.why and "moving mass" in slow.why
-    m = re.search(r"a controller rate of (\d+) Hz would suffice", slow.why)
+    m = re.search(r"a controller rate of (\d+) Hz would clear that bound", slow.why)
     assert m, slow.why
     fast = design(sc, float(m.group(1)), walls=WALLS)
     assert fast.passes, fast.best.failed

@@ -312,7 +312,7 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
             f"a passive coordination needs the moving mass above {need:.2f}·K·H² = {need * kh2:.1f} kg, and it is {m:.1f} kg"
             + (f"; a controller rate of {rate_ok} Hz" if rate_ok else "")
             + (f"{' or' if rate_ok else '; '} a loop delay of {delay_ok * 1e3:.2f} ms or less" if delay_ok > 0 else "")
-            + (" would suffice" if rate_ok or delay_ok > 0 else "")
+            + (" would clear that bound (a wall stiffer than the fluid spring lowers it further: its load cases say whether it is enough)" if rate_ok or delay_ok > 0 else "")
         )
     for name, cases in failed.items():
         lines.append(f"best candidate fails {', '.join(cases)}")
