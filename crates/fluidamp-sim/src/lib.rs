@@ -3,6 +3,7 @@
 
 pub mod arm;
 pub mod controller;
+pub mod events;
 pub mod faults;
 pub mod human;
 pub mod integrate;

@@ -54,6 +54,30 @@ impl Wall {
         let f = self.stiffness * pen + self.damping * self.side * v;
         -self.side * f.max(0.0)
     }
+
+    /// The contact's switching function: positive exactly where [`Wall::force`]
+    /// pushes (penetration and a positive spring-damper force), its zero the
+    /// contact's onset or release. min(k δ, k δ + c ẋ_in) [N]: continuous, so
+    /// a root lies between a state in contact and one out of it.
+    #[inline(always)]
+    pub fn switching(&self, x: f64, v: f64) -> f64 {
+        let pen = self.side * (x - self.position);
+        let k_pen = self.stiffness.max(1.0) * pen;
+        k_pen.min(self.stiffness * pen + self.damping * self.side * v)
+    }
+
+    /// [`Wall::force`] with the contact state held (`on`: the spring-damper
+    /// branch, extended smoothly past its kink; otherwise none), as the
+    /// integrator needs it inside a step that an event ends (events.rs).
+    #[inline(always)]
+    pub fn force_held(&self, on: bool, x: f64, v: f64) -> f64 {
+        if on {
+            let pen = self.side * (x - self.position);
+            -self.side * (self.stiffness * pen + self.damping * self.side * v)
+        } else {
+            0.0
+        }
+    }
 }
 
 /// A payload rigidly attached over [attach, detach) [s].
@@ -110,7 +134,7 @@ pub struct EnvForces {
 }
 
 /// What of an axis' environment stays fixed during one plant step
-/// (payloads attach and detach at step boundaries, [`Axis::env`]): the
+/// (a step ends at every payload attach and detach, events.rs): the
 /// attached payload mass, the total weight term and the reciprocal of the
 /// moving mass, so that a derivative evaluation multiplies instead of
 /// dividing. [`Axis::step_mass`] makes one.
@@ -124,6 +148,41 @@ pub struct StepMass {
     pub inv_mass: f64,
     /// 1/coulomb_v [s/m].
     pub inv_coulomb_v: f64,
+}
+
+/// Contact bits of an axis' end stops (upper, then lower) after the walls'.
+pub const STOP_BITS: u32 = MAX_WALLS as u32;
+/// An [`AxisStep::contacts`] that judges every contact at the evaluated state.
+pub const CONTACTS_FROM_STATE: u32 = u32::MAX;
+
+/// What stays fixed during one integration step of an axis: the payload
+/// set with its reciprocal mass, the walls that exist packed
+/// ([`Axis::packed_walls`]), the end stops as walls, and which contacts
+/// push. Inside a step the contact set is held, so that the right-hand
+/// side is smooth and the integrator keeps its order; the step ends at a
+/// located onset or release instead (events.rs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisStep {
+    pub sm: StepMass,
+    pub walls: [Wall; MAX_WALLS],
+    pub n_walls: usize,
+    pub stops: [Wall; 2],
+    /// Bit j: wall j pushes; [`STOP_BITS`] + 0/1: the upper/lower stop.
+    pub contacts: u32,
+}
+
+/// The first attach or detach time of `payloads` in (t0, t1) [s].
+#[inline]
+pub fn first_switch(payloads: &[Option<Payload>], t0: f64, t1: f64) -> Option<f64> {
+    let mut first: Option<f64> = None;
+    for p in payloads.iter().flatten() {
+        for s in [p.attach, p.detach] {
+            if s > t0 && s < t1 && first.is_none_or(|f| s < f) {
+                first = Some(s);
+            }
+        }
+    }
+    first
 }
 
 impl Axis {
@@ -142,8 +201,9 @@ impl Axis {
     }
 
     /// Environment forces at time t, position x, velocity v. Payloads are
-    /// switched by `t_event`, the start of the current plant step, so that a
-    /// mass never changes inside an integration step (events land on ticks).
+    /// switched by `t_event`, the middle of the current integration step:
+    /// the steppers end a step at every attach and detach time
+    /// (events.rs), so a mass never changes inside one.
     #[inline]
     pub fn env(&self, t_event: f64, x: f64, v: f64) -> EnvForces {
         self.env_in_step(&self.step_mass(t_event), x, v)
@@ -164,14 +224,69 @@ impl Axis {
     /// [`Axis::env`] with the step's [`StepMass`] given (the same values).
     #[inline(always)]
     pub fn env_in_step(&self, sm: &StepMass, x: f64, v: f64) -> EnvForces {
-        let (walls, n) = self.packed_walls();
-        self.env_with_walls(sm, &walls[..n], x, v)
+        let (walls, n_walls) = self.packed_walls();
+        self.env_step(&AxisStep { sm: *sm, walls, n_walls, stops: self.stops(), contacts: CONTACTS_FROM_STATE }, x, v)
     }
 
-    /// [`Axis::env_in_step`] with the axis' walls given packed
-    /// ([`Axis::packed_walls`], made once per run): the same values.
+    /// The end stops as one-sided walls: the upper at x_max, the lower at
+    /// x_min (the same forces as walls there: eq. 1's F_env).
     #[inline(always)]
-    pub fn env_with_walls(&self, sm: &StepMass, walls: &[Wall], x: f64, v: f64) -> EnvForces {
+    pub fn stops(&self) -> [Wall; 2] {
+        let (stiffness, damping) = (self.stop_stiffness, self.stop_damping);
+        [Wall { position: self.x_max, side: 1.0, stiffness, damping }, Wall { position: self.x_min, side: -1.0, stiffness, damping }]
+    }
+
+    /// What stays fixed during the step whose payload switching time is
+    /// `t_event`, contacts judged at each evaluated state until
+    /// [`AxisStep::contacts`] holds them.
+    #[inline(always)]
+    pub fn step_at(&self, t_event: f64) -> AxisStep {
+        let (walls, n_walls) = self.packed_walls();
+        AxisStep { sm: self.step_mass(t_event), walls, n_walls, stops: self.stops(), contacts: CONTACTS_FROM_STATE }
+    }
+
+    /// Which contacts push at (x, v): bit j for wall j, [`STOP_BITS`] and
+    /// the next bit for the upper and lower end stop.
+    #[inline(always)]
+    pub fn contacts(&self, st: &AxisStep, x: f64, v: f64) -> u32 {
+        let mut m = 0;
+        for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
+            m |= ((w.switching(x, v) > 0.0) as u32) << j;
+        }
+        for (j, w) in st.stops.iter().enumerate() {
+            m |= ((w.switching(x, v) > 0.0) as u32) << (STOP_BITS + j as u32);
+        }
+        m
+    }
+
+    /// The least distance of any contact from switching away from
+    /// `contacts` at (x, v) (events.rs): ≥ 0 while none has, < 0 (or 0 for
+    /// a release) once one has [N].
+    #[inline]
+    pub fn contact_margin(&self, st: &AxisStep, contacts: u32, x: f64, v: f64) -> f64 {
+        let side = |bit: u32, g: f64| if contacts >> bit & 1 == 1 { g } else { -g };
+        let mut m = f64::INFINITY;
+        for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
+            m = m.min(side(j as u32, w.switching(x, v)));
+        }
+        for (j, w) in st.stops.iter().enumerate() {
+            m = m.min(side(STOP_BITS + j as u32, w.switching(x, v)));
+        }
+        m
+    }
+
+    /// The first payload attach or detach time in (t0, t1) [s], if any.
+    #[inline]
+    pub fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
+        first_switch(&self.payloads, t0, t1)
+    }
+
+    /// Environment forces in step `st` at (x, v): contacts as `st` holds
+    /// them, or judged at (x, v) ([`CONTACTS_FROM_STATE`]; then equal to
+    /// [`Axis::env`]).
+    #[inline(always)]
+    pub fn env_step(&self, st: &AxisStep, x: f64, v: f64) -> EnvForces {
+        let sm = &st.sm;
         // Coulomb level, raised near rest by the Stribeck term
         // F_s exp(−(v/v_s)²); the tanh keeps the sign change smooth.
         let mut f_c = self.coulomb;
@@ -181,14 +296,19 @@ impl Axis {
         }
         let f_friction = -(self.viscous * v + f_c * tanh_smooth(v * sm.inv_coulomb_v));
         let mut f_wall = 0.0;
-        for w in walls {
-            f_wall += w.force(x, v);
-        }
         let mut f_stop = 0.0;
-        if x > self.x_max {
-            f_stop = -(self.stop_stiffness * (x - self.x_max) + self.stop_damping * v).max(0.0);
-        } else if x < self.x_min {
-            f_stop = (self.stop_stiffness * (self.x_min - x) - self.stop_damping * v).max(0.0);
+        if st.contacts == CONTACTS_FROM_STATE {
+            for w in &st.walls[..st.n_walls] {
+                f_wall += w.force(x, v);
+            }
+            f_stop = st.stops[0].force(x, v) + st.stops[1].force(x, v);
+        } else {
+            for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
+                f_wall += w.force_held(st.contacts >> j & 1 == 1, x, v);
+            }
+            for (j, w) in st.stops.iter().enumerate() {
+                f_stop += w.force_held(st.contacts >> (STOP_BITS + j as u32) & 1 == 1, x, v);
+            }
         }
         let f_static = sm.weight + f_friction + f_wall + f_stop;
         EnvForces { f_static, f_friction, f_wall, m_payload: sm.m_payload }

@@ -14,7 +14,7 @@
 
 use crate::human::{Drive, Human};
 use crate::integrate::{Integrator, Rhs, State, Stepper, NX};
-use crate::mechanics::{Axis, StepMass, Wall, MAX_WALLS};
+use crate::mechanics::{Axis, AxisStep};
 use crate::plant::{ActuatorPlant, IdealHydraulicPlant};
 use crate::scenario::{PlantKind, Scenario};
 use crate::sensors::{SensorBank, Sensors};
@@ -141,7 +141,8 @@ impl OpenLoopInput for TableInput {
 }
 
 /// The tool's mechanics as the open-loop rig integrates them: fixed during
-/// a step (payloads switch at step boundaries) and evaluated per stage.
+/// a step (payload set and contact set: a step ends at every switch of
+/// either, events.rs) and evaluated per stage.
 pub trait Mechanics: Copy {
     /// What stays fixed during one step.
     type Step: Copy;
@@ -149,23 +150,55 @@ pub trait Mechanics: Copy {
     /// (ẍ_p, F_env with f_ext, friction force) at x_p, ẋ_p with the
     /// handle, actuator and external forces.
     fn accel(&self, st: &Self::Step, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64);
+    /// The contact set at (x, v), one bit a contact (none by default).
+    #[inline(always)]
+    fn contacts(&self, _st: &Self::Step, _x: f64, _v: f64) -> u32 {
+        0
+    }
+    /// How far (x, v) is from leaving `contacts` (≥ 0 in it, ≤ 0 past a switch).
+    #[inline(always)]
+    fn contact_margin(&self, _st: &Self::Step, _contacts: u32, _x: f64, _v: f64) -> f64 {
+        f64::INFINITY
+    }
+    /// Holds `contacts` in `st` for the evaluations of one step.
+    #[inline(always)]
+    fn hold_contacts(&self, _st: &mut Self::Step, _contacts: u32) {}
+    /// The first payload switch in (t0, t1) [s].
+    #[inline(always)]
+    fn payload_switch(&self, _t0: f64, _t1: f64) -> Option<f64> {
+        None
+    }
 }
 
 /// A scenario's axis: gravity, friction, end stops, walls, payloads (mechanics.rs).
 impl Mechanics for Axis {
-    type Step = (StepMass, [Wall; MAX_WALLS], usize);
+    type Step = AxisStep;
     #[inline(always)]
-    fn at_step(&self, t_event: f64) -> Self::Step {
-        let (w, n) = self.packed_walls();
-        (self.step_mass(t_event), w, n)
+    fn at_step(&self, t_event: f64) -> AxisStep {
+        self.step_at(t_event)
     }
     #[inline(always)]
-    fn accel(&self, st: &Self::Step, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64) {
-        let (sm, walls, n) = st;
-        let mut e = self.env_with_walls(sm, &walls[..*n], x, v);
+    fn accel(&self, st: &AxisStep, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64) {
+        let mut e = self.env_step(st, x, v);
         e.f_static += f_ext;
-        let (a, f_env) = self.accel_in_step(sm, &e, f_h, f_a);
+        let (a, f_env) = self.accel_in_step(&st.sm, &e, f_h, f_a);
         (a, f_env, e.f_friction)
+    }
+    #[inline(always)]
+    fn contacts(&self, st: &AxisStep, x: f64, v: f64) -> u32 {
+        Axis::contacts(self, st, x, v)
+    }
+    #[inline]
+    fn contact_margin(&self, st: &AxisStep, contacts: u32, x: f64, v: f64) -> f64 {
+        Axis::contact_margin(self, st, contacts, x, v)
+    }
+    #[inline(always)]
+    fn hold_contacts(&self, st: &mut AxisStep, contacts: u32) {
+        st.contacts = contacts;
+    }
+    #[inline]
+    fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
+        Axis::payload_switch(self, t0, t1)
     }
 }
 
@@ -218,12 +251,16 @@ struct Eval {
     f_friction: f64,
 }
 
-/// The right-hand side during one step (inputs and payloads fixed by `t_event`).
+/// The right-hand side during one step (payloads and contacts fixed by
+/// `st`, the input's branch by `t_event`).
 struct StepRhs<'a, P, M: Mechanics, I: ?Sized> {
     rig: &'a OpenLoopRig<P, M>,
     input: &'a I,
     t: f64,
     h: f64,
+    /// The middle of the whole plant step, which picks the input's branch
+    /// for every part of it ([`OpenLoopInput::at`]).
+    t_event: f64,
     st: M::Step,
     /// The input and the operator's drive at the stage times t, t + h/2, t + h.
     stages: [Inputs; 3],
@@ -247,9 +284,8 @@ impl<P: ActuatorPlant, M: Mechanics, I: OpenLoopInput + ?Sized> Rhs for StepRhs<
         let (inp, hd) = match k {
             Some(k) => (self.stages[k], self.drive[k]),
             None => {
-                let te = self.t + 0.5 * self.h;
                 let hd = self.rig.human.map(|h| h.drive_stages(t, 0.0)[0]).unwrap_or_default();
-                (self.input.at(t, te), hd)
+                (self.input.at(t, self.t_event), hd)
             }
         };
         let e = self.rig.derivatives_in_step(&self.st, x, &inp, &hd, d);
@@ -314,11 +350,10 @@ impl<P: ActuatorPlant, M: Mechanics> OpenLoopRig<P, M> {
 
     #[inline(always)]
     fn step_impl<I: OpenLoopInput + ?Sized>(&self, input: &I, stepper: &mut Stepper, t: f64, x: &mut State, h: f64, ledger: bool) {
-        let te = t + 0.5 * h;
-        let drive = self.human.map(|hu| hu.drive_stages(t, h)).unwrap_or_default();
-        let rhs = StepRhs { rig: self, input, t, h, st: self.axis.at_step(te), stages: input.at_stages(t, h), drive, ledger };
-        stepper.step_rhs(rhs, t, x, h, Self::N + if ledger { N_LEDGER } else { 0 });
-        self.actuator.project(&mut x[2..]);
+        let n = Self::N + if ledger { N_LEDGER } else { 0 };
+        let mut s = PlantSteps { rig: self, input, stepper, t_event: t + 0.5 * h, st: self.axis.at_step(t + 0.5 * h), n, ledger };
+        let contacts = crate::events::Stepping::contacts(&mut s, x);
+        crate::events::advance(&mut s, t, h, x, contacts);
     }
 
     /// Simulates `n_steps` steps of `h` from `x0` at t = 0, calling
@@ -352,6 +387,49 @@ impl<P: ActuatorPlant, M: Mechanics> OpenLoopRig<P, M> {
             record(n_steps, t, &x, input.at(t, t + 0.5 * h).u);
         }
         x
+    }
+}
+
+/// The parts of one open-loop plant step (events.rs): the input's branch
+/// is the whole step's, payloads and contacts each part's.
+struct PlantSteps<'a, P, M: Mechanics, I: ?Sized> {
+    rig: &'a OpenLoopRig<P, M>,
+    input: &'a I,
+    stepper: &'a mut Stepper,
+    t_event: f64,
+    st: M::Step,
+    /// States advanced (plant, and the ledger integrals where `ledger`).
+    n: usize,
+    ledger: bool,
+}
+
+impl<P: ActuatorPlant, M: Mechanics, I: OpenLoopInput + ?Sized> crate::events::Stepping<NX> for PlantSteps<'_, P, M, I> {
+    #[inline(always)]
+    fn contacts(&mut self, x: &State) -> u32 {
+        self.rig.axis.contacts(&self.st, x[0], x[1])
+    }
+
+    #[inline]
+    fn margin(&mut self, contacts: u32, x: &State) -> f64 {
+        self.rig.axis.contact_margin(&self.st, contacts, x[0], x[1])
+    }
+
+    #[inline(always)]
+    fn payload_switch(&mut self, t0: f64, t1: f64) -> Option<f64> {
+        self.rig.axis.payload_switch(t0, t1)
+    }
+
+    #[inline(always)]
+    fn step(&mut self, t: f64, h: f64, x: &mut State, contacts: u32, whole: bool) {
+        let (rig, input, te) = (self.rig, self.input, self.t_event);
+        // The whole step's payload set is the one made for its middle.
+        let mut st = if whole { self.st } else { rig.axis.at_step(t + 0.5 * h) };
+        rig.axis.hold_contacts(&mut st, contacts);
+        let drive = rig.human.map(|hu| hu.drive_stages(t, h)).unwrap_or_default();
+        let stages = if whole { input.at_stages(t, h) } else { [input.at(t, te), input.at(t + 0.5 * h, te), input.at(t + h, te)] };
+        let rhs = StepRhs { rig, input, t, h, t_event: te, st, stages, drive, ledger: self.ledger };
+        self.stepper.step_rhs(rhs, t, x, h, self.n);
+        rig.actuator.project(&mut x[2..]);
     }
 }
 
@@ -446,7 +524,7 @@ impl<P: ActuatorPlant, A: ActuatorModel> PlantSession for Session<P, A> {
         let (x_p, v_p) = (x[0], x[1]);
         let ro = rig.actuator.readout(x_p, &x[2..], inp.u);
         let f_h = rig.human.map(|h| h.force(t, x_p, v_p)).unwrap_or(0.0) + inp.f_h;
-        // Payloads switch at step boundaries by the step's middle (mechanics.rs).
+        // The payload set of the next step, picked by its middle (mechanics.rs).
         let mut e = rig.axis.env(t + 0.5 * self.h, x_p, v_p);
         e.f_static += inp.f_ext;
         let (_, f_env) = rig.axis.accel(&e, f_h, ro.f_a);

@@ -9,9 +9,11 @@
 //! 2. the newest queued commands whose tick ≤ n become the applied ones
 //!    (zero-order hold until the next);
 //! 3. record the row (every `record_every` ticks), then integrate the plant
-//!    from n h to (n + 1) h with the applied commands held, the energy
-//!    ledger's integrals with it (in the ODE state, or for RK4 as RK4's own
-//!    quadrature at its stages: [`rk4_step`], [`valve_port_energy`]);
+//!    from n h to (n + 1) h with the applied commands held (in parts split
+//!    at located contact onsets and releases and at payload switches,
+//!    events.rs), the energy ledger's integrals with it (in the ODE state,
+//!    or for RK4 as RK4's own quadrature at its stages: [`rk4_step`],
+//!    [`valve_port_energy`]);
 //! 4. check the ledger's closure where W is evaluated, and for divergence.
 //!
 //! Allocates the trace and the command queue before the loop; the stepping
@@ -123,7 +125,8 @@ pub struct RunResult<const N: usize> {
 struct Held<const N: usize> {
     u: [f64; N],
     v_v: [f64; N],
-    /// Start of the step + h/2: payload switching time (events land on ticks).
+    /// The middle of the (sub-)step being integrated: it picks the payload set
+    /// (a step ends at every switch, events.rs).
     t_event: f64,
 }
 
@@ -268,6 +271,65 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Rhs
         let e = self.c.rig.eval(self.c.st, &hd, x, &self.c.held.u, Some(d));
         let g: [f64; N] = core::array::from_fn(|i| self.ctrl.gamma_1(i, self.c.held.u[i] >= 0.0, &self.c.rig.model_view(i, x)));
         d[n..n + N_INT].copy_from_slice(&ledger_integrands(self.c.rho, &e, &self.c.held, &g));
+    }
+}
+
+/// The plant's steps inside one runner step (events.rs): the held
+/// commands and virtual velocity are the runner step's (the controller's
+/// zero-order hold), the payload set and the contact set each sub-step's.
+struct PlantSteps<'a, R: RigModel<N, K>, C, const N: usize, const K: usize> {
+    rig: &'a R,
+    ctrl: &'a C,
+    st: &'a mut R::Step,
+    held: &'a mut Held<N>,
+    stepper: &'a mut Stepper,
+    rk4: bool,
+    rho: f64,
+    /// The drives at the stage times of the whole runner step.
+    drive: &'a [[Drive; 3]; N],
+}
+
+impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> crate::events::Stepping<K> for PlantSteps<'_, R, C, N, K> {
+    #[inline(always)]
+    fn contacts(&mut self, x: &[f64; K]) -> u32 {
+        self.rig.contacts(self.st, x)
+    }
+
+    #[inline]
+    fn margin(&mut self, contacts: u32, x: &[f64; K]) -> f64 {
+        self.rig.contact_margin(self.st, contacts, x)
+    }
+
+    #[inline(always)]
+    fn payload_switch(&mut self, t0: f64, t1: f64) -> Option<f64> {
+        self.rig.payload_switch(t0, t1)
+    }
+
+    #[inline(always)]
+    fn step(&mut self, t: f64, h: f64, x: &mut [f64; K], contacts: u32, whole: bool) {
+        let rig = self.rig;
+        self.held.t_event = t + 0.5 * h;
+        rig.next_step(self.st, self.held.t_event);
+        rig.hold_contacts(self.st, contacts);
+        // A part of the step: the drives at its own stage times.
+        let part: [[Drive; 3]; N];
+        let drive = if whole {
+            self.drive
+        } else {
+            let human = rig.human();
+            part = core::array::from_fn(|i| human[i].drive_stages(t, h));
+            &part
+        };
+        let c = StepCtx { rig, st: self.st, held: *self.held, rho: self.rho };
+        if self.rk4 {
+            let ps = rk4_step(&c, drive, x, h);
+            for i in 0..N {
+                x[R::N_PLANT + 1] += valve_port_energy(rig, self.ctrl, &ps, i, self.held.u[i], h);
+            }
+        } else {
+            self.stepper.step_rhs(StepRhs { c, ctrl: self.ctrl, t, h, drive: *drive }, t, x, h, R::N_PLANT + N_INT);
+        }
+        rig.project(x);
     }
 }
 
@@ -486,6 +548,9 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
     let mut phase = [None; N];
     let mut steps_taken = 0usize;
     let mut st = rig.step(held.t_event);
+    // The contact set at x, carried from step to step (nothing moves the
+    // state between them).
+    let mut contacts = rig.contacts(&st, &x);
     ledger.start(storage(&cur, &ledger, &held.v_v));
     let mut n = 0usize;
     while n < n_steps {
@@ -536,17 +601,12 @@ pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usiz
         steps_taken += 1;
         let human = rig.human();
         let drive: [[Drive; 3]; N] = core::array::from_fn(|i| human[i].drive_stages_carry(t, &rots[i][m - 1], &mut phase[i]));
-        rig.next_step(&mut st, held.t_event);
-        let c = StepCtx { rig: &rig, st: &st, held, rho };
-        if rk4 {
-            let st = rk4_step(&c, &drive, &mut x, hs);
-            for i in 0..N {
-                x[n_plant + 1] += valve_port_energy(&rig, ctrl, &st, i, held.u[i], hs);
-            }
-        } else {
-            stepper.step_rhs(StepRhs { c, ctrl, t, h: hs, drive }, t, &mut x, hs, n_all);
-        }
-        rig.project(&mut x);
+        contacts = {
+            let mut s = PlantSteps { rig: &rig, ctrl, st: &mut st, held: &mut held, stepper: &mut stepper, rk4, rho, drive: &drive };
+            crate::events::advance(&mut s, t, hs, &mut x, contacts)
+        };
+        // The metrics below evaluate the end state in its own contact set.
+        rig.hold_contacts(&mut st, contacts);
         let n1 = n + m;
         let t1 = step_end_time(t, n1, m, h);
         let mut integrals = [0.0; N_INT];

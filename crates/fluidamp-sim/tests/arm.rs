@@ -496,7 +496,8 @@ fn run_arm_scenario_returns_named_columns_and_the_summary() {
 #[test]
 fn a_diverging_run_stops_and_says_when() {
     // An end stop far too stiff for a 1 ms step (|λh| beyond RK4's
-    // stability), hit hard: the run stops at the divergence and says when.
+    // stability), hit hard: the run stops at the divergence and says when
+    // (within steps of the first impact, located at its onset: 0.465 s).
     let mut sc = ArmScenario::from_toml(FREE_LOAD, "diverge").unwrap();
     sc.arm.reach_joint.stop_stiffness = 1e10;
     sc.sim.step = 1e-3;
@@ -506,7 +507,7 @@ fn a_diverging_run_stops_and_says_when() {
     }
     let r = sc.run();
     let t = r.diverged_at.expect("must diverge");
-    assert!(t > 0.5 && t < 5.0, "{t}");
+    assert!(t > 0.1 && t < 5.0, "{t}");
     assert!((r.sim_time_s - t).abs() < 1e-9);
     assert!(*r.trace.column("t").unwrap().last().unwrap() <= t + 1e-9);
     let s = sc.summary(&r);

@@ -31,10 +31,10 @@ fn ledger_closes_on_model_consistent_isothermal_plant() {
     // model's valve gains through its linear air spring, eq. 20-23, no spool,
     // no friction): S = W − W0 − D − E_disc must close to integration
     // accuracy, with sampling, pressure noise, gravity and both signs of u.
-    // The wall's force has a kink at contact, which RK4 integrates to second
-    // order only (closure 1.6e-6 at h = 1e-4 s, 4.3e-7 at 5e-5 s, 1.1e-7 at
-    // 2.5e-5 s): the contact case runs at the finer step.
-    for (text, name, step) in [(FREE_LOAD, "free load", 1e-4), (CONTACTS, "hard contacts", 5e-5)] {
+    // The wall's force has a kink at contact onset and release; located
+    // (events.rs) the contact case closes to 2.8e-8 at h = 1e-4 s (2.2e-9 at
+    // 5e-5 s; stepped over it was 1.8e-6, second order).
+    for (text, name, step) in [(FREE_LOAD, "free load", 1e-4), (CONTACTS, "hard contacts", 1e-4)] {
         let sc = scenario(
             text,
             &[

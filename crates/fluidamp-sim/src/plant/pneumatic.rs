@@ -5,9 +5,11 @@
 //! temperature T_i as states, ideal gas p_i = m_i R T_i/V_i,
 //!   V1 = A1 (L10 + x_p),  V2 = A2 (L20 − x_p)   (dead volumes in L_i0),
 //! and one of two chamber thermodynamics:
-//! - polytropic, p ∝ ρⁿ: Ṫ = (n − 1) T (ṁ/m − V̇/V), i.e. the usual
-//!   ṗ = n (R T/V) ṁ − n (p/V) V̇; n = 1 is isothermal (the controller's
-//!   assumption), n = 1.4 isentropic;
+//! - polytropic: ṗ = n (R/V) Σ ṁ_k T_k − n (p/V) V̇, the chamber's air
+//!   compressed as p ∝ ρⁿ and inflow carried at its source's temperature
+//!   T_k, outflow at the chamber's (as the energy equation carries them);
+//!   n = 1 is isothermal (the controller's assumption), n = κ the adiabatic
+//!   energy equation below (docs/numerics.md);
 //! - the energy equation of an open chamber with wall heat transfer,
 //!   c_v m Ṫ = Σ_in ṁ_k (c_p T_k − c_v T) − Σ_out ṁ_k R T − p V̇ + h A_w (T_w − T),
 //!   inflow at its source temperature, outflow at the chamber's; h = 0 is adiabatic.
@@ -31,7 +33,8 @@ use fluidamp_core::pneumatic::{Iso6358, PneumaticModel};
 /// Chamber thermodynamics of the truth plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Thermal {
-    /// p ∝ ρⁿ with 1 ≤ n ≤ 1.4 [-].
+    /// The chamber's air p ∝ ρⁿ, inflow at its source's temperature,
+    /// 1 ≤ n ≤ 1.4 [-] (n = κ: the adiabatic energy equation).
     Polytropic { n: f64 },
     /// Energy equation with wall heat-transfer coefficient h [W/(m²·K)]
     /// (0: adiabatic); the wall stays at the supply temperature.
@@ -116,6 +119,24 @@ impl PneumaticPlant {
         ]
     }
 
+    /// Σ c T_k ṁ_k and Σ ṁ_k over the chamber's two ports: entering air
+    /// at its source's temperature (supply and atmosphere are both at
+    /// t_supply), leaving air at the chamber's `t`.
+    #[inline(always)]
+    fn carried(&self, c: f64, t: f64, m_in: f64, m_out: f64) -> (f64, f64) {
+        let ts = self.t_supply;
+        let (mut ct, mut q_net) = (0.0, 0.0);
+        for q in [m_in, -m_out] {
+            if q > 0.0 {
+                ct += c * ts * q;
+            } else {
+                ct += c * t * q;
+            }
+            q_net += q;
+        }
+        (ct, q_net)
+    }
+
     /// Temperature rate of one chamber [K/s]: `m_in` is the flow entering from
     /// the supply side (negative: leaving into it), `m_out` the flow leaving to
     /// the exhaust (negative: entering from it), `dv` the volume rate [m³/s].
@@ -124,28 +145,23 @@ impl PneumaticPlant {
         match self.thermal {
             Thermal::Polytropic { n } => {
                 if n == 1.0 {
+                    // T stays t_supply: inflow arrives at it and n = 1 changes nothing else.
                     0.0
                 } else {
-                    (n - 1.0) * t * ((m_in - m_out) / m - dv / v)
+                    // ṗ V = n R Σ ṁ_k T_k − n p V̇ with p V = m R T gives
+                    // m Ṫ = n Σ ṁ_k T_k − T Σ ṁ_k − (n − 1) m T V̇/V: the
+                    // energy equation's carrying of inflow at its source
+                    // temperature, and at n = κ the adiabatic energy equation.
+                    let (nt, q) = self.carried(n, t, m_in, m_out);
+                    (nt - t * q) / m - (n - 1.0) * t * dv / v
                 }
             }
             Thermal::Energy { heat_transfer } => {
                 let cv = self.r_gas / (self.kappa - 1.0);
                 let cp = cv + self.r_gas;
-                let ts = self.t_supply;
-                // Enthalpy flows: entering air at its source's temperature
-                // (supply and atmosphere are both at t_supply), leaving air at t.
-                let mut h_net = 0.0;
-                let mut m_net = 0.0;
-                for q in [m_in, -m_out] {
-                    if q > 0.0 {
-                        h_net += cp * ts * q;
-                    } else {
-                        h_net += cp * t * q;
-                    }
-                    m_net += q;
-                }
-                let q_wall = heat_transfer * wall_area * (ts - t);
+                // Enthalpy flows c_p T_k ṁ_k.
+                let (h_net, m_net) = self.carried(cp, t, m_in, m_out);
+                let q_wall = heat_transfer * wall_area * (self.t_supply - t);
                 (h_net - cv * t * m_net - p * dv + q_wall) / (cv * m)
             }
         }
@@ -364,6 +380,22 @@ mod tests {
             assert!(sup.abs() > 1e-4 && exh.abs() > 1e-4, "flows must not be trivial: {sup} {exh}");
             assert!((dm - (sup - exh)).abs() <= 1e-9 * sup.abs().max(exh.abs()), "{thermal:?}: Δm {dm} vs ∫ṁ {}", sup - exh);
         }
+    }
+
+    #[test]
+    fn polytropic_at_kappa_is_the_adiabatic_energy_equation() {
+        // Valve swept both ways (air entering from the supply and from the
+        // atmosphere, leaving to both), the piston moving: with n = κ the
+        // polytropic law carries inflow at its source temperature as the
+        // energy equation without wall heat transfer does, so the two give
+        // the same run to rounding.
+        let (a, _, _) = drive(&plant(Thermal::Polytropic { n: 1.4 }, 1e-10), |t| 0.6 * (7.0 * t).sin(), 0.03, 1.0);
+        let (b, _, _) = drive(&plant(Thermal::Energy { heat_transfer: 0.0 }, 1e-10), |t| 0.6 * (7.0 * t).sin(), 0.03, 1.0);
+        for i in [0, 1, 4, 5] {
+            assert!((a[i] - b[i]).abs() <= 1e-10 * b[i].abs(), "state {i}: {} vs {}", a[i], b[i]);
+        }
+        let t_moved = (b[4] - 293.15).abs().max((b[5] - 293.15).abs());
+        assert!(t_moved > 5.0, "temperatures moved by {t_moved} K only");
     }
 
     #[test]

@@ -5,7 +5,7 @@
 
 use super::{AxisInfo, Eval, RigModel};
 use crate::human::{Drive, Human};
-use crate::mechanics::{Axis, StepMass, Wall, MAX_WALLS};
+use crate::mechanics::{Axis, AxisStep};
 use crate::plant::{ActuatorPlant, ActuatorReadout};
 use crate::sensors::Sensors;
 use fluidamp_core::actuator::Sensed;
@@ -21,15 +21,6 @@ pub struct AxisRig<P> {
     pub p_s: f64,
 }
 
-/// What stays fixed during a step: the payload set with its reciprocal
-/// mass, and the walls that exist, packed ([`Axis::packed_walls`]).
-#[derive(Debug, Clone, Copy)]
-pub struct AxisStep {
-    sm: StepMass,
-    walls: [Wall; MAX_WALLS],
-    n_walls: usize,
-}
-
 /// The one axis: prismatic, the operator along it.
 pub const AXIS: AxisInfo = AxisInfo { name: "x", rotary: false, handle: "x" };
 
@@ -42,8 +33,7 @@ impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
 
     #[inline(always)]
     fn step(&self, t_event: f64) -> AxisStep {
-        let (walls, n_walls) = self.axis.packed_walls();
-        AxisStep { sm: self.axis.step_mass(t_event), walls, n_walls }
+        self.axis.step_at(t_event)
     }
 
     /// The walls stay packed; only the payload set and its mass change.
@@ -53,11 +43,31 @@ impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
     }
 
     #[inline(always)]
+    fn contacts(&self, st: &AxisStep, y: &[f64; AXIS_NX]) -> u32 {
+        self.axis.contacts(st, y[0], y[1])
+    }
+
+    #[inline]
+    fn contact_margin(&self, st: &AxisStep, contacts: u32, y: &[f64; AXIS_NX]) -> f64 {
+        self.axis.contact_margin(st, contacts, y[0], y[1])
+    }
+
+    #[inline(always)]
+    fn hold_contacts(&self, st: &mut AxisStep, contacts: u32) {
+        st.contacts = contacts;
+    }
+
+    #[inline]
+    fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
+        self.axis.payload_switch(t0, t1)
+    }
+
+    #[inline(always)]
     fn eval(&self, st: &AxisStep, drive: &[Drive; 1], y: &[f64; AXIS_NX], u: &[f64; 1], d: Option<&mut [f64; AXIS_NX]>) -> Eval<1> {
         let (x_p, v_p) = (y[0], y[1]);
         let f_a = self.actuator.force(x_p, &y[2..]);
         let f_h = self.human.force_with(&drive[0], x_p, v_p);
-        let e = self.axis.env_with_walls(&st.sm, &st.walls[..st.n_walls], x_p, v_p);
+        let e = self.axis.env_step(st, x_p, v_p);
         let (a, f_env) = self.axis.accel_in_step(&st.sm, &e, f_h, f_a);
         if let Some(d) = d {
             d[0] = v_p;

@@ -24,7 +24,7 @@
 
 use super::{AxisInfo, Eval, RigModel};
 use crate::human::{Drive, Human};
-use crate::mechanics::{Axis, Payload, MAX_PAYLOADS};
+use crate::mechanics::{first_switch, Axis, AxisStep, Payload, CONTACTS_FROM_STATE, MAX_PAYLOADS, STOP_BITS};
 use crate::plant::{ActuatorPlant, ActuatorReadout};
 use crate::sensors::Sensors;
 use fluidamp_core::actuator::Sensed;
@@ -64,6 +64,43 @@ impl TaskWall {
         let f = (self.stiffness * pen - self.damping * (n[0] * pd[0] + n[1] * pd[1])).max(0.0);
         [f * n[0], f * n[1]]
     }
+
+    /// The switching function of the contact, as [`crate::mechanics::Wall::switching`]:
+    /// min(k δ, k δ − c n·ṗ) [N], positive exactly where the wall pushes.
+    #[inline]
+    pub fn switching(&self, p: &[f64; 2], pd: &[f64; 2]) -> f64 {
+        let n = &self.normal;
+        let pen = self.offset - (n[0] * p[0] + n[1] * p[1]);
+        (self.stiffness.max(1.0) * pen).min(self.stiffness * pen - self.damping * (n[0] * pd[0] + n[1] * pd[1]))
+    }
+
+    /// [`TaskWall::force`] with the contact state held (`on`: the
+    /// spring-damper branch continued past its kink; otherwise none).
+    #[inline]
+    pub fn force_held(&self, on: bool, p: &[f64; 2], pd: &[f64; 2]) -> [f64; 2] {
+        if !on {
+            return [0.0; 2];
+        }
+        let n = &self.normal;
+        let pen = self.offset - (n[0] * p[0] + n[1] * p[1]);
+        let f = self.stiffness * pen - self.damping * (n[0] * pd[0] + n[1] * pd[1]);
+        [f * n[0], f * n[1]]
+    }
+}
+
+/// What stays fixed during one step of the arm: the payload switching time
+/// and the contact set ([`CONTACTS_FROM_STATE`], or held: bit j task wall
+/// j, then two bits per joint, its upper and lower stop).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmStep {
+    pub t_event: f64,
+    pub contacts: u32,
+}
+
+/// First contact bit of joint j's stops.
+#[inline(always)]
+const fn joint_bits(j: usize) -> u32 {
+    (MAX_TASK_WALLS + 2 * j) as u32
 }
 
 /// The rig's sensors: one 1-DOF sensor bank per joint (sensors.rs), so each
@@ -148,17 +185,38 @@ fn solve_transposed(j: &[[f64; 2]; 2], b: &[f64; 2]) -> [f64; 2] {
 
 impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2> {
     const N_PLANT: usize = X_ACT + P1::N + P2::N;
-    /// The payload switching time of the step.
-    type Step = f64;
+    type Step = ArmStep;
 
     #[inline(always)]
-    fn step(&self, t_event: f64) -> f64 {
-        t_event
+    fn step(&self, t_event: f64) -> ArmStep {
+        ArmStep { t_event, contacts: CONTACTS_FROM_STATE }
+    }
+
+    fn contacts(&self, _st: &ArmStep, x: &[f64; ARM_NX]) -> u32 {
+        let mut m = 0;
+        self.switching(x, |j, g| m |= ((g > 0.0) as u32) << j);
+        m
+    }
+
+    fn contact_margin(&self, _st: &ArmStep, contacts: u32, x: &[f64; ARM_NX]) -> f64 {
+        let mut m = f64::INFINITY;
+        self.switching(x, |j, g| m = m.min(if contacts >> j & 1 == 1 { g } else { -g }));
+        m
     }
 
     #[inline(always)]
-    fn eval(&self, t_event: &f64, drive: &[Drive; 2], x: &[f64; ARM_NX], u: &[f64; 2], d: Option<&mut [f64; ARM_NX]>) -> Eval<2> {
-        let e = self.eval_arm(&x[..], *t_event, drive, u, d.map(|d| &mut d[..]));
+    fn hold_contacts(&self, st: &mut ArmStep, contacts: u32) {
+        st.contacts = contacts;
+    }
+
+    #[inline]
+    fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
+        first_switch(&self.payloads, t0, t1)
+    }
+
+    #[inline(always)]
+    fn eval(&self, st: &ArmStep, drive: &[Drive; 2], x: &[f64; ARM_NX], u: &[f64; 2], d: Option<&mut [f64; ARM_NX]>) -> Eval<2> {
+        let e = self.eval_arm_in(&x[..], st, drive, u, d.map(|d| &mut d[..]));
         Eval {
             q: e.q,
             qd: e.qd,
@@ -262,8 +320,8 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// Number of plant states: 4 mechanical + both actuators'.
     pub const N_PLANT: usize = X_ACT + P1::N + P2::N;
 
-    /// Payload mass attached at `t_event` (the start of the step + h/2, so a
-    /// mass never switches inside an integration step).
+    /// Payload mass attached at `t_event` (the middle of the step: a step
+    /// ends at every switch, events.rs).
     #[inline]
     pub fn payload_mass(&self, t_event: f64) -> f64 {
         let mut m = 0.0;
@@ -275,11 +333,37 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         m
     }
 
+    /// Each contact's switching function at `x` with its bit ([`ArmStep`]):
+    /// the task walls at the handle, then each joint's stops.
+    fn switching(&self, x: &[f64], mut visit: impl FnMut(u32, f64)) {
+        let q = [x[0], x[1]];
+        let p = self.arm.handle_position(&q);
+        let pd = mat_vec(&self.arm.handle_jacobian(&q), &[x[2], x[3]]);
+        for (j, w) in self.walls.iter().enumerate() {
+            if let Some(w) = w {
+                visit(j as u32, w.switching(&p, &pd));
+            }
+        }
+        for (j, joint) in self.joints.iter().enumerate() {
+            for (k, s) in joint.stops().iter().enumerate() {
+                visit(joint_bits(j) + k as u32, s.switching(x[j], x[2 + j]));
+            }
+        }
+    }
+
     /// Dynamics at state `x`; writes dx/dt of the plant states into `d`
     /// where given. `drive` is the operator's drive (x and y) at this time,
-    /// `u` the applied valve commands.
+    /// `u` the applied valve commands; contacts judged at `x`.
     #[inline(always)]
     pub fn eval_arm(&self, x: &[f64], t_event: f64, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
+        self.eval_arm_in(x, &ArmStep { t_event, contacts: CONTACTS_FROM_STATE }, drive, u, d)
+    }
+
+    /// [`ArmRig::eval_arm`] in step `st` (its payload time and contact set).
+    #[inline(always)]
+    fn eval_arm_in(&self, x: &[f64], st: &ArmStep, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
+        let t_event = st.t_event;
+        let held = st.contacts != CONTACTS_FROM_STATE;
         let arm = &self.arm;
         let q = [x[0], x[1]];
         let qd = [x[2], x[3]];
@@ -299,16 +383,24 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let f_h = [self.human[0].force_with(&drive[0], p[0], pd[0]), self.human[1].force_with(&drive[1], p[1], pd[1])];
         let tau_h = mat_t_vec(&jh, &f_h);
         let mut f_wall = [0.0; 2];
-        for w in self.walls.iter().flatten() {
-            let f = w.force(&p, &pd);
-            f_wall[0] += f[0];
-            f_wall[1] += f[1];
+        for (j, w) in self.walls.iter().enumerate() {
+            if let Some(w) = w {
+                let f = if held { w.force_held(st.contacts >> j & 1 == 1, &p, &pd) } else { w.force(&p, &pd) };
+                f_wall[0] += f[0];
+                f_wall[1] += f[1];
+            }
         }
         let tau_wall = mat_t_vec(&jh, &f_wall);
 
         // Joint friction and stops (f_static of a massless, gravity-free axis).
-        let e0 = self.joints[0].env(t_event, q[0], qd[0]);
-        let e1 = self.joints[1].env(t_event, q[1], qd[1]);
+        let joint = |j: usize| {
+            let mut js: AxisStep = self.joints[j].step_at(t_event);
+            if held {
+                js.contacts = (st.contacts >> joint_bits(j) & 3) << STOP_BITS;
+            }
+            self.joints[j].env_step(&js, q[j], qd[j])
+        };
+        let (e0, e1) = (joint(0), joint(1));
         let tau_friction = [e0.f_friction, e1.f_friction];
         let tau_fs = [e0.f_static, e1.f_static];
 
