@@ -305,7 +305,11 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> cra
         self.rig.payload_switch(t0, t1)
     }
 
-    #[inline(always)]
+    // Natively inlined into both of events.rs's call sites (speed); in the
+    // workbench's WebAssembly kept once (size: the stepping code is the
+    // bundle's bulk, monomorphised per rig and controller).
+    #[cfg_attr(not(target_arch = "wasm32"), inline(always))]
+    #[cfg_attr(target_arch = "wasm32", inline(never))]
     fn step(&mut self, t: f64, h: f64, x: &mut [f64; K], contacts: u32, whole: bool) {
         let rig = self.rig;
         self.held.t_event = t + 0.5 * h;
