@@ -49,6 +49,26 @@ def test_too_slow_a_controller_is_refused_with_the_rate_that_would_do(tmp_path):
     assert fast.passes, fast.best.failed
 
 
+def test_a_wall_stiffer_than_the_spring_is_explained_by_its_own_mass_ratio():
+    # The reference rig's figures at 1 kHz (K = 7.24 MN/m, M = 20 kg,
+    # H = 2.1 ms: Π = 0.63, clear of the bound 0.32): free motion passes;
+    # pressed on a 1e7 N/m wall the mode is that of K + k_w, Π = 0.26.
+    from fluidamp.design import PI_CRIT, why
+
+    f = {"stiffness_n_per_m": 7.24e6, "moving_mass_kg": 20.0, "horizon_s": 2.1e-3, "controller_period_s": 1e-3, "horizon_periods": 2}
+    text = why(f, 1000.0, {"best": ["wall 1e+07 N/m"]})
+    assert "K·H²" not in text  # free motion clears its bound
+    m = re.search(r"1e\+07 N/m wall .* Π = M/\(\(K \+ k_w\)·H²\) = ([0-9.]+), below ([0-9.]+); a controller rate of (\d+) Hz", text)
+    assert m, text
+    assert float(m.group(1)) == pytest.approx(20.0 / (17.24e6 * 2.1e-3 ** 2), abs=0.006)
+    rate = int(m.group(3))
+    need = 1.2 * min(PI_CRIT.values())
+    assert 20.0 / (17.24e6 * (1e-4 + 2 / rate) ** 2) >= need  # the named rate clears it ...
+    assert 20.0 / (17.24e6 * (1e-4 + 2 / 1000) ** 2) < need  # ... the given one does not
+    # A 1e6 N/m wall keeps Π = 0.55 above the bound: not blamed on the ratio.
+    assert "wall the tool's mode" not in why(f, 1000.0, {"best": ["wall 1e+06 N/m"]})
+
+
 def test_cli_writes_only_the_controller_table_and_marks_a_refusal(tmp_path, capsys):
     rig = tmp_path / "rig.toml"
     shutil.copy(SCENARIO_DIR / "hydraulic_free_load_ideal_valve.toml", rig)

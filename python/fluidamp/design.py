@@ -34,6 +34,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -299,11 +300,15 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
     pi = m / kh2 if kh2 > 0 else math.inf
     lines = []
     need = min(PI_CRIT.values()) * 1.2
-    if pi < need:
-        ts = f["controller_period_s"]
-        delay = h - f["horizon_periods"] * ts
+    ts = f.get("controller_period_s", math.nan)
+    delay = h - f.get("horizon_periods", 0) * ts
+
+    def rate_clearing(k_eff: float):
         # the rate at which Π reaches Π* (the horizon shrinks with the period)
-        rate_ok = next((r for r in (1000, 2000, 3000, 5000, 10000) if r > rate_hz and m / (k * (delay + f["horizon_periods"] * 1.0 / r) ** 2) >= need), None)
+        return next((r for r in (1000, 2000, 3000, 5000, 10000) if r > rate_hz and m / (k_eff * (delay + f["horizon_periods"] * 1.0 / r) ** 2) >= need), None)
+
+    if pi < need:
+        rate_ok = rate_clearing(k)
         h_max = math.sqrt(m / (k * need))
         delay_ok = h_max - f["horizon_periods"] * ts
         lines.append(
@@ -314,6 +319,18 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
             + (f"{' or' if rate_ok else '; '} a loop delay of {delay_ok * 1e3:.2f} ms or less" if delay_ok > 0 else "")
             + (" would clear that bound (a wall stiffer than the fluid spring lowers it further: its load cases say whether it is enough)" if rate_ok or delay_ok > 0 else "")
         )
+    # Pressed on a wall the tool sits on the fluid spring and the wall in
+    # parallel: the mode the horizon must keep up with is that of K + k_w.
+    for c in (c for cases in failed.values() for c in cases):
+        hit = re.fullmatch(r"wall ([0-9.e+-]+) N/m", c)
+        if not hit or not pi >= need:
+            continue
+        k_w = float(hit.group(1))
+        pi_w = m / ((k + k_w) * h * h)
+        if pi_w < need:
+            rate_w = rate_clearing(k + k_w)
+            lines.append(f"in contact with the {k_w:.0e} N/m wall the tool's mode is that of K + k_w = {(k + k_w) / 1e6:.2f} MN/m: "
+                         f"Π = M/((K + k_w)·H²) = {pi_w:.2f}, below {need:.2f}" + (f"; a controller rate of {rate_w} Hz would clear that bound" if rate_w else ""))
     for name, cases in failed.items():
         lines.append(f"best candidate fails {', '.join(cases)}")
     return "; ".join(lines) if lines else "no candidate passed every load case"
