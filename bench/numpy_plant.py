@@ -3,7 +3,7 @@ the speed comparison of ``make bench``.
 
 Same plant, input and integrator as the Rust code it is compared with:
 ``crates/fluidamp-sim/src/plant/hydraulic.rs`` (chamber pressures, the
-orifice law of ``plant/valve.rs``, ideal spool), ``src/reference.rs`` (case
+orifice law of ``plant/valve/``, 4-way valve, ideal spool), ``src/reference.rs`` (case
 A's u(t) and f_ext(t), events picked by the middle of the step) and RK4 of
 ``src/integrate.rs``. Written the way a numpy user would write it: the state
 is an ndarray, the right-hand side returns one. ``python_floats`` is the

@@ -13,6 +13,7 @@ mod refdata;
 
 use fluidamp_sim::integrate::{Integrator, Stepper, NX};
 use fluidamp_sim::openloop::{Mass, OpenLoopRig};
+use fluidamp_sim::plant::valve::FourWay;
 use fluidamp_sim::plant::HydraulicPlant;
 use fluidamp_sim::reference::{Case, ReferenceInput, DURATION, SAMPLE};
 use refdata::{MaxErr, RefData};
@@ -56,7 +57,7 @@ fn time_both<F: FnMut()>(repeats: usize, mut f: F) -> (f64, f64) {
 }
 
 /// Plain stepping loop of case A: no recording, the state is the result.
-fn run_plain(rig: &OpenLoopRig<HydraulicPlant, Mass>, integrator: Integrator, h: f64, n_steps: usize) -> [f64; NX] {
+fn run_plain(rig: &OpenLoopRig<HydraulicPlant<FourWay>, Mass>, integrator: Integrator, h: f64, n_steps: usize) -> [f64; NX] {
     let mut x = rig.rest();
     let mut st = Stepper::new(integrator);
     for k in 0..n_steps {
@@ -68,7 +69,7 @@ fn run_plain(rig: &OpenLoopRig<HydraulicPlant, Mass>, integrator: Integrator, h:
 /// Simulates case A over 2 s at step h and keeps every state on the data
 /// grid (what a user comparing against the file needs); returns the
 /// largest differences to `data`.
-fn run_and_compare(rig: &OpenLoopRig<HydraulicPlant, Mass>, integrator: Integrator, h: f64, data: &RefData, buf: &mut Vec<[f64; 4]>) -> MaxErr {
+fn run_and_compare(rig: &OpenLoopRig<HydraulicPlant<FourWay>, Mass>, integrator: Integrator, h: f64, data: &RefData, buf: &mut Vec<[f64; 4]>) -> MaxErr {
     let n_steps = (DURATION / h).round() as usize;
     let every = if h <= SAMPLE { (SAMPLE / h).round() as usize } else { 1 };
     buf.clear();

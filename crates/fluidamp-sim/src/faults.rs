@@ -483,22 +483,25 @@ pub struct SupplyDropPlant {
     pub drop: SupplyDropSpec,
 }
 
+/// The hydraulic plant's own states, before the clock.
+const NH: usize = <HydraulicPlant as ActuatorPlant>::N;
+
 impl SupplyDropPlant {
     #[inline]
     fn at(&self, xa: &[f64]) -> HydraulicPlant {
-        HydraulicPlant { p_s: self.drop.at(self.plant.p_s, xa[HydraulicPlant::N]), ..self.plant }
+        HydraulicPlant { p_s: self.drop.at(self.plant.p_s, xa[NH]), ..self.plant }
     }
 }
 
 impl ActuatorPlant for SupplyDropPlant {
-    const N: usize = HydraulicPlant::N + 1;
+    const N: usize = NH + 1;
 
     fn init(&self, x_p: f64, f_a: f64, xa: &mut [f64]) {
         self.plant.init(x_p, f_a, xa);
-        xa[HydraulicPlant::N] = 0.0;
+        xa[NH] = 0.0;
     }
     fn readout(&self, x_p: f64, xa: &[f64], u: f64) -> ActuatorReadout {
-        self.at(xa).readout(x_p, &xa[..HydraulicPlant::N], u)
+        self.at(xa).readout(x_p, &xa[..NH], u)
     }
     #[inline]
     fn force(&self, x_p: f64, xa: &[f64]) -> f64 {
@@ -506,15 +509,15 @@ impl ActuatorPlant for SupplyDropPlant {
     }
     #[inline]
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
-        self.at(xa).derivatives(x_p, v_p, &xa[..HydraulicPlant::N], u, &mut d[..HydraulicPlant::N]);
-        d[HydraulicPlant::N] = 1.0;
+        self.at(xa).derivatives(x_p, v_p, &xa[..NH], u, &mut d[..NH]);
+        d[NH] = 1.0;
     }
     fn project(&self, xa: &mut [f64]) {
-        self.plant.project(&mut xa[..HydraulicPlant::N]);
+        self.plant.project(&mut xa[..NH]);
     }
     /// The hydraulic bound at the supply pressure of this instant.
     fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
-        self.at(xa).max_stable_step(x_p, &xa[..HydraulicPlant::N], u)
+        self.at(xa).max_stable_step(x_p, &xa[..NH], u)
     }
 }
 

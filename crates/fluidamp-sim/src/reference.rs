@@ -5,7 +5,7 @@
 //! drive the plant with exactly the same inputs.
 
 use crate::openloop::{Inputs, Mass, OpenLoopInput, OpenLoopRig};
-use crate::plant::valve::Spool;
+use crate::plant::valve::{FourWay, Spool};
 use crate::plant::HydraulicPlant;
 
 /// Moving mass [kg] and viscous friction [N·s/m] of the reference cases.
@@ -34,7 +34,7 @@ impl Case {
 
     /// The rig of DESIGN §5 with this case's spool, from the README's
     /// initial state (spool closed, f_a = 0, p1 = 2.9 MPa).
-    pub fn rig(self) -> OpenLoopRig<HydraulicPlant, Mass> {
+    pub fn rig(self) -> OpenLoopRig<HydraulicPlant<FourWay>, Mass> {
         let (a1, a2) = (4.91e-4, 3.78e-4);
         let omega = match self {
             Case::A => None,
@@ -49,12 +49,10 @@ impl Case {
             air_fraction: 0.0,
             p_s: 6.895e6,
             p_t: 0.0,
-            k_v: 8.9e-8,
-            dp_reg: 1.0e3,
             // No cavitation occurs in the data (11.5–49.1 bar); keep the
             // floor where it would not act.
             p_cav: -0.95e5,
-            spool: Spool { omega, zeta: 0.7 },
+            valve: FourWay { k_v: 8.9e-8, dp_reg: 1.0e3, spool: Spool { omega, zeta: 0.7 } },
             p2_init: P1_INIT * a1 / a2,
         };
         // No gravity, no Coulomb friction, no stops (the data never reach them).

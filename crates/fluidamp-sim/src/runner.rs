@@ -862,7 +862,7 @@ mod tests {
     use crate::human::{Human, Motion};
     use crate::integrate::{rk4, NX};
     use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
-    use crate::plant::valve::Spool;
+    use crate::plant::valve::{FourWay, Spool};
     use crate::plant::{ActuatorPlant, HydraulicPlant};
     use crate::rig::AxisRig;
     use crate::sensors::Sensors;
@@ -878,7 +878,7 @@ mod tests {
         };
         let actuator = HydraulicPlant {
             a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1e9, air_fraction: 0.0, p_s: 6.895e6, p_t: 0.0,
-            k_v: 8.9e-8, dp_reg: 1e3, p_cav: -0.95e5, spool: Spool { omega: Some(628.3), zeta: 0.7 }, p2_init: 3.5e6,
+            p_cav: -0.95e5, valve: FourWay { k_v: 8.9e-8, dp_reg: 1e3, spool: Spool { omega: Some(628.3), zeta: 0.7 } }.into(), p2_init: 3.5e6,
         };
         let motion = Motion { amplitude: 0.05, frequency_hz: 0.5, ..Motion::default() };
         let human = Human::Impedance { stiffness: 2000.0, damping: 100.0, preload: 30.0, motion };
@@ -906,7 +906,7 @@ mod tests {
             let mut a = x0;
             rk4_step(&c, &drive, &mut a, h);
             let mut b = x0;
-            let np = 2 + HydraulicPlant::N;
+            let np = 2 + <HydraulicPlant as ActuatorPlant>::N;
             rk4(
                 |tt, y, d| {
                     let hd = [drive[0][if tt == t { 0 } else if tt == t + 0.5 * h { 1 } else { 2 }]];

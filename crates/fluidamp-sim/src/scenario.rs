@@ -8,7 +8,7 @@
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::integrate::Integrator;
 use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
-use crate::plant::valve::Spool;
+use crate::plant::valve::{AnyValve, Spool, ValveParams};
 use crate::plant::{ActuatorPlant, HydraulicPlant, IdealHydraulicPlant};
 pub use self::pneumatic::{PneumaticSpec, PneumaticValveSpec, ThermalSpec};
 use fluidamp_core::actuator::ActuatorModel;
@@ -19,11 +19,13 @@ use crate::summary::{RigInfo, Summary};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::config::RigValve;
-use fluidamp_core::control::{Coordination, ForceTracking, Reenable};
+use fluidamp_core::control::Reenable;
 use fluidamp_core::hydraulic::HydraulicModel;
 use serde::{Deserialize, Serialize};
 
+mod controllers;
 mod pneumatic;
+pub use self::controllers::{ControllerKind, ControllerSpec, CoordinationSpec, ForceTrackingSpec};
 
 /// Receives a scenario's one-axis rig, whatever its plant ([`Scenario::visit_rig`]).
 pub trait RigVisitor {
@@ -183,6 +185,8 @@ impl Default for FluidSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ValveSpec {
+    /// Valve model (plant/valve/): "four_way" (default), or any kind registered there.
+    pub kind: String,
     /// Flow gain per land at full opening [m³/(s·√Pa)].
     pub k_v: f64,
     /// Supply pressure [Pa gauge].
@@ -201,7 +205,15 @@ pub struct ValveSpec {
 
 impl Default for ValveSpec {
     fn default() -> Self {
-        Self { k_v: 8.9e-8, p_s: 6.895e6, p_t: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7, dp_reg: 1.0e3, p2_init: 3.5e6 }
+        Self { kind: AnyValve::KINDS[0].into(), k_v: 8.9e-8, p_s: 6.895e6, p_t: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7, dp_reg: 1.0e3, p2_init: 3.5e6 }
+    }
+}
+
+impl ValveSpec {
+    /// The truth plant's valve: its kind with this table's parameters, or
+    /// None for a kind not registered (plant/valve/mod.rs).
+    pub fn valve(&self) -> Option<AnyValve> {
+        AnyValve::new(&self.kind, &ValveParams { k_v: self.k_v, dp_reg: self.dp_reg, spool: Spool::from_hz(self.spool_bandwidth_hz, self.spool_damping) })
     }
 }
 
@@ -304,38 +316,6 @@ pub enum HumanSpec {
 /// Intended hand motion: offset + ramp + sine (human.rs).
 pub type MotionSpec = Motion;
 
-/// Controller.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
-pub enum ControllerSpec {
-    /// The paper's passive virtual-coordination controller.
-    Coordination(CoordinationSpec),
-    /// The baseline: force tracking with velocity positive feedback.
-    ForceTracking(ForceTrackingSpec),
-}
-
-impl ControllerSpec {
-    /// Controller rate [Hz], whatever the kind.
-    pub fn rate_hz(&self) -> f64 {
-        match self {
-            ControllerSpec::Coordination(c) => c.rate_hz,
-            ControllerSpec::ForceTracking(c) => c.rate_hz,
-        }
-    }
-
-    /// Amplification ρ [-], whatever the kind.
-    pub fn rho(&self) -> f64 {
-        match self {
-            ControllerSpec::Coordination(c) => c.rho,
-            ControllerSpec::ForceTracking(c) => c.rho,
-        }
-    }
-}
-
-/// The baseline's settings (defined once, in fluidamp-core).
-pub type ForceTrackingSpec = fluidamp_core::config::ForceTrackingConfig;
-/// The coordination controller's settings (defined once, in fluidamp-core).
-pub type CoordinationSpec = fluidamp_core::config::CoordinationConfig;
 
 /// One sensor channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -635,8 +615,8 @@ impl Scenario {
     }
 
     /// Builds and runs the scenario: its rig ([`Scenario::visit_rig`]) under
-    /// its controller ([`Scenario::visit_controller`]); a new controller adds
-    /// one arm in `controller_with`.
+    /// its controller ([`Scenario::visit_controller`]; a new controller kind
+    /// is a file and a line in scenario/controllers/).
     pub fn run(&self) -> RunResult<1> {
         struct Rig<'a>(&'a Scenario);
         impl RigVisitor for Rig<'_> {
@@ -650,10 +630,7 @@ impl Scenario {
 
     /// The summary of a run of this scenario.
     pub fn summary(&self, r: &RunResult<1>) -> Summary {
-        let controller = match &self.controller {
-            ControllerSpec::Coordination(_) => "coordination",
-            ControllerSpec::ForceTracking(_) => "force_tracking",
-        };
+        let controller = self.controller.kind();
         let plant = serde_json::to_value(self.plant.kind).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
         let spool = match self.plant.kind {
             PlantKind::Pneumatic | PlantKind::PneumaticIdeal => 0.0,
@@ -691,10 +668,8 @@ impl Scenario {
             air_fraction: p.fluid.air_fraction,
             p_s: p.valve.p_s,
             p_t: p.valve.p_t,
-            k_v: p.valve.k_v,
-            dp_reg: p.valve.dp_reg,
             p_cav: p.fluid.p_cav,
-            spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
+            valve: p.valve.valve().expect("validated"),
             p2_init: p.valve.p2_init,
         }
     }
@@ -757,10 +732,7 @@ impl Scenario {
 
     /// The controller for the actuator model `model` at period `ts`, handed to `v`.
     fn controller_with<A: ActuatorModel + Copy + 'static, V: ControllerVisitor>(&self, model: A, ts: f64, v: V) -> V::Out {
-        match &self.controller {
-            ControllerSpec::Coordination(c) => v.visit(Coordination::new(c.build(model, self.plant.m_p, &self.rig_valve(), ts).expect("validated"))),
-            ControllerSpec::ForceTracking(c) => v.visit(ForceTracking::new(c.build(model, self.plant.m_p, ts).expect("validated"))),
-        }
+        self.controller.visit(model, self.plant.m_p, &self.rig_valve(), ts, v).expect("validated")
     }
 
     /// The figures of the rig a controller design rests on (docs/theory.md
@@ -802,17 +774,19 @@ impl Scenario {
         RigValve { spool_bandwidth_hz: hz, spool_damping: zeta, loop_delay: self.sensors.loop_delay }
     }
 
-    /// Builds the controller's parameters for this rig (and drops them):
-    /// the scenario's check of its `[controller]` table.
+    /// Builds the controller for this rig (and drops it): the scenario's
+    /// check of its `[controller]` table.
     fn controller_params_check(&self) -> Result<(), fluidamp_core::ParamError> {
-        let ts = self.controller_period();
-        let rv = self.rig_valve();
-        let m_p = self.plant.m_p;
-        match (&self.controller, self.plant.kind) {
-            (ControllerSpec::Coordination(c), PlantKind::Pneumatic | PlantKind::PneumaticIdeal) => c.build(self.pneumatic_model(), m_p, &rv, ts).map(|_| ()),
-            (ControllerSpec::Coordination(c), _) => c.build(self.hydraulic_model(), m_p, &rv, ts).map(|_| ()),
-            (ControllerSpec::ForceTracking(c), PlantKind::Pneumatic | PlantKind::PneumaticIdeal) => c.build(self.pneumatic_model(), m_p, ts).map(|_| ()),
-            (ControllerSpec::ForceTracking(c), _) => c.build(self.hydraulic_model(), m_p, ts).map(|_| ()),
+        struct Discard;
+        impl ControllerVisitor for Discard {
+            type Out = ();
+            fn visit<C: Reenable + 'static>(self, _ctrl: C) {}
+        }
+        let (ts, rv, m_p) = (self.controller_period(), self.rig_valve(), self.plant.m_p);
+        if self.plant.kind.is_pneumatic() {
+            self.controller.visit(self.pneumatic_model(), m_p, &rv, ts, Discard)
+        } else {
+            self.controller.visit(self.hydraulic_model(), m_p, &rv, ts, Discard)
         }
     }
 
@@ -887,6 +861,9 @@ pub(crate) fn validate_fluid(v: &mut Validator, k: &str, f: &FluidSpec) -> Resul
 
 /// Checks of a servo-valve table under `k`; `p_cav` bounds the initial pressure.
 pub(crate) fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: f64) -> Result<(), ScenarioError> {
+    if vs.valve().is_none() {
+        return v.err(&format!("{k}.kind"), &format!("must be one of {}, got {:?}", AnyValve::KINDS.join(", "), vs.kind));
+    }
     v.pos(&format!("{k}.k_v"), vs.k_v)?;
     v.pos(&format!("{k}.p_s"), vs.p_s)?;
     v.nonneg(&format!("{k}.p_t"), vs.p_t)?;

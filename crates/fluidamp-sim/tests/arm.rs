@@ -17,7 +17,6 @@ use fluidamp_sim::runner::{ledger_rates, plant_rates, run, storage_at as storage
 use fluidamp_sim::human::{Human, Motion, MAX_PROFILE};
 use fluidamp_sim::integrate::{rk4, Integrator};
 use fluidamp_sim::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
-use fluidamp_sim::plant::valve::Spool;
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
 use fluidamp_sim::sensors::Sensors;
 
@@ -39,13 +38,15 @@ fn motor_model() -> HydraulicMotorModel {
 /// The reference pitch cylinder and reach motor of the shipped 2-DOF
 /// scenario, with the spool (and leakage) a test asks for.
 fn cylinder_plant(spool_hz: f64) -> HydraulicPlant {
-    let sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
-    HydraulicPlant { spool: Spool::from_hz(spool_hz, 0.7), ..sc.pitch_plant() }
+    let mut sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
+    (sc.pitch.valve.spool_bandwidth_hz, sc.pitch.valve.spool_damping) = (spool_hz, 0.7);
+    sc.pitch_plant()
 }
 
 fn motor_plant(spool_hz: f64, leakage: f64) -> HydraulicMotorPlant {
-    let sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
-    HydraulicMotorPlant { spool: Spool::from_hz(spool_hz, 0.7), leakage, ..sc.reach_plant() }
+    let mut sc = ArmScenario::from_toml(FREE_LOAD, "free load").unwrap();
+    (sc.reach.valve.spool_bandwidth_hz, sc.reach.valve.spool_damping) = (spool_hz, 0.7);
+    HydraulicMotorPlant { leakage, ..sc.reach_plant() }
 }
 
 /// A joint with friction and stops (only those fields of `Axis` are used).

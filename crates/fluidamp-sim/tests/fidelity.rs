@@ -119,10 +119,10 @@ fn implicit_trapezoid_also_matches_at_a_fine_step() {
 fn orifice_regularisation_is_invisible_at_the_default() {
     // dp_reg = 1 kPa against an exact √Δp law (dp_reg → 0): the pressure
     // drops here stay above 11 bar, where the orifice law is the exact
-    // square root (valve.rs), so the two runs agree to rounding.
+    // square root (plant/valve/mod.rs), so the two runs agree to rounding.
     let run = |reg: f64| {
         let mut rig = Case::A.rig();
-        rig.actuator.dp_reg = reg;
+        rig.actuator.valve.dp_reg = reg;
         let mut xs = Vec::new();
         rig.simulate(&ReferenceInput, Integrator::Rk4, rig.rest(), 1e-4, 20000, 1, |_, _, x, _| xs.push(*x));
         xs

@@ -2,7 +2,7 @@
 
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_sim::integrate::{rk4, NX};
-use fluidamp_sim::plant::valve::Spool;
+use fluidamp_sim::plant::valve::{FourWay, Spool};
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicPlant};
 use fluidamp_sim::Scenario;
 
@@ -11,8 +11,8 @@ const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_free_load.tom
 fn rig_plant(spool: Option<f64>) -> HydraulicPlant {
     HydraulicPlant {
         a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1e9, air_fraction: 0.0,
-        p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8, dp_reg: 1e3, p_cav: -0.95e5,
-        spool: Spool { omega: spool, zeta: 0.7 }, p2_init: 3.5e6,
+        p_s: 6.895e6, p_t: 0.0, p_cav: -0.95e5,
+        valve: FourWay { k_v: 8.9e-8, dp_reg: 1e3, spool: Spool { omega: spool, zeta: 0.7 } }.into(), p2_init: 3.5e6,
     }
 }
 
@@ -38,7 +38,7 @@ fn open_loop(p: &HydraulicPlant, u: f64, f_load: f64, c: f64, t_end: f64) -> ([f
             k as f64 * h,
             &mut x,
             h,
-            2 + HydraulicPlant::N,
+            2 + <HydraulicPlant as ActuatorPlant>::N,
         );
         p.project(&mut x[2..]);
     }

@@ -21,7 +21,6 @@ use crate::runner::{run, RunConfig, RunResult};
 use crate::summary::{RigInfo, Summary};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
-use crate::plant::valve::Spool;
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
 use crate::scenario::{from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
@@ -667,10 +666,8 @@ impl ArmScenario {
             air_fraction: p.fluid.air_fraction,
             p_s: p.valve.p_s,
             p_t: p.valve.p_t,
-            k_v: p.valve.k_v,
-            dp_reg: p.valve.dp_reg,
             p_cav: p.fluid.p_cav,
-            spool: Spool::from_hz(p.valve.spool_bandwidth_hz, p.valve.spool_damping),
+            valve: p.valve.valve().expect("validated"),
             p2_init: p.valve.p2_init,
         }
     }
@@ -687,10 +684,8 @@ impl ArmScenario {
             leakage: r.leakage,
             p_s: r.valve.p_s,
             p_t: r.valve.p_t,
-            k_v: r.valve.k_v,
-            dp_reg: r.valve.dp_reg,
             p_cav: r.p_cav,
-            spool: Spool::from_hz(r.valve.spool_bandwidth_hz, r.valve.spool_damping),
+            valve: r.valve.valve().expect("validated"),
             p2_init: r.valve.p2_init,
         }
     }

@@ -3,19 +3,21 @@
 //! Two chamber pressures with position-dependent volumes,
 //!   ṗ1 = β(p1)/V1 (q1 − A1 ẋ_p),  ṗ2 = β(p2)/V2 (q2 + A2 ẋ_p),
 //!   V1 = A1 (L10 + x_p),  V2 = A2 (L20 − x_p),
-//! turbulent orifice flow through a critically lapped matched 4-way valve
-//! (laminar below |Δp| = dp_reg, valve.rs), second-order spool, pressures floored at
-//! cavitation, and optionally entrained air that softens the oil at low
-//! pressure. Actuator force F_a = p1 A1 − p2 A2. This is not the
-//! controller's model (ideal actuator + linear spring, eq. 5-10): the
-//! controller never sees these equations.
+//! the flows of a servo valve (any [`Valve`]; the scenarios' default is the
+//! critically lapped matched 4-way valve with turbulent orifices and a
+//! second-order spool, valve/four_way.rs), pressures floored at cavitation,
+//! and optionally entrained air that softens the oil at low pressure.
+//! Actuator force F_a = p1 A1 − p2 A2. This is not the controller's model
+//! (ideal actuator + linear spring, eq. 5-10): the controller never sees
+//! these equations.
 
-use super::valve::{four_way, orifice_root, port_stable_step, ports, Spool};
+use super::valve::{AnyValve, Pressures, Valve};
 use super::{ActuatorPlant, ActuatorReadout};
 
-/// Parameters of the hydraulic truth plant (pressures gauge) [SI].
+/// Parameters of the hydraulic truth plant (pressures gauge) [SI], on the
+/// valve `V` (the scenarios': [`AnyValve`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HydraulicPlant {
+pub struct HydraulicPlant<V: Valve = AnyValve> {
     /// Cap-side area A1 [m²].
     pub a1: f64,
     /// Rod-side area A2 [m²].
@@ -30,14 +32,10 @@ pub struct HydraulicPlant {
     /// Supply and tank pressure [Pa, gauge].
     pub p_s: f64,
     pub p_t: f64,
-    /// Valve flow gain per land at full opening [m³/(s·√Pa)].
-    pub k_v: f64,
-    /// Pressure drop below which orifice flow turns laminar (valve.rs) [Pa].
-    pub dp_reg: f64,
     /// Cavitation floor [Pa, gauge].
     pub p_cav: f64,
-    /// Spool dynamics.
-    pub spool: Spool,
+    /// The servo valve between supply, tank and the chambers.
+    pub valve: V,
     /// Rod-chamber pressure at rest at t = 0 [Pa, gauge]; p1 follows from F_a(0).
     pub p2_init: f64,
 }
@@ -45,7 +43,7 @@ pub struct HydraulicPlant {
 /// Atmospheric pressure [Pa], to turn gauge into absolute for the air model.
 const P_ATM: f64 = 101_325.0;
 
-impl HydraulicPlant {
+impl<V: Valve> HydraulicPlant<V> {
     /// Effective bulk modulus with entrained air (isothermal):
     /// β_e = β / (1 + ε β p_atm / p_abs²).
     #[inline(always)]
@@ -57,25 +55,21 @@ impl HydraulicPlant {
         self.beta / (1.0 + self.air_fraction * self.beta * P_ATM / (p_abs * p_abs))
     }
 
-    /// Spool position from the actuator state (ideal spool: the command).
+    /// The pressures the valve connects at the actuator state.
     #[inline(always)]
-    fn spool_pos(&self, xa: &[f64], u: f64) -> f64 {
-        match self.spool.omega {
-            Some(_) => xa[2].clamp(-1.0, 1.0),
-            None => u,
-        }
+    fn pressures_at(&self, xa: &[f64]) -> Pressures {
+        Pressures { p1: xa[0], p2: xa[1], p_s: self.p_s, p_t: self.p_t }
     }
 }
 
-impl ActuatorPlant for HydraulicPlant {
-    // p1, p2, spool position, spool velocity
-    const N: usize = 4;
+impl<V: Valve> ActuatorPlant for HydraulicPlant<V> {
+    // p1, p2, then the valve's (spool position and velocity for the 4-way valve)
+    const N: usize = 2 + V::N;
 
     fn init(&self, _x_p: f64, f_a: f64, xa: &mut [f64]) {
         xa[1] = self.p2_init;
         xa[0] = (f_a + self.p2_init * self.a2) / self.a1;
-        xa[2] = 0.0;
-        xa[3] = 0.0;
+        self.valve.init(&mut xa[2..]);
     }
 
     #[inline(always)]
@@ -84,15 +78,15 @@ impl ActuatorPlant for HydraulicPlant {
     }
 
     fn readout(&self, x_p: f64, xa: &[f64], u: f64) -> ActuatorReadout {
-        let s = self.spool_pos(xa, u);
-        let (q1, _) = four_way(self.k_v, s, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg);
+        let s = self.valve.opening(&xa[2..], u);
+        let (q1, _) = self.valve.flows(s, &self.pressures_at(xa));
         ActuatorReadout { f_a: self.force(x_p, xa), p1: xa[0], p2: xa[1], q1 }
     }
 
     #[inline(always)]
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
         let (p1, p2) = (xa[0], xa[1]);
-        let s = self.spool_pos(xa, u);
+        let s = self.valve.opening(&xa[2..], u);
         // Volumes never below 1 % of dead volume: end stops keep x_p inside.
         let v1 = self.a1 * floor(self.l10 + x_p, 0.01 * self.l10);
         let v2 = self.a2 * floor(self.l20 - x_p, 0.01 * self.l20);
@@ -100,16 +94,17 @@ impl ActuatorPlant for HydraulicPlant {
         // is the busiest unit of a closed-loop step (docs/numerics.md).
         let r = 1.0 / (v1 * v2);
         let (e1, e2) = (self.beta_eff(p1) * (v2 * r), self.beta_eff(p2) * (v1 * r));
-        // ṗ_i = (β_i/V_i)(q_i ∓ A_i ẋ_p) with q_i = g_i·root(Δp_i) (valve.rs),
-        // arranged as (β_i g_i/V_i)·root(Δp_i) ∓ (β_i/V_i)A_i ẋ_p: the factors
-        // depend on x_p, ẋ_p and the spool only, which an integrator stage
-        // has early, so that from the pressure to its rate there is only the
-        // port's pressure drop, its square root, one multiplication and one
-        // subtraction (the critical path of the step, docs/numerics.md).
-        let (g1, dpp1, g2, dpp2) = ports(self.k_v, s, p1, p2, self.p_s, self.p_t);
+        // ṗ_i = (β_i/V_i)(q_i ∓ A_i ẋ_p), arranged as (β_i/V_i)q_i ∓
+        // (β_i/V_i)A_i ẋ_p with the valve weighting its own flows: the
+        // factors depend on x_p, ẋ_p and the spool only, which an integrator
+        // stage has early, so that from the pressure to its rate there is
+        // only the valve's flow law and one subtraction (for the 4-way
+        // valve: the port's pressure drop, its square root, one
+        // multiplication; the critical path of the step, docs/numerics.md).
         let (c1, c2) = (e1 * (self.a1 * v_p), e2 * (self.a2 * v_p));
-        let mut dp1 = (e1 * g1) * orifice_root(dpp1, self.dp_reg) - c1;
-        let mut dp2 = (e2 * g2) * orifice_root(dpp2, self.dp_reg) + c2;
+        let (q1e, q2e) = self.valve.flows_weighted(s, &self.pressures_at(xa), e1, e2);
+        let mut dp1 = q1e - c1;
+        let mut dp2 = q2e + c2;
         // At the cavitation floor a chamber cannot fall further: vapour
         // fills it. Branching on the pressure (known at the start of a
         // stage) keeps the check off the rate's dependency chain.
@@ -121,19 +116,17 @@ impl ActuatorPlant for HydraulicPlant {
         }
         d[0] = dp1;
         d[1] = dp2;
-        let (ds, dsd) = self.spool.derivatives(xa[2], xa[3], u);
-        d[2] = ds;
-        d[3] = dsd;
+        self.valve.derivatives(&xa[2..], u, &mut d[2..]);
     }
 
     /// The stiffest actuator mode is a chamber pressure against its valve
-    /// port ([`port_stable_step`], with the smaller chamber at this x_p).
+    /// port ([`Valve::max_stable_step`], with the smaller chamber at this x_p).
     /// Near supply or tank pressure this falls to the base step; mid-stroke
     /// at working pressures it is milliseconds.
     fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
         let v1 = self.a1 * floor(self.l10 + x_p, 0.01 * self.l10);
         let v2 = self.a2 * floor(self.l20 - x_p, 0.01 * self.l20);
-        port_stable_step(self.beta / v1.min(v2), self.k_v, self.spool_pos(xa, u), u, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg, 0.0)
+        self.valve.max_stable_step(self.beta / v1.min(v2), self.valve.opening(&xa[2..], u), u, &self.pressures_at(xa), 0.0)
     }
 
     /// The cavitation floor, as `max(p, p_cav)` (a NaN pressure becomes

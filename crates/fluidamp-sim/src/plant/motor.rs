@@ -9,22 +9,23 @@
 //!   ṗ1 = β/V1 (q1 − D_m φ̇ − q_l),  ṗ2 = β/V2 (q2 + D_m φ̇ + q_l),
 //!   φ̇ = ẋ/r_p,  q_l = C_l (p1 − p2)   (cross-port leakage),
 //! with constant chamber volumes V1, V2 (motor, lines and manifold: they do
-//! not change with the shaft angle). The valve is the reference rig's
-//! (valve.rs: critically lapped matched 4-way, turbulent orifices with the
-//! same laminar regularisation below `dp_reg`, second-order spool), and a
-//! chamber cannot fall below the cavitation floor. Pressures are gauge.
+//! not change with the shaft angle). The valve is any [`Valve`], as on the
+//! cylinder (the scenarios' default: the reference rig's critically lapped
+//! matched 4-way valve with turbulent orifices and a second-order spool,
+//! valve/four_way.rs), and a chamber cannot fall below the cavitation floor. Pressures are gauge.
 //!
 //! The controller's model of this drive (fluidamp-core motor.rs) is an ideal
 //! actuator plus the linear spring K = β A² (1/V1 + 1/V2), A = D_m/r_p, and
 //! no leakage: [`IdealMotorPlant`] is that model as a plant.
 
-use super::valve::{four_way, port_stable_step, Spool};
+use super::valve::{AnyValve, Pressures, Valve};
 use super::{ActuatorPlant, ActuatorReadout};
 use fluidamp_core::motor::HydraulicMotorModel;
 
-/// Parameters of the hydraulic motor truth plant [SI, pressures gauge].
+/// Parameters of the hydraulic motor truth plant [SI, pressures gauge], on
+/// the valve `V` (the scenarios': [`AnyValve`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HydraulicMotorPlant {
+pub struct HydraulicMotorPlant<V: Valve = AnyValve> {
     /// Motor displacement D_m [m³/rad] (20 cm³/rev = 20e-6/(2π)).
     pub d_m: f64,
     /// Pinion pitch radius r_p [m].
@@ -39,32 +40,25 @@ pub struct HydraulicMotorPlant {
     /// Supply and tank pressure [Pa, gauge].
     pub p_s: f64,
     pub p_t: f64,
-    /// Valve flow gain per land at full opening [m³/(s·√Pa)].
-    pub k_v: f64,
-    /// Pressure drop below which orifice flow turns laminar (valve.rs) [Pa].
-    pub dp_reg: f64,
     /// Cavitation floor [Pa, gauge].
     pub p_cav: f64,
-    /// Spool dynamics.
-    pub spool: Spool,
+    /// The servo valve between supply, tank and the ports.
+    pub valve: V,
     /// Port-2 pressure at rest at t = 0 [Pa, gauge]; p1 follows from F_a(0).
     pub p2_init: f64,
 }
 
-impl HydraulicMotorPlant {
+impl<V: Valve> HydraulicMotorPlant<V> {
     /// Equivalent rack area A = D_m/r_p [m²]: F_a = A (p1 − p2).
     #[inline(always)]
     pub fn area(&self) -> f64 {
         self.d_m / self.r_p
     }
 
-    /// Spool position from the actuator state (ideal spool: the command).
+    /// The pressures the valve connects at the actuator state.
     #[inline(always)]
-    fn spool_pos(&self, xa: &[f64], u: f64) -> f64 {
-        match self.spool.omega {
-            Some(_) => xa[2].clamp(-1.0, 1.0),
-            None => u,
-        }
+    fn pressures_at(&self, xa: &[f64]) -> Pressures {
+        Pressures { p1: xa[0], p2: xa[1], p_s: self.p_s, p_t: self.p_t }
     }
 
     /// Rate at which leakage decays a trapped pressure difference with the
@@ -75,15 +69,14 @@ impl HydraulicMotorPlant {
     }
 }
 
-impl ActuatorPlant for HydraulicMotorPlant {
-    // p1, p2, spool position, spool velocity (same layout as HydraulicPlant)
-    const N: usize = 4;
+impl<V: Valve> ActuatorPlant for HydraulicMotorPlant<V> {
+    // p1, p2, then the valve's (same layout as HydraulicPlant)
+    const N: usize = 2 + V::N;
 
     fn init(&self, _x: f64, f_a: f64, xa: &mut [f64]) {
         xa[1] = self.p2_init;
         xa[0] = self.p2_init + f_a / self.area();
-        xa[2] = 0.0;
-        xa[3] = 0.0;
+        self.valve.init(&mut xa[2..]);
     }
 
     #[inline(always)]
@@ -92,16 +85,16 @@ impl ActuatorPlant for HydraulicMotorPlant {
     }
 
     fn readout(&self, x: f64, xa: &[f64], u: f64) -> ActuatorReadout {
-        let s = self.spool_pos(xa, u);
-        let (q1, _) = four_way(self.k_v, s, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg);
+        let s = self.valve.opening(&xa[2..], u);
+        let (q1, _) = self.valve.flows(s, &self.pressures_at(xa));
         ActuatorReadout { f_a: self.force(x, xa), p1: xa[0], p2: xa[1], q1 }
     }
 
     #[inline(always)]
     fn derivatives(&self, _x: f64, v: f64, xa: &[f64], u: f64, d: &mut [f64]) {
         let (p1, p2) = (xa[0], xa[1]);
-        let s = self.spool_pos(xa, u);
-        let (q1, q2) = four_way(self.k_v, s, p1, p2, self.p_s, self.p_t, self.dp_reg);
+        let s = self.valve.opening(&xa[2..], u);
+        let (q1, q2) = self.valve.flows(s, &self.pressures_at(xa));
         // Displacement flow D_m φ̇ = D_m v / r_p = A v.
         let q_m = self.area() * v;
         let q_l = self.leakage * (p1 - p2);
@@ -116,9 +109,7 @@ impl ActuatorPlant for HydraulicMotorPlant {
         }
         d[0] = dp1;
         d[1] = dp2;
-        let (ds, dsd) = self.spool.derivatives(xa[2], xa[3], u);
-        d[2] = ds;
-        d[3] = dsd;
+        self.valve.derivatives(&xa[2..], u, &mut d[2..]);
     }
 
     fn project(&self, xa: &mut [f64]) {
@@ -126,11 +117,11 @@ impl ActuatorPlant for HydraulicMotorPlant {
         xa[1] = xa[1].max(self.p_cav);
     }
 
-    /// The cylinder's bound ([`port_stable_step`]) with the motor's constant
+    /// The cylinder's bound ([`Valve::max_stable_step`]) with the motor's constant
     /// port volumes, plus the cross-port leakage's own rate β(1/V1 + 1/V2)·leakage.
     fn max_stable_step(&self, _x: f64, xa: &[f64], u: f64) -> f64 {
         let leak = self.beta * (1.0 / self.v1 + 1.0 / self.v2) * self.leakage;
-        port_stable_step(self.beta / self.v1.min(self.v2), self.k_v, self.spool_pos(xa, u), u, xa[0], xa[1], self.p_s, self.p_t, self.dp_reg, leak)
+        self.valve.max_stable_step(self.beta / self.v1.min(self.v2), self.valve.opening(&xa[2..], u), u, &self.pressures_at(xa), leak)
     }
 }
 
@@ -172,9 +163,10 @@ impl ActuatorPlant for IdealMotorPlant {
 mod tests {
     use super::*;
     use crate::integrate::rk4;
+    use crate::plant::valve::{FourWay, Spool};
 
     /// 20 cm³/rev on a 25 mm pinion, 25 cm³ per side (the reference reach drive).
-    fn plant(spool_hz: f64, leakage: f64) -> HydraulicMotorPlant {
+    fn plant(spool_hz: f64, leakage: f64) -> HydraulicMotorPlant<FourWay> {
         HydraulicMotorPlant {
             d_m: 20e-6 / (2.0 * core::f64::consts::PI),
             r_p: 0.025,
@@ -184,10 +176,8 @@ mod tests {
             leakage,
             p_s: 6.895e6,
             p_t: 0.0,
-            k_v: 3.0e-8,
-            dp_reg: 1.0e3,
             p_cav: -0.95e5,
-            spool: Spool::from_hz(spool_hz, 0.7),
+            valve: FourWay { k_v: 3.0e-8, dp_reg: 1.0e3, spool: Spool::from_hz(spool_hz, 0.7) },
             p2_init: 3.0e6,
         }
     }
@@ -257,7 +247,7 @@ mod tests {
         }
         let (p1, p2) = (x[0], x[1]);
         assert!((p1 + p2 - (p.p_s + p.p_t)).abs() < 1e-3, "p1 + p2 = {}", p1 + p2);
-        let k = p.k_v * u;
+        let k = p.valve.k_v * u;
         assert!((k * (p.p_s - p1).sqrt() / (p.leakage * (p1 - p2)) - 1.0).abs() < 1e-6);
         // Without leakage the blocked rack sees the full supply difference.
         let p = plant(0.0, 0.0);
