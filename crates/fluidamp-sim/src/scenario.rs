@@ -185,8 +185,6 @@ impl Default for FluidSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ValveSpec {
-    /// Valve model (plant/valve/): "four_way" (default), or any kind registered there.
-    pub kind: String,
     /// Flow gain per land at full opening [m³/(s·√Pa)].
     pub k_v: f64,
     /// Supply pressure [Pa gauge].
@@ -201,11 +199,15 @@ pub struct ValveSpec {
     pub dp_reg: f64,
     /// Rod-chamber pressure at t = 0 [Pa gauge].
     pub p2_init: f64,
+    /// Valve model (plant/valve/): "four_way" (default), or any kind
+    /// registered there (last, so that the keys above keep their order in
+    /// messages and dumps).
+    pub kind: String,
 }
 
 impl Default for ValveSpec {
     fn default() -> Self {
-        Self { kind: AnyValve::KINDS[0].into(), k_v: 8.9e-8, p_s: 6.895e6, p_t: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7, dp_reg: 1.0e3, p2_init: 3.5e6 }
+        Self { k_v: 8.9e-8, p_s: 6.895e6, p_t: 0.0, spool_bandwidth_hz: 100.0, spool_damping: 0.7, dp_reg: 1.0e3, p2_init: 3.5e6, kind: AnyValve::KINDS[0].into() }
     }
 }
 
