@@ -35,9 +35,9 @@ def test_a_trace_beyond_the_limit_is_refused_before_the_run(tmp_path, duration):
 
 
 def test_the_limit_is_a_scenario_key(tmp_path):
-    # 10 s at 1 kHz is 10 002 rows x 28 columns x 8 B = 2.24 MB.
+    # 10 s at 1 kHz into trace.csv is at most 10 002 rows x 28 columns x 17 B = 4.76 MB.
     r = _cli("run", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path, "--set", "sim.max_trace_mb=2")
-    assert r.returncode == 2 and "= 2.24" in r.stderr and "sim.max_trace_mb = 2 MB" in r.stderr, r.stderr
+    assert r.returncode == 2 and "x 17 B to trace.csv = 4.76 MB" in r.stderr and "sim.max_trace_mb = 2 MB" in r.stderr, r.stderr
     r = _cli("run", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path, "--set", "sim.max_trace_mb=2.3", "--set", "duration=0.5")
     assert r.returncode == 0, r.stderr
 

@@ -25,7 +25,7 @@ except ImportError:  # older typer: click itself
 import fluidamp
 from fluidamp import errors
 from fluidamp.errors import EXIT_CODES, EXIT_DIVERGED, EXIT_FAILED_SAMPLES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NOT_MET, UserError
-from fluidamp.output import atomic_write, lock_for, out_dir
+from fluidamp.output import atomic_dir, atomic_write, lock_for, out_dir
 from fluidamp.scenario import PAPER_SCENARIOS, SCENARIO_DIR
 
 EPILOG = "Exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()) + ". Add --debug anywhere to see a traceback instead of the one-line error (docs/cli.md)."
@@ -53,15 +53,19 @@ def _fmt(v) -> str:
 
 
 def _run_one(sc: fluidamp.Scenario, out: Path) -> tuple[dict, bool]:
-    """Runs and saves one scenario under ``out``; (summary, diverged)."""
-    with lock_for(out, sc.name):
+    """Runs and saves one scenario under ``out``; (summary, diverged). The
+    trace streams into the temporary folder as the run records it."""
+    d = out / sc.name
+    with lock_for(out, sc.name), atomic_dir(out, sc.name) as tmp:
         try:
-            res = fluidamp.simulate(sc)
+            res, err = fluidamp.simulate(sc, stream_to=tmp), None
         except fluidamp.DivergenceError as e:
-            d = e.result.save(out)
-            typer.echo(f"error: {e} (partial results in {d})", err=True)
-            return e.result.summary, True
-        d = res.save(out)
+            res, err = e.result, e
+        res.write_results(tmp)
+    res.trace_file = d / res.trace_file.name
+    if err is not None:
+        typer.echo(f"error: {err} (partial results in {d})", err=True)
+        return res.summary, True
     s = res.summary
     line = ", ".join(f"{k}={_fmt(s[k])}" for k in HEADLINE)
     if len(s["axes"]) > 1:
@@ -112,7 +116,7 @@ def run(
     out: Path = typer.Option(Path("results"), help="output folder; the run writes OUT/<name>/"),
     set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE by dotted path, e.g. controller.rate_hz=2000 (repeatable)"),
 ):
-    """Run one scenario; writes OUT/<name>/{trace.csv, summary.json, scenario.json, figure.png}."""
+    """Run one scenario; writes OUT/<name>/{trace.csv (trace.parquet with sim.trace_format=parquet), summary.json, scenario.json, figure.png}."""
     sc = _load(scenario, set_)
     out = out_dir(out)
     _, diverged = _run_one(sc, out)

@@ -26,8 +26,10 @@ def _g(v, spec: str) -> str:
 
 def plot_result(res, path: str | Path | None = None):
     """Per axis: actuator force vs. ρ F_h, force error, motion with the
-    virtual mass, valve; then the energy ledger (eq. 3-4, 34-36)."""
-    tr, s = res.trace, res.summary
+    virtual mass, valve; then the energy ledger (eq. 3-4, 34-36). A streamed
+    run is drawn from its bounded copy (``Result.figure_trace``)."""
+    tr = res.figure_trace if hasattr(res, "figure_trace") else res.trace
+    s = res.summary
     axes = s["axes"]
     n = len(axes)
     t = tr["t"].to_numpy()

@@ -45,18 +45,61 @@ fn run_scenario<'py>(py: Python<'py>, text: &str, fmt: &str, source: &str, stop_
     // a Ctrl-C that came during the run: raised here as KeyboardInterrupt,
     // not inside numpy's first import below (a panic)
     py.check_signals()?;
-    let mut summary = serde_json::to_value(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let json = summary_json(&trace, &summary)?;
     let cols = PyDict::new(py);
-    let mut units = serde_json::Map::new();
-    for (name, unit, values) in trace.into_columns() {
-        units.insert(name.clone(), serde_json::Value::String(unit));
+    for (name, _, values) in trace.into_columns() {
         cols.set_item(name, values.into_pyarray(py))?;
     }
+    Ok((cols, json))
+}
+
+/// Runs a scenario with its trace handed out as it is recorded:
+/// `on_chunk(columns: dict[str, ndarray])` is called with at least
+/// `chunk_rows` rows at a time (the last call fewer), so the run holds a
+/// chunk, not the trace (fluidamp-sim runner.rs `run_rows`). Returns the
+/// summary JSON (with `trace_units`, as [`run_scenario`]). An exception in
+/// `on_chunk` ends the run and is raised here; `stop_count` as for
+/// [`run_scenario`].
+#[pyfunction]
+#[pyo3(signature = (text, fmt, source, chunk_rows, on_chunk, stop_count = None))]
+fn run_scenario_streamed(py: Python<'_>, text: &str, fmt: &str, source: &str, chunk_rows: usize, on_chunk: Py<PyAny>, stop_count: Option<u64>) -> PyResult<String> {
+    let sc = parse(text, fmt, source)?;
+    let count = stop_count.unwrap_or_else(fluidamp_sim::interrupt::requests);
+    let mut failed: Option<PyErr> = None;
+    let out = py.detach(|| {
+        let mut sink = |tr: &fluidamp_sim::trace::Trace, from: usize| -> bool {
+            Python::attach(|py| {
+                let hand = || -> PyResult<()> {
+                    let cols = PyDict::new(py);
+                    for (name, _, values) in tr.columns() {
+                        cols.set_item(name, values[from..].to_vec().into_pyarray(py))?;
+                    }
+                    on_chunk.call1(py, (cols,))?;
+                    Ok(())
+                };
+                hand().map_err(|e| failed = Some(e)).is_ok()
+            })
+        };
+        sc.run_rows_unless_stopped(count, fluidamp_sim::runner::Rows::Stream { chunk_rows, keep: false, sink: &mut sink })
+    });
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    let Some((trace, summary)) = out else {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"));
+    };
+    py.check_signals()?;
+    summary_json(&trace, &summary)
+}
+
+/// The summary as JSON with the trace's units under `trace_units`.
+fn summary_json(trace: &fluidamp_sim::trace::Trace, summary: &fluidamp_sim::summary::Summary) -> PyResult<String> {
+    let mut summary = serde_json::to_value(summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let units: serde_json::Map<String, serde_json::Value> = trace.columns().map(|(n, u, _)| (n.to_string(), serde_json::Value::String(u.to_string()))).collect();
     if let Some(m) = summary.as_object_mut() {
         m.insert("trace_units".into(), serde_json::Value::Object(units));
     }
-    let json = serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    Ok((cols, json))
+    serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// Stop requests made so far in this process (fluidamp-sim interrupt.rs).
@@ -187,6 +230,7 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(run_scenario_streamed, m)?)?;
     m.add_function(wrap_pyfunction!(stop_requests, m)?)?;
     m.add_function(wrap_pyfunction!(request_stop, m)?)?;
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;

@@ -23,7 +23,7 @@
 use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicPlant};
 use crate::controller::Single;
 use crate::rig::AxisRig;
-use crate::runner::{run, RunConfig, RunResult};
+use crate::runner::{run, run_rows, Rows, RunConfig, RunResult};
 use crate::scenario::{Scenario, ScenarioError};
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, Supervised, SupervisorParams};
@@ -520,17 +520,18 @@ impl ActuatorPlant for SupplyDropPlant {
 
 /// Runs a controller that can be supervised: plain when the scenario has
 /// no faults and no `[supervisor]`, else through the injection and (if
-/// configured) the supervisor. `a1`, `a2` feed the force-agreement check.
-pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: AxisRig<P>, ctrl: C, cfg: &RunConfig<1>) -> RunResult<1> {
+/// configured) the supervisor. `a1`, `a2` feed the force-agreement check;
+/// the rows go where `rows` says.
+pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: AxisRig<P>, ctrl: C, cfg: &RunConfig<1>, rows: Rows) -> RunResult<1> {
     let inj = Injection::new(sc);
     match &sc.supervisor {
-        None if inj.is_empty() => run(rig, &Single(ctrl), cfg),
-        None => run(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg),
+        None if inj.is_empty() => run_rows(rig, &Single(ctrl), cfg, rows),
+        None => run_rows(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg, rows),
         Some(spec) => {
             let ts = cfg.ctrl_every as f64 * cfg.h;
             let p = spec.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2).expect("validated");
             let sup = Supervised::new(ctrl, p).expect("validated");
-            run(rig, &Single(Injected { inner: sup, inj }), cfg)
+            run_rows(rig, &Single(Injected { inner: sup, inj }), cfg, rows)
         }
     }
 }

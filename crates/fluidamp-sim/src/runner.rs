@@ -118,6 +118,10 @@ pub struct RunResult<const N: usize> {
     pub rho: f64,
     /// Integrator steps taken (fewer than ticks where [`RunConfig::max_ticks`] merged them).
     pub plant_steps: usize,
+    /// Each axis' stability verdict where it was taken as the rows were
+    /// streamed ([`run_rows`]; `trace` then holds no rows); None: taken from
+    /// `trace` (summary.rs).
+    pub verdicts: Option<[crate::stability::Verdict; N]>,
 }
 
 /// Held controller outputs the plant and the ledger see during a step.
@@ -646,6 +650,11 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
         &self.trace
     }
 
+    /// The rows recorded so far, to drain them ([`run_rows`]).
+    fn trace_mut(&mut self) -> &mut Trace {
+        &mut self.trace
+    }
+
     /// The metrics accumulated so far.
     pub fn metrics(&self) -> &Metrics<N> {
         &self.metrics
@@ -815,6 +824,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
             ctrl_rate_hz: 1.0 / self.ts,
             rho: self.rho,
             plant_steps: self.steps_taken,
+            verdicts: None,
         }
     }
 }
@@ -825,11 +835,124 @@ fn read_sensors<const N: usize, const K: usize>(banks: &mut [SensorBank; N], s: 
     core::array::from_fn(|i| banks[i].read(x[i], s.ro[i].f_a, s.e.f_h[i], s.ro[i].p1, s.ro[i].p2, p_s))
 }
 
-/// Runs `rig` under `ctrl`.
+/// Runs `rig` under `ctrl`, the trace kept whole in the result.
 pub fn run<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: R, ctrl: &C, cfg: &RunConfig<N>) -> RunResult<N> {
     let mut s = Stepping::new(rig, ctrl, cfg);
     s.advance(usize::MAX);
     s.finish()
+}
+
+/// Where a run's trace rows go.
+pub enum Rows<'a> {
+    /// Kept whole in [`RunResult::trace`] ([`run`]).
+    Keep,
+    /// Handed to `sink` in chunks of at least `chunk_rows` rows (the last
+    /// one shorter) as the run records them: `sink(trace, from)` takes rows
+    /// `from..` of `trace`, and returning false ends the run there. With
+    /// `keep` the trace is kept whole besides (what reads it after the run,
+    /// the fault reports, can); without, it is emptied after every chunk,
+    /// so the run holds at most a chunk, and each axis' stability verdict is
+    /// taken as the rows go by ([`crate::stability::Judge`], into
+    /// [`RunResult::verdicts`]).
+    Stream { chunk_rows: usize, keep: bool, sink: &'a mut dyn FnMut(&Trace, usize) -> bool },
+}
+
+/// Runs `rig` under `ctrl`, the rows going where `rows` says. Streamed, the
+/// run is [`Stepping::advance`]d in pieces of about `chunk_rows` rows that
+/// end on controller ticks, which gives the bits of one advance
+/// ([`Stepping`]): the same rows and summary as [`run`].
+pub fn run_rows<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: R, ctrl: &C, cfg: &RunConfig<N>, rows: Rows) -> RunResult<N> {
+    let Rows::Stream { chunk_rows, keep, sink } = rows else {
+        return run(rig, ctrl, cfg);
+    };
+    let chunk_rows = chunk_rows.max(1);
+    let mut s = Stepping::new(rig, ctrl, cfg);
+    if !keep {
+        // A chunk and the piece that overshoots it, not the whole run.
+        s.trace_mut().shrink_to(2 * chunk_rows + 2);
+    }
+    let mut judges = (!keep).then(|| Judges::new(s.trace(), &s.rig().axes(), cfg, s.end_tick()));
+    let every = cfg.record_every.max(1);
+    let piece = (chunk_rows * every).div_ceil(cfg.ctrl_every) * cfg.ctrl_every;
+    // Rows of the trace already handed out (kept ones).
+    let mut sent = 0;
+    let mut hand = |tr: &mut Trace, sent: &mut usize| -> bool {
+        let ok = sink(tr, *sent);
+        match judges.as_mut() {
+            Some(j) => {
+                j.push(tr);
+                tr.clear();
+            }
+            None => *sent = tr.len(),
+        }
+        ok
+    };
+    let mut ok = true;
+    while ok && !s.done() {
+        s.advance(s.tick() + piece);
+        if s.trace().len() - sent >= chunk_rows {
+            ok = hand(s.trace_mut(), &mut sent);
+        }
+    }
+    let mut r = s.finish();
+    if ok {
+        hand(&mut r.trace, &mut sent);
+    }
+    let diverged = r.diverged_at.is_some();
+    r.verdicts = judges.map(|j| j.finish(diverged));
+    r
+}
+
+/// Each axis' [`crate::stability::Judge`] of a streamed run, on the columns
+/// summary.rs judges a whole trace on, with the rows the run will record.
+struct Judges<const N: usize> {
+    /// Trace columns: t, status, and per axis the actuator force and ρF_h.
+    cols: [usize; 2],
+    axes: [(usize, usize); N],
+    judges: [crate::stability::Judge; N],
+}
+
+impl<const N: usize> Judges<N> {
+    fn new(tr: &Trace, axes: &[crate::rig::AxisInfo], cfg: &RunConfig<N>, n_steps: usize) -> Self {
+        let names: Vec<&str> = tr.columns().map(|c| c.0).collect();
+        let at = |name: &str| names.iter().position(|&c| c == name).expect("a trace column");
+        let axes: [(usize, usize); N] = core::array::from_fn(|i| {
+            if N == 1 { (at("f_a"), at("rho_f_h")) } else { (at(&format!("tau_a_{}", axes[i].name)), at(&format!("rho_f_h_{}", axes[i].name))) }
+        });
+        let every = cfg.record_every.max(1);
+        let (from, h) = (cfg.metric_start, cfg.h);
+        // Rows at ticks j·every < n_steps (t = tick·h, as the runner times
+        // them), then the last at the end: those at t ≥ from are judged.
+        let t_row = |j: usize| (j * every) as f64 * h;
+        let last = n_steps.saturating_sub(1) / every + usize::from(n_steps > 0);
+        let mut j0 = ((from / (every as f64 * h)).ceil().max(0.0) as usize).min(last);
+        while j0 > 0 && t_row(j0 - 1) >= from {
+            j0 -= 1;
+        }
+        while j0 < last && t_row(j0) < from {
+            j0 += 1;
+        }
+        let tail = last - j0 + usize::from(n_steps as f64 * h >= from);
+        let dt = every as f64 * h;
+        let judge = || crate::stability::Judge::new(dt, from, tail, true, &crate::stability::Rules::default()).expect("dt > 0");
+        Self { cols: [at("t"), at("status")], axes, judges: core::array::from_fn(|_| judge()) }
+    }
+
+    fn push(&mut self, tr: &Trace) {
+        let cols: Vec<&[f64]> = tr.columns().map(|c| c.2).collect();
+        let (t, bits) = (cols[self.cols[0]], cols[self.cols[1]]);
+        for (j, &(a, r)) in self.judges.iter_mut().zip(&self.axes) {
+            let (a, r) = (cols[a], cols[r]);
+            for k in 0..t.len() {
+                j.push(t[k], a[k] - r[k], r[k], bits[k] as u32);
+            }
+        }
+    }
+
+    fn finish(self, diverged: bool) -> [crate::stability::Verdict; N] {
+        let mut it = self.judges.into_iter();
+        core::array::from_fn(|_| it.next().expect("N judges").finish(diverged))
+    }
 }
 
 /// The ledger rates at state `x`, time `t`, with commands `u` and virtual

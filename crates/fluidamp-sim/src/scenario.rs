@@ -14,7 +14,7 @@ pub use self::pneumatic::{PneumaticSpec, PneumaticValveSpec, ThermalSpec};
 use fluidamp_core::actuator::ActuatorModel;
 use crate::faults::{SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::rig::AxisRig;
-use crate::runner::{RunConfig, RunResult};
+use crate::runner::{Rows, RunConfig, RunResult};
 use crate::summary::{RigInfo, Summary};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::Sensed;
@@ -396,11 +396,46 @@ pub struct SimSpec {
     /// to this much as one step where the plant's stiffest mode allows it
     /// (runner.rs, docs/numerics.md). A multiple of `step`, at most 64 of them.
     pub max_step: f64,
-    /// Largest trace a run may record [MB = 1e6 B]: rows × columns × 8 B.
-    /// A longer `duration` (or a higher `record_rate_hz`) is refused when
-    /// the scenario is read, before anything runs: the trace is held in
-    /// memory whole (docs/cli.md, "Memory").
+    /// Largest trace file a run may write [MB = 1e6 B]: rows × columns ×
+    /// the largest size of a value in `trace_format`
+    /// ([`TraceFormat::bytes_per_value`]). A longer `duration` (or a higher
+    /// `record_rate_hz`) is refused when the scenario is read, before
+    /// anything runs. `fluidamp run` streams the trace to the file in
+    /// chunks; a run that holds its trace whole (the Python API without a
+    /// file, scenarios with fault reports) holds 8 B a value, within the
+    /// same limit (docs/cli.md, "Memory").
     pub max_trace_mb: f64,
+    /// File the trace is written to: "csv" (trace.csv, default) or
+    /// "parquet" (trace.parquet).
+    pub trace_format: TraceFormat,
+}
+
+/// Format of the trace file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TraceFormat {
+    #[default]
+    Csv,
+    Parquet,
+}
+
+impl TraceFormat {
+    /// Largest size of one value in the file [B]: `%.9g` text (sign, nine
+    /// digits, point, three-digit exponent) and its separator; a float64
+    /// uncompressed (compression only shrinks it; page headers aside).
+    pub fn bytes_per_value(self) -> f64 {
+        match self {
+            TraceFormat::Csv => 17.0,
+            TraceFormat::Parquet => 8.0,
+        }
+    }
+
+    pub fn file_name(self) -> &'static str {
+        match self {
+            TraceFormat::Csv => "trace.csv",
+            TraceFormat::Parquet => "trace.parquet",
+        }
+    }
 }
 
 /// Plant integrator (integrate.rs).
@@ -444,19 +479,22 @@ impl SimSpec {
         ((duration / self.step).round() / every).floor() + 2.0
     }
 
-    /// `max_trace_mb` > 0, and the trace of a run of `duration` with
+    /// `max_trace_mb` > 0, and the trace file of a run of `duration` with
     /// `columns` columns within it (shared with the [arm] schema).
     pub(crate) fn validate_trace_size(&self, v: &mut Validator, duration: f64, columns: usize) -> Result<(), ScenarioError> {
         v.pos("sim.max_trace_mb", self.max_trace_mb)?;
         let rows = self.trace_rows(duration);
-        let mb = rows * columns as f64 * 8.0 / 1e6;
+        let b = self.trace_format.bytes_per_value();
+        let mb = rows * columns as f64 * b / 1e6;
         if mb > self.max_trace_mb {
             let size = if mb < 10.0 { format!("{mb:.2}") } else { format!("{mb:.0}") };
             return v.err(
                 "duration",
                 &format!(
-                    "{duration} s at sim.record_rate_hz = {} Hz records {rows:.3e} rows x {columns} columns x 8 B = {size} MB, above the limit sim.max_trace_mb = {} MB; shorten `duration`, lower `sim.record_rate_hz`, or raise the limit (--set sim.max_trace_mb=...)",
-                    self.record_rate_hz, self.max_trace_mb
+                    "{duration} s at sim.record_rate_hz = {} Hz writes {rows:.3e} rows x {columns} columns x {b} B to {} = {size} MB, above the limit sim.max_trace_mb = {} MB; shorten `duration`, lower `sim.record_rate_hz`, or raise the limit (--set sim.max_trace_mb=...)",
+                    self.record_rate_hz,
+                    self.trace_format.file_name(),
+                    self.max_trace_mb
                 ),
             );
         }
@@ -469,9 +507,9 @@ impl SimSpec {
     }
 }
 
-/// Default `sim.max_trace_mb` [MB]: about 75 simulated minutes of a
-/// one-axis rig at the default 1 kHz record rate (a run's resident memory
-/// is about 4.5 times its trace, docs/cli.md "Memory").
+/// Default `sim.max_trace_mb` [MB]: about 35 simulated minutes of a
+/// one-axis rig at the default 1 kHz record rate into trace.csv, 74 into
+/// trace.parquet (docs/cli.md "Memory").
 pub const DEFAULT_MAX_TRACE_MB: f64 = 1000.0;
 
 impl Default for SimSpec {
@@ -479,7 +517,7 @@ impl Default for SimSpec {
         // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
         // solution (tests/fidelity.rs), and a divisor of the 1 ms control
         // period and of the 0.1 ms loop delay.
-        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0, max_trace_mb: DEFAULT_MAX_TRACE_MB }
+        Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0, max_trace_mb: DEFAULT_MAX_TRACE_MB, trace_format: TraceFormat::Csv }
     }
 }
 
@@ -638,14 +676,30 @@ impl Scenario {
     /// its controller ([`Scenario::visit_controller`]); a new controller adds
     /// one arm in `controller_with`.
     pub fn run(&self) -> RunResult<1> {
-        struct Rig<'a>(&'a Scenario);
-        impl RigVisitor for Rig<'_> {
+        self.run_rows(Rows::Keep)
+    }
+
+    /// [`Scenario::run`] with the rows going where `rows` says; a streamed
+    /// run of a scenario with injected faults or a `[supervisor]` keeps its
+    /// trace whole besides (its fault reports read it).
+    pub fn run_rows(&self, rows: Rows) -> RunResult<1> {
+        struct Rig<'a, 'b>(&'a Scenario, Rows<'b>);
+        impl RigVisitor for Rig<'_, '_> {
             type Out = RunResult<1>;
             fn visit<P: ActuatorPlant + 'static>(self, rig: AxisRig<P>) -> RunResult<1> {
-                self.0.run_with(rig)
+                self.0.run_with(rig, self.1)
             }
         }
-        self.visit_rig(Rig(self))
+        let rows = match rows {
+            Rows::Stream { chunk_rows, sink, .. } => Rows::Stream { chunk_rows, keep: self.has_fault_reports(), sink },
+            Rows::Keep => Rows::Keep,
+        };
+        self.visit_rig(Rig(self, rows))
+    }
+
+    /// Whether a run can have fault reports: faults injected or a supervisor.
+    fn has_fault_reports(&self) -> bool {
+        self.supervisor.is_some() || !self.sensors.fault.is_empty() || self.plant.supply_drop.is_some()
     }
 
     /// The summary of a run of this scenario.
@@ -727,19 +781,20 @@ impl Scenario {
     }
 
     /// Builds the scenario's controller and runs it on `rig`.
-    fn run_with<P: ActuatorPlant>(&self, rig: AxisRig<P>) -> RunResult<1> {
-        struct Run<'a, P> {
+    fn run_with<P: ActuatorPlant>(&self, rig: AxisRig<P>, rows: Rows) -> RunResult<1> {
+        struct Run<'a, 'b, P> {
             sc: &'a Scenario,
             rig: AxisRig<P>,
             cfg: RunConfig<1>,
+            rows: Rows<'b>,
         }
-        impl<P: ActuatorPlant> ControllerVisitor for Run<'_, P> {
+        impl<P: ActuatorPlant> ControllerVisitor for Run<'_, '_, P> {
             type Out = RunResult<1>;
             fn visit<C: Reenable + 'static>(self, ctrl: C) -> RunResult<1> {
-                crate::faults::run_supervisable(self.sc, self.rig, ctrl, &self.cfg)
+                crate::faults::run_supervisable(self.sc, self.rig, ctrl, &self.cfg, self.rows)
             }
         }
-        self.visit_controller(Run { sc: self, rig, cfg: self.run_config() })
+        self.visit_controller(Run { sc: self, rig, cfg: self.run_config(), rows })
     }
 
     /// The scenario's controller (its `[controller]` table on the actuator
@@ -1016,6 +1071,13 @@ impl RigScenario {
     /// ([`crate::interrupt`]): the trace and the summary, or None when a stop
     /// was requested since (the run ended early; no summary is computed).
     pub fn run_unless_stopped(&self, count: u64) -> Option<(crate::trace::Trace, Summary)> {
+        self.run_rows_unless_stopped(count, Rows::Keep)
+    }
+
+    /// [`RigScenario::run_unless_stopped`] with the rows going where `rows`
+    /// says (streamed: the trace returned holds the rows kept, if any, and
+    /// the columns' names and units).
+    pub fn run_rows_unless_stopped(&self, count: u64, rows: Rows) -> Option<(crate::trace::Trace, Summary)> {
         fn done<const N: usize>(r: RunResult<N>, summary: impl FnOnce(&RunResult<N>) -> Summary) -> Option<(crate::trace::Trace, Summary)> {
             if crate::interrupt::Watch::start().stopped() {
                 return None;
@@ -1024,8 +1086,8 @@ impl RigScenario {
             Some((r.trace, s))
         }
         crate::interrupt::with_count(count, || match self {
-            Self::Axis(s) => done(s.run(), |r| s.summary(r)),
-            Self::Arm(s) => done(s.run(), |r| s.summary(r)),
+            Self::Axis(s) => done(s.run_rows(rows), |r| s.summary(r)),
+            Self::Arm(s) => done(s.run_rows(rows), |r| s.summary(r)),
         })
     }
 

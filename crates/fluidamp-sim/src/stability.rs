@@ -23,6 +23,7 @@
 
 use fluidamp_core::control::status;
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 /// The thresholds of the verdict (docs/sweeps.md, "Classification").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -123,99 +124,261 @@ impl Verdict {
     }
 }
 
-/// Centred moving average of `n` samples, the edges by the shorter window.
-fn moving_average(x: &[f64], n: usize) -> Vec<f64> {
-    if n <= 1 {
-        return x.to_vec();
+/// The verdict taken row by row in bounded memory: what [`classify`]
+/// computes on a whole trace, fed one row at a time, so a run whose trace
+/// streams to disk is judged without holding it (runner.rs
+/// [`crate::runner::run_rows`]). [`classify`] is this fed from arrays: one rule.
+///
+/// State: the centred moving average's span of rows and prefix sums
+/// (`detrend_s` of rows), the window being filled, and the windows'
+/// amplitudes and centres up to [`Judge::KEPT_WINDOWS`] (the envelope slope
+/// is then exactly the two-pass least-squares one; past that, blocks of
+/// them are folded into running moments, equal to rounding).
+#[derive(Debug, Clone)]
+pub struct Judge {
+    rules: Rules,
+    /// Moving-average length and window in rows.
+    nd: usize,
+    nw: usize,
+    /// Rows with t ≥ `from` are judged; `tail_rows` of them are expected
+    /// (the windows are counted back from the last).
+    from: f64,
+    skip: usize,
+    sat_known: bool,
+    /// Rows pushed; c[k] = Σ e over rows < k for k in `c_base..=seen`.
+    seen: usize,
+    c: VecDeque<f64>,
+    c_base: usize,
+    run_sum: f64,
+    /// Rows pushed whose trend is not known yet: (t, e, r, saturated).
+    pending: VecDeque<(f64, f64, f64, bool)>,
+    next: usize,
+    finite: bool,
+    tail: usize,
+    win_ms: f64,
+    win_t: f64,
+    win_n: usize,
+    a: f64,
+    scale_sq: f64,
+    sat: usize,
+    peak: f64,
+    amps: Vec<f64>,
+    centres: Vec<f64>,
+    folded: Option<Moments>,
+}
+
+/// Count, means and co-moments of (centre, ln A) pairs.
+#[derive(Debug, Clone, Copy)]
+struct Moments {
+    n: f64,
+    mx: f64,
+    my: f64,
+    sxy: f64,
+    sxx: f64,
+}
+
+impl Moments {
+    /// Two-pass moments of `x`, `y`: the least-squares slope of y against x.
+    fn of(x: &[f64], y: &[f64]) -> Self {
+        let n = x.len() as f64;
+        let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+        let (mut sxy, mut sxx) = (0.0, 0.0);
+        for (a, b) in x.iter().zip(y) {
+            sxy += (a - mx) * (b - my);
+            sxx += (a - mx) * (a - mx);
+        }
+        Moments { n, mx, my, sxy, sxx }
     }
-    let mut c = Vec::with_capacity(x.len() + 1);
-    c.push(0.0);
-    let mut s = 0.0;
-    for &v in x {
-        s += v;
-        c.push(s);
+
+    /// The moments of both sets together (Chan et al.'s pairwise update).
+    fn merge(self, o: Self) -> Self {
+        let n = self.n + o.n;
+        let (dx, dy) = (o.mx - self.mx, o.my - self.my);
+        let f = self.n * o.n / n;
+        Moments { n, mx: self.mx + dx * o.n / n, my: self.my + dy * o.n / n, sxy: self.sxy + o.sxy + dx * dy * f, sxx: self.sxx + o.sxx + dx * dx * f }
     }
-    let half = n / 2;
-    (0..x.len())
-        .map(|i| {
-            let lo = i.saturating_sub(half).min(x.len());
-            let hi = (i + n).saturating_sub(half).min(x.len());
-            (c[hi] - c[lo]) / (hi - lo) as f64
+
+    fn slope(&self) -> f64 {
+        if self.sxx > 0.0 { self.sxy / self.sxx } else { 0.0 }
+    }
+}
+
+impl Judge {
+    /// Windows whose amplitude and centre are kept for the exact slope
+    /// (1 MB; 6554 s of the default 0.1 s windows).
+    pub const KEPT_WINDOWS: usize = 1 << 16;
+
+    /// A judge of rows spaced `dt` [s] of which those at t ≥ `from` [s] are
+    /// judged, `tail_rows` of them expected; `status`: whether saturation
+    /// bits come with the rows. None where `dt` is not > 0.
+    pub fn new(dt: f64, from: f64, tail_rows: usize, status: bool, rules: &Rules) -> Option<Self> {
+        if !(dt > 0.0) {
+            return None;
+        }
+        let nd = ((rules.detrend_s / dt).round() as usize).max(1);
+        let nw = ((rules.window_s / dt).round() as usize).max(1);
+        let k = tail_rows / nw;
+        Some(Judge {
+            rules: *rules,
+            nd,
+            nw,
+            from,
+            skip: tail_rows - k * nw,
+            sat_known: status,
+            seen: 0,
+            c: VecDeque::from([0.0]),
+            c_base: 0,
+            run_sum: 0.0,
+            pending: VecDeque::with_capacity(nd + 1),
+            next: 0,
+            finite: true,
+            tail: 0,
+            win_ms: 0.0,
+            win_t: 0.0,
+            win_n: 0,
+            a: 0.0,
+            scale_sq: 0.0,
+            sat: 0,
+            peak: 0.0,
+            amps: Vec::new(),
+            centres: Vec::new(),
+            folded: None,
         })
-        .collect()
+    }
+
+    /// The next row: time `t` [s], force error `e` and desired force `r` [N],
+    /// its status bits (ignored without `status`).
+    pub fn push(&mut self, t: f64, e: f64, r: f64, bits: u32) {
+        self.finite &= e.is_finite();
+        self.run_sum += e;
+        self.seen += 1;
+        self.c.push_back(self.run_sum);
+        self.pending.push_back((t, e, r, bits & status::SATURATED != 0));
+        // Row i's trend needs c up to i + nd − nd/2.
+        while self.next + self.nd - self.nd / 2 <= self.seen {
+            self.settle(self.seen);
+        }
+    }
+
+    /// Judges the oldest pending row; `len` bounds its moving average.
+    fn settle(&mut self, len: usize) {
+        let i = self.next;
+        let (t, e, r, saturated) = self.pending.pop_front().expect("a pending row");
+        let trend = if self.nd <= 1 {
+            e
+        } else {
+            let half = self.nd / 2;
+            let lo = i.saturating_sub(half);
+            let hi = (i + self.nd).saturating_sub(half).min(len);
+            (self.c[hi - self.c_base] - self.c[lo - self.c_base]) / (hi - lo) as f64
+        };
+        self.next += 1;
+        // Prefix sums before the next row's lower edge are not needed again.
+        while self.c_base + self.nd / 2 < self.next && self.c.len() > 1 {
+            self.c.pop_front();
+            self.c_base += 1;
+        }
+        if !(t >= self.from) {
+            return;
+        }
+        self.tail += 1;
+        self.scale_sq += r * r;
+        self.sat += saturated as usize;
+        self.peak = self.peak.max(e.abs());
+        if self.tail <= self.skip {
+            return;
+        }
+        self.win_ms += (e - trend).powi(2);
+        self.win_t += t;
+        self.win_n += 1;
+        if self.win_n == self.nw {
+            let amp = (self.win_ms / self.nw as f64).sqrt();
+            self.a = self.a.max(amp);
+            self.amps.push(amp);
+            self.centres.push(self.win_t / self.nw as f64);
+            (self.win_ms, self.win_t, self.win_n) = (0.0, 0.0, 0);
+            if self.amps.len() == Self::KEPT_WINDOWS {
+                let m = self.block();
+                self.folded = Some(self.folded.map_or(m, |f| f.merge(m)));
+                self.amps.clear();
+                self.centres.clear();
+            }
+        }
+    }
+
+    /// Moments of the kept windows.
+    fn block(&self) -> Moments {
+        let y: Vec<f64> = self.amps.iter().map(|&v| v.max(1e-12).ln()).collect();
+        Moments::of(&self.centres, &y)
+    }
+
+    /// The verdict on the rows pushed (`diverged`: the runner flagged
+    /// divergence). Windows are counted back from the expected last row; a
+    /// window left unfilled (fewer rows came) is not counted.
+    pub fn finish(mut self, diverged: bool) -> Verdict {
+        let len = self.seen;
+        while !self.pending.is_empty() {
+            self.settle(len);
+        }
+        let mut out = Verdict::unjudged();
+        let k = self.folded.map_or(0.0, |m| m.n) as usize + self.amps.len();
+        if len < 4 || !self.finite || k == 0 {
+            return out;
+        }
+        let rules = &self.rules;
+        let scale = (self.scale_sq / self.tail as f64).sqrt();
+        let thr = rules.amplitude_floor_n.max(rules.amplitude_rel * scale);
+        let g = if k < 3 {
+            0.0
+        } else {
+            match (self.folded, self.amps.is_empty()) {
+                (None, _) => self.block().slope(),
+                (Some(f), true) => f.slope(),
+                (Some(f), false) => f.merge(self.block()).slope(),
+            }
+        };
+        let sat = if self.sat_known { self.sat as f64 / self.tail as f64 } else { 0.0 };
+        let (a, peak) = (self.a, self.peak);
+        out = Verdict { osc_amplitude_n: a, osc_threshold_n: thr, envelope_growth_per_s: g, tail_saturation_fraction: sat, peak_error_n: peak, ..out };
+        out.stability = if diverged || peak > rules.runaway_rel * scale.max(rules.amplitude_floor_n) {
+            Stability::Unstable
+        } else if a <= thr {
+            Stability::Stable
+        } else if g > rules.growth_per_s || sat > rules.saturation_fraction {
+            Stability::Unstable
+        } else if g < -rules.growth_per_s {
+            Stability::Stable
+        } else {
+            Stability::Oscillating
+        };
+        out
+    }
 }
 
 /// Classifies a run from its trace: uniformly spaced times `t` [s], the
 /// force error `f_err` = F_a − ρF_h [N], the desired force `rho_f_h` [N],
 /// the status bits per row (None: no saturation information) and whether
 /// the runner flagged divergence. The tail is the last `rules.tail_s`
-/// seconds, or everything from `t_start` when `tail_s` is 0.
+/// seconds, or everything from `t_start` when `tail_s` is 0. The row
+/// spacing is the median step of `t`.
 pub fn classify(t: &[f64], f_err: &[f64], rho_f_h: &[f64], status_bits: Option<&[u32]>, diverged: bool, t_start: f64, rules: &Rules) -> Verdict {
-    let mut out = Verdict::unjudged();
     let n = t.len().min(f_err.len()).min(rho_f_h.len());
-    if n < 4 || f_err[..n].iter().any(|v| !v.is_finite()) {
-        return out;
+    if n < 4 {
+        return Verdict::unjudged();
     }
     let (t, e, r) = (&t[..n], &f_err[..n], &rho_f_h[..n]);
     let mut d: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     d.sort_by(f64::total_cmp);
     let dt = if d.len() % 2 == 1 { d[d.len() / 2] } else { 0.5 * (d[d.len() / 2 - 1] + d[d.len() / 2]) };
-    if !(dt > 0.0) {
-        return out;
-    }
-    let trend = moving_average(e, ((rules.detrend_s / dt).round() as usize).max(1));
-    let t_end = t[n - 1];
-    let from = if rules.tail_s > 0.0 { t_end - rules.tail_s } else { t_start };
-    let idx: Vec<usize> = (0..n).filter(|&i| t[i] >= from).collect();
-    let nw = ((rules.window_s / dt).round() as usize).max(1);
-    let k = idx.len() / nw;
-    if k == 0 {
-        return out;
-    }
-    // Windows counted back from the end, so the last one is always full.
-    let first = idx.len() - k * nw;
-    let mut amps = Vec::with_capacity(k);
-    let mut centres = Vec::with_capacity(k);
-    for w in 0..k {
-        let span = &idx[first + w * nw..first + (w + 1) * nw];
-        let ms = span.iter().map(|&i| (e[i] - trend[i]).powi(2)).sum::<f64>() / nw as f64;
-        amps.push(ms.sqrt());
-        centres.push(span.iter().map(|&i| t[i]).sum::<f64>() / nw as f64);
-    }
-    let a = amps.iter().cloned().fold(0.0, f64::max);
-    let scale = (idx.iter().map(|&i| r[i] * r[i]).sum::<f64>() / idx.len() as f64).sqrt();
-    let thr = rules.amplitude_floor_n.max(rules.amplitude_rel * scale);
-    let g = if k >= 3 { slope(&centres, &amps.iter().map(|&v| v.max(1e-12).ln()).collect::<Vec<_>>()) } else { 0.0 };
-    let sat = match status_bits {
-        Some(s) if s.len() >= n => idx.iter().filter(|&&i| s[i] & status::SATURATED != 0).count() as f64 / idx.len() as f64,
-        _ => 0.0,
+    let from = if rules.tail_s > 0.0 { t[n - 1] - rules.tail_s } else { t_start };
+    let bits = status_bits.filter(|s| s.len() >= n);
+    let Some(mut j) = Judge::new(dt, from, t.iter().filter(|&&x| x >= from).count(), bits.is_some(), rules) else {
+        return Verdict::unjudged();
     };
-    let peak = idx.iter().map(|&i| e[i].abs()).fold(0.0, f64::max);
-    out = Verdict { osc_amplitude_n: a, osc_threshold_n: thr, envelope_growth_per_s: g, tail_saturation_fraction: sat, peak_error_n: peak, ..out };
-    out.stability = if diverged || peak > rules.runaway_rel * scale.max(rules.amplitude_floor_n) {
-        Stability::Unstable
-    } else if a <= thr {
-        Stability::Stable
-    } else if g > rules.growth_per_s || sat > rules.saturation_fraction {
-        Stability::Unstable
-    } else if g < -rules.growth_per_s {
-        Stability::Stable
-    } else {
-        Stability::Oscillating
-    };
-    out
-}
-
-/// Least-squares slope of y against x.
-fn slope(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
-    let (mut sxy, mut sxx) = (0.0, 0.0);
-    for (a, b) in x.iter().zip(y) {
-        sxy += (a - mx) * (b - my);
-        sxx += (a - mx) * (a - mx);
+    for i in 0..n {
+        j.push(t[i], e[i], r[i], bits.map_or(0, |b| b[i]));
     }
-    if sxx > 0.0 { sxy / sxx } else { 0.0 }
+    j.finish(diverged)
 }
 
 #[cfg(test)]
@@ -250,6 +413,32 @@ mod tests {
         assert!((v.osc_amplitude_n - 200.0 / 2f64.sqrt()).abs() < 0.05 * 141.0, "{}", v.osc_amplitude_n);
         assert_eq!(v.osc_threshold_n, 50.0);
         assert!(classify(&t, &vec![0.0; t.len()], &r, None, true, 0.0, &rules).stability == Stability::Unstable);
+    }
+
+    /// Past [`Judge::KEPT_WINDOWS`] windows the envelope slope comes from
+    /// merged moments: equal to the two-pass slope to rounding, on a trace
+    /// of 3.2 times that many windows (one row each) with a growing envelope.
+    #[test]
+    fn folded_windows_give_the_two_pass_slope() {
+        let (x, y): (Vec<f64>, Vec<f64>) = (0..200_003).map(|i| (i as f64 * 0.1 + 0.05, (1e-5 * i as f64).sin() + 2e-3 * i as f64)).unzip();
+        let whole = Moments::of(&x, &y);
+        let mut m: Option<Moments> = None;
+        for (cx, cy) in x.chunks(Judge::KEPT_WINDOWS).zip(y.chunks(Judge::KEPT_WINDOWS)) {
+            let b = Moments::of(cx, cy);
+            m = Some(m.map_or(b, |a| a.merge(b)));
+        }
+        let m = m.unwrap();
+        assert!((m.slope() - whole.slope()).abs() < 1e-12 * whole.slope().abs(), "{} vs {}", m.slope(), whole.slope());
+        assert_eq!(m.n, whole.n);
+        // Through classify: rows at the window length with a growing
+        // oscillation (growth 2e-4 /s over 21 000 s): the slope it reports.
+        let dt = 0.1;
+        let t: Vec<f64> = (0..210_000).map(|i| i as f64 * dt).collect();
+        let rules = Rules { window_s: dt, detrend_s: 3.0 * dt, ..Rules::default() };
+        let e: Vec<f64> = t.iter().enumerate().map(|(i, &x)| (2e-4 * x).exp() * if i % 2 == 0 { 100.0 } else { -100.0 }).collect();
+        let r = vec![100.0; t.len()];
+        let v = classify(&t, &e, &r, None, false, 0.0, &rules);
+        assert!((v.envelope_growth_per_s - 2e-4).abs() < 1e-6, "{}", v.envelope_growth_per_s);
     }
 
     /// `tail_s` = 0 judges everything from `t_start`: a burst before it does

@@ -194,8 +194,13 @@ impl Summary {
 
 impl<const N: usize> RunResult<N> {
     /// Each axis' stability verdict (stability.rs) from the trace: the
-    /// joint-space force error τ_a − ρτ_h, judged from the metrics' start.
+    /// joint-space force error τ_a − ρτ_h, judged from the metrics' start
+    /// (that of a streamed run was taken as its rows went by, on the same
+    /// columns: runner.rs [`crate::runner::run_rows`]).
     pub fn stability(&self, info: &RigInfo<N>) -> [Verdict; N] {
+        if let Some(v) = self.verdicts {
+            return v;
+        }
         let tr = &self.trace;
         let col = |name: &str| tr.column(name).unwrap_or(&[]).to_vec();
         let t = col("t");

@@ -216,6 +216,21 @@ impl Trace {
         self.len() == 0
     }
 
+    /// Room for `rows` rows in every column, no more (a streamed run's chunk).
+    pub fn shrink_to(&mut self, rows: usize) {
+        for c in &mut self.data {
+            c.shrink_to(rows);
+        }
+    }
+
+    /// Drops every row, keeping the columns and their room (a streamed
+    /// run's trace after each chunk is handed out: no new allocation).
+    pub fn clear(&mut self) {
+        for c in &mut self.data {
+            c.clear();
+        }
+    }
+
     /// The values of column `name`.
     pub fn column(&self, name: &str) -> Option<&[f64]> {
         self.names.iter().position(|c| c == name).map(|i| self.data[i].as_slice())

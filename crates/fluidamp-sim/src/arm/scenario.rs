@@ -17,7 +17,7 @@
 use crate::controller::Coupled;
 use crate::rig::polar::ARM_AXES;
 use crate::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
-use crate::runner::{run, RunConfig, RunResult};
+use crate::runner::{run_rows, Rows, RunConfig, RunResult};
 use crate::summary::{RigInfo, Summary};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
@@ -767,6 +767,11 @@ impl ArmScenario {
     /// model-consistent actuator plants; the controller is always
     /// [`ArmScenario::controller`].
     pub fn run(&self) -> RunResult<2> {
+        self.run_rows(Rows::Keep)
+    }
+
+    /// [`ArmScenario::run`] with the rows going where `rows` says.
+    pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
         let ctrl = Coupled(self.controller());
         let cfg = self.run_config();
         let ideal_pitch = IdealHydraulicPlant { model: match self.actuator_models()[0] {
@@ -775,10 +780,10 @@ impl ArmScenario {
         } };
         let ideal_reach = IdealMotorPlant { model: self.motor_model() };
         match (self.pitch.kind, self.reach.kind) {
-            (PitchKind::Hydraulic, ReachKind::Motor) => run(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg),
-            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg),
-            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg),
-            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg),
+            (PitchKind::Hydraulic, ReachKind::Motor) => run_rows(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg, rows),
+            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_rows(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg, rows),
+            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run_rows(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg, rows),
+            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run_rows(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg, rows),
         }
     }
 
