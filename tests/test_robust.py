@@ -45,7 +45,7 @@ def test_the_limit_is_a_scenario_key(tmp_path):
 def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
     src = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
     long = tmp_path / "long.toml"
-    long.write_text(src.replace("duration = ", "duration = 3000.0 #", 1))
+    long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
     out = tmp_path / "out"
     p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -55,7 +55,7 @@ def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
             time.sleep(0.01)
         assert p.poll() is None, p.communicate()
         time.sleep(1.0)
-        assert p.poll() is None, "3000 s of simulation finished within 1 s"
+        assert p.poll() is None, "2000 s of simulation finished within 1 s"
         t_sig = time.monotonic()
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=30)

@@ -860,7 +860,8 @@ pub enum Rows<'a> {
 /// Runs `rig` under `ctrl`, the rows going where `rows` says. Streamed, the
 /// run is [`Stepping::advance`]d in pieces of about `chunk_rows` rows that
 /// end on controller ticks, which gives the bits of one advance
-/// ([`Stepping`]): the same rows and summary as [`run`].
+/// ([`Stepping`]): the same rows and summary as [`run`]; its wall time
+/// leaves out the time spent in `sink`.
 pub fn run_rows<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: R, ctrl: &C, cfg: &RunConfig<N>, rows: Rows) -> RunResult<N> {
     let Rows::Stream { chunk_rows, keep, sink } = rows else {
         return run(rig, ctrl, cfg);
@@ -876,8 +877,12 @@ pub fn run_rows<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K:
     let piece = (chunk_rows * every).div_ceil(cfg.ctrl_every) * cfg.ctrl_every;
     // Rows of the trace already handed out (kept ones).
     let mut sent = 0;
+    // Time spent in the sink (writing the file) is not the run's: left out of its wall time.
+    let in_sink = core::cell::Cell::new(0.0);
     let mut hand = |tr: &mut Trace, sent: &mut usize| -> bool {
+        let c = Clock::now();
         let ok = sink(tr, *sent);
+        in_sink.set(in_sink.get() + c.elapsed_s());
         match judges.as_mut() {
             Some(j) => {
                 j.push(tr);
@@ -895,6 +900,7 @@ pub fn run_rows<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K:
         }
     }
     let mut r = s.finish();
+    r.wall_time_s = (r.wall_time_s - in_sink.get()).max(0.0);
     if ok {
         hand(&mut r.trace, &mut sent);
     }

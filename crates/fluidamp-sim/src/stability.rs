@@ -20,6 +20,9 @@
 //!
 //! The sweeps classify with this function too (through the Python
 //! extension), so a run's `stable` and a sweep row's label are one rule.
+//! [`classify`] feeds the rows to a [`Judge`], which holds only the moving
+//! average's span and the windows' figures: a streamed run is judged by the
+//! same [`Judge`] as its rows go by (runner.rs `run_rows`), with the same bits.
 
 use fluidamp_core::control::status;
 use serde::{Deserialize, Serialize};
