@@ -35,9 +35,9 @@ def test_a_trace_beyond_the_limit_is_refused_before_the_run(tmp_path, duration):
 
 
 def test_the_limit_is_a_scenario_key(tmp_path):
-    # 10 s at 1 kHz is 10 002 rows x 28 columns x 8 B = 2.24 MB.
+    # 10 s at 1 kHz into trace.csv is at most 10 002 rows x 28 columns x 17 B = 4.76 MB.
     r = _cli("run", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path, "--set", "sim.max_trace_mb=2")
-    assert r.returncode == 2 and "= 2.24" in r.stderr and "sim.max_trace_mb = 2 MB" in r.stderr, r.stderr
+    assert r.returncode == 2 and "x 17 B to trace.csv = 4.76 MB" in r.stderr and "sim.max_trace_mb = 2 MB" in r.stderr, r.stderr
     r = _cli("run", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path, "--set", "sim.max_trace_mb=2.3", "--set", "duration=0.5")
     assert r.returncode == 0, r.stderr
 
@@ -45,7 +45,7 @@ def test_the_limit_is_a_scenario_key(tmp_path):
 def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
     src = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
     long = tmp_path / "long.toml"
-    long.write_text(src.replace("duration = ", "duration = 3000.0 #", 1))
+    long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
     out = tmp_path / "out"
     p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -55,7 +55,7 @@ def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
             time.sleep(0.01)
         assert p.poll() is None, p.communicate()
         time.sleep(1.0)
-        assert p.poll() is None, "3000 s of simulation finished within 1 s"
+        assert p.poll() is None, "2000 s of simulation finished within 1 s"
         t_sig = time.monotonic()
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=30)
