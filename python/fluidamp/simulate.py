@@ -140,20 +140,27 @@ def _run_interruptibly(text: str, source: str, streamed=None):
         return call()
     count = _fluidamp.stop_requests()
     box: dict = {}
+    # The worker's end, waited for on an Event: after a KeyboardInterrupt in
+    # Thread.join, a second join can return while the thread still runs
+    # (CPython before 3.13 marks it stopped), and a streamed run's worker
+    # still writes into the output folder being removed.
+    ended = threading.Event()
 
     def work():
         try:
             box["out"] = call(count)
         except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
             box["err"] = e
+        finally:
+            ended.set()
 
     worker = threading.Thread(target=work, name="fluidamp-run", daemon=True)
     worker.start()
     try:
-        worker.join()
+        ended.wait()
     except BaseException:
         _fluidamp.request_stop()
-        worker.join()
+        ended.wait()
         raise
     if "err" in box:
         raise box["err"]
