@@ -326,3 +326,17 @@ def test_mid_range_valve_files_from_the_design_are_passive_and_stable():
     for n, err in (("free_load", 0.07), ("wall", 0.13)):
         s = mid[n]
         assert s["passive"] and s["stable"] and s["force_tracking_rms_ratio"] < err, (n, s["force_tracking_rms_ratio"], s["stability"])
+
+
+def test_results_doc_table_is_what_the_shipped_files_give(runs):
+    # docs/results.md's paper table is generated (scripts/results_table.py);
+    # the summaries here are those `fluidamp reproduce` writes.
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "results_table.py"
+    spec = importlib.util.spec_from_file_location("results_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    doc = mod.DOC.read_text()
+    assert mod.render(doc, runs) == doc, "docs/results.md is stale: run scripts/results_table.py results/summary.json"

@@ -205,7 +205,7 @@ mod tests {
 
     #[test]
     fn stiffness_mid_stroke_matches_hand_value() {
-        // β (A1 + A2)/L at mid stroke = 1e9 · 8.69e-4 / 0.12 = 7.242e6 N/m (DESIGN §4: ≈ 7e6).
+        // β (A1 + A2)/L at mid stroke = 1e9 · 8.69e-4 / 0.12 = 7.242e6 N/m (docs/reference_rig.md: ≈ 7.2 MN/m).
         assert_relative_eq!(rig().stiffness(0.0), 1.0e9 * (4.91e-4 + 3.78e-4) / 0.12, max_relative = 1e-12);
     }
 

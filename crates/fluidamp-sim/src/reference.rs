@@ -1,4 +1,4 @@
-//! The open-loop reference cases of the hydraulic rig (DESIGN §5), as
+//! The open-loop reference cases of the hydraulic rig (docs/reference_rig.md), as
 //! simulated by Hopsan 2.24 and by a converged Modelica solution (rumoca,
 //! BDF 1e-9) in `tests/data/hydraulic-open-loop/` (its README has the
 //! provenance). Shared by the fidelity tests and the benchmark so that both
@@ -32,7 +32,7 @@ impl Case {
         }
     }
 
-    /// The rig of DESIGN §5 with this case's spool, from the README's
+    /// The reference rig (docs/reference_rig.md) with this case's spool, from the README's
     /// initial state (spool closed, f_a = 0, p1 = 2.9 MPa).
     pub fn rig(self) -> OpenLoopRig<HydraulicPlant<FourWay>, Mass> {
         let (a1, a2) = (4.91e-4, 3.78e-4);

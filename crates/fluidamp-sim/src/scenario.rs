@@ -2,7 +2,7 @@
 //!
 //! Every table rejects unknown keys, every value is checked, and every
 //! error names the file and the key path (`plant.valve.k_v`). Omitted keys
-//! take the reference rig's values (DESIGN §5); the shipped scenarios write
+//! take the reference rig's values (docs/reference_rig.md); the shipped scenarios write
 //! everything out. Units are SI throughout; docs/scenarios.md lists them.
 
 use crate::human::{Human, Motion, MAX_PROFILE};

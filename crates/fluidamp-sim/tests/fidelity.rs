@@ -3,7 +3,7 @@
 //! README there): a converged Modelica solution (rumoca, BDF at 1e-9) and
 //! Hopsan 2.24 (TLM at 1e-5 s).
 //!
-//! The rig: DESIGN §5's cylinder and valve on a 20 kg mass with 50 N·s/m
+//! The rig: the reference rig's cylinder and valve (docs/reference_rig.md) on a 20 kg mass with 50 N·s/m
 //! viscous friction, no Coulomb friction, no gravity, from p1 = 2.9 MPa,
 //! p2 = p1 A1/A2, spool closed; u(t) and f_ext(t) as in
 //! `fluidamp_sim::reference`. Case A has an ideal spool, case B a 100 Hz,

@@ -9,7 +9,7 @@
 //! throughout: angles in rad, joint-space quantities of the pitch joint in
 //! N·m, N·m·s/rad, kg·m², of the reach joint in N, N·s/m, kg; actuator
 //! quantities in their own (linear) coordinates. Omitted keys take the
-//! reference rig's values (arm.rs tests, DESIGN §5); the shipped scenarios
+//! reference rig's values (arm.rs tests, docs/reference_rig.md); the shipped scenarios
 //! write everything out. The 1-DOF tables reused here (`[pitch.cylinder]`,
 //! `[pitch.fluid]`, `[*.valve]`, `[sim]`, `[[payload]]`, sensor channels,
 //! motions) take scenario.rs's defaults for omitted keys.

@@ -1,8 +1,8 @@
 //! The pneumatic plant's scenario tables, `[plant.pneumatic]` and
 //! `[plant.pneumatic.valve]`, their validation, and the plant and model
 //! they build. Pressures here are absolute (the paper's "5.7 bar gauge"
-//! supply is 6.713e5 Pa abs). Defaults: the paper's 1-DOF rig as DESIGN §5
-//! suggests it, a 32/12 mm cylinder of 0.2 m stroke and a Festo MPYE-5-1/8
+//! supply is 6.713e5 Pa abs). Defaults: the paper's 1-DOF rig as
+//! docs/reference_rig.md describes it, a 32/12 mm cylinder of 0.2 m stroke and a Festo MPYE-5-1/8
 //! class 5/3 proportional valve.
 
 use super::{PlantKind, PlantSpec, Scenario, ScenarioError, Validator};
