@@ -72,7 +72,7 @@ def test_reference_rig_is_passive_and_stable_in_both_figures_with_the_designed_g
     # The shipped reference-rig table comes from `fluidamp design --rate
     # 1000` (scripts/design_shipped.py): the valve model of the 100 Hz spool
     # and the 0.1 ms loop delay, accel_weight 2/3, m_v = 1 kg. Passive and
-    # stable with the 100 Hz spool at 1 kHz. Measured 0.057 / 0.111 force
+    # stable with the 100 Hz spool at 1 kHz. Measured 0.057 / 0.110 force
     # error, largest oscillation 16 N / 33 N against the 50 N threshold
     # (docs/results.md). The wall figure moves by up to ~0.003
     # when the rig's mass changes by a few ulp (contacts are chaotic), so
@@ -88,7 +88,7 @@ def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     # docs/theory.md 4.1. The shipped files have no constant virtual damper
     # (c_v = 0); without the passivity controller the free-motion figure
     # leaks energy to the operator (measured min S = -0.29 J), with it it
-    # is passive, at no cost in tracking (0.0574 against 0.0564), where a
+    # is passive, at no cost in tracking (0.0568 against 0.0564), where a
     # constant c_v = 200 N s/m, the other way to passivity, costs 2.3x (0.133).
     sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
     off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0})).summary
@@ -98,6 +98,21 @@ def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     assert on["passive"]
     assert on["force_tracking_rms_ratio"] < 1.1 * off["force_tracking_rms_ratio"]
     assert const["passive"] and const["force_tracking_rms_ratio"] > 2.0 * on["force_tracking_rms_ratio"], const["force_tracking_rms_ratio"]
+
+
+def test_coordination_stiffness_keeps_the_coordination_error_bounded():
+    # docs/theory.md 3. Without k_E nothing in the law feeds E = x_p - x_v
+    # back and it drifts: 8.6 mm rms over 200 s of Fig. 5 (149 mm at
+    # 2000 s); with the designed k_E = K/k_f over 1 s it stays at what a
+    # 10 s run has (0.4 mm). Thresholds sit a factor 3 or more from both.
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
+    sc = sc.with_overrides({"duration": 200.0, "sim.record_rate_hz": 100.0})
+    assert sc.data["controller"]["k_e"] > 0
+    held = fluidamp.simulate(sc).summary
+    free = fluidamp.simulate(sc.with_overrides({"controller.k_e": 0.0})).summary
+    assert held["coordination_rms_m"] < 1.5e-3, held["coordination_rms_m"]
+    assert free["coordination_rms_m"] > 4e-3, free["coordination_rms_m"]
+    assert held["stable"] and abs(held["force_tracking_rms_ratio"] - free["force_tracking_rms_ratio"]) < 0.1 * free["force_tracking_rms_ratio"]
 
 
 def _port_energy_trace(name, **ov):
@@ -184,7 +199,7 @@ def test_force_tracking_target_free_load_reference_rig_1khz(runs):
     assert runs["hydraulic_free_load"]["force_tracking_rms_ratio"] <= 0.03
 
 
-@pytest.mark.xfail(strict=True, reason="issue target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.111, passive and stable; the error is in the contact impacts (docs/results.md)")
+@pytest.mark.xfail(strict=True, reason="issue target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.110, passive and stable; the error is in the contact impacts (docs/results.md)")
 def test_force_tracking_target_wall_reference_rig_1khz(runs):
     assert runs["hydraulic_wall"]["force_tracking_rms_ratio"] <= 0.05
 

@@ -64,6 +64,11 @@ VIRTUAL_MASSES = (0.2, 1.0)
 #: and 0.5 J on a 20 kg tool).
 PO_DAMPING_PER_KG, PO_ENERGY_PER_KG = 20.0, 0.025
 
+#: Time constant τ_E [s] with which the coordination stiffness k_E pulls the
+#: coordination error back (docs/theory.md §3): k_E = c_E/τ_E, c_E = b +
+#: K(1 − λ)/k_f the law's low-frequency coupling damper.
+COORDINATION_TAU_S = 1.0
+
 DEFAULT_WALLS = (1e5, 1e6, 1e7)
 DEFAULT_OPERATORS = (500.0, 10_000.0)
 
@@ -217,6 +222,8 @@ def rule(sc: Scenario, rate_hz: float) -> list[dict]:
     f = facts(d, sc.source)
     m = float(f["moving_mass_kg"])
     base["po_damping"], base["po_energy"] = round(PO_DAMPING_PER_KG * m, 1), round(PO_ENERGY_PER_KG * m, 4)
+    c_e = base["b"] + float(f["stiffness_n_per_m"]) * (1.0 - base["lambda"]) / base["k_f"]
+    base["k_e"] = float(f"{c_e / COORDINATION_TAU_S:.3g}")
     pi = f.get("pi", math.inf)
     # The valve model is the rig's own valve and loop with the rule's plan
     # (left out of the table, so that it follows the rig's valve, delay and
@@ -467,6 +474,7 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
     on = f" on {designed_on}" if designed_on else ""
     t.comment(f"from `fluidamp design --rate {res.rate_hz:g}`{on} ({status}; load cases {', '.join(res.case_names)}; docs/theory.md 4.6)")
     units = {"rate_hz": "Hz", "rho": "-", "m_v": "kg, virtual inertia", "b": "N s/m", "k_f": "1/s", "lambda": "-",
+             "k_e": f"N/m, coordination stiffness: K/k_f over {COORDINATION_TAU_S:g} s",
              "accel_weight": "-, share of the estimated acceleration in the horizon's prediction",
              "observer_bandwidth": "rad/s", "observer_force_weight": "-", "c_v": "N s/m",
              "po_damping": "N s/m, passivity controller (safety net)", "po_energy": "J", "u_safe": "-"}

@@ -132,8 +132,10 @@ pub fn default_plan_periods(spool: &SpoolModel, ts: f64) -> usize {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(Serialize, Deserialize), serde(deny_unknown_fields, default))]
 pub struct AxisConfig {
-    /// Coordination damper b of F_a* = F_d − b v_E [N·s/m].
+    /// Coordination damper b of F_a* = F_d − b v_E − k_E E [N·s/m].
     pub b: f64,
+    /// Coordination stiffness k_E of F_a* [N/m] (E = x_p − x_v).
+    pub k_e: f64,
     /// Force-loop rate k_f of the backstepping step [1/s].
     pub k_f: f64,
     /// Share λ of the measured velocity in the feed-forward [-].
@@ -154,7 +156,7 @@ pub struct AxisConfig {
 
 impl Default for AxisConfig {
     fn default() -> Self {
-        Self { b: 0.0, k_f: 50.0, lambda: 0.0, accel_weight: 0.0, observer_bandwidth: 2000.0, observer_force_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0, valve_model: ValveModelConfig::default() }
+        Self { b: 0.0, k_e: 0.0, k_f: 50.0, lambda: 0.0, accel_weight: 0.0, observer_bandwidth: 2000.0, observer_force_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0, valve_model: ValveModelConfig::default() }
     }
 }
 
@@ -163,6 +165,7 @@ impl AxisConfig {
     pub fn gains(&self) -> Result<AxisGains, ParamError> {
         AxisGains {
             b: self.b,
+            k_e: self.k_e,
             k_f: self.k_f,
             lambda: self.lambda,
             observer_bandwidth: self.observer_bandwidth,
@@ -194,6 +197,7 @@ pub struct CoordinationConfig {
     pub po_damping: f64,
     pub po_energy: f64,
     pub b: f64,
+    pub k_e: f64,
     pub k_f: f64,
     pub lambda: f64,
     pub accel_weight: f64,
@@ -218,6 +222,7 @@ impl Default for CoordinationConfig {
             po_damping: 0.0,
             po_energy: 1.0,
             b: a.b,
+            k_e: a.k_e,
             k_f: a.k_f,
             lambda: a.lambda,
             accel_weight: a.accel_weight,
@@ -242,6 +247,7 @@ impl CoordinationConfig {
     pub fn axis(&self) -> AxisConfig {
         AxisConfig {
             b: self.b,
+            k_e: self.k_e,
             k_f: self.k_f,
             lambda: self.lambda,
             accel_weight: self.accel_weight,
@@ -265,6 +271,7 @@ impl CoordinationConfig {
             .with_virtual_damping(self.c_v)?
             .with_passivity_controller(self.po_damping, self.po_energy)?
             .with_accel_weight(g.accel_weight)?
+            .with_coordination_stiffness(g.k_e)?
             .with_u_safe(g.u_safe)?
             .with_force_rate(g.force_rate_hz)?
             .with_spring_fusion(self.observer_spring_fusion_hz)?
@@ -333,7 +340,7 @@ pub fn coordination_n<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize>(
     po_energy: f64,
     spring_fusion_hz: f64,
 ) -> Result<CoordinationNParams<M, A, N>, ParamError> {
-    let mut gains = [AxisGains { b: 0.0, k_f: 0.0, lambda: 0.0, observer_bandwidth: 1.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }; N];
+    let mut gains = [AxisGains { b: 0.0, k_e: 0.0, k_f: 0.0, lambda: 0.0, observer_bandwidth: 1.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }; N];
     let mut valves = [ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?; N];
     for i in 0..N {
         gains[i] = axes[i].gains()?;

@@ -89,6 +89,9 @@ typedef struct {
   double rho;
   double m_v;
   double b;
+  // Coordination stiffness k_E [N/m] in [0, 1e9]: a spring between the
+  // tool and the virtual mass on E = x_p - x_v (0 = none).
+  double k_e;
   double k_f;
   double lambda;
   // Nominal plant inertia for the velocity observer [kg], in [1e-3, 1e5],

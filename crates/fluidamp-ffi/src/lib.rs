@@ -139,6 +139,9 @@ pub struct FaHydraulicConfig {
     pub rho: f64,
     pub m_v: f64,
     pub b: f64,
+    /// Coordination stiffness k_E [N/m] in [0, 1e9]: a spring between the
+    /// tool and the virtual mass on E = x_p - x_v (0 = none).
+    pub k_e: f64,
     pub k_f: f64,
     pub lambda: f64,
     /// Nominal plant inertia for the velocity observer [kg], in [1e-3, 1e5],
@@ -295,6 +298,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         rho: 3.0,
         m_v: 1.0,
         b: 0.0,
+        k_e: 0.0,
         k_f: 50.0,
         lambda: 0.0,
         m_p: 20.0,
@@ -374,6 +378,7 @@ fn check_physical(c: &FaHydraulicConfig) -> Result<(), ParamError> {
     within("rho", c.rho, 0.0, 1000.0, "in [0, 1000]")?;
     within("m_v", c.m_v, 1e-6, 1e5, "in [1e-6, 1e5] kg")?;
     within("b", c.b, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+    within("k_e", c.k_e, 0.0, 1e9, "in [0, 1e9] N/m")?;
     within("k_f", c.k_f, 0.0, 1e7, "in [0, 1e7] 1/s")?;
     within("m_p", c.m_p, 1e-3, 1e5, "in [1e-3, 1e5] kg")?;
     within("observer_bandwidth", c.observer_bandwidth, f64::MIN_POSITIVE, 1e8, "in (0, 1e8] rad/s")?;
@@ -437,6 +442,7 @@ fn assemble(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
         po_damping: c.po_damping,
         po_energy: c.po_energy,
         b: c.b,
+        k_e: c.k_e,
         k_f: c.k_f,
         lambda: c.lambda,
         accel_weight: c.accel_weight,
@@ -676,6 +682,7 @@ mod tests {
             (c.rho, get(&ctl, "rho")),
             (c.m_v, get(&ctl, "m_v")),
             (c.b, get(&ctl, "b")),
+            (c.k_e, get_or(&ctl, "k_e", 0.0)),
             (c.k_f, get(&ctl, "k_f")),
             (c.lambda, get(&ctl, "lambda")),
             (c.observer_bandwidth, get(&ctl, "observer_bandwidth")),
@@ -699,7 +706,7 @@ mod tests {
         }
         // The file's other controller keys are ones the ABI leaves at their
         // defaults (the implicit update).
-        let known = ["kind", "rate_hz", "rho", "m_v", "b", "k_f", "lambda", "observer_bandwidth", "observer_force_weight", "discretisation",
+        let known = ["kind", "rate_hz", "rho", "m_v", "b", "k_e", "k_f", "lambda", "observer_bandwidth", "observer_force_weight", "discretisation",
             "c_v", "po_damping", "po_energy", "accel_weight", "force_rate_hz", "observer_spring_fusion_hz", "u_safe", "valve_model"];
         for k in doc["controller"].as_table().unwrap().keys() {
             assert!(known.contains(&k.as_str()), "controller.{k} is in the file but not in the ABI");
@@ -770,7 +777,7 @@ mod tests {
         };
     }
     fn f64_fields() -> Vec<(&'static str, Get, Set)> {
-        setters!(a1, a2, l10, l20, beta, p_s, p_t, k_v, rho, m_v, b, k_f, lambda, m_p, observer_bandwidth, ts, spool_bandwidth_hz,
+        setters!(a1, a2, l10, l20, beta, p_s, p_t, k_v, rho, m_v, b, k_e, k_f, lambda, m_p, observer_bandwidth, ts, spool_bandwidth_hz,
             spool_damping, loop_delay, accel_weight, force_rate_hz, observer_spring_fusion_hz, u_safe,
             deadline_tolerance, x_p_min, x_p_max, f_a_min, f_a_max, f_h_min, f_h_max, pressure_min, pressure_max, max_rate_x_p,
             max_rate_f_a, max_rate_f_h, max_rate_pressure, stuck_displacement, p_s_min, force_tolerance, velocity_tau, ramp_time,

@@ -216,7 +216,7 @@ fn energy_is_conserved_with_valves_shut_on_the_truth_plants() {
 
 /// The reference controller on the model-consistent or truth plants.
 fn ctrl_for(arm: PolarArm, m_v: [[f64; 2]; 2], c_v: [f64; 2], lambda: f64) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
-    let g = AxisGains { b: 400.0, k_f: 200.0, lambda, observer_bandwidth: 2000.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 };
+    let g = AxisGains { b: 400.0, k_e: 0.0, k_f: 200.0, lambda, observer_bandwidth: 2000.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 };
     CoordinationN::new(
         CoordinationNParams::new(arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, m_v, c_v, [g, g], 1e-3, true).unwrap(),
     )
@@ -351,7 +351,7 @@ fn with_the_pitch_joint_held_and_no_offset_the_reach_axis_is_the_1dof_runner() {
         Human::Impedance { stiffness: k_h, damping: b_h, preload: 0.0, motion: Motion { offset: p0[1], ..motion } },
     ];
     r2.sensors = ArmSensors { joint: [quiet, quiet] };
-    let g = |lam: f64| AxisGains { b, k_f, lambda: lam, observer_bandwidth: obs_bw, force_weight: fw, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 };
+    let g = |lam: f64| AxisGains { b, k_e: 0.0, k_f, lambda: lam, observer_bandwidth: obs_bw, force_weight: fw, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 };
     let c2 = CoordinationN::new(
         CoordinationNParams::new(r2.arm, [HydraulicDrive::Cylinder(cylinder_model()), HydraulicDrive::Motor(motor_model())], 3.0, [[0.3, 0.0], [0.0, m_v]], [0.2, c_v], [g(0.0), g(lambda)], 1e-3, true).unwrap(),
     );

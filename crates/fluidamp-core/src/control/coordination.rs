@@ -94,7 +94,7 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         non_negative("rho", rho)?;
         positive("m_v", m_v)?;
         positive("ts", ts)?;
-        let gains = ShapeGains { b, k_f, lambda, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }.validated()?;
+        let gains = ShapeGains { b, k_e: 0.0, k_f, lambda, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }.validated()?;
         let valve = ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?;
         Ok(Self { axis: AxisLaw::new(actuator, gains, valve), rho, m_v, observer, ts, discretisation, c_v: 0.0, po_damping: 0.0, po_energy: 1.0, spring_fusion_hz: 0.0 })
     }
@@ -121,6 +121,14 @@ impl<A: ActuatorModel> CoordinationParams<A> {
     /// prediction (≥ 0; 0 = F_d held).
     pub fn with_force_rate(mut self, force_rate_hz: f64) -> Result<Self, ParamError> {
         let g = ShapeGains { force_rate_hz, ..self.axis.gains }.validated()?;
+        let v = self.axis.valve;
+        self.axis.set(g, v);
+        Ok(self)
+    }
+
+    /// Sets the coordination stiffness k_E [N/m] (≥ 0; 0 = none).
+    pub fn with_coordination_stiffness(mut self, k_e: f64) -> Result<Self, ParamError> {
+        let g = ShapeGains { k_e, ..self.axis.gains }.validated()?;
         let v = self.axis.valve;
         self.axis.set(g, v);
         Ok(self)
@@ -313,7 +321,10 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             let (lo, hi) = AxisLaw::<A>::reach(t);
             v.max(-lo).min(hi)
         };
-        let mut terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, true);
+        // Coordination error E = x_p − x_v (eq. 37's position), measured by the
+        // same position the observer is fed.
+        let e = x_f - st.x_v;
+        let mut terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, e, true);
         let mut v_v = solve(&terms);
         // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
         // value serves both. The air spring's does (eq. 31): when the command
@@ -321,7 +332,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // that u = v_v/γ1 + u1/γ_q (eq. 32) holds with the γ's of the
         // direction actually commanded.
         if axis.actuator.gamma_ratio_depends_on_sign() && AxisLaw::<A>::speed(&terms, v_v) < 0.0 {
-            terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, false);
+            terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, e, false);
             v_v = solve(&terms);
         }
         let mut saturated = false;
@@ -371,12 +382,19 @@ mod tests {
     /// With the paper's ideal, immediate valve the update is backward Euler
     /// on the virtual mass and the spring over one period, computed here
     /// from the law's definition: ẋ_I = c_g v⁺ + λ(v̂ − v⁺) − (k_f/K)(F_a −
-    /// F_d + b(v̂ − v⁺)), M_v(v⁺ − v) = T_s(F_d − F_a − K T_s(ẋ_I − v̂)), and
-    /// u = ẋ_I/γ_q.
+    /// F_d + b(v̂ − v⁺) + k_E E⁺)), E⁺ = x_p − x_v − T_s v⁺, M_v(v⁺ − v) =
+    /// T_s(F_d − F_a − K T_s(ẋ_I − v̂)), and u = ẋ_I/γ_q; without and with
+    /// the coordination stiffness.
     #[test]
     fn ideal_valve_update_is_backward_euler_over_one_period() {
+        for k_e in [0.0, 3.0e4] {
+            backward_euler_with(k_e);
+        }
+    }
+
+    fn backward_euler_with(k_e: f64) {
         let ts = 1e-3;
-        let c = Coordination::new(params(ts));
+        let c = Coordination::new(params(ts).with_coordination_stiffness(k_e).unwrap());
         let p = &c.p;
         let g = &p.axis.gains;
         let mut st = c.init(&sample(0));
@@ -388,14 +406,15 @@ mod tests {
             let (kk, c_g) = (gg.k, gg.gamma_q_over_1_pos);
             let f_d = p.rho * s.f_h;
             // ẋ_I = a0 + a1 v⁺
-            let a0 = g.lambda * v_hat - g.k_f / kk * (s.f_a - f_d + g.b * v_hat);
-            let a1 = c_g - g.lambda + g.k_f / kk * g.b;
+            let e = s.x_p - st.x_v;
+            let a0 = g.lambda * v_hat - g.k_f / kk * (s.f_a - f_d + g.b * v_hat + k_e * e);
+            let a1 = c_g - g.lambda + g.k_f / kk * (g.b + k_e * ts);
             let v = (p.m_v * st.v_v + ts * (f_d - s.f_a) - ts * kk * ts * (a0 - v_hat)) / (p.m_v + ts * kk * ts * a1);
             let xdot = a0 + a1 * v;
             let gq = if xdot >= 0.0 { gg.gamma_q_pos } else { gg.gamma_q_neg };
             let o = c.update(&mut st, &s, ts);
-            assert!((o.v_v - v).abs() < 1e-12 * (1.0 + v.abs()), "k={k}: {} vs {v}", o.v_v);
-            assert!((o.u - (xdot / gq).clamp(-1.0, 1.0)).abs() < 1e-12, "k={k}");
+            assert!((o.v_v - v).abs() < 1e-12 * (1.0 + v.abs()), "k_e={k_e} k={k}: {} vs {v}", o.v_v);
+            assert!((o.u - (xdot / gq).clamp(-1.0, 1.0)).abs() < 1e-12, "k_e={k_e} k={k}");
         }
     }
 

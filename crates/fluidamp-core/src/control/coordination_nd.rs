@@ -38,6 +38,8 @@ use crate::valve::{SpoolModel, ValveModel, ValveState};
 pub struct AxisGains {
     /// Coordination damper b [N·s/m] (actuator coordinate).
     pub b: f64,
+    /// Coordination stiffness k_E [N/m] (actuator coordinate).
+    pub k_e: f64,
     /// Force-loop rate k_f [1/s].
     pub k_f: f64,
     /// Feed-forward share λ ∈ [0, 0.999] [-].
@@ -63,7 +65,7 @@ impl AxisGains {
     }
 
     fn shape(&self) -> ShapeGains {
-        ShapeGains { b: self.b, k_f: self.k_f, lambda: self.lambda, accel_weight: self.accel_weight, u_safe: self.u_safe, force_rate_hz: self.force_rate_hz }
+        ShapeGains { b: self.b, k_e: self.k_e, k_f: self.k_f, lambda: self.lambda, accel_weight: self.accel_weight, u_safe: self.u_safe, force_rate_hz: self.force_rate_hz }
     }
 }
 
@@ -326,12 +328,14 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         let c_po = if p.po_damping > 0.0 { p.po_damping * ((p.po_energy - e_port) / p.po_energy).clamp(0.0, 1.0) } else { 0.0 };
 
         // Per actuator: ẋ_I* = c0 + c1 v_a and the delivered force F_a + pred0 + pred1 v_a (shape.rs).
+        // Coordination errors in actuator coordinates, x_a(q̂) − x_a(q_v).
+        let x_va = m.actuator_positions(&st.q_v);
         let mut f_d_rate = st.f_d_rate;
         let terms: [Terms; N] = core::array::from_fn(|i| {
             let si = Sensed::new(x_a[i], s.f_a[i], f_h_a[i]);
             let f_d = p.rho * f_h_a[i];
             let ahead = p.axes[i].force_ahead(&mut f_d_rate[i], f_d, ts);
-            p.axes[i].terms(&st.valve[i], &si, f_d, ahead, v_hat_a[i], a_p_a[i], true)
+            p.axes[i].terms(&st.valve[i], &si, f_d, ahead, v_hat_a[i], a_p_a[i], x_f[i] - x_va[i], true)
         });
 
         // Virtual system: (M_v + T C_v + T J_aᵀ diag(pred1 + c_po) J_a) q̇_v⁺
@@ -440,7 +444,7 @@ mod tests {
     }
 
     fn gains() -> AxisGains {
-        AxisGains { b: 500.0, k_f: 75.0, lambda: 0.6, observer_bandwidth: 1000.0, force_weight: 0.3, accel_weight: 0.5, u_safe: 0.0, force_rate_hz: 50.0 }
+        AxisGains { b: 500.0, k_e: 0.0, k_f: 75.0, lambda: 0.6, observer_bandwidth: 1000.0, force_weight: 0.3, accel_weight: 0.5, u_safe: 0.0, force_rate_hz: 50.0 }
     }
 
     /// A 100 Hz spool behind a 0.1 ms loop delay, planned over two periods.

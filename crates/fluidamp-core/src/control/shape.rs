@@ -6,8 +6,10 @@
 //!
 //! For one actuator with virtual speed v (its coordinate), at a sample:
 //!
-//!   ẋ_I* = c_g v + λ(v̂ − v) − (k_f/K)(F_a − F_d + b(v̂ − v)) = c0 + c1 v,
+//!   ẋ_I* = c_g v + λ(v̂ − v) − (k_f/K)(F_a − F_d + b(v̂ − v) + k_E E⁺) = c0 + c1 v,
 //!
+//! E⁺ = E − T_s v the coordination error x̂ − x_v at the end of the period
+//! (taken implicitly, like the damper b),
 //! c_g = γ_q/γ1 (eq. 33), and the force the valve will deliver at the end of
 //! the model's horizon H, if the spool is planned towards s* = ẋ_I*/γ_q:
 //!
@@ -29,8 +31,12 @@ use crate::valve::{Plan, ValveModel, ValveState};
 /// Gains of the shape law for one actuator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapeGains {
-    /// Coordination damper b of F_a* = F_d − b v_E [N·s/m].
+    /// Coordination damper b of F_a* = F_d − b v_E − k_E E [N·s/m].
     pub b: f64,
+    /// Coordination stiffness k_E of F_a* [N/m]: a spring between the tool
+    /// and the virtual mass, E = x_p − x_v, so that the coordination error
+    /// cannot drift (docs/theory.md §3; its storage is ½ k_E E²).
+    pub k_e: f64,
     /// Force-loop rate k_f of the backstepping step [1/s].
     pub k_f: f64,
     /// Share λ of the measured velocity in the feed-forward [-], 0 ≤ λ < 1.
@@ -49,10 +55,11 @@ pub struct ShapeGains {
 }
 
 impl ShapeGains {
-    /// Validates b, k_f ≥ 0, 0 ≤ λ ≤ 0.999, w in [0, 1], |u_safe| ≤ 1, the
+    /// Validates b, k_E, k_f ≥ 0, 0 ≤ λ ≤ 0.999, w in [0, 1], |u_safe| ≤ 1, the
     /// force-rate bandwidth ≥ 0.
     pub fn validated(self) -> Result<Self, ParamError> {
         non_negative("b", self.b)?;
+        non_negative("k_e", self.k_e)?;
         non_negative("k_f", self.k_f)?;
         in_range("lambda", self.lambda, 0.0, 0.999, "in [0, 0.999]")?;
         in_range("accel_weight", self.accel_weight, 0.0, 1.0, "in [0, 1]")?;
@@ -150,11 +157,12 @@ impl<A: ActuatorModel> AxisLaw<A> {
     /// coordinate), desired force `f_d` and its predicted change over the
     /// horizon `f_d_ahead` (which pred0 carries: the virtual system is
     /// pushed by F_d + f_d_ahead − F̂_a), estimated actuator-coordinate
-    /// velocity `v_hat` and acceleration `a_hat`; `u_nonneg` picks the γ1/γ_q
-    /// of the direction (the hydraulic ratio is the same either way).
+    /// velocity `v_hat` and acceleration `a_hat`, coordination error `e` =
+    /// x̂ − x_v at the sample [m]; `u_nonneg` picks the γ1/γ_q of the
+    /// direction (the hydraulic ratio is the same either way).
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub fn terms(&self, vs: &ValveState, s: &Sensed, f_d: f64, f_d_ahead: f64, v_hat: f64, a_hat: f64, u_nonneg: bool) -> Terms {
+    pub fn terms(&self, vs: &ValveState, s: &Sensed, f_d: f64, f_d_ahead: f64, v_hat: f64, a_hat: f64, e: f64, u_nonneg: bool) -> Terms {
         let g = self.actuator.gains(s);
         let k = g.k.max(1.0);
         let (ratio, c_g) = if u_nonneg {
@@ -165,15 +173,17 @@ impl<A: ActuatorModel> AxisLaw<A> {
         };
         let p = &self.gains;
         let kk = p.k_f / k;
-        let e_f = s.f_a - f_d + p.b * v_hat;
+        // F_a − F_a* = e_f − (b + k_E T_s) v: the spring on E⁺ = e − T_s v.
+        let e_f = s.f_a - f_d + p.b * v_hat + p.k_e * e;
+        let b_eff = p.b + p.k_e * self.valve.ts;
         let c0 = p.lambda * v_hat - kk * e_f;
-        let c1 = c_g - p.lambda + kk * p.b;
+        let c1 = c_g - p.lambda + kk * b_eff;
         let plan = self.valve.plan(vs);
         let h = self.valve.horizon;
         let gq_free = if plan.x_d[0] >= 0.0 { g.gamma_q_pos } else { g.gamma_q_neg };
         // K(c0 − ·) without dividing by K: K c0 = K λ v̂ − k_f e_f.
         let k_c0 = k * p.lambda * v_hat - p.k_f * e_f;
-        let k_c1 = k * (c_g - p.lambda) + p.k_f * p.b;
+        let k_c1 = k * (c_g - p.lambda) + p.k_f * b_eff;
         let pred0 = k * gq_free * plan.free_integral + plan.gain * k_c0 - k * h * (v_hat + p.accel_weight * 0.5 * h * a_hat) - f_d_ahead;
         Terms { k, gq_pos: g.gamma_q_pos, gq_neg: g.gamma_q_neg, c_g, ratio, c0, c1, pred0, pred1: plan.gain * k_c1, plan, f_d }
     }
