@@ -75,7 +75,7 @@ def scenario_samples(path: Path) -> list[str]:
         res = fluidamp.simulate(sc.with_overrides({"sim.record_rate_hz": rate}), allow_divergence=True)
         cfg = {**{k: pl["cylinder"][k] for k in ("a1", "a2", "l10", "l20", "stroke")}, "beta": pl["fluid"]["beta"],
                **{k: pl["valve"][k] for k in ("p_s", "p_t", "k_v")}, "m_p": pl["m_p"],
-               **{k: c[k] for k in ("rate_hz", "rho", "m_v", "b", "k_f", "lambda", "observer_bandwidth", "observer_force_weight",
+               **{k: c[k] for k in ("rate_hz", "rho", "m_v", "b", "k_e", "k_f", "lambda", "observer_bandwidth", "observer_force_weight",
                                     "accel_weight", "force_rate_hz", "observer_spring_fusion_hz", "u_safe", "c_v", "po_damping",
                                     "po_energy")},
                # the controller's valve model: the file's, else the rig's own

@@ -244,7 +244,7 @@ PAPER_LAW = {"controller.m_v": 2.0, "controller.valve_model": {"spool_bandwidth_
 def rust_sim_figures():
     """The figures of crates/fluidamp-sim/tests that come from closed-loop
     runs, reproduced here through the same scenarios for their spread."""
-    t = "sim tests/physics.rs"
+    t = "sim tests/sim/physics.rs"
     imp = load("hydraulic_free_load", **PAPER_LAW, **{"plant.kind": "hydraulic_ideal", "duration": 3.0, "payload": []})
     v, dv = spread(fig("force_tracking_rms_ratio"), imp)
     bound_row(f"{t}::implicit_virtual_mass_is_stable…", "implicit force error", v, dv, 0.06, "<")
@@ -266,7 +266,7 @@ def rust_sim_figures():
     net = real.with_overrides({"controller.po_damping": 400.0})
     v, dv = spread(passive_margin, net)
     bound_row(f"{t}::the_valve_in_the_model…", "with the PC: passive [J]", v, dv, 0.0, ">")
-    t = "sim tests/faults.rs"
+    t = "sim tests/sim/faults.rs"
     for name, allowed in (("load_cell_nan", 1e-9), ("stuck_encoder", 0.25), ("supply_drop", 0.02), ("late_sample", 1e-9)):
         sc = fluidamp.load_scenario(D / "faults" / f"{name}.toml")
 
@@ -304,7 +304,7 @@ def rust_sim_figures():
 
 def rust_closures():
     """Integration-error figures of the Rust tests, through the same scenarios."""
-    t = "sim tests/arm.rs::ledger_closes…"
+    t = "sim tests/sim/arm.rs::ledger_closes…"
     for name, ov, b in (("hydraulic_2dof_free_load", {}, 1e-9), ("hydraulic_2dof_wall", {}, 1e-6),
                         ("hydraulic_2dof_wall", {"wall.0.damping": 0.0, "sim.step": 5e-5}, 5e-9)):
         sc = load(name, **{"pitch.kind": "hydraulic_ideal", "reach.kind": "motor_ideal", "duration": 5.0, **ov})
@@ -314,13 +314,13 @@ def rust_closures():
     coarse = spread(fig("ledger_closure_rel_error"), sc)
     fine = spread(fig("ledger_closure_rel_error", **{"sim.step": 2.5e-5}), sc)
     bound_row(t, "wall: closure at h/4 / (closure at h / 8)", fine[0] / (coarse[0] / 8), (fine[1] + fine[0] * coarse[1] / coarse[0]) / (coarse[0] / 8), 1.0, "<")
-    t = "sim tests/pneumatic.rs::ledger_closes…"
+    t = "sim tests/sim/pneumatic.rs::ledger_closes…"
     for name, step in (("pneumatic_free_load", 1e-4), ("pneumatic_hard_contacts", 5e-5)):
         sc = load(name, **{"plant.kind": "pneumatic_ideal", "plant.friction.viscous": 0.0, "plant.friction.coulomb": 0.0, "plant.friction.stribeck": 0.0,
                            "duration": 4.0, "sim.step": step})
         v, dv = spread(fig("ledger_closure_rel_error"), sc)
         bound_row(t, f"{name}: closure", v, dv, 1e-6, "<")
-    t = "sim tests/physics.rs::merged_steps_stay_within…"
+    t = "sim tests/sim/physics.rs::merged_steps_stay_within…"
     q = {"sensors.x_p.quantum": 0.0, "sensors.f_a.noise_std": 0.0, "sensors.f_h.noise_std": 0.0, "sensors.pressure.noise_std": 0.0, "duration": 4.0}
 
     def gaps(s):

@@ -1,6 +1,6 @@
 """The plant on its own (fluidamp.simulate_plant, `fluidamp plant`): the
 open-loop reference cases A and B against their two reference simulators,
-with the tolerances of crates/fluidamp-sim/tests/fidelity.rs."""
+with the tolerances of crates/fluidamp-sim/tests/sim/fidelity.rs."""
 
 from __future__ import annotations
 

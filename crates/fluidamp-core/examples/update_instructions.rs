@@ -139,6 +139,8 @@ fn scenario_controller(kv: &[(String, f64)], name: &str) -> Ctrl {
         po_damping: get("po_damping"),
         po_energy: get("po_energy"),
         b: get("b"),
+        // (config lines written before the coordination stiffness have none)
+        k_e: kv.iter().find(|(n, _)| n == "k_e").map_or(0.0, |(_, v)| *v),
         k_f: get("k_f"),
         lambda: get("lambda"),
         accel_weight: get("accel_weight"),

@@ -298,7 +298,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         rho: 3.0,
         m_v: 1.0,
         b: 0.0,
-        k_e: 0.0,
+        k_e: 145000.0,
         k_f: 50.0,
         lambda: 0.0,
         m_p: 20.0,

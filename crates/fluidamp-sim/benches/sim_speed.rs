@@ -7,7 +7,7 @@
 //! `--study` adds the error-versus-cost table of docs/numerics.md.
 //! Timings are medians over repeats, wall clock, one thread.
 
-#[path = "../tests/common/refdata.rs"]
+#[path = "../tests/sim/common/refdata.rs"]
 #[allow(dead_code)]
 mod refdata;
 

@@ -1,7 +1,7 @@
 //! Open-loop drive of an actuator plant on its axis: no controller, a
 //! prescribed valve command u(t), operator force f_h(t) and external force
 //! f_ext(t). This is how the truth plant is validated against other
-//! simulators (tests/fidelity.rs), how its raw speed is measured
+//! simulators (tests/sim/fidelity.rs), how its raw speed is measured
 //! (benches/), how a rig is run from a recorded table (`fluidamp plant`,
 //! `fluidamp.simulate_plant`, the fit) and what the plant FMU steps.
 //!

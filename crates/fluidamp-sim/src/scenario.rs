@@ -497,7 +497,7 @@ pub const DEFAULT_MAX_TRACE_MB: f64 = 1000.0;
 impl Default for SimSpec {
     fn default() -> Self {
         // 0.1 ms with RK4: ≈ 1 nm and 0.1 µm/s from the converged reference
-        // solution (tests/fidelity.rs), and a divisor of the 1 ms control
+        // solution (tests/sim/fidelity.rs), and a divisor of the 1 ms control
         // period and of the 0.1 ms loop delay.
         Self { step: 1.0e-4, integrator: IntegratorSpec::Rk4, record_rate_hz: 1000.0, max_step: 0.0, max_trace_mb: DEFAULT_MAX_TRACE_MB, trace_format: TraceFormat::Csv }
     }

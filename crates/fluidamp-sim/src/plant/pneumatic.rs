@@ -24,7 +24,7 @@
 //! Model-consistent ([`IdealPneumaticPlant`]): the air masses driven by the
 //! controller's own valve gains, ṁ = γ_m(sgn u, p) u (eq. 23), the force its
 //! linear air spring F_a = K(m)(x_I(m) − x_p) (eq. 20-21), isothermal, no
-//! spool, no losses. The ledger must close on it (tests/physics.rs).
+//! spool, no losses. The ledger must close on it (tests/sim/physics.rs).
 
 use super::valve::Spool;
 use super::{ActuatorPlant, ActuatorReadout};

@@ -134,8 +134,8 @@ fn payload_switches_are_fourth_order() {
     assert_fourth_order("payload switch", [err(1e-3), err(5e-4), err(2.5e-4)]);
 }
 
-const HYDRAULIC: &str = include_str!("../../../scenarios/hydraulic_free_load.toml");
-const PNEUMATIC: &str = include_str!("../../../scenarios/pneumatic_free_load.toml");
+const HYDRAULIC: &str = include_str!("../../../../scenarios/hydraulic_free_load.toml");
+const PNEUMATIC: &str = include_str!("../../../../scenarios/pneumatic_free_load.toml");
 
 /// (x_p [m], p1 [Pa], p2 [Pa]) every `every` s of an open-loop run of the
 /// scenario's plant at step h: the valve command `u` until `t_rev`, −u

@@ -6,7 +6,7 @@ use fluidamp_sim::plant::valve::{FourWay, Spool};
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicPlant};
 use fluidamp_sim::Scenario;
 
-const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_free_load.toml");
+const FREE_LOAD: &str = include_str!("../../../../scenarios/hydraulic_free_load.toml");
 
 fn rig_plant(spool: Option<f64>) -> HydraulicPlant {
     HydraulicPlant {
@@ -313,7 +313,7 @@ fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
 #[test]
 fn merging_is_refused_where_the_valve_stalls_at_supply_pressure() {
     use serde_json::json;
-    const WALL: &str = include_str!("../../../scenarios/hydraulic_wall.toml");
+    const WALL: &str = include_str!("../../../../scenarios/hydraulic_wall.toml");
     let push = |max_step: f64| {
         let sc = Scenario::from_toml(WALL, "hydraulic_wall.toml").unwrap();
         let mut v: serde_json::Value = serde_json::from_str(&sc.to_json()).unwrap();

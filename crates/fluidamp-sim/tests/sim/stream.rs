@@ -66,7 +66,7 @@ fn streamed_rows_and_summary_are_the_in_memory_ones() {
 
 #[test]
 fn a_sink_that_fails_ends_the_run() {
-    let text = include_str!("../../../scenarios/hydraulic_free_load.toml").replacen("duration = ", "duration = 100.0 #", 1);
+    let text = include_str!("../../../../scenarios/hydraulic_free_load.toml").replacen("duration = ", "duration = 100.0 #", 1);
     let sc = RigScenario::from_toml(&text, "long.toml").unwrap();
     let mut calls = 0;
     let mut sink = |_: &Trace, _: usize| {

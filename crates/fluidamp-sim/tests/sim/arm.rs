@@ -20,8 +20,8 @@ use fluidamp_sim::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
 use fluidamp_sim::sensors::Sensors;
 
-const FREE_LOAD: &str = include_str!("../../../scenarios/hydraulic_2dof_free_load.toml");
-const WALL: &str = include_str!("../../../scenarios/hydraulic_2dof_wall.toml");
+const FREE_LOAD: &str = include_str!("../../../../scenarios/hydraulic_2dof_free_load.toml");
+const WALL: &str = include_str!("../../../../scenarios/hydraulic_2dof_wall.toml");
 
 fn arm(d: f64) -> PolarArm {
     PolarArm::new(1.2, 10.0, 0.35, 12.0, 0.05, d, 0.3, 0.25, -0.2, 0.476, 0.6).unwrap()
@@ -488,7 +488,7 @@ fn run_arm_scenario_returns_named_columns_and_the_summary() {
     assert_eq!(axes[1]["name"], "reach");
     assert!(axes[1]["force_tracking_rms_ratio"].as_f64().unwrap() > 0.0);
     assert!(fluidamp_sim::arm::is_arm_scenario(FREE_LOAD));
-    assert!(!fluidamp_sim::arm::is_arm_scenario(include_str!("../../../scenarios/hydraulic_free_load.toml")));
+    assert!(!fluidamp_sim::arm::is_arm_scenario(include_str!("../../../../scenarios/hydraulic_free_load.toml")));
     // The 1-DOF loader refuses a 2-DOF file by its marker.
     let e = fluidamp_sim::Scenario::from_toml(FREE_LOAD, "free.toml").unwrap_err();
     assert!(e.to_string().contains("arm") || e.key.contains("arm"), "{e}");
@@ -558,7 +558,7 @@ fn same_seed_same_trace() {
 const _: () = assert!(<ArmRig<HydraulicPlant, HydraulicMotorPlant> as RigModel<2, ARM_NX>>::N_PLANT + 5 <= ARM_NX);
 
 
-/// Merged steps on the 2-DOF runner (as tests/physics.rs for the 1-DOF
+/// Merged steps on the 2-DOF runner (as tests/sim/physics.rs for the 1-DOF
 /// one): the shipped 0.5 ms on Fig. 5 with quiet sensors against a 1e-5 s
 /// solution, within a quarter of the two reference tools' agreement
 /// (0.5 µm at the handle, 0.0125 bar). Measured: the handle within

@@ -9,10 +9,10 @@ use fluidamp_sim::runner::RunResult;
 use fluidamp_sim::Scenario;
 
 const CASES: [(&str, &str, u32); 4] = [
-    ("load_cell_nan", include_str!("../../../scenarios/faults/load_cell_nan.toml"), status::NONFINITE_INPUT),
-    ("stuck_encoder", include_str!("../../../scenarios/faults/stuck_encoder.toml"), status::STUCK),
-    ("supply_drop", include_str!("../../../scenarios/faults/supply_drop.toml"), status::SUPPLY_LOST),
-    ("late_sample", include_str!("../../../scenarios/faults/late_sample.toml"), status::DEADLINE),
+    ("load_cell_nan", include_str!("../../../../scenarios/faults/load_cell_nan.toml"), status::NONFINITE_INPUT),
+    ("stuck_encoder", include_str!("../../../../scenarios/faults/stuck_encoder.toml"), status::STUCK),
+    ("supply_drop", include_str!("../../../../scenarios/faults/supply_drop.toml"), status::SUPPLY_LOST),
+    ("late_sample", include_str!("../../../../scenarios/faults/late_sample.toml"), status::DEADLINE),
 ];
 
 /// Fault onset in every scenario [s].
@@ -111,8 +111,8 @@ fn no_false_alarm_in_normal_operation() {
     // Fig. 5 (free motion, 9.7 kg payload on and off) and Fig. 6 (wall
     // contact) with every check on: not one fault in either run.
     for (name, text) in [
-        ("hydraulic_free_load.toml", include_str!("../../../scenarios/hydraulic_free_load.toml")),
-        ("hydraulic_wall.toml", include_str!("../../../scenarios/hydraulic_wall.toml")),
+        ("hydraulic_free_load.toml", include_str!("../../../../scenarios/hydraulic_free_load.toml")),
+        ("hydraulic_wall.toml", include_str!("../../../../scenarios/hydraulic_wall.toml")),
     ] {
         let mut sc = scenario(text, name);
         sc.supervisor = rig_supervisor();

@@ -9,8 +9,8 @@ use fluidamp_sim::plant::{ActuatorPlant, PneumaticPlant};
 use fluidamp_sim::Scenario;
 use serde_json::json;
 
-const FREE_LOAD: &str = include_str!("../../../scenarios/pneumatic_free_load.toml");
-const CONTACTS: &str = include_str!("../../../scenarios/pneumatic_hard_contacts.toml");
+const FREE_LOAD: &str = include_str!("../../../../scenarios/pneumatic_free_load.toml");
+const CONTACTS: &str = include_str!("../../../../scenarios/pneumatic_hard_contacts.toml");
 
 fn scenario(text: &str, overrides: &[(&str, serde_json::Value)]) -> Scenario {
     let sc = Scenario::from_toml(text, "pneumatic.toml").unwrap();
@@ -123,7 +123,7 @@ fn pneumatic_keys_are_validated_and_named() {
     let e = Scenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "plant.cylinder", "{e}");
     // and the other way round
-    let hyd = include_str!("../../../scenarios/hydraulic_free_load.toml");
+    let hyd = include_str!("../../../../scenarios/hydraulic_free_load.toml");
     let bad = format!("{hyd}\n[plant.pneumatic]\nn = 1.2\n");
     let e = Scenario::from_toml(&bad, "rig.toml");
     assert!(e.is_err(), "a pneumatic table on a hydraulic plant must be rejected");

@@ -19,9 +19,7 @@
 //! 2.4 Pa, 1.5 mN, docs/numerics.md). They still catch a one-step shift of
 //! an input event (≈ 1 µm) or any change of the physics.
 
-mod common;
-
-use common::refdata::{MaxErr, RefData};
+use crate::common::refdata::{MaxErr, RefData};
 use fluidamp_sim::integrate::Integrator;
 use fluidamp_sim::reference::{Case, ReferenceInput, DURATION, SAMPLE};
 use fluidamp_sim::scenario::SimSpec;
