@@ -31,7 +31,7 @@ run: build
 	$(VENV)/bin/fluidamp reproduce --out results
 
 test: build
-	cargo test --release
+	cargo test --profile release-tests
 	$(MAKE) --no-print-directory realtime-check
 	$(PY) -m pytest -q tests
 

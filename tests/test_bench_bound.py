@@ -26,9 +26,11 @@ def test_frame_of_a_thumb2_prologue():
 
 
 def test_instruction_corpus_lists_its_sources():
-    exe = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release" / "examples" / "update_instructions"
-    if not exe.exists():
-        pytest.skip("built by `cargo test --release` (make test runs it first)")
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    # `make test` builds the examples in its test profile first (Cargo.toml)
+    exe = next((e for e in (target / p / "examples" / "update_instructions" for p in ("release-tests", "release")) if e.exists()), None)
+    if exe is None:
+        pytest.skip("built by `cargo test --profile release-tests` (make test runs it first)")
     out = subprocess.run([str(exe), "list"], check=True, capture_output=True, text=True).stdout.split()
     sources = dict(zip(out[::2], map(int, out[1::2])))
     assert list(sources) == ["fuzz_proptest_arbitrary", "fuzz_proptest_plausible_start", "fuzz_random_driver"]

@@ -2,7 +2,7 @@
 
 Targets not yet met are marked ``xfail(strict=True)`` with the measured
 figure: the test fails loudly the day a change meets the target, so the
-marker and README must then be updated.
+marker and docs/results.md must then be updated.
 """
 
 import pytest
@@ -73,7 +73,7 @@ def test_reference_rig_is_passive_and_stable_in_both_figures_with_the_designed_g
     # 1000` (scripts/design_shipped.py): the valve model of the 100 Hz spool
     # and the 0.1 ms loop delay, accel_weight 2/3, m_v = 1 kg. Passive and
     # stable with the 100 Hz spool at 1 kHz. Measured 0.057 / 0.110 force
-    # error, largest oscillation 16 N / 33 N against the 50 N threshold
+    # error, largest oscillation 15 N / 34 N against the 50 N threshold
     # (docs/results.md). The wall figure moves by up to ~0.003
     # when the rig's mass changes by a few ulp (contacts are chaotic), so
     # its bound sits well above that.
@@ -85,7 +85,7 @@ def test_reference_rig_is_passive_and_stable_in_both_figures_with_the_designed_g
 
 
 def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
-    # docs/theory.md 4.1. The shipped files have no constant virtual damper
+    # docs/theory.md 4.5. The shipped files have no constant virtual damper
     # (c_v = 0); without the passivity controller the free-motion figure
     # leaks energy to the operator (measured min S = -0.29 J), with it it
     # is passive, at no cost in tracking (0.0568 against 0.0564), where a
@@ -291,7 +291,7 @@ def test_pneumatic_reproductions_meet_targets(runs):
     # chamber pressures) with the paper's lambda = 0 law at 1 kHz, m_v = 1 kg.
     # Targets: force error <= 0.10 in both, coordination <= 1 mm in free
     # motion and <= 3.5 mm with hard contacts, passive in both. Measured
-    # 0.022 / 0.28 mm and 0.054 / 1.5 mm (README).
+    # 0.0186 / 0.285 mm and 0.0418 / 1.38 mm (docs/results.md).
     for name, coordination in (("pneumatic_free_load", 1e-3), ("pneumatic_hard_contacts", 3.5e-3)):
         s = runs[name]
         assert s["force_tracking_rms_ratio"] <= 0.10, name

@@ -29,17 +29,18 @@ from fluidamp.errors import InputFileError, read_text
 #: Folder of the shipped scenarios (package data; the repository's ``scenarios/``).
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
-#: The paper's experiments that ``fluidamp reproduce`` runs, in figure order.
-PAPER_SCENARIOS = (
-    "hydraulic_free_load",  # Fig. 5, reference rig (100 Hz spool), 1 kHz
-    "hydraulic_wall",  # Fig. 6, reference rig (100 Hz spool), 1 kHz
-    "hydraulic_free_load_ideal_valve",  # Fig. 5 where the valve is not the limit
-    "hydraulic_wall_ideal_valve",  # Fig. 6 where the valve is not the limit
-    "pneumatic_free_load",  # Fig. 7, 32/12 mm cylinder, 5/3 valve (100 Hz spool), 1 kHz
-    "pneumatic_hard_contacts",  # Fig. 8, same rig, repeated contacts with a 1e6 N/m obstacle
-    "hydraulic_2dof_free_load",  # Fig. 5 on the paper's 2-DOF rig (pitch cylinder + reach motor)
-    "hydraulic_2dof_wall",  # Fig. 6 on the 2-DOF rig, task-space obstacle
-)
+#: The paper's experiments that ``fluidamp reproduce`` runs, in figure order,
+#: each with what it is in a results table's words (scripts/results_table.py).
+PAPER_SCENARIOS = {
+    "hydraulic_free_load": "Fig. 5, 100 Hz spool, 1 kHz",  # reference rig
+    "hydraulic_wall": "Fig. 6, 100 Hz spool, 1 kHz",  # reference rig
+    "hydraulic_free_load_ideal_valve": "Fig. 5, ideal spool, 1 kHz",  # where the valve is not the limit
+    "hydraulic_wall_ideal_valve": "Fig. 6, ideal spool, 1 kHz",
+    "pneumatic_free_load": "Fig. 7, pneumatic free load",  # 32/12 mm cylinder, 5/3 valve (100 Hz spool)
+    "pneumatic_hard_contacts": "Fig. 8, pneumatic hard contacts",  # same rig, a 1e6 N/m obstacle
+    "hydraulic_2dof_free_load": "2-DOF free load, ideal spools",  # pitch cylinder + reach motor
+    "hydraulic_2dof_wall": "2-DOF wall, ideal spools",  # task-space obstacle
+}
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,43 @@ pub trait Stepping<const K: usize> {
     fn step(&mut self, t: f64, h: f64, x: &mut [f64; K], contacts: u32, whole: bool);
 }
 
+/// What a model of K states says of the events that end a step: the
+/// contact set at a state, how far a state is from leaving it, and the
+/// payload switches. Defaults: no contacts and no payloads. The open-loop
+/// driver's mechanics and the runner's rigs both are one (openloop.rs's
+/// `Mechanics`, rig/mod.rs's `RigModel`).
+pub trait StepEvents<const K: usize> {
+    /// What stays fixed during one step: the payload set, and the contact
+    /// set where it is held ([`StepEvents::hold_contacts`]); plain data.
+    type Step: Copy;
+    /// The step whose payload switching time is `t_event` [s], contacts
+    /// judged at each evaluated state until held.
+    fn step(&self, t_event: f64) -> Self::Step;
+    /// Which contacts (walls, end stops) push at `x`, one bit each: the
+    /// set a step holds.
+    #[inline(always)]
+    fn contacts(&self, _st: &Self::Step, _x: &[f64; K]) -> u32 {
+        0
+    }
+    /// How far `x` is from leaving the contact set `contacts`: ≥ 0 while
+    /// it is that set, ≤ 0 past a switch, continuous in `x` (its root is
+    /// the switch [`advance`] locates).
+    #[inline(always)]
+    fn contact_margin(&self, _st: &Self::Step, _contacts: u32, _x: &[f64; K]) -> f64 {
+        f64::INFINITY
+    }
+    /// Holds the contact set `contacts` in `st` for the evaluations of
+    /// one step; a fresh step judges contacts at each state.
+    #[inline(always)]
+    fn hold_contacts(&self, _st: &mut Self::Step, _contacts: u32) {}
+    /// The first payload attach or detach time in (t0, t1) [s]: a step
+    /// ends there.
+    #[inline(always)]
+    fn payload_switch(&self, _t0: f64, _t1: f64) -> Option<f64> {
+        None
+    }
+}
+
 /// Advances `x` from `t` over `h` in steps that end at every payload
 /// switch and every located contact switch; `contacts` is the contact set
 /// at `x` ([`Stepping::contacts`]), the one at the end is returned (the

@@ -2,6 +2,9 @@
 //! gravity, end stops, walls and payloads. Everything here except F_h and
 //! F_a is the paper's F_env (eq. 1), friction included.
 
+use crate::events::StepEvents;
+use crate::integrate::NX;
+
 /// tanh(z) of the friction's sign smoothing, to within 2.5e-16 absolute
 /// and 4e-15 relative of `libm::tanh` (`tests`), at about a
 /// third of `libm::tanh`'s cost: the smoothing runs at every derivative
@@ -245,42 +248,6 @@ impl Axis {
         AxisStep { sm: self.step_mass(t_event), walls, n_walls, stops: self.stops(), contacts: CONTACTS_FROM_STATE }
     }
 
-    /// Which contacts push at (x, v): bit j for wall j, [`STOP_BITS`] and
-    /// the next bit for the upper and lower end stop.
-    #[inline(always)]
-    pub fn contacts(&self, st: &AxisStep, x: f64, v: f64) -> u32 {
-        let mut m = 0;
-        for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
-            m |= ((w.switching(x, v) > 0.0) as u32) << j;
-        }
-        for (j, w) in st.stops.iter().enumerate() {
-            m |= ((w.switching(x, v) > 0.0) as u32) << (STOP_BITS + j as u32);
-        }
-        m
-    }
-
-    /// The least distance of any contact from switching away from
-    /// `contacts` at (x, v) (events.rs): ≥ 0 while none has, < 0 (or 0 for
-    /// a release) once one has [N].
-    #[inline]
-    pub fn contact_margin(&self, st: &AxisStep, contacts: u32, x: f64, v: f64) -> f64 {
-        let side = |bit: u32, g: f64| if contacts >> bit & 1 == 1 { g } else { -g };
-        let mut m = f64::INFINITY;
-        for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
-            m = m.min(side(j as u32, w.switching(x, v)));
-        }
-        for (j, w) in st.stops.iter().enumerate() {
-            m = m.min(side(STOP_BITS + j as u32, w.switching(x, v)));
-        }
-        m
-    }
-
-    /// The first payload attach or detach time in (t0, t1) [s], if any.
-    #[inline]
-    pub fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
-        first_switch(&self.payloads, t0, t1)
-    }
-
     /// Environment forces in step `st` at (x, v): contacts as `st` holds
     /// them, or judged at (x, v) ([`CONTACTS_FROM_STATE`]; then equal to
     /// [`Axis::env`]).
@@ -329,6 +296,58 @@ impl Axis {
     pub fn accel_in_step(&self, sm: &StepMass, e: &EnvForces, f_h: f64, f_a: f64) -> (f64, f64) {
         let a = (f_h + f_a + e.f_static) * sm.inv_mass;
         (a, e.f_static - e.m_payload * a)
+    }
+}
+
+/// The axis' events at its ODE state (x_p, ẋ_p, …): walls and end stops
+/// as contacts, its payloads' attach and detach times.
+impl StepEvents<NX> for Axis {
+    type Step = AxisStep;
+
+    #[inline(always)]
+    fn step(&self, t_event: f64) -> AxisStep {
+        self.step_at(t_event)
+    }
+
+    /// Which contacts push: bit j for wall j, [`STOP_BITS`] and the next
+    /// bit for the upper and lower end stop.
+    #[inline(always)]
+    fn contacts(&self, st: &AxisStep, y: &[f64; NX]) -> u32 {
+        let (x, v) = (y[0], y[1]);
+        let mut m = 0;
+        for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
+            m |= ((w.switching(x, v) > 0.0) as u32) << j;
+        }
+        for (j, w) in st.stops.iter().enumerate() {
+            m |= ((w.switching(x, v) > 0.0) as u32) << (STOP_BITS + j as u32);
+        }
+        m
+    }
+
+    /// The least distance of any contact from switching away from
+    /// `contacts`: ≥ 0 while none has, < 0 (or 0 for a release) once one has [N].
+    #[inline]
+    fn contact_margin(&self, st: &AxisStep, contacts: u32, y: &[f64; NX]) -> f64 {
+        let (x, v) = (y[0], y[1]);
+        let side = |bit: u32, g: f64| if contacts >> bit & 1 == 1 { g } else { -g };
+        let mut m = f64::INFINITY;
+        for (j, w) in st.walls[..st.n_walls].iter().enumerate() {
+            m = m.min(side(j as u32, w.switching(x, v)));
+        }
+        for (j, w) in st.stops.iter().enumerate() {
+            m = m.min(side(STOP_BITS + j as u32, w.switching(x, v)));
+        }
+        m
+    }
+
+    #[inline(always)]
+    fn hold_contacts(&self, st: &mut AxisStep, contacts: u32) {
+        st.contacts = contacts;
+    }
+
+    #[inline]
+    fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
+        first_switch(&self.payloads, t0, t1)
     }
 }
 

@@ -12,6 +12,7 @@
 //! `x[1] = v_p`, actuator states from `x[2]`, then the ledger integrals
 //! ∫P_total, friction loss and ∫|P_total| where they are carried.
 
+use crate::events::StepEvents;
 use crate::human::{Drive, Human};
 use crate::integrate::{Integrator, Rhs, State, Stepper, NX};
 use crate::mechanics::{Axis, AxisStep};
@@ -143,62 +144,20 @@ impl OpenLoopInput for TableInput {
 /// The tool's mechanics as the open-loop rig integrates them: fixed during
 /// a step (payload set and contact set: a step ends at every switch of
 /// either, events.rs) and evaluated per stage.
-pub trait Mechanics: Copy {
-    /// What stays fixed during one step.
-    type Step: Copy;
-    fn at_step(&self, t_event: f64) -> Self::Step;
+pub trait Mechanics: Copy + StepEvents<NX> {
     /// (ẍ_p, F_env with f_ext, friction force) at x_p, ẋ_p with the
     /// handle, actuator and external forces.
     fn accel(&self, st: &Self::Step, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64);
-    /// The contact set at (x, v), one bit a contact (none by default).
-    #[inline(always)]
-    fn contacts(&self, _st: &Self::Step, _x: f64, _v: f64) -> u32 {
-        0
-    }
-    /// How far (x, v) is from leaving `contacts` (≥ 0 in it, ≤ 0 past a switch).
-    #[inline(always)]
-    fn contact_margin(&self, _st: &Self::Step, _contacts: u32, _x: f64, _v: f64) -> f64 {
-        f64::INFINITY
-    }
-    /// Holds `contacts` in `st` for the evaluations of one step.
-    #[inline(always)]
-    fn hold_contacts(&self, _st: &mut Self::Step, _contacts: u32) {}
-    /// The first payload switch in (t0, t1) [s].
-    #[inline(always)]
-    fn payload_switch(&self, _t0: f64, _t1: f64) -> Option<f64> {
-        None
-    }
 }
 
 /// A scenario's axis: gravity, friction, end stops, walls, payloads (mechanics.rs).
 impl Mechanics for Axis {
-    type Step = AxisStep;
-    #[inline(always)]
-    fn at_step(&self, t_event: f64) -> AxisStep {
-        self.step_at(t_event)
-    }
     #[inline(always)]
     fn accel(&self, st: &AxisStep, x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64) {
         let mut e = self.env_step(st, x, v);
         e.f_static += f_ext;
         let (a, f_env) = self.accel_in_step(&st.sm, &e, f_h, f_a);
         (a, f_env, e.f_friction)
-    }
-    #[inline(always)]
-    fn contacts(&self, st: &AxisStep, x: f64, v: f64) -> u32 {
-        Axis::contacts(self, st, x, v)
-    }
-    #[inline]
-    fn contact_margin(&self, st: &AxisStep, contacts: u32, x: f64, v: f64) -> f64 {
-        Axis::contact_margin(self, st, contacts, x, v)
-    }
-    #[inline(always)]
-    fn hold_contacts(&self, st: &mut AxisStep, contacts: u32) {
-        st.contacts = contacts;
-    }
-    #[inline]
-    fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
-        Axis::payload_switch(self, t0, t1)
     }
 }
 
@@ -213,13 +172,17 @@ pub struct Mass {
     pub viscous: f64,
 }
 
-impl Mechanics for Mass {
+/// No contacts, no payloads.
+impl StepEvents<NX> for Mass {
     /// 1/m [1/kg]: a multiplication on the velocity's chain instead of a division.
     type Step = f64;
     #[inline(always)]
-    fn at_step(&self, _t_event: f64) -> f64 {
+    fn step(&self, _t_event: f64) -> f64 {
         1.0 / self.m
     }
+}
+
+impl Mechanics for Mass {
     #[inline(always)]
     fn accel(&self, inv_m: &f64, _x: f64, v: f64, f_h: f64, f_a: f64, f_ext: f64) -> (f64, f64, f64) {
         let f_friction = -(self.viscous * v);
@@ -334,7 +297,7 @@ impl<P: ActuatorPlant, M: Mechanics> OpenLoopRig<P, M> {
     /// dx/dt at state `x` with inputs `inp` at time `t` (payloads by `t`).
     pub fn derivatives(&self, t: f64, x: &State, inp: &Inputs, d: &mut State) {
         let hd = self.human.map(|h| h.drive_stages(t, 0.0)[0]).unwrap_or_default();
-        self.derivatives_in_step(&self.axis.at_step(t), x, inp, &hd, d);
+        self.derivatives_in_step(&self.axis.step(t), x, inp, &hd, d);
     }
 
     /// Advances the plant states of `x` from `t` by one step `h`.
@@ -351,7 +314,7 @@ impl<P: ActuatorPlant, M: Mechanics> OpenLoopRig<P, M> {
     #[inline(always)]
     fn step_impl<I: OpenLoopInput + ?Sized>(&self, input: &I, stepper: &mut Stepper, t: f64, x: &mut State, h: f64, ledger: bool) {
         let n = Self::N + if ledger { N_LEDGER } else { 0 };
-        let mut s = PlantSteps { rig: self, input, stepper, t_event: t + 0.5 * h, st: self.axis.at_step(t + 0.5 * h), n, ledger };
+        let mut s = PlantSteps { rig: self, input, stepper, t_event: t + 0.5 * h, st: self.axis.step(t + 0.5 * h), n, ledger };
         let contacts = crate::events::Stepping::contacts(&mut s, x);
         crate::events::advance(&mut s, t, h, x, contacts);
     }
@@ -406,12 +369,12 @@ struct PlantSteps<'a, P, M: Mechanics, I: ?Sized> {
 impl<P: ActuatorPlant, M: Mechanics, I: OpenLoopInput + ?Sized> crate::events::Stepping<NX> for PlantSteps<'_, P, M, I> {
     #[inline(always)]
     fn contacts(&mut self, x: &State) -> u32 {
-        self.rig.axis.contacts(&self.st, x[0], x[1])
+        self.rig.axis.contacts(&self.st, x)
     }
 
     #[inline]
     fn margin(&mut self, contacts: u32, x: &State) -> f64 {
-        self.rig.axis.contact_margin(&self.st, contacts, x[0], x[1])
+        self.rig.axis.contact_margin(&self.st, contacts, x)
     }
 
     #[inline(always)]
@@ -423,7 +386,7 @@ impl<P: ActuatorPlant, M: Mechanics, I: OpenLoopInput + ?Sized> crate::events::S
     fn step(&mut self, t: f64, h: f64, x: &mut State, contacts: u32, whole: bool) {
         let (rig, input, te) = (self.rig, self.input, self.t_event);
         // The whole step's payload set is the one made for its middle.
-        let mut st = if whole { self.st } else { rig.axis.at_step(t + 0.5 * h) };
+        let mut st = if whole { self.st } else { rig.axis.step(t + 0.5 * h) };
         rig.axis.hold_contacts(&mut st, contacts);
         let drive = rig.human.map(|hu| hu.drive_stages(t, h)).unwrap_or_default();
         let stages = if whole { input.at_stages(t, h) } else { [input.at(t, te), input.at(t + 0.5 * h, te), input.at(t + h, te)] };

@@ -993,6 +993,7 @@ mod tests {
     use crate::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
     use crate::plant::valve::{FourWay, Spool};
     use crate::plant::{ActuatorPlant, HydraulicPlant};
+    use crate::events::StepEvents;
     use crate::rig::AxisRig;
     use crate::sensors::Sensors;
 

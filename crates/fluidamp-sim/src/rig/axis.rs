@@ -4,6 +4,7 @@
 //! J = 1), the operator on the same axis, one sensor bank.
 
 use super::{AxisInfo, Eval, RigModel};
+use crate::events::StepEvents;
 use crate::human::{Drive, Human};
 use crate::mechanics::{Axis, AxisStep};
 use crate::plant::{ActuatorPlant, ActuatorReadout};
@@ -27,8 +28,8 @@ pub const AXIS: AxisInfo = AxisInfo { name: "x", rotary: false, handle: "x" };
 /// The ODE state length of a one-axis rig (integrate.rs's [`crate::integrate::NX`]).
 pub const AXIS_NX: usize = crate::integrate::NX;
 
-impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
-    const N_PLANT: usize = 2 + P::N;
+/// The axis' own events (mechanics.rs).
+impl<P> StepEvents<AXIS_NX> for AxisRig<P> {
     type Step = AxisStep;
 
     #[inline(always)]
@@ -36,30 +37,34 @@ impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
         self.axis.step_at(t_event)
     }
 
-    /// The walls stay packed; only the payload set and its mass change.
-    #[inline(always)]
-    fn next_step(&self, st: &mut AxisStep, t_event: f64) {
-        st.sm = self.axis.step_mass(t_event);
-    }
-
     #[inline(always)]
     fn contacts(&self, st: &AxisStep, y: &[f64; AXIS_NX]) -> u32 {
-        self.axis.contacts(st, y[0], y[1])
+        self.axis.contacts(st, y)
     }
 
     #[inline]
     fn contact_margin(&self, st: &AxisStep, contacts: u32, y: &[f64; AXIS_NX]) -> f64 {
-        self.axis.contact_margin(st, contacts, y[0], y[1])
+        self.axis.contact_margin(st, contacts, y)
     }
 
     #[inline(always)]
     fn hold_contacts(&self, st: &mut AxisStep, contacts: u32) {
-        st.contacts = contacts;
+        self.axis.hold_contacts(st, contacts)
     }
 
     #[inline]
     fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
         self.axis.payload_switch(t0, t1)
+    }
+}
+
+impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
+    const N_PLANT: usize = 2 + P::N;
+
+    /// The walls stay packed; only the payload set and its mass change.
+    #[inline(always)]
+    fn next_step(&self, st: &mut AxisStep, t_event: f64) {
+        st.sm = self.axis.step_mass(t_event);
     }
 
     #[inline(always)]

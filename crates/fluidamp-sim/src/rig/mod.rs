@@ -15,6 +15,7 @@ pub mod polar;
 pub use axis::AxisRig;
 pub use polar::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
 
+use crate::events::StepEvents;
 use crate::human::{Drive, Human};
 use crate::plant::ActuatorReadout;
 use crate::sensors::Sensors;
@@ -65,43 +66,14 @@ pub struct AxisInfo {
 }
 
 /// What the runner needs of a rig of N axes with a `K`-long ODE state.
-pub trait RigModel<const N: usize, const K: usize> {
+pub trait RigModel<const N: usize, const K: usize>: StepEvents<K> {
     /// Plant states (mechanical 2N + actuators'); the ledger integrals follow.
     const N_PLANT: usize;
-    /// What stays fixed during one integration step: the payload set, and
-    /// the contact set where it is held ([`RigModel::hold_contacts`]).
-    type Step;
-    /// The step whose payload switching time is `t_event`, contacts judged
-    /// at each evaluated state.
-    fn step(&self, t_event: f64) -> Self::Step;
     /// `st` made the step whose payload switching time is `t_event`, doing
     /// only what changes from step to step (the runner calls it every step).
     #[inline(always)]
     fn next_step(&self, st: &mut Self::Step, t_event: f64) {
         *st = self.step(t_event);
-    }
-    /// Which contacts (walls, end stops) push at `x`, one bit each (0 for
-    /// a rig without any): the set a step holds (events.rs).
-    #[inline(always)]
-    fn contacts(&self, _st: &Self::Step, _x: &[f64; K]) -> u32 {
-        0
-    }
-    /// How far `x` is from leaving the contact set `contacts`: ≥ 0 while
-    /// it is that set, ≤ 0 past a switch, continuous in `x` (events.rs
-    /// finds its root).
-    #[inline(always)]
-    fn contact_margin(&self, _st: &Self::Step, _contacts: u32, _x: &[f64; K]) -> f64 {
-        f64::INFINITY
-    }
-    /// Holds the contact set `contacts` in `st` for the evaluations of
-    /// one step; a fresh [`RigModel::step`] judges contacts at each state.
-    #[inline(always)]
-    fn hold_contacts(&self, _st: &mut Self::Step, _contacts: u32) {}
-    /// The first payload attach or detach time in (t0, t1) [s]: a step
-    /// ends there.
-    #[inline(always)]
-    fn payload_switch(&self, _t0: f64, _t1: f64) -> Option<f64> {
-        None
     }
     /// Dynamics at `x` with the operator drives `drive` at this time and the
     /// valve commands `u`; writes dx/dt of the plant states into `d` where given.

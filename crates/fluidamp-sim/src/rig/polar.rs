@@ -23,6 +23,7 @@
 //! reach actuator states, ledger integrals].
 
 use super::{AxisInfo, Eval, RigModel};
+use crate::events::StepEvents;
 use crate::human::{Drive, Human};
 use crate::mechanics::{first_switch, Axis, AxisStep, Payload, CONTACTS_FROM_STATE, MAX_PAYLOADS, STOP_BITS};
 use crate::plant::{ActuatorPlant, ActuatorReadout};
@@ -183,8 +184,8 @@ fn solve_transposed(j: &[[f64; 2]; 2], b: &[f64; 2]) -> [f64; 2] {
     solve(&[[j[0][0], j[1][0]], [j[0][1], j[1][1]]], b).unwrap_or([0.0; 2])
 }
 
-impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2> {
-    const N_PLANT: usize = X_ACT + P1::N + P2::N;
+/// The arm's events: its stops and task-space walls, its payloads.
+impl<P1: ActuatorPlant, P2: ActuatorPlant> StepEvents<ARM_NX> for ArmRig<P1, P2> {
     type Step = ArmStep;
 
     #[inline(always)]
@@ -213,6 +214,10 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2
     fn payload_switch(&self, t0: f64, t1: f64) -> Option<f64> {
         first_switch(&self.payloads, t0, t1)
     }
+}
+
+impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2> {
+    const N_PLANT: usize = X_ACT + P1::N + P2::N;
 
     #[inline(always)]
     fn eval(&self, st: &ArmStep, drive: &[Drive; 2], x: &[f64; ARM_NX], u: &[f64; 2], d: Option<&mut [f64; ARM_NX]>) -> Eval<2> {
