@@ -78,6 +78,8 @@ def scenario_samples(path: Path) -> list[str]:
                **{k: c[k] for k in ("rate_hz", "rho", "m_v", "b", "k_e", "k_f", "lambda", "observer_bandwidth", "observer_force_weight",
                                     "accel_weight", "force_rate_hz", "observer_spring_fusion_hz", "u_safe", "c_v", "po_damping",
                                     "po_energy")},
+               # the virtual end stops, where the table has them
+               **{k: c[k] for k in ("x_v_min", "x_v_max", "x_v_stop_tau") if c.get(k) is not None},
                # the controller's valve model: the file's, else the rig's own
                **{k: vm.get(k, rigv[k]) for k in ("spool_bandwidth_hz", "spool_damping", "loop_delay")},
                "plan_periods": vm.get("plan_periods", 0), "horizon_periods": vm.get("horizon_periods", 0),

@@ -89,7 +89,7 @@ def test_passivity_controller_is_what_makes_the_undamped_law_passive(runs):
     # (c_v = 0); without the passivity controller the free-motion figure
     # leaks energy to the operator (measured min S = -0.29 J), with it it
     # is passive, at no cost in tracking (0.0568 against 0.0564), where a
-    # constant c_v = 200 N s/m, the other way to passivity, costs 2.3x (0.133).
+    # constant c_v = 200 N s/m, the other way to passivity, costs 2.3x (0.132).
     sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
     off = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0})).summary
     const = fluidamp.simulate(sc.with_overrides({"controller.po_damping": 0.0, "controller.c_v": 200.0})).summary
@@ -104,7 +104,8 @@ def test_coordination_stiffness_keeps_the_coordination_error_bounded():
     # docs/theory.md 3. Without k_E nothing in the law feeds E = x_p - x_v
     # back and it drifts: 8.6 mm rms over 200 s of Fig. 5 (149 mm at
     # 2000 s); with the designed k_E = K/k_f over 1 s it stays at what a
-    # 10 s run has (0.4 mm). Thresholds sit a factor 3 or more from both.
+    # 10 s run has (0.17 mm over 200 s, 0.175 mm in 10 s).
+    # Thresholds sit a factor 3 or more from both.
     sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
     sc = sc.with_overrides({"duration": 200.0, "sim.record_rate_hz": 100.0})
     assert sc.data["controller"]["k_e"] > 0
@@ -149,7 +150,7 @@ def test_passivity_observer_tracks_the_true_port_energy():
     # over the quantised encoder increments and the noisy load cells, at
     # 1 kHz) against the true port energy of the truth plant (10 kHz trace),
     # compared at the controller's sampling instants. Measured: within
-    # 0.015 J of 0.80 J (Fig. 5) and 0.0011 J of 0.29 J (Fig. 6).
+    # 0.014 J of 0.60 J (Fig. 5) and 0.0028 J of 0.33 J (Fig. 6).
     import numpy as np
 
     for name in REFERENCE_RIG:
@@ -172,7 +173,7 @@ def _with_valve_model(name, **vm):
 def test_the_valve_model_is_what_makes_the_real_valve_work(runs):
     # docs/theory.md 4. The same designed gains with a controller that
     # believes the valve ideal (no spool, no delay: plan and horizon of one
-    # period) ring on the 100 Hz spool (measured 3.9 and 7.2, ~1.5 kN
+    # period) ring on the 100 Hz spool (measured 5.9 and 16.5, ~1.8 kN
     # oscillation, not passive). And the ideal-valve rig's gains with a
     # controller that expects a 100 Hz spool over-lead it (4.0). The model
     # must be the rig's valve, which `fluidamp design` takes from the file.
@@ -285,6 +286,34 @@ def test_implicit_virtual_mass_is_what_makes_1khz_work(runs):
         assert s["force_tracking_rms_ratio"] > 10 * runs[name]["force_tracking_rms_ratio"], name
 
 
+def test_virtual_end_stops_keep_a_soft_operator_off_the_cylinder_stop():
+    # docs/theory.md 4.1. Fig. 5's rig held by a soft 500 N/m operator: the
+    # 9.7 kg payload carries the tool down onto the lower end stop (1e8 N/m,
+    # at -0.1 m). Without the virtual end stops the loop is then caught in a
+    # saturated limit cycle (measured 1168 N, the tool on the stop at
+    # -100.1 mm, min S -3.4 J); with the designed stops (5 % of the stroke
+    # inside, 0.2 s approach) the tool comes to rest short of the cylinder's
+    # stop: lowest x_p -88.4 mm, largest oscillation 30 N (stable against
+    # 50 N), passive. The bounds sit far from both figures.
+    import copy
+
+    import numpy as np
+
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_free_load.toml")
+    c = sc.data["controller"]
+    assert c["x_v_min"] == pytest.approx(-0.09) and c["x_v_max"] == pytest.approx(0.09) and c["x_v_stop_tau"] > 0
+    soft = sc.with_overrides({"duration": 30.0, "human.stiffness": 500.0, "human.damping": 50.0, "sim.record_rate_hz": 1000.0})
+    d = copy.deepcopy(soft.data)
+    for k in ("x_v_min", "x_v_max", "x_v_stop_tau"):
+        d["controller"].pop(k)
+    held = fluidamp.simulate(soft)
+    free = fluidamp.simulate(fluidamp.scenario.Scenario(d, soft.source), allow_divergence=True).summary
+    s, x_p = held.summary, held.trace["x_p"].to_numpy()
+    assert free["stability"] == "unstable" and free["max_oscillation_n"] > 500.0, free["max_oscillation_n"]
+    assert s["passive"] and s["max_oscillation_n"] < 200.0, (s["stability"], s["max_oscillation_n"])
+    assert x_p.min() > -0.097, x_p.min()
+
+
 def test_pneumatic_reproductions_meet_targets(runs):
     # Figs. 7 and 8 on the pneumatic truth plant (energy-equation chambers
     # with wall heat transfer, 100 Hz spool, seal friction, F_a from the
@@ -323,8 +352,8 @@ def test_pneumatic_contacts_are_made_and_held():
 
 def test_pneumatic_isothermal_assumption_costs_little(runs):
     # The controller assumes isothermal air; with an isothermal truth plant
-    # the free-motion error is 0.021, with the default energy-equation plant
-    # 0.022 and with an isentropic one (n = 1.4) 0.023 (README). Guard the
+    # the free-motion error is 0.0183, with the default energy-equation plant
+    # 0.0186 and with an isentropic one (n = 1.4) 0.0186 (docs/theory.md 7). Guard the
     # order of magnitude of the cost, not the digits.
     sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "pneumatic_free_load.toml")
     iso = fluidamp.simulate(sc.with_overrides({"plant.pneumatic.thermal": "polytropic", "plant.pneumatic.n": 1.0})).summary

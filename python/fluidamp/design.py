@@ -69,6 +69,15 @@ PO_DAMPING_PER_KG, PO_ENERGY_PER_KG = 20.0, 0.025
 #: K(1 − λ)/k_f the law's low-frequency coupling damper.
 COORDINATION_TAU_S = 1.0
 
+#: Virtual end stops on x_v (docs/theory.md §4.1), this share of the stroke
+#: inside each of the cylinder's end stops [-].
+STOP_MARGIN = 0.05
+#: Time constant of the approach to a virtual end stop [s]: the virtual mass
+#: slows down over its last v·τ (a cushion: 70 mm at 0.35 m/s, 20 mm at
+#: 0.1 m/s) instead of stopping within one period, which strikes the fluid
+#: spring with a kilonewton spike (docs/theory.md §4.1).
+STOP_TAU_S = 0.2
+
 DEFAULT_WALLS = (1e5, 1e6, 1e7)
 DEFAULT_OPERATORS = (500.0, 10_000.0)
 
@@ -224,6 +233,9 @@ def rule(sc: Scenario, rate_hz: float) -> list[dict]:
     base["po_damping"], base["po_energy"] = round(PO_DAMPING_PER_KG * m, 1), round(PO_ENERGY_PER_KG * m, 4)
     c_e = base["b"] + float(f["stiffness_n_per_m"]) * (1.0 - base["lambda"]) / base["k_f"]
     base["k_e"] = float(f"{c_e / COORDINATION_TAU_S:.3g}")
+    lo, hi = f["end_stops_m"]
+    base["x_v_min"], base["x_v_max"] = round(lo + STOP_MARGIN * (hi - lo), 6), round(hi - STOP_MARGIN * (hi - lo), 6)
+    base["x_v_stop_tau"] = STOP_TAU_S
     pi = f.get("pi", math.inf)
     # The valve model is the rig's own valve and loop with the rule's plan
     # (left out of the table, so that it follows the rig's valve, delay and
@@ -477,7 +489,9 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
              "k_e": f"N/m, coordination stiffness: K/k_f over {COORDINATION_TAU_S:g} s",
              "accel_weight": "-, share of the estimated acceleration in the horizon's prediction",
              "observer_bandwidth": "rad/s", "observer_force_weight": "-", "c_v": "N s/m",
-             "po_damping": "N s/m, passivity controller (safety net)", "po_energy": "J", "u_safe": "-"}
+             "po_damping": "N s/m, passivity controller (safety net)", "po_energy": "J", "u_safe": "-",
+             "x_v_min": f"m, virtual end stop: {STOP_MARGIN:.0%} of the stroke inside the cylinder's", "x_v_max": "m, virtual end stop",
+             "x_v_stop_tau": "s, time constant of the approach to a virtual end stop"}
     if "arm" in doc:
         units.update(m_v="joint space [[kg m^2, kg m], [kg m, kg]]", c_v="N m s/rad, N s/m: virtual dampers to ground")
     f = res.facts

@@ -126,6 +126,7 @@ fn driver_part(replay: &mut Replay) {
 /// ABI's default configuration (non-finite inputs, the stroke, the deadline).
 fn scenario_controller(kv: &[(String, f64)], name: &str) -> Ctrl {
     let get = |k: &str| kv.iter().find(|(n, _)| n == k).map(|(_, v)| *v).unwrap_or_else(|| panic!("{name}: no `{k}` in its config line"));
+    let optional = |k: &str| kv.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
     let model = HydraulicModel::new(get("a1"), get("a2"), get("l10"), get("l20"), get("beta"), get("p_s"), get("p_t"), get("k_v")).expect(name);
     let ts = 1.0 / get("rate_hz");
     let count = |k: &str| (get(k) != 0.0).then_some(get(k) as usize);
@@ -140,7 +141,7 @@ fn scenario_controller(kv: &[(String, f64)], name: &str) -> Ctrl {
         po_energy: get("po_energy"),
         b: get("b"),
         // (config lines written before the coordination stiffness have none)
-        k_e: kv.iter().find(|(n, _)| n == "k_e").map_or(0.0, |(_, v)| *v),
+        k_e: optional("k_e").unwrap_or(0.0),
         k_f: get("k_f"),
         lambda: get("lambda"),
         accel_weight: get("accel_weight"),
@@ -149,6 +150,10 @@ fn scenario_controller(kv: &[(String, f64)], name: &str) -> Ctrl {
         u_safe: get("u_safe"),
         force_rate_hz: get("force_rate_hz"),
         observer_spring_fusion_hz: get("observer_spring_fusion_hz"),
+        // (absent where the table has no virtual end stops)
+        x_v_min: optional("x_v_min"),
+        x_v_max: optional("x_v_max"),
+        x_v_stop_tau: optional("x_v_stop_tau").unwrap_or(0.0),
         valve_model: ValveModelConfig { plan_periods: count("plan_periods"), horizon_periods: count("horizon_periods"), ..ValveModelConfig::default() },
     };
     let rig = RigValve { spool_bandwidth_hz: get("spool_bandwidth_hz"), spool_damping: get("spool_damping"), loop_delay: get("loop_delay") };

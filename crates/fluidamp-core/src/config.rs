@@ -207,6 +207,13 @@ pub struct CoordinationConfig {
     pub force_rate_hz: f64,
     /// Crossover of the encoder / fluid-spring position fusion [Hz] (0 = encoder only).
     pub observer_spring_fusion_hz: f64,
+    /// Virtual end stops on x_v [m] (absent: none on that side).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub x_v_min: Option<f64>,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub x_v_max: Option<f64>,
+    /// Time constant of the approach to a virtual end stop [s] (0 = one period).
+    pub x_v_stop_tau: f64,
     pub valve_model: ValveModelConfig,
 }
 
@@ -231,6 +238,9 @@ impl Default for CoordinationConfig {
             u_safe: a.u_safe,
             force_rate_hz: a.force_rate_hz,
             observer_spring_fusion_hz: 0.0,
+            x_v_min: None,
+            x_v_max: None,
+            x_v_stop_tau: 0.0,
             valve_model: a.valve_model,
         }
     }
@@ -275,6 +285,7 @@ impl CoordinationConfig {
             .with_u_safe(g.u_safe)?
             .with_force_rate(g.force_rate_hz)?
             .with_spring_fusion(self.observer_spring_fusion_hz)?
+            .with_virtual_stops(self.x_v_min.unwrap_or(f64::NEG_INFINITY), self.x_v_max.unwrap_or(f64::INFINITY), self.x_v_stop_tau)?
             .with_valve(self.valve_model.build(rig, ts)?)
     }
 }

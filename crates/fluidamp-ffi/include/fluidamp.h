@@ -119,6 +119,14 @@ typedef struct {
   double accel_weight;
   double force_rate_hz;
   double observer_spring_fusion_hz;
+  // Virtual end stops on x_v [m], x_v_min < x_v_max, each within +/-100
+  // or -INFINITY / +INFINITY (none): the tool is brought to rest before
+  // the cylinder's own end stops.
+  double x_v_min;
+  double x_v_max;
+  // Time constant of the approach to a virtual end stop [s] in [0, 10]
+  // (0 = one period).
+  double x_v_stop_tau;
   // Supervisor: safe valve command [-] in [-1, 1] and deadline tolerance
   // (fraction of T_s) in (0, 1].
   double u_safe;

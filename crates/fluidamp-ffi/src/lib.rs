@@ -169,6 +169,14 @@ pub struct FaHydraulicConfig {
     pub accel_weight: f64,
     pub force_rate_hz: f64,
     pub observer_spring_fusion_hz: f64,
+    /// Virtual end stops on x_v [m], x_v_min < x_v_max, each within +/-100
+    /// or -INFINITY / +INFINITY (none): the tool is brought to rest before
+    /// the cylinder's own end stops.
+    pub x_v_min: f64,
+    pub x_v_max: f64,
+    /// Time constant of the approach to a virtual end stop [s] in [0, 10]
+    /// (0 = one period).
+    pub x_v_stop_tau: f64,
     /// Supervisor: safe valve command [-] in [-1, 1] and deadline tolerance
     /// (fraction of T_s) in (0, 1].
     pub u_safe: f64,
@@ -312,6 +320,10 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         accel_weight: 0.6667,
         force_rate_hz: 0.0,
         observer_spring_fusion_hz: 0.0,
+        // The reference stroke less 5 % at each end (fluidamp design).
+        x_v_min: -0.09,
+        x_v_max: 0.09,
+        x_v_stop_tau: 0.2,
         u_safe: 0.0,
         deadline_tolerance: 0.5,
         // The reference stroke: the law's model is meaningless outside it.
@@ -393,6 +405,9 @@ fn check_physical(c: &FaHydraulicConfig) -> Result<(), ParamError> {
     within("accel_weight", c.accel_weight, 0.0, 1.0, "in [0, 1]")?;
     within("force_rate_hz", c.force_rate_hz, 0.0, 0.5 / c.ts, "in [0, 1/(2 T_s)] Hz")?;
     within("observer_spring_fusion_hz", c.observer_spring_fusion_hz, 0.0, 0.5 / c.ts, "in [0, 1/(2 T_s)] Hz")?;
+    limit("x_v_min", c.x_v_min, 100.0, f64::NEG_INFINITY, "within +/-100 m, or -INFINITY")?;
+    limit("x_v_max", c.x_v_max, 100.0, f64::INFINITY, "within +/-100 m, or +INFINITY")?;
+    within("x_v_stop_tau", c.x_v_stop_tau, 0.0, 10.0, "in [0, 10] s")?;
     limit("x_p_min", c.x_p_min, 100.0, f64::NEG_INFINITY, "within +/-100 m, or -INFINITY")?;
     limit("x_p_max", c.x_p_max, 100.0, f64::INFINITY, "within +/-100 m, or +INFINITY")?;
     limit("f_a_min", c.f_a_min, 1e8, f64::NEG_INFINITY, "within +/-1e8 N, or -INFINITY")?;
@@ -451,6 +466,9 @@ fn assemble(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
         u_safe: c.u_safe,
         force_rate_hz: c.force_rate_hz,
         observer_spring_fusion_hz: c.observer_spring_fusion_hz,
+        x_v_min: (c.x_v_min != f64::NEG_INFINITY).then_some(c.x_v_min),
+        x_v_max: (c.x_v_max != f64::INFINITY).then_some(c.x_v_max),
+        x_v_stop_tau: c.x_v_stop_tau,
         valve_model: ValveModelConfig { plan_periods: opt(c.plan_periods), horizon_periods: opt(c.horizon_periods), ..ValveModelConfig::default() },
     };
     let rig = RigValve { spool_bandwidth_hz: c.spool_bandwidth_hz, spool_damping: c.spool_damping, loop_delay: c.loop_delay };
@@ -691,6 +709,9 @@ mod tests {
             (c.force_rate_hz, get_or(&ctl, "force_rate_hz", 0.0)),
             (c.observer_spring_fusion_hz, get_or(&ctl, "observer_spring_fusion_hz", 0.0)),
             (c.u_safe, get_or(&ctl, "u_safe", 0.0)),
+            (c.x_v_min, get_or(&ctl, "x_v_min", f64::NEG_INFINITY)),
+            (c.x_v_max, get_or(&ctl, "x_v_max", f64::INFINITY)),
+            (c.x_v_stop_tau, get_or(&ctl, "x_v_stop_tau", 0.0)),
             // The controller's valve model: the rig's own where the file leaves it out.
             (c.spool_bandwidth_hz, get_or(&["controller", "valve_model"], "spool_bandwidth_hz", get(&["plant", "valve"], "spool_bandwidth_hz"))),
             (c.spool_damping, get_or(&["controller", "valve_model"], "spool_damping", get(&["plant", "valve"], "spool_damping"))),
@@ -707,7 +728,7 @@ mod tests {
         // The file's other controller keys are ones the ABI leaves at their
         // defaults (the implicit update).
         let known = ["kind", "rate_hz", "rho", "m_v", "b", "k_e", "k_f", "lambda", "observer_bandwidth", "observer_force_weight", "discretisation",
-            "c_v", "po_damping", "po_energy", "accel_weight", "force_rate_hz", "observer_spring_fusion_hz", "u_safe", "valve_model"];
+            "c_v", "po_damping", "po_energy", "accel_weight", "force_rate_hz", "observer_spring_fusion_hz", "u_safe", "x_v_min", "x_v_max", "x_v_stop_tau", "valve_model"];
         for k in doc["controller"].as_table().unwrap().keys() {
             assert!(known.contains(&k.as_str()), "controller.{k} is in the file but not in the ABI");
         }
@@ -723,6 +744,9 @@ mod tests {
             (|c| c.accel_weight = 1.5, "accel_weight"),
             (|c| c.force_rate_hz = 600.0, "force_rate_hz"),
             (|c| c.observer_spring_fusion_hz = f64::NAN, "observer_spring_fusion_hz"),
+            (|c| c.x_v_min = f64::NAN, "x_v_min"),
+            (|c| c.x_v_max = c.x_v_min, "x_v_max"),
+            (|c| c.x_v_stop_tau = -1.0, "x_v_stop_tau"),
             (|c| c.po_energy = 0.0, "po_energy"),
             (|c| c.observer_force_weight = 2.0, "observer_force_weight"),
         ] {
@@ -778,7 +802,7 @@ mod tests {
     }
     fn f64_fields() -> Vec<(&'static str, Get, Set)> {
         setters!(a1, a2, l10, l20, beta, p_s, p_t, k_v, rho, m_v, b, k_e, k_f, lambda, m_p, observer_bandwidth, ts, spool_bandwidth_hz,
-            spool_damping, loop_delay, accel_weight, force_rate_hz, observer_spring_fusion_hz, u_safe,
+            spool_damping, loop_delay, accel_weight, force_rate_hz, observer_spring_fusion_hz, x_v_min, x_v_max, x_v_stop_tau, u_safe,
             deadline_tolerance, x_p_min, x_p_max, f_a_min, f_a_max, f_h_min, f_h_max, pressure_min, pressure_max, max_rate_x_p,
             max_rate_f_a, max_rate_f_h, max_rate_pressure, stuck_displacement, p_s_min, force_tolerance, velocity_tau, ramp_time,
             rho_start, observer_force_weight, c_v, po_damping, po_energy)

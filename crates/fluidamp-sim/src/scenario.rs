@@ -795,7 +795,8 @@ impl Scenario {
     /// The figures of the rig a controller design rests on (docs/theory.md
     /// §4.4): the fluid spring's stiffness K at the start [N/m], the moving
     /// mass [kg], the controller's valve model (horizon H [s], plan length,
-    /// overdrive) and Π = M/(K H²), for the coordination controller.
+    /// overdrive) and Π = M/(K H²), for the coordination controller; the
+    /// end stops' positions [m].
     pub fn facts(&self) -> serde_json::Value {
         let ts = self.controller_period();
         let (x0, m_p) = (self.plant.x0, self.plant.m_p);
@@ -807,7 +808,8 @@ impl Scenario {
             }
             _ => ActuatorModel::stiffness(&self.hydraulic_model(), &s),
         };
-        let mut out = serde_json::json!({ "stiffness_n_per_m": k, "moving_mass_kg": m_p, "controller_period_s": ts });
+        let half = self.plant.stroke() / 2.0;
+        let mut out = serde_json::json!({ "stiffness_n_per_m": k, "moving_mass_kg": m_p, "controller_period_s": ts, "end_stops_m": [-half, half] });
         if let ControllerSpec::Coordination(c) = &self.controller {
             if let Ok(vm) = c.valve_model.build(&self.rig_valve(), ts) {
                 let h = vm.horizon;

@@ -73,6 +73,15 @@ pub struct CoordinationParams<A> {
     /// delivered (docs/theory.md §4.3: the spring is a finer position sensor
     /// than an encoder). 0 = the encoder alone.
     pub spring_fusion_hz: f64,
+    /// Virtual end stops [m]: the virtual mass's position x_v is held within
+    /// [lo, hi] by an inelastic stop (docs/theory.md §4.1), so the tool,
+    /// coupled to it, comes to rest before the cylinder's own end stops.
+    /// (−∞, +∞) = none.
+    pub x_v_range: (f64, f64),
+    /// Time constant τ_s [s] of the approach to a virtual end stop: towards
+    /// a stop at distance d, |v_v| ≤ d/max(τ_s, T_s), so the virtual mass
+    /// slows down over its last v_v τ_s instead of stopping in one period.
+    pub stop_tau: f64,
 }
 
 impl<A: ActuatorModel> CoordinationParams<A> {
@@ -96,7 +105,7 @@ impl<A: ActuatorModel> CoordinationParams<A> {
         positive("ts", ts)?;
         let gains = ShapeGains { b, k_e: 0.0, k_f, lambda, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }.validated()?;
         let valve = ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?;
-        Ok(Self { axis: AxisLaw::new(actuator, gains, valve), rho, m_v, observer, ts, discretisation, c_v: 0.0, po_damping: 0.0, po_energy: 1.0, spring_fusion_hz: 0.0 })
+        Ok(Self { axis: AxisLaw::new(actuator, gains, valve), rho, m_v, observer, ts, discretisation, c_v: 0.0, po_damping: 0.0, po_energy: 1.0, spring_fusion_hz: 0.0, x_v_range: (f64::NEG_INFINITY, f64::INFINITY), stop_tau: 0.0 })
     }
 
     /// Sets the controller's model of the valve (built for this T_s).
@@ -145,6 +154,21 @@ impl<A: ActuatorModel> CoordinationParams<A> {
     /// Sets the crossover [Hz] of the encoder / fluid-spring position fusion (≥ 0, 0 = off).
     pub fn with_spring_fusion(mut self, hz: f64) -> Result<Self, ParamError> {
         self.spring_fusion_hz = non_negative("observer_spring_fusion_hz", hz)?;
+        Ok(self)
+    }
+
+    /// Sets the virtual end stops [m]: x_v is held within [lo, hi] (lo < hi,
+    /// not NaN; ±∞ = no stop on that side), approached with the time
+    /// constant `tau` [s] (≥ 0; below T_s, one period).
+    pub fn with_virtual_stops(mut self, lo: f64, hi: f64, tau: f64) -> Result<Self, ParamError> {
+        self.stop_tau = non_negative("x_v_stop_tau", tau)?;
+        if lo.is_nan() || lo == f64::INFINITY {
+            return Err(ParamError { field: "x_v_min", requirement: "a number below x_v_max", value: lo });
+        }
+        if hi.is_nan() || hi <= lo {
+            return Err(ParamError { field: "x_v_max", requirement: "a number above x_v_min", value: hi });
+        }
+        self.x_v_range = (lo, hi);
         Ok(self)
     }
 
@@ -304,7 +328,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             p.c_v
         };
 
-        let v_v_old = st.v_v;
+        let (v_v_old, x_v_old) = (st.v_v, st.x_v);
+        let (stop_lo, stop_hi) = p.x_v_range;
+        let stop_tau = p.stop_tau.max(ts);
         // The virtual mass, pushed by F_d and the force the valve will deliver
         // (shape.rs): M_v(v⁺ − v) = T_s(F_d − F_a − c_v v⁺ − pred0 − pred1 v⁺).
         let solve = |t: &Terms| -> f64 {
@@ -319,7 +345,11 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             // (max/min rather than clamp: outside the model's range γ1/γ_q can
             // turn negative and the bounds cross; this must not panic.)
             let (lo, hi) = AxisLaw::<A>::reach(t);
-            v.max(-lo).min(hi)
+            // Virtual end stops, the same kind of stop on the position: towards
+            // a stop at distance d the speed is at most d/τ_s (τ_s ≥ T_s, so a
+            // step never passes it); towards zero only, so a start outside the
+            // range is not pushed back (no energy added).
+            v.max(-lo).min(hi).max(((stop_lo - x_v_old) / stop_tau).min(0.0)).min(((stop_hi - x_v_old) / stop_tau).max(0.0))
         };
         // Coordination error E = x_p − x_v (eq. 37's position), measured by the
         // same position the observer is fed.
@@ -377,6 +407,46 @@ mod tests {
     fn sample(k: u32) -> Sensed {
         let t = k as f64 * 1e-3;
         Sensed::new(0.01 + 0.02 * libm::sin(3.0 * t), 100.0 + 50.0 * libm::sin(7.0 * t), 30.0 + 20.0 * libm::cos(5.0 * t))
+    }
+
+    /// The virtual end stops (docs/theory.md §4.1): from any state the law
+    /// reaches, the update only ever reduces |v_v| towards a stop (same sign,
+    /// smaller or zero: no energy added), never takes x_v past one, and
+    /// towards a stop at distance d moves at most d/τ_s; a state outside the
+    /// range is not pushed back. The samples swing x_p over [−0.01, 0.03] m
+    /// against stops at [0, 0.02] m, so both stops act.
+    #[test]
+    fn virtual_end_stops_only_slow_the_virtual_mass_and_are_never_passed() {
+        let ts = 1e-3;
+        let (lo, hi) = (0.0, 0.02);
+        for tau in [0.0, 0.05] {
+            let free = Coordination::new(params(ts));
+            let held = Coordination::new(params(ts).with_virtual_stops(lo, hi, tau).unwrap());
+            let tau_s = f64::max(tau, ts);
+            let mut st = held.init(&sample(0));
+            let mut slowed = 0;
+            for k in 1..3000u32 {
+                let s = sample(k);
+                let (x0, mut st_free) = (st.x_v, st);
+                let o_free = free.update(&mut st_free, &s, ts);
+                let o = held.update(&mut st, &s, ts);
+                assert!(o.v_v * o_free.v_v >= 0.0 && o.v_v.abs() <= o_free.v_v.abs(), "k={k}: {} vs {}", o.v_v, o_free.v_v);
+                assert!((lo..=hi).contains(&x0) && st.x_v >= lo - 1e-15 && st.x_v <= hi + 1e-15, "k={k}: x_v {x0} -> {}", st.x_v);
+                assert!(o.v_v >= (lo - x0) / tau_s - 1e-15 && o.v_v <= (hi - x0) / tau_s + 1e-15, "k={k}");
+                slowed += (o.v_v != o_free.v_v) as u32;
+            }
+            assert!(slowed > 100, "tau={tau}: the stops acted in {slowed} updates only");
+            // A state below the range may move up into it or stay, not further down.
+            for k in 1..200u32 {
+                let mut below = st;
+                below.x_v = lo - 0.005;
+                let mut below_free = below;
+                let (o, o_free) = (held.update(&mut below, &sample(k), ts), free.update(&mut below_free, &sample(k), ts));
+                assert!(o.v_v >= 0.0 && (o.v_v == o_free.v_v || o.v_v == 0.0), "k={k}: {} vs {}", o.v_v, o_free.v_v);
+            }
+        }
+        assert!(params(ts).with_virtual_stops(0.02, 0.0, 0.0).is_err() && params(ts).with_virtual_stops(f64::NAN, 1.0, 0.0).is_err());
+        assert!(params(ts).with_virtual_stops(0.0, 1.0, -1.0).is_err());
     }
 
     /// With the paper's ideal, immediate valve the update is backward Euler
