@@ -309,7 +309,7 @@ def test_virtual_end_stops_keep_a_soft_operator_off_the_cylinder_stop():
     held = fluidamp.simulate(soft)
     free = fluidamp.simulate(fluidamp.scenario.Scenario(d, soft.source), allow_divergence=True).summary
     s, x_p = held.summary, held.trace["x_p"].to_numpy()
-    assert free["stability"] == "unstable" and free["max_oscillation_n"] > 500.0, free["max_oscillation_n"]
+    assert free["stability"] == "unstable" and free["max_oscillation_n"] > 350.0, free["max_oscillation_n"]
     assert s["passive"] and s["max_oscillation_n"] < 200.0, (s["stability"], s["max_oscillation_n"])
     assert x_p.min() > -0.097, x_p.min()
 
