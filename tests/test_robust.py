@@ -73,6 +73,43 @@ def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
     assert latency < 1.0, latency
 
 
+def test_ctrl_c_delivered_to_a_worker_thread_stops_the_run(tmp_path):
+    # The kernel hands a process-directed SIGINT to any thread that does not
+    # block it. Sent here to every thread but the main one (tgkill), as the
+    # kernel may do, it must still stop the run at once: the main thread may
+    # not sleep in an untimed wait that only the signal would have woken.
+    import ctypes
+    import platform
+
+    if platform.system() != "Linux" or platform.machine() != "x86_64":
+        pytest.skip("tgkill by syscall number: Linux x86-64")
+    libc = ctypes.CDLL(None, use_errno=True)
+    src = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
+    long = tmp_path / "long.toml"
+    long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
+    out = tmp_path / "out"
+    p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(out.glob(".*.lock")) and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(1.0)
+        assert p.poll() is None, p.communicate()
+        others = [int(t) for t in os.listdir(f"/proc/{p.pid}/task") if int(t) != p.pid]
+        assert others, "the run has no worker thread"
+        t_sig = time.monotonic()
+        for tid in others:
+            libc.syscall(234, p.pid, tid, signal.SIGINT)  # SYS_tgkill
+        rc = p.wait(timeout=30)
+        latency = time.monotonic() - t_sig
+        _, stderr = p.communicate()
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert rc == 130, stderr
+    assert latency < 1.0, latency
+
+
 def test_faults_in_the_summary_and_on_the_console(tmp_path):
     r = _cli("run", ROOT / "scenarios" / "faults" / "load_cell_nan.toml", "--out", tmp_path)
     assert r.returncode == 0, r.stderr

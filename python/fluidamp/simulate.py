@@ -157,7 +157,12 @@ def _run_interruptibly(text: str, source: str, streamed=None):
     worker = threading.Thread(target=work, name="fluidamp-run", daemon=True)
     worker.start()
     try:
-        ended.wait()
+        # In slices: the kernel may deliver SIGINT to the worker thread, and
+        # then nothing wakes a main thread blocked in an untimed wait; Python
+        # runs its handler (KeyboardInterrupt) only once the main thread
+        # runs again, so it must wake up on its own.
+        while not ended.wait(0.05):
+            pass
     except BaseException:
         _fluidamp.request_stop()
         ended.wait()
