@@ -9,10 +9,12 @@
 
 // Version of this interface: bumped whenever `FaHydraulicConfig` or the
 // default configuration changes, so a caller can check it was built against
-// the header of the library it links (3: the lead and horizon fields gave
-// way to the controller's valve model, plan and prediction settings and
-// the position fusion, and the default became the new reference tuning).
-#define FLUIDAMP_ABI_VERSION 3
+// the header of the library it links (4: the coordination stiffness
+// `k_e` and the virtual end stops `x_v_min`, `x_v_max`, `x_v_stop_tau`
+// joined the configuration, and the default carries the designed ones; 3:
+// the lead and horizon fields gave way to the controller's valve model,
+// plan and prediction settings and the position fusion).
+#define FLUIDAMP_ABI_VERSION 4
 
 // Size of a controller block in 64-bit words (2 KiB: room for the
 // parameters and state to grow without changing the ABI).

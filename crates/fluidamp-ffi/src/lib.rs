@@ -26,10 +26,12 @@ use fluidamp_core::hydraulic::HydraulicModel;
 
 /// Version of this interface: bumped whenever `FaHydraulicConfig` or the
 /// default configuration changes, so a caller can check it was built against
-/// the header of the library it links (3: the lead and horizon fields gave
-/// way to the controller's valve model, plan and prediction settings and
-/// the position fusion, and the default became the new reference tuning).
-pub const FLUIDAMP_ABI_VERSION: u32 = 3;
+/// the header of the library it links (4: the coordination stiffness
+/// `k_e` and the virtual end stops `x_v_min`, `x_v_max`, `x_v_stop_tau`
+/// joined the configuration, and the default carries the designed ones; 3:
+/// the lead and horizon fields gave way to the controller's valve model,
+/// plan and prediction settings and the position fusion).
+pub const FLUIDAMP_ABI_VERSION: u32 = 4;
 
 /// The [`FLUIDAMP_ABI_VERSION`] the library was built with.
 #[no_mangle]
