@@ -42,12 +42,19 @@ def test_the_limit_is_a_scenario_key(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
+def _foreground():
+    # Ctrl-C as a user at a terminal gives it: a job started in the
+    # background of a non-interactive shell (as a test runner may be)
+    # inherits SIGINT ignored, and Python then rightly keeps ignoring it.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
     src = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
     long = tmp_path / "long.toml"
     long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
     out = tmp_path / "out"
-    p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_foreground)
     try:
         # The lock is taken just before the simulation starts.
         deadline = time.monotonic() + 60
@@ -88,7 +95,7 @@ def test_ctrl_c_delivered_to_a_worker_thread_stops_the_run(tmp_path):
     long = tmp_path / "long.toml"
     long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
     out = tmp_path / "out"
-    p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_foreground)
     try:
         deadline = time.monotonic() + 60
         while not any(out.glob(".*.lock")) and p.poll() is None and time.monotonic() < deadline:
