@@ -2,6 +2,7 @@
 at once, and faults are reported in summary.json and on the console line
 (docs/cli.md, docs/scenarios.md)."""
 
+import contextlib
 import json
 import os
 import signal
@@ -49,7 +50,11 @@ def _foreground():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
+@contextlib.contextmanager
+def _long_run(tmp_path):
+    """A 2000 s Fig. 5 run through the CLI, under way (its lock taken, 1 s
+    in) when it is handed over as (process, --out folder); killed on the
+    way out if it still runs."""
     src = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
     long = tmp_path / "long.toml"
     long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
@@ -63,14 +68,19 @@ def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
         assert p.poll() is None, p.communicate()
         time.sleep(1.0)
         assert p.poll() is None, "2000 s of simulation finished within 1 s"
+        yield p, out
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
+def test_ctrl_c_stops_a_long_run_at_once(tmp_path):
+    with _long_run(tmp_path) as (p, out):
         t_sig = time.monotonic()
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=30)
         latency = time.monotonic() - t_sig
         stdout, stderr = p.communicate()
-    finally:
-        if p.poll() is None:
-            p.kill()
     print(f"exit {rc} {latency * 1e3:.0f} ms after SIGINT")
     assert rc == 130, stderr
     assert stderr.splitlines() == ["error: interrupted"], stderr
@@ -91,17 +101,7 @@ def test_ctrl_c_delivered_to_a_worker_thread_stops_the_run(tmp_path):
     if platform.system() != "Linux" or platform.machine() != "x86_64":
         pytest.skip("tgkill by syscall number: Linux x86-64")
     libc = ctypes.CDLL(None, use_errno=True)
-    src = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
-    long = tmp_path / "long.toml"
-    long.write_text(src.replace("duration = ", "duration = 2000.0 #", 1))
-    out = tmp_path / "out"
-    p = subprocess.Popen([*CLI, "run", str(long), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_foreground)
-    try:
-        deadline = time.monotonic() + 60
-        while not any(out.glob(".*.lock")) and p.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        time.sleep(1.0)
-        assert p.poll() is None, p.communicate()
+    with _long_run(tmp_path) as (p, _):
         others = [int(t) for t in os.listdir(f"/proc/{p.pid}/task") if int(t) != p.pid]
         assert others, "the run has no worker thread"
         t_sig = time.monotonic()
@@ -110,9 +110,6 @@ def test_ctrl_c_delivered_to_a_worker_thread_stops_the_run(tmp_path):
         rc = p.wait(timeout=30)
         latency = time.monotonic() - t_sig
         _, stderr = p.communicate()
-    finally:
-        if p.poll() is None:
-            p.kill()
     assert rc == 130, stderr
     assert latency < 1.0, latency
 
