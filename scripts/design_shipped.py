@@ -4,6 +4,7 @@ gain is tuned by hand:
 
     .venv/bin/python scripts/design_shipped.py          # rewrites scenarios/ in place
     .venv/bin/python scripts/design_shipped.py --check  # exit 1 if any file differs
+    .venv/bin/python scripts/design_shipped.py hydraulic_2dof_wall.toml  # one rig only
 
 Each rig is designed once, on its free-motion file (the arm: its wall file,
 whose wall the contact cases use), and the same table goes into every
@@ -37,9 +38,12 @@ RIGS = {
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare instead of writing; exit 1 on a difference")
+    ap.add_argument("rig", nargs="*", choices=[[]] + list(RIGS), help="only these rigs' design files (default: all)")
     args = ap.parse_args()
     stale = []
     for src, targets in RIGS.items():
+        if args.rig and src not in args.rig:
+            continue
         sc = fluidamp.load_scenario(ROOT / src)
         res = design(sc, sc.data["controller"]["rate_hz"])
         print(f"== {src}\n{report(res)}")

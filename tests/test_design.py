@@ -115,6 +115,33 @@ def test_arm_with_100hz_spools_is_designed_per_actuator():
         assert res.best.settings[ax]["b"] == 0.0 and res.best.settings[ax]["valve_model"] == {}
 
 
+def test_arm_rule_takes_each_actuators_stiffness_and_joint_ranges():
+    # k_E = K/k_f over 1 s per actuator, with K computed here from the
+    # file's numbers, independently of the code: the cylinder's
+    # beta (A1/(l10 + x) + A2/(l20 - x)) at the linkage's x_a1 = L(theta0) - l_mid,
+    # the rack's beta (D_m/r_p)^2 (1/V1 + 1/V2); the virtual end stops 5 %
+    # of each joint's range inside it.
+    import math
+
+    from fluidamp.design import rule_arm
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_2dof_free_load.toml")
+    a, p, r = sc.data["arm"], sc.data["pitch"], sc.data["reach"]
+    th = a["theta0"]
+    x1 = math.hypot(a["a"] * math.cos(th) - a["g_x"], a["a"] * math.sin(th) - a["g_y"]) - a["l_mid"]
+    c, beta = p["cylinder"], p["fluid"]["beta"]
+    k_pitch = beta * (c["a1"] / (c["l10"] + x1) + c["a2"] / (c["l20"] - x1))
+    k_reach = r["beta"] * (r["displacement"] / r["pinion_radius"]) ** 2 * (1.0 / r["v1"] + 1.0 / r["v2"])
+    for cand in rule_arm(sc, 1000.0):
+        for ax, k in (("pitch", k_pitch), ("reach", k_reach)):
+            assert cand[ax]["k_e"] == pytest.approx(k / 50.0, rel=5e-3), (ax, cand[ax]["k_e"], k / 50.0)
+        for j, joint in enumerate(("pitch_joint", "reach_joint")):
+            lo, hi = a[joint]["min"], a[joint]["max"]
+            assert cand["q_v_min"][j] == pytest.approx(lo + 0.05 * (hi - lo), abs=1e-6)
+            assert cand["q_v_max"][j] == pytest.approx(hi - 0.05 * (hi - lo), abs=1e-6)
+        assert cand["q_v_stop_tau"] == 0.2
+
+
 def test_force_tracking_baseline_on_the_same_rig_by_one_override():
     sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml")
     ft = sc.with_overrides({"controller.kind": "force_tracking", "controller.k_p": 50.0})

@@ -312,6 +312,41 @@ def test_virtual_end_stops_keep_a_soft_operator_off_the_cylinder_stop():
     assert free["stability"] == "unstable" and free["max_oscillation_n"] > 350.0, free["max_oscillation_n"]
     assert s["passive"] and s["max_oscillation_n"] < 200.0, (s["stability"], s["max_oscillation_n"])
     assert x_p.min() > -0.097, x_p.min()
+    # The status says when the stops held the virtual mass, and that is not a fault.
+    assert s["virtual_stop_fraction"] > 0.01 and free["virtual_stop_fraction"] == 0.0, s["virtual_stop_fraction"]  # measured 0.031
+    assert s["fault_fraction"] == 0.0
+
+
+def test_arm_virtual_stops_keep_the_carriage_off_its_end_stop():
+    # docs/theory.md 8. The 2-DOF rig, the operator's vertical motion raised
+    # to 0.2 m: the handle is pulled down and in, which carries the carriage
+    # onto its inner rack stop (1e8 N/m at r = 0.4 m). Without the virtual
+    # joint stops it strikes it (measured: r down to 0.3999 m, a 9.4 kN
+    # stop force, an 84 N oscillation, unstable); with the designed ones
+    # (5 % of each range inside, 0.2 s) the virtual reach stops at 0.42 m
+    # and the carriage short of the rack stop (r >= 0.4158 m, stop force at
+    # most 273 N, which is gravity and friction on the rack: no strike),
+    # 17 N, stable against 50 N, passive, held 37 % of the time. The bounds
+    # sit far from both figures.
+    import copy
+
+    sc = fluidamp.load_scenario(fluidamp.scenario.SCENARIO_DIR / "hydraulic_2dof_free_load.toml")
+    c = sc.data["controller"]
+    assert c["q_v_min"][1] == pytest.approx(0.42) and c["q_v_stop_tau"] > 0
+    pulled = sc.with_overrides({"human.motion_y.amplitude": 0.2})
+    d = copy.deepcopy(pulled.data)
+    for k in ("q_v_min", "q_v_max", "q_v_stop_tau"):
+        d["controller"].pop(k)
+    held = fluidamp.simulate(pulled)
+    free = fluidamp.simulate(fluidamp.scenario.Scenario(d, pulled.source), allow_divergence=True)
+    for r, stops in ((held, True), (free, False)):
+        r.r_min, r.f_stop = r.trace["x_p_reach"].min(), r.trace["f_env_reach"].abs().max()
+    assert free.r_min < 0.401 and free.f_stop > 3000.0, (free.r_min, free.f_stop)
+    assert free.summary["stability"] != "stable" and free.summary["max_oscillation_n"] > 60.0, free.summary["max_oscillation_n"]
+    assert held.r_min > 0.41 and held.f_stop < 1000.0, (held.r_min, held.f_stop)
+    s = held.summary
+    assert s["stability"] == "stable" and s["passive"], (s["stability"], s["max_oscillation_n"])
+    assert s["virtual_stop_fraction"] > 0.1 and free.summary["virtual_stop_fraction"] == 0.0 and s["fault_fraction"] == 0.0
 
 
 def test_pneumatic_reproductions_meet_targets(runs):

@@ -5,6 +5,7 @@ naming the file or option, no traceback, nothing written."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -78,3 +79,16 @@ def test_run_takes_a_shipped_name(tmp_path):
     r = _cli("run", "hydraulic_free_load", "--out", tmp_path, "--set", "duration=0.6", "--set", "payload=[]")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "hydraulic_free_load" / "summary.json").exists()
+
+
+def test_run_says_when_the_tool_was_held_at_a_virtual_end_stop(tmp_path):
+    # The force error of a run held at a virtual stop is large by design
+    # (docs/theory.md 4.7): the console line says how long it was held, and
+    # a run that never reaches a stop says nothing of it. The pulled case of
+    # test_arm_virtual_stops_keep_the_carriage_off_its_end_stop, held 37 %.
+    r = _cli("run", "hydraulic_2dof_free_load", "--out", tmp_path, "--set", "human.motion_y.amplitude=0.2")
+    assert r.returncode == 0, r.stderr
+    held = re.search(r"held at a virtual end stop ([0-9.]+) % of the time", r.stdout)
+    assert held and 10.0 < float(held.group(1)) < 90.0, r.stdout
+    r = _cli("run", "hydraulic_2dof_free_load", "--out", tmp_path / "quiet", "--set", "duration=2")
+    assert r.returncode == 0 and "virtual end stop" not in r.stdout, r.stdout

@@ -70,7 +70,8 @@ PO_DAMPING_PER_KG, PO_ENERGY_PER_KG = 20.0, 0.025
 COORDINATION_TAU_S = 1.0
 
 #: Virtual end stops on x_v (docs/theory.md §4.1), this share of the stroke
-#: inside each of the cylinder's end stops [-].
+#: inside each of the cylinder's end stops [-]; on the arm, of each joint's
+#: range inside its end stops (docs/theory.md §8).
 STOP_MARGIN = 0.05
 #: Time constant of the approach to a virtual end stop [s]: the virtual mass
 #: slows down over its last v·τ (a cushion: 70 mm at 0.35 m/s, 20 mm at
@@ -390,15 +391,22 @@ def rule_arm(sc: Scenario, rate_hz: float) -> list[dict]:
     actuator's valve), the file's virtual inertia and dampers to ground, and
     the same w and observer candidates on both axes."""
     c = sc.data["controller"]
+    f = facts(_base(sc.data, rate_hz), sc.source)
+    axis = {"b": 0.0, "k_f": 50.0, "lambda": 0.0}
+    # Per actuator, the one-axis k_E = (b + K(1 − λ)/k_f)/τ_E with its own K,
+    # and the virtual end stops STOP_MARGIN of each joint's range inside it.
+    k_e = [float(f"{(axis['b'] + k * (1.0 - axis['lambda']) / axis['k_f']) / COORDINATION_TAU_S:.3g}") for k in f["stiffness_n_per_m"]]
+    ranges = f["joint_ranges"]
+    stops = {"q_v_min": [round(lo + STOP_MARGIN * (hi - lo), 6) for lo, hi in ranges],
+             "q_v_max": [round(hi - STOP_MARGIN * (hi - lo), 6) for lo, hi in ranges], "q_v_stop_tau": STOP_TAU_S}
     out = []
     for w in ACCEL_WEIGHTS:
         for k in OBSERVER_PER_RATE:
             for scale in (1.0, 3.0):
-                axis = {"b": 0.0, "k_f": 50.0, "lambda": 0.0, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz,
-                        "observer_force_weight": 0.0, "valve_model": {}}
+                gains = {**axis, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz, "observer_force_weight": 0.0, "valve_model": {}}
                 out.append({"kind": "coordination", "rate_hz": float(rate_hz), "rho": float(c.get("rho", 3.0)),
                             "m_v": [[scale * v for v in row] for row in c["m_v"]], "c_v": list(c["c_v"]), "discretisation": "implicit",
-                            **{ax: dict(axis) for ax in _ARM_AXES}})
+                            **stops, **{ax: {**gains, "k_e": k_e[i]} for i, ax in enumerate(_ARM_AXES)}})
     return out
 
 
@@ -493,7 +501,10 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
              "x_v_min": f"m, virtual end stop: {STOP_MARGIN:.0%} of the stroke inside the cylinder's", "x_v_max": "m, virtual end stop",
              "x_v_stop_tau": "s, time constant of the approach to a virtual end stop"}
     if "arm" in doc:
-        units.update(m_v="joint space [[kg m^2, kg m], [kg m, kg]]", c_v="N m s/rad, N s/m: virtual dampers to ground")
+        units.update(m_v="joint space [[kg m^2, kg m], [kg m, kg]]", c_v="N m s/rad, N s/m: virtual dampers to ground",
+                     k_e=f"N/m, coordination stiffness: this actuator's K/k_f over {COORDINATION_TAU_S:g} s",
+                     q_v_min=f"rad, m: virtual end stops, {STOP_MARGIN:.0%} of each joint's range inside it", q_v_max="rad, m: virtual end stops",
+                     q_v_stop_tau="s, time constant of the approach to a virtual end stop")
     f = res.facts
     vm_note = ("the controller's model of the valve: left-out values are the rig's own (plant.valve, sensors.loop_delay) and the rule's plan"
                + (f"; here {f['plan_periods']} + {f['horizon_periods']} periods, H = {f['horizon_s'] * 1e3:.2f} ms" if f else ""))

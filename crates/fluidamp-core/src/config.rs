@@ -350,6 +350,7 @@ pub fn coordination_n<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize>(
     po_damping: f64,
     po_energy: f64,
     spring_fusion_hz: f64,
+    stops: &JointStops<N>,
 ) -> Result<CoordinationNParams<M, A, N>, ParamError> {
     let mut gains = [AxisGains { b: 0.0, k_e: 0.0, k_f: 0.0, lambda: 0.0, observer_bandwidth: 1.0, force_weight: 0.0, accel_weight: 0.0, u_safe: 0.0, force_rate_hz: 0.0 }; N];
     let mut valves = [ValveModel::new(SpoolModel::Ideal, 0.0, ts, 1, 0.0)?; N];
@@ -360,5 +361,16 @@ pub fn coordination_n<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize>(
     CoordinationNParams::new(mechanism, actuators, rho, m_v, c_v, gains, ts, implicit)?
         .with_valves(valves)?
         .with_passivity_controller(po_damping, po_energy)?
-        .with_spring_fusion(spring_fusion_hz)
+        .with_spring_fusion(spring_fusion_hz)?
+        .with_virtual_stops(stops.q_v_min.unwrap_or([f64::NEG_INFINITY; N]), stops.q_v_max.unwrap_or([f64::INFINITY; N]), stops.q_v_stop_tau)
+}
+
+/// The virtual end stops of an n-DOF controller, joint space (docs/theory.md §8).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointStops<const N: usize> {
+    /// Lower and upper stop of each joint's virtual position [rad or m] (none: no stops).
+    pub q_v_min: Option<[f64; N]>,
+    pub q_v_max: Option<[f64; N]>,
+    /// Time constant of the approach to a stop [s].
+    pub q_v_stop_tau: f64,
 }

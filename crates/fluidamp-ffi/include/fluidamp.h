@@ -7,14 +7,15 @@
 
 #include <stdint.h>
 
-// Version of this interface: bumped whenever `FaHydraulicConfig` or the
-// default configuration changes, so a caller can check it was built against
-// the header of the library it links (4: the coordination stiffness
+// Version of this interface: bumped whenever `FaHydraulicConfig`, the
+// default configuration or the status bits change, so a caller can check it
+// was built against the header of the library it links (5: the status bit
+// `FLUIDAMP_STATUS_VIRTUAL_STOP`, not a fault; 4: the coordination stiffness
 // `k_e` and the virtual end stops `x_v_min`, `x_v_max`, `x_v_stop_tau`
 // joined the configuration, and the default carries the designed ones; 3:
 // the lead and horizon fields gave way to the controller's valve model,
 // plan and prediction settings and the position fusion).
-#define FLUIDAMP_ABI_VERSION 4
+#define FLUIDAMP_ABI_VERSION 5
 
 // Size of a controller block in 64-bit words (2 KiB: room for the
 // parameters and state to grow without changing the ABI).
@@ -46,6 +47,9 @@
 #define FLUIDAMP_STATUS_RAMPING (1 << 11)
 
 #define FLUIDAMP_STATUS_NOT_INITIALISED (1 << 12)
+
+// Not a fault: a virtual end stop (`x_v_min`, `x_v_max`) held the virtual mass this update.
+#define FLUIDAMP_STATUS_VIRTUAL_STOP (1 << 13)
 
 // Return codes.
 #define FLUIDAMP_OK 0

@@ -24,14 +24,15 @@ use fluidamp_core::control::{status, Controller, Coordination, ForceCheck, Range
 use fluidamp_core::error::ParamError;
 use fluidamp_core::hydraulic::HydraulicModel;
 
-/// Version of this interface: bumped whenever `FaHydraulicConfig` or the
-/// default configuration changes, so a caller can check it was built against
-/// the header of the library it links (4: the coordination stiffness
+/// Version of this interface: bumped whenever `FaHydraulicConfig`, the
+/// default configuration or the status bits change, so a caller can check it
+/// was built against the header of the library it links (5: the status bit
+/// `FLUIDAMP_STATUS_VIRTUAL_STOP`, not a fault; 4: the coordination stiffness
 /// `k_e` and the virtual end stops `x_v_min`, `x_v_max`, `x_v_stop_tau`
 /// joined the configuration, and the default carries the designed ones; 3:
 /// the lead and horizon fields gave way to the controller's valve model,
 /// plan and prediction settings and the position fusion).
-pub const FLUIDAMP_ABI_VERSION: u32 = 4;
+pub const FLUIDAMP_ABI_VERSION: u32 = 5;
 
 /// The [`FLUIDAMP_ABI_VERSION`] the library was built with.
 #[no_mangle]
@@ -57,6 +58,8 @@ pub const FLUIDAMP_STATUS_FORCE_MISMATCH: u32 = 1 << 9;
 pub const FLUIDAMP_STATUS_INVALID_OUTPUT: u32 = 1 << 10;
 pub const FLUIDAMP_STATUS_RAMPING: u32 = 1 << 11;
 pub const FLUIDAMP_STATUS_NOT_INITIALISED: u32 = 1 << 12;
+/// Not a fault: a virtual end stop (`x_v_min`, `x_v_max`) held the virtual mass this update.
+pub const FLUIDAMP_STATUS_VIRTUAL_STOP: u32 = 1 << 13;
 
 /// Return codes.
 pub const FLUIDAMP_OK: i32 = 0;
@@ -637,6 +640,7 @@ mod tests {
             (FLUIDAMP_STATUS_INVALID_OUTPUT, status::INVALID_OUTPUT),
             (FLUIDAMP_STATUS_RAMPING, status::RAMPING),
             (FLUIDAMP_STATUS_NOT_INITIALISED, status::NOT_INITIALISED),
+            (FLUIDAMP_STATUS_VIRTUAL_STOP, status::VIRTUAL_STOP),
         ];
         for (a, b) in pairs {
             assert_eq!(a, b);

@@ -169,12 +169,12 @@ fn fmu_binary(py: Python<'_>) -> Bound<'_, pyo3::types::PyBytes> {
     pyo3::types::PyBytes::new(py, include_bytes!(env!("FLUIDAMP_FMU_BINARY")))
 }
 
-/// The figures of a 1-DOF rig a controller design rests on (Scenario::facts), as JSON.
+/// The figures of a rig a controller design rests on (Scenario::facts, ArmScenario::facts), as JSON.
 #[pyfunction]
 fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
     match parse(text, fmt, source)? {
         RigScenario::Axis(sc) => Ok(sc.facts().to_string()),
-        RigScenario::Arm(_) => Err(PyValueError::new_err(format!("{source}: rig facts are for one-axis rigs"))),
+        RigScenario::Arm(sc) => Ok(sc.facts().to_string()),
     }
 }
 

@@ -80,11 +80,13 @@ pub struct Metrics<const N: usize> {
     pub ctrl_ticks: u64,
     pub saturated_ticks: u64,
     pub fault_ticks: u64,
+    /// Updates in which a virtual end stop bounded the virtual system.
+    pub stop_ticks: u64,
 }
 
 impl<const N: usize> Default for Metrics<N> {
     fn default() -> Self {
-        Self { axes: [AxisMetrics::default(); N], time: 0.0, ctrl_ticks: 0, saturated_ticks: 0, fault_ticks: 0 }
+        Self { axes: [AxisMetrics::default(); N], time: 0.0, ctrl_ticks: 0, saturated_ticks: 0, fault_ticks: 0, stop_ticks: 0 }
     }
 }
 
@@ -501,7 +503,11 @@ fn count_status<const N: usize>(bits: u32, m: &mut Metrics<N>) {
     if bits & status::SATURATED != 0 {
         m.saturated_ticks += 1;
     }
-    if bits & !status::SATURATED != 0 {
+    if bits & status::VIRTUAL_STOP != 0 {
+        m.stop_ticks += 1;
+    }
+    // Saturation and the virtual end stops are conditions of the law, not faults.
+    if bits & !(status::SATURATED | status::VIRTUAL_STOP) != 0 {
         m.fault_ticks += 1;
     }
 }

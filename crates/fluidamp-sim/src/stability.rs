@@ -11,7 +11,10 @@
 //! A* = max(`amplitude_floor_n`, `amplitude_rel` · S):
 //!
 //! 1. the runner flagged divergence → unstable;
-//! 2. max |e| over the tail > `runaway_rel` · max(S, `amplitude_floor_n`) → unstable;
+//! 2. max |e| over the tail > `runaway_rel` · max(S, `amplitude_floor_n`) → unstable,
+//!    the peak taken over the samples in which no virtual end stop held the
+//!    virtual system (status `VIRTUAL_STOP`: there the law holds the tool
+//!    instead of amplifying, F_a ≠ ρF_h by design, docs/theory.md §4.1);
 //! 3. A ≤ A* → stable;
 //! 4. g > `growth_per_s` → unstable (growing envelope);
 //! 5. valve saturated in more than `saturation_fraction` of the tail → unstable;
@@ -153,8 +156,8 @@ pub struct Judge {
     c: VecDeque<f64>,
     c_base: usize,
     run_sum: f64,
-    /// Rows pushed whose trend is not known yet: (t, e, r, saturated).
-    pending: VecDeque<(f64, f64, f64, bool)>,
+    /// Rows pushed whose trend is not known yet: (t, e, r, saturated, held at a virtual stop).
+    pending: VecDeque<(f64, f64, f64, bool, bool)>,
     next: usize,
     finite: bool,
     tail: usize,
@@ -256,7 +259,7 @@ impl Judge {
         self.run_sum += e;
         self.seen += 1;
         self.c.push_back(self.run_sum);
-        self.pending.push_back((t, e, r, bits & status::SATURATED != 0));
+        self.pending.push_back((t, e, r, bits & status::SATURATED != 0, bits & status::VIRTUAL_STOP != 0));
         // Row i's trend needs c up to i + nd − nd/2.
         while self.next + self.nd - self.nd / 2 <= self.seen {
             self.settle(self.seen);
@@ -266,7 +269,7 @@ impl Judge {
     /// Judges the oldest pending row; `len` bounds its moving average.
     fn settle(&mut self, len: usize) {
         let i = self.next;
-        let (t, e, r, saturated) = self.pending.pop_front().expect("a pending row");
+        let (t, e, r, saturated, held) = self.pending.pop_front().expect("a pending row");
         let trend = if self.nd <= 1 {
             e
         } else {
@@ -287,7 +290,9 @@ impl Judge {
         self.tail += 1;
         self.scale_sq += r * r;
         self.sat += saturated as usize;
-        self.peak = self.peak.max(e.abs());
+        if !held {
+            self.peak = self.peak.max(e.abs());
+        }
         if self.tail <= self.skip {
             return;
         }
@@ -416,6 +421,27 @@ mod tests {
         assert!((v.osc_amplitude_n - 200.0 / 2f64.sqrt()).abs() < 0.05 * 141.0, "{}", v.osc_amplitude_n);
         assert_eq!(v.osc_threshold_n, 50.0);
         assert!(classify(&t, &vec![0.0; t.len()], &r, None, true, 0.0, &rules).stability == Stability::Unstable);
+    }
+
+    /// A tool held at a virtual end stop: the error ramps slowly to −ρF_h
+    /// and stays there (the law holds instead of amplifying). Without the
+    /// status bits rule 2 calls that a runaway; with VIRTUAL_STOP on the
+    /// held rows it is stable, and the same ramp with a 96 Hz, 200 N ring on
+    /// the held rows is still caught (the oscillation rules see every row).
+    #[test]
+    fn a_tool_held_at_a_virtual_stop_is_not_a_runaway() {
+        let dt = 1e-3;
+        let t = grid(3.0, dt);
+        let w = 2.0 * std::f64::consts::PI * 96.0;
+        let r = vec![100.0; t.len()];
+        let rules = Rules::default();
+        let held: Vec<u32> = t.iter().map(|&x| if x >= 1.0 { status::VIRTUAL_STOP } else { status::OK }).collect();
+        let ramp: Vec<f64> = t.iter().map(|&x| -1000.0 * ((x - 1.0) / 0.5).clamp(0.0, 1.0)).collect();
+        assert_eq!(classify(&t, &ramp, &r, None, false, 0.5, &rules).stability, Stability::Unstable);
+        let v = classify(&t, &ramp, &r, Some(&held), false, 0.5, &rules);
+        assert_eq!(v.stability, Stability::Stable, "{v:?}");
+        let ringing: Vec<f64> = ramp.iter().zip(&t).map(|(e, &x)| e + if x >= 1.0 { 200.0 * (w * x).sin() } else { 0.0 }).collect();
+        assert_ne!(classify(&t, &ringing, &r, Some(&held), false, 0.5, &rules).stability, Stability::Stable);
     }
 
     /// Past [`Judge::KEPT_WINDOWS`] windows the envelope slope comes from

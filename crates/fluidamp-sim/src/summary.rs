@@ -102,6 +102,9 @@ pub struct Summary {
     pub valve_saturation_fraction: f64,
     /// Share of controller updates that reported a fault.
     pub fault_fraction: f64,
+    /// Share of controller updates in which a virtual end stop held the
+    /// virtual system (the tool is then held, not amplified: F_a ≠ ρF_h).
+    pub virtual_stop_fraction: f64,
     /// Controller updates counted (t ≥ metric_start), of which clipped / faulted.
     pub ctrl_ticks: u64,
     pub saturated_ticks: u64,
@@ -178,6 +181,7 @@ impl Summary {
             max_abs_v_e_m_s: one(|a| a.max_abs_v_e),
             valve_saturation_fraction: m.saturated_ticks as f64 / ticks,
             fault_fraction: m.fault_ticks as f64 / ticks,
+            virtual_stop_fraction: m.stop_ticks as f64 / ticks,
             ctrl_ticks: m.ctrl_ticks,
             saturated_ticks: m.saturated_ticks,
             fault_ticks: m.fault_ticks,

@@ -45,6 +45,7 @@ SUMMARY_KEYS = (
     "max_abs_v_e_m_s",
     "valve_saturation_fraction",
     "fault_fraction",
+    "virtual_stop_fraction",
     "diverged_at_s",
     "ledger_closure_rel_error",
     "wall_time_s",

@@ -333,7 +333,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         let stop_tau = p.stop_tau.max(ts);
         // The virtual mass, pushed by F_d and the force the valve will deliver
         // (shape.rs): M_v(v⁺ − v) = T_s(F_d − F_a − c_v v⁺ − pred0 − pred1 v⁺).
-        let solve = |t: &Terms| -> f64 {
+        let solve = |t: &Terms| -> (f64, bool) {
             let v = match p.discretisation {
                 // The damper c_v is always taken implicitly (v⁺), so it only dissipates.
                 Discretisation::Explicit => (p.m_v * v_v_old + ts * (f_d - s.f_a)) / (p.m_v + ts * c_v),
@@ -349,13 +349,14 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
             // a stop at distance d the speed is at most d/τ_s (τ_s ≥ T_s, so a
             // step never passes it); towards zero only, so a start outside the
             // range is not pushed back (no energy added).
-            v.max(-lo).min(hi).max(((stop_lo - x_v_old) / stop_tau).min(0.0)).min(((stop_hi - x_v_old) / stop_tau).max(0.0))
+            let (c_lo, c_hi) = (((stop_lo - x_v_old) / stop_tau).min(0.0), ((stop_hi - x_v_old) / stop_tau).max(0.0));
+            (v.max(-lo).min(hi).max(c_lo).min(c_hi), v < c_lo || v > c_hi)
         };
         // Coordination error E = x_p − x_v (eq. 37's position), measured by the
         // same position the observer is fed.
         let e = x_f - st.x_v;
         let mut terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, e, true);
-        let mut v_v = solve(&terms);
+        let (mut v_v, mut at_stop) = solve(&terms);
         // The hydraulic γ1/γ_q does not depend on sgn u (eq. 27): the u ≥ 0
         // value serves both. The air spring's does (eq. 31): when the command
         // comes out negative the update is redone with the u < 0 ratio, so
@@ -363,7 +364,7 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         // direction actually commanded.
         if axis.actuator.gamma_ratio_depends_on_sign() && AxisLaw::<A>::speed(&terms, v_v) < 0.0 {
             terms = axis.terms(&st.valve, s, f_d, f_d_ahead, v_hat, a_hat, e, false);
-            v_v = solve(&terms);
+            (v_v, at_stop) = solve(&terms);
         }
         let mut saturated = false;
         let (u, u1) = axis.command(&terms, v_v, &mut saturated);
@@ -378,6 +379,9 @@ impl<A: ActuatorModel> super::Controller for Coordination<A> {
         axis.send(&mut st.valve, u);
         if saturated {
             flags |= status::SATURATED;
+        }
+        if at_stop {
+            flags |= status::VIRTUAL_STOP;
         }
         st.obs = obs;
         st.f_d_rate = f_d_rate;
@@ -434,6 +438,9 @@ mod tests {
                 assert!((lo..=hi).contains(&x0) && st.x_v >= lo - 1e-15 && st.x_v <= hi + 1e-15, "k={k}: x_v {x0} -> {}", st.x_v);
                 assert!(o.v_v >= (lo - x0) / tau_s - 1e-15 && o.v_v <= (hi - x0) / tau_s + 1e-15, "k={k}");
                 slowed += (o.v_v != o_free.v_v) as u32;
+                // The status says so whenever the stops changed the speed, and never without them.
+                assert!(o.v_v == o_free.v_v || o.status & status::VIRTUAL_STOP != 0, "k={k}");
+                assert_eq!(o_free.status & status::VIRTUAL_STOP, 0, "k={k}");
             }
             assert!(slowed > 100, "tau={tau}: the stops acted in {slowed} updates only");
             // A state below the range may move up into it or stay, not further down.

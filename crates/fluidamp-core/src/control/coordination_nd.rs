@@ -94,6 +94,11 @@ pub struct CoordinationNParams<M, A, const N: usize> {
     pub po_energy: f64,
     /// Crossover [Hz] of the encoder / fluid-spring position fusion (0 = encoders only).
     pub spring_fusion_hz: f64,
+    /// Virtual end stops per joint [rad or m]: q_v,j is held within
+    /// [lo_j, hi_j] by an inelastic stop (docs/theory.md §8); ±∞ = none.
+    pub q_v_range: [(f64, f64); N],
+    /// Time constant τ_s [s] of the approach to a virtual end stop (as the 1-DOF law's).
+    pub stop_tau: f64,
 }
 
 impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNParams<M, A, N> {
@@ -124,7 +129,21 @@ impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNPara
             *o = (g.observer_bandwidth, g.force_weight);
         }
         let axes = core::array::from_fn(|i| AxisLaw::new(actuators[i], gains[i].shape(), ideal));
-        Ok(Self { mechanism, axes, observers, rho, m_v, c_v, ts, implicit, po_damping: 0.0, po_energy: 1.0, spring_fusion_hz: 0.0 })
+        Ok(Self {
+            mechanism,
+            axes,
+            observers,
+            rho,
+            m_v,
+            c_v,
+            ts,
+            implicit,
+            po_damping: 0.0,
+            po_energy: 1.0,
+            spring_fusion_hz: 0.0,
+            q_v_range: [(f64::NEG_INFINITY, f64::INFINITY); N],
+            stop_tau: 0.0,
+        })
     }
 
     /// Sets each actuator's valve model (built for this T_s).
@@ -142,6 +161,23 @@ impl<M: Mechanism<N>, A: ActuatorModel + Copy, const N: usize> CoordinationNPara
     /// Sets the crossover [Hz] of the encoder / fluid-spring position fusion (≥ 0, 0 = off).
     pub fn with_spring_fusion(mut self, hz: f64) -> Result<Self, ParamError> {
         self.spring_fusion_hz = non_negative("observer_spring_fusion_hz", hz)?;
+        Ok(self)
+    }
+
+    /// Sets the virtual end stops per joint [rad or m]: q_v,j is held within
+    /// [lo_j, hi_j] (lo_j < hi_j, not NaN; ±∞ = no stop on that side),
+    /// approached with the time constant `tau` [s] (≥ 0; below T_s, one period).
+    pub fn with_virtual_stops(mut self, lo: [f64; N], hi: [f64; N], tau: f64) -> Result<Self, ParamError> {
+        self.stop_tau = non_negative("q_v_stop_tau", tau)?;
+        for j in 0..N {
+            if lo[j].is_nan() || lo[j] == f64::INFINITY {
+                return Err(ParamError { field: "q_v_min", requirement: "a number below q_v_max", value: lo[j] });
+            }
+            if hi[j].is_nan() || hi[j] <= lo[j] {
+                return Err(ParamError { field: "q_v_max", requirement: "a number above q_v_min", value: hi[j] });
+            }
+            self.q_v_range[j] = (lo[j], hi[j]);
+        }
         Ok(self)
     }
 
@@ -209,6 +245,64 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> CoordinationN<M, A, N> {
         }
         OutputN { u, status: bits, q_v: st.q_v, v_v: st.v_v, ..OutputN::default() }
     }
+}
+
+/// Virtual end stops on the joints (docs/theory.md §8): joint j's speed
+/// must lie in [c_lo,j, c_hi,j] (c_lo ≤ 0 ≤ c_hi: towards a stop at
+/// distance d at most d/τ_s). A joint past its bound takes an inelastic
+/// impulse along its own axis, q̇_v ← q̇_v − μ M_v⁻¹e_j with the least μ that
+/// brings it to the bound: the M_v-metric projection onto {c_lo,j ≤ q̇_v,j ≤
+/// c_hi,j}, a convex set that holds 0, so ½q̇_vᵀM_v q̇_v never grows and
+/// the coupled joints move as the virtual inertia makes them. One joint's
+/// impulse can push another past its bound again: what is left after two
+/// passes is removed by a common scale s ∈ [0, 1] (every bound set holds 0
+/// and is star-shaped about it, so the scale keeps those already met).
+/// False where M_v cannot be solved (not for a validated SPD M_v).
+fn virtual_stops<const N: usize>(v: &mut [f64; N], m_v: &[[f64; N]; N], bounds: &[(f64, f64); N]) -> bool {
+    let excess = |v: &[f64; N], j: usize| {
+        let (lo, hi) = bounds[j];
+        if v[j] > hi {
+            v[j] - hi
+        } else if v[j] < lo {
+            v[j] - lo
+        } else {
+            0.0
+        }
+    };
+    if (0..N).all(|j| excess(v, j) == 0.0) {
+        return true;
+    }
+    for _ in 0..2 {
+        for j in 0..N {
+            let d = excess(v, j);
+            if d == 0.0 {
+                continue;
+            }
+            let mut e = [0.0; N];
+            e[j] = 1.0;
+            let Some(col) = solve(m_v, &e) else { return false };
+            let mu = d / col[j];
+            for k in 0..N {
+                v[k] -= mu * col[k];
+            }
+            v[j] = if d > 0.0 { bounds[j].1 } else { bounds[j].0 };
+        }
+    }
+    let mut scale = 1.0f64;
+    for j in 0..N {
+        let (lo, hi) = bounds[j];
+        if v[j] > hi {
+            scale = scale.min(hi / v[j]);
+        } else if v[j] < lo {
+            scale = scale.min(lo / v[j]);
+        }
+    }
+    if scale < 1.0 {
+        for x in v.iter_mut() {
+            *x *= scale;
+        }
+    }
+    true
 }
 
 fn finite<const N: usize>(v: &[f64; N]) -> bool {
@@ -368,6 +462,21 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             return self.safe(st, status::INVALID_OUTPUT);
         };
 
+        // Virtual end stops (before the anti-windup scale, which keeps them).
+        let stop_tau = p.stop_tau.max(ts);
+        let bounds: [(f64, f64); N] = core::array::from_fn(|j| {
+            let (lo, hi) = p.q_v_range[j];
+            (((lo - st.q_v[j]) / stop_tau).min(0.0), ((hi - st.q_v[j]) / stop_tau).max(0.0))
+        });
+        let unstopped = v_v;
+        if !virtual_stops(&mut v_v, &p.m_v, &bounds) {
+            *st = entry;
+            return self.safe(st, status::INVALID_OUTPUT);
+        }
+        if v_v != unstopped {
+            flags |= status::VIRTUAL_STOP;
+        }
+
         // Anti-windup: scale q̇_v so no actuator is asked to outrun its valve
         // at full opening. A common scale s ≤ 1 keeps the direction the
         // operator pushes and lowers ½q̇_vᵀM_v q̇_v by s² (never adds energy).
@@ -479,16 +588,28 @@ mod tests {
     #[test]
     fn one_axis_is_the_1dof_controller() {
         // Mechanism = one prismatic axis: the n-DOF law must reproduce
-        // coordination.rs command for command (to rounding), saturation included.
-        let (m_p, m_v, c_v) = (20.0, 2.0, 30.0);
-        let c1 = one_dof(m_p, m_v, c_v);
-        let g = gains();
-        let p = CoordinationNParams::new(Prismatic { m_p }, [cylinder()], 3.0, [[m_v]], [c_v], [g], 1e-3, true).and_then(|p| p.with_valves([spool()])).and_then(|p| p.with_passivity_controller(400.0, 0.5)).unwrap();
-        let cn = CoordinationN::new(p);
+        // coordination.rs command for command (to rounding), saturation
+        // included, without and with virtual end stops (the sample swings
+        // x over ±0.03 m, so stops at [−0.01, 0.02] m both act).
+        for stops in [None, Some((-0.01, 0.02, 0.05))] {
+            let (m_p, m_v, c_v) = (20.0, 2.0, 30.0);
+            let mut c1 = one_dof(m_p, m_v, c_v);
+            let g = gains();
+            let mut p = CoordinationNParams::new(Prismatic { m_p }, [cylinder()], 3.0, [[m_v]], [c_v], [g], 1e-3, true).and_then(|p| p.with_valves([spool()])).and_then(|p| p.with_passivity_controller(400.0, 0.5)).unwrap();
+            if let Some((lo, hi, tau)) = stops {
+                c1.p = c1.p.with_virtual_stops(lo, hi, tau).unwrap();
+                p = p.with_virtual_stops([lo], [hi], tau).unwrap();
+            }
+            one_axis_matches(&c1, &CoordinationN::new(p), stops.is_some());
+        }
+    }
+
+    fn one_axis_matches(c1: &Coordination<HydraulicModel>, cn: &CoordinationN<Prismatic, HydraulicModel, 1>, stops: bool) {
         let (x0, fa0, fh0) = sample(0);
         let mut s1 = c1.init(&Sensed::new(x0, fa0, fh0));
         let mut sn = cn.init(&SensedN { q: [x0], f_a: [fa0], f_h: [fh0] });
-        let mut saturated = 0;
+        let (mut saturated, mut held, mut outside) = (0, 0, 0);
+        let (mut lo_seen, mut hi_seen) = (f64::INFINITY, f64::NEG_INFINITY);
         for k in 1..3000 {
             let (x, f_a, mut f_h) = sample(k);
             if (1500..1600).contains(&k) {
@@ -501,8 +622,68 @@ mod tests {
             assert!((o1.u1 - on.u1[0]).abs() <= 1e-9 * (1.0 + o1.u1.abs()), "k={k}");
             assert_eq!(o1.status, on.status, "k={k}");
             saturated += (o1.status & status::SATURATED != 0) as u32;
+            held += (s1.x_v <= -0.01 + 1e-3 || s1.x_v >= 0.02 - 1e-3) as u32;
+            (lo_seen, hi_seen) = (lo_seen.min(s1.x_v), hi_seen.max(s1.x_v));
+            outside += (s1.x_v < -0.01 - 1e-4 || s1.x_v > 0.02 + 1e-4) as u32;
         }
         assert!(saturated > 5, "the shove must exercise the anti-windup ({saturated})");
+        // With stops the virtual mass waits at them; without, it runs past.
+        assert!(held > 100, "updates within 1 mm of a stop or past it: {held}, x_v in [{lo_seen}, {hi_seen}]");
+        assert_eq!(outside == 0, stops, "updates past a stop: {outside}");
+    }
+
+    /// The joint stops' impulse (docs/theory.md §8): from random virtual
+    /// speeds, inertias (SPD, coupled) and bounds (each holding 0), the
+    /// result meets every bound and never has more virtual kinetic energy.
+    #[test]
+    fn joint_stops_meet_every_bound_and_only_remove_virtual_energy() {
+        let mut z: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut uni = || {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut acted = 0;
+        for _ in 0..20000 {
+            let (a, d, c) = (0.1 + 3.0 * uni(), 0.1 + 3.0 * uni(), 0.95 * (2.0 * uni() - 1.0));
+            let m_v = [[a, c * libm::sqrt(a * d)], [c * libm::sqrt(a * d), d]];
+            let mut v = [4.0 * uni() - 2.0, 4.0 * uni() - 2.0];
+            let bounds = [(-uni(), uni()), (-uni(), uni())];
+            let ke = |v: &[f64; 2]| 0.5 * crate::linalg::quad_form(&m_v, v);
+            let before = ke(&v);
+            let v0 = v;
+            assert!(virtual_stops(&mut v, &m_v, &bounds));
+            for j in 0..2 {
+                assert!(v[j] >= bounds[j].0 - 1e-12 && v[j] <= bounds[j].1 + 1e-12, "{v0:?} -> {v:?} in {bounds:?}");
+            }
+            assert!(ke(&v) <= before * (1.0 + 1e-12), "{v0:?} -> {v:?}: {before} -> {}", ke(&v));
+            acted += (v != v0) as u32;
+        }
+        assert!(acted > 10000, "the bounds acted on {acted} draws only");
+    }
+
+    /// On the arm, pushed hard along the reach towards its upper stop: the
+    /// virtual reach never passes its stop, and the virtual system ends at
+    /// rest there (with the stop off it runs on past it).
+    #[test]
+    fn arm_virtual_stops_hold_the_virtual_reach() {
+        let hi = 0.65;
+        let free = rig_controller(0.05);
+        let held = CoordinationN::new(free.p.with_virtual_stops([0.5, 0.4], [1.5, hi], 0.05).unwrap());
+        let q = [1.0, 0.6];
+        let e = [libm::cos(q[0]), libm::sin(q[0])];
+        let push = SensedN { q, f_a: [0.0; 2], f_h: [20.0 * e[0], 20.0 * e[1]] };
+        let (mut st, mut st_free) = (held.init(&push), free.init(&push));
+        for k in 0..3000 {
+            held.update(&mut st, &push, 1e-3);
+            free.update(&mut st_free, &push, 1e-3);
+            assert!(st.q_v[1] <= hi + 1e-12, "k={k}: {}", st.q_v[1]);
+        }
+        assert!(hi - st.q_v[1] < 1e-3 && st.v_v[1].abs() < 1e-3, "{:?} {:?}", st.q_v, st.v_v);
+        assert!(st_free.q_v[1] > hi + 0.04, "without the stop: {:?}", st_free.q_v);
+        assert!(free.p.with_virtual_stops([0.0, 1.0], [1.0, 0.5], 0.0).is_err() && free.p.with_virtual_stops([f64::NAN, 0.0], [1.0, 1.0], 0.0).is_err());
+        assert!(free.p.with_virtual_stops([0.0, 0.0], [1.0, 1.0], -1.0).is_err());
     }
 
     fn arm(d: f64) -> PolarArm {

@@ -70,6 +70,11 @@ pub mod status {
     pub const RAMPING: u32 = 1 << 11;
     /// The controller memory was never initialised (C ABI): safe command sent.
     pub const NOT_INITIALISED: u32 = 1 << 12;
+    /// Not a fault: a virtual end stop bounded the virtual system's speed
+    /// this update (docs/theory.md §4.1, §8). The law then holds the tool
+    /// rather than amplify, so F_a ≠ ρF_h by design; the stability verdict
+    /// leaves these samples out of its peak-error rule.
+    pub const VIRTUAL_STOP: u32 = 1 << 13;
     /// Every bit that means the command is the safe one or an input was bad.
     pub const FAULTS: u32 = NONFINITE_INPUT
         | FAULT

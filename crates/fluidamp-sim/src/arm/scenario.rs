@@ -24,8 +24,9 @@ use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
 use crate::scenario::{from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
-use fluidamp_core::arm::PolarArm;
-use fluidamp_core::config::{AxisConfig, RigValve};
+use fluidamp_core::actuator::{ActuatorModel, Sensed};
+use fluidamp_core::arm::{Mechanism, PolarArm};
+use fluidamp_core::config::{AxisConfig, JointStops, RigValve};
 use fluidamp_core::control::{CoordinationN, CoordinationNParams};
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
@@ -330,6 +331,15 @@ pub struct ArmControllerSpec {
     /// Crossover of the encoder / fluid-spring position fusion [Hz] (0 = encoders only).
     #[serde(default)]
     pub observer_spring_fusion_hz: f64,
+    /// Virtual end stops, joint space [rad, m]: the virtual system's
+    /// (θ_v, r_v) is held within [q_v_min, q_v_max] by an inelastic stop,
+    /// approached with the time constant `q_v_stop_tau` [s] (docs/theory.md §8).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_v_min: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_v_max: Option<[f64; 2]>,
+    #[serde(default)]
+    pub q_v_stop_tau: f64,
     /// Shape-law gains and valve model of the pitch cylinder and of the reach rack.
     pub pitch: AxisConfig,
     pub reach: AxisConfig,
@@ -621,7 +631,22 @@ impl ArmScenario {
         let c = &self.controller;
         let ts = self.ctrl_every() as f64 * self.sim.step;
         let implicit = c.discretisation == ArmDiscretisation::Implicit;
-        fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy, c.observer_spring_fusion_hz)
+        let stops = JointStops { q_v_min: c.q_v_min, q_v_max: c.q_v_max, q_v_stop_tau: c.q_v_stop_tau };
+        fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy, c.observer_spring_fusion_hz, &stops)
+    }
+
+    /// What the rig says to the design rule: each actuator's fluid-spring
+    /// stiffness at the start configuration [N/m, actuator coordinates],
+    /// the joints' ranges [[rad], [m]] and the controller period [s].
+    pub fn facts(&self) -> serde_json::Value {
+        let x_a = self.polar_arm().actuator_positions(&[self.arm.theta0, self.arm.r0]);
+        let k: Vec<f64> = self.actuator_models().iter().zip(x_a).map(|(m, x)| ActuatorModel::stiffness(m, &Sensed::new(x, 0.0, 0.0))).collect();
+        let (pj, rj) = (&self.arm.pitch_joint, &self.arm.reach_joint);
+        serde_json::json!({
+            "stiffness_n_per_m": k,
+            "joint_ranges": [[pj.min, pj.max], [rj.min, rj.max]],
+            "controller_period_s": self.ctrl_every() as f64 * self.sim.step,
+        })
     }
 
     /// Each actuator's valve and the loop delay: the defaults of the controller's valve models.
