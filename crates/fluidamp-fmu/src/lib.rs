@@ -27,6 +27,7 @@
 
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{status, Controller, Output, Reenable, Supervised};
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::openloop::{Held, Inputs, PlantSession};
 use fluidamp_sim::scenario::ControllerVisitor;
 use fluidamp_sim::Scenario;

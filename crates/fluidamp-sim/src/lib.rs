@@ -22,4 +22,4 @@ pub mod summary;
 pub mod trace;
 pub mod workbench;
 
-pub use scenario::{Scenario, ScenarioError};
+pub use scenario::{Scenario, ScenarioError, ScenarioText};

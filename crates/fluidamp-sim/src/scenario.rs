@@ -441,9 +441,21 @@ impl IntegratorSpec {
 }
 
 impl SimSpec {
+    /// The whole `[sim]` table of a run of `duration` [s] whose trace has
+    /// `columns` columns: step, record rate, merged steps, trace size.
+    pub(crate) fn validate(&self, v: &mut Validator, duration: f64, columns: usize) -> Result<(), ScenarioError> {
+        v.pos("sim.step", self.step)?;
+        if self.step > 1e-3 {
+            return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
+        }
+        v.pos("sim.record_rate_hz", self.record_rate_hz)?;
+        self.validate_max_step(v)?;
+        self.validate_trace_size(v, duration, columns)
+    }
+
     /// `max_step`: ≥ 0, and when set a whole number of steps, at most
-    /// [`crate::runner::MAX_TICKS`] of them (shared with the [arm] schema).
-    pub(crate) fn validate_max_step(&self, v: &mut Validator) -> Result<(), ScenarioError> {
+    /// [`crate::runner::MAX_TICKS`] of them.
+    fn validate_max_step(&self, v: &mut Validator) -> Result<(), ScenarioError> {
         let h = self.step;
         v.nonneg("sim.max_step", self.max_step)?;
         if self.max_step > 0.0 {
@@ -462,8 +474,8 @@ impl SimSpec {
     }
 
     /// `max_trace_mb` > 0, and the trace file of a run of `duration` with
-    /// `columns` columns within it (shared with the [arm] schema).
-    pub(crate) fn validate_trace_size(&self, v: &mut Validator, duration: f64, columns: usize) -> Result<(), ScenarioError> {
+    /// `columns` columns within it.
+    fn validate_trace_size(&self, v: &mut Validator, duration: f64, columns: usize) -> Result<(), ScenarioError> {
         v.pos("sim.max_trace_mb", self.max_trace_mb)?;
         let rows = self.trace_rows(duration);
         let b = self.trace_format.bytes_per_value();
@@ -503,31 +515,10 @@ impl Default for SimSpec {
     }
 }
 
-impl Scenario {
-    /// Parses TOML text; `source_name` (a path) goes into every error.
-    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let s: Scenario = from_toml_text(text, source_name)?;
-        s.validate(source_name)?;
-        Ok(s)
-    }
-
-    /// Parses JSON text (what the Python API sends after overrides).
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let s: Scenario = from_json_text(text, source_name)?;
-        s.validate(source_name)?;
-        Ok(s)
-    }
-
-    /// The scenario with every default filled in, as JSON.
-    pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("a scenario always serialises")
-    }
-
+impl ScenarioText for Scenario {
     fn validate(&self, src: &str) -> Result<(), ScenarioError> {
         let mut v = Validator { src };
-        v.name("name", &self.name)?;
-        v.pos("duration", self.duration)?;
-        v.nonneg("metric_start", self.metric_start)?;
+        v.header(&self.name, self.duration, self.metric_start)?;
         let p = &self.plant;
         v.pos("plant.m_p", p.m_p)?;
         v.finite("plant.gravity", p.gravity)?;
@@ -546,16 +537,7 @@ impl Scenario {
         pneumatic::validate(p, &mut v)?;
         v.pos("plant.end_stops.stiffness", p.end_stops.stiffness)?;
         v.nonneg("plant.end_stops.damping", p.end_stops.damping)?;
-        if self.payload.len() > MAX_PAYLOADS {
-            return v.err("payload", "at most 4 payloads");
-        }
-        for (i, pl) in self.payload.iter().enumerate() {
-            v.pos(&format!("payload[{i}].mass"), pl.mass)?;
-            v.nonneg(&format!("payload[{i}].attach"), pl.attach)?;
-            if !(pl.detach > pl.attach) {
-                return v.err(&format!("payload[{i}].detach"), "must be after attach");
-            }
-        }
+        v.payloads(&self.payload)?;
         if self.wall.len() > MAX_WALLS {
             return v.err("wall", "at most 4 walls");
         }
@@ -572,52 +554,17 @@ impl Scenario {
             HumanSpec::Impedance { stiffness, damping, motion } => {
                 v.pos("human.stiffness", *stiffness)?;
                 v.nonneg("human.damping", *damping)?;
-                for (k, x) in [
-                    ("offset", motion.offset),
-                    ("ramp_delta", motion.ramp_delta),
-                    ("ramp_start", motion.ramp_start),
-                    ("ramp_end", motion.ramp_end),
-                    ("amplitude", motion.amplitude),
-                    ("frequency_hz", motion.frequency_hz),
-                    ("sine_start", motion.sine_start),
-                ] {
-                    v.finite(&format!("human.motion.{k}"), x)?;
-                }
-                if motion.ramp_delta != 0.0 && !(motion.ramp_end > motion.ramp_start) {
-                    return v.err("human.motion.ramp_end", "must be after ramp_start");
-                }
+                v.motion("human.motion", motion)?;
             }
             HumanSpec::Force { times, forces } => {
-                if times.is_empty() || times.len() != forces.len() || times.len() > MAX_PROFILE {
-                    return v.err("human.times", "times and forces need the same length, 1 to 32 points");
-                }
-                if times.windows(2).any(|w| !(w[1] > w[0])) {
-                    return v.err("human.times", "must be strictly increasing");
-                }
-                for (i, f) in forces.iter().enumerate() {
-                    v.finite(&format!("human.forces[{i}]"), *f)?;
-                }
+                v.profile(times, &[("forces", forces)])?;
             }
         }
-        let h = self.sim.step;
-        v.pos("sim.step", h)?;
-        if h > 1e-3 {
-            return v.err("sim.step", "must be at most 1e-3 s (the hydraulic mode is near 100 Hz)");
-        }
-        v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
-        self.sim.validate_max_step(&mut v)?;
-        self.sim.validate_trace_size(&mut v, self.duration, crate::trace::layout(&[crate::rig::axis::AXIS]).len())?;
-        // Common to every controller: its rate must give a whole number of plant steps.
-        let rate_hz = self.controller.rate_hz();
-        v.pos("controller.rate_hz", rate_hz)?;
-        v.whole_ticks("controller.rate_hz", 1.0 / rate_hz, h)?;
+        self.sim.validate(&mut v, self.duration, crate::trace::layout(&[crate::rig::axis::AXIS]).len())?;
         let s = &self.sensors;
-        v.nonneg("sensors.loop_delay", s.loop_delay)?;
-        v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
-        for (k, c) in [("x_p", &s.x_p), ("f_a", &s.f_a), ("f_h", &s.f_h), ("pressure", &s.pressure)] {
-            v.nonneg(&format!("sensors.{k}.noise_std"), c.noise_std)?;
-            v.nonneg(&format!("sensors.{k}.quantum"), c.quantum)?;
-        }
+        // Common to every controller: its rate must give a whole number of plant steps.
+        v.loop_timing(self.controller.rate_hz(), s.loop_delay, self.sim.step)?;
+        v.channels(&[("x_p", &s.x_p), ("f_a", &s.f_a), ("f_h", &s.f_h), ("pressure", &s.pressure)])?;
         if self.plant.supply_drop.is_some() && self.plant.kind != PlantKind::Hydraulic {
             return v.err("plant.supply_drop", "only supported with plant.kind = \"hydraulic\"");
         }
@@ -627,6 +574,9 @@ impl Scenario {
         self.controller_params_check().map_err(|e| ScenarioError { source_name: src.into(), key: format!("controller.{}", e.field), message: format!("must be {}, got {}", e.requirement, e.value) })?;
         Ok(())
     }
+}
+
+impl Scenario {
 
     /// The scenario's rig, whatever its plant kind, handed to `v`: plant
     /// kind → truth plant (with its supply drop), mechanics, operator and
@@ -935,8 +885,35 @@ pub(crate) fn validate_valve(v: &mut Validator, k: &str, vs: &ValveSpec, p_cav: 
     v.range(&format!("{k}.p2_init"), vs.p2_init, p_cav, vs.p_s)
 }
 
+/// What every scenario schema (one axis here, the arm in arm/scenario.rs)
+/// shares: parsing from TOML or JSON with errors that name the key, its own
+/// validation, and the round trip to JSON with every default filled in.
+pub trait ScenarioText: Sized + serde::Serialize + serde::de::DeserializeOwned {
+    /// Checks every value; the first error names its key in `src`.
+    fn validate(&self, src: &str) -> Result<(), ScenarioError>;
+
+    /// Parses TOML text; `source_name` (a path) goes into every error.
+    fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let s: Self = from_toml_text(text, source_name)?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// Parses JSON text (what the Python API sends after overrides).
+    fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let s: Self = from_json_text(text, source_name)?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// The scenario with every default filled in, as JSON.
+    fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a scenario always serialises")
+    }
+}
+
 /// Deserialises TOML text into a scenario type, errors naming the key path
-/// (shared with arm/scenario.rs; validation is the caller's).
+/// (validation is the caller's).
 pub(crate) fn from_toml_text<T: serde::de::DeserializeOwned>(text: &str, source_name: &str) -> Result<T, ScenarioError> {
     let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError {
         source_name: source_name.into(),
@@ -992,6 +969,84 @@ impl Validator<'_> {
         let n = period / h;
         if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
             return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
+        }
+        Ok(())
+    }
+
+    /// The keys every scenario starts with.
+    pub(crate) fn header(&mut self, name: &str, duration: f64, metric_start: f64) -> Result<(), ScenarioError> {
+        self.name("name", name)?;
+        self.pos("duration", duration)?;
+        self.nonneg("metric_start", metric_start)
+    }
+
+    /// `[[payload]]`: at most [`MAX_PAYLOADS`], each a mass attached before it is detached.
+    pub(crate) fn payloads(&mut self, payload: &[PayloadSpec]) -> Result<(), ScenarioError> {
+        if payload.len() > MAX_PAYLOADS {
+            return self.err("payload", "at most 4 payloads");
+        }
+        for (i, pl) in payload.iter().enumerate() {
+            self.pos(&format!("payload[{i}].mass"), pl.mass)?;
+            self.nonneg(&format!("payload[{i}].attach"), pl.attach)?;
+            if !(pl.detach > pl.attach) {
+                return self.err(&format!("payload[{i}].detach"), "must be after attach");
+            }
+        }
+        Ok(())
+    }
+
+    /// An operator's reference motion under `key`.
+    pub(crate) fn motion(&mut self, key: &str, m: &Motion) -> Result<(), ScenarioError> {
+        for (f, x) in [
+            ("offset", m.offset),
+            ("ramp_delta", m.ramp_delta),
+            ("ramp_start", m.ramp_start),
+            ("ramp_end", m.ramp_end),
+            ("amplitude", m.amplitude),
+            ("frequency_hz", m.frequency_hz),
+            ("sine_start", m.sine_start),
+        ] {
+            self.finite(&format!("{key}.{f}"), x)?;
+        }
+        if m.ramp_delta != 0.0 && !(m.ramp_end > m.ramp_start) {
+            return self.err(&format!("{key}.ramp_end"), "must be after ramp_start");
+        }
+        Ok(())
+    }
+
+    /// A force profile: `human.times`, strictly increasing, 1 to
+    /// [`MAX_PROFILE`] points, and as many finite values in each named list.
+    pub(crate) fn profile(&mut self, times: &[f64], values: &[(&str, &[f64])]) -> Result<(), ScenarioError> {
+        if times.is_empty() || times.len() > MAX_PROFILE || values.iter().any(|(_, f)| f.len() != times.len()) {
+            let mut all = vec!["times"];
+            all.extend(values.iter().map(|(n, _)| *n));
+            let (last, rest) = all.split_last().expect("times is in it");
+            return self.err("human.times", &format!("{} and {last} need the same length, 1 to {MAX_PROFILE} points", rest.join(", ")));
+        }
+        if times.windows(2).any(|w| !(w[1] > w[0])) {
+            return self.err("human.times", "must be strictly increasing");
+        }
+        for (n, f) in values {
+            for (i, x) in f.iter().enumerate() {
+                self.finite(&format!("human.{n}[{i}]"), *x)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The controller's rate and the loop delay, each a whole number of plant steps `h`.
+    pub(crate) fn loop_timing(&mut self, rate_hz: f64, loop_delay: f64, h: f64) -> Result<(), ScenarioError> {
+        self.pos("controller.rate_hz", rate_hz)?;
+        self.whole_ticks("controller.rate_hz", 1.0 / rate_hz, h)?;
+        self.nonneg("sensors.loop_delay", loop_delay)?;
+        self.whole_ticks("sensors.loop_delay", loop_delay, h)
+    }
+
+    /// Sensor channels `sensors.<name>`: noise and quantum ≥ 0.
+    pub(crate) fn channels(&mut self, channels: &[(&str, &ChannelSpec)]) -> Result<(), ScenarioError> {
+        for (k, c) in channels {
+            self.nonneg(&format!("sensors.{k}.noise_std"), c.noise_std)?;
+            self.nonneg(&format!("sensors.{k}.quantum"), c.quantum)?;
         }
         Ok(())
     }

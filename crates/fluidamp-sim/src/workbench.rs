@@ -200,6 +200,7 @@ pub fn verdict(b: &dyn Bench, window_s: f64) -> Verdict {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::ScenarioText;
 
     fn scenario() -> Scenario {
         let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/hydraulic_free_load.toml")).unwrap();

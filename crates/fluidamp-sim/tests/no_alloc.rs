@@ -8,6 +8,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::Scenario;
 
 struct Counting;

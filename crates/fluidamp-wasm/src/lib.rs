@@ -3,6 +3,7 @@
 //! the one runner) behind wasm-bindgen, for python/fluidamp/workbench/.
 //! No physics here: parsing, stepping and the verdict are fluidamp-sim's.
 
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::workbench::{self, Bench, Input, WallInput};
 use fluidamp_sim::Scenario;
 use wasm_bindgen::prelude::*;

@@ -22,7 +22,7 @@ use crate::summary::{RigInfo, Summary};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
-use crate::scenario::{from_json_text, from_toml_text, validate_cylinder, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
+use crate::scenario::{validate_cylinder, ScenarioText, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::{ActuatorModel, Sensed};
 use fluidamp_core::arm::{Mechanism, PolarArm};
@@ -426,185 +426,12 @@ pub fn run_arm_scenario_json(text: &str, source: &str) -> Result<(Columns, serde
 }
 
 impl ArmScenario {
-    /// Parses TOML text; `source_name` (a path) goes into every error.
-    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let s: ArmScenario = from_toml_text(text, source_name)?;
-        s.validate(source_name)?;
-        Ok(s)
-    }
-
-    /// Parses JSON text.
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let s: ArmScenario = from_json_text(text, source_name)?;
-        s.validate(source_name)?;
-        Ok(s)
-    }
-
-    /// The scenario with every default filled in, as JSON.
-    pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("a scenario always serialises")
-    }
-
     /// The arm's geometry and inertias (truth, and the controller's nominal copy).
     pub fn polar_arm(&self) -> PolarArm {
         let a = &self.arm;
         PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid).expect("validated")
     }
 
-    // `!(a > b)` on purpose: NaN fails every check (as in scenario.rs).
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    fn validate(&self, src: &str) -> Result<(), ScenarioError> {
-        let mut v = Validator { src };
-        v.name("name", &self.name)?;
-        v.pos("duration", self.duration)?;
-        v.nonneg("metric_start", self.metric_start)?;
-        let a = &self.arm;
-        let arm = PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid)
-            .or_else(|e| v.err(&format!("arm.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-        v.finite("arm.gravity", a.gravity)?;
-        for (k, j) in [("pitch_joint", &a.pitch_joint), ("reach_joint", &a.reach_joint)] {
-            v.finite(&format!("arm.{k}.min"), j.min)?;
-            v.finite(&format!("arm.{k}.max"), j.max)?;
-            if !(j.max > j.min) {
-                return v.err(&format!("arm.{k}.max"), "must be above min");
-            }
-            v.pos(&format!("arm.{k}.stop_stiffness"), j.stop_stiffness)?;
-            v.nonneg(&format!("arm.{k}.stop_damping"), j.stop_damping)?;
-            v.nonneg(&format!("arm.{k}.viscous"), j.viscous)?;
-            v.nonneg(&format!("arm.{k}.coulomb"), j.coulomb)?;
-            v.pos(&format!("arm.{k}.coulomb_velocity"), j.coulomb_velocity)?;
-            v.nonneg(&format!("arm.{k}.stribeck"), j.stribeck)?;
-            v.pos(&format!("arm.{k}.stribeck_velocity"), j.stribeck_velocity)?;
-        }
-        let pj = &a.pitch_joint;
-        if !(pj.min > 0.0 && pj.max < core::f64::consts::PI) {
-            return v.err("arm.pitch_joint", "the pitch range must lie inside (0, π) rad");
-        }
-        if !(a.reach_joint.min > 0.0) {
-            return v.err("arm.reach_joint.min", "must be > 0 (the handle Jacobian is singular at r = 0)");
-        }
-        v.range("arm.theta0", a.theta0, pj.min, pj.max)?;
-        v.range("arm.r0", a.r0, a.reach_joint.min, a.reach_joint.max)?;
-
-        // Pitch cylinder: the linkage must keep it inside its stroke over the joint range.
-        let p = &self.pitch;
-        let c = &p.cylinder;
-        validate_cylinder(&mut v, "pitch.cylinder", c)?;
-        let (x_lo, x_hi) = (arm.cylinder_length(pj.min) - a.l_mid, arm.cylinder_length(pj.max) - a.l_mid);
-        if x_lo.abs().max(x_hi.abs()) > c.stroke / 2.0 {
-            return v.err("pitch.cylinder.stroke", &format!("the linkage drives the cylinder to x_a1 = {x_lo:.4}..{x_hi:.4} m over the pitch range: outside ±stroke/2"));
-        }
-        validate_fluid(&mut v, "pitch.fluid", &p.fluid)?;
-        validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
-        HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
-            .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-
-        let r = &self.reach;
-        v.pos("reach.displacement", r.displacement)?;
-        v.pos("reach.pinion_radius", r.pinion_radius)?;
-        v.pos("reach.v1", r.v1)?;
-        v.pos("reach.v2", r.v2)?;
-        v.pos("reach.beta", r.beta)?;
-        v.nonneg("reach.leakage", r.leakage)?;
-        v.finite("reach.p_cav", r.p_cav)?;
-        validate_valve(&mut v, "reach.valve", &r.valve, r.p_cav)?;
-        if r.valve.p_t >= r.valve.p_s {
-            return v.err("reach.valve.p_t", "must be below reach.valve.p_s");
-        }
-
-        if self.payload.len() > MAX_PAYLOADS {
-            return v.err("payload", "at most 4 payloads");
-        }
-        for (i, pl) in self.payload.iter().enumerate() {
-            v.pos(&format!("payload[{i}].mass"), pl.mass)?;
-            v.nonneg(&format!("payload[{i}].attach"), pl.attach)?;
-            if !(pl.detach > pl.attach) {
-                return v.err(&format!("payload[{i}].detach"), "must be after attach");
-            }
-        }
-        if self.wall.len() > MAX_TASK_WALLS {
-            return v.err("wall", "at most 4 walls");
-        }
-        let p0 = arm.handle_position(&[a.theta0, a.r0]);
-        for (i, w) in self.wall.iter().enumerate() {
-            v.finite(&format!("wall[{i}].normal"), w.normal[0])?;
-            v.finite(&format!("wall[{i}].normal"), w.normal[1])?;
-            if w.normal[0].hypot(w.normal[1]) < 1e-9 {
-                return v.err(&format!("wall[{i}].normal"), "must not be zero");
-            }
-            v.finite(&format!("wall[{i}].offset"), w.offset)?;
-            v.range(&format!("wall[{i}].stiffness"), w.stiffness, f64::MIN_POSITIVE, 1.0e8)?;
-            v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
-            let tw = task_wall(w);
-            if tw.offset - (tw.normal[0] * p0[0] + tw.normal[1] * p0[1]) >= 0.0 {
-                return v.err(&format!("wall[{i}].offset"), "the handle would start inside the wall");
-            }
-        }
-        match &self.human {
-            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
-                for i in 0..2 {
-                    v.pos(&format!("human.stiffness[{i}]"), stiffness[i])?;
-                    v.nonneg(&format!("human.damping[{i}]"), damping[i])?;
-                }
-                for (k, m) in [("motion_x", motion_x), ("motion_y", motion_y)] {
-                    for (f, x) in [
-                        ("offset", m.offset),
-                        ("ramp_delta", m.ramp_delta),
-                        ("ramp_start", m.ramp_start),
-                        ("ramp_end", m.ramp_end),
-                        ("amplitude", m.amplitude),
-                        ("frequency_hz", m.frequency_hz),
-                        ("sine_start", m.sine_start),
-                    ] {
-                        v.finite(&format!("human.{k}.{f}"), x)?;
-                    }
-                    if m.ramp_delta != 0.0 && !(m.ramp_end > m.ramp_start) {
-                        return v.err(&format!("human.{k}.ramp_end"), "must be after ramp_start");
-                    }
-                }
-            }
-            ArmHumanSpec::Force { times, f_x, f_y } => {
-                if times.is_empty() || times.len() != f_x.len() || times.len() != f_y.len() || times.len() > MAX_PROFILE {
-                    return v.err("human.times", "times, f_x and f_y need the same length, 1 to 32 points");
-                }
-                if times.windows(2).any(|w| !(w[1] > w[0])) {
-                    return v.err("human.times", "must be strictly increasing");
-                }
-                for (i, f) in f_x.iter().enumerate() {
-                    v.finite(&format!("human.f_x[{i}]"), *f)?;
-                }
-                for (i, f) in f_y.iter().enumerate() {
-                    v.finite(&format!("human.f_y[{i}]"), *f)?;
-                }
-            }
-        }
-        let h = self.sim.step;
-        v.pos("sim.step", h)?;
-        if h > 1e-3 {
-            return v.err("sim.step", "must be at most 1e-3 s");
-        }
-        self.sim.validate_max_step(&mut v)?;
-        v.pos("sim.record_rate_hz", self.sim.record_rate_hz)?;
-        self.sim.validate_trace_size(&mut v, self.duration, crate::trace::layout(&crate::rig::polar::ARM_AXES).len())?;
-        let c = &self.controller;
-        v.pos("controller.rate_hz", c.rate_hz)?;
-        v.whole_ticks("controller.rate_hz", 1.0 / c.rate_hz, h)?;
-        let ts = self.ctrl_every() as f64 * h;
-        for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
-            g.gains().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-            g.valve_model.build(&rig, ts).or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-        }
-        let _ = arm;
-        self.controller_params().or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-        let s = &self.sensors;
-        v.nonneg("sensors.loop_delay", s.loop_delay)?;
-        v.whole_ticks("sensors.loop_delay", s.loop_delay, h)?;
-        for (k, ch) in [("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)] {
-            v.nonneg(&format!("sensors.{k}.noise_std"), ch.noise_std)?;
-            v.nonneg(&format!("sensors.{k}.quantum"), ch.quantum)?;
-        }
-        Ok(())
-    }
 
     /// The controller's models of the two actuators (no leakage, no spool).
     pub fn actuator_models(&self) -> [HydraulicDrive; 2] {
@@ -826,6 +653,110 @@ impl ArmScenario {
         let r = self.run();
         let s = serde_json::to_value(self.summary(&r)).expect("a summary always serialises");
         (r.trace.into_columns(), s)
+    }
+}
+
+impl ScenarioText for ArmScenario {
+    // `!(a > b)` on purpose: NaN fails every check (as in scenario.rs).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    fn validate(&self, src: &str) -> Result<(), ScenarioError> {
+        let mut v = Validator { src };
+        v.header(&self.name, self.duration, self.metric_start)?;
+        let a = &self.arm;
+        let arm = PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid)
+            .or_else(|e| v.err(&format!("arm.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        v.finite("arm.gravity", a.gravity)?;
+        for (k, j) in [("pitch_joint", &a.pitch_joint), ("reach_joint", &a.reach_joint)] {
+            v.finite(&format!("arm.{k}.min"), j.min)?;
+            v.finite(&format!("arm.{k}.max"), j.max)?;
+            if !(j.max > j.min) {
+                return v.err(&format!("arm.{k}.max"), "must be above min");
+            }
+            v.pos(&format!("arm.{k}.stop_stiffness"), j.stop_stiffness)?;
+            v.nonneg(&format!("arm.{k}.stop_damping"), j.stop_damping)?;
+            v.nonneg(&format!("arm.{k}.viscous"), j.viscous)?;
+            v.nonneg(&format!("arm.{k}.coulomb"), j.coulomb)?;
+            v.pos(&format!("arm.{k}.coulomb_velocity"), j.coulomb_velocity)?;
+            v.nonneg(&format!("arm.{k}.stribeck"), j.stribeck)?;
+            v.pos(&format!("arm.{k}.stribeck_velocity"), j.stribeck_velocity)?;
+        }
+        let pj = &a.pitch_joint;
+        if !(pj.min > 0.0 && pj.max < core::f64::consts::PI) {
+            return v.err("arm.pitch_joint", "the pitch range must lie inside (0, π) rad");
+        }
+        if !(a.reach_joint.min > 0.0) {
+            return v.err("arm.reach_joint.min", "must be > 0 (the handle Jacobian is singular at r = 0)");
+        }
+        v.range("arm.theta0", a.theta0, pj.min, pj.max)?;
+        v.range("arm.r0", a.r0, a.reach_joint.min, a.reach_joint.max)?;
+
+        // Pitch cylinder: the linkage must keep it inside its stroke over the joint range.
+        let p = &self.pitch;
+        let c = &p.cylinder;
+        validate_cylinder(&mut v, "pitch.cylinder", c)?;
+        let (x_lo, x_hi) = (arm.cylinder_length(pj.min) - a.l_mid, arm.cylinder_length(pj.max) - a.l_mid);
+        if x_lo.abs().max(x_hi.abs()) > c.stroke / 2.0 {
+            return v.err("pitch.cylinder.stroke", &format!("the linkage drives the cylinder to x_a1 = {x_lo:.4}..{x_hi:.4} m over the pitch range: outside ±stroke/2"));
+        }
+        validate_fluid(&mut v, "pitch.fluid", &p.fluid)?;
+        validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
+        HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+            .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+
+        let r = &self.reach;
+        v.pos("reach.displacement", r.displacement)?;
+        v.pos("reach.pinion_radius", r.pinion_radius)?;
+        v.pos("reach.v1", r.v1)?;
+        v.pos("reach.v2", r.v2)?;
+        v.pos("reach.beta", r.beta)?;
+        v.nonneg("reach.leakage", r.leakage)?;
+        v.finite("reach.p_cav", r.p_cav)?;
+        validate_valve(&mut v, "reach.valve", &r.valve, r.p_cav)?;
+        if r.valve.p_t >= r.valve.p_s {
+            return v.err("reach.valve.p_t", "must be below reach.valve.p_s");
+        }
+
+        v.payloads(&self.payload)?;
+        if self.wall.len() > MAX_TASK_WALLS {
+            return v.err("wall", "at most 4 walls");
+        }
+        let p0 = arm.handle_position(&[a.theta0, a.r0]);
+        for (i, w) in self.wall.iter().enumerate() {
+            v.finite(&format!("wall[{i}].normal"), w.normal[0])?;
+            v.finite(&format!("wall[{i}].normal"), w.normal[1])?;
+            if w.normal[0].hypot(w.normal[1]) < 1e-9 {
+                return v.err(&format!("wall[{i}].normal"), "must not be zero");
+            }
+            v.finite(&format!("wall[{i}].offset"), w.offset)?;
+            v.range(&format!("wall[{i}].stiffness"), w.stiffness, f64::MIN_POSITIVE, 1.0e8)?;
+            v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
+            let tw = task_wall(w);
+            if tw.offset - (tw.normal[0] * p0[0] + tw.normal[1] * p0[1]) >= 0.0 {
+                return v.err(&format!("wall[{i}].offset"), "the handle would start inside the wall");
+            }
+        }
+        match &self.human {
+            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
+                for i in 0..2 {
+                    v.pos(&format!("human.stiffness[{i}]"), stiffness[i])?;
+                    v.nonneg(&format!("human.damping[{i}]"), damping[i])?;
+                }
+                v.motion("human.motion_x", motion_x)?;
+                v.motion("human.motion_y", motion_y)?;
+            }
+            ArmHumanSpec::Force { times, f_x, f_y } => v.profile(times, &[("f_x", f_x), ("f_y", f_y)])?,
+        }
+        self.sim.validate(&mut v, self.duration, crate::trace::layout(&crate::rig::polar::ARM_AXES).len())?;
+        let (c, s) = (&self.controller, &self.sensors);
+        v.loop_timing(c.rate_hz, s.loop_delay, self.sim.step)?;
+        v.channels(&[("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)])?;
+        let ts = self.ctrl_every() as f64 * self.sim.step;
+        for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
+            g.gains().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+            g.valve_model.build(&rig, ts).or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        }
+        self.controller_params().or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        Ok(())
     }
 }
 

@@ -10,6 +10,7 @@ use fluidamp_core::control::{AxisGains, Coordination, CoordinationN, Coordinatio
 use fluidamp_core::estimator::ObserverParams;
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::arm::{ArmRig, ArmScenario, ArmSensors, TaskWall, ARM_NX};
 use fluidamp_sim::controller::{Coupled, Single};
 use fluidamp_sim::rig::{AxisRig, RigModel};

@@ -8,6 +8,7 @@
 //! the events located), against the closed form where there is one and a
 //! far finer step elsewhere.
 
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::integrate::{Integrator, State, NX};
 use fluidamp_sim::mechanics::{Axis, Payload, Wall, MAX_PAYLOADS, MAX_WALLS};
 use fluidamp_sim::openloop::{Held, Hold, Inputs, OpenLoopRig, PlantSession, TableInput};

@@ -4,6 +4,7 @@
 //! below a stated bound.
 
 use fluidamp_core::control::status;
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::faults::{cause_names, FaultReport};
 use fluidamp_sim::runner::RunResult;
 use fluidamp_sim::Scenario;

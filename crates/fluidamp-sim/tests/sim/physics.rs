@@ -1,6 +1,7 @@
 //! Physics tests of the truth plant, the ledger and the scenario loader.
 
 use fluidamp_core::hydraulic::HydraulicModel;
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::integrate::{rk4, NX};
 use fluidamp_sim::plant::valve::{FourWay, Spool};
 use fluidamp_sim::plant::{ActuatorPlant, HydraulicPlant};

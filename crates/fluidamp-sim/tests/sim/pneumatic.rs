@@ -2,6 +2,7 @@
 //! model, and the pneumatic scenario tables.
 
 use fluidamp_core::pneumatic::{Iso6358, PneumaticModel};
+use fluidamp_sim::ScenarioText;
 use fluidamp_sim::integrate::{rk4, NX};
 use fluidamp_sim::plant::pneumatic::Thermal;
 use fluidamp_sim::plant::valve::Spool;
