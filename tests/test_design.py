@@ -183,3 +183,54 @@ def test_shipped_tables_are_the_rules_output():
     root = Path(__file__).resolve().parents[1]
     r = subprocess.run([sys.executable, str(root / "scripts" / "design_shipped.py"), "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_end_stop_case_passes_only_when_the_tool_is_held_short_of_the_cylinder_stop():
+    # `--end-stop`: the operator presses the tool onto the lower end stop
+    # (hand 1 cm past it). On the ideal-valve rig the designed table holds
+    # it at its virtual stop (measured: lowest x_p -90.8 mm against the
+    # cylinder's -100 mm, 15 N, stable, passive); the force error there is
+    # large by design (measured 177 N rms) and does not count in the
+    # candidate's worst error. The same table without virtual stops
+    # strikes the cylinder's stop and fails the case.
+    import copy
+    from concurrent.futures import ThreadPoolExecutor
+
+    from fluidamp.design import evaluate, load_cases, report
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load_ideal_valve.toml")
+    res = design(sc, 1000.0, walls=(1e5,), operators=(), end_stop=True)
+    assert res.passes and res.case_names[-1] == "end stop pressed", res.best.failed
+    r = res.best.results[-1]
+    assert r.ok and r.clear and not r.tracks and r.force_error_n > 100.0, r
+    assert res.best.worst_error < 30.0, res.best.worst_error
+    assert "lowest x_p -9" in report(res)
+    bare = copy.deepcopy(sc.data["controller"])
+    for k in ("x_v_min", "x_v_max", "x_v_stop_tau"):
+        bare.pop(k)
+    with ThreadPoolExecutor(1) as pool:
+        c = evaluate(load_cases(sc, 1000.0, walls=(), operators=(), end_stop=True)[-1:], bare, sc.source, pool)
+    assert not c.results[0].clear and not c.passes, c.results[0]
+
+
+def test_a_tool_held_at_its_virtual_stop_is_explained_by_the_spring_there():
+    # Held at the lower virtual stop (-90 mm) the reference tool sits on a
+    # cap chamber of 30 mm: K = beta (A1/(l10 + x) + A2/(l20 - x)) = 18.17
+    # MN/m (computed here from the file) against 7.24 MN/m at mid stroke, so
+    # Pi = M/(K H^2) drops from 0.63 to 0.25, below the rule's 0.32, and
+    # 2 kHz (H = 1.1 ms) clears it: what `why` says of a failed end-stop case.
+    import copy
+
+    from fluidamp.design import facts, why
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml")
+    d = copy.deepcopy(sc.data)
+    f = facts(d, sc.source)
+    d["plant"]["x0"], d["wall"], d["payload"] = -0.09, [], []
+    c, beta = d["plant"]["cylinder"], d["plant"]["fluid"]["beta"]
+    k_stop = beta * (c["a1"] / (c["l10"] - 0.09) + c["a2"] / (c["l20"] + 0.09))
+    assert facts(d, sc.source)["stiffness_n_per_m"] == pytest.approx(k_stop, rel=1e-6)
+    text = why({**f, "stiffness_at_stop_n_per_m": k_stop, "stop_m": -0.09}, 1000.0, {"best": ["end stop pressed"]})
+    hit = re.search(r"held at the virtual end stop \(-90 mm\) .* K = ([0-9.]+) MN/m: Π = ([0-9.]+), below 0\.32; a controller rate of 2000 Hz", text)
+    assert hit and float(hit.group(1)) == pytest.approx(k_stop / 1e6, abs=0.006), text
+    assert float(hit.group(2)) == pytest.approx(20.0 / (k_stop * f["horizon_s"] ** 2), abs=0.006), text

@@ -236,9 +236,10 @@ def design(
     out: Path = typer.Option(None, "--out", help="scenario file to write (default: the rig file itself when the design meets its load cases, else <rig>_best_<rate>hz.toml beside it)"),
     walls: str = typer.Option("1e5,1e6,1e7", "--walls", help="wall stiffnesses of the contact load cases [N/m], comma-separated"),
     operators: str = typer.Option("500,10000", "--operators", help="operator arm stiffnesses of the operator load cases [N/m], comma-separated"),
+    end_stop: bool = typer.Option(False, "--end-stop", help="one-axis rigs: add the load case of the operator pressing the tool onto its lower end stop"),
     set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE before designing (repeatable)"),
 ):
-    """Controller settings for the rig at RATE from its valve and loop, checked in simulation on free motion, payload, walls and operators."""
+    """Controller settings for the rig at RATE from its valve and loop, checked in simulation on free motion, payload, walls and operators (and, with --end-stop, the end stop)."""
     from fluidamp.design import design as run_design
     from fluidamp.design import report, write
 
@@ -247,7 +248,7 @@ def design(
         raise UserError(f"{rig}: `fluidamp design` rewrites a TOML rig file; expected a .toml path")
     sc = _load(rig, set_)
     try:
-        res = run_design(sc, rate, walls=w, operators=o)
+        res = run_design(sc, rate, walls=w, operators=o, end_stop=end_stop)
     except ValueError as e:
         if isinstance(e, fluidamp.ScenarioError):
             raise

@@ -20,6 +20,11 @@ load case:
   10 000 N/m, damping scaled with the square root);
 * free motion with one plant step more loop delay than the controller's
   valve model knows (the margin a real rig's uncertain delay needs);
+* on request (``end_stop``, one axis): the operator pressing the tool onto
+  the cylinder's lower end stop, the hand 1 cm past it and ±2 cm at 1 Hz;
+  it passes when the run is passive and stable and the virtual end stops
+  hold the tool 1 mm or more short of the cylinder's stop (its force error
+  does not count: held, the law does not amplify);
 
 each judged passive (eq. 4) and stable (no sustained oscillation or growth,
 fluidamp-sim stability.rs). The 2-DOF arm gets the same rule per actuator
@@ -94,10 +99,16 @@ class CaseResult:
     stable: bool
     stability: str
     max_oscillation_n: float
+    #: Whether the force error counts (not at an end stop, where the law holds
+    #: the tool instead of amplifying), and what the report shows in its place.
+    tracks: bool = True
+    held: str = ""
+    #: End-stop case: the tool stayed off the cylinder's own stop.
+    clear: bool = True
 
     @property
     def ok(self) -> bool:
-        return self.passive and self.stable
+        return self.passive and self.stable and self.clear
 
 
 @dataclass
@@ -113,7 +124,7 @@ class Candidate:
     def worst_error(self) -> float:
         """The largest rms force error over the load cases [N]: what the
         operator feels (the ratio to rms(ρF_h) blows up where ρF_h is small)."""
-        return max((r.force_error_n for r in self.results), default=math.inf)
+        return max((r.force_error_n for r in self.results if r.tracks), default=math.inf)
 
     @property
     def failed(self) -> list:
@@ -173,7 +184,21 @@ def _unmodelled_delay(free: dict) -> tuple[str, dict]:
     return (f"delay +{step * 1e3:g} ms unmodelled", late)
 
 
-def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS) -> list[tuple[str, dict]]:
+def _end_stop_pressed(free: dict) -> tuple[str, dict]:
+    """The operator presses the tool onto the cylinder's lower end stop: the
+    hand goes to 1 cm past it over the first second, then ±2 cm at 1 Hz, for
+    4 s. A controller with virtual end stops holds the tool short of the
+    cylinder's stop there (F_a ≠ ρF_h by design, docs/theory.md §4.7)."""
+    p = copy.deepcopy(free)
+    x0, half = float(p["plant"].get("x0", 0.0)), 0.5 * float(p["plant"].get("cylinder", {}).get("stroke", 0.2))
+    p["duration"] = 4.0
+    p["human"]["motion"] = {"offset": 0.0, "ramp_delta": -half - 0.01 - x0, "ramp_start": 0.0, "ramp_end": 1.0,
+                            "amplitude": 0.02, "frequency_hz": 1.0, "sine_start": 1.0}
+    p["_end_stop"] = -half
+    return ("end stop pressed", p)
+
+
+def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, end_stop: bool = False) -> list[tuple[str, dict]]:
     """The load cases of a one-axis rig, as scenario data (see the module header)."""
     d0 = _base(sc.data, rate_hz)
     if "plant" not in d0:
@@ -197,6 +222,8 @@ def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFA
         w["wall"] = [wall]
         cases.append((f"wall {k:.0e} N/m", w))
     cases.append(_unmodelled_delay(free))
+    if end_stop:
+        cases.append(_end_stop_pressed(free))
     k0, c0 = hum["stiffness"], hum["damping"]
     for k in operators:
         o = copy.deepcopy(free)
@@ -268,6 +295,7 @@ def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: T
         dd = copy.deepcopy(d)
         dd["controller"] = copy.deepcopy(settings)
         vm = dd.pop("_valve_model", {})
+        dd.pop("_end_stop", None)
         if "arm" in dd:  # the valve model is per actuator
             for ax in _ARM_AXES:
                 dd["controller"][ax]["valve_model"] = {**dd["controller"][ax].get("valve_model", {}), **vm}
@@ -275,6 +303,7 @@ def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: T
             dd["controller"]["valve_model"] = {**dd["controller"].get("valve_model", {}), **vm}
         runs.append((name, pool.submit(_run, dd, f"{source} [{name}]")))
     cand = Candidate(settings)
+    stops = {name: d["_end_stop"] for name, d in cases if "_end_stop" in d}
     for name, fut in runs:
         try:
             s = fut.result()
@@ -284,8 +313,15 @@ def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: T
         err_n = s["force_tracking_rms_error_n"]
         if err_n is None:  # n axes: the worst axis [N or N·m]
             err_n = max(a["force_tracking_rms_error"] for a in s["axes"])
-        cand.results.append(CaseResult(name, float(s["force_tracking_rms_ratio"]), float(err_n), bool(s["passive"]), bool(s["stable"]),
-                                       s["stability"], float(s["max_oscillation_n"] if s["max_oscillation_n"] is not None else math.nan)))
+        r = CaseResult(name, float(s["force_tracking_rms_ratio"]), float(err_n), bool(s["passive"]), bool(s["stable"]),
+                       s["stability"], float(s["max_oscillation_n"] if s["max_oscillation_n"] is not None else math.nan))
+        if name in stops:
+            # Pressed onto the end stop the force error is large by design; what
+            # counts is that the tool stays off the cylinder's stop (1 mm clear).
+            x_min = float(np.min(s["_cols"]["x_p"]))
+            r.tracks, r.clear = False, x_min > stops[name] + 1e-3
+            r.held = f"held {100 * (s['virtual_stop_fraction'] or 0.0):.0f} %, lowest x_p {1e3 * x_min:.1f} mm (stop {1e3 * stops[name]:.0f} mm)"
+        cand.results.append(r)
     return cand
 
 
@@ -351,6 +387,13 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
             rate_w = rate_clearing(k + k_w)
             lines.append(f"in contact with the {k_w:.0e} N/m wall the tool's mode is that of K + k_w = {(k + k_w) / 1e6:.2f} MN/m: "
                          f"Π = M/((K + k_w)·H²) = {pi_w:.2f}, below {need:.2f}" + (f"; a controller rate of {rate_w} Hz would clear that bound" if rate_w else ""))
+    if "stiffness_at_stop_n_per_m" in f and pi >= need:
+        k_s = f["stiffness_at_stop_n_per_m"]
+        pi_s = m / (k_s * h * h)
+        if pi_s < need:
+            rate_s = rate_clearing(k_s)
+            lines.append(f"held at the virtual end stop ({f['stop_m'] * 1e3:.0f} mm) the tool sits on the fluid spring there, K = {k_s / 1e6:.2f} MN/m: "
+                         f"Π = {pi_s:.2f}, below {need:.2f}" + (f"; a controller rate of {rate_s} Hz would clear that bound" if rate_s else ""))
     for name, cases in failed.items():
         lines.append(f"best candidate fails {', '.join(cases)}")
     return "; ".join(lines) if lines else "no candidate passed every load case"
@@ -414,13 +457,13 @@ def _weight(settings: dict) -> float:
     return settings["accel_weight"] if "accel_weight" in settings else settings[_ARM_AXES[0]]["accel_weight"]
 
 
-def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, workers: int = 2) -> Design:
+def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, end_stop: bool = False, workers: int = 2) -> Design:
     """The rule's recommendation for `sc` at `rate_hz` (see the module header)."""
     t0 = time.perf_counter()
     rate_hz = float(rate_hz)
     sc.with_overrides({"controller.rate_hz": rate_hz})  # a rate that is not a whole number of plant steps fails here
     arm = "arm" in sc.data
-    cases = (load_cases_arm if arm else load_cases)(sc, rate_hz, walls, operators)
+    cases = load_cases_arm(sc, rate_hz, walls, operators) if arm else load_cases(sc, rate_hz, walls, operators, end_stop)
     cands = (rule_arm if arm else rule)(sc, rate_hz)
     tried = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -443,6 +486,13 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
     # The rig's figures (K, H, Π) are computed for one-axis rigs.
     f = {} if arm else facts(d, sc.source)
     if not passing:
+        if f and "end stop pressed" in best.failed:
+            # Held at the lower virtual stop the tool sits on the fluid spring
+            # there, stiffer than mid-stroke (a shorter cap chamber).
+            at = copy.deepcopy(d)
+            at["plant"]["x0"] = best.settings.get("x_v_min", -0.95 * 0.5 * at["plant"].get("cylinder", {}).get("stroke", 0.2))
+            at["wall"], at["payload"] = [], []
+            f = {**f, "stiffness_at_stop_n_per_m": facts(at, sc.source)["stiffness_n_per_m"], "stop_m": at["plant"]["x0"]}
         reason = why(f, rate_hz, {"best": best.failed}) if f else f"best candidate fails {', '.join(best.failed)}"
     # What the operator feels means something only where free motion is stable.
     m, c = felt(cases[0][1], best.settings, sc.source) if best.results[0].ok and not arm else (math.nan, math.nan)
@@ -473,8 +523,10 @@ def report(res: Design) -> str:
         lines.append("felt inertia and drag: not measured, free motion is not passive and stable")
     lines.append("load case                 force error [-]  [N rms]  passive  stable")
     for r in res.best.results:
-        lines.append(f"  {r.name:22s} {r.force_error:14.4f} {r.force_error_n:8.1f}  {str(r.passive):7s}  {r.stability}"
-                     + (f" ({r.max_oscillation_n:.0f} N)" if r.stability != "stable" and not math.isnan(r.max_oscillation_n) else ""))
+        err = f"{r.force_error:14.4f} {r.force_error_n:8.1f}" if r.tracks else f"{'(held: n/a)':>14s} {'':8s}"
+        lines.append(f"  {r.name:22s} {err}  {str(r.passive):7s}  {r.stability}"
+                     + (f" ({r.max_oscillation_n:.0f} N)" if r.stability != "stable" and not math.isnan(r.max_oscillation_n) else "")
+                     + (f"; {r.held}" if r.held else "") + ("" if r.clear else "; STRUCK the cylinder's stop"))
     if res.why:
         lines.append(f"why: {res.why}")
     lines.append(f"{len(res.candidates)} candidates in {res.elapsed_s:.1f} s")
