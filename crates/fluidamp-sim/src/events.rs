@@ -30,14 +30,30 @@ const MAX_ITERS: usize = 60;
 const MAX_EVENTS: usize = 8;
 
 /// What one stepped interval needs of its rig: the contact set at a state,
-/// the margin from it, the payload switches, and a step of any length.
+/// the margin from it, the payload switches (all the rig's [`StepEvents`]
+/// on the step data it holds now), and a step of any length.
 pub trait Stepping<const K: usize> {
+    /// The model whose events end a step.
+    type Events: StepEvents<K>;
+    /// That model and its step data as they are now.
+    fn events(&self) -> (&Self::Events, &<Self::Events as StepEvents<K>>::Step);
     /// The contact set at `x`.
-    fn contacts(&mut self, x: &[f64; K]) -> u32;
+    #[inline(always)]
+    fn contacts(&mut self, x: &[f64; K]) -> u32 {
+        let (m, st) = self.events();
+        m.contacts(st, x)
+    }
     /// How far `x` is from leaving `contacts` (≥ 0 in it, ≤ 0 past a switch).
-    fn margin(&mut self, contacts: u32, x: &[f64; K]) -> f64;
+    #[inline]
+    fn margin(&mut self, contacts: u32, x: &[f64; K]) -> f64 {
+        let (m, st) = self.events();
+        m.contact_margin(st, contacts, x)
+    }
     /// The first payload switch in (t0, t1).
-    fn payload_switch(&mut self, t0: f64, t1: f64) -> Option<f64>;
+    #[inline(always)]
+    fn payload_switch(&mut self, t0: f64, t1: f64) -> Option<f64> {
+        self.events().0.payload_switch(t0, t1)
+    }
     /// One integrator step of `x` from `t` over `h` with `contacts` held;
     /// `whole` when it is the full interval the caller asked for (stage
     /// data made for it apply).

@@ -367,19 +367,11 @@ struct PlantSteps<'a, P, M: Mechanics, I: ?Sized> {
 }
 
 impl<P: ActuatorPlant, M: Mechanics, I: OpenLoopInput + ?Sized> crate::events::Stepping<NX> for PlantSteps<'_, P, M, I> {
-    #[inline(always)]
-    fn contacts(&mut self, x: &State) -> u32 {
-        self.rig.axis.contacts(&self.st, x)
-    }
-
-    #[inline]
-    fn margin(&mut self, contacts: u32, x: &State) -> f64 {
-        self.rig.axis.contact_margin(&self.st, contacts, x)
-    }
+    type Events = M;
 
     #[inline(always)]
-    fn payload_switch(&mut self, t0: f64, t1: f64) -> Option<f64> {
-        self.rig.axis.payload_switch(t0, t1)
+    fn events(&self) -> (&M, &M::Step) {
+        (&self.rig.axis, &self.st)
     }
 
     #[inline(always)]

@@ -296,19 +296,11 @@ struct PlantSteps<'a, R: RigModel<N, K>, C, const N: usize, const K: usize> {
 }
 
 impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> crate::events::Stepping<K> for PlantSteps<'_, R, C, N, K> {
-    #[inline(always)]
-    fn contacts(&mut self, x: &[f64; K]) -> u32 {
-        self.rig.contacts(self.st, x)
-    }
-
-    #[inline]
-    fn margin(&mut self, contacts: u32, x: &[f64; K]) -> f64 {
-        self.rig.contact_margin(self.st, contacts, x)
-    }
+    type Events = R;
 
     #[inline(always)]
-    fn payload_switch(&mut self, t0: f64, t1: f64) -> Option<f64> {
-        self.rig.payload_switch(t0, t1)
+    fn events(&self) -> (&R, &R::Step) {
+        (self.rig, self.st)
     }
 
     // Natively inlined into both of events.rs's call sites (speed); in the
