@@ -184,17 +184,18 @@ def _unmodelled_delay(free: dict) -> tuple[str, dict]:
     return (f"delay +{step * 1e3:g} ms unmodelled", late)
 
 
-def _end_stop_pressed(free: dict) -> tuple[str, dict]:
-    """The operator presses the tool onto the cylinder's lower end stop: the
-    hand goes to 1 cm past it over the first second, then ±2 cm at 1 Hz, for
-    4 s. A controller with virtual end stops holds the tool short of the
-    cylinder's stop there (F_a ≠ ρF_h by design, docs/theory.md §4.7)."""
+def _end_stop_pressed(free: dict, lower: float) -> tuple[str, dict]:
+    """The operator presses the tool onto the cylinder's lower end stop at
+    `lower` [m]: the hand goes to 1 cm past it over the first second, then
+    ±2 cm at 1 Hz, for 4 s. A controller with virtual end stops holds the
+    tool short of the cylinder's stop there (F_a ≠ ρF_h by design,
+    docs/theory.md §4.7)."""
     p = copy.deepcopy(free)
-    x0, half = float(p["plant"].get("x0", 0.0)), 0.5 * float(p["plant"].get("cylinder", {}).get("stroke", 0.2))
+    x0 = float(p["plant"].get("x0", 0.0))
     p["duration"] = 4.0
-    p["human"]["motion"] = {"offset": 0.0, "ramp_delta": -half - 0.01 - x0, "ramp_start": 0.0, "ramp_end": 1.0,
+    p["human"]["motion"] = {"offset": 0.0, "ramp_delta": lower - 0.01 - x0, "ramp_start": 0.0, "ramp_end": 1.0,
                             "amplitude": 0.02, "frequency_hz": 1.0, "sine_start": 1.0}
-    p["_end_stop"] = -half
+    p["_end_stop"] = lower
     return ("end stop pressed", p)
 
 
@@ -223,7 +224,7 @@ def load_cases(sc: Scenario, rate_hz: float, walls=DEFAULT_WALLS, operators=DEFA
         cases.append((f"wall {k:.0e} N/m", w))
     cases.append(_unmodelled_delay(free))
     if end_stop:
-        cases.append(_end_stop_pressed(free))
+        cases.append(_end_stop_pressed(free, float(facts(d0, sc.source)["end_stops_m"][0])))
     k0, c0 = hum["stiffness"], hum["damping"]
     for k in operators:
         o = copy.deepcopy(free)
@@ -490,7 +491,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             # Held at the lower virtual stop the tool sits on the fluid spring
             # there, stiffer than mid-stroke (a shorter cap chamber).
             at = copy.deepcopy(d)
-            at["plant"]["x0"] = best.settings.get("x_v_min", -0.95 * 0.5 * at["plant"].get("cylinder", {}).get("stroke", 0.2))
+            at["plant"]["x0"] = best.settings.get("x_v_min", (1.0 - STOP_MARGIN) * f["end_stops_m"][0])
             at["wall"], at["payload"] = [], []
             f = {**f, "stiffness_at_stop_n_per_m": facts(at, sc.source)["stiffness_n_per_m"], "stop_m": at["plant"]["x0"]}
         reason = why(f, rate_hz, {"best": best.failed}) if f else f"best candidate fails {', '.join(best.failed)}"
