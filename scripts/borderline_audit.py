@@ -219,6 +219,50 @@ def reproduction_traces():
     bound_row(f"{t}::pneumatic_contacts…", "separate contacts (count)", v, dv, 6, ">")
 
 
+def end_stops():
+    import copy
+
+    t = "test_reproductions"
+
+    def without_stops(sc, keys):
+        d = copy.deepcopy(sc.data)
+        for k in keys:
+            d["controller"].pop(k)
+        return fluidamp.scenario.Scenario(d, sc.source)
+
+    one = ("x_v_min", "x_v_max", "x_v_stop_tau")
+    soft = load("hydraulic_free_load", duration=30.0, **{"human.stiffness": 500.0, "human.damping": 50.0, "sim.record_rate_hz": 1000.0})
+    name = "virtual_end_stops_keep_a_soft_operator…"
+    v, dv = spread(fig("max_oscillation_n"), without_stops(soft, one))
+    bound_row(f"{t}::{name}", "without stops: largest oscillation [N]", v, dv, 350.0, ">")
+    v, dv = spread(fig("max_oscillation_n"), soft)
+    bound_row(f"{t}::{name}", "with stops: largest oscillation [N]", v, dv, 200.0, "<")
+    v, dv = spread(lambda s: float(fluidamp.simulate(s).trace["x_p"].min()), soft)
+    bound_row(f"{t}::{name}", "with stops: lowest x_p [m]", v, dv, -0.097, ">")
+    v, dv = spread(fig("virtual_stop_fraction"), soft)
+    bound_row(f"{t}::{name}", "with stops: held fraction", v, dv, 0.01, ">")
+
+    arm = ("q_v_min", "q_v_max", "q_v_stop_tau")
+    pulled = load("hydraulic_2dof_free_load", **{"human.motion_y.amplitude": 0.2})
+    name = "arm_virtual_stops_keep_the_carriage…"
+
+    def r_min(s):
+        return float(fluidamp.simulate(s, allow_divergence=True).trace["x_p_reach"].min())
+
+    def f_stop(s):
+        return float(fluidamp.simulate(s, allow_divergence=True).trace["f_env_reach"].abs().max())
+
+    free = without_stops(pulled, arm)
+    for what, f, bound, sense in (("r_min [m]", r_min, 0.401, "<"), ("rack stop force [N]", f_stop, 3000.0, ">"), ("largest oscillation [N]", fig("max_oscillation_n"), 60.0, ">")):
+        v, dv = spread(f, free)
+        bound_row(f"{t}::{name}", f"without stops: {what}", v, dv, bound, sense)
+    for what, f, bound, sense in (("r_min [m]", r_min, 0.41, ">"), ("rack stop force [N]", f_stop, 1000.0, "<"), ("oscillation / threshold", osc_ratio, 1.0, "<"), ("held fraction", fig("virtual_stop_fraction"), 0.1, ">")):
+        v, dv = spread(f, pulled)
+        bound_row(f"{t}::{name}", f"with stops: {what}", v, dv, bound, sense)
+    v, dv = spread(passive_margin, pulled)
+    bound_row(f"{t}::{name}", "with stops: passive [J]", v, dv, 0.0, ">")
+
+
 def force_tracking():
     from fluidamp.sweep import classify
 
@@ -341,6 +385,7 @@ def main():
     rust_sim_figures()
     reproductions()
     reproduction_traces()
+    end_stops()
     force_tracking()
     print("| test | comparison | measured | bound | margin | spread | margin/spread | decisive |")
     print("|---|---|---|---|---|---|---|---|")
