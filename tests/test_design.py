@@ -82,6 +82,11 @@ def test_cli_writes_only_the_controller_table_and_marks_a_refusal(tmp_path, caps
     assert fluidamp.load_scenario(rig).data["controller"]["kind"] == "coordination"
     out = capsys.readouterr().out
     assert "wall 1e+05 N/m" in out and "operator 2000 N/m" in out and "Π = M/(K H²)" in out
+    assert "end stop pressed" not in out and "end stop pressed" not in after  # only on request
+    assert main(["design", str(rig), "--rate", "1000", "--walls", "1e5", "--operators", "2000", "--end-stop", "--out", str(tmp_path / "ends.toml")]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"end stop pressed +\(held: n/a\) +True +stable; held \d+ %, lowest x_p -9\d\.\d mm", out), out
+    assert "end stop pressed" in (tmp_path / "ends.toml").read_text()  # named among the load cases of the table's comment
     # The 100 Hz spool rig at 500 Hz: nothing passes, exit 6, the rig file
     # untouched, the best found written beside it and marked.
     slow = tmp_path / "slow.toml"
