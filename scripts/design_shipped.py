@@ -38,8 +38,11 @@ RIGS = {
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare instead of writing; exit 1 on a difference")
-    ap.add_argument("rig", nargs="*", choices=[[]] + list(RIGS), help="only these rigs' design files (default: all)")
+    ap.add_argument("rig", nargs="*", help=f"only these rigs' design files (default: all): {', '.join(RIGS)}")
     args = ap.parse_args()
+    unknown = [r for r in args.rig if r not in RIGS]
+    if unknown:
+        ap.error(f"not a shipped rig's design file: {', '.join(unknown)} (one of {', '.join(RIGS)})")
     stale = []
     for src, targets in RIGS.items():
         if args.rig and src not in args.rig:

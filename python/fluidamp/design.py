@@ -491,7 +491,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             # Held at the lower virtual stop the tool sits on the fluid spring
             # there, stiffer than mid-stroke (a shorter cap chamber).
             at = copy.deepcopy(d)
-            at["plant"]["x0"] = best.settings.get("x_v_min", (1.0 - STOP_MARGIN) * f["end_stops_m"][0])
+            at["plant"]["x0"] = best.settings["x_v_min"]  # every candidate of the rule has its stops
             at["wall"], at["payload"] = [], []
             f = {**f, "stiffness_at_stop_n_per_m": facts(at, sc.source)["stiffness_n_per_m"], "stop_m": at["plant"]["x0"]}
         reason = why(f, rate_hz, {"best": best.failed}) if f else f"best candidate fails {', '.join(best.failed)}"

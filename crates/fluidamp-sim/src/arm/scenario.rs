@@ -456,7 +456,7 @@ impl ArmScenario {
     /// Its parameters (one validation, in fluidamp-core config.rs).
     fn controller_params(&self) -> Result<CoordinationNParams<PolarArm, HydraulicDrive, 2>, fluidamp_core::ParamError> {
         let c = &self.controller;
-        let ts = self.ctrl_every() as f64 * self.sim.step;
+        let ts = self.controller_period();
         let implicit = c.discretisation == ArmDiscretisation::Implicit;
         let stops = JointStops { q_v_min: c.q_v_min, q_v_max: c.q_v_max, q_v_stop_tau: c.q_v_stop_tau };
         fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy, c.observer_spring_fusion_hz, &stops)
@@ -472,7 +472,7 @@ impl ArmScenario {
         serde_json::json!({
             "stiffness_n_per_m": k,
             "joint_ranges": [[pj.min, pj.max], [rj.min, rj.max]],
-            "controller_period_s": self.ctrl_every() as f64 * self.sim.step,
+            "controller_period_s": self.controller_period(),
         })
     }
 
@@ -487,6 +487,11 @@ impl ArmScenario {
 
     fn ctrl_every(&self) -> usize {
         ((1.0 / self.controller.rate_hz) / self.sim.step).round() as usize
+    }
+
+    /// Controller period T_s [s].
+    pub fn controller_period(&self) -> f64 {
+        self.ctrl_every() as f64 * self.sim.step
     }
 
     /// Timing and bookkeeping of the run.
@@ -750,7 +755,7 @@ impl ScenarioText for ArmScenario {
         let (c, s) = (&self.controller, &self.sensors);
         v.loop_timing(c.rate_hz, s.loop_delay, self.sim.step)?;
         v.channels(&[("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)])?;
-        let ts = self.ctrl_every() as f64 * self.sim.step;
+        let ts = self.controller_period();
         for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
             g.gains().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
             g.valve_model.build(&rig, ts).or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
