@@ -47,6 +47,18 @@ impl Mechanism<1> for Prismatic {
     }
 }
 
+/// sin θ, cos θ, r and the cylinder length L(θ) of one configuration
+/// ([`PolarArm::pose`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    pub s: f64,
+    pub c: f64,
+    /// Reach r [m].
+    pub r: f64,
+    /// Cylinder length L(θ) [m].
+    pub length: f64,
+}
+
 /// The paper's 2-DOF hydraulic amplifier as a polar arm, q = (θ, r):
 /// a boom pitched about a horizontal pivot O by θ (elevation from the
 /// horizontal, the paper's range 40°-90°), and a carriage that slides along
@@ -122,30 +134,67 @@ impl PolarArm {
         Self { m_r: self.m_r + m, ..*self }
     }
 
+    /// The configuration's trigonometry and cylinder length, computed once:
+    /// every kinematic quantity below is a polynomial in them, and one plant
+    /// evaluation needs five of those quantities.
+    pub fn pose(&self, q: &[f64; 2]) -> Pose {
+        let (s, c) = libm::sincos(q[0]);
+        let (dx, dy) = (self.a * c - self.g_x, self.a * s - self.g_y);
+        Pose { s, c, r: q[1], length: libm::sqrt(dx * dx + dy * dy) }
+    }
+
     /// Cylinder length L(θ) [m].
     pub fn cylinder_length(&self, theta: f64) -> f64 {
-        let (s, c) = libm::sincos(theta);
-        let (dx, dy) = (self.a * c - self.g_x, self.a * s - self.g_y);
-        libm::sqrt(dx * dx + dy * dy)
+        self.pose(&[theta, 0.0]).length
     }
 
     /// Moment arm dL/dθ = a (g_x sin θ − g_y cos θ)/L(θ) [m].
     pub fn moment_arm(&self, theta: f64) -> f64 {
-        let (s, c) = libm::sincos(theta);
-        self.a * (self.g_x * s - self.g_y * c) / self.cylinder_length(theta)
+        self.moment_arm_at(&self.pose(&[theta, 0.0]))
+    }
+
+    /// [`PolarArm::moment_arm`] at a computed pose.
+    pub fn moment_arm_at(&self, p: &Pose) -> f64 {
+        self.a * (self.g_x * p.s - self.g_y * p.c) / p.length
     }
 
     /// Handle position p(q) [m] in the vertical plane (x forward, y up).
     pub fn handle_position(&self, q: &[f64; 2]) -> [f64; 2] {
-        let (s, c) = libm::sincos(q[0]);
-        [q[1] * c - self.d * s, q[1] * s + self.d * c]
+        self.handle_position_at(&self.pose(q))
+    }
+
+    /// [`PolarArm::handle_position`] at a computed pose.
+    pub fn handle_position_at(&self, p: &Pose) -> [f64; 2] {
+        [p.r * p.c - self.d * p.s, p.r * p.s + self.d * p.c]
     }
 
     /// Handle Jacobian J_h = ∂p/∂q (columns ∂p/∂θ = r n − d e, ∂p/∂r = e).
     pub fn handle_jacobian(&self, q: &[f64; 2]) -> [[f64; 2]; 2] {
-        let (s, c) = libm::sincos(q[0]);
-        let r = q[1];
-        [[-r * s - self.d * c, c], [r * c - self.d * s, s]]
+        self.handle_jacobian_at(&self.pose(q))
+    }
+
+    /// [`PolarArm::handle_jacobian`] at a computed pose.
+    pub fn handle_jacobian_at(&self, p: &Pose) -> [[f64; 2]; 2] {
+        [[-p.r * p.s - self.d * p.c, p.c], [p.r * p.c - self.d * p.s, p.s]]
+    }
+
+    /// Actuator coordinates x_a (as [`Mechanism::actuator_positions`]) at a computed pose.
+    pub fn actuator_positions_at(&self, p: &Pose) -> [f64; 2] {
+        [p.length - self.l_mid, p.r - self.r_mid]
+    }
+
+    /// Actuator `i`'s coordinate alone (the reach's without trigonometry).
+    pub fn actuator_position(&self, i: usize, q: &[f64; 2]) -> f64 {
+        if i == 0 {
+            self.cylinder_length(q[0]) - self.l_mid
+        } else {
+            q[1] - self.r_mid
+        }
+    }
+
+    /// Actuator Jacobian J_a (as [`Mechanism::actuator_jacobian`]) at a computed pose.
+    pub fn actuator_jacobian_at(&self, p: &Pose) -> [[f64; 2]; 2] {
+        [[self.moment_arm_at(p), 0.0], [0.0, 1.0]]
     }
 
     /// Coriolis/centrifugal matrix C(q, q̇) from the Christoffel symbols of M(q):
@@ -159,10 +208,14 @@ impl PolarArm {
     /// Gravity torque g(q) = ∂V/∂q with V = g (m_b l_b sin θ + m_r p_y) [N·m, N]
     /// (the term on the left of M q̈ + C q̇ + g = τ); `grav` = 9.81 m/s² or 0.
     pub fn gravity(&self, q: &[f64; 2], grav: f64) -> [f64; 2] {
-        let (s, c) = libm::sincos(q[0]);
+        self.gravity_at(&self.pose(q), grav)
+    }
+
+    /// [`PolarArm::gravity`] at a computed pose.
+    pub fn gravity_at(&self, p: &Pose, grav: f64) -> [f64; 2] {
         [
-            grav * (self.m_b * self.l_b * c + self.m_r * (q[1] * c - self.d * s)),
-            grav * self.m_r * s,
+            grav * (self.m_b * self.l_b * p.c + self.m_r * (p.r * p.c - self.d * p.s)),
+            grav * self.m_r * p.s,
         ]
     }
 
@@ -180,10 +233,10 @@ impl Mechanism<2> for PolarArm {
         [[self.i_b + self.i_r + self.m_r * (r * r + self.d * self.d), m12], [m12, self.m_r]]
     }
     fn actuator_positions(&self, q: &[f64; 2]) -> [f64; 2] {
-        [self.cylinder_length(q[0]) - self.l_mid, q[1] - self.r_mid]
+        self.actuator_positions_at(&self.pose(q))
     }
     fn actuator_jacobian(&self, q: &[f64; 2]) -> [[f64; 2]; 2] {
-        [[self.moment_arm(q[0]), 0.0], [0.0, 1.0]]
+        self.actuator_jacobian_at(&self.pose(q))
     }
     /// f_h is the handle force in the plane (x forward, y up) [N].
     fn human_generalized_force(&self, q: &[f64; 2], f_h: &[f64; 2]) -> [f64; 2] {
@@ -265,6 +318,10 @@ mod tests {
             assert!((arm.moment_arm(q[0]) - dl).abs() < 1e-8);
             // Extending the cylinder lifts the boom over the paper's range.
             assert!(arm.moment_arm(q[0]) > 0.1);
+            // One actuator's coordinate alone is the same number, bit for bit.
+            for i in 0..2 {
+                assert_eq!(arm.actuator_position(i, &q).to_bits(), arm.actuator_positions(&q)[i].to_bits());
+            }
         }
         // The reference geometry centres the stroke on the 40°-90° range.
         let (l40, l90) = (arm.cylinder_length(40f64.to_radians()), arm.cylinder_length(90f64.to_radians()));

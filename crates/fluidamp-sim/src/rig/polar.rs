@@ -91,11 +91,15 @@ impl TaskWall {
 
 /// What stays fixed during one step of the arm: the payload switching time
 /// and the contact set ([`CONTACTS_FROM_STATE`], or held: bit j task wall
-/// j, then two bits per joint, its upper and lower stop).
+/// j, then two bits per joint, its upper and lower stop), with what follows
+/// from them once per step instead of at every evaluation: each joint's
+/// [`AxisStep`] (its stop bits held with the set) and the payload mass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmStep {
     pub t_event: f64,
     pub contacts: u32,
+    pub joints: [AxisStep; 2],
+    pub m_payload: f64,
 }
 
 /// First contact bit of joint j's stops.
@@ -190,7 +194,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> StepEvents<ARM_NX> for ArmRig<P1, P2>
 
     #[inline(always)]
     fn step(&self, t_event: f64) -> ArmStep {
-        ArmStep { t_event, contacts: CONTACTS_FROM_STATE }
+        ArmStep { t_event, contacts: CONTACTS_FROM_STATE, joints: [self.joints[0].step_at(t_event), self.joints[1].step_at(t_event)], m_payload: self.payload_mass(t_event) }
     }
 
     fn contacts(&self, _st: &ArmStep, x: &[f64; ARM_NX]) -> u32 {
@@ -208,6 +212,9 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> StepEvents<ARM_NX> for ArmRig<P1, P2>
     #[inline(always)]
     fn hold_contacts(&self, st: &mut ArmStep, contacts: u32) {
         st.contacts = contacts;
+        for (j, js) in st.joints.iter_mut().enumerate() {
+            js.contacts = if contacts == CONTACTS_FROM_STATE { CONTACTS_FROM_STATE } else { (contacts >> joint_bits(j) & 3) << STOP_BITS };
+        }
     }
 
     #[inline]
@@ -245,13 +252,13 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2
 
     #[inline(always)]
     fn model_view(&self, i: usize, x: &[f64; ARM_NX]) -> Sensed {
-        let x_a = self.arm.actuator_positions(&[x[0], x[1]]);
+        let x_a = self.arm.actuator_position(i, &[x[0], x[1]]);
         let (xa, f_a, (p1, p2)) = if i == 0 {
             let xa = &x[X_ACT..X_ACT + P1::N];
-            (x_a[0], self.pitch.force(x_a[0], xa), self.pitch.pressures(x_a[0], xa))
+            (x_a, self.pitch.force(x_a, xa), self.pitch.pressures(x_a, xa))
         } else {
             let xa = &x[X_ACT + P1::N..X_ACT + P1::N + P2::N];
-            (x_a[1], self.reach.force(x_a[1], xa), self.reach.pressures(x_a[1], xa))
+            (x_a, self.reach.force(x_a, xa), self.reach.pressures(x_a, xa))
         };
         Sensed { x_p: xa, f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
     }
@@ -341,9 +348,9 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// Each contact's switching function at `x` with its bit ([`ArmStep`]):
     /// the task walls at the handle, then each joint's stops.
     fn switching(&self, x: &[f64], mut visit: impl FnMut(u32, f64)) {
-        let q = [x[0], x[1]];
-        let p = self.arm.handle_position(&q);
-        let pd = mat_vec(&self.arm.handle_jacobian(&q), &[x[2], x[3]]);
+        let pose = self.arm.pose(&[x[0], x[1]]);
+        let p = self.arm.handle_position_at(&pose);
+        let pd = mat_vec(&self.arm.handle_jacobian_at(&pose), &[x[2], x[3]]);
         for (j, w) in self.walls.iter().enumerate() {
             if let Some(w) = w {
                 visit(j as u32, w.switching(&p, &pd));
@@ -361,29 +368,29 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// `u` the applied valve commands; contacts judged at `x`.
     #[inline(always)]
     pub fn eval_arm(&self, x: &[f64], t_event: f64, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
-        self.eval_arm_in(x, &ArmStep { t_event, contacts: CONTACTS_FROM_STATE }, drive, u, d)
+        self.eval_arm_in(x, &self.step(t_event), drive, u, d)
     }
 
     /// [`ArmRig::eval_arm`] in step `st` (its payload time and contact set).
     #[inline(always)]
     fn eval_arm_in(&self, x: &[f64], st: &ArmStep, drive: &[Drive; 2], u: &[f64; 2], d: Option<&mut [f64]>) -> ArmEval {
-        let t_event = st.t_event;
         let held = st.contacts != CONTACTS_FROM_STATE;
         let arm = &self.arm;
         let q = [x[0], x[1]];
         let qd = [x[2], x[3]];
         let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
 
-        // Actuators in their own coordinates.
-        let x_a = arm.actuator_positions(&q);
-        let jac_a = arm.actuator_jacobian(&q);
+        // Actuators in their own coordinates (one sine and cosine per evaluation).
+        let pose = arm.pose(&q);
+        let x_a = arm.actuator_positions_at(&pose);
+        let jac_a = arm.actuator_jacobian_at(&pose);
         let v_a = mat_vec(&jac_a, &qd);
         let f_a = [self.pitch.force(x_a[0], xa1), self.reach.force(x_a[1], xa2)];
         let tau_a = mat_t_vec(&jac_a, &f_a);
 
         // Handle, operator, walls.
-        let p = arm.handle_position(&q);
-        let jh = arm.handle_jacobian(&q);
+        let p = arm.handle_position_at(&pose);
+        let jh = arm.handle_jacobian_at(&pose);
         let pd = mat_vec(&jh, &qd);
         let f_h = [self.human[0].force_with(&drive[0], p[0], pd[0]), self.human[1].force_with(&drive[1], p[1], pd[1])];
         let tau_h = mat_t_vec(&jh, &f_h);
@@ -398,23 +405,16 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let tau_wall = mat_t_vec(&jh, &f_wall);
 
         // Joint friction and stops (f_static of a massless, gravity-free axis).
-        let joint = |j: usize| {
-            let mut js: AxisStep = self.joints[j].step_at(t_event);
-            if held {
-                js.contacts = (st.contacts >> joint_bits(j) & 3) << STOP_BITS;
-            }
-            self.joints[j].env_step(&js, q[j], qd[j])
-        };
-        let (e0, e1) = (joint(0), joint(1));
+        let (e0, e1) = (self.joints[0].env_step(&st.joints[0], q[0], qd[0]), self.joints[1].env_step(&st.joints[1], q[1], qd[1]));
         let tau_friction = [e0.f_friction, e1.f_friction];
         let tau_fs = [e0.f_static, e1.f_static];
 
         // Rigid body with the payload: M_tot q̈ = b.
-        let m_payload = self.payload_mass(t_event);
+        let m_payload = st.m_payload;
         let tot = arm.with_payload(m_payload);
         let mt = tot.inertia(&q);
         let ct = mat_vec(&tot.coriolis(&q, &qd), &qd);
-        let gt = tot.gravity(&q, self.gravity);
+        let gt = tot.gravity_at(&pose, self.gravity);
         let mut b = [0.0; 2];
         for j in 0..2 {
             b[j] = tau_h[j] + tau_a[j] + tau_fs[j] + tau_wall[j] - ct[j] - gt[j];
