@@ -304,6 +304,23 @@ fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
     assert!(merged.plant_steps < 40_000 / 3, "{} steps for 40 000 ticks", merged.plant_steps);
 }
 
+/// A fast spool bounds the merged step by its own response (1/ω,
+/// `Spool::max_step`): with a 1 kHz spool on Fig. 5 (quiet sensors) the
+/// merged run takes every tick and its force error is the 1e-5 s
+/// solution's. Measured: 0.036349 against 0.036350; with merged 0.5 ms
+/// steps (ωh = 3.1) it was 0.03826, 5 % off, and a wall run 38 % off.
+#[test]
+fn merged_steps_resolve_a_fast_spool() {
+    use serde_json::json;
+    let spool = ("plant.valve.spool_bandwidth_hz", json!(1000.0));
+    let merged = quiet(&[spool.clone()]);
+    let fine = quiet(&[spool, ("sim.step", json!(1e-5)), ("sim.max_step", json!(0.0))]);
+    let (rm, rf) = (merged.run(), fine.run());
+    assert_eq!(rm.plant_steps, 40_000, "one step per 1e-4 s tick");
+    let (em, ef) = (merged.summary(&rm).force_tracking_rms_ratio, fine.summary(&rf).force_tracking_rms_ratio);
+    assert!((em / ef - 1.0).abs() < 1e-3, "merged {em} vs fine {ef}");
+}
+
 /// Where the valve saturates against a stall (a hard push into the wall:
 /// the cap chamber sits at supply pressure with the port open), the
 /// orifice's laminar band makes the pressure mode stiff; the plant's bound
@@ -339,7 +356,8 @@ fn merging_is_refused_where_the_valve_stalls_at_supply_pressure() {
 
 /// The bound itself: mid-stroke at working pressures a merged step of
 /// milliseconds is stable; a chamber 2 kPa from supply with the valve half
-/// open allows less than the base step; a closed valve, any step.
+/// open allows less than the base step; a closed valve, the spool's own
+/// bound.
 #[test]
 fn hydraulic_stable_step_bound() {
     let p = rig_plant(Some(628.3));
@@ -348,5 +366,6 @@ fn hydraulic_stable_step_bound() {
     let near_supply = [p.p_s - 2e3, 3.5e6, 0.5, 0.0];
     assert!(p.max_stable_step(0.0, &near_supply, 0.5) < 1e-4);
     let closed = [p.p_s - 2e3, 3.5e6, 0.0, 0.0];
-    assert_eq!(p.max_stable_step(0.0, &closed, 0.0), f64::INFINITY);
+    // A closed valve: no pressure bound, only the spool's own (1/ω).
+    assert_eq!(p.max_stable_step(0.0, &closed, 0.0), 1.0 / 628.3);
 }

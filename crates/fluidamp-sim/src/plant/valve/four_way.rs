@@ -64,7 +64,8 @@ impl Valve for FourWay {
         let dp = 0.25 * (p.p_s - p.p1).min(p.p1 - p.p_t).min(p.p_s - p.p2).min(p.p2 - p.p_t);
         let slope = if dp > self.dp_reg { 0.5 / dp.sqrt() } else { 1.25 / self.dp_reg.sqrt() };
         let lambda = beta_over_v * self.k_v * s * slope + extra_rate;
-        if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY }
+        let pressure = if lambda > 0.0 { 2.0 / lambda } else { f64::INFINITY };
+        pressure.min(self.spool.max_step())
     }
 }
 

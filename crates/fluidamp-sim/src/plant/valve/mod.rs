@@ -55,6 +55,17 @@ impl Spool {
         Self { omega: (hz > 0.0).then_some(2.0 * core::f64::consts::PI * hz), zeta }
     }
 
+    /// The longest step [s] that resolves the spool's own response, 1/ω
+    /// (RK4's local error on its mode ≈ (ωh)⁵/120 ≤ 1 %); any step for an
+    /// ideal spool. Longer merged steps are stable on the pressure mode but
+    /// not accurate on a fast spool: at ωh = 3.1 (a 1 kHz spool, 0.5 ms) a
+    /// wall run's force error came out 0.106 against 0.077 converged
+    /// (docs/numerics.md).
+    #[inline]
+    pub fn max_step(&self) -> f64 {
+        self.omega.map_or(f64::INFINITY, |w| 1.0 / w)
+    }
+
     /// (ṡ, s̈) for spool position `s`, velocity `sd`, command `u`.
     #[inline(always)]
     pub fn derivatives(&self, s: f64, sd: f64, u: f64) -> (f64, f64) {
@@ -116,7 +127,8 @@ pub trait Valve: Copy + core::fmt::Debug + PartialEq {
     /// stiffest pressure mode of chambers of stiffness `beta_over_v`
     /// (largest β/V_i) [Pa/m³] on this valve at opening `s` and command `u`,
     /// `extra_rate` [1/s] being any other rate of the same chambers
-    /// (leakage): h ≤ 2/λ (RK4's real-axis limit is 2.79).
+    /// (leakage): h ≤ 2/λ (RK4's real-axis limit is 2.79), and no longer
+    /// than its spool resolves ([`Spool::max_step`]).
     fn max_stable_step(&self, beta_over_v: f64, s: f64, u: f64, p: &Pressures, extra_rate: f64) -> f64;
 }
 
