@@ -22,6 +22,12 @@ pub trait Mechanism<const N: usize> {
     fn actuator_jacobian(&self, q: &[f64; N]) -> [[f64; N]; N];
     /// Generalised human force τ_h = J_hᵀ f_h from the handle load cells' reading f_h.
     fn human_generalized_force(&self, q: &[f64; N], f_h: &[f64; N]) -> [f64; N];
+    /// (x_a, J_a, τ_h) at one configuration, the three reads of a
+    /// controller update; a mechanism whose three share work (the polar
+    /// arm's sine and cosine) computes them together, to the same bits.
+    fn kinematics(&self, q: &[f64; N], f_h: &[f64; N]) -> ([f64; N], [[f64; N]; N], [f64; N]) {
+        (self.actuator_positions(q), self.actuator_jacobian(q), self.human_generalized_force(q, f_h))
+    }
 }
 
 /// One prismatic axis: the 1-DOF tool of paper eq. 1 seen as a mechanism
@@ -242,6 +248,10 @@ impl Mechanism<2> for PolarArm {
     fn human_generalized_force(&self, q: &[f64; 2], f_h: &[f64; 2]) -> [f64; 2] {
         crate::linalg::mat_t_vec(&self.handle_jacobian(q), f_h)
     }
+    fn kinematics(&self, q: &[f64; 2], f_h: &[f64; 2]) -> ([f64; 2], [[f64; 2]; 2], [f64; 2]) {
+        let p = self.pose(q);
+        (self.actuator_positions_at(&p), self.actuator_jacobian_at(&p), crate::linalg::mat_t_vec(&self.handle_jacobian_at(&p), f_h))
+    }
 }
 
 #[cfg(test)]
@@ -318,6 +328,10 @@ mod tests {
             assert!((arm.moment_arm(q[0]) - dl).abs() < 1e-8);
             // Extending the cylinder lifts the boom over the paper's range.
             assert!(arm.moment_arm(q[0]) > 0.1);
+            // The update's three reads together are the separate ones, bit for bit.
+            let f_h = [31.0, -12.5];
+            let (x_a, j_a, tau_h) = arm.kinematics(&q, &f_h);
+            assert_eq!((x_a, j_a, tau_h), (arm.actuator_positions(&q), arm.actuator_jacobian(&q), arm.human_generalized_force(&q, &f_h)));
             // One actuator's coordinate alone is the same number, bit for bit.
             for i in 0..2 {
                 assert_eq!(arm.actuator_position(i, &q).to_bits(), arm.actuator_positions(&q)[i].to_bits());

@@ -372,9 +372,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         };
 
         // Kinematics at the measured configuration.
-        let x_a = m.actuator_positions(&s.q);
-        let jac = m.actuator_jacobian(&s.q);
-        let tau_h = m.human_generalized_force(&s.q, &s.f_h);
+        let (x_a, jac, tau_h) = m.kinematics(&s.q, &s.f_h);
         // Human force in actuator coordinates, J_aᵀ F_h,a = τ_h: the desired
         // actuator forces are F_d,a = ρ F_h,a (so that J_aᵀ F_d,a = ρ τ_h).
         let Some(f_h_a) = solve(&transpose(&jac), &tau_h) else {
