@@ -337,14 +337,12 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         };
         let (q, f_a, f_h) = (fin(&s.q), fin(&s.f_a), fin(&s.f_h));
         let m = &self.p.mechanism;
-        let tau_h = m.human_generalized_force(&q, &f_h);
-        let jac = m.actuator_jacobian(&q);
+        let (po_x, jac, tau_h) = m.kinematics(&q, &f_h);
         let acc = self.known_accel(&q, &tau_h, &jac, &f_a);
         let mut obs = [ObserverState::default(); N];
         for j in 0..N {
             obs[j] = ObserverState::at_rest(&self.observer(j), q[j], acc[j]);
         }
-        let po_x = m.actuator_positions(&q);
         let f_h_a = solve(&transpose(&jac), &tau_h).unwrap_or([0.0; N]);
         let mut po_f = [0.0; N];
         for i in 0..N {

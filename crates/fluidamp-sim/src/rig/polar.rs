@@ -226,6 +226,17 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> StepEvents<ARM_NX> for ArmRig<P1, P2>
 impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2> {
     const N_PLANT: usize = X_ACT + P1::N + P2::N;
 
+    /// The joints' walls and stops stay packed; only the payload set, its
+    /// mass and the time change (the contact set follows in `hold_contacts`).
+    #[inline(always)]
+    fn next_step(&self, st: &mut ArmStep, t_event: f64) {
+        st.t_event = t_event;
+        for (js, joint) in st.joints.iter_mut().zip(&self.joints) {
+            js.sm = joint.step_mass(t_event);
+        }
+        st.m_payload = self.payload_mass(t_event);
+    }
+
     #[inline(always)]
     fn eval(&self, st: &ArmStep, drive: &[Drive; 2], x: &[f64; ARM_NX], u: &[f64; 2], d: Option<&mut [f64; ARM_NX]>) -> Eval<2> {
         let e = self.eval_arm_in(&x[..], st, drive, u, d.map(|d| &mut d[..]));
