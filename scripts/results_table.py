@@ -25,15 +25,17 @@ END = "<!-- end of generated table -->"
 
 
 def _stable(s: dict) -> str:
+    # Wall impacts' ring-downs are left out of the verdict (docs/theory.md §4.7): their count and size shown beside it.
+    hits = f"; {s['impacts']} impacts, peak error {s['impact_peak_error_n']:.0f} N" if s.get("impacts") else ""
     if s["stable"]:
-        return f"stable ({s['max_oscillation_n']:.0f} N / {s['oscillation_threshold_n']:.0f} N)" if s.get("max_oscillation_n") is not None else "stable"
-    return s["stability"]
+        return f"stable ({s['max_oscillation_n']:.0f} N / {s['oscillation_threshold_n']:.0f} N{hits})" if s.get("max_oscillation_n") is not None else "stable"
+    return s["stability"] + (f" ({hits[2:]})" if hits else "")
 
 
 def table(summaries: dict) -> str:
     """The markdown table of the paper scenarios in `summaries` (name → summary.json entry)."""
     rows = [
-        "| scenario | force error (rms ratio; pitch / reach on the arm) | coordination rms | passive | stability (largest oscillation / threshold) |",
+        "| scenario | force error (rms ratio; pitch / reach on the arm) | coordination rms | passive | stability (largest oscillation / threshold; wall impacts) |",
         "|---|---|---|---|---|",
     ]
     for name, label in PAPER_SCENARIOS.items():

@@ -71,9 +71,9 @@ def test_2dof_ledger_gap_is_the_motor_leakage():
 def test_reference_rig_is_passive_and_stable_in_both_figures_with_the_designed_gains(runs):
     # The shipped reference-rig table comes from `fluidamp design --rate
     # 1000` (scripts/design_shipped.py): the valve model of the 100 Hz spool
-    # and the 0.1 ms loop delay, accel_weight 2/3, m_v = 1 kg. Passive and
-    # stable with the 100 Hz spool at 1 kHz. Measured 0.057 / 0.110 force
-    # error, largest oscillation 15 N / 34 N against the 50 N threshold
+    # and the 0.1 ms loop delay, accel_weight 1/3, m_v = 0.2 kg. Passive and
+    # stable with the 100 Hz spool at 1 kHz. Measured 0.057 / 0.104 force
+    # error, largest oscillation 14 N / 9 N against the 50 N threshold
     # (docs/results.md). The wall figure moves by up to ~0.003
     # when the rig's mass changes by a few ulp (contacts are chaotic), so
     # its bound sits well above that.
@@ -200,7 +200,7 @@ def test_force_tracking_target_free_load_reference_rig_1khz(runs):
     assert runs["hydraulic_free_load"]["force_tracking_rms_ratio"] <= 0.03
 
 
-@pytest.mark.xfail(strict=True, reason="issue target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.110, passive and stable; the error is in the contact impacts (docs/results.md)")
+@pytest.mark.xfail(strict=True, reason="issue target 0.05 not met against the wall with the 100 Hz spool at 1 kHz: measured 0.104, passive and stable; the error is in the contact impacts (docs/results.md)")
 def test_force_tracking_target_wall_reference_rig_1khz(runs):
     assert runs["hydraulic_wall"]["force_tracking_rms_ratio"] <= 0.05
 

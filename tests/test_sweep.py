@@ -93,6 +93,32 @@ def test_threshold_scales_with_the_demand():
     assert classify(T, osc(100.0), rules=Rules(amplitude_floor_n=200.0))["stability"] == STABLE
 
 
+def test_a_wall_run_counts_its_impacts_and_judges_the_rest():
+    # The shipped Fig. 6 run (2 s): its contacts are impacts whose first
+    # 0.1 s the verdict leaves out; a sweep row gets the summary's figures
+    # through the same Rust rule, from the trace's f_wall column.
+    row = sw.run_sample(json.loads(json.dumps(sw_load(ROOT / "scenarios" / "hydraulic_wall.toml"))), "hydraulic_wall.toml", {"duration": 2.0})
+    assert row["impacts"] >= 1 and row["impact_peak_error_n"] > 0.0, row
+    assert row["stability"] == STABLE
+    # Constructed: a 400 N, 40 Hz ring-down (decay 60/s) after contacts a
+    # second apart; periodic, so an oscillation unless the contact is known.
+    since = np.where(T >= 1.4, T - 1.4, np.where(T >= 0.6, T - 0.6, np.inf))
+    touching = since < 0.4
+    e = np.where(touching, 400.0 * np.exp(-60.0 * np.where(touching, since, 0.0)) * np.sin(2 * np.pi * 40.0 * np.where(touching, since, 0.0)), 0.0)
+    e = e + 10.0 * np.sin(2 * np.pi * 130.0 * T)
+    r = np.full_like(T, 600.0)
+    assert classify(T, e, rho_f_h=r, rules=Rules(tail_s=0.0))["stability"] == OSCILLATING
+    v = classify(T, e, rho_f_h=r, contact=touching, rules=Rules(tail_s=0.0))
+    assert v["stability"] == STABLE and v["impacts"] == 2, v
+    assert sw.contact_of({"t": T, "f_wall": np.where(touching, -5.0, 0.0)}).tolist() == touching.tolist()
+
+
+def sw_load(path):
+    from fluidamp.scenario import load_scenario
+
+    return load_scenario(path).data
+
+
 # --- specs and sampling ----------------------------------------------------
 
 

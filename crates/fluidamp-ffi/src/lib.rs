@@ -309,7 +309,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         p_t: 0.0,
         k_v: 8.9e-8,
         rho: 3.0,
-        m_v: 1.0,
+        m_v: 0.2,
         b: 0.0,
         k_e: 145000.0,
         k_f: 50.0,
@@ -322,7 +322,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         loop_delay: 1e-4,
         plan_periods: 0,
         horizon_periods: 0,
-        accel_weight: 0.6667,
+        accel_weight: 0.3333,
         force_rate_hz: 0.0,
         observer_spring_fusion_hz: 0.0,
         // The reference stroke less 5 % at each end (fluidamp design).

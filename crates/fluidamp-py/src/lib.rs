@@ -179,15 +179,17 @@ fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 }
 
 /// The stability verdict (fluidamp-sim stability.rs) of a force-error trace,
-/// with the rules given as JSON (`{}` for the defaults); returns it as JSON.
+/// with the rules given as JSON (`{}` for the defaults); `contact`: per
+/// row, whether a wall touches the tool (None: unknown). Returns it as JSON.
 #[pyfunction]
-#[pyo3(signature = (t, f_err, rho_f_h, status, diverged, t_start, rules))]
-fn stability_verdict(t: Vec<f64>, f_err: Vec<f64>, rho_f_h: Vec<f64>, status: Option<Vec<u32>>, diverged: bool, t_start: f64, rules: &str) -> PyResult<String> {
+#[pyo3(signature = (t, f_err, rho_f_h, status, contact, diverged, t_start, rules))]
+#[allow(clippy::too_many_arguments)]
+fn stability_verdict(t: Vec<f64>, f_err: Vec<f64>, rho_f_h: Vec<f64>, status: Option<Vec<u32>>, contact: Option<Vec<bool>>, diverged: bool, t_start: f64, rules: &str) -> PyResult<String> {
     let r: fluidamp_sim::stability::Rules = serde_json::from_str(rules).map_err(|e| PyValueError::new_err(format!("classification rules: {e}")))?;
     if let Err((key, what)) = r.validate() {
         return Err(PyValueError::new_err(format!("classification rules: `{key}` must be {what}")));
     }
-    let v = fluidamp_sim::stability::classify(&t, &f_err, &rho_f_h, status.as_deref(), diverged, t_start, &r);
+    let v = fluidamp_sim::stability::classify(&t, &f_err, &rho_f_h, status.as_deref(), contact.as_deref(), diverged, t_start, &r);
     serde_json::to_string(&v).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 

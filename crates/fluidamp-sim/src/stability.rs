@@ -21,6 +21,17 @@
 //! 6. g < −`growth_per_s` → stable (decaying);
 //! 7. otherwise → oscillating.
 //!
+//! *Impacts.* A wall contact that begins after at least `impact_quiet_s`
+//! without one is an impulse from the environment: the loop's answer to it
+//! is a ring-down whose size is set by the impact, not by the loop's
+//! stability. The rows within `impact_s` of such an onset are left out of
+//! the windows (a window keeps its amplitude if at least half its rows are
+//! not excused) and of the peak of rule 2. What rings on past `impact_s`,
+//! chatter in sustained contact, and bouncing that re-strikes within
+//! `impact_quiet_s` are judged as before; `impacts` and
+//! `impact_peak_error_n` report what was excused. Without contact
+//! information (`contact` None) no row is excused.
+//!
 //! The sweeps classify with this function too (through the Python
 //! extension), so a run's `stable` and a sweep row's label are one rule.
 //! [`classify`] feeds the rows to a [`Judge`], which holds only the moving
@@ -51,11 +62,15 @@ pub struct Rules {
     pub saturation_fraction: f64,
     /// Peak |e| relative to max(S, floor) that is a runaway [-].
     pub runaway_rel: f64,
+    /// Rows excused after the onset of an impact [s] (0: none).
+    pub impact_s: f64,
+    /// Time without contact before an onset that makes it an impact [s].
+    pub impact_quiet_s: f64,
 }
 
 impl Default for Rules {
     fn default() -> Self {
-        Self { detrend_s: 0.05, tail_s: 0.0, window_s: 0.1, amplitude_floor_n: 50.0, amplitude_rel: 0.1, growth_per_s: 1.0, saturation_fraction: 0.2, runaway_rel: 3.0 }
+        Self { detrend_s: 0.05, tail_s: 0.0, window_s: 0.1, amplitude_floor_n: 50.0, amplitude_rel: 0.1, growth_per_s: 1.0, saturation_fraction: 0.2, runaway_rel: 3.0, impact_s: 0.1, impact_quiet_s: 0.2 }
     }
 }
 
@@ -73,6 +88,8 @@ impl Rules {
             ("growth_per_s", nonneg(self.growth_per_s), "finite and >= 0"),
             ("saturation_fraction", self.saturation_fraction.is_finite() && (0.0..=1.0).contains(&self.saturation_fraction), "in [0, 1]"),
             ("runaway_rel", pos(self.runaway_rel), "finite and > 0"),
+            ("impact_s", nonneg(self.impact_s), "finite and >= 0"),
+            ("impact_quiet_s", nonneg(self.impact_quiet_s), "finite and >= 0"),
         ] {
             if !ok {
                 return Err((name, what));
@@ -113,8 +130,12 @@ pub struct Verdict {
     pub envelope_growth_per_s: f64,
     /// Share of the tail's samples with the valve saturated.
     pub tail_saturation_fraction: f64,
-    /// max |e| over the tail [N].
+    /// max |e| over the tail's rows not excused [N].
     pub peak_error_n: f64,
+    /// Impacts whose ring-down was excused (onsets in the tail), and the
+    /// largest |e| over the excused rows [N] (0 without).
+    pub impacts: usize,
+    pub impact_peak_error_n: f64,
 }
 
 impl Verdict {
@@ -126,6 +147,8 @@ impl Verdict {
             envelope_growth_per_s: f64::NAN,
             tail_saturation_fraction: f64::NAN,
             peak_error_n: f64::NAN,
+            impacts: 0,
+            impact_peak_error_n: f64::NAN,
         }
     }
 }
@@ -156,8 +179,19 @@ pub struct Judge {
     c: VecDeque<f64>,
     c_base: usize,
     run_sum: f64,
-    /// Rows pushed whose trend is not known yet: (t, e, r, saturated, held at a virtual stop).
-    pending: VecDeque<(f64, f64, f64, bool, bool)>,
+    /// Rows pushed whose trend is not known yet: (t, e, r, saturated, held
+    /// at a virtual stop, excused as an impact's ring-down).
+    pending: VecDeque<(f64, f64, f64, bool, bool, bool)>,
+    /// Impact tracking: the last row in contact, the previous row's
+    /// contact, the end of the current excuse, the impacts begun in the
+    /// judged span and the largest |e| excused.
+    last_contact_t: f64,
+    was_contact: bool,
+    excuse_until: f64,
+    impacts: usize,
+    impact_peak: f64,
+    /// Rows of the window being filled that count (not excused).
+    win_k: usize,
     next: usize,
     finite: bool,
     tail: usize,
@@ -236,6 +270,12 @@ impl Judge {
             c_base: 0,
             run_sum: 0.0,
             pending: VecDeque::with_capacity(nd + 1),
+            last_contact_t: f64::NEG_INFINITY,
+            was_contact: false,
+            excuse_until: f64::NEG_INFINITY,
+            impacts: 0,
+            impact_peak: 0.0,
+            win_k: 0,
             next: 0,
             finite: true,
             tail: 0,
@@ -253,13 +293,23 @@ impl Judge {
     }
 
     /// The next row: time `t` [s], force error `e` and desired force `r` [N],
-    /// its status bits (ignored without `status`).
-    pub fn push(&mut self, t: f64, e: f64, r: f64, bits: u32) {
+    /// its status bits (ignored without `status`), and whether a wall
+    /// touches the tool in it (`contact`).
+    pub fn push(&mut self, t: f64, e: f64, r: f64, bits: u32, contact: bool) {
         self.finite &= e.is_finite();
         self.run_sum += e;
         self.seen += 1;
         self.c.push_back(self.run_sum);
-        self.pending.push_back((t, e, r, bits & status::SATURATED != 0, bits & status::VIRTUAL_STOP != 0));
+        if contact {
+            if !self.was_contact && self.rules.impact_s > 0.0 && t - self.last_contact_t >= self.rules.impact_quiet_s {
+                self.excuse_until = t + self.rules.impact_s;
+                self.impacts += usize::from(t >= self.from);
+            }
+            self.last_contact_t = t;
+        }
+        self.was_contact = contact;
+        let excused = t < self.excuse_until;
+        self.pending.push_back((t, e, r, bits & status::SATURATED != 0, bits & status::VIRTUAL_STOP != 0, excused));
         // Row i's trend needs c up to i + nd − nd/2.
         while self.next + self.nd - self.nd / 2 <= self.seen {
             self.settle(self.seen);
@@ -269,7 +319,7 @@ impl Judge {
     /// Judges the oldest pending row; `len` bounds its moving average.
     fn settle(&mut self, len: usize) {
         let i = self.next;
-        let (t, e, r, saturated, held) = self.pending.pop_front().expect("a pending row");
+        let (t, e, r, saturated, held, excused) = self.pending.pop_front().expect("a pending row");
         let trend = if self.nd <= 1 {
             e
         } else {
@@ -290,21 +340,29 @@ impl Judge {
         self.tail += 1;
         self.scale_sq += r * r;
         self.sat += saturated as usize;
-        if !held {
+        if excused {
+            self.impact_peak = self.impact_peak.max(e.abs());
+        } else if !held {
             self.peak = self.peak.max(e.abs());
         }
         if self.tail <= self.skip {
             return;
         }
-        self.win_ms += (e - trend).powi(2);
+        if !excused {
+            self.win_ms += (e - trend).powi(2);
+            self.win_k += 1;
+        }
         self.win_t += t;
         self.win_n += 1;
         if self.win_n == self.nw {
-            let amp = (self.win_ms / self.nw as f64).sqrt();
-            self.a = self.a.max(amp);
-            self.amps.push(amp);
-            self.centres.push(self.win_t / self.nw as f64);
-            (self.win_ms, self.win_t, self.win_n) = (0.0, 0.0, 0);
+            // A window mostly excused says nothing about the loop: dropped.
+            if 2 * self.win_k >= self.nw {
+                let amp = (self.win_ms / self.win_k as f64).sqrt();
+                self.a = self.a.max(amp);
+                self.amps.push(amp);
+                self.centres.push(self.win_t / self.nw as f64);
+            }
+            (self.win_ms, self.win_t, self.win_n, self.win_k) = (0.0, 0.0, 0, 0);
             if self.amps.len() == Self::KEPT_WINDOWS {
                 let m = self.block();
                 self.folded = Some(self.folded.map_or(m, |f| f.merge(m)));
@@ -347,7 +405,7 @@ impl Judge {
         };
         let sat = if self.sat_known { self.sat as f64 / self.tail as f64 } else { 0.0 };
         let (a, peak) = (self.a, self.peak);
-        out = Verdict { osc_amplitude_n: a, osc_threshold_n: thr, envelope_growth_per_s: g, tail_saturation_fraction: sat, peak_error_n: peak, ..out };
+        out = Verdict { osc_amplitude_n: a, osc_threshold_n: thr, envelope_growth_per_s: g, tail_saturation_fraction: sat, peak_error_n: peak, impacts: self.impacts, impact_peak_error_n: self.impact_peak, ..out };
         out.stability = if diverged || peak > rules.runaway_rel * scale.max(rules.amplitude_floor_n) {
             Stability::Unstable
         } else if a <= thr {
@@ -366,10 +424,12 @@ impl Judge {
 /// Classifies a run from its trace: uniformly spaced times `t` [s], the
 /// force error `f_err` = F_a − ρF_h [N], the desired force `rho_f_h` [N],
 /// the status bits per row (None: no saturation information) and whether
-/// the runner flagged divergence. The tail is the last `rules.tail_s`
-/// seconds, or everything from `t_start` when `tail_s` is 0. The row
-/// spacing is the median step of `t`.
-pub fn classify(t: &[f64], f_err: &[f64], rho_f_h: &[f64], status_bits: Option<&[u32]>, diverged: bool, t_start: f64, rules: &Rules) -> Verdict {
+/// the runner flagged divergence; `contact`, per row, whether a wall
+/// touches the tool (None: unknown, no impact is excused). The tail is the
+/// last `rules.tail_s` seconds, or everything from `t_start` when `tail_s`
+/// is 0. The row spacing is the median step of `t`.
+#[allow(clippy::too_many_arguments)]
+pub fn classify(t: &[f64], f_err: &[f64], rho_f_h: &[f64], status_bits: Option<&[u32]>, contact: Option<&[bool]>, diverged: bool, t_start: f64, rules: &Rules) -> Verdict {
     let n = t.len().min(f_err.len()).min(rho_f_h.len());
     if n < 4 {
         return Verdict::unjudged();
@@ -380,11 +440,12 @@ pub fn classify(t: &[f64], f_err: &[f64], rho_f_h: &[f64], status_bits: Option<&
     let dt = if d.len() % 2 == 1 { d[d.len() / 2] } else { 0.5 * (d[d.len() / 2 - 1] + d[d.len() / 2]) };
     let from = if rules.tail_s > 0.0 { t[n - 1] - rules.tail_s } else { t_start };
     let bits = status_bits.filter(|s| s.len() >= n);
+    let contact = contact.filter(|c| c.len() >= n);
     let Some(mut j) = Judge::new(dt, from, t.iter().filter(|&&x| x >= from).count(), bits.is_some(), rules) else {
         return Verdict::unjudged();
     };
     for i in 0..n {
-        j.push(t[i], e[i], r[i], bits.map_or(0, |b| b[i]));
+        j.push(t[i], e[i], r[i], bits.map_or(0, |b| b[i]), contact.is_some_and(|c| c[i]));
     }
     j.finish(diverged)
 }
@@ -407,7 +468,7 @@ mod tests {
         let w = 2.0 * std::f64::consts::PI * 96.0;
         let r = vec![100.0; t.len()];
         let rules = Rules { tail_s: 1.5, ..Rules::default() };
-        let lab = |e: Vec<f64>, s: Option<&[u32]>| classify(&t, &e, &r, s, false, 0.0, &rules).stability;
+        let lab = |e: Vec<f64>, s: Option<&[u32]>| classify(&t, &e, &r, s, None, false, 0.0, &rules).stability;
         assert_eq!(lab(t.iter().map(|&x| 300.0 * (2.0 * x).exp() * (w * x).sin()).collect(), None), Stability::Unstable);
         assert_eq!(lab(t.iter().map(|&x| 200.0 * (w * x).sin()).collect(), None), Stability::Oscillating);
         assert_eq!(lab(t.iter().map(|&x| 200.0 * (-3.0 * x).exp() * (w * x).sin()).collect(), None), Stability::Stable);
@@ -415,12 +476,12 @@ mod tests {
         assert_eq!(lab(t.iter().map(|&x| 400.0 * x * x).collect(), None), Stability::Unstable);
         let sat = vec![status::SATURATED; t.len()];
         assert_eq!(lab(t.iter().map(|&x| 200.0 * (w * x).sin()).collect(), Some(&sat)), Stability::Unstable);
-        let v = classify(&t, &t.iter().map(|&x| 200.0 * (w * x).sin()).collect::<Vec<_>>(), &r, None, false, 0.0, &rules);
+        let v = classify(&t, &t.iter().map(|&x| 200.0 * (w * x).sin()).collect::<Vec<_>>(), &r, None, None, false, 0.0, &rules);
         // rms of a 200 N sine, 141 N, less what the 50 ms moving average of
         // its 4.8 periods leaves in the trend (≈ 4 %); threshold max(50, 0.1 · 100) = 50 N.
         assert!((v.osc_amplitude_n - 200.0 / 2f64.sqrt()).abs() < 0.05 * 141.0, "{}", v.osc_amplitude_n);
         assert_eq!(v.osc_threshold_n, 50.0);
-        assert!(classify(&t, &vec![0.0; t.len()], &r, None, true, 0.0, &rules).stability == Stability::Unstable);
+        assert!(classify(&t, &vec![0.0; t.len()], &r, None, None, true, 0.0, &rules).stability == Stability::Unstable);
     }
 
     /// A tool held at a virtual end stop: the error ramps slowly to −ρF_h
@@ -437,11 +498,11 @@ mod tests {
         let rules = Rules::default();
         let held: Vec<u32> = t.iter().map(|&x| if x >= 1.0 { status::VIRTUAL_STOP } else { status::OK }).collect();
         let ramp: Vec<f64> = t.iter().map(|&x| -1000.0 * ((x - 1.0) / 0.5).clamp(0.0, 1.0)).collect();
-        assert_eq!(classify(&t, &ramp, &r, None, false, 0.5, &rules).stability, Stability::Unstable);
-        let v = classify(&t, &ramp, &r, Some(&held), false, 0.5, &rules);
+        assert_eq!(classify(&t, &ramp, &r, None, None, false, 0.5, &rules).stability, Stability::Unstable);
+        let v = classify(&t, &ramp, &r, Some(&held), None, false, 0.5, &rules);
         assert_eq!(v.stability, Stability::Stable, "{v:?}");
         let ringing: Vec<f64> = ramp.iter().zip(&t).map(|(e, &x)| e + if x >= 1.0 { 200.0 * (w * x).sin() } else { 0.0 }).collect();
-        assert_ne!(classify(&t, &ringing, &r, Some(&held), false, 0.5, &rules).stability, Stability::Stable);
+        assert_ne!(classify(&t, &ringing, &r, Some(&held), None, false, 0.5, &rules).stability, Stability::Stable);
     }
 
     /// Past [`Judge::KEPT_WINDOWS`] windows the envelope slope comes from
@@ -466,7 +527,7 @@ mod tests {
         let rules = Rules { window_s: dt, detrend_s: 3.0 * dt, ..Rules::default() };
         let e: Vec<f64> = t.iter().enumerate().map(|(i, &x)| (2e-4 * x).exp() * if i % 2 == 0 { 100.0 } else { -100.0 }).collect();
         let r = vec![100.0; t.len()];
-        let v = classify(&t, &e, &r, None, false, 0.0, &rules);
+        let v = classify(&t, &e, &r, None, None, false, 0.0, &rules);
         assert!((v.envelope_growth_per_s - 2e-4).abs() < 1e-6, "{}", v.envelope_growth_per_s);
     }
 
@@ -480,8 +541,48 @@ mod tests {
         let r = vec![100.0; t.len()];
         let burst = |at: f64| t.iter().map(|&x| if (x - at).abs() < 0.1 { 300.0 * (w * x).sin() } else { 0.0 }).collect::<Vec<_>>();
         let rules = Rules::default();
-        assert_eq!(classify(&t, &burst(0.2), &r, None, false, 0.5, &rules).stability, Stability::Stable);
-        assert_ne!(classify(&t, &burst(2.85), &r, None, false, 0.5, &rules).stability, Stability::Stable);
+        assert_eq!(classify(&t, &burst(0.2), &r, None, None, false, 0.5, &rules).stability, Stability::Stable);
+        assert_ne!(classify(&t, &burst(2.85), &r, None, None, false, 0.5, &rules).stability, Stability::Stable);
         assert!(Rules { window_s: 0.0, ..rules }.validate().is_err());
+    }
+
+    /// Impacts: a 40 Hz ring-down of 400 N (first peak 275 N) decaying at 60/s after each of
+    /// three wall contacts a second apart, the tool then resting on the wall
+    /// for 0.6 s. Without contact information the periodic bursts are an
+    /// oscillation (g ≈ 0, A ≫ A*); with it they are excused ring-downs and
+    /// the run is stable, with the impacts counted and their peak reported.
+    /// What the excuse must not hide: the same ring sustained through each
+    /// contact (chatter in contact), a ring-down that lasts past `impact_s`
+    /// (decaying at 8/s, still > A* after 0.2 s), and bouncing that
+    /// re-strikes every 50 ms (only the first strike is an impact).
+    #[test]
+    fn impact_ring_downs_are_excused_and_nothing_else() {
+        let dt = 1e-3;
+        let t = grid(3.5, dt);
+        let w = 2.0 * std::f64::consts::PI * 40.0;
+        let r = vec![600.0; t.len()];
+        let rules = Rules::default();
+        let onsets = [0.6, 1.6, 2.6];
+        let since = |x: f64| onsets.iter().filter(|&&o| x >= o).map(|&o| x - o).fold(f64::INFINITY, f64::min);
+        let touching: Vec<bool> = t.iter().map(|&x| since(x) < 0.6).collect();
+        // 10 N of sensor-like noise at 130 Hz under everything.
+        let floor = |x: f64| 10.0 * (2.0 * std::f64::consts::PI * 130.0 * x).sin();
+        let ring = |decay: f64| t.iter().map(|&x| { let s = since(x); floor(x) + if s < 0.6 { 400.0 * (-decay * s).exp() * (w * s).sin() } else { 0.0 } }).collect::<Vec<_>>();
+        let quick = ring(60.0);
+        assert_eq!(classify(&t, &quick, &r, None, None, false, 0.5, &rules).stability, Stability::Oscillating);
+        let v = classify(&t, &quick, &r, None, Some(&touching), false, 0.5, &rules);
+        assert_eq!(v.stability, Stability::Stable, "{v:?}");
+        assert_eq!(v.impacts, 3);
+        assert!(v.impact_peak_error_n > 250.0 && v.osc_amplitude_n < 0.5 * v.osc_threshold_n, "{v:?}");
+        // impact_s = 0 turns the excuse off.
+        assert_eq!(classify(&t, &quick, &r, None, Some(&touching), false, 0.5, &Rules { impact_s: 0.0, ..rules }).stability, Stability::Oscillating);
+        let chatter: Vec<f64> = t.iter().zip(&touching).map(|(&x, &c)| floor(x) + if c { 200.0 * (w * x).sin() } else { 0.0 }).collect();
+        assert_ne!(classify(&t, &chatter, &r, None, Some(&touching), false, 0.5, &rules).stability, Stability::Stable);
+        assert_ne!(classify(&t, &ring(8.0), &r, None, Some(&touching), false, 0.5, &rules).stability, Stability::Stable);
+        let bouncing: Vec<bool> = t.iter().map(|&x| { let s = since(x); s < 0.6 && (s * 1e3) as usize % 50 < 25 }).collect();
+        let rebounds: Vec<f64> = t.iter().map(|&x| { let s = since(x); floor(x) + if s < 0.6 { 400.0 * (-60.0 * (s % 0.05)).exp() * (w * s).sin() } else { 0.0 } }).collect();
+        let v = classify(&t, &rebounds, &r, None, Some(&bouncing), false, 0.5, &rules);
+        assert_ne!(v.stability, Stability::Stable, "{v:?}");
+        assert_eq!(v.impacts, 3);
     }
 }

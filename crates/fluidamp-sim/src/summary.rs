@@ -89,6 +89,11 @@ pub struct Summary {
     pub max_oscillation_n: f64,
     pub oscillation_threshold_n: f64,
     pub envelope_growth_per_s: f64,
+    /// Wall impacts whose ring-down (the first `impact_s` = 0.1 s after
+    /// the onset) the verdict left out, and the largest |F_a − ρF_h| in
+    /// those rows [N] (0 without impacts).
+    pub impacts: usize,
+    pub impact_peak_error_n: f64,
     /// max|S − (W − W0 − D − E_disc)| / max(|S|, |W − W0|, |D|, |E_disc|).
     pub ledger_closure_rel_error: f64,
     /// Final D, E_disc, friction loss, ∫P_total [J].
@@ -173,6 +178,8 @@ impl Summary {
             max_oscillation_n: v.osc_amplitude_n,
             oscillation_threshold_n: v.osc_threshold_n,
             envelope_growth_per_s: v.envelope_growth_per_s,
+            impacts: v.impacts,
+            impact_peak_error_n: v.impact_peak_error_n,
             ledger_closure_rel_error: l.closure_rel_error(),
             controller_energy_j: l.controller,
             discretisation_energy_j: l.discretisation,
@@ -209,11 +216,12 @@ impl<const N: usize> RunResult<N> {
         let col = |name: &str| tr.column(name).unwrap_or(&[]).to_vec();
         let t = col("t");
         let bits: Vec<u32> = col("status").iter().map(|&x| x as u32).collect();
+        let contact = tr.in_contact();
         core::array::from_fn(|i| {
             let (fa, rf) = if N == 1 { ("f_a".to_string(), "rho_f_h".to_string()) } else { (format!("tau_a_{}", info.axes[i].name), format!("rho_f_h_{}", info.axes[i].name)) };
             let (a, r) = (col(&fa), col(&rf));
             let err: Vec<f64> = a.iter().zip(&r).map(|(x, y)| x - y).collect();
-            classify(&t, &err, &r, Some(&bits), self.diverged_at.is_some(), info.metric_start, &Rules::default())
+            classify(&t, &err, &r, Some(&bits), Some(&contact), self.diverged_at.is_some(), info.metric_start, &Rules::default())
         })
     }
 }

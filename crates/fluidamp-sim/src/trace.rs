@@ -236,6 +236,13 @@ impl Trace {
         self.names.iter().position(|c| c == name).map(|i| self.data[i].as_slice())
     }
 
+    /// Whether a wall touches the tool in each row: any `f_wall` column
+    /// non-zero (the stability verdict's impacts, stability.rs).
+    pub fn in_contact(&self) -> Vec<bool> {
+        let walls: Vec<&[f64]> = self.names.iter().zip(&self.data).filter(|(n, _)| *n == "f_wall" || n.starts_with("f_wall_")).map(|(_, d)| d.as_slice()).collect();
+        (0..self.len()).map(|k| walls.iter().any(|w| w[k] != 0.0)).collect()
+    }
+
     /// (name, unit, values) for every column.
     pub fn columns(&self) -> impl Iterator<Item = (&str, &'static str, &[f64])> {
         self.names.iter().zip(&self.units).zip(&self.data).map(|((n, u), v)| (n.as_str(), *u, v.as_slice()))

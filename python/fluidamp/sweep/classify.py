@@ -47,6 +47,13 @@ class Rules:
     6. ``g < −growth_per_s`` (decaying envelope) → stable;
     7. otherwise → oscillating (sustained oscillation, a limit cycle).
 
+    *Impacts* (with ``contact`` given): the rows within ``impact_s`` of a
+    wall contact that begins after at least ``impact_quiet_s`` without one
+    are the loop's ring-down from an impulse of the environment and are
+    left out of the windows and of the peak; what rings on past it, chatter
+    in contact and re-striking bounces are judged. ``impact_s = 0`` turns
+    it off.
+
     A stable run can still track badly: the force error is a separate column.
     """
 
@@ -58,6 +65,8 @@ class Rules:
     growth_per_s: float = 1.0
     saturation_fraction: float = 0.2
     runaway_rel: float = 3.0
+    impact_s: float = 0.1
+    impact_quiet_s: float = 0.2
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], source: str = "spec") -> "Rules":
@@ -84,6 +93,7 @@ _RULE_RANGES = {
     "detrend_s": (0.0, math.inf, False), "tail_s": (0.0, math.inf, False), "window_s": (0.0, math.inf, False),
     "amplitude_floor_n": (0.0, math.inf, True), "amplitude_rel": (0.0, math.inf, True), "growth_per_s": (0.0, math.inf, True),
     "saturation_fraction": (0.0, 1.0, True), "runaway_rel": (0.0, math.inf, False),
+    "impact_s": (0.0, math.inf, True), "impact_quiet_s": (0.0, math.inf, True),
 }
 
 
@@ -93,6 +103,7 @@ def classify(
     *,
     rho_f_h: np.ndarray | None = None,
     status: np.ndarray | None = None,
+    contact: np.ndarray | None = None,
     diverged_at_s: float | None = None,
     rules: Rules = Rules(),
 ) -> dict:
@@ -108,6 +119,9 @@ def classify(
         Desired force ρF_h [N], for the relative amplitude threshold.
     status : array, optional
         Controller status bits per sample (bit 0 = valve saturated).
+    contact : array, optional
+        Per sample, whether a wall touches the tool (a run's ``f_wall`` ≠ 0:
+        :func:`contact_of`); without it no impact is excused.
     diverged_at_s : float, optional
         Time the runner flagged divergence, or None.
 
@@ -116,7 +130,8 @@ def classify(
     dict
         ``stability`` (stable / oscillating / unstable), ``osc_amplitude_n``
         (A, the largest window's), ``osc_threshold_n`` (A*), ``envelope_growth_per_s`` (g),
-        ``tail_saturation_fraction``, ``peak_error_n`` (max |e| in the tail).
+        ``tail_saturation_fraction``, ``peak_error_n`` (max |e| in the tail
+        outside impacts), ``impacts`` and ``impact_peak_error_n``.
 
     Examples
     --------
@@ -134,9 +149,19 @@ def classify(
     e = np.asarray(f_err, dtype=float)
     r = np.asarray(rho_f_h, dtype=float) if rho_f_h is not None else np.zeros_like(e)
     st = None if status is None else [int(x) for x in np.asarray(status, dtype=np.int64)]
+    ct = None if contact is None else [bool(x) for x in np.asarray(contact)]
     rules_json = json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
     t0 = float(t[0]) if t.size else 0.0
-    v = json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, diverged_at_s is not None, t0, rules_json))
+    v = json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, ct, diverged_at_s is not None, t0, rules_json))
     v["stability"] = str(v["stability"]).lower()
     return {k: (math.nan if v.get(k) is None else v[k]) if k != "stability" else v[k]
-            for k in ("stability", "osc_amplitude_n", "osc_threshold_n", "envelope_growth_per_s", "tail_saturation_fraction", "peak_error_n")}
+            for k in ("stability", "osc_amplitude_n", "osc_threshold_n", "envelope_growth_per_s", "tail_saturation_fraction", "peak_error_n",
+                      "impacts", "impact_peak_error_n")}
+
+
+def contact_of(cols: Mapping[str, Any]) -> np.ndarray:
+    """Per row of a run's columns, whether a wall touches the tool: any
+    ``f_wall`` column (``f_wall_x``, ``f_wall_y`` on the arm) non-zero."""
+    walls = [np.asarray(v) for k, v in cols.items() if k == "f_wall" or k.startswith("f_wall_")]
+    n = len(next(iter(cols.values()))) if cols else 0
+    return np.any(np.vstack(walls) != 0.0, axis=0) if walls else np.zeros(n, dtype=bool)
