@@ -40,3 +40,37 @@ def test_reference_tuning_is_the_default_and_stable_at_the_nominal_condition():
     # moves it by 0.0011), so the guard sits more than 10x that above
     # (docs/test_margins.md).
     assert res.summary["force_tracking_rms_ratio"] < 0.06
+
+
+def _arm_baseline(name, **gains):
+    sc = fluidamp.load_scenario(ROOT / f"{name}.toml").with_overrides({"controller.kind": "force_tracking"})
+    if gains:
+        sc = sc.with_overrides({f"controller.{k}": v for k, v in gains.items()})
+    return fluidamp.simulate(sc, allow_divergence=True).summary
+
+
+def test_baseline_on_the_arm_amplifies_in_joint_space():
+    # One one-axis law per actuator, each fed the operator's force mapped to
+    # its coordinate (F_h,a = J_a^-T tau_h), the one-axis reference tuning:
+    # with ideal spools tau_a tracks rho tau_h on both joints. Measured
+    # 0.021 / 0.0084 (pitch / reach), stable; coordination gives 0.013 / 0.015.
+    s = _arm_baseline("hydraulic_2dof_free_load")
+    assert s["controller"] == "force_tracking" and s["m_v"] == [[0.0, 0.0], [0.0, 0.0]]
+    assert s["stable"], (s["stability"], s["max_oscillation_n"])
+    for a in s["axes"]:
+        assert a["force_tracking_rms_ratio"] < 0.05, a
+
+
+def test_arm_with_100hz_spools_the_designed_coordination_is_stable_where_the_baseline_is_not():
+    # The paper's claim on the 2-DOF rig: the shipped (designed) coordination
+    # table is passive and stable with 100 Hz spools on both axes, the
+    # baseline's one-axis tuning is not (measured 5.5 on the pitch axis,
+    # unstable, not passive). With its integral gain a third (3e4 1/s^2) the
+    # baseline is stable again (0.014) but still not passive
+    # (min S -10 J against -W(0) = -0.004 J).
+    coord = fluidamp.simulate(fluidamp.load_scenario(ROOT / "valves" / "hydraulic_2dof_free_load_100hz_spool.toml")).summary
+    assert coord["passive"] and coord["stable"] and coord["force_tracking_rms_ratio"] < 0.05
+    base = _arm_baseline("valves/hydraulic_2dof_free_load_100hz_spool")
+    assert base["stability"] == "unstable" and base["force_tracking_rms_ratio"] > 1.0, base["force_tracking_rms_ratio"]
+    slow = _arm_baseline("valves/hydraulic_2dof_free_load_100hz_spool", k_i=3e4)
+    assert slow["stable"] and not slow["passive"], (slow["stability"], slow["supply_energy_min_j"])

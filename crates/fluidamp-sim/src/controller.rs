@@ -1,7 +1,9 @@
-//! What the runner needs of a controller on a rig of N axes, and the two
+//! What the runner needs of a controller on a rig of N axes, and the
 //! adapters that bring fluidamp-core's controllers to it: [`Single`] for a
 //! one-axis [`Controller`] (coordination, force tracking, supervised,
-//! fault-injected), [`Coupled`] for an n-DOF [`ControllerN`].
+//! fault-injected), [`Coupled`] for an n-DOF [`ControllerN`], and
+//! [`PerActuator`] for one one-axis law per actuator of an N-axis
+//! mechanism (the force-tracking baseline on the arm).
 //!
 //! The runner hands every axis' measurements as one [`Sensed`] each (the
 //! joint encoder in `x_p`, the actuator's load cell, the handle load
@@ -10,7 +12,9 @@
 //! [`SensedN`] from the same readings.
 
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{Controller, ControllerN, SensedN};
+use fluidamp_core::arm::Mechanism;
+use fluidamp_core::control::{status, Controller, ControllerN, SensedN};
+use fluidamp_core::linalg::solve;
 
 /// What one controller update returns, per axis where per axis: what the
 /// trace and the ledger read.
@@ -155,5 +159,81 @@ impl<const N: usize, C: ControllerN<N>> RigController<N> for Coupled<C> {
     #[inline(always)]
     fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
         self.0.gamma_1(i, u_nonneg, s)
+    }
+}
+
+/// One one-axis law per actuator of an N-axis mechanism `M`. Each law sees
+/// its actuator as a one-axis tool: the actuator's own coordinate
+/// x_a,i = h_i(q) as its encoder, its load cell, and the operator's force
+/// mapped to that coordinate, F_h,a = J_a⁻ᵀ τ_h with τ_h = J_hᵀ f_h. Each
+/// law driving F_a,i to ρF_h,a,i gives τ_a = J_aᵀ F_a = ρτ_h, the
+/// amplification of eq. 3 in joint space (docs/theory.md §8). For the
+/// force-tracking baseline, whose gains are rates [1/s] and so carry over
+/// from one actuator to another.
+#[derive(Debug, Clone, Copy)]
+pub struct PerActuator<M, C, const N: usize> {
+    pub mechanism: M,
+    pub laws: [C; N],
+}
+
+impl<M: Mechanism<N>, C: Controller, const N: usize> PerActuator<M, C, N> {
+    /// Each actuator's one-axis reading, J_a, and whether J_a was singular.
+    #[inline]
+    fn readings(&self, s: &[Sensed; N]) -> ([Sensed; N], [[f64; N]; N], bool) {
+        let q = s.map(|a| a.x_p);
+        let (x_a, j_a, tau_h) = self.mechanism.kinematics(&q, &s.map(|a| a.f_h));
+        let mut j_t = [[0.0; N]; N];
+        for (r, row) in j_t.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = j_a[c][r];
+            }
+        }
+        let (f_h_a, singular) = match solve(&j_t, &tau_h) {
+            Some(f) => (f, false),
+            None => ([f64::NAN; N], true),
+        };
+        (core::array::from_fn(|i| Sensed { x_p: x_a[i], f_h: f_h_a[i], ..s[i] }), j_a, singular)
+    }
+}
+
+impl<M: Mechanism<N>, C: Controller, const N: usize> RigController<N> for PerActuator<M, C, N> {
+    type State = [C::State; N];
+    fn init(&self, s: &[Sensed; N]) -> Self::State {
+        let (a, _, _) = self.readings(s);
+        core::array::from_fn(|i| self.laws[i].init(&a[i]))
+    }
+    fn update(&self, st: &mut Self::State, s: &[Sensed; N], dt: f64) -> Command<N> {
+        let (a, j_a, singular) = self.readings(s);
+        let mut c = Command::default();
+        let mut v_a = [0.0; N];
+        for i in 0..N {
+            // A singular J_a hands the law NaN for F_h: its own bad-sample path.
+            let o = self.laws[i].update(&mut st[i], &a[i], dt);
+            c.u[i] = o.u;
+            c.status |= o.status | if singular { status::NONFINITE_INPUT } else { 0 };
+            c.f_d[i] = o.f_d;
+            c.c_v[i] = o.c_v;
+            c.e_port[i] = o.e_port;
+            v_a[i] = o.v_p_hat;
+        }
+        // No virtual system: x_v, v_v carry the joints' measured position
+        // and estimated velocity q̇ = J_a⁻¹ ẋ_a, as the one-axis law's do.
+        let qd = solve(&j_a, &v_a).unwrap_or([f64::NAN; N]);
+        c.x_v = s.map(|a| a.x_p);
+        c.v_v = qd;
+        c.v_hat = qd;
+        c
+    }
+    fn rho(&self) -> f64 {
+        self.laws[0].rho()
+    }
+    fn m_v(&self) -> [[f64; N]; N] {
+        core::array::from_fn(|r| core::array::from_fn(|k| if r == k { self.laws[r].m_v() } else { 0.0 }))
+    }
+    fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
+        self.laws[i].fluid_storage(s)
+    }
+    fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.laws[i].gamma_1(u_nonneg, s)
     }
 }

@@ -929,13 +929,43 @@ pub(crate) fn from_json_text<T: serde::de::DeserializeOwned>(text: &str, source_
     serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(source_name, e))
 }
 
+/// Marks the inner key path in the message of an error raised inside a
+/// table that is deserialized in two steps (a tagged table: its `kind`
+/// first, then the table of that kind), which serde's path tracking does
+/// not see into ([`nested_error`], [`path_error`]).
+const NESTED: char = '\u{1}';
+
+/// The error of a table deserialized on its own, at `path` inside it,
+/// carried out so that [`path_error`] names the whole key.
+pub(crate) fn nested_error<E: serde::de::Error>(path: &str, message: &str) -> E {
+    // One line: the message's first that says something.
+    let line = message.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("");
+    E::custom(format!("{NESTED}{path}{NESTED}{line}"))
+}
+
+/// Deserializes a table value on its own, keeping the key path of its errors
+/// (a `toml::Value` holds every number a file can, non-finite ones included).
+pub(crate) fn nested<T: serde::de::DeserializeOwned, E: serde::de::Error>(v: toml::Value) -> Result<T, E> {
+    serde_path_to_error::deserialize(v).map_err(|e| nested_error(&e.path().to_string(), &e.into_inner().to_string()))
+}
+
 /// A serde path error as a [`ScenarioError`] naming the key.
 fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
-    let path = e.path().to_string();
+    let mut path = e.path().to_string();
     let inner = e.into_inner().to_string();
     // toml appends the offending line; keep the first line of its message.
-    let message = inner.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
-    let message = if message.starts_with("TOML parse error") { inner.lines().last().unwrap_or("").trim().to_string() } else { message };
+    let mut message = inner.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
+    if message.starts_with("TOML parse error") {
+        message = inner.lines().last().unwrap_or("").trim().to_string();
+    }
+    if let Some((sub, m)) = message.strip_prefix(NESTED).and_then(|r| r.split_once(NESTED)) {
+        path = match (path.as_str(), sub) {
+            (".", s) => s.to_string(),
+            (p, ".") => p.to_string(),
+            (p, s) => format!("{p}.{s}"),
+        };
+        message = m.to_string();
+    }
     ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
 }
 

@@ -81,7 +81,7 @@ fn arm_stepping_loop_allocates_nothing() {
         let n = |duration: f64| {
             let mut sc = ArmScenario::from_toml(text, name).unwrap();
             sc.duration = duration;
-            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), Coupled(sc.controller()), sc.run_config());
+            let (rig, ctrl, cfg) = (sc.rig(sc.pitch_plant(), sc.reach_plant()), Coupled(sc.controller().expect("a coordination table")), sc.run_config());
             allocations_of(|| {
                 std::hint::black_box(fluidamp_sim::runner::run(rig, &ctrl, &cfg));
             })

@@ -1,5 +1,7 @@
 //! Scenario files of the 2-DOF rig: TOML (or JSON) → validated parameters →
-//! an [`ArmRig`] and a `CoordinationN<PolarArm, HydraulicDrive, 2>`.
+//! an [`ArmRig`] and its controller: a `CoordinationN<PolarArm,
+//! HydraulicDrive, 2>`, or the force-tracking baseline per actuator
+//! ([`PerActuator`]).
 //!
 //! A file is a 2-DOF scenario when it has an `[arm]` table
 //! ([`is_arm_scenario`]); the 1-DOF loader (scenario.rs) rejects it by that
@@ -14,7 +16,7 @@
 //! `[pitch.fluid]`, `[*.valve]`, `[sim]`, `[[payload]]`, sensor channels,
 //! motions) take scenario.rs's defaults for omitted keys.
 
-use crate::controller::Coupled;
+use crate::controller::{Coupled, PerActuator, RigController};
 use crate::rig::polar::ARM_AXES;
 use crate::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
 use crate::runner::{run_rows, Rows, RunConfig, RunResult};
@@ -26,8 +28,9 @@ use crate::scenario::{validate_cylinder, ScenarioText, validate_fluid, validate_
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::{ActuatorModel, Sensed};
 use fluidamp_core::arm::{Mechanism, PolarArm};
-use fluidamp_core::config::{AxisConfig, JointStops, RigValve};
-use fluidamp_core::control::{CoordinationN, CoordinationNParams};
+use fluidamp_core::config::{AxisConfig, ForceTrackingConfig, JointStops, RigValve};
+use fluidamp_core::control::{CoordinationN, CoordinationNParams, ForceTracking};
+use fluidamp_core::linalg::{quad_form, solve};
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
 use serde::{Deserialize, Serialize};
@@ -286,13 +289,69 @@ pub enum ArmHumanSpec {
     },
 }
 
-/// The controller (one kind so far; the field is there for more).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ArmControllerKind {
+/// The controller: the `[controller]` table, its `kind` one of
+/// "coordination" (the default) and "force_tracking".
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ArmControllerSpec {
     /// n-DOF virtual coordination (fluidamp-core control/coordination_nd.rs).
-    #[default]
-    Coordination,
+    Coordination(ArmCoordinationSpec),
+    /// The baseline: the one-axis force-tracking law on each actuator
+    /// (controller.rs [`PerActuator`]), every actuator with the same gains;
+    /// omitted ones are the one-axis reference tuning (docs/theory.md §6).
+    ForceTracking(ForceTrackingConfig),
+}
+
+/// The kind first, then the table of that kind, so that an error names its
+/// whole key (`controller.pitch.observer_bandwith`), which serde's tagged
+/// enums do not.
+impl<'de> Deserialize<'de> for ArmControllerSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut v = toml::Value::deserialize(d)?;
+        let Some(table) = v.as_table_mut() else {
+            return Err(D::Error::custom("must be a table"));
+        };
+        let kind = match table.remove("kind") {
+            None => "coordination".to_string(),
+            Some(toml::Value::String(k)) => k,
+            Some(other) => return Err(crate::scenario::nested_error("kind", &format!("must be a string, got {other}"))),
+        };
+        match kind.as_str() {
+            "coordination" => crate::scenario::nested(v).map(Self::Coordination),
+            "force_tracking" => crate::scenario::nested(v).map(Self::ForceTracking),
+            k => Err(crate::scenario::nested_error("kind", &format!("unknown variant `{k}`, expected `{}`", Self::KINDS.join("` or `")))),
+        }
+    }
+}
+
+impl ArmControllerSpec {
+    /// Every `controller.kind` a 2-DOF scenario may name.
+    pub const KINDS: &'static [&'static str] = &["coordination", "force_tracking"];
+
+    /// Its `kind`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Coordination(_) => "coordination",
+            Self::ForceTracking(_) => "force_tracking",
+        }
+    }
+
+    /// Controller rate [Hz].
+    pub fn rate_hz(&self) -> f64 {
+        match self {
+            Self::Coordination(c) => c.rate_hz,
+            Self::ForceTracking(c) => c.rate_hz,
+        }
+    }
+
+    /// Amplification ρ [-].
+    pub fn rho(&self) -> f64 {
+        match self {
+            Self::Coordination(c) => c.rho,
+            Self::ForceTracking(c) => c.rho,
+        }
+    }
 }
 
 /// Virtual-system discretisation.
@@ -304,12 +363,10 @@ pub enum ArmDiscretisation {
     Explicit,
 }
 
-/// The n-DOF coordination controller.
+/// The n-DOF coordination controller (`kind = "coordination"`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ArmControllerSpec {
-    #[serde(default)]
-    pub kind: ArmControllerKind,
+pub struct ArmCoordinationSpec {
     /// Controller rate [Hz]; T_s must be a whole number of plant steps.
     pub rate_hz: f64,
     /// Amplification ρ [-].
@@ -448,18 +505,38 @@ impl ArmScenario {
         HydraulicMotorModel::new(r.displacement, r.pinion_radius, r.v1, r.v2, r.beta, r.valve.p_s, r.valve.p_t, r.valve.k_v).expect("validated")
     }
 
-    /// The n-DOF coordination controller the scenario describes.
-    pub fn controller(&self) -> CoordinationN<PolarArm, HydraulicDrive, 2> {
-        CoordinationN::new(self.controller_params().expect("validated"))
+    /// The n-DOF coordination controller the scenario describes (None
+    /// when its `controller.kind` is another).
+    pub fn controller(&self) -> Option<CoordinationN<PolarArm, HydraulicDrive, 2>> {
+        match &self.controller {
+            ArmControllerSpec::Coordination(c) => Some(CoordinationN::new(self.controller_params(c).expect("validated"))),
+            ArmControllerSpec::ForceTracking(_) => None,
+        }
     }
 
-    /// Its parameters (one validation, in fluidamp-core config.rs).
-    fn controller_params(&self) -> Result<CoordinationNParams<PolarArm, HydraulicDrive, 2>, fluidamp_core::ParamError> {
-        let c = &self.controller;
+    /// The coordination controller's parameters (one validation, in fluidamp-core config.rs).
+    fn controller_params(&self, c: &ArmCoordinationSpec) -> Result<CoordinationNParams<PolarArm, HydraulicDrive, 2>, fluidamp_core::ParamError> {
         let ts = self.controller_period();
         let implicit = c.discretisation == ArmDiscretisation::Implicit;
         let stops = JointStops { q_v_min: c.q_v_min, q_v_max: c.q_v_max, q_v_stop_tau: c.q_v_stop_tau };
         fluidamp_core::config::coordination_n(self.polar_arm(), self.actuator_models(), c.rho, c.m_v, c.c_v, [&c.pitch, &c.reach], self.rig_valves(), ts, implicit, c.po_damping, c.po_energy, c.observer_spring_fusion_hz, &stops)
+    }
+
+    /// The force-tracking baseline on each actuator, its observer's inertia
+    /// the actuator's effective one at the start configuration,
+    /// [J_a⁻ᵀ M(q0) J_a⁻¹]_ii [kg].
+    fn force_tracking(&self, ft: &ForceTrackingConfig) -> Result<PerActuator<PolarArm, ForceTracking<HydraulicDrive>, 2>, fluidamp_core::ParamError> {
+        let arm = self.polar_arm();
+        let q0 = [self.arm.theta0, self.arm.r0];
+        let (m, j_a) = (arm.inertia(&q0), arm.actuator_jacobian(&q0));
+        let models = self.actuator_models();
+        let ts = self.controller_period();
+        let law = |i: usize| -> Result<_, fluidamp_core::ParamError> {
+            let e: [f64; 2] = core::array::from_fn(|k| if k == i { 1.0 } else { 0.0 });
+            let col = solve(&j_a, &e).ok_or(fluidamp_core::ParamError { field: "theta0", value: q0[0], requirement: "a start configuration where the actuator Jacobian is regular" })?;
+            Ok(ForceTracking::new(ft.build(models[i], quad_form(&m, &col), ts)?))
+        };
+        Ok(PerActuator { mechanism: arm, laws: [law(0)?, law(1)?] })
     }
 
     /// What the rig says to the design rule: each actuator's fluid-spring
@@ -486,7 +563,7 @@ impl ArmScenario {
     }
 
     fn ctrl_every(&self) -> usize {
-        ((1.0 / self.controller.rate_hz) / self.sim.step).round() as usize
+        ((1.0 / self.controller.rate_hz()) / self.sim.step).round() as usize
     }
 
     /// Controller period T_s [s].
@@ -616,15 +693,20 @@ impl ArmScenario {
     }
 
     /// Builds and runs the scenario: the plant kinds pick the truth or the
-    /// model-consistent actuator plants; the controller is always
-    /// [`ArmScenario::controller`].
+    /// model-consistent actuator plants, `controller.kind` the law.
     pub fn run(&self) -> RunResult<2> {
         self.run_rows(Rows::Keep)
     }
 
     /// [`ArmScenario::run`] with the rows going where `rows` says.
     pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
-        let ctrl = Coupled(self.controller());
+        match &self.controller {
+            ArmControllerSpec::Coordination(_) => self.run_with(&Coupled(self.controller().expect("a coordination table")), rows),
+            ArmControllerSpec::ForceTracking(ft) => self.run_with(&self.force_tracking(ft).expect("validated"), rows),
+        }
+    }
+
+    fn run_with<C: RigController<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
         let cfg = self.run_config();
         let ideal_pitch = IdealHydraulicPlant { model: match self.actuator_models()[0] {
             HydraulicDrive::Cylinder(m) => m,
@@ -632,10 +714,10 @@ impl ArmScenario {
         } };
         let ideal_reach = IdealMotorPlant { model: self.motor_model() };
         match (self.pitch.kind, self.reach.kind) {
-            (PitchKind::Hydraulic, ReachKind::Motor) => run_rows(self.rig(self.pitch_plant(), self.reach_plant()), &ctrl, &cfg, rows),
-            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_rows(self.rig(self.pitch_plant(), ideal_reach), &ctrl, &cfg, rows),
-            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run_rows(self.rig(ideal_pitch, self.reach_plant()), &ctrl, &cfg, rows),
-            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run_rows(self.rig(ideal_pitch, ideal_reach), &ctrl, &cfg, rows),
+            (PitchKind::Hydraulic, ReachKind::Motor) => run_rows(self.rig(self.pitch_plant(), self.reach_plant()), ctrl, &cfg, rows),
+            (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_rows(self.rig(self.pitch_plant(), ideal_reach), ctrl, &cfg, rows),
+            (PitchKind::HydraulicIdeal, ReachKind::Motor) => run_rows(self.rig(ideal_pitch, self.reach_plant()), ctrl, &cfg, rows),
+            (PitchKind::HydraulicIdeal, ReachKind::MotorIdeal) => run_rows(self.rig(ideal_pitch, ideal_reach), ctrl, &cfg, rows),
         }
     }
 
@@ -644,7 +726,7 @@ impl ArmScenario {
         let name = |v: serde_json::Value| v.as_str().map(String::from).unwrap_or_default();
         let info = RigInfo {
             scenario: self.name.clone(),
-            controller: "coordination".into(),
+            controller: self.controller.kind().into(),
             plants: [name(serde_json::to_value(self.pitch.kind).unwrap_or_default()), name(serde_json::to_value(self.reach.kind).unwrap_or_default())],
             spool_bandwidth_hz: [self.pitch.valve.spool_bandwidth_hz, self.reach.valve.spool_bandwidth_hz],
             axes: ARM_AXES,
@@ -752,15 +834,24 @@ impl ScenarioText for ArmScenario {
             ArmHumanSpec::Force { times, f_x, f_y } => v.profile(times, &[("f_x", f_x), ("f_y", f_y)])?,
         }
         self.sim.validate(&mut v, self.duration, crate::trace::layout(&crate::rig::polar::ARM_AXES).len())?;
-        let (c, s) = (&self.controller, &self.sensors);
-        v.loop_timing(c.rate_hz, s.loop_delay, self.sim.step)?;
+        let s = &self.sensors;
+        v.loop_timing(self.controller.rate_hz(), s.loop_delay, self.sim.step)?;
         v.channels(&[("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)])?;
         let ts = self.controller_period();
-        for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
-            g.gains().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
-            g.valve_model.build(&rig, ts).or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+        let named = |e: fluidamp_core::ParamError| format!("must be {}, got {}", e.requirement, e.value);
+        match &self.controller {
+            ArmControllerSpec::Coordination(c) => {
+                for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
+                    g.gains().or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &named(e)))?;
+                    g.valve_model.build(&rig, ts).or_else(|e| v.err(&format!("controller.{k}.{}", e.field), &named(e)))?;
+                }
+                self.controller_params(c).or_else(|e| v.err(&format!("controller.{}", e.field), &named(e)))?;
+            }
+            ArmControllerSpec::ForceTracking(ft) => {
+                let key = |e: &fluidamp_core::ParamError| if e.field == "theta0" { "arm.theta0".to_string() } else { format!("controller.{}", e.field) };
+                self.force_tracking(ft).or_else(|e| v.err(&key(&e), &named(e)))?;
+            }
         }
-        self.controller_params().or_else(|e| v.err(&format!("controller.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
         Ok(())
     }
 }

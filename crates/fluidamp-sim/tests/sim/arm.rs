@@ -528,6 +528,19 @@ fn misspelled_key_is_named_with_its_path() {
     let bad = FREE_LOAD.replacen("observer_bandwidth = 4000.0 # rad/s", "observer_bandwith = 4000.0 # rad/s", 1);
     let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "controller.pitch.observer_bandwith", "{e}");
+    // The controller table is read kind first: its errors keep their path too.
+    let bad = FREE_LOAD.replacen("kind = \"coordination\"", "kind = \"force_trackin\"", 1);
+    let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "controller.kind", "{e}");
+    assert!(e.message.contains("`coordination` or `force_tracking`"), "{e}");
+    let bad = FREE_LOAD.replacen("kind = \"coordination\"", "kind = \"force_tracking\"", 1);
+    let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert!(e.key.starts_with("controller.") && e.message.contains("unknown field"), "{e}");
+    // Non-finite numbers reach the validation, which names them.
+    let bad = FREE_LOAD.replacen("k_f = 50.0 # 1/s", "k_f = nan # 1/s", 1);
+    let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
+    assert_eq!(e.key, "controller.pitch.k_f", "{e}");
+    assert!(e.message.contains("got NaN"), "{e}");
     let bad = FREE_LOAD.replace("viscous = 50.0 ", "viscus = 50.0 ");
     let e = ArmScenario::from_toml(&bad, "rig.toml").unwrap_err();
     assert_eq!(e.key, "arm.reach_joint.viscus", "{e}");
