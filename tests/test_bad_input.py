@@ -79,6 +79,8 @@ def scenario_cases() -> list[Case]:
         ("unknown_top_key", sub(r"^seed = 1", "seed = 1\nsed = 2"), rf"{f}: `sed`: unknown key, expected one of .*`seed`"),
         ("unknown_nested_key", sub(r"^k_v = .*", "kv = 8.9e-8"), rf"{f}: `plant.valve.kv`: unknown key, expected one of `k_v`"),
         ("unknown_controller_key", sub(r"^rho = 3.0 .*", "rhoo = 3.0"), rf"{f}: `controller.rhoo`: unknown key, expected one of `rate_hz`, `rho`"),
+        ("unknown_valve_model_key", sub(r"^\[controller\.valve_model\].*", "[controller.valve_model]\nplan_periodz = 2"),
+         rf"{f}: `controller.valve_model.plan_periodz`: unknown key, expected one of .*`plan_periods`"),
         ("unknown_human_key", sub(r"^damping = 100.0 .*", "dampin = 100.0"), rf"{f}: `human.dampin`: unknown key"),
         ("unknown_sensor_key", sub(r"^loop_delay = .*", "loop_dealy = 1e-4"), rf"{f}: `sensors.loop_dealy`: unknown key"),
         ("unknown_table", FREE + "\n[simm]\nstep = 1e-4\n", rf"{f}: `simm`: unknown key"),

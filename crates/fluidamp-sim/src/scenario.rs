@@ -949,6 +949,32 @@ pub(crate) fn nested<T: serde::de::DeserializeOwned, E: serde::de::Error>(v: tom
     serde_path_to_error::deserialize(v).map_err(|e| nested_error(&e.path().to_string(), &e.into_inner().to_string()))
 }
 
+/// A tagged table read kind first: its `kind` (None where left out) and the
+/// rest of it, for [`nested`] to deserialize as the table of that kind.
+pub(crate) fn tagged<'de, D: serde::Deserializer<'de>>(d: D) -> Result<(Option<String>, toml::Value), D::Error> {
+    use serde::de::{Deserialize, Error};
+    let mut v = toml::Value::deserialize(d)?;
+    let Some(table) = v.as_table_mut() else {
+        return Err(D::Error::custom("must be a table"));
+    };
+    let kind = match table.remove("kind") {
+        None => None,
+        Some(toml::Value::String(k)) => Some(k),
+        Some(other) => return Err(nested_error("kind", &format!("must be a string, got {other}"))),
+    };
+    Ok((kind, v))
+}
+
+/// The error of a `kind` that is none of `kinds`, worded as serde words it.
+pub(crate) fn unknown_kind<E: serde::de::Error>(kind: &str, kinds: &[&str]) -> E {
+    let list = |k: &[&str]| k.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>();
+    let expected = match kinds {
+        [a, b] => format!("`{a}` or `{b}`"),
+        _ => format!("one of {}", list(kinds).join(", ")),
+    };
+    nested_error("kind", &format!("unknown variant `{kind}`, expected {expected}"))
+}
+
 /// A serde path error as a [`ScenarioError`] naming the key.
 fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>) -> ScenarioError {
     let mut path = e.path().to_string();

@@ -307,20 +307,11 @@ pub enum ArmControllerSpec {
 /// enums do not.
 impl<'de> Deserialize<'de> for ArmControllerSpec {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        use serde::de::Error;
-        let mut v = toml::Value::deserialize(d)?;
-        let Some(table) = v.as_table_mut() else {
-            return Err(D::Error::custom("must be a table"));
-        };
-        let kind = match table.remove("kind") {
-            None => "coordination".to_string(),
-            Some(toml::Value::String(k)) => k,
-            Some(other) => return Err(crate::scenario::nested_error("kind", &format!("must be a string, got {other}"))),
-        };
-        match kind.as_str() {
+        let (kind, v) = crate::scenario::tagged(d)?;
+        match kind.as_deref().unwrap_or("coordination") {
             "coordination" => crate::scenario::nested(v).map(Self::Coordination),
             "force_tracking" => crate::scenario::nested(v).map(Self::ForceTracking),
-            k => Err(crate::scenario::nested_error("kind", &format!("unknown variant `{k}`, expected `{}`", Self::KINDS.join("` or `")))),
+            k => Err(crate::scenario::unknown_kind(k, Self::KINDS)),
         }
     }
 }

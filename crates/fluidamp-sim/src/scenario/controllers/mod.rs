@@ -35,10 +35,24 @@ macro_rules! registry {
         $(pub use $module::$ty;)+
 
         /// Controller: the `[controller]` table, its `kind` one of [`ControllerSpec::KINDS`].
-        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-        #[serde(deny_unknown_fields, tag = "kind")]
+        #[derive(Debug, Clone, PartialEq, Serialize)]
+        #[serde(tag = "kind")]
         pub enum ControllerSpec {
             $($(#[$doc])* #[serde(rename = $name)] $variant($ty),)+
+        }
+
+        /// The kind first, then the table of that kind, so that an error
+        /// names its whole key (`controller.valve_model.plan_periods`),
+        /// which serde's tagged enums do not.
+        impl<'de> Deserialize<'de> for ControllerSpec {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let (kind, v) = crate::scenario::tagged(d)?;
+                match kind.as_deref() {
+                    $(Some($name) => crate::scenario::nested(v).map(Self::$variant),)+
+                    Some(k) => Err(crate::scenario::unknown_kind(k, Self::KINDS)),
+                    None => Err(crate::scenario::nested_error(".", "missing field `kind`")),
+                }
+            }
         }
 
         impl ControllerSpec {
