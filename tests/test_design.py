@@ -239,3 +239,22 @@ def test_a_tool_held_at_its_virtual_stop_is_explained_by_the_spring_there():
     hit = re.search(r"held at the virtual end stop \(-90 mm\) .* K = ([0-9.]+) MN/m: Π = ([0-9.]+), below 0\.32; a controller rate of 2000 Hz", text)
     assert hit and float(hit.group(1)) == pytest.approx(k_stop / 1e6, abs=0.006), text
     assert float(hit.group(2)) == pytest.approx(20.0 / (k_stop * f["horizon_s"] ** 2), abs=0.006), text
+
+
+def test_a_pneumatic_rig_refused_for_its_amplified_grip_is_told_so():
+    # Fig. 7's air spring (K = 6.7 kN/m) with a 1.5 kg tool at rho = 9: the
+    # file's 1000 N/m operator passes every case, the 10 000 N/m one does not
+    # (unstable, 689 N). Its grip amplified, 10 x 10 000 N/m, is 14.9 K; `why`
+    # says so, with the rho that would bring it under 5 K (2.4).
+    from fluidamp.design import design
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "pneumatic_free_load.toml").with_overrides({"controller.rho": 9.0, "plant.m_p": 1.5})
+    res = design(sc, 1000.0)
+    assert not res.passes and "operator 10000 N/m" in res.best.failed and "free" not in res.best.failed, res.best.failed
+    hit = re.search(r"\(1 \+ ρ\)·k_h = 1e\+05 N/m \(k_h = 10000 N/m\), is ([0-9.]+)× the fluid spring's K = .*ρ ≤ ([0-9.]+)", res.why)
+    assert hit and float(hit.group(1)) == pytest.approx(1e5 / res.facts["stiffness_n_per_m"], abs=0.06), res.why
+    assert float(hit.group(2)) == pytest.approx(5.0 * res.facts["stiffness_n_per_m"] / 1e4 - 1.0, abs=0.06), res.why
+    # The same rig at rho = 1: the grip is 3 K, and it passes every case
+    # (measured: oscillation at most 2.4 N against 50 N, min S -1.5e-6 J
+    # against the -3.8e-3 J bound).
+    assert design(sc.with_overrides({"controller.rho": 1.0}), 1000.0).passes

@@ -30,7 +30,8 @@ each judged passive (eq. 4) and stable (no sustained oscillation or growth,
 fluidamp-sim stability.rs). The 2-DOF arm gets the same rule per actuator
 (:func:`rule_arm`, :func:`load_cases_arm`). The recommendation is the passing candidate
 with the least worst-case force error. When none passes, the report says
-why in the rig's terms (Π against Π*, what rate or delay would do) and the
+why in the rig's terms (Π against Π*, what rate or delay would do; the
+operator's amplified grip against the fluid spring) and the
 best candidate found is returned, marked as not meeting the load cases.
 """
 
@@ -54,6 +55,11 @@ from fluidamp.scenario import Scenario
 #: predictor meets the tool's hydraulic mode in its active band
 #: (docs/theory.md §4.4; continuous-time limit of the implicit law).
 PI_CRIT = {2 / 3: 0.380, 1 / 2: 0.314, 1 / 3: 0.265, 0.0: 0.278}
+
+#: The amplified operator stiffness (1 + ρ)·k_h, relative to the fluid
+#: spring's K, above which `why` names the grip (docs/results.md: the
+#: pneumatic rig family's failures gather there).
+OPERATOR_RATIO = 5.0
 
 #: Accelerations shares tried, most tracking first.
 ACCEL_WEIGHTS = (2 / 3, 1 / 3, 0.0)
@@ -376,11 +382,27 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
             + (f"{' or' if rate_ok else '; '} a loop delay of {delay_ok * 1e3:.2f} ms or less" if delay_ok > 0 else "")
             + (" would clear that bound (a wall stiffer than the fluid spring lowers it further: its load cases say whether it is enough)" if rate_ok or delay_ok > 0 else "")
         )
+    failing = [c for cases in failed.values() for c in cases]
+    # The operator's grip, amplified: the tool is held by (1 + ρ)·k_h, which
+    # the fluid spring must carry at that mode. Of the sampled pneumatic rigs
+    # (docs/results.md) those with it above OPERATOR_RATIO·K passed in 52 %,
+    # those below in 97 %.
+    k_h0, rho = f.get("operator_stiffness_n_per_m"), f.get("rho")
+    if k_h0 and rho:
+        grips = [float(g.group(1)) for g in (re.fullmatch(r"operator ([0-9.e+-]+) N/m", c) for c in failing) if g]
+        grips += [k_h0] if any(not c.startswith("operator ") for c in failing) else []
+        k_h = max(grips, default=0.0)
+        amp = (1.0 + rho) * k_h
+        if amp > OPERATOR_RATIO * k:
+            lines.append(f"the operator's grip amplified, (1 + ρ)·k_h = {amp:.3g} N/m (k_h = {k_h:.0f} N/m), is {amp / k:.1f}× the fluid spring's "
+                         f"K = {k:.3g} N/m; below {OPERATOR_RATIO:.0f}× (ρ ≤ {OPERATOR_RATIO * k / k_h - 1:.1f} with this grip, or a stiffer spring) "
+                         f"97 % of the sampled pneumatic rigs pass")
     # Pressed on a wall the tool sits on the fluid spring and the wall in
-    # parallel: the mode the horizon must keep up with is that of K + k_w.
-    for c in (c for cases in failed.values() for c in cases):
+    # parallel: the mode the horizon must keep up with is that of K + k_w
+    # (the cause only where free motion passes).
+    for c in failing:
         hit = re.fullmatch(r"wall ([0-9.e+-]+) N/m", c)
-        if not hit or not pi >= need:
+        if not hit or not pi >= need or "free" in failing:
             continue
         k_w = float(hit.group(1))
         pi_w = m / ((k + k_w) * h * h)
@@ -486,6 +508,8 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
     d["controller"] = best.settings
     # The rig's figures (K, H, Π) are computed for one-axis rigs.
     f = {} if arm else facts(d, sc.source)
+    if f and d.get("human", {}).get("kind") == "impedance":
+        f = {**f, "rho": float(d["controller"]["rho"]), "operator_stiffness_n_per_m": float(d["human"]["stiffness"])}
     if not passing:
         if f and "end stop pressed" in best.failed:
             # Held at the lower virtual stop the tool sits on the fluid spring
