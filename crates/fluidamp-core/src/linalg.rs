@@ -33,6 +33,18 @@ pub fn mat_t_vec<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> [f64; N] {
     y
 }
 
+/// Aᵀ.
+#[inline]
+pub fn transpose<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
+    let mut t = [[0.0; N]; N];
+    for i in 0..N {
+        for j in 0..N {
+            t[i][j] = a[j][i];
+        }
+    }
+    t
+}
+
 /// xᵀ A x.
 #[inline]
 pub fn quad_form<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> f64 {

@@ -14,7 +14,7 @@
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::arm::Mechanism;
 use fluidamp_core::control::{status, Controller, ControllerN, SensedN};
-use fluidamp_core::linalg::solve;
+use fluidamp_core::linalg::{solve, transpose};
 
 /// What one controller update returns, per axis where per axis: what the
 /// trace and the ledger read.
@@ -182,13 +182,7 @@ impl<M: Mechanism<N>, C: Controller, const N: usize> PerActuator<M, C, N> {
     fn readings(&self, s: &[Sensed; N]) -> ([Sensed; N], [[f64; N]; N], bool) {
         let q = s.map(|a| a.x_p);
         let (x_a, j_a, tau_h) = self.mechanism.kinematics(&q, &s.map(|a| a.f_h));
-        let mut j_t = [[0.0; N]; N];
-        for (r, row) in j_t.iter_mut().enumerate() {
-            for (c, v) in row.iter_mut().enumerate() {
-                *v = j_a[c][r];
-            }
-        }
-        let (f_h_a, singular) = match solve(&j_t, &tau_h) {
+        let (f_h_a, singular) = match solve(&transpose(&j_a), &tau_h) {
             Some(f) => (f, false),
             None => ([f64::NAN; N], true),
         };

@@ -945,7 +945,7 @@ impl<const N: usize> Judges<N> {
     fn push(&mut self, tr: &Trace) {
         let cols: Vec<&[f64]> = tr.columns().map(|c| c.2).collect();
         let (t, bits) = (cols[self.cols[0]], cols[self.cols[1]]);
-        let contact = tr.in_contact();
+        let contact = tr.in_contact(0);
         for (j, &(a, r)) in self.judges.iter_mut().zip(&self.axes) {
             let (a, r) = (cols[a], cols[r]);
             for k in 0..t.len() {

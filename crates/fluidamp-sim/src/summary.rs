@@ -216,7 +216,7 @@ impl<const N: usize> RunResult<N> {
         let col = |name: &str| tr.column(name).unwrap_or(&[]).to_vec();
         let t = col("t");
         let bits: Vec<u32> = col("status").iter().map(|&x| x as u32).collect();
-        let contact = tr.in_contact();
+        let contact = tr.in_contact(0);
         core::array::from_fn(|i| {
             let (fa, rf) = if N == 1 { ("f_a".to_string(), "rho_f_h".to_string()) } else { (format!("tau_a_{}", info.axes[i].name), format!("rho_f_h_{}", info.axes[i].name)) };
             let (a, r) = (col(&fa), col(&rf));

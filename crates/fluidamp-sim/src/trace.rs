@@ -236,11 +236,11 @@ impl Trace {
         self.names.iter().position(|c| c == name).map(|i| self.data[i].as_slice())
     }
 
-    /// Whether a wall touches the tool in each row: any `f_wall` column
-    /// non-zero (the stability verdict's impacts, stability.rs).
-    pub fn in_contact(&self) -> Vec<bool> {
+    /// Whether a wall touches the tool in each row from `from` on: any
+    /// `f_wall` column non-zero (the stability verdict's impacts, stability.rs).
+    pub fn in_contact(&self, from: usize) -> Vec<bool> {
         let walls: Vec<&[f64]> = self.names.iter().zip(&self.data).filter(|(n, _)| *n == "f_wall" || n.starts_with("f_wall_")).map(|(_, d)| d.as_slice()).collect();
-        (0..self.len()).map(|k| walls.iter().any(|w| w[k] != 0.0)).collect()
+        (from..self.len()).map(|k| walls.iter().any(|w| w[k] != 0.0)).collect()
     }
 
     /// (name, unit, values) for every column.

@@ -194,8 +194,8 @@ pub fn verdict(b: &dyn Bench, window_s: f64) -> Verdict {
     let (fa, rf) = (&col("f_a")[from..], &col("rho_f_h")[from..]);
     let err: Vec<f64> = fa.iter().zip(rf).map(|(a, r)| a - r).collect();
     let bits: Vec<u32> = col("status")[from..].iter().map(|&x| x as u32).collect();
-    let contact = &tr.in_contact()[from..];
-    classify(&t[from..], &err, rf, Some(&bits), Some(contact), b.diverged_at().is_some(), 0.0, &Rules::default())
+    let contact = tr.in_contact(from);
+    classify(&t[from..], &err, rf, Some(&bits), Some(&contact), b.diverged_at().is_some(), 0.0, &Rules::default())
 }
 
 #[cfg(test)]

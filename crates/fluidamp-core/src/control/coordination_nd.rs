@@ -30,7 +30,7 @@ use crate::actuator::{ActuatorModel, Sensed};
 use crate::arm::Mechanism;
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::estimator::{ObserverParams, ObserverState};
-use crate::linalg::{is_spd, mat_t_vec, mat_vec, solve};
+use crate::linalg::{is_spd, mat_t_vec, mat_vec, solve, transpose};
 use crate::valve::{SpoolModel, ValveModel, ValveState};
 
 /// Per-actuator gains: the shape law's and the joint observer's.
@@ -523,16 +523,6 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
         out.v_v = v_v;
         out
     }
-}
-
-fn transpose<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
-    let mut t = [[0.0; N]; N];
-    for i in 0..N {
-        for j in 0..N {
-            t[i][j] = a[j][i];
-        }
-    }
-    t
 }
 
 #[cfg(test)]

@@ -692,7 +692,7 @@ impl ArmScenario {
     /// [`ArmScenario::run`] with the rows going where `rows` says.
     pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
         match &self.controller {
-            ArmControllerSpec::Coordination(_) => self.run_with(&Coupled(self.controller().expect("a coordination table")), rows),
+            ArmControllerSpec::Coordination(c) => self.run_with(&Coupled(CoordinationN::new(self.controller_params(c).expect("validated"))), rows),
             ArmControllerSpec::ForceTracking(ft) => self.run_with(&self.force_tracking(ft).expect("validated"), rows),
         }
     }
