@@ -26,6 +26,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FREE = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
+ARM = (ROOT / "scenarios" / "hydraulic_2dof_free_load.toml").read_text()
 WALL = ROOT / "scenarios" / "hydraulic_wall.toml"
 PNEU = ROOT / "scenarios" / "pneumatic_free_load.toml"
 
@@ -82,6 +83,11 @@ def scenario_cases() -> list[Case]:
         ("unknown_valve_model_key", sub(r"^\[controller\.valve_model\].*", "[controller.valve_model]\nplan_periodz = 2"),
          rf"{f}: `controller.valve_model.plan_periodz`: unknown key, expected one of .*`plan_periods`"),
         ("unknown_human_key", sub(r"^damping = 100.0 .*", "dampin = 100.0"), rf"{f}: `human.dampin`: unknown key"),
+        ("unknown_human_motion_key", sub(r"^amplitude = 0.05 .*", "amplitud = 0.05"),
+         rf"{f}: `human.motion.amplitud`: unknown key, expected one of .*`amplitude`"),
+        ("unknown_human_kind", sub(r'^kind = "impedance"', 'kind = "robot"'), rf"{f}: `human.kind`: unknown variant `robot`, expected `impedance` or `force`"),
+        ("arm_human_motion_type", sub(r"^amplitude = 0.05$", 'amplitude = "x"', ARM),
+         rf"{f}: `human.motion_x.amplitude`: invalid type: string \"x\", expected a number"),
         ("unknown_sensor_key", sub(r"^loop_delay = .*", "loop_dealy = 1e-4"), rf"{f}: `sensors.loop_dealy`: unknown key"),
         ("unknown_table", FREE + "\n[simm]\nstep = 1e-4\n", rf"{f}: `simm`: unknown key"),
         ("string_for_number", sub(r"^duration = .*", 'duration = "x"'), rf"{f}: `duration`: invalid type: string \"x\", expected a number"),

@@ -14,11 +14,6 @@ from __future__ import annotations
 import copy
 import json
 import re
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -82,7 +77,7 @@ class Scenario:
             # defaults (the shipped tuning), the rig's rate and amplification kept.
             old = data["controller"]
             data["controller"] = {"kind": kind, **{k: old[k] for k in ("rate_hz", "rho") if k in old}}
-            data = json.loads(_validate(json.dumps(data), "json", self.source, data))  # its defaults, for the overrides below
+            data = json.loads(_validate(json.dumps(data), "json", self.source))  # its defaults, for the overrides below
         for path, value in overrides.items():
             node = data
             parts = path.split(".")
@@ -102,7 +97,7 @@ class Scenario:
                 raise _error(self.source, path, f"expected {_kind(old)} (now {json.dumps(old)}), got {json.dumps(value)}")
             node[last] = value
         text = json.dumps(data)
-        return Scenario(json.loads(_validate(text, "json", self.source, data)), self.source)
+        return Scenario(json.loads(_validate(text, "json", self.source)), self.source)
 
 
 def _index(p: str):
@@ -143,14 +138,11 @@ def _error(source: str, key: str, message: str) -> "_fluidamp.ScenarioError":
 #: serde's names of the expected types, in words.
 _SERDE_TYPES = {"f64": "a number", "f32": "a number", "u64": "a whole number >= 0", "u32": "a whole number >= 0",
                 "usize": "a whole number >= 0", "i64": "a whole number", "a sequence": "a list", "a boolean": "true or false"}
-_UNEXPECTED = re.compile(r"invalid (?:type|value): (string \"(?P<s>.*)\"|integer `(?P<i>-?\d+)`|floating point `(?P<f>[^`]+)`|boolean `(?P<b>true|false)`|(?P<seq>sequence)|(?P<map>map))"
-                         r"|unknown variant `(?P<v>[^`]*)`")
 
 
-def _one_line(message: str, raw) -> str:
-    """A Rust scenario error as one line; for a type error inside a tagged
-    table (`controller`, `human`, `plant`), whose path serde loses, the key
-    is found in the file's own TOML when one value matches."""
+def _one_line(message: str) -> str:
+    """A Rust scenario error (which names the whole key, fluidamp-sim
+    scenario.rs) as one line, in words rather than Rust's type names."""
     m = re.match(r"^(?P<src>.*?): `(?P<key>[^`]*)`: (?P<msg>.*)$", message, re.S)
     if not m:
         return " ".join(message.split())
@@ -162,56 +154,17 @@ def _one_line(message: str, raw) -> str:
     msg = re.sub(r" at line \d+ column \d+$", "", " ".join(msg.split()))
     f = re.match(r"unknown field `([^`]+)`, (expected .*|there are no fields)$", msg)
     if f:
-        if re.split(r"[.\[\]]", key)[-1] != f[1]:
-            key = f"{key}.{f[1]}" if key not in ("<top level>", "") else f[1]
         msg = f"unknown key, {f[2]}"
-    u = _UNEXPECTED.search(msg)
-    if u and raw is not None:
-        hits = _find_value(_lookup(raw, key), u)
-        if len(hits) == 1:
-            key = f"{key}.{hits[0]}" if key not in ("<top level>", "") else hits[0]
     for rust, words in _SERDE_TYPES.items():
         msg = re.sub(rf"expected {re.escape(rust)}\b", f"expected {words}", msg)
     return f"{src}: `{key}`: {msg}"
 
 
-def _lookup(raw, key: str):
-    node = raw
-    for p in re.split(r"\.|\[(\d+)\]", key):
-        if not p:
-            continue
-        try:
-            node = node[int(p)] if isinstance(node, list) else node[p]
-        except (KeyError, IndexError, ValueError, TypeError):
-            return None
-    return node
-
-
-def _find_value(node, u: re.Match, prefix: str = "") -> list:
-    """Dotted paths under ``node`` of the leaves serde's message describes."""
-    out = []
-    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
-    for k, v in items:
-        path = f"{prefix}{k}"
-        if isinstance(v, dict) and u["map"] is None or isinstance(v, list) and u["seq"] is None:
-            out += _find_value(v, u, path + ".")
-        hit = (u["s"] is not None and v == u["s"] and isinstance(v, str)
-               or u["v"] is not None and v == u["v"] and isinstance(v, str)
-               or u["i"] is not None and isinstance(v, int) and not isinstance(v, bool) and str(v) == u["i"]
-               or u["f"] is not None and isinstance(v, float)
-               or u["b"] is not None and isinstance(v, bool) and str(v).lower() == u["b"]
-               or u["seq"] is not None and isinstance(v, list)
-               or u["map"] is not None and isinstance(v, dict))
-        if hit:
-            out.append(path)
-    return out
-
-
-def _validate(text: str, fmt: str, source: str, raw=None) -> str:
+def _validate(text: str, fmt: str, source: str) -> str:
     try:
         return _fluidamp.validate_scenario(text, fmt, source)
     except _fluidamp.ScenarioError as e:
-        raise _fluidamp.ScenarioError(_one_line(str(e), raw)) from None
+        raise _fluidamp.ScenarioError(_one_line(str(e))) from None
 
 
 def shipped_scenarios() -> list[str]:
@@ -250,11 +203,7 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = resolve_scenario(path)
     text = read_text(path, "scenario file")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError:
-        raw = None  # the Rust parser names the line
-    data = json.loads(_validate(text, "toml", str(path), raw))
+    data = json.loads(_validate(text, "toml", str(path)))
     return Scenario(data, str(path))
 
 

@@ -178,6 +178,18 @@ fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
     }
 }
 
+/// Per row of a run's columns (name → values, as `run_scenario` returns
+/// them), whether a wall touches the tool (fluidamp-sim trace.rs `in_contact`).
+#[pyfunction]
+fn trace_contact(cols: std::collections::BTreeMap<String, numpy::PyReadonlyArray1<'_, f64>>) -> PyResult<Vec<bool>> {
+    let views = cols.iter().map(|(n, v)| Ok((n.as_str(), v.as_slice()?))).collect::<Result<Vec<_>, numpy::AsSliceError>>().map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let len = views.first().map_or(0, |(_, v)| v.len());
+    if let Some((name, _)) = views.iter().find(|(_, v)| v.len() != len) {
+        return Err(PyValueError::new_err(format!("column `{name}` has a different length from the others ({len} rows)")));
+    }
+    Ok(fluidamp_sim::trace::in_contact(views.into_iter(), 0, len))
+}
+
 /// The stability verdict (fluidamp-sim stability.rs) of a force-error trace,
 /// with the rules given as JSON (`{}` for the defaults); `contact`: per
 /// row, whether a wall touches the tool (None: unknown). Returns it as JSON.
@@ -238,6 +250,7 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trace_columns, m)?)?;
     m.add_function(wrap_pyfunction!(rig_facts, m)?)?;
     m.add_function(wrap_pyfunction!(stability_verdict, m)?)?;
+    m.add_function(wrap_pyfunction!(trace_contact, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_plant, m)?)?;
     m.add_function(wrap_pyfunction!(fmu_export_files, m)?)?;
     m.add_function(wrap_pyfunction!(fmu_binary, m)?)?;

@@ -293,26 +293,63 @@ pub struct WallSpec {
     pub side: WallSide,
 }
 
-/// Human operator.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+/// Human operator: the `[human]` table, its `kind` "impedance" or "force"
+/// (read kind first, so that an error names the whole key).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum HumanSpec {
     /// Arm impedance tracking an intended motion.
-    Impedance {
-        /// Arm stiffness [N/m].
-        stiffness: f64,
-        /// Arm damping [N·s/m].
-        damping: f64,
-        #[serde(default)]
-        motion: MotionSpec,
-    },
+    Impedance(ImpedanceSpec),
     /// Open-loop force profile, piecewise linear.
-    Force {
-        /// [s], increasing
-        times: Vec<f64>,
-        /// [N]
-        forces: Vec<f64>,
-    },
+    Force(ForceProfileSpec),
+}
+
+/// `human.kind = "impedance"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImpedanceSpec {
+    /// Arm stiffness [N/m].
+    pub stiffness: f64,
+    /// Arm damping [N·s/m].
+    pub damping: f64,
+    #[serde(default)]
+    pub motion: MotionSpec,
+}
+
+/// `human.kind = "force"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForceProfileSpec {
+    /// [s], increasing
+    pub times: Vec<f64>,
+    /// [N]
+    pub forces: Vec<f64>,
+}
+
+impl HumanSpec {
+    /// Every `human.kind`.
+    pub const KINDS: &'static [&'static str] = &["impedance", "force"];
+}
+
+impl<'de> Deserialize<'de> for HumanSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        human_kind(d, |k, v| match k {
+            "impedance" => nested(v).map(Self::Impedance),
+            _ => nested(v).map(Self::Force),
+        })
+    }
+}
+
+/// A `[human]` table read kind first (one or two axes): `kind` is required
+/// and one of [`HumanSpec::KINDS`]; `read` deserializes the rest as that kind.
+pub(crate) fn human_kind<'de, D: serde::Deserializer<'de>, T>(d: D, read: impl FnOnce(&str, toml::Value) -> Result<T, D::Error>) -> Result<T, D::Error> {
+    use serde::de::Error;
+    let (kind, v) = tagged(d)?;
+    match kind.as_deref() {
+        None => Err(D::Error::custom("missing field `kind`")),
+        Some(k) if HumanSpec::KINDS.contains(&k) => read(k, v),
+        Some(k) => Err(unknown_kind(k, HumanSpec::KINDS)),
+    }
 }
 
 /// Intended hand motion: offset + ramp + sine (human.rs).
@@ -551,12 +588,12 @@ impl ScenarioText for Scenario {
             }
         }
         match &self.human {
-            HumanSpec::Impedance { stiffness, damping, motion } => {
+            HumanSpec::Impedance(ImpedanceSpec { stiffness, damping, motion }) => {
                 v.pos("human.stiffness", *stiffness)?;
                 v.nonneg("human.damping", *damping)?;
                 v.motion("human.motion", motion)?;
             }
-            HumanSpec::Force { times, forces } => {
+            HumanSpec::Force(ForceProfileSpec { times, forces }) => {
                 v.profile(times, &[("forces", forces)])?;
             }
         }
@@ -828,13 +865,13 @@ impl Scenario {
             payloads,
         };
         let human = match &self.human {
-            HumanSpec::Impedance { stiffness, damping, motion: m } => Human::Impedance {
+            HumanSpec::Impedance(ImpedanceSpec { stiffness, damping, motion: m }) => Human::Impedance {
                 stiffness: *stiffness,
                 damping: *damping,
                 preload: 0.0,
                 motion: *m,
             },
-            HumanSpec::Force { times, forces } => {
+            HumanSpec::Force(ForceProfileSpec { times, forces }) => {
                 let mut ts = [0.0; MAX_PROFILE];
                 let mut fs = [0.0; MAX_PROFILE];
                 ts[..times.len()].copy_from_slice(times);

@@ -236,11 +236,10 @@ impl Trace {
         self.names.iter().position(|c| c == name).map(|i| self.data[i].as_slice())
     }
 
-    /// Whether a wall touches the tool in each row from `from` on: any
-    /// `f_wall` column non-zero (the stability verdict's impacts, stability.rs).
+    /// Whether a wall touches the tool in each row from `from` on
+    /// ([`in_contact`] of the trace's columns).
     pub fn in_contact(&self, from: usize) -> Vec<bool> {
-        let walls: Vec<&[f64]> = self.names.iter().zip(&self.data).filter(|(n, _)| *n == "f_wall" || n.starts_with("f_wall_")).map(|(_, d)| d.as_slice()).collect();
-        (from..self.len()).map(|k| walls.iter().any(|w| w[k] != 0.0)).collect()
+        in_contact(self.names.iter().map(String::as_str).zip(self.data.iter().map(Vec::as_slice)), from, self.len())
     }
 
     /// (name, unit, values) for every column.
@@ -257,6 +256,15 @@ impl Trace {
     pub fn into_columns(self) -> Vec<(String, String, Vec<f64>)> {
         self.names.into_iter().zip(self.units).zip(self.data).map(|((n, u), v)| (n, u.to_string(), v)).collect()
     }
+}
+
+/// Whether a wall touches the tool in each of rows `from..len` of a
+/// trace's (name, values) columns: any `f_wall` column (`f_wall_x`,
+/// `f_wall_y` on the arm) non-zero. The stability verdict's impacts
+/// (stability.rs) read it, in a run and in a sweep's re-classification.
+pub fn in_contact<'a>(cols: impl Iterator<Item = (&'a str, &'a [f64])>, from: usize, len: usize) -> Vec<bool> {
+    let walls: Vec<&[f64]> = cols.filter(|(n, _)| *n == "f_wall" || n.starts_with("f_wall_")).map(|(_, d)| d).collect();
+    (from..len).map(|k| walls.iter().any(|w| w[k] != 0.0)).collect()
 }
 
 #[cfg(test)]

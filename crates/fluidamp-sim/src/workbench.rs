@@ -25,7 +25,7 @@ use crate::plant::ActuatorPlant;
 use crate::rig::axis::AXIS_NX;
 use crate::rig::AxisRig;
 use crate::runner::Stepping;
-use crate::scenario::{ControllerVisitor, HumanSpec, RigVisitor, Scenario};
+use crate::scenario::{ControllerVisitor, HumanSpec, ImpedanceSpec, RigVisitor, Scenario};
 use crate::stability::{classify, Rules, Verdict};
 use crate::trace::Trace;
 use fluidamp_core::control::Reenable;
@@ -143,10 +143,10 @@ pub fn workbench_scenario(sc: &Scenario) -> Scenario {
     s.payload.clear();
     s.wall.clear();
     let (stiffness, damping) = match &s.human {
-        HumanSpec::Impedance { stiffness, damping, .. } => (*stiffness, *damping),
-        HumanSpec::Force { .. } => REFERENCE_ARM,
+        HumanSpec::Impedance(i) => (i.stiffness, i.damping),
+        HumanSpec::Force(_) => REFERENCE_ARM,
     };
-    s.human = HumanSpec::Impedance { stiffness, damping, motion: Motion { offset: s.plant.x0, ..Motion::default() } };
+    s.human = HumanSpec::Impedance(ImpedanceSpec { stiffness, damping, motion: Motion { offset: s.plant.x0, ..Motion::default() } });
     s
 }
 

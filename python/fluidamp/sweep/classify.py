@@ -161,7 +161,8 @@ def classify(
 
 def contact_of(cols: Mapping[str, Any]) -> np.ndarray:
     """Per row of a run's columns, whether a wall touches the tool: any
-    ``f_wall`` column (``f_wall_x``, ``f_wall_y`` on the arm) non-zero."""
-    walls = [np.asarray(v) for k, v in cols.items() if k == "f_wall" or k.startswith("f_wall_")]
-    n = len(next(iter(cols.values()))) if cols else 0
-    return np.any(np.vstack(walls) != 0.0, axis=0) if walls else np.zeros(n, dtype=bool)
+    ``f_wall`` column (``f_wall_x``, ``f_wall_y`` on the arm) non-zero, the
+    rule of the runs' own verdicts (fluidamp-sim trace.rs, through the extension)."""
+    from fluidamp import _fluidamp
+
+    return np.asarray(_fluidamp.trace_contact({k: np.ascontiguousarray(v, dtype=float) for k, v in cols.items()}), dtype=bool)

@@ -259,34 +259,54 @@ impl Default for ReachSpec {
     }
 }
 
-/// The operator in task space.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+/// The operator in task space: the `[human]` table, its `kind`
+/// "impedance" or "force" (read kind first, as the one-axis table).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ArmHumanSpec {
     /// Arm impedance at the handle (diagonal in world x, y) tracking an
     /// intended handle motion; the preload is set so the run starts at rest
     /// with the static load shared 1 : ρ between operator and actuators.
-    Impedance {
-        /// Stiffness along world x and y [N/m].
-        stiffness: [f64; 2],
-        /// Damping along world x and y [N·s/m].
-        damping: [f64; 2],
-        /// Intended handle x and y relative to the start position [m]
-        /// (offset + ramp + sine, human.rs; omitted keys 0).
-        #[serde(default)]
-        motion_x: Motion,
-        #[serde(default)]
-        motion_y: Motion,
-    },
+    Impedance(ArmImpedanceSpec),
     /// Open-loop force on the handle, piecewise linear, world x and y.
-    Force {
-        /// [s], strictly increasing.
-        times: Vec<f64>,
-        /// [N]
-        f_x: Vec<f64>,
-        /// [N]
-        f_y: Vec<f64>,
-    },
+    Force(ArmForceProfileSpec),
+}
+
+/// `human.kind = "impedance"` on the arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmImpedanceSpec {
+    /// Stiffness along world x and y [N/m].
+    pub stiffness: [f64; 2],
+    /// Damping along world x and y [N·s/m].
+    pub damping: [f64; 2],
+    /// Intended handle x and y relative to the start position [m]
+    /// (offset + ramp + sine, human.rs; omitted keys 0).
+    #[serde(default)]
+    pub motion_x: Motion,
+    #[serde(default)]
+    pub motion_y: Motion,
+}
+
+/// `human.kind = "force"` on the arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmForceProfileSpec {
+    /// [s], strictly increasing.
+    pub times: Vec<f64>,
+    /// [N]
+    pub f_x: Vec<f64>,
+    /// [N]
+    pub f_y: Vec<f64>,
+}
+
+impl<'de> Deserialize<'de> for ArmHumanSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        crate::scenario::human_kind(d, |k, v| match k {
+            "impedance" => crate::scenario::nested(v).map(Self::Impedance),
+            _ => crate::scenario::nested(v).map(Self::Force),
+        })
+    }
 }
 
 /// The controller: the `[controller]` table, its `kind` one of
@@ -644,7 +664,7 @@ impl ArmScenario {
         }
         let p0 = arm.handle_position(&[a.theta0, a.r0]);
         let human = match &self.human {
-            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
+            ArmHumanSpec::Impedance(ArmImpedanceSpec { stiffness, damping, motion_x, motion_y }) => {
                 let imp = |i: usize, m: &Motion| Human::Impedance {
                     stiffness: stiffness[i],
                     damping: damping[i],
@@ -654,7 +674,7 @@ impl ArmScenario {
                 };
                 [imp(0, motion_x), imp(1, motion_y)]
             }
-            ArmHumanSpec::Force { times, f_x, f_y } => {
+            ArmHumanSpec::Force(ArmForceProfileSpec { times, f_x, f_y }) => {
                 let prof = |fs: &[f64]| {
                     let mut t = [0.0; MAX_PROFILE];
                     let mut f = [0.0; MAX_PROFILE];
@@ -814,7 +834,7 @@ impl ScenarioText for ArmScenario {
             }
         }
         match &self.human {
-            ArmHumanSpec::Impedance { stiffness, damping, motion_x, motion_y } => {
+            ArmHumanSpec::Impedance(ArmImpedanceSpec { stiffness, damping, motion_x, motion_y }) => {
                 for i in 0..2 {
                     v.pos(&format!("human.stiffness[{i}]"), stiffness[i])?;
                     v.nonneg(&format!("human.damping[{i}]"), damping[i])?;
@@ -822,7 +842,7 @@ impl ScenarioText for ArmScenario {
                 v.motion("human.motion_x", motion_x)?;
                 v.motion("human.motion_y", motion_y)?;
             }
-            ArmHumanSpec::Force { times, f_x, f_y } => v.profile(times, &[("f_x", f_x), ("f_y", f_y)])?,
+            ArmHumanSpec::Force(ArmForceProfileSpec { times, f_x, f_y }) => v.profile(times, &[("f_x", f_x), ("f_y", f_y)])?,
         }
         self.sim.validate(&mut v, self.duration, crate::trace::layout(&crate::rig::polar::ARM_AXES).len())?;
         let s = &self.sensors;

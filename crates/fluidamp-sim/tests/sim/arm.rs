@@ -405,7 +405,7 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     // the payload attached from t = 0) is shared 1 : ρ, τ_a = ρ τ_h, and
     // nothing moves.
     let mut sc = ArmScenario::from_toml(FREE_LOAD, "still").unwrap();
-    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_x, motion_y, .. } = &mut sc.human {
+    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance(fluidamp_sim::arm::scenario::ArmImpedanceSpec { motion_x, motion_y, .. }) = &mut sc.human {
         *motion_x = Motion::default();
         *motion_y = Motion::default();
     }
@@ -437,7 +437,7 @@ fn runs_start_at_rest_in_equilibrium_with_the_load_shared_one_to_rho() {
     // is amplified and moves the handle up.
     let mut sc = ArmScenario::from_toml(FREE_LOAD, "push").unwrap();
     sc.arm.gravity = 0.0;
-    sc.human = fluidamp_sim::arm::scenario::ArmHumanSpec::Force { times: vec![0.0, 0.2, 1.0], f_x: vec![0.0, 0.0, 0.0], f_y: vec![0.0, 0.0, 15.0] };
+    sc.human = fluidamp_sim::arm::scenario::ArmHumanSpec::Force(fluidamp_sim::arm::scenario::ArmForceProfileSpec { times: vec![0.0, 0.2, 1.0], f_x: vec![0.0, 0.0, 0.0], f_y: vec![0.0, 0.0, 15.0] });
     sc.payload.clear();
     sc.duration = 1.0;
     let r = sc.run();
@@ -505,7 +505,7 @@ fn a_diverging_run_stops_and_says_when() {
     sc.sim.step = 1e-3;
     sc.sensors.loop_delay = 0.0;
     // The operator swings the handle 0.4 m both ways: the rack strikes both stops.
-    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance { motion_x, motion_y, .. } = &mut sc.human {
+    if let fluidamp_sim::arm::scenario::ArmHumanSpec::Impedance(fluidamp_sim::arm::scenario::ArmImpedanceSpec { motion_x, motion_y, .. }) = &mut sc.human {
         motion_x.amplitude = 0.4;
         motion_y.amplitude = 0.4;
     }
