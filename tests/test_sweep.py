@@ -113,6 +113,33 @@ def test_a_wall_run_counts_its_impacts_and_judges_the_rest():
     assert sw.contact_of({"t": T, "f_wall": np.where(touching, -5.0, 0.0)}).tolist() == touching.tolist()
 
 
+def test_a_sweep_runs_the_2dof_arm_and_judges_it_as_its_summary_does():
+    # An arm sample is judged on each axis' torque error (tau_a_NAME -
+    # rho_f_h_NAME), the run taking its worst axis'. With the summary's
+    # window (tail 0: from metric_start) and default rules, a row's verdict
+    # is the summary's, figure for figure.
+    from fluidamp import _fluidamp
+    from fluidamp.scenario import Scenario
+
+    arm = sw_load(ROOT / "scenarios" / "hydraulic_2dof_free_load.toml")
+    params = {"duration": 1.5}
+    row = sw.run_sample(json.loads(json.dumps(arm)), "hydraulic_2dof_free_load.toml", params, rules=Rules(tail_s=0.0))
+    sc = Scenario(arm, "hydraulic_2dof_free_load.toml").with_overrides(params)
+    summary = json.loads(_fluidamp.run_scenario(sc.to_json(), "json", "arm")[1])
+    assert len(summary["axes"]) == 2
+    assert row["stability"] == summary["stability"] == STABLE
+    assert row["osc_amplitude_n"] == pytest.approx(summary["max_oscillation_n"], rel=1e-12)
+    assert row["osc_amplitude_n"] > 0.0
+    # One axis' error made to ring is the run's verdict (worst axis).
+    cols, _ = _fluidamp.run_scenario(sc.to_json(), "json", "arm")
+    ringing = {k: np.asarray(v) for k, v in cols.items()}
+    name = summary["axes"][1]["name"]
+    ringing[f"tau_a_{name}"] = ringing[f"tau_a_{name}"] + 300.0 * np.sin(2 * np.pi * 90.0 * ringing["t"])
+    v = sw.classify_run(ringing, [a["name"] for a in summary["axes"]], t_start=float(sc.data["metric_start"]), rules=Rules(tail_s=0.0))
+    # rms of a 300 N sine is 212 N, far above the threshold of a stable run.
+    assert v["stability"] != STABLE and v["osc_amplitude_n"] > 150.0, v
+
+
 def sw_load(path):
     from fluidamp.scenario import load_scenario
 

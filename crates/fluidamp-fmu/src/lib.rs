@@ -397,7 +397,7 @@ impl ControllerVisitor for Build<'_> {
         match &sc.supervisor {
             None => Ok(Box::new(Ctl { c, st: None })),
             Some(spec) => {
-                let p = spec.params(sc.controller_period(), sc.plant.cylinder.a1, sc.plant.cylinder.a2).map_err(|e| format!("supervisor: {e}"))?;
+                let p = spec.params(sc.controller_period(), sc.force_check_geometry()).map_err(|e| format!("supervisor: {e}"))?;
                 let sup = Supervised::new(c, p).map_err(|e| format!("supervisor: {e}"))?;
                 Ok(Box::new(Ctl { c: sup, st: None }))
             }

@@ -182,12 +182,47 @@ fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 /// them), whether a wall touches the tool (fluidamp-sim trace.rs `in_contact`).
 #[pyfunction]
 fn trace_contact(cols: std::collections::BTreeMap<String, numpy::PyReadonlyArray1<'_, f64>>) -> PyResult<Vec<bool>> {
-    let views = cols.iter().map(|(n, v)| Ok((n.as_str(), v.as_slice()?))).collect::<Result<Vec<_>, numpy::AsSliceError>>().map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let len = views.first().map_or(0, |(_, v)| v.len());
+    let views = column_views(&cols)?;
+    let len = views.values().next().map_or(0, |v| v.len());
+    Ok(fluidamp_sim::trace::in_contact(views.iter().map(|(n, v)| (n.as_str(), *v)), 0, len))
+}
+
+/// The stability verdict of a run from its columns (as `run_scenario`
+/// returns them) under the rules given as JSON: each axis' (`axes`, the
+/// summary's axis names) and the run's, the worst (fluidamp-sim summary.rs
+/// `column_verdicts`). Returns JSON: {"run": verdict, "axes": [verdicts]}.
+#[pyfunction]
+fn stability_verdict_columns(cols: std::collections::BTreeMap<String, numpy::PyReadonlyArray1<'_, f64>>, axes: Vec<String>, diverged: bool, t_start: f64, rules: &str) -> PyResult<String> {
+    let r = stability_rules(rules)?;
+    let views = column_views(&cols)?;
+    if axes.is_empty() {
+        return Err(PyValueError::new_err("axes: at least one axis name"));
+    }
+    let len = views.values().next().map_or(0, |v| v.len());
+    let contact = fluidamp_sim::trace::in_contact(views.iter().map(|(n, v)| (n.as_str(), *v)), 0, len);
+    let names: Vec<&str> = axes.iter().map(String::as_str).collect();
+    let v = fluidamp_sim::summary::column_verdicts(|n| views.get(n).copied(), &names, &contact, diverged, t_start, &r);
+    let run = fluidamp_sim::summary::worst(&v);
+    serde_json::to_string(&serde_json::json!({"run": run, "axes": v})).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The classification rules from JSON, checked.
+fn stability_rules(rules: &str) -> PyResult<fluidamp_sim::stability::Rules> {
+    let r: fluidamp_sim::stability::Rules = serde_json::from_str(rules).map_err(|e| PyValueError::new_err(format!("classification rules: {e}")))?;
+    if let Err((key, what)) = r.validate() {
+        return Err(PyValueError::new_err(format!("classification rules: `{key}` must be {what}")));
+    }
+    Ok(r)
+}
+
+/// Slices of a dict of 1-D float arrays, all of one length.
+fn column_views<'a>(cols: &'a std::collections::BTreeMap<String, numpy::PyReadonlyArray1<'_, f64>>) -> PyResult<std::collections::BTreeMap<String, &'a [f64]>> {
+    let views = cols.iter().map(|(n, v)| Ok((n.clone(), v.as_slice()?))).collect::<Result<std::collections::BTreeMap<_, _>, numpy::AsSliceError>>().map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let len = views.values().next().map_or(0, |v| v.len());
     if let Some((name, _)) = views.iter().find(|(_, v)| v.len() != len) {
         return Err(PyValueError::new_err(format!("column `{name}` has a different length from the others ({len} rows)")));
     }
-    Ok(fluidamp_sim::trace::in_contact(views.into_iter(), 0, len))
+    Ok(views)
 }
 
 /// The stability verdict (fluidamp-sim stability.rs) of a force-error trace,
@@ -197,10 +232,7 @@ fn trace_contact(cols: std::collections::BTreeMap<String, numpy::PyReadonlyArray
 #[pyo3(signature = (t, f_err, rho_f_h, status, contact, diverged, t_start, rules))]
 #[allow(clippy::too_many_arguments)]
 fn stability_verdict(t: Vec<f64>, f_err: Vec<f64>, rho_f_h: Vec<f64>, status: Option<Vec<u32>>, contact: Option<Vec<bool>>, diverged: bool, t_start: f64, rules: &str) -> PyResult<String> {
-    let r: fluidamp_sim::stability::Rules = serde_json::from_str(rules).map_err(|e| PyValueError::new_err(format!("classification rules: {e}")))?;
-    if let Err((key, what)) = r.validate() {
-        return Err(PyValueError::new_err(format!("classification rules: `{key}` must be {what}")));
-    }
+    let r = stability_rules(rules)?;
     let v = fluidamp_sim::stability::classify(&t, &f_err, &rho_f_h, status.as_deref(), contact.as_deref(), diverged, t_start, &r);
     serde_json::to_string(&v).map_err(|e| PyValueError::new_err(e.to_string()))
 }
@@ -251,6 +283,7 @@ fn _fluidamp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rig_facts, m)?)?;
     m.add_function(wrap_pyfunction!(stability_verdict, m)?)?;
     m.add_function(wrap_pyfunction!(trace_contact, m)?)?;
+    m.add_function(wrap_pyfunction!(stability_verdict_columns, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_plant, m)?)?;
     m.add_function(wrap_pyfunction!(fmu_export_files, m)?)?;
     m.add_function(wrap_pyfunction!(fmu_binary, m)?)?;

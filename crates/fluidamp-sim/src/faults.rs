@@ -14,14 +14,16 @@
 //!
 //! Order of the signal path: sensors (noise, quantisation) → injected
 //! faults → supervisor → control law. The runner is unchanged: faults sit
-//! in a [`Controller`] wrapper that sees every sample and knows the time
+//! in a [`Controller`] wrapper ([`Injected`]; [`InjectedRig`] on a rig of
+//! several axes, the arm, whose channels are [`ArmChannel`]s and which has
+//! no supervisor) that sees every sample and knows the time
 //! from the periods it is handed (the first update is at t = 0, each one
 //! T_s after the last). A late sample is modelled as what the controller
 //! measures (dt = T_s + lateness, then T_s − lateness): its command still
 //! reaches the valve on the runner's schedule.
 
 use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicPlant};
-use crate::controller::Single;
+use crate::controller::{Command, RigController, Single};
 use crate::rig::AxisRig;
 use crate::runner::{run, run_rows, Rows, RunConfig, RunResult};
 use crate::scenario::{Scenario, ScenarioError};
@@ -75,6 +77,35 @@ impl ChannelName {
     }
 }
 
+/// A sensor channel of the 2-DOF arm, as its scenario files spell it
+/// (`[sensors]` of an arm scenario): the joint encoders, the actuators' load
+/// cells and the handle load cell's world components.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmChannel {
+    Theta,
+    R,
+    FAPitch,
+    FAReach,
+    FHX,
+    FHY,
+}
+
+impl ArmChannel {
+    /// The axis whose sensor bank reads it (0 pitch, 1 reach; rig/polar.rs
+    /// `ArmSensors`) and its channel there.
+    pub fn axis_channel(self) -> (usize, ChannelName) {
+        match self {
+            Self::Theta => (0, ChannelName::XP),
+            Self::R => (1, ChannelName::XP),
+            Self::FAPitch => (0, ChannelName::FA),
+            Self::FAReach => (1, ChannelName::FA),
+            Self::FHX => (0, ChannelName::FH),
+            Self::FHY => (1, ChannelName::FH),
+        }
+    }
+}
+
 /// What goes wrong.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -89,14 +120,16 @@ pub enum FaultKind {
     Late,
 }
 
-/// One injected sensor or timing fault.
+/// One injected sensor or timing fault, on a rig whose channels are `Ch`
+/// (a one-axis rig's [`ChannelName`], the arm's [`ArmChannel`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SensorFaultSpec {
+pub struct SensorFaultSpec<Ch = ChannelName> {
     pub kind: FaultKind,
-    /// `x_p`, `f_a`, `f_h`, `p1`, `p2` or `p_s`; not used by `late`.
-    #[serde(default)]
-    pub channel: Option<ChannelName>,
+    /// One axis: `x_p`, `f_a`, `f_h`, `p1`, `p2` or `p_s`; the arm: `theta`,
+    /// `r`, `f_a_pitch`, `f_a_reach`, `f_h_x` or `f_h_y`. Not used by `late`.
+    #[serde(default = "none")]
+    pub channel: Option<Ch>,
     /// Onset [s].
     pub start: f64,
     /// How long it lasts [s]; 0 = to the end of the run.
@@ -105,6 +138,10 @@ pub struct SensorFaultSpec {
     /// Offset [channel unit] or lateness [s].
     #[serde(default)]
     pub value: f64,
+}
+
+fn none<T>() -> Option<T> {
+    None
 }
 
 /// Loss of supply pressure in the truth plant.
@@ -203,8 +240,11 @@ impl Default for SupervisorSpec {
 }
 
 impl SupervisorSpec {
-    /// The core parameters for controller period `ts` and cylinder areas.
-    pub fn params(&self, ts: f64, a1: f64, a2: f64) -> Result<SupervisorParams, ParamError> {
+    /// The core parameters for controller period `ts` and the rig's
+    /// cylinder: areas `a1`, `a2` [m²] and the pressure `p_ref` [Pa] the
+    /// load-cell check measures from (0 gauge on a hydraulic rig,
+    /// atmospheric on a pneumatic one, whose pressures are absolute).
+    pub fn params(&self, ts: f64, (a1, a2, p_ref): (f64, f64, f64)) -> Result<SupervisorParams, ParamError> {
         let off = |x: f64| if x == 0.0 { f64::INFINITY } else { x };
         let range = |r: Option<[f64; 2]>| r.map_or(Range::ANY, |[lo, hi]| Range::new(lo, hi));
         let mut p = SupervisorParams::new(ts);
@@ -223,7 +263,7 @@ impl SupervisorSpec {
         p.pressures = self.pressures;
         p.p_s_min = (self.p_s_min != 0.0).then_some(self.p_s_min);
         p.force_check = (self.force_tolerance != 0.0)
-            .then_some(ForceCheck { a1, a2, p_ref: 0.0, tolerance: self.force_tolerance, samples: self.force_samples });
+            .then_some(ForceCheck { a1, a2, p_ref, tolerance: self.force_tolerance, samples: self.force_samples });
         p.velocity_tau = self.velocity_tau;
         p.ramp_time = self.ramp_time;
         p.rho_start = self.rho_start;
@@ -249,7 +289,7 @@ pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
     let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
     if let Some(s) = &sc.supervisor {
         let ts = sc.controller_period();
-        if let Err(e) = s.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2) {
+        if let Err(e) = s.params(ts, sc.force_check_geometry()) {
             return err(spec_key(e.field), format!("must be {}, got {}", e.requirement, e.value));
         }
         if s.reenable_at.len() > MAX_REENABLES {
@@ -259,7 +299,24 @@ pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
             return err("supervisor.reenable_at".into(), "times must be finite and >= 0".into());
         }
     }
-    let faults = &sc.sensors.fault;
+    validate_sensor_faults(&sc.sensors.fault, "x_p, f_a, f_h, p1, p2 or p_s", src)?;
+    if let Some(d) = &sc.plant.supply_drop {
+        if !(d.start.is_finite() && d.start >= 0.0) {
+            return err("plant.supply_drop.start".into(), format!("must be >= 0, got {}", d.start));
+        }
+        if !(d.pressure.is_finite() && d.pressure >= sc.plant.valve.p_t && d.pressure < sc.plant.valve.p_s) {
+            return err("plant.supply_drop.pressure".into(), "must be at least plant.valve.p_t and below plant.valve.p_s".into());
+        }
+        if !(d.time_constant.is_finite() && d.time_constant >= 0.0) {
+            return err("plant.supply_drop.time_constant".into(), "must be >= 0".into());
+        }
+    }
+    Ok(())
+}
+
+/// Checks a `[[sensors.fault]]` list (`channels`: the rig's channel names, for the message).
+pub fn validate_sensor_faults<Ch>(faults: &[SensorFaultSpec<Ch>], channels: &str, src: &str) -> Result<(), ScenarioError> {
+    let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
     if faults.len() > MAX_FAULTS {
         return err("sensors.fault".into(), format!("at most {MAX_FAULTS} faults"));
     }
@@ -285,20 +342,9 @@ pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
             }
             _ => {
                 if f.channel.is_none() {
-                    return err(key("channel"), "needed: x_p, f_a, f_h, p1, p2 or p_s".into());
+                    return err(key("channel"), format!("needed: {channels}"));
                 }
             }
-        }
-    }
-    if let Some(d) = &sc.plant.supply_drop {
-        if !(d.start.is_finite() && d.start >= 0.0) {
-            return err("plant.supply_drop.start".into(), format!("must be >= 0, got {}", d.start));
-        }
-        if !(d.pressure.is_finite() && d.pressure >= sc.plant.valve.p_t && d.pressure < sc.plant.valve.p_s) {
-            return err("plant.supply_drop.pressure".into(), "must be at least plant.valve.p_t and below plant.valve.p_s".into());
-        }
-        if !(d.time_constant.is_finite() && d.time_constant >= 0.0) {
-            return err("plant.supply_drop.time_constant".into(), "must be >= 0".into());
         }
     }
     Ok(())
@@ -308,6 +354,8 @@ pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Fault {
     kind: FaultKind,
+    /// The axis whose sensor bank the channel is in (0 on one axis).
+    axis: usize,
     channel: ChannelName,
     start: f64,
     end: f64,
@@ -326,17 +374,30 @@ pub struct Injection {
 impl Injection {
     /// From a validated scenario.
     pub fn new(sc: &Scenario) -> Self {
-        let mut faults = [None; MAX_FAULTS];
-        for (slot, f) in faults.iter_mut().zip(&sc.sensors.fault) {
-            let end = if f.duration > 0.0 { f.start + f.duration } else { f64::INFINITY };
-            *slot = Some(Fault { kind: f.kind, channel: f.channel.unwrap_or(ChannelName::XP), start: f.start, end, value: f.value });
-        }
         let mut reenable_at = [f64::INFINITY; MAX_REENABLES];
         let times = sc.supervisor.as_ref().map_or(&[][..], |s| &s.reenable_at[..]);
         for (slot, t) in reenable_at.iter_mut().zip(times) {
             *slot = *t;
         }
+        let faults = Self::sensor_faults(&sc.sensors.fault, |c| (0, c));
         Self { faults, supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)), reenable_at, n_reenable: times.len() }
+    }
+
+    /// Sensor and timing faults only (validated), each channel placed by
+    /// `place` in an axis' sensor bank.
+    pub fn of_sensors<Ch: Copy>(faults: &[SensorFaultSpec<Ch>], place: impl Fn(Ch) -> (usize, ChannelName)) -> Self {
+        Self { faults: Self::sensor_faults(faults, place), supply: None, reenable_at: [f64::INFINITY; MAX_REENABLES], n_reenable: 0 }
+    }
+
+    fn sensor_faults<Ch: Copy>(specs: &[SensorFaultSpec<Ch>], place: impl Fn(Ch) -> (usize, ChannelName)) -> [Option<Fault>; MAX_FAULTS] {
+        let mut faults = [None; MAX_FAULTS];
+        for (slot, f) in faults.iter_mut().zip(specs) {
+            let end = if f.duration > 0.0 { f.start + f.duration } else { f64::INFINITY };
+            // `late` has no channel: it delays the whole sample.
+            let (axis, channel) = f.channel.map_or((0, ChannelName::XP), &place);
+            *slot = Some(Fault { kind: f.kind, axis, channel, start: f.start, end, value: f.value });
+        }
+        faults
     }
 
     /// Nothing to inject and nobody pressing re-enable.
@@ -345,10 +406,9 @@ impl Injection {
     }
 }
 
-/// Injection state riding along the wrapped controller's state.
+/// What the injection remembers between samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InjectedState<S> {
-    pub inner: S,
+pub struct Samples {
     /// Time of the next sample [s].
     pub t: f64,
     /// Values of stuck channels, captured at onset.
@@ -356,6 +416,66 @@ pub struct InjectedState<S> {
     /// Lateness still to be made up at the next sample [s].
     late_debt: f64,
     late_done: [bool; MAX_FAULTS],
+}
+
+impl Samples {
+    fn new() -> Self {
+        Self { t: 0.0, held: [f64::NAN; MAX_FAULTS], late_debt: 0.0, late_done: [false; MAX_FAULTS] }
+    }
+}
+
+impl Injection {
+    /// Applies the faults active at this sample to the axes' readings `s`
+    /// and returns the period the controller measures; advances the clock
+    /// by the nominal `dt`.
+    fn apply(&self, st: &mut Samples, s: &mut [Sensed], dt: f64) -> f64 {
+        let t = st.t;
+        // The supply sensor reads the truth plant's falling supply (its noise kept).
+        if let Some((d, p_s)) = self.supply {
+            for x in s.iter_mut() {
+                x.p_s += d.at(p_s, t) - p_s;
+            }
+        }
+        let mut dt_seen = dt + st.late_debt;
+        st.late_debt = 0.0;
+        for (i, f) in self.faults.iter().enumerate() {
+            let Some(f) = f else { continue };
+            if t < f.start || t >= f.end {
+                continue;
+            }
+            let x = &mut s[f.axis];
+            match f.kind {
+                FaultKind::Nan => f.channel.set(x, f64::NAN),
+                FaultKind::Offset => {
+                    let y = f.channel.get(x) + f.value;
+                    f.channel.set(x, y);
+                }
+                FaultKind::Stuck => {
+                    if st.held[i].is_nan() {
+                        st.held[i] = f.channel.get(x);
+                    }
+                    f.channel.set(x, st.held[i]);
+                }
+                FaultKind::Late => {
+                    if !st.late_done[i] {
+                        // This sample comes `value` late; the next one is back on schedule.
+                        st.late_done[i] = true;
+                        dt_seen += f.value;
+                        st.late_debt = -f.value;
+                    }
+                }
+            }
+        }
+        st.t = t + dt;
+        dt_seen
+    }
+}
+
+/// Injection state riding along the wrapped controller's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InjectedState<S> {
+    pub inner: S,
+    pub samples: Samples,
     next_reenable: usize,
 }
 
@@ -411,51 +531,18 @@ impl<C: Operated> Controller for Injected<C> {
     type State = InjectedState<C::State>;
 
     fn init(&self, s: &Sensed) -> Self::State {
-        InjectedState { inner: self.inner.init(s), t: 0.0, held: [f64::NAN; MAX_FAULTS], late_debt: 0.0, late_done: [false; MAX_FAULTS], next_reenable: 0 }
+        InjectedState { inner: self.inner.init(s), samples: Samples::new(), next_reenable: 0 }
     }
 
     fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
-        let t = st.t;
-        let mut s = *s;
-        // The supply sensor reads the truth plant's falling supply (its noise kept).
-        if let Some((d, p_s)) = self.inj.supply {
-            s.p_s += d.at(p_s, t) - p_s;
-        }
-        let mut dt_seen = dt + st.late_debt;
-        st.late_debt = 0.0;
-        for (i, f) in self.inj.faults.iter().enumerate() {
-            let Some(f) = f else { continue };
-            if t < f.start || t >= f.end {
-                continue;
-            }
-            match f.kind {
-                FaultKind::Nan => f.channel.set(&mut s, f64::NAN),
-                FaultKind::Offset => {
-                    let y = f.channel.get(&s) + f.value;
-                    f.channel.set(&mut s, y);
-                }
-                FaultKind::Stuck => {
-                    if st.held[i].is_nan() {
-                        st.held[i] = f.channel.get(&s);
-                    }
-                    f.channel.set(&mut s, st.held[i]);
-                }
-                FaultKind::Late => {
-                    if !st.late_done[i] {
-                        // This sample comes `value` late; the next one is back on schedule.
-                        st.late_done[i] = true;
-                        dt_seen += f.value;
-                        st.late_debt = -f.value;
-                    }
-                }
-            }
-        }
-        let out = self.inner.update(&mut st.inner, &s, dt_seen);
+        let t = st.samples.t;
+        let mut s = [*s];
+        let dt_seen = self.inj.apply(&mut st.samples, &mut s, dt);
+        let out = self.inner.update(&mut st.inner, &s[0], dt_seen);
         while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t {
-            self.inner.press_reenable(&mut st.inner, &s);
+            self.inner.press_reenable(&mut st.inner, &s[0]);
             st.next_reenable += 1;
         }
-        st.t = t + dt;
         out
     }
 
@@ -470,6 +557,39 @@ impl<C: Operated> Controller for Injected<C> {
     }
     fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
         self.inner.gamma_1(u_nonneg, s)
+    }
+}
+
+/// A controller of an N-axis rig whose samples pass through injected
+/// sensor and timing faults first (no supervisor: the law meets them as
+/// they are).
+#[derive(Debug, Clone, Copy)]
+pub struct InjectedRig<C> {
+    pub inner: C,
+    pub inj: Injection,
+}
+
+impl<C: RigController<N>, const N: usize> RigController<N> for InjectedRig<C> {
+    type State = (C::State, Samples);
+    fn init(&self, s: &[Sensed; N]) -> Self::State {
+        (self.inner.init(s), Samples::new())
+    }
+    fn update(&self, st: &mut Self::State, s: &[Sensed; N], dt: f64) -> Command<N> {
+        let mut s = *s;
+        let dt_seen = self.inj.apply(&mut st.1, &mut s, dt);
+        self.inner.update(&mut st.0, &s, dt_seen)
+    }
+    fn rho(&self) -> f64 {
+        self.inner.rho()
+    }
+    fn m_v(&self) -> [[f64; N]; N] {
+        self.inner.m_v()
+    }
+    fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
+        self.inner.fluid_storage(i, s)
+    }
+    fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.inner.gamma_1(i, u_nonneg, s)
     }
 }
 
@@ -532,7 +652,7 @@ pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: AxisR
         None => run_rows(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg, rows),
         Some(spec) => {
             let ts = cfg.ctrl_every as f64 * cfg.h;
-            let p = spec.params(ts, sc.plant.cylinder.a1, sc.plant.cylinder.a2).expect("validated");
+            let p = spec.params(ts, sc.force_check_geometry()).expect("validated");
             let sup = Supervised::new(ctrl, p).expect("validated");
             run_rows(rig, &Single(Injected { inner: sup, inj }), cfg, rows)
         }
@@ -607,7 +727,8 @@ pub struct FaultReport {
     /// Largest ∫(−F_h · v) dt from the onset on (trapezoid over the trace
     /// rows): energy the tool gave the operator [J].
     pub energy_to_operator_j: f64,
-    /// Kinetic energy of the moving mass (payload included) at the onset, ½ m v² [J].
+    /// Kinetic energy of the moving mass (payload included) at the onset [J]:
+    /// ½ m v² on one axis, ½q̇ᵀM(q)q̇ + ½ m_payload v_handle² on the arm.
     pub kinetic_energy_at_onset_j: f64,
 }
 
@@ -620,13 +741,31 @@ pub struct FaultColumns<'a> {
     pub handle: Vec<(&'a [f64], &'a [f64], &'a [f64])>,
     /// Attached payload mass [kg].
     pub m_payload: &'a [f64],
+    /// Kinetic energy of the rig's own inertia [J], payload excluded, where
+    /// the trace has it (several axes: ½q̇ᵀM(q)q̇); else the rig's moving mass gives it.
+    pub kinetic: Option<&'a [f64]>,
 }
 
 impl<'a> FaultColumns<'a> {
     /// Those of a one-axis trace (`x_p`, `v_p`, `f_h`, `u`).
     pub fn of_axis(tr: &'a crate::trace::Trace) -> Option<Self> {
         let c = |n: &str| tr.column(n);
-        Some(Self { t: c("t")?, status: c("status")?, u: vec![c("u")?], handle: vec![(c("x_p")?, c("v_p")?, c("f_h")?)], m_payload: c("m_payload")? })
+        Some(Self { t: c("t")?, status: c("status")?, u: vec![c("u")?], handle: vec![(c("x_p")?, c("v_p")?, c("f_h")?)], m_payload: c("m_payload")?, kinetic: None })
+    }
+
+    /// Those of the 2-DOF arm's trace (`u_pitch`, `u_reach`, the handle's
+    /// world x and y, `kinetic_j`).
+    pub fn of_arm(tr: &'a crate::trace::Trace) -> Option<Self> {
+        let c = |n: &str| tr.column(n);
+        let handle = |k: &str| Some((c(&format!("handle_{k}"))?, c(&format!("handle_v_{k}"))?, c(&format!("handle_f_h_{k}"))?));
+        Some(Self {
+            t: c("t")?,
+            status: c("status")?,
+            u: vec![c("u_pitch")?, c("u_reach")?],
+            handle: vec![handle("x")?, handle("y")?],
+            m_payload: c("m_payload")?,
+            kinetic: Some(c("kinetic_j")?),
+        })
     }
 }
 
@@ -722,7 +861,7 @@ fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Opti
         episode_end_s: t[end.min(t.len() - 1)],
         travel_after_m: travel,
         energy_to_operator_j: e_max,
-        kinetic_energy_at_onset_j: 0.5 * (mass + c.m_payload[i0]) * v0 * v0,
+        kinetic_energy_at_onset_j: c.kinetic.map_or(0.5 * (mass + c.m_payload[i0]) * v0 * v0, |k| k[i0] + 0.5 * c.m_payload[i0] * v0 * v0),
     }
 }
 

@@ -692,6 +692,18 @@ impl Scenario {
         s
     }
 
+    /// What the supervisor's load-cell check needs of the cylinder: its
+    /// areas A1, A2 [m²] and the pressure its chamber pressures are measured
+    /// from [Pa] (gauge: 0; a pneumatic rig's absolute ones: p_atm).
+    pub fn force_check_geometry(&self) -> (f64, f64, f64) {
+        if self.plant.kind.is_pneumatic() {
+            let n = &self.plant.pneumatic;
+            (n.a1, n.a2, n.p_atm)
+        } else {
+            (self.plant.cylinder.a1, self.plant.cylinder.a2, 0.0)
+        }
+    }
+
     /// The controller's model of the hydraulic actuator (eq. 5-10).
     pub(crate) fn hydraulic_model(&self) -> HydraulicModel {
         let p = &self.plant;

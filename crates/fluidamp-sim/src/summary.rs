@@ -156,9 +156,7 @@ impl Summary {
             })
             .collect();
         let one = |f: fn(&AxisSummary) -> f64| if N == 1 { f(&axes[0]) } else { f64::NAN };
-        // The run's verdict is its worst axis'.
-        let rank = |v: &Verdict| (v.stability as u8, v.osc_amplitude_n.max(0.0));
-        let v = verdicts.iter().copied().fold(verdicts[0], |a, b| if rank(&b) > rank(&a) { b } else { a });
+        let v = worst(&verdicts);
         Summary {
             scenario: info.scenario.clone(),
             controller: info.controller.clone(),
@@ -213,15 +211,35 @@ impl<const N: usize> RunResult<N> {
             return v;
         }
         let tr = &self.trace;
-        let col = |name: &str| tr.column(name).unwrap_or(&[]).to_vec();
-        let t = col("t");
-        let bits: Vec<u32> = col("status").iter().map(|&x| x as u32).collect();
-        let contact = tr.in_contact(0);
-        core::array::from_fn(|i| {
-            let (fa, rf) = if N == 1 { ("f_a".to_string(), "rho_f_h".to_string()) } else { (format!("tau_a_{}", info.axes[i].name), format!("rho_f_h_{}", info.axes[i].name)) };
-            let (a, r) = (col(&fa), col(&rf));
-            let err: Vec<f64> = a.iter().zip(&r).map(|(x, y)| x - y).collect();
-            classify(&t, &err, &r, Some(&bits), Some(&contact), self.diverged_at.is_some(), info.metric_start, &Rules::default())
-        })
+        let names: [&str; N] = core::array::from_fn(|i| info.axes[i].name);
+        let v = column_verdicts(|name| tr.column(name), &names, &tr.in_contact(0), self.diverged_at.is_some(), info.metric_start, &Rules::default());
+        core::array::from_fn(|i| v[i])
     }
+}
+
+/// Each axis' stability verdict (stability.rs) from a run's trace columns
+/// (`col` by name): the force error τ_a − ρτ_h of the axis, in `f_a` and
+/// `rho_f_h` on one axis and `tau_a_NAME`, `rho_f_h_NAME` on several
+/// (`axes`: their names), with the `status` bits and the wall `contact`
+/// per row, judged from `t_start` [s] under `rules`. The one rule of a
+/// run's summary and of a sweep's re-classification with its own rules.
+pub fn column_verdicts<'a>(col: impl Fn(&str) -> Option<&'a [f64]>, axes: &[&str], contact: &[bool], diverged: bool, t_start: f64, rules: &Rules) -> Vec<Verdict> {
+    let get = |name: &str| col(name).unwrap_or(&[]);
+    let t = get("t");
+    let bits: Vec<u32> = get("status").iter().map(|&x| x as u32).collect();
+    (0..axes.len())
+        .map(|i| {
+            let (fa, rf) = if axes.len() == 1 { ("f_a".to_string(), "rho_f_h".to_string()) } else { (format!("tau_a_{}", axes[i]), format!("rho_f_h_{}", axes[i])) };
+            let (a, r) = (get(&fa), get(&rf));
+            let err: Vec<f64> = a.iter().zip(r).map(|(x, y)| x - y).collect();
+            classify(t, &err, r, Some(&bits), Some(contact), diverged, t_start, rules)
+        })
+        .collect()
+}
+
+/// A run's verdict from its axes': the worst (unstable over oscillating over
+/// stable, then the larger oscillation).
+pub fn worst(verdicts: &[Verdict]) -> Verdict {
+    let rank = |v: &Verdict| (v.stability as u8, v.osc_amplitude_n.max(0.0));
+    verdicts.iter().copied().fold(verdicts[0], |a, b| if rank(&b) > rank(&a) { b } else { a })
 }

@@ -26,12 +26,12 @@ Modules: :mod:`~fluidamp.sweep.spec` (the spec and its samples),
 """
 
 from fluidamp.errors import SweepSpecError
-from fluidamp.sweep.classify import OSCILLATING, SATURATED_BIT, STABLE, UNSTABLE, Rules, classify, contact_of
+from fluidamp.sweep.classify import OSCILLATING, SATURATED_BIT, STABLE, UNSTABLE, Rules, classify, classify_run, contact_of
 from fluidamp.sweep.run import SUMMARY_KEYS, SweepResult, rerun_row, run_chunk, run_sample, run_sweep
 from fluidamp.sweep.spec import SWEEP_DIR, Group, MapSpec, SweepSpec, load_spec, prepare, samples
 
 __all__ = [
     "OSCILLATING", "SATURATED_BIT", "STABLE", "SUMMARY_KEYS", "SWEEP_DIR", "UNSTABLE", "Group", "MapSpec", "Rules",
-    "SweepResult", "SweepSpec", "SweepSpecError", "classify", "contact_of", "load_spec", "prepare", "rerun_row", "run_chunk",
+    "SweepResult", "SweepSpec", "SweepSpecError", "classify", "classify_run", "contact_of", "load_spec", "prepare", "rerun_row", "run_chunk",
     "run_sample", "run_sweep", "samples",
 ]

@@ -152,7 +152,30 @@ def classify(
     ct = None if contact is None else [bool(x) for x in np.asarray(contact)]
     rules_json = json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
     t0 = float(t[0]) if t.size else 0.0
-    v = json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, ct, diverged_at_s is not None, t0, rules_json))
+    return _verdict(json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, ct, diverged_at_s is not None, t0, rules_json)))
+
+
+def classify_run(cols: Mapping[str, Any], axes: list[str], *, t_start: float, diverged_at_s: float | None = None,
+                 rules: Rules = Rules()) -> dict:
+    """Classifies a run from its columns (as ``run_scenario`` returns them)
+    by the rule of its own summary (fluidamp-sim summary.rs
+    ``column_verdicts``), under ``rules``: each axis' force error (``f_a`` −
+    ``rho_f_h`` on one axis, ``tau_a_NAME`` − ``rho_f_h_NAME`` on several,
+    ``axes`` their names as the summary lists them), its wall contacts and
+    status bits, judged from ``t_start`` [s] when ``rules.tail_s`` is 0. The
+    run's verdict is its worst axis'; returns it as :func:`classify` does."""
+    import json
+
+    from fluidamp import _fluidamp
+
+    rules_json = json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
+    arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in cols.items()}
+    v = json.loads(_fluidamp.stability_verdict_columns(arrays, list(axes), diverged_at_s is not None, float(t_start), rules_json))
+    return _verdict(v["run"])
+
+
+def _verdict(v: dict) -> dict:
+    """The Rust verdict's JSON as the row's classification columns."""
     v["stability"] = str(v["stability"]).lower()
     return {k: (math.nan if v.get(k) is None else v[k]) if k != "stability" else v[k]
             for k in ("stability", "osc_amplitude_n", "osc_threshold_n", "envelope_growth_per_s", "tail_saturation_fraction", "peak_error_n",

@@ -32,7 +32,7 @@ from fluidamp import _fluidamp
 from fluidamp.errors import OutputError, UserError
 from fluidamp.output import Lock, atomic_write, out_dir
 from fluidamp.scenario import Scenario
-from fluidamp.sweep.classify import Rules, classify, contact_of
+from fluidamp.sweep.classify import Rules, classify_run
 from fluidamp.sweep.spec import Group, SweepSpec, load_spec, prepare, samples
 
 #: Summary figures copied into every row (docs/scenarios.md).
@@ -74,10 +74,7 @@ def run_sample(scenario: dict, source: str, params: Mapping, rules: Rules = Rule
     s = json.loads(summary_json)
     row = {"seed": sc.data["seed"]}
     row.update({k: s[k] for k in SUMMARY_KEYS})
-    f_a = np.asarray(cols["f_a"])
-    ref = np.asarray(cols["rho_f_h"])
-    row.update(classify(np.asarray(cols["t"]), f_a - ref, rho_f_h=ref, status=np.asarray(cols["status"]),
-                        contact=contact_of(cols), diverged_at_s=s["diverged_at_s"], rules=rules))
+    row.update(classify_run(cols, [a["name"] for a in s["axes"]], t_start=float(sc.data["metric_start"]), diverged_at_s=s["diverged_at_s"], rules=rules))
     return row
 
 

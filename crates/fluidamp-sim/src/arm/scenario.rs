@@ -17,6 +17,7 @@
 //! motions) take scenario.rs's defaults for omitted keys.
 
 use crate::controller::{Coupled, PerActuator, RigController};
+use crate::faults::{ArmChannel, FaultColumns, InjectedRig, Injection, SensorFaultSpec};
 use crate::rig::polar::ARM_AXES;
 use crate::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
 use crate::runner::{run_rows, Rows, RunConfig, RunResult};
@@ -434,6 +435,9 @@ pub struct ArmSensorSpec {
     pub f_h: ChannelSpec,
     /// Pressure transducers [Pa] (read, not used by the hydraulic controller).
     pub pressure: ChannelSpec,
+    /// Injected sensor and timing faults (faults.rs), on the channels above.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fault: Vec<SensorFaultSpec<ArmChannel>>,
 }
 
 impl Default for ArmSensorSpec {
@@ -446,6 +450,7 @@ impl Default for ArmSensorSpec {
             f_a_reach: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
             f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
             pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
+            fault: Vec::new(),
         }
     }
 }
@@ -718,6 +723,14 @@ impl ArmScenario {
     }
 
     fn run_with<C: RigController<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
+        if self.sensors.fault.is_empty() {
+            self.run_plants(ctrl, rows)
+        } else {
+            self.run_plants(&InjectedRig { inner: ctrl, inj: Injection::of_sensors(&self.sensors.fault, ArmChannel::axis_channel) }, rows)
+        }
+    }
+
+    fn run_plants<C: RigController<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
         let cfg = self.run_config();
         let ideal_pitch = IdealHydraulicPlant { model: match self.actuator_models()[0] {
             HydraulicDrive::Cylinder(m) => m,
@@ -743,7 +756,16 @@ impl ArmScenario {
             axes: ARM_AXES,
             metric_start: self.metric_start,
         };
-        Summary::of(&info, r)
+        let mut s = Summary::of(&info, r);
+        s.faults = self.fault_report(&r.trace);
+        s
+    }
+
+    /// What followed each injected fault (faults.rs `report`; no supervisor on the arm).
+    fn fault_report(&self, tr: &crate::trace::Trace) -> Vec<crate::faults::FaultReport> {
+        let Some(c) = FaultColumns::of_arm(tr) else { return Vec::new() };
+        let injected: Vec<(String, f64)> = self.sensors.fault.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start)).collect();
+        crate::faults::report(&c, &injected, None, 0.0)
     }
 
     /// Runs and returns (columns, summary as JSON).
@@ -848,6 +870,7 @@ impl ScenarioText for ArmScenario {
         let s = &self.sensors;
         v.loop_timing(self.controller.rate_hz(), s.loop_delay, self.sim.step)?;
         v.channels(&[("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)])?;
+        crate::faults::validate_sensor_faults(&s.fault, "theta, r, f_a_pitch, f_a_reach, f_h_x or f_h_y", src)?;
         let ts = self.controller_period();
         let named = |e: fluidamp_core::ParamError| format!("must be {}, got {}", e.requirement, e.value);
         match &self.controller {

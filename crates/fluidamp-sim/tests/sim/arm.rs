@@ -604,3 +604,79 @@ fn merged_steps_stay_within_a_quarter_of_the_tools_agreement() {
         assert!(worst(c) < 1250.0, "{c}: {} Pa", worst(c));
     }
 }
+
+/// The free-load arm run for 2 s with the `[[sensors.fault]]` tables `faults` (TOML).
+fn faulted(faults: &str) -> ArmScenario {
+    let text = FREE_LOAD.replace("duration = 10.0", "duration = 2.0").replace("\n[sim]", &format!("\n{faults}\n[sim]"));
+    ArmScenario::from_toml(&text, "faulted.toml").unwrap()
+}
+
+#[test]
+fn each_arm_sensor_fault_reaches_the_law_on_its_own_channel_and_nothing_before_its_onset() {
+    let clean = ArmScenario::from_toml(&FREE_LOAD.replace("duration = 10.0", "duration = 2.0"), "clean.toml").unwrap().run();
+    let t = clean.trace.column("t").unwrap().to_vec();
+    let onset = t.iter().position(|&x| x >= 1.0).unwrap();
+    for (channel, value) in [("theta", 0.01), ("r", 0.01), ("f_a_pitch", 200.0), ("f_a_reach", 50.0), ("f_h_x", 20.0), ("f_h_y", 20.0)] {
+        let r = faulted(&format!("[[sensors.fault]]\nkind = \"offset\"\nchannel = \"{channel}\"\nstart = 1.0\nvalue = {value}\n")).run();
+        for u in ["u_pitch", "u_reach"] {
+            let (a, b) = (clean.trace.column(u).unwrap(), r.trace.column(u).unwrap());
+            assert_eq!(&a[..onset], &b[..onset], "{channel}: {u} before the onset");
+        }
+        let moved = ["u_pitch", "u_reach"].iter().any(|u| clean.trace.column(u).unwrap()[onset..] != r.trace.column(u).unwrap()[onset..]);
+        assert!(moved, "{channel}: the offset changed no command");
+    }
+    // A stuck encoder: the controller's velocity estimate of that joint
+    // falls to zero while the joint moves; the other joint's is unaffected.
+    let v_p = |r: &fluidamp_sim::runner::RunResult<2>, j: &str| -> (f64, f64) {
+        let (v, hat) = (r.trace.column(&format!("v_p_{j}")).unwrap(), r.trace.column(&format!("v_p_hat_{j}")).unwrap());
+        // rms of the true speed and of the estimate's error over [1.2, 2] s
+        let rows = onset + 200..v.len();
+        let n = rows.len() as f64;
+        let rms = |f: &dyn Fn(usize) -> f64| (rows.clone().map(|i| f(i) * f(i)).sum::<f64>() / n).sqrt();
+        (rms(&|i| v[i]), rms(&|i| hat[i] - v[i]))
+    };
+    for (channel, stuck, free) in [("theta", "pitch", "reach"), ("r", "reach", "pitch")] {
+        let r = faulted(&format!("[[sensors.fault]]\nkind = \"stuck\"\nchannel = \"{channel}\"\nstart = 1.0\n")).run();
+        let (speed, err) = v_p(&r, stuck);
+        assert!(speed > 0.01 && err > 0.9 * speed, "{channel}: |v| {speed}, estimate error {err}");
+        let (speed, err) = v_p(&r, free);
+        assert!(err < 0.1 * speed, "{channel}: the {free} joint's estimate error {err} against |v| {speed}");
+    }
+}
+
+#[test]
+fn a_nan_sample_on_the_arm_sends_the_safe_commands_and_is_reported() {
+    let sc = faulted("[[sensors.fault]]\nkind = \"nan\"\nchannel = \"f_h_y\"\nstart = 1.0\nduration = 0.05\n");
+    let r = sc.run();
+    let s = sc.summary(&r);
+    let (t, bits) = (r.trace.column("t").unwrap(), r.trace.column("status").unwrap());
+    let flagged: Vec<f64> = t.iter().zip(bits).filter(|(_, b)| (**b as u32) & fluidamp_core::control::status::NONFINITE_INPUT != 0).map(|(t, _)| *t).collect();
+    // Every sample in [1.0, 1.05) s, and nothing else (status is held between samples).
+    assert!(flagged.first().is_some_and(|&x| (1.0..1.001).contains(&x)) && flagged.last().is_some_and(|&x| (1.049..1.051).contains(&x)), "{:?}", (flagged.first(), flagged.last()));
+    // 50 samples of 1 ms, give or take one at each end (the sample clock is a running sum).
+    assert!((49..=52).contains(&s.fault_ticks), "{}", s.fault_ticks);
+    // The applied commands are the safe ones (u_safe = 0) once the loop delay has passed.
+    for u in ["u_pitch", "u_reach"] {
+        let col = r.trace.column(u).unwrap();
+        let rows: Vec<usize> = (0..t.len()).filter(|&i| t[i] >= 1.002 && t[i] < 1.049).collect();
+        assert!(!rows.is_empty() && rows.iter().all(|&i| col[i] == 0.0), "{u}");
+    }
+    // Reported, not detected: the arm has no supervisor to latch it.
+    assert_eq!(s.faults.len(), 1);
+    let f = &s.faults[0];
+    assert_eq!((f.injected.clone(), f.injected_at_s, f.detected_at_s), (vec!["sensors.fault[0]".to_string()], Some(1.0), None));
+    assert!(f.kinetic_energy_at_onset_j > 0.0 && f.kinetic_energy_at_onset_j.is_finite());
+    assert!(r.diverged_at.is_none() && s.passive);
+}
+
+#[test]
+fn arm_fault_tables_are_validated_with_their_channels() {
+    let e = ArmScenario::from_toml(&FREE_LOAD.replace("\n[sim]", "\n[[sensors.fault]]\nkind = \"nan\"\nchannel = \"x_p\"\nstart = 1.0\n[sim]"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
+    assert!(e.message.contains("theta"), "{e}");
+    let e = ArmScenario::from_toml(&FREE_LOAD.replace("\n[sim]", "\n[[sensors.fault]]\nkind = \"nan\"\nstart = 1.0\n[sim]"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
+    assert!(e.message.contains("f_h_y"), "{e}");
+    let e = ArmScenario::from_toml(&FREE_LOAD.replace("\n[sim]", "\n[[sensors.fault]]\nkind = \"late\"\nchannel = \"r\"\nstart = 1.0\nvalue = 1e-4\n[sim]"), "f.toml").unwrap_err();
+    assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
+}

@@ -125,6 +125,27 @@ fn no_false_alarm_in_normal_operation() {
 }
 
 #[test]
+fn the_load_cell_check_of_a_pneumatic_rig_uses_its_cylinder_and_absolute_pressures() {
+    // Fig. 7's rig, whose F_a is measured through the chamber pressures
+    // (eq. 11): the check's force (p1 − p_atm)A1 − (p2 − p_atm)A2 is the
+    // same function of the same readings, equal to rounding, so a 10 N
+    // tolerance never trips. (With a hydraulic cylinder's areas and gauge
+    // pressures it tripped at 2 ms, the two forces ≈ 30 N apart at rest.)
+    let mut sc = scenario(&include_str!("../../../../scenarios/pneumatic_free_load.toml").replace("duration = 10.0", "duration = 3.0"), "pneumatic_free_load.toml");
+    sc.supervisor = Some(fluidamp_sim::faults::SupervisorSpec { force_tolerance: 10.0, pressures: true, ..Default::default() });
+    let (a1, a2, p_ref) = sc.force_check_geometry();
+    assert_eq!((a1, a2, p_ref), (sc.plant.pneumatic.a1, sc.plant.pneumatic.a2, sc.plant.pneumatic.p_atm));
+    let r = sc.run();
+    let bits: u32 = r.trace.column("status").unwrap().iter().fold(0, |b, s| b | *s as u32);
+    assert_eq!(bits & status::FAULTS, 0, "{}", cause_names(bits));
+    // ... and the check is live: a 30 N drift of the load cell trips it.
+    sc.sensors.fault = vec![fluidamp_sim::faults::SensorFaultSpec { kind: fluidamp_sim::faults::FaultKind::Offset, channel: Some(fluidamp_sim::faults::ChannelName::FA), start: 1.0, duration: 0.0, value: 30.0 }];
+    let a = after(&sc, &sc.run());
+    assert_eq!(a.cause, "force_mismatch");
+    assert!(a.detection_latency_s.is_some_and(|t| t < 0.01), "{a:?}");
+}
+
+#[test]
 fn reenable_is_refused_during_the_fault_then_resumes_with_a_rho_ramp() {
     use serde_json::json;
     let sc = scenario(CASES[0].1, "load_cell_nan.toml");
