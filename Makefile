@@ -80,6 +80,9 @@ c-example:
 	cc -std=c11 -O2 -Wall -Wextra -Werror -pedantic -I crates/fluidamp-ffi/include \
 		examples/c/hydraulic_plant.c $(CARGO_OUT)/release/libfluidamp_ffi.a $(FFI_LIBS) -o $(CARGO_OUT)/c-example
 	$(CARGO_OUT)/c-example
+	cc -std=c11 -O2 -Wall -Wextra -Werror -pedantic -I crates/fluidamp-ffi/include \
+		examples/c/arm_and_pneumatic.c $(CARGO_OUT)/release/libfluidamp_ffi.a $(FFI_LIBS) -o $(CARGO_OUT)/c-example-more
+	$(CARGO_OUT)/c-example-more
 
 # Regenerates crates/fluidamp-ffi/include/fluidamp.h with cbindgen.
 header:

@@ -33,12 +33,12 @@
 #define Z_SPOOL 0.7                /* -, spool damping */
 
 /* Fluid-spring stiffness K(x_I), eq. 7. */
-static double stiffness(const FaHydraulicConfig *c, double x_i) {
+static double stiffness(const FaCylinderConfig *c, double x_i) {
     return c->beta * (c->a1 / (c->l10 + x_i) + c->a2 / (c->l20 - x_i));
 }
 
 /* Loaded velocity gain gamma_q(sgn u, F_a), eq. 10 with tank at 0 Pa gauge. */
-static double gamma_q(const FaHydraulicConfig *c, int u_nonneg, double f_a) {
+static double gamma_q(const FaCylinderConfig *c, int u_nonneg, double f_a) {
     double den = c->a1 * c->a1 * c->a1 + c->a2 * c->a2 * c->a2;
     double load = u_nonneg ? c->a1 * c->p_s - f_a : c->a2 * c->p_s + f_a;
     if (load < 0.0) load = 0.0; /* stalled: no flow */
@@ -53,14 +53,14 @@ int main(void) {
     }
     FaHydraulicConfig cfg;
     fluidamp_hydraulic_config_default(&cfg);
-    cfg.x_p_min = -0.1;            /* stroke limits as a supervised range */
-    cfg.x_p_max = 0.1;
-    cfg.max_rate_x_p = 2.0;        /* m/s */
-    cfg.deadline_tolerance = 0.25;
+    cfg.law.x_p_min = -0.1;            /* stroke limits as a supervised range */
+    cfg.law.x_p_max = 0.1;
+    cfg.law.max_rate_x_p = 2.0;        /* m/s */
+    cfg.law.deadline_tolerance = 0.25;
 
     /* Caller-owned: a static block, no allocation anywhere. */
     static FaController ctrl;
-    FaOutput o = fluidamp_update(&ctrl, NULL, cfg.ts);
+    FaOutput o = fluidamp_update(&ctrl, NULL, cfg.law.ts);
     if (o.u != 0.0 || !(o.status & FLUIDAMP_STATUS_NOT_INITIALISED)) {
         fprintf(stderr, "uninitialised block did not get the safe command\n");
         return 1;
@@ -69,27 +69,27 @@ int main(void) {
     /* Rejected configuration names its field. */
     FaParamError err;
     FaHydraulicConfig bad = cfg;
-    bad.beta = -1.0;
+    bad.cylinder.beta = -1.0;
     if (fluidamp_hydraulic_init(&ctrl, &bad, &(FaSensed){0, 0, 0, NAN, NAN, NAN}, &err) != FLUIDAMP_ERR_PARAM ||
-        strcmp(err.field, "beta") != 0) {
+        strcmp(err.field, "cylinder.beta") != 0) {
         fprintf(stderr, "bad beta not reported\n");
         return 1;
     }
     /* So is a physically absurd one the law would accept but not compute with. */
     bad = cfg;
-    bad.ts = 5e-324;
+    bad.law.ts = 5e-324;
     if (fluidamp_hydraulic_init(&ctrl, &bad, &(FaSensed){0, 0, 0, NAN, NAN, NAN}, &err) != FLUIDAMP_ERR_PARAM ||
-        strcmp(err.field, "ts") != 0) {
+        strcmp(err.field, "law.ts") != 0) {
         fprintf(stderr, "absurd ts not reported\n");
         return 1;
     }
 
     /* Plant at rest at mid stroke: operator and actuator share the weight
      * as F_h = m g/(1+rho), F_a = rho F_h; the oil is compressed by F_a/K. */
-    double f_h0 = M_P * G / (1.0 + cfg.rho), f_a0 = cfg.rho * f_h0;
-    double x_p = 0.0, v_p = 0.0, x_i = f_a0 / stiffness(&cfg, 0.0), u = 0.0;
+    double f_h0 = M_P * G / (1.0 + cfg.law.rho), f_a0 = cfg.law.rho * f_h0;
+    double x_p = 0.0, v_p = 0.0, x_i = f_a0 / stiffness(&cfg.cylinder, 0.0), u = 0.0;
     double spool = 0.0, spool_v = 0.0; /* spool position [-] and rate [1/s] */
-    for (int i = 0; i < 3; i++) x_i = f_a0 / stiffness(&cfg, x_i); /* K depends on x_I */
+    for (int i = 0; i < 3; i++) x_i = f_a0 / stiffness(&cfg.cylinder, x_i); /* K depends on x_I */
     FaSensed s = {x_p, f_a0, f_h0, NAN, NAN, NAN};
     if (fluidamp_hydraulic_init(&ctrl, &cfg, &s, &err) != FLUIDAMP_OK) {
         fprintf(stderr, "init failed: %s = %g\n", err.field, err.value);
@@ -101,7 +101,7 @@ int main(void) {
     long n_steps = (long)(1.0 / H + 0.5);
     for (long n = 0; n < n_steps; n++) {
         double t = n * H;
-        double f_a = stiffness(&cfg, x_i) * (x_i - x_p);
+        double f_a = stiffness(&cfg.cylinder, x_i) * (x_i - x_p);
         double x_hand = 0.05 * sin(2.0 * PI * 0.5 * t);
         double v_hand = 0.05 * 2.0 * PI * 0.5 * cos(2.0 * PI * 0.5 * t);
         double f_h = f_h0 + K_ARM * (x_hand - x_p) + B_ARM * (v_hand - v_p);
@@ -119,13 +119,13 @@ int main(void) {
         /* Spool, ideal actuator and mass: semi-implicit Euler (symplectic for the springs). */
         spool_v += H * (W_SPOOL * W_SPOOL * (u - spool) - 2.0 * Z_SPOOL * W_SPOOL * spool_v);
         spool += H * spool_v;
-        x_i += H * gamma_q(&cfg, spool >= 0.0, f_a) * spool;
+        x_i += H * gamma_q(&cfg.cylinder, spool >= 0.0, f_a) * spool;
         v_p += H * (f_a + f_h - C_VISC * v_p - M_P * G) / M_P;
         x_p += H * v_p;
         if (t > 0.2) {
-            double e = f_a - cfg.rho * f_h;
+            double e = f_a - cfg.law.rho * f_h;
             err_sq += e * e;
-            ref_sq += cfg.rho * f_h * cfg.rho * f_h;
+            ref_sq += cfg.law.rho * f_h * cfg.law.rho * f_h;
         }
         if (fabs(x_p) > max_abs_x) max_abs_x = fabs(x_p);
         if (fabs(f_a) > max_abs_f) max_abs_f = fabs(f_a);
@@ -144,8 +144,8 @@ int main(void) {
 
     /* A load cell that goes NaN: safe command in the same update, latched. */
     s.f_a = NAN;
-    o = fluidamp_update(&ctrl, &s, cfg.ts);
-    if (o.u != cfg.u_safe || !(o.status & FLUIDAMP_STATUS_FAULT) || !(fluidamp_fault_cause(&ctrl) & FLUIDAMP_STATUS_NONFINITE_INPUT)) {
+    o = fluidamp_update(&ctrl, &s, cfg.law.ts);
+    if (o.u != cfg.law.u_safe || !(o.status & FLUIDAMP_STATUS_FAULT) || !(fluidamp_fault_cause(&ctrl) & FLUIDAMP_STATUS_NONFINITE_INPUT)) {
         fprintf(stderr, "NaN sample did not latch the safe command\n");
         return 1;
     }

@@ -1,9 +1,11 @@
 //! C ABI over fluidamp-core: the paper's coordination controller for a
-//! valve-controlled hydraulic cylinder, wrapped in the fault supervisor.
+//! valve-controlled hydraulic or pneumatic cylinder, wrapped in the fault
+//! supervisor; and the n-DOF controller of the 2-DOF polar arm ([`arm`]).
 //!
 //! Memory is the caller's: a [`FaController`] is a plain block of
 //! `FLUIDAMP_CONTROLLER_WORDS` 64-bit words (static, stack or wherever the
-//! target keeps its control data); [`fluidamp_hydraulic_init`] validates the
+//! target keeps its control data); [`fluidamp_hydraulic_init`] (or
+//! [`fluidamp_pneumatic_init`]) validates the
 //! configuration and writes parameters and state into it. Nothing here
 //! allocates, and no call panics or unwinds: a null or uninitialised
 //! controller gets the safe command with `FLUIDAMP_STATUS_NOT_INITIALISED`.
@@ -18,21 +20,28 @@
 #![allow(unsafe_code)]
 
 use core::mem::{align_of, size_of};
-use fluidamp_core::actuator::Sensed;
+use fluidamp_core::actuator::{ActuatorModel, Sensed};
 use fluidamp_core::config::{CoordinationConfig, DiscretisationKind, RigValve, ValveModelConfig};
-use fluidamp_core::control::{status, Controller, Coordination, ForceCheck, Range, Supervised, SupervisorParams};
+use fluidamp_core::control::{status, Controller, Coordination, ForceCheck, Range, Reenable, Supervised, SupervisedState, SupervisorParams};
 use fluidamp_core::error::ParamError;
 use fluidamp_core::hydraulic::HydraulicModel;
+use fluidamp_core::pneumatic::{Iso6358, PneumaticModel};
+
+pub mod arm;
+pub use arm::*;
 
 /// Version of this interface: bumped whenever `FaHydraulicConfig`, the
 /// default configuration or the status bits change, so a caller can check it
-/// was built against the header of the library it links (5: the status bit
+/// was built against the header of the library it links (6:
+/// `FaHydraulicConfig` became `{ cylinder, law }` and refused fields are
+/// named with their place, `law.m_v`; the pneumatic rig's
+/// `fluidamp_pneumatic_init` and the 2-DOF arm's `fluidamp_arm_*`; 5: the status bit
 /// `FLUIDAMP_STATUS_VIRTUAL_STOP`, not a fault; 4: the coordination stiffness
 /// `k_e` and the virtual end stops `x_v_min`, `x_v_max`, `x_v_stop_tau`
 /// joined the configuration, and the default carries the designed ones; 3:
 /// the lead and horizon fields gave way to the controller's valve model,
 /// plan and prediction settings and the position fusion).
-pub const FLUIDAMP_ABI_VERSION: u32 = 5;
+pub const FLUIDAMP_ABI_VERSION: u32 = 6;
 
 /// The [`FLUIDAMP_ABI_VERSION`] the library was built with.
 #[no_mangle]
@@ -86,10 +95,10 @@ pub struct FaSensed {
     pub f_a: f64,
     /// Human (handle) force F_h [N].
     pub f_h: f64,
-    /// Cap / rod chamber pressures [Pa gauge].
+    /// Cap / rod chamber pressures [Pa gauge; absolute on a pneumatic rig].
     pub p1: f64,
     pub p2: f64,
-    /// Supply pressure [Pa gauge].
+    /// Supply pressure [Pa gauge; absolute on a pneumatic rig].
     pub p_s: f64,
 }
 
@@ -110,19 +119,14 @@ pub struct FaOutput {
     pub v_p_hat: f64,
 }
 
-/// Everything the controller and its supervisor need, SI. Start from
-/// `fluidamp_hydraulic_config_default` (the reference rig) and change what
-/// differs. In the supervisor fields, +/-INFINITY switches a limit off.
-/// `fluidamp_hydraulic_init` refuses, with FLUIDAMP_ERR_PARAM and the
-/// field's name, any value outside the range given with each field: wide
-/// enough for any fluid-powered tool a person holds or wears, narrow enough
-/// that the update's arithmetic neither overflows nor underflows.
+/// A hydraulic cylinder behind its servo valve (eq. 5-10), SI: the 1-DOF
+/// rig's actuator and the arm's pitch actuator.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
-pub struct FaHydraulicConfig {
-    /// Cylinder: cap area A1, rod-side area A2 [m^2], each in [1e-6, 1]
-    /// (a 1.1 mm to 1.1 m bore) with A2 <= A1; effective chamber lengths at
-    /// x = 0, dead volume included, L10, L20 [m], in [1e-4, 10].
+pub struct FaCylinderConfig {
+    /// Cap area A1, rod-side area A2 [m^2], each in [1e-6, 1] (a 1.1 mm to
+    /// 1.1 m bore) with A2 <= A1; effective chamber lengths at x = 0, dead
+    /// volume included, L10, L20 [m], in [1e-4, 10].
     pub a1: f64,
     pub a2: f64,
     pub l10: f64,
@@ -137,6 +141,39 @@ pub struct FaHydraulicConfig {
     /// Valve flow gain per land at full opening, Q = k_v u sqrt(dp)
     /// [m^3/(s sqrt(Pa))], in [1e-12, 1e-3] (1e-4 to 1e5 L/min at 35 bar).
     pub k_v: f64,
+}
+
+/// A pneumatic cylinder behind its proportional valve (eq. 11-16), SI,
+/// pressures absolute.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct FaPneumaticCylinderConfig {
+    /// Cap and rod-side areas [m^2], each in [1e-6, 1], a2 <= a1; effective
+    /// chamber lengths at x = 0, dead volume included [m], in [1e-4, 10].
+    pub a1: f64,
+    pub a2: f64,
+    pub l10: f64,
+    pub l20: f64,
+    /// Air temperature [K] in [200, 400]; atmosphere [Pa abs] in [1e4, 2e5];
+    /// supply [Pa abs] above it, at most 1e7.
+    pub temperature: f64,
+    pub p_atm: f64,
+    pub p_s: f64,
+    /// Valve, each metering edge an ISO 6358 path: sonic conductance at
+    /// full opening [m^3/(s Pa)] in [1e-12, 1e-5], critical pressure ratio
+    /// [-] in [0, 0.99], and the pressure ratio above which the flow is
+    /// linear [-], in (valve_b, 1).
+    pub valve_c: f64,
+    pub valve_b: f64,
+    pub laminar_ratio: f64,
+}
+
+/// The controller and its supervisor, for any one-axis actuator, SI. In
+/// the supervisor fields, +/-INFINITY switches a limit off. Pressures are
+/// gauge on a hydraulic rig and absolute on a pneumatic one.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct FaLawConfig {
     /// Amplification rho [-] in [0, 1000], virtual inertia M_v [kg] in
     /// [1e-6, 1e5], coordination damper b [N s/m] in [0, 1e9], force-loop
     /// rate k_f [1/s] in [0, 1e7], share lambda of measured velocity in the
@@ -207,9 +244,10 @@ pub struct FaHydraulicConfig {
     pub stale_samples: u32,
     /// Stuck-encoder residual [m], in (0, 100], or INFINITY (off).
     pub stuck_displacement: f64,
-    /// Nonzero if p1 and p2 are measured (checked for finiteness, range, rate).
+    /// Nonzero if p1 and p2 are measured (checked for finiteness, range,
+    /// rate); required on a pneumatic rig, whose law reads them.
     pub has_pressures: u32,
-    /// Minimum supply pressure [Pa], in [0, p_s]; 0 = no supply sensor.
+    /// Minimum supply pressure [Pa], in [0, the cylinder's p_s]; 0 = no supply sensor.
     pub p_s_min: f64,
     /// Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
     /// (0 = off), consecutive samples.
@@ -232,6 +270,32 @@ pub struct FaHydraulicConfig {
     pub po_energy: f64,
 }
 
+/// Everything a hydraulic rig's controller needs. Start from
+/// `fluidamp_hydraulic_config_default` (the reference rig) and change what
+/// differs. `fluidamp_hydraulic_init` refuses, with FLUIDAMP_ERR_PARAM and
+/// the field's name (`cylinder.beta`, `law.m_v`), any value outside the
+/// range given with each field: wide enough for any fluid-powered tool a
+/// person holds or wears, narrow enough that the update's arithmetic
+/// neither overflows nor underflows.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct FaHydraulicConfig {
+    pub cylinder: FaCylinderConfig,
+    pub law: FaLawConfig,
+}
+
+/// Everything a pneumatic rig's controller needs (the hydraulic one's law
+/// on the pneumatic actuator model, docs/theory.md): start from
+/// `fluidamp_pneumatic_config_default` (the rig of Figs. 7-8). The law reads
+/// both chamber pressures (absolute, `law.has_pressures` = 1); on a rig
+/// without a load cell pass F_a = p1 a1 - p2 a2 - p_atm (a1 - a2) (eq. 11).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct FaPneumaticConfig {
+    pub cylinder: FaPneumaticCylinderConfig,
+    pub law: FaLawConfig,
+}
+
 /// Which configuration field was rejected, NUL-terminated, and its value.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
@@ -240,22 +304,23 @@ pub struct FaParamError {
     pub value: f64,
 }
 
-type Ctrl = Supervised<Coordination<HydraulicModel>>;
-type State = <Ctrl as Controller>::State;
+type Hydraulic = Supervised<Coordination<HydraulicModel>>;
+type Pneumatic = Supervised<Coordination<PneumaticModel>>;
 
-/// "fluidamp" in ASCII: marks a block that `fluidamp_hydraulic_init` wrote.
+/// "fluidamp" in ASCII: marks a block that an init wrote.
 const MAGIC: u64 = 0x666c_7569_6461_6d70;
+
+/// The supervised law of a block, with its state, for its actuator.
+enum Law {
+    Hydraulic(Hydraulic, <Hydraulic as Controller>::State),
+    Pneumatic(Pneumatic, <Pneumatic as Controller>::State),
+}
 
 #[repr(C)]
 struct Slot {
     magic: u64,
-    ctrl: Ctrl,
-    st: State,
+    law: Law,
 }
-
-// The caller's block must hold a Slot at its alignment.
-const _: () = assert!(size_of::<Slot>() <= size_of::<FaController>());
-const _: () = assert!(align_of::<Slot>() <= align_of::<FaController>());
 
 impl From<&FaSensed> for Sensed {
     fn from(s: &FaSensed) -> Self {
@@ -267,47 +332,62 @@ fn safe_output() -> FaOutput {
     FaOutput { u: 0.0, status: status::FAULT | status::NOT_INITIALISED, f_d: 0.0, x_v: 0.0, v_v: 0.0, v_p_hat: 0.0 }
 }
 
-/// The initialised slot in a caller's block, if it is one.
-fn slot<'a>(c: *mut FaController) -> Option<&'a mut Slot> {
+/// A controller's memory in a caller's block: `#[repr(C)]` with its
+/// `u64` marker first.
+///
+/// # Safety
+/// The implementor is `#[repr(C)]` and its first field is the `u64` that
+/// holds `MAGIC` once an init wrote it.
+unsafe trait Marked {
+    const MAGIC: u64;
+}
+
+// SAFETY: Slot is repr(C) with `magic: u64` first.
+unsafe impl Marked for Slot {
+    const MAGIC: u64 = MAGIC;
+}
+
+/// The initialised `S` in a caller's block `B`, if its marker says an init
+/// wrote it.
+fn marked<'a, B, S: Marked>(c: *mut B) -> Option<&'a mut S> {
+    const { assert!(size_of::<S>() <= size_of::<B>() && align_of::<S>() <= align_of::<B>(), "the block must hold the slot at its alignment") };
     if c.is_null() {
         return None;
     }
-    // SAFETY: non-null and, per the API contract, points to a FaController
-    // the caller owns, which is large and aligned enough for a Slot (checked
-    // at compile time). Reading `magic` (a u64 at offset 0) is valid for
-    // any bit pattern; only a block init wrote the magic into is used as a
-    // Slot. The reference never outlives the calling C function.
+    // SAFETY: non-null and, per the API contract, points to a block the
+    // caller owns, large and aligned enough for an S (checked at compile
+    // time). Reading the marker (a u64 at offset 0, `Marked`) is valid for
+    // any bit pattern; only a block an init wrote the marker into is used
+    // as an S. The reference never outlives the calling C function.
     unsafe {
-        let s = c as *mut Slot;
-        if (*s).magic != MAGIC {
+        let s = c as *mut S;
+        if *(s as *const u64) != S::MAGIC {
             return None;
         }
         Some(&mut *s)
     }
 }
 
-/// Fills `cfg` with the reference rig (docs/reference_rig.md): 25/12 mm
-/// cylinder, 6.895 MPa supply, 100 Hz spool, rho = 3, 1 kHz, and the
-/// controller of scenarios/hydraulic_free_load.toml (a test keeps the two
-/// equal). For another rig, set its cylinder, supply and valve, and run
-/// `fluidamp design` for the gains. The supervisor checks non-finite values,
-/// the +/-0.1 m stroke and the deadline (50 % of T_s); the other checks
-/// need rig data and are off.
-#[no_mangle]
-pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig) {
-    if cfg.is_null() {
-        return;
-    }
+/// Writes `slot` into the caller's block `c` (non-null, caller-owned).
+fn write_marked<B, S: Marked>(c: *mut B, slot: S) {
+    const { assert!(size_of::<S>() <= size_of::<B>() && align_of::<S>() <= align_of::<B>(), "the block must hold the slot at its alignment") };
+    // SAFETY: the caller passes a non-null block it owns, large and aligned
+    // enough for an S (checked at compile time); `write` does not read or
+    // drop the previous contents.
+    unsafe { (c as *mut S).write(slot) };
+}
+
+/// The initialised slot in a caller's block, if it is one.
+fn slot<'a>(c: *mut FaController) -> Option<&'a mut Slot> {
+    marked(c)
+}
+
+/// The supervisor's settings of the reference rig's defaults: non-finite
+/// values, the +/-0.1 m stroke and the deadline (50 % of T_s) checked; the
+/// other checks need rig data and are off.
+fn law_default() -> FaLawConfig {
     let inf = f64::INFINITY;
-    let c = FaHydraulicConfig {
-        a1: 4.91e-4,
-        a2: 3.78e-4,
-        l10: 0.12,
-        l20: 0.12,
-        beta: 1.0e9,
-        p_s: 6.895e6,
-        p_t: 0.0,
-        k_v: 8.9e-8,
+    FaLawConfig {
         rho: 3.0,
         m_v: 0.2,
         b: 0.0,
@@ -357,41 +437,140 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
         c_v: 0.0,
         po_damping: 400.0,
         po_energy: 0.5,
-    };
+    }
+}
+
+/// Fills `cfg` with the reference rig (docs/reference_rig.md): 25/12 mm
+/// cylinder, 6.895 MPa supply, 100 Hz spool, rho = 3, 1 kHz, and the
+/// controller of scenarios/hydraulic_free_load.toml (a test keeps the two
+/// equal). For another rig, set its cylinder, supply and valve, and run
+/// `fluidamp design` for the gains. The supervisor checks non-finite values,
+/// the +/-0.1 m stroke and the deadline (50 % of T_s); the other checks
+/// need rig data and are off.
+#[no_mangle]
+pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig) {
+    if cfg.is_null() {
+        return;
+    }
+    let c = FaHydraulicConfig { cylinder: FaCylinderConfig { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1.0e9, p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8 }, law: law_default() };
     // SAFETY: non-null; the caller passes storage for one FaHydraulicConfig.
     unsafe { cfg.write(c) };
 }
 
-/// The physically plausible range of every configuration field (stated
-/// with each field of [`FaHydraulicConfig`]). The core's constructors check
-/// what the law needs (finite, positive); these bounds also refuse values no
-/// rig has, with which the update's arithmetic would overflow or underflow
-/// (a1 = 1e308, ts = 5e-324) and every update be lost. A plain function of
-/// the config, so that it moves with the parameters if they gain a home.
-fn check_physical(c: &FaHydraulicConfig) -> Result<(), ParamError> {
-    // NaN fails every comparison, so it is refused everywhere.
-    fn within(field: &'static str, v: f64, lo: f64, hi: f64, requirement: &'static str) -> Result<(), ParamError> {
+/// Fills `cfg` with the pneumatic rig of Figs. 7-8 and its controller
+/// (scenarios/pneumatic_free_load.toml; a test keeps the two equal): 32/12 mm
+/// cylinder, 5.7 bar gauge supply, 100 Hz spool, 4.3 kg, rho = 5, 1 kHz.
+/// The supervisor checks as the hydraulic default does, and the two
+/// chamber pressures (the law reads them).
+#[no_mangle]
+pub extern "C" fn fluidamp_pneumatic_config_default(cfg: *mut FaPneumaticConfig) {
+    if cfg.is_null() {
+        return;
+    }
+    let c = FaPneumaticConfig {
+        cylinder: FaPneumaticCylinderConfig { a1: 8.0425e-4, a2: 6.9115e-4, l10: 0.111, l20: 0.113, temperature: 293.15, p_atm: 101325.0, p_s: 6.71325e5, valve_c: 2.7e-8, valve_b: 0.3, laminar_ratio: 0.999 },
+        law: FaLawConfig {
+            rho: 5.0,
+            m_v: 1.0,
+            b: 50.0,
+            k_e: 0.0,
+            k_f: 100.0,
+            m_p: 4.3,
+            observer_bandwidth: 300.0,
+            observer_force_weight: 0.3,
+            accel_weight: 0.0,
+            x_v_min: f64::NEG_INFINITY,
+            x_v_max: f64::INFINITY,
+            x_v_stop_tau: 0.0,
+            has_pressures: 1,
+            po_damping: 0.0,
+            po_energy: 1.0,
+            ..law_default()
+        },
+    };
+    // SAFETY: non-null; the caller passes storage for one FaPneumaticConfig.
+    unsafe { cfg.write(c) };
+}
+
+/// Range checks of configuration fields, each naming the field it refuses.
+mod bounds {
+    use fluidamp_core::error::ParamError;
+
+    /// `v` in [lo, hi]; NaN fails every comparison, so it is refused everywhere.
+    pub fn within(field: &'static str, v: f64, lo: f64, hi: f64, requirement: &'static str) -> Result<(), ParamError> {
         if v >= lo && v <= hi { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
     }
-    // A supervisor limit: finite within +/-sane, or the infinity that switches it off.
-    fn limit(field: &'static str, v: f64, sane: f64, off: f64, requirement: &'static str) -> Result<(), ParamError> {
+    /// A limit: finite within +/-sane, or the infinity that switches it off.
+    pub fn limit(field: &'static str, v: f64, sane: f64, off: f64, requirement: &'static str) -> Result<(), ParamError> {
         if v == off || v.abs() <= sane { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
     }
-    fn rate(field: &'static str, v: f64, sane: f64, requirement: &'static str) -> Result<(), ParamError> {
+    /// A largest plausible rate: in (0, sane], or +INFINITY (off).
+    pub fn rate(field: &'static str, v: f64, sane: f64, requirement: &'static str) -> Result<(), ParamError> {
         if v == f64::INFINITY || (v > 0.0 && v <= sane) { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
     }
-    within("a1", c.a1, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
-    within("a2", c.a2, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
-    within("a2", c.a2, 0.0, c.a1, "<= a1 (the rod side is the cap side less the rod)")?;
-    within("l10", c.l10, 1e-4, 10.0, "in [1e-4, 10] m")?;
-    within("l20", c.l20, 1e-4, 10.0, "in [1e-4, 10] m")?;
-    within("beta", c.beta, 1e6, 1e10, "in [1e6, 1e10] Pa")?;
-    within("p_s", c.p_s, 1e4, 1e8, "in [1e4, 1e8] Pa")?;
-    within("p_t", c.p_t, 0.0, c.p_s, "in [0, p_s) Pa")?;
-    if c.p_t == c.p_s {
-        return Err(ParamError { field: "p_t", requirement: "in [0, p_s) Pa", value: c.p_t });
+    /// A cylinder's areas (A2 the annulus, at most A1) and chamber lengths.
+    pub fn areas(a1: f64, a2: f64, l10: f64, l20: f64) -> Result<(), ParamError> {
+        within("a1", a1, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
+        within("a2", a2, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
+        within("a2", a2, 0.0, a1, "<= a1 (the rod side is the cap side less the rod)")?;
+        within("l10", l10, 1e-4, 10.0, "in [1e-4, 10] m")?;
+        within("l20", l20, 1e-4, 10.0, "in [1e-4, 10] m")
     }
-    within("k_v", c.k_v, 1e-12, 1e-3, "in [1e-12, 1e-3] m^3/(s sqrt(Pa))")?;
+    /// The fluid and valve of a hydraulic actuator: bulk modulus, supply
+    /// above tank, flow gain.
+    pub fn supply(beta: f64, p_s: f64, p_t: f64, k_v: f64) -> Result<(), ParamError> {
+        within("beta", beta, 1e6, 1e10, "in [1e6, 1e10] Pa")?;
+        within("p_s", p_s, 1e4, 1e8, "in [1e4, 1e8] Pa")?;
+        if !(p_t >= 0.0 && p_t < p_s) {
+            return Err(ParamError { field: "p_t", requirement: "in [0, p_s) Pa", value: p_t });
+        }
+        within("k_v", k_v, 1e-12, 1e-3, "in [1e-12, 1e-3] m^3/(s sqrt(Pa))")
+    }
+}
+
+/// A refused field: where it sits (`cylinder.`, `law.`, `pitch.`, ...) and the core's error.
+struct Rejected {
+    prefix: &'static str,
+    e: ParamError,
+}
+
+/// Places a field's error under `prefix`.
+fn at(prefix: &'static str) -> impl Fn(ParamError) -> Rejected {
+    move |e| Rejected { prefix, e }
+}
+
+/// The physically plausible range of every field of a hydraulic cylinder
+/// (stated with each field of [`FaCylinderConfig`]). The core's
+/// constructors check what the model needs (finite, positive); these bounds
+/// also refuse values no rig has, with which the update's arithmetic would
+/// overflow or underflow (a1 = 1e308) and every update be lost.
+fn check_cylinder(c: &FaCylinderConfig) -> Result<(), ParamError> {
+    bounds::areas(c.a1, c.a2, c.l10, c.l20)?;
+    bounds::supply(c.beta, c.p_s, c.p_t, c.k_v)
+}
+
+/// The same for a pneumatic cylinder ([`FaPneumaticCylinderConfig`]).
+fn check_pneumatic_cylinder(c: &FaPneumaticCylinderConfig) -> Result<(), ParamError> {
+    use bounds::within;
+    bounds::areas(c.a1, c.a2, c.l10, c.l20)?;
+    within("temperature", c.temperature, 200.0, 400.0, "in [200, 400] K")?;
+    within("p_atm", c.p_atm, 1e4, 2e5, "in [1e4, 2e5] Pa abs")?;
+    if !(c.p_s > c.p_atm && c.p_s <= 1e7) {
+        return Err(ParamError { field: "p_s", requirement: "above p_atm and at most 1e7 Pa abs", value: c.p_s });
+    }
+    within("valve_c", c.valve_c, 1e-12, 1e-5, "in [1e-12, 1e-5] m^3/(s Pa)")?;
+    within("valve_b", c.valve_b, 0.0, 0.99, "in [0, 0.99]")?;
+    if !(c.laminar_ratio > c.valve_b && c.laminar_ratio < 1.0) {
+        return Err(ParamError { field: "laminar_ratio", requirement: "between valve_b and 1", value: c.laminar_ratio });
+    }
+    Ok(())
+}
+
+/// The plausible range of every field of the law and its supervisor
+/// (stated with each field of [`FaLawConfig`]): refuses what the core would
+/// accept but not compute with (ts = 5e-324, loop_delay = 1e308).
+fn check_law(c: &FaLawConfig) -> Result<(), ParamError> {
+    use bounds::{limit, rate, within};
     within("rho", c.rho, 0.0, 1000.0, "in [0, 1000]")?;
     within("m_v", c.m_v, 1e-6, 1e5, "in [1e-6, 1e5] kg")?;
     within("b", c.b, 0.0, 1e9, "in [0, 1e9] N s/m")?;
@@ -431,7 +610,7 @@ fn check_physical(c: &FaHydraulicConfig) -> Result<(), ParamError> {
     rate("max_rate_f_h", c.max_rate_f_h, 1e12, "in (0, 1e12] N/s, or +INFINITY")?;
     rate("max_rate_pressure", c.max_rate_pressure, 1e15, "in (0, 1e15] Pa/s, or +INFINITY")?;
     rate("stuck_displacement", c.stuck_displacement, 100.0, "in (0, 100] m, or +INFINITY")?;
-    within("p_s_min", c.p_s_min, 0.0, c.p_s, "in [0, p_s] Pa")?;
+    within("p_s_min", c.p_s_min, 0.0, 1e8, "in [0, 1e8] Pa, at most the supply")?;
     within("force_tolerance", c.force_tolerance, 0.0, 1e8, "in [0, 1e8] N")?;
     within("velocity_tau", c.velocity_tau, 0.0, 10.0, "in [0, 10] s")?;
     within("ramp_time", c.ramp_time, 0.0, 100.0, "in [0, 100] s")?;
@@ -442,16 +621,52 @@ fn check_physical(c: &FaHydraulicConfig) -> Result<(), ParamError> {
     Ok(())
 }
 
-fn build(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
-    check_physical(c)?;
-    assemble(c)
+fn build_hydraulic(c: &FaHydraulicConfig) -> Result<Hydraulic, Rejected> {
+    check_cylinder(&c.cylinder).map_err(at("cylinder."))?;
+    check_law(&c.law).map_err(at("law."))?;
+    assemble_hydraulic(c)
 }
 
-/// The supervised controller of a configuration, with the core's own checks only.
-fn assemble(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
-    let model = HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, c.beta, c.p_s, c.p_t, c.k_v)?;
-    // The same settings, validation and defaults as a scenario's [controller]
-    // table (fluidamp-core's config), so the ABI and the simulator build one law.
+/// The supervised hydraulic controller of a configuration, with the core's own checks only.
+fn assemble_hydraulic(c: &FaHydraulicConfig) -> Result<Hydraulic, Rejected> {
+    let y = &c.cylinder;
+    let model = HydraulicModel::new(y.a1, y.a2, y.l10, y.l20, y.beta, y.p_s, y.p_t, y.k_v).map_err(at("cylinder."))?;
+    if !(c.law.p_s_min <= y.p_s) {
+        return Err(Rejected { prefix: "law.", e: ParamError { field: "p_s_min", requirement: "at most the supply cylinder.p_s", value: c.law.p_s_min } });
+    }
+    assemble_law(model, &c.law, y.a1, y.a2, 0.0)
+}
+
+fn build_pneumatic(c: &FaPneumaticConfig) -> Result<Pneumatic, Rejected> {
+    check_pneumatic_cylinder(&c.cylinder).map_err(at("cylinder."))?;
+    check_law(&c.law).map_err(at("law."))?;
+    let y = &c.cylinder;
+    if c.law.has_pressures == 0 {
+        return Err(Rejected { prefix: "law.", e: ParamError { field: "has_pressures", requirement: "1 on a pneumatic rig (the law reads both chamber pressures)", value: 0.0 } });
+    }
+    if !(c.law.p_s_min <= y.p_s) {
+        return Err(Rejected { prefix: "law.", e: ParamError { field: "p_s_min", requirement: "at most the supply cylinder.p_s", value: c.law.p_s_min } });
+    }
+    let valve = Iso6358::new(y.valve_c, y.valve_b, y.laminar_ratio).map_err(|e| Rejected { prefix: "cylinder.", e: ParamError { field: valve_field(e.field), ..e } })?;
+    let model = PneumaticModel::new(y.a1, y.a2, y.l10, y.l20, y.temperature, y.p_atm, y.p_s, valve).map_err(at("cylinder."))?;
+    // The load-cell check compares with p1 a1 - p2 a2 - p_atm (a1 - a2) (eq. 11).
+    assemble_law(model, &c.law, y.a1, y.a2, y.p_atm)
+}
+
+/// The config's name of an ISO 6358 field.
+fn valve_field(f: &'static str) -> &'static str {
+    match f {
+        "c" => "valve_c",
+        "b" => "valve_b",
+        f => f,
+    }
+}
+
+/// The supervised law on `model`: the scenario's own `[controller]` builder
+/// (fluidamp-core config.rs), so that the ABI and the simulator build one
+/// law, and the supervisor (force check with areas `a1`, `a2` and reference
+/// pressure `p_ref`).
+fn assemble_law<A: ActuatorModel + Copy>(model: A, c: &FaLawConfig, a1: f64, a2: f64, p_ref: f64) -> Result<Supervised<Coordination<A>>, Rejected> {
     let opt = |n: u32| (n != 0).then_some(n as usize);
     let cfg = CoordinationConfig {
         rate_hz: 1.0 / c.ts,
@@ -478,12 +693,15 @@ fn assemble(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
     };
     let rig = RigValve { spool_bandwidth_hz: c.spool_bandwidth_hz, spool_damping: c.spool_damping, loop_delay: c.loop_delay };
     // The config names keys as a scenario does; the ABI's fields are flat.
-    let p = cfg.build(model, c.m_p, &rig, c.ts).map_err(|e| ParamError {
-        field: match e.field {
-            "rate_hz" => "ts",
-            f => f.strip_prefix("valve_model.").unwrap_or(f),
+    let p = cfg.build(model, c.m_p, &rig, c.ts).map_err(|e| Rejected {
+        prefix: "law.",
+        e: ParamError {
+            field: match e.field {
+                "rate_hz" => "ts",
+                f => f.strip_prefix("valve_model.").unwrap_or(f),
+            },
+            ..e
         },
-        ..e
     })?;
     let mut s = SupervisorParams::new(c.ts);
     s.u_safe = c.u_safe;
@@ -500,28 +718,47 @@ fn assemble(c: &FaHydraulicConfig) -> Result<Ctrl, ParamError> {
     s.stuck_displacement = c.stuck_displacement;
     s.pressures = c.has_pressures != 0;
     s.p_s_min = if c.p_s_min == 0.0 { None } else { Some(c.p_s_min) };
-    s.force_check = if c.force_tolerance == 0.0 {
-        None
-    } else {
-        Some(ForceCheck { a1: c.a1, a2: c.a2, p_ref: 0.0, tolerance: c.force_tolerance, samples: c.force_samples })
-    };
+    s.force_check = if c.force_tolerance == 0.0 { None } else { Some(ForceCheck { a1, a2, p_ref, tolerance: c.force_tolerance, samples: c.force_samples }) };
     s.velocity_tau = c.velocity_tau;
     s.ramp_time = c.ramp_time;
     s.rho_start = c.rho_start;
-    Supervised::new(Coordination::new(p), s)
+    Supervised::new(Coordination::new(p), s).map_err(at("law."))
 }
 
-fn write_error(err: *mut FaParamError, e: &ParamError) {
+/// Writes the rejected field, named with its place, and its value.
+fn write_error(err: *mut FaParamError, r: &Rejected) {
     if err.is_null() {
         return;
     }
     let mut field: [core::ffi::c_char; 48] = [0; 48];
     // Field names are ASCII identifiers; keep the final NUL.
-    for (d, &b) in field.iter_mut().zip(e.field.as_bytes().iter().take(47)) {
+    for (d, b) in field.iter_mut().zip(r.prefix.bytes().chain(r.e.field.bytes()).take(47)) {
         *d = b as core::ffi::c_char;
     }
     // SAFETY: non-null; the caller passes storage for one FaParamError.
-    unsafe { err.write(FaParamError { field, value: e.value }) };
+    unsafe { err.write(FaParamError { field, value: r.e.value }) };
+}
+
+/// Writes a built law into the caller's block, or reports why it was refused.
+fn init_with(ctrl: *mut FaController, first: *const FaSensed, err: *mut FaParamError, law: impl FnOnce(&Sensed) -> Result<Law, Rejected>) -> i32 {
+    if ctrl.is_null() || first.is_null() {
+        return FLUIDAMP_ERR_NULL;
+    }
+    // SAFETY: non-null; the caller passes a valid, readable sample.
+    let s0 = Sensed::from(unsafe { &*first });
+    // SAFETY: non-null, caller-owned block; clearing the magic first means a
+    // failed init leaves it unusable rather than half-written.
+    unsafe { (*ctrl).opaque[0] = 0 };
+    match law(&s0) {
+        Ok(law) => {
+            write_marked(ctrl, Slot { magic: MAGIC, law });
+            FLUIDAMP_OK
+        }
+        Err(r) => {
+            write_error(err, &r);
+            FLUIDAMP_ERR_PARAM
+        }
+    }
 }
 
 /// Validates `cfg` and initialises the caller's block `ctrl` for a tool at
@@ -529,34 +766,40 @@ fn write_error(err: *mut FaParamError, e: &ParamError) {
 /// or FLUIDAMP_ERR_PARAM with the offending field in `err` (may be null).
 /// On error the block is left uninitialised (updates send the safe command).
 #[no_mangle]
-pub extern "C" fn fluidamp_hydraulic_init(
-    ctrl: *mut FaController,
-    cfg: *const FaHydraulicConfig,
-    first: *const FaSensed,
-    err: *mut FaParamError,
-) -> i32 {
-    if ctrl.is_null() || cfg.is_null() || first.is_null() {
+pub extern "C" fn fluidamp_hydraulic_init(ctrl: *mut FaController, cfg: *const FaHydraulicConfig, first: *const FaSensed, err: *mut FaParamError) -> i32 {
+    if cfg.is_null() {
         return FLUIDAMP_ERR_NULL;
     }
-    // SAFETY: non-null; the caller passes valid, readable structs.
-    let (c, s0) = unsafe { (*cfg, Sensed::from(&*first)) };
-    // SAFETY: non-null, caller-owned block; clearing the magic first means a
-    // failed init leaves it unusable rather than half-written.
-    unsafe { (*ctrl).opaque[0] = 0 };
-    match build(&c) {
-        Ok(k) => {
-            let st = k.init(&s0);
-            // SAFETY: the block is large and aligned enough for a Slot
-            // (compile-time checks above) and owned by the caller; `write`
-            // does not read or drop the previous contents.
-            unsafe { (ctrl as *mut Slot).write(Slot { magic: MAGIC, ctrl: k, st }) };
-            FLUIDAMP_OK
-        }
-        Err(e) => {
-            write_error(err, &e);
-            FLUIDAMP_ERR_PARAM
-        }
+    // SAFETY: non-null; the caller passes a valid, readable config.
+    let c = unsafe { *cfg };
+    init_with(ctrl, first, err, |s0| build_hydraulic(&c).map(|k| Law::Hydraulic(k, k.init(s0))))
+}
+
+/// The pneumatic counterpart of `fluidamp_hydraulic_init`: the same block,
+/// the same update, re-enable and fault calls afterwards. Samples carry
+/// absolute chamber pressures.
+#[no_mangle]
+pub extern "C" fn fluidamp_pneumatic_init(ctrl: *mut FaController, cfg: *const FaPneumaticConfig, first: *const FaSensed, err: *mut FaParamError) -> i32 {
+    if cfg.is_null() {
+        return FLUIDAMP_ERR_NULL;
     }
+    // SAFETY: non-null; the caller passes a valid, readable config.
+    let c = unsafe { *cfg };
+    init_with(ctrl, first, err, |s0| build_pneumatic(&c).map(|k| Law::Pneumatic(k, k.init(s0))))
+}
+
+/// One update of a supervised law, with the law's own INVALID_OUTPUT latched.
+fn update_one<C: Reenable>(k: &Supervised<C>, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> FaOutput {
+    let o = k.update(st, s, dt);
+    if o.status & status::INVALID_OUTPUT != 0 && o.status & status::FAULT == 0 {
+        // The law could not compute a command (a non-finite intermediate)
+        // and sent the safe one: latch that as a fault like any other, so the
+        // caller sees FAULT with its cause and the valve stays safe until a
+        // re-enable.
+        st.cause = status::INVALID_OUTPUT;
+        return FaOutput { u: k.params().u_safe, status: status::FAULT | status::INVALID_OUTPUT, f_d: 0.0, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat };
+    }
+    FaOutput { u: o.u, status: o.status, f_d: o.f_d, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat }
 }
 
 /// One control period: `s` sampled now, `dt` the measured time since the
@@ -576,16 +819,10 @@ pub extern "C" fn fluidamp_update(ctrl: *mut FaController, s: *const FaSensed, d
         // SAFETY: non-null; the caller passes a readable FaSensed.
         Sensed::from(unsafe { &*s })
     };
-    let o = sl.ctrl.update(&mut sl.st, &sensed, dt);
-    if o.status & status::INVALID_OUTPUT != 0 && o.status & status::FAULT == 0 {
-        // The law could not compute a command (a non-finite intermediate)
-        // and sent the safe one: latch that as a fault like any other, so the
-        // caller sees FAULT with its cause and the valve stays safe until a
-        // re-enable.
-        sl.st.cause = status::INVALID_OUTPUT;
-        return FaOutput { u: sl.ctrl.params().u_safe, status: status::FAULT | status::INVALID_OUTPUT, f_d: 0.0, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat };
+    match &mut sl.law {
+        Law::Hydraulic(k, st) => update_one(k, st, &sensed, dt),
+        Law::Pneumatic(k, st) => update_one(k, st, &sensed, dt),
     }
-    FaOutput { u: o.u, status: o.status, f_d: o.f_d, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat }
 }
 
 /// Leaves a latched fault (operator action): refused with
@@ -602,7 +839,11 @@ pub extern "C" fn fluidamp_reenable(ctrl: *mut FaController, s: *const FaSensed,
     }
     // SAFETY: non-null; the caller passes a readable FaSensed.
     let sensed = Sensed::from(unsafe { &*s });
-    match sl.ctrl.reenable(&mut sl.st, &sensed) {
+    let r = match &mut sl.law {
+        Law::Hydraulic(k, st) => k.reenable(st, &sensed),
+        Law::Pneumatic(k, st) => k.reenable(st, &sensed),
+    };
+    match r {
         Ok(()) => FLUIDAMP_OK,
         Err(v) => {
             if !violations.is_null() {
@@ -617,7 +858,10 @@ pub extern "C" fn fluidamp_reenable(ctrl: *mut FaController, s: *const FaSensed,
 /// The latched cause bits (0 when running, or for a null/uninitialised block).
 #[no_mangle]
 pub extern "C" fn fluidamp_fault_cause(ctrl: *mut FaController) -> u32 {
-    slot(ctrl).map_or(0, |sl| sl.st.cause)
+    slot(ctrl).map_or(0, |sl| match &sl.law {
+        Law::Hydraulic(_, st) => st.cause,
+        Law::Pneumatic(_, st) => st.cause,
+    })
 }
 
 #[cfg(test)]
@@ -661,105 +905,117 @@ mod tests {
         FaSensed { x_p: 0.0, f_a: 150.0, f_h: 50.0, p1: f64::NAN, p2: f64::NAN, p_s: f64::NAN }
     }
 
-    /// The default configuration is the shipped reference-rig file, value
-    /// for value: rig, valve, and every controller gain the ABI carries.
+    /// The controller a shipped scenario file gives in the simulator (its
+    /// `[controller]` table on its actuator model), unsupervised.
+    fn shipped_law<C: 'static + Clone>(file: &str) -> C {
+        use fluidamp_sim::scenario::ControllerVisitor;
+        use fluidamp_sim::ScenarioText;
+        struct Take;
+        impl ControllerVisitor for Take {
+            type Out = Box<dyn std::any::Any>;
+            fn visit<K: Reenable + 'static>(self, ctrl: K) -> Self::Out {
+                Box::new(ctrl)
+            }
+        }
+        let path = format!("{}/../../scenarios/{file}", env!("CARGO_MANIFEST_DIR"));
+        let sc = fluidamp_sim::Scenario::from_toml(&std::fs::read_to_string(&path).unwrap(), &path).unwrap();
+        sc.visit_controller(Take).downcast_ref::<C>().expect("the file's controller is the coordination law on its actuator").clone()
+    }
+
+    /// The default configurations build the law of the shipped files: the
+    /// whole parameter set compares equal (actuator model, valve model and
+    /// plan, gains, stops, passivity controller), not only the fields.
     #[test]
-    fn default_config_is_the_reference_rig_file() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/hydraulic_free_load.toml"
-        );
-        let doc: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
-        let get = |sec: &[&str], key: &str| -> f64 {
-            let mut t = &doc;
-            for s in sec {
-                t = t[*s].as_table().unwrap();
-            }
-            let v = &t[key];
-            v.as_float()
-                .or_else(|| v.as_integer().map(|i| i as f64))
-                .unwrap_or_else(|| panic!("{key}"))
-        };
-        let get_or = |sec: &[&str], key: &str, or: f64| -> f64 {
-            let mut t = &doc;
-            for s in sec {
-                match t.get(*s).and_then(|v| v.as_table()) {
-                    Some(n) => t = n,
-                    None => return or,
-                }
-            }
-            t.get(key).map_or(or, |v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).unwrap_or_else(|| panic!("{key}")))
-        };
-        let c = default_config();
-        let ctl = ["controller"];
-        let pairs = [
-            (c.a1, get(&["plant", "cylinder"], "a1")),
-            (c.a2, get(&["plant", "cylinder"], "a2")),
-            (c.l10, get(&["plant", "cylinder"], "l10")),
-            (c.l20, get(&["plant", "cylinder"], "l20")),
-            (c.beta, get(&["plant", "fluid"], "beta")),
-            (c.p_s, get(&["plant", "valve"], "p_s")),
-            (c.p_t, get(&["plant", "valve"], "p_t")),
-            (c.k_v, get(&["plant", "valve"], "k_v")),
-            (c.m_p, get(&["plant"], "m_p")),
-            (c.ts, 1.0 / get(&ctl, "rate_hz")),
-            (c.rho, get(&ctl, "rho")),
-            (c.m_v, get(&ctl, "m_v")),
-            (c.b, get(&ctl, "b")),
-            (c.k_e, get_or(&ctl, "k_e", 0.0)),
-            (c.k_f, get(&ctl, "k_f")),
-            (c.lambda, get(&ctl, "lambda")),
-            (c.observer_bandwidth, get(&ctl, "observer_bandwidth")),
-            (c.observer_force_weight, get(&ctl, "observer_force_weight")),
-            (c.accel_weight, get_or(&ctl, "accel_weight", 0.0)),
-            (c.force_rate_hz, get_or(&ctl, "force_rate_hz", 0.0)),
-            (c.observer_spring_fusion_hz, get_or(&ctl, "observer_spring_fusion_hz", 0.0)),
-            (c.u_safe, get_or(&ctl, "u_safe", 0.0)),
-            (c.x_v_min, get_or(&ctl, "x_v_min", f64::NEG_INFINITY)),
-            (c.x_v_max, get_or(&ctl, "x_v_max", f64::INFINITY)),
-            (c.x_v_stop_tau, get_or(&ctl, "x_v_stop_tau", 0.0)),
-            // The controller's valve model: the rig's own where the file leaves it out.
-            (c.spool_bandwidth_hz, get_or(&["controller", "valve_model"], "spool_bandwidth_hz", get(&["plant", "valve"], "spool_bandwidth_hz"))),
-            (c.spool_damping, get_or(&["controller", "valve_model"], "spool_damping", get(&["plant", "valve"], "spool_damping"))),
-            (c.loop_delay, get_or(&["controller", "valve_model"], "loop_delay", get(&["sensors"], "loop_delay"))),
-            (c.plan_periods as f64, get_or(&["controller", "valve_model"], "plan_periods", 0.0)),
-            (c.horizon_periods as f64, get_or(&["controller", "valve_model"], "horizon_periods", 0.0)),
-            (c.c_v, get(&ctl, "c_v")),
-            (c.po_damping, get(&ctl, "po_damping")),
-            (c.po_energy, get(&ctl, "po_energy")),
-        ];
-        for (i, (abi, file)) in pairs.iter().enumerate() {
-            assert_eq!(abi, file, "field #{i}");
-        }
-        // The file's other controller keys are ones the ABI leaves at their
-        // defaults (the implicit update).
-        let known = ["kind", "rate_hz", "rho", "m_v", "b", "k_e", "k_f", "lambda", "observer_bandwidth", "observer_force_weight", "discretisation",
-            "c_v", "po_damping", "po_energy", "accel_weight", "force_rate_hz", "observer_spring_fusion_hz", "u_safe", "x_v_min", "x_v_max", "x_v_stop_tau", "valve_model"];
-        for k in doc["controller"].as_table().unwrap().keys() {
-            assert!(known.contains(&k.as_str()), "controller.{k} is in the file but not in the ABI");
-        }
-        assert_eq!(doc["controller"]["discretisation"].as_str(), Some("implicit"));
-        // Each new field is validated and named.
+    fn default_configs_build_the_law_of_the_shipped_files() {
+        let k = build_hydraulic(&default_config()).ok().expect("the default builds");
+        assert_eq!(*k.inner(), shipped_law::<Coordination<HydraulicModel>>("hydraulic_free_load.toml"));
+        let k = build_pneumatic(&pneumatic_config()).ok().expect("the default builds");
+        assert_eq!(*k.inner(), shipped_law::<Coordination<PneumaticModel>>("pneumatic_free_load.toml"));
+        // Each field of the law is validated and named with its place.
         for (set, name) in [
-            ((|c: &mut FaHydraulicConfig| c.loop_delay = -1.0) as fn(&mut FaHydraulicConfig), "loop_delay"),
-            (|c| c.loop_delay = 0.05, "loop_delay"),
-            (|c| c.spool_damping = f64::NAN, "spool_damping"),
-            (|c| c.spool_bandwidth_hz = 1e-3, "spool_bandwidth_hz"),
-            (|c| c.plan_periods = 33, "plan_periods"),
-            (|c| c.horizon_periods = 129, "horizon_periods"),
-            (|c| c.accel_weight = 1.5, "accel_weight"),
-            (|c| c.force_rate_hz = 600.0, "force_rate_hz"),
-            (|c| c.observer_spring_fusion_hz = f64::NAN, "observer_spring_fusion_hz"),
-            (|c| c.x_v_min = f64::NAN, "x_v_min"),
-            (|c| c.x_v_max = c.x_v_min, "x_v_max"),
-            (|c| c.x_v_stop_tau = -1.0, "x_v_stop_tau"),
-            (|c| c.po_energy = 0.0, "po_energy"),
-            (|c| c.observer_force_weight = 2.0, "observer_force_weight"),
+            ((|c: &mut FaHydraulicConfig| c.law.loop_delay = -1.0) as fn(&mut FaHydraulicConfig), "law.loop_delay"),
+            (|c| c.law.loop_delay = 0.05, "law.loop_delay"),
+            (|c| c.law.spool_damping = f64::NAN, "law.spool_damping"),
+            (|c| c.law.spool_bandwidth_hz = 1e-3, "law.spool_bandwidth_hz"),
+            (|c| c.law.plan_periods = 33, "law.plan_periods"),
+            (|c| c.law.horizon_periods = 129, "law.horizon_periods"),
+            (|c| c.law.accel_weight = 1.5, "law.accel_weight"),
+            (|c| c.law.force_rate_hz = 600.0, "law.force_rate_hz"),
+            (|c| c.law.observer_spring_fusion_hz = f64::NAN, "law.observer_spring_fusion_hz"),
+            (|c| c.law.x_v_min = f64::NAN, "law.x_v_min"),
+            (|c| c.law.x_v_max = c.law.x_v_min, "law.x_v_max"),
+            (|c| c.law.x_v_stop_tau = -1.0, "law.x_v_stop_tau"),
+            (|c| c.law.po_energy = 0.0, "law.po_energy"),
+            (|c| c.law.observer_force_weight = 2.0, "law.observer_force_weight"),
+            (|c| c.law.p_s_min = 2.0 * c.cylinder.p_s, "law.p_s_min"),
+            (|c| c.cylinder.a2 = 2.0 * c.cylinder.a1, "cylinder.a2"),
         ] {
-            let mut bad = c;
+            let mut bad = default_config();
             set(&mut bad);
-            let e = build(&bad).err().expect(name);
-            assert_eq!(e.field, name);
+            assert_eq!(name_of(&build_hydraulic(&bad).err().expect(name)), name);
+        }
+    }
+
+    fn name_of(r: &Rejected) -> String {
+        format!("{}{}", r.prefix, r.e.field)
+    }
+
+    fn pneumatic_config() -> FaPneumaticConfig {
+        let mut cfg = core::mem::MaybeUninit::<FaPneumaticConfig>::uninit();
+        fluidamp_pneumatic_config_default(cfg.as_mut_ptr());
+        // SAFETY: written by the call above.
+        unsafe { cfg.assume_init() }
+    }
+
+    /// A pneumatic sample: chamber pressures absolute, F_a from them (eq. 11).
+    fn pneumatic_sample(c: &FaPneumaticCylinderConfig, x_p: f64, p1: f64, p2: f64, f_h: f64) -> FaSensed {
+        FaSensed { x_p, f_a: p1 * c.a1 - p2 * c.a2 - c.p_atm * (c.a1 - c.a2), f_h, p1, p2, p_s: f64::NAN }
+    }
+
+    #[test]
+    fn the_pneumatic_law_through_the_abi_is_the_simulators_bit_for_bit() {
+        let cfg = pneumatic_config();
+        let law = shipped_law::<Coordination<PneumaticModel>>("pneumatic_free_load.toml");
+        let mut seed = 21u64;
+        let y = cfg.cylinder;
+        // At rest near mid stroke holding the tool, then a slow motion with noisy pressures.
+        let sample = |k: usize, seed: &mut u64| {
+            let t = k as f64 * 1e-3;
+            pneumatic_sample(&y, -0.03 + 0.02 * (3.0 * t).sin(), 4.4e5 + 2e4 * (2.0 * t).sin() + 500.0 * (lcg(seed) - 0.5), 5.0e5 + 500.0 * (lcg(seed) - 0.5), 7.0 + 5.0 * (3.0 * t).cos())
+        };
+        let first = sample(0, &mut seed);
+        let mut block = FaController { opaque: [0; FLUIDAMP_CONTROLLER_WORDS] };
+        assert_eq!(fluidamp_pneumatic_init(&mut block, &cfg, &first, core::ptr::null_mut()), FLUIDAMP_OK);
+        // The supervisor passes healthy samples through: compare with the bare law.
+        let mut st = law.init(&Sensed::from(&first));
+        let mut moved = 0.0f64;
+        for k in 1..2000 {
+            let s = sample(k, &mut seed);
+            let o = fluidamp_update(&mut block, &s, cfg.law.ts);
+            let r = law.update(&mut st, &Sensed::from(&s), cfg.law.ts);
+            assert_eq!((o.u.to_bits(), o.x_v.to_bits(), o.f_d.to_bits(), o.status), (r.u.to_bits(), r.x_v.to_bits(), r.f_d.to_bits(), r.status), "update {k}");
+            moved = moved.max(o.u.abs());
+        }
+        assert!(moved > 1e-3, "largest |u| {moved}");
+        // A NaN pressure latches the safe command, as on a hydraulic rig.
+        let o = fluidamp_update(&mut block, &FaSensed { p2: f64::NAN, ..sample(2000, &mut seed) }, cfg.law.ts);
+        assert!(o.status & FLUIDAMP_STATUS_FAULT != 0 && o.u == cfg.law.u_safe, "{:#x}", o.status);
+        assert!(fluidamp_fault_cause(&mut block) & FLUIDAMP_STATUS_NONFINITE_INPUT != 0);
+        // Its own fields are named with their place; the law needs the pressures.
+        for (set, name) in [
+            ((|c: &mut FaPneumaticConfig| c.cylinder.p_s = c.cylinder.p_atm) as fn(&mut FaPneumaticConfig), "cylinder.p_s"),
+            (|c| c.cylinder.valve_b = 1.2, "cylinder.valve_b"),
+            (|c| c.cylinder.laminar_ratio = c.cylinder.valve_b, "cylinder.laminar_ratio"),
+            (|c| c.cylinder.temperature = 0.0, "cylinder.temperature"),
+            (|c| c.cylinder.valve_c = f64::NAN, "cylinder.valve_c"),
+            (|c| c.law.has_pressures = 0, "law.has_pressures"),
+            (|c| c.law.k_f = -1.0, "law.k_f"),
+        ] {
+            let mut bad = cfg;
+            set(&mut bad);
+            let mut err = FaParamError { field: [0; 48], value: 0.0 };
+            assert_eq!(fluidamp_pneumatic_init(&mut block, &bad, &first, &mut err), FLUIDAMP_ERR_PARAM, "{name}");
+            assert_eq!(field_name(&err), name);
         }
     }
 
@@ -775,14 +1031,14 @@ mod tests {
         assert_eq!((o.u, o.status & FLUIDAMP_STATUS_NOT_INITIALISED != 0), (0.0, true));
         assert_eq!(fluidamp_update(core::ptr::null_mut(), &sample(), 1e-3).u, 0.0);
         // Bad parameter: named.
-        cfg.m_v = -1.0;
+        cfg.law.m_v = -1.0;
         let mut err = FaParamError { field: [0; 48], value: 0.0 };
         let bytes = |f: &[core::ffi::c_char; 48]| f.iter().take_while(|&&c| c != 0).map(|&c| c as u8).collect::<Vec<u8>>();
         assert_eq!(fluidamp_hydraulic_init(&mut block, &cfg, &sample(), &mut err), FLUIDAMP_ERR_PARAM);
-        assert_eq!((bytes(&err.field), err.value), (b"m_v".to_vec(), -1.0));
+        assert_eq!((bytes(&err.field), err.value), (b"law.m_v".to_vec(), -1.0));
         assert_eq!(fluidamp_update(&mut block, &sample(), 1e-3).status & FLUIDAMP_STATUS_NOT_INITIALISED, FLUIDAMP_STATUS_NOT_INITIALISED);
         // Good: runs; a NaN latches; re-enable works once the sample is good.
-        cfg.m_v = 2.0;
+        cfg.law.m_v = 2.0;
         assert_eq!(fluidamp_hydraulic_init(&mut block, &cfg, &sample(), core::ptr::null_mut()), FLUIDAMP_OK);
         let o = fluidamp_update(&mut block, &sample(), 1e-3);
         assert!(o.u.is_finite() && o.status & FLUIDAMP_STATUS_FAULT == 0);
@@ -800,18 +1056,20 @@ mod tests {
     type Get = fn(&FaHydraulicConfig) -> f64;
     type Set = fn(&mut FaHydraulicConfig, f64);
 
-    /// Every f64 field of the configuration, with a getter and a setter.
+    /// Every f64 field of the configuration, by its name, with a getter and a setter.
     macro_rules! setters {
-        ($($f:ident),* $(,)?) => {
-            vec![$((stringify!($f), (|c: &FaHydraulicConfig| c.$f) as Get, (|c: &mut FaHydraulicConfig, v: f64| c.$f = v) as Set)),*]
+        ($($part:ident . $f:ident),* $(,)?) => {
+            vec![$((concat!(stringify!($part), ".", stringify!($f)), (|c: &FaHydraulicConfig| c.$part.$f) as Get, (|c: &mut FaHydraulicConfig, v: f64| c.$part.$f = v) as Set)),*]
         };
     }
     fn f64_fields() -> Vec<(&'static str, Get, Set)> {
-        setters!(a1, a2, l10, l20, beta, p_s, p_t, k_v, rho, m_v, b, k_e, k_f, lambda, m_p, observer_bandwidth, ts, spool_bandwidth_hz,
-            spool_damping, loop_delay, accel_weight, force_rate_hz, observer_spring_fusion_hz, x_v_min, x_v_max, x_v_stop_tau, u_safe,
-            deadline_tolerance, x_p_min, x_p_max, f_a_min, f_a_max, f_h_min, f_h_max, pressure_min, pressure_max, max_rate_x_p,
-            max_rate_f_a, max_rate_f_h, max_rate_pressure, stuck_displacement, p_s_min, force_tolerance, velocity_tau, ramp_time,
-            rho_start, observer_force_weight, c_v, po_damping, po_energy)
+        setters!(cylinder.a1, cylinder.a2, cylinder.l10, cylinder.l20, cylinder.beta, cylinder.p_s, cylinder.p_t, cylinder.k_v, law.rho, law.m_v,
+            law.b, law.k_e, law.k_f, law.lambda, law.m_p, law.observer_bandwidth, law.ts, law.spool_bandwidth_hz, law.spool_damping, law.loop_delay,
+            law.accel_weight, law.force_rate_hz, law.observer_spring_fusion_hz, law.x_v_min, law.x_v_max, law.x_v_stop_tau, law.u_safe,
+            law.deadline_tolerance, law.x_p_min, law.x_p_max, law.f_a_min, law.f_a_max, law.f_h_min, law.f_h_max, law.pressure_min,
+            law.pressure_max, law.max_rate_x_p, law.max_rate_f_a, law.max_rate_f_h, law.max_rate_pressure, law.stuck_displacement,
+            law.p_s_min, law.force_tolerance, law.velocity_tau, law.ramp_time, law.rho_start, law.observer_force_weight, law.c_v,
+            law.po_damping, law.po_energy)
     }
 
     fn default_config() -> FaHydraulicConfig {
@@ -848,14 +1106,14 @@ mod tests {
                 p2: f64::NAN,
                 p_s: f64::NAN,
             };
-            let o = fluidamp_update(block, &s, cfg.ts * (0.9 + 0.2 * lcg(seed)));
+            let o = fluidamp_update(block, &s, cfg.law.ts * (0.9 + 0.2 * lcg(seed)));
             check_output(&o, what);
             seen |= o.status;
         }
         seen
     }
 
-    fn lcg(s: &mut u64) -> f64 {
+    pub(crate) fn lcg(s: &mut u64) -> f64 {
         *s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (*s >> 11) as f64 / (1u64 << 53) as f64
     }
@@ -890,11 +1148,11 @@ mod tests {
             refused += refused_here;
         }
         // the settings of the report, each named
-        for (name, v) in [("ts", 5e-324), ("loop_delay", 1e308), ("a1", 1e308), ("beta", 5e-324), ("k_v", 1e308), ("m_v", 5e-324)] {
+        for (name, v) in [("law.ts", 5e-324), ("law.loop_delay", 1e308), ("cylinder.a1", 1e308), ("cylinder.beta", 5e-324), ("cylinder.k_v", 1e308), ("law.m_v", 5e-324)] {
             let mut cfg = base;
             f64_fields().iter().find(|(n, _, _)| *n == name).unwrap().2(&mut cfg, v);
-            let e = build(&cfg).err().unwrap_or_else(|| panic!("{name} = {v:e} accepted"));
-            assert_eq!(e.field, name);
+            let e = build_hydraulic(&cfg).err().unwrap_or_else(|| panic!("{name} = {v:e} accepted"));
+            assert_eq!(name_of(&e), name);
         }
         assert!(refused > 300 && accepted > 20, "{refused} refused, {accepted} accepted");
     }
@@ -944,24 +1202,23 @@ mod tests {
         // that is now a latched fault with its cause, until a re-enable.
         // (init refuses the config, so the block is written as init would.)
         let mut cfg = default_config();
-        cfg.a1 = 1e308;
-        assert_eq!(build(&cfg).err().map(|e| e.field), Some("a1"));
-        let k = assemble(&cfg).expect("the core alone accepts it");
-        let raw = k.update(&mut k.init(&sample().into_sensed()), &sample().into_sensed(), cfg.ts);
+        cfg.cylinder.a1 = 1e308;
+        assert_eq!(build_hydraulic(&cfg).err().map(|e| name_of(&e)).as_deref(), Some("cylinder.a1"));
+        let k = assemble_hydraulic(&cfg).ok().expect("the core alone accepts it");
+        let raw = k.update(&mut k.init(&sample().into_sensed()), &sample().into_sensed(), cfg.law.ts);
         assert_eq!(raw.status & (status::INVALID_OUTPUT | status::FAULT), status::INVALID_OUTPUT, "the law's guard, no FAULT");
         let mut block = FaController { opaque: [0; FLUIDAMP_CONTROLLER_WORDS] };
         let st = k.init(&sample().into_sensed());
-        // SAFETY: as in fluidamp_hydraulic_init: a caller-owned block large and aligned enough for a Slot.
-        unsafe { (&mut block as *mut FaController as *mut Slot).write(Slot { magic: MAGIC, ctrl: k, st }) };
-        let o = fluidamp_update(&mut block, &sample(), cfg.ts);
+        write_marked(&mut block as *mut FaController, Slot { magic: MAGIC, law: Law::Hydraulic(k, st) });
+        let o = fluidamp_update(&mut block, &sample(), cfg.law.ts);
         check_output(&o, "a1 = 1e308");
         assert_eq!(o.status, FLUIDAMP_STATUS_FAULT | FLUIDAMP_STATUS_INVALID_OUTPUT);
-        assert_eq!((o.u, fluidamp_fault_cause(&mut block)), (cfg.u_safe, FLUIDAMP_STATUS_INVALID_OUTPUT));
-        let next = fluidamp_update(&mut block, &sample(), cfg.ts);
-        assert!(next.status & FLUIDAMP_STATUS_FAULT != 0 && next.u == cfg.u_safe, "stays latched: {:#x}", next.status);
+        assert_eq!((o.u, fluidamp_fault_cause(&mut block)), (cfg.law.u_safe, FLUIDAMP_STATUS_INVALID_OUTPUT));
+        let next = fluidamp_update(&mut block, &sample(), cfg.law.ts);
+        assert!(next.status & FLUIDAMP_STATUS_FAULT != 0 && next.u == cfg.law.u_safe, "stays latched: {:#x}", next.status);
         let mut v = 0;
         assert_eq!(fluidamp_reenable(&mut block, &sample(), &mut v), FLUIDAMP_OK);
-        let again = fluidamp_update(&mut block, &sample(), cfg.ts);
+        let again = fluidamp_update(&mut block, &sample(), cfg.law.ts);
         check_output(&again, "after re-enable");
         assert!(again.status & FLUIDAMP_STATUS_INVALID_OUTPUT != 0, "the same config fails again, and says so");
     }
