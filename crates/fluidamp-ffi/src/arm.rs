@@ -220,10 +220,7 @@ const AXIS_DEFAULT: FaArmAxisConfig = FaArmAxisConfig {
 /// motor on a 25 mm pinion, 6.895 MPa, rho = 3, 1 kHz.
 #[no_mangle]
 pub extern "C" fn fluidamp_arm_config_default(cfg: *mut FaArmConfig) {
-    if cfg.is_null() {
-        return;
-    }
-    let c = FaArmConfig {
+    crate::fill(cfg, FaArmConfig {
         i_b: 1.2,
         m_b: 10.0,
         l_b: 0.35,
@@ -235,7 +232,7 @@ pub extern "C" fn fluidamp_arm_config_default(cfg: *mut FaArmConfig) {
         g_y: -0.2,
         l_mid: 0.476,
         r_mid: 0.6,
-        pitch_cylinder: crate::FaCylinderConfig { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1.0e9, p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8 },
+        pitch_cylinder: crate::REFERENCE_CYLINDER,
         reach_motor: FaMotorConfig { displacement: 3.183098861837907e-6, pinion_radius: 0.025, v1: 25.0e-6, v2: 25.0e-6, beta: 1.0e9, p_s: 6.895e6, p_t: 0.0, k_v: 3.0e-8 },
         ts: 1e-3,
         rho: 3.0,
@@ -251,9 +248,7 @@ pub extern "C" fn fluidamp_arm_config_default(cfg: *mut FaArmConfig) {
         q_v_stop_tau: 0.2,
         pitch: FaArmAxisConfig { k_e: 144000.0, ..AXIS_DEFAULT },
         reach: FaArmAxisConfig { k_e: 25900.0, ..AXIS_DEFAULT },
-    };
-    // SAFETY: non-null; the caller passes storage for one FaArmConfig.
-    unsafe { cfg.write(c) };
+    });
 }
 
 /// The physically plausible range of every field (stated with each),

@@ -382,9 +382,9 @@ fn slot<'a>(c: *mut FaController) -> Option<&'a mut Slot> {
     marked(c)
 }
 
-/// The supervisor's settings of the reference rig's defaults: non-finite
-/// values, the +/-0.1 m stroke and the deadline (50 % of T_s) checked; the
-/// other checks need rig data and are off.
+/// The reference rig's law (scenarios/hydraulic_free_load.toml) and
+/// supervisor: non-finite values, the +/-0.1 m stroke and the deadline
+/// (50 % of T_s) checked; the other checks need rig data and are off.
 fn law_default() -> FaLawConfig {
     let inf = f64::INFINITY;
     FaLawConfig {
@@ -449,12 +449,18 @@ fn law_default() -> FaLawConfig {
 /// need rig data and are off.
 #[no_mangle]
 pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig) {
-    if cfg.is_null() {
-        return;
+    fill(cfg, FaHydraulicConfig { cylinder: REFERENCE_CYLINDER, law: law_default() });
+}
+
+/// The reference rig's cylinder (docs/reference_rig.md), also the arm's pitch cylinder.
+const REFERENCE_CYLINDER: FaCylinderConfig = FaCylinderConfig { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1.0e9, p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8 };
+
+/// Writes a default configuration into the caller's storage `out` (nothing if null).
+fn fill<T>(out: *mut T, value: T) {
+    if !out.is_null() {
+        // SAFETY: non-null; the caller passes storage for one T.
+        unsafe { out.write(value) };
     }
-    let c = FaHydraulicConfig { cylinder: FaCylinderConfig { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1.0e9, p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8 }, law: law_default() };
-    // SAFETY: non-null; the caller passes storage for one FaHydraulicConfig.
-    unsafe { cfg.write(c) };
 }
 
 /// Fills `cfg` with the pneumatic rig of Figs. 7-8 and its controller
@@ -464,10 +470,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
 /// chamber pressures (the law reads them).
 #[no_mangle]
 pub extern "C" fn fluidamp_pneumatic_config_default(cfg: *mut FaPneumaticConfig) {
-    if cfg.is_null() {
-        return;
-    }
-    let c = FaPneumaticConfig {
+    fill(cfg, FaPneumaticConfig {
         cylinder: FaPneumaticCylinderConfig { a1: 8.0425e-4, a2: 6.9115e-4, l10: 0.111, l20: 0.113, temperature: 293.15, p_atm: 101325.0, p_s: 6.71325e5, valve_c: 2.7e-8, valve_b: 0.3, laminar_ratio: 0.999 },
         law: FaLawConfig {
             rho: 5.0,
@@ -487,9 +490,7 @@ pub extern "C" fn fluidamp_pneumatic_config_default(cfg: *mut FaPneumaticConfig)
             po_energy: 1.0,
             ..law_default()
         },
-    };
-    // SAFETY: non-null; the caller passes storage for one FaPneumaticConfig.
-    unsafe { cfg.write(c) };
+    });
 }
 
 /// Range checks of configuration fields, each naming the field it refuses.
