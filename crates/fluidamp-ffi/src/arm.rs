@@ -292,20 +292,8 @@ fn check_physical(c: &FaArmConfig) -> Result<(), Rejected> {
 }
 
 fn axis(a: &FaArmAxisConfig, ts: f64) -> Result<(), ParamError> {
-    use crate::bounds::within;
-    within("b", a.b, 0.0, 1e9, "in [0, 1e9] N s/m")?;
-    within("k_e", a.k_e, 0.0, 1e9, "in [0, 1e9] N/m")?;
-    within("k_f", a.k_f, 0.0, 1e7, "in [0, 1e7] 1/s")?;
-    within("observer_bandwidth", a.observer_bandwidth, f64::MIN_POSITIVE, 1e8, "in (0, 1e8] rad/s")?;
-    within("u_safe", a.u_safe, -1.0, 1.0, "in [-1, 1]")?;
-    within("force_rate_hz", a.force_rate_hz, 0.0, 0.5 / ts, "in [0, 1/(2 T_s)] Hz")?;
-    within("spool_bandwidth_hz", a.spool_bandwidth_hz, 0.0, 1e5, "0 (ideal) or in (0, 1e5] Hz")?;
-    if a.spool_bandwidth_hz > 0.0 {
-        within("spool_damping", a.spool_damping, 0.05, 5.0, "in [0.05, 5]")?;
-    }
-    within("loop_delay", a.loop_delay, 0.0, 30.0 * ts, "in [0, 30 T_s] s")?;
-    within("plan_periods", a.plan_periods as f64, 0.0, 32.0, "0 (fewest that settle) or 1..=32")?;
-    within("horizon_periods", a.horizon_periods as f64, 0.0, 128.0, "0 (the plan's) or 1..=128")
+    crate::bounds::within("u_safe", a.u_safe, -1.0, 1.0, "in [-1, 1]")?;
+    crate::bounds::axis(&crate::bounds::Axis { b: a.b, k_e: a.k_e, k_f: a.k_f, observer_bandwidth: a.observer_bandwidth, force_rate_hz: a.force_rate_hz, spool_bandwidth_hz: a.spool_bandwidth_hz, spool_damping: a.spool_damping, loop_delay: a.loop_delay, plan_periods: a.plan_periods, horizon_periods: a.horizon_periods }, ts)
 }
 
 /// The axis' settings as the scenario's `[controller.pitch]` table holds them.

@@ -509,6 +509,36 @@ mod bounds {
     pub fn rate(field: &'static str, v: f64, sane: f64, requirement: &'static str) -> Result<(), ParamError> {
         if v == f64::INFINITY || (v > 0.0 && v <= sane) { Ok(()) } else { Err(ParamError { field, requirement, value: v }) }
     }
+    /// One actuator's shape-law gains and valve model, as the checks see them.
+    pub struct Axis {
+        pub b: f64,
+        pub k_e: f64,
+        pub k_f: f64,
+        pub observer_bandwidth: f64,
+        pub force_rate_hz: f64,
+        pub spool_bandwidth_hz: f64,
+        pub spool_damping: f64,
+        pub loop_delay: f64,
+        pub plan_periods: u32,
+        pub horizon_periods: u32,
+    }
+
+    /// An actuator's gains and valve model at period `ts` [s].
+    pub fn axis(a: &Axis, ts: f64) -> Result<(), ParamError> {
+        within("b", a.b, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+        within("k_e", a.k_e, 0.0, 1e9, "in [0, 1e9] N/m")?;
+        within("k_f", a.k_f, 0.0, 1e7, "in [0, 1e7] 1/s")?;
+        within("observer_bandwidth", a.observer_bandwidth, f64::MIN_POSITIVE, 1e8, "in (0, 1e8] rad/s")?;
+        within("force_rate_hz", a.force_rate_hz, 0.0, 0.5 / ts, "in [0, 1/(2 T_s)] Hz")?;
+        within("spool_bandwidth_hz", a.spool_bandwidth_hz, 0.0, 1e5, "0 (ideal) or in (0, 1e5] Hz")?;
+        if a.spool_bandwidth_hz > 0.0 {
+            within("spool_damping", a.spool_damping, 0.05, 5.0, "in [0.05, 5]")?;
+        }
+        within("loop_delay", a.loop_delay, 0.0, 30.0 * ts, "in [0, 30 T_s] s")?;
+        within("plan_periods", a.plan_periods as f64, 0.0, 32.0, "0 (fewest that settle) or 1..=32")?;
+        within("horizon_periods", a.horizon_periods as f64, 0.0, 128.0, "0 (the plan's) or 1..=128")
+    }
+
     /// A cylinder's areas (A2 the annulus, at most A1) and chamber lengths.
     pub fn areas(a1: f64, a2: f64, l10: f64, l20: f64) -> Result<(), ParamError> {
         within("a1", a1, 1e-6, 1.0, "in [1e-6, 1] m^2")?;
@@ -574,21 +604,10 @@ fn check_law(c: &FaLawConfig) -> Result<(), ParamError> {
     use bounds::{limit, rate, within};
     within("rho", c.rho, 0.0, 1000.0, "in [0, 1000]")?;
     within("m_v", c.m_v, 1e-6, 1e5, "in [1e-6, 1e5] kg")?;
-    within("b", c.b, 0.0, 1e9, "in [0, 1e9] N s/m")?;
-    within("k_e", c.k_e, 0.0, 1e9, "in [0, 1e9] N/m")?;
-    within("k_f", c.k_f, 0.0, 1e7, "in [0, 1e7] 1/s")?;
     within("m_p", c.m_p, 1e-3, 1e5, "in [1e-3, 1e5] kg")?;
-    within("observer_bandwidth", c.observer_bandwidth, f64::MIN_POSITIVE, 1e8, "in (0, 1e8] rad/s")?;
     within("ts", c.ts, 1e-6, 1.0, "in [1e-6, 1] s")?;
-    within("spool_bandwidth_hz", c.spool_bandwidth_hz, 0.0, 1e5, "0 (ideal) or in (0, 1e5] Hz")?;
-    if c.spool_bandwidth_hz > 0.0 {
-        within("spool_damping", c.spool_damping, 0.05, 5.0, "in [0.05, 5]")?;
-    }
-    within("loop_delay", c.loop_delay, 0.0, 30.0 * c.ts, "in [0, 30 T_s] s")?;
-    within("plan_periods", c.plan_periods as f64, 0.0, 32.0, "0 (fewest that settle) or 1..=32")?;
-    within("horizon_periods", c.horizon_periods as f64, 0.0, 128.0, "0 (the plan's) or 1..=128")?;
+    bounds::axis(&bounds::Axis { b: c.b, k_e: c.k_e, k_f: c.k_f, observer_bandwidth: c.observer_bandwidth, force_rate_hz: c.force_rate_hz, spool_bandwidth_hz: c.spool_bandwidth_hz, spool_damping: c.spool_damping, loop_delay: c.loop_delay, plan_periods: c.plan_periods, horizon_periods: c.horizon_periods }, c.ts)?;
     within("accel_weight", c.accel_weight, 0.0, 1.0, "in [0, 1]")?;
-    within("force_rate_hz", c.force_rate_hz, 0.0, 0.5 / c.ts, "in [0, 1/(2 T_s)] Hz")?;
     within("observer_spring_fusion_hz", c.observer_spring_fusion_hz, 0.0, 0.5 / c.ts, "in [0, 1/(2 T_s)] Hz")?;
     limit("x_v_min", c.x_v_min, 100.0, f64::NEG_INFINITY, "within +/-100 m, or -INFINITY")?;
     limit("x_v_max", c.x_v_max, 100.0, f64::INFINITY, "within +/-100 m, or +INFINITY")?;
