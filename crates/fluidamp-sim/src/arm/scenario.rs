@@ -716,6 +716,12 @@ impl ArmScenario {
 
     /// [`ArmScenario::run`] with the rows going where `rows` says.
     pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
+        // A streamed run with injected faults keeps its trace whole besides:
+        // the fault reports read it (as a one-axis run's do).
+        let rows = match rows {
+            Rows::Stream { chunk_rows, keep, sink } => Rows::Stream { chunk_rows, keep: keep || !self.sensors.fault.is_empty(), sink },
+            Rows::Keep => Rows::Keep,
+        };
         match &self.controller {
             ArmControllerSpec::Coordination(c) => self.run_with(&Coupled(CoordinationN::new(self.controller_params(c).expect("validated"))), rows),
             ArmControllerSpec::ForceTracking(ft) => self.run_with(&self.force_tracking(ft).expect("validated"), rows),

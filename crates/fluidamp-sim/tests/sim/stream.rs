@@ -38,30 +38,43 @@ fn bits(cols: impl Iterator<Item = (String, Vec<f64>)>) -> Vec<(String, Vec<u64>
 #[test]
 fn streamed_rows_and_summary_are_the_in_memory_ones() {
     for (file, text) in shipped() {
-        let sc = RigScenario::from_toml(&text, &file).unwrap();
-        let (whole, summary) = sc.run();
-        // Small chunks: many of them, ends inside controller periods and rows.
-        let chunk_rows = 777;
-        let mut got: Vec<(String, Vec<f64>)> = whole.columns().map(|(n, _, _)| (n.to_string(), Vec::new())).collect();
-        let mut chunks = Vec::new();
-        let mut sink = |tr: &Trace, from: usize| {
-            chunks.push(tr.len() - from);
-            for ((_, g), (_, _, v)) in got.iter_mut().zip(tr.columns()) {
-                g.extend_from_slice(&v[from..]);
-            }
-            true
-        };
-        let (rest, streamed) = sc.run_rows_unless_stopped(fluidamp_sim::interrupt::requests(), Rows::Stream { chunk_rows, keep: false, sink: &mut sink }).expect("not stopped");
-        assert_eq!(bits(got.into_iter()), bits(whole.clone().into_columns().into_iter().map(|(n, _, v)| (n, v))), "{file}: rows");
-        assert_eq!(figures(&streamed), figures(&summary), "{file}: summary");
-        assert!(chunks[..chunks.len() - 1].iter().all(|&n| n >= chunk_rows) && chunks.len() >= whole.len() / (3 * chunk_rows), "{file}: chunks {chunks:?}");
-        // Only a scenario with fault reports keeps its rows besides.
         let faults = file.contains("/faults/");
-        assert_eq!(rest.len(), if faults { whole.len() } else { 0 }, "{file}");
-        if !faults {
-            assert!(chunks.iter().all(|&n| n < 3 * chunk_rows), "{file}: chunks {chunks:?}");
-        }
+        check_streamed(&file, &text, faults);
     }
+    // The arm with an injected fault keeps its rows too: its summary's fault report reads them.
+    let arm = include_str!("../../../../scenarios/hydraulic_2dof_free_load.toml")
+        .replace("duration = 10.0", "duration = 2.0")
+        .replace("\n[sim]", "\n[[sensors.fault]]\nkind = \"nan\"\nchannel = \"f_h_y\"\nstart = 1.0\nduration = 0.05\n[sim]");
+    let s = check_streamed("arm with a fault", &arm, true);
+    assert_eq!(s.faults.len(), 1, "{:?}", s.faults);
+}
+
+/// Streams `text` in small chunks and compares rows and summary with the
+/// run held in memory; `faults`: it has fault reports, so keeps its rows.
+fn check_streamed(file: &str, text: &str, faults: bool) -> fluidamp_sim::summary::Summary {
+    let sc = RigScenario::from_toml(text, file).unwrap();
+    let (whole, summary) = sc.run();
+    // Small chunks: many of them, ends inside controller periods and rows.
+    let chunk_rows = 777;
+    let mut got: Vec<(String, Vec<f64>)> = whole.columns().map(|(n, _, _)| (n.to_string(), Vec::new())).collect();
+    let mut chunks = Vec::new();
+    let mut sink = |tr: &Trace, from: usize| {
+        chunks.push(tr.len() - from);
+        for ((_, g), (_, _, v)) in got.iter_mut().zip(tr.columns()) {
+            g.extend_from_slice(&v[from..]);
+        }
+        true
+    };
+    let (rest, streamed) = sc.run_rows_unless_stopped(fluidamp_sim::interrupt::requests(), Rows::Stream { chunk_rows, keep: false, sink: &mut sink }).expect("not stopped");
+    assert_eq!(bits(got.into_iter()), bits(whole.clone().into_columns().into_iter().map(|(n, _, v)| (n, v))), "{file}: rows");
+    assert_eq!(figures(&streamed), figures(&summary), "{file}: summary");
+    assert!(chunks[..chunks.len() - 1].iter().all(|&n| n >= chunk_rows) && chunks.len() >= whole.len() / (3 * chunk_rows), "{file}: chunks {chunks:?}");
+    // Only a scenario with fault reports keeps its rows besides.
+    assert_eq!(rest.len(), if faults { whole.len() } else { 0 }, "{file}");
+    if !faults {
+        assert!(chunks.iter().all(|&n| n < 3 * chunk_rows), "{file}: chunks {chunks:?}");
+    }
+    streamed
 }
 
 #[test]
