@@ -26,7 +26,7 @@ use fluidamp_core::error::ParamError;
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
 
-use crate::{at, write_error, Rejected, FLUIDAMP_ERR_NULL, FLUIDAMP_ERR_PARAM, FLUIDAMP_ERR_REFUSED, FLUIDAMP_OK};
+use crate::{at, Rejected, FLUIDAMP_ERR_NULL, FLUIDAMP_ERR_REFUSED, FLUIDAMP_OK};
 
 /// Size of an arm controller block in 64-bit words (8 KiB).
 pub const FLUIDAMP_ARM_CONTROLLER_WORDS: usize = 1024;
@@ -347,25 +347,11 @@ fn safe(ctrl: &Ctrl, st: &State, bits: u32) -> FaArmOutput {
 /// uninitialised (updates send zero commands with NOT_INITIALISED).
 #[no_mangle]
 pub extern "C" fn fluidamp_arm_init(ctrl: *mut FaArmController, cfg: *const FaArmConfig, first: *const FaArmSensed, err: *mut crate::FaParamError) -> i32 {
-    if ctrl.is_null() || cfg.is_null() || first.is_null() {
-        return FLUIDAMP_ERR_NULL;
-    }
-    // SAFETY: non-null; the caller passes valid, readable structs.
-    let (c, s0) = unsafe { (*cfg, SensedN::from(&*first)) };
-    // SAFETY: non-null, caller-owned block; clearing the magic first means a
-    // failed init leaves it unusable rather than half-written.
-    unsafe { (*ctrl).opaque[0] = 0 };
-    match build(&c) {
-        Ok(k) => {
-            let st = k.init(&s0);
-            crate::write_marked(ctrl, Slot { magic: MAGIC, ctrl: k, st, cause: 0 });
-            FLUIDAMP_OK
-        }
-        Err(r) => {
-            write_error(err, &r);
-            FLUIDAMP_ERR_PARAM
-        }
-    }
+    crate::init_block(ctrl, cfg, first, err, |c, s0| {
+        let k = build(c)?;
+        let st = k.init(&s0.into());
+        Ok(Slot { magic: MAGIC, ctrl: k, st, cause: 0 })
+    })
 }
 
 /// One control period: `s` sampled now, `dt` the measured time since the
@@ -413,10 +399,7 @@ pub extern "C" fn fluidamp_arm_reenable(ctrl: *mut FaArmController, s: *const Fa
     // SAFETY: non-null; the caller passes a readable FaArmSensed.
     let sensed = SensedN::from(unsafe { &*s });
     if !sensed.q.iter().chain(&sensed.f_a).chain(&sensed.f_h).all(|x| x.is_finite()) {
-        if !violations.is_null() {
-            // SAFETY: non-null; the caller passes storage for one u32.
-            unsafe { violations.write(status::NONFINITE_INPUT) };
-        }
+        crate::fill(violations, status::NONFINITE_INPUT);
         return FLUIDAMP_ERR_REFUSED;
     }
     sl.st = sl.ctrl.init(&sensed);
@@ -433,6 +416,7 @@ pub extern "C" fn fluidamp_arm_fault_cause(ctrl: *mut FaArmController) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::FLUIDAMP_ERR_PARAM;
     use fluidamp_sim::arm::ArmScenario;
     use fluidamp_sim::ScenarioText;
 

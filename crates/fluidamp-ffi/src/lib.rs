@@ -347,10 +347,18 @@ unsafe impl Marked for Slot {
     const MAGIC: u64 = MAGIC;
 }
 
+/// Whether a caller's block `B` holds an `S` at its alignment, checked at
+/// compile time where `marked` and `write_marked` are used.
+struct Holds<B, S>(core::marker::PhantomData<(B, S)>);
+
+impl<B, S> Holds<B, S> {
+    const CHECK: () = assert!(size_of::<S>() <= size_of::<B>() && align_of::<S>() <= align_of::<B>(), "the block must hold the slot at its alignment");
+}
+
 /// The initialised `S` in a caller's block `B`, if its marker says an init
 /// wrote it.
 fn marked<'a, B, S: Marked>(c: *mut B) -> Option<&'a mut S> {
-    const { assert!(size_of::<S>() <= size_of::<B>() && align_of::<S>() <= align_of::<B>(), "the block must hold the slot at its alignment") };
+    let () = Holds::<B, S>::CHECK;
     if c.is_null() {
         return None;
     }
@@ -370,7 +378,7 @@ fn marked<'a, B, S: Marked>(c: *mut B) -> Option<&'a mut S> {
 
 /// Writes `slot` into the caller's block `c` (non-null, caller-owned).
 fn write_marked<B, S: Marked>(c: *mut B, slot: S) {
-    const { assert!(size_of::<S>() <= size_of::<B>() && align_of::<S>() <= align_of::<B>(), "the block must hold the slot at its alignment") };
+    let () = Holds::<B, S>::CHECK;
     // SAFETY: the caller passes a non-null block it owns, large and aligned
     // enough for an S (checked at compile time); `write` does not read or
     // drop the previous contents.
@@ -455,7 +463,7 @@ pub extern "C" fn fluidamp_hydraulic_config_default(cfg: *mut FaHydraulicConfig)
 /// The reference rig's cylinder (docs/reference_rig.md), also the arm's pitch cylinder.
 const REFERENCE_CYLINDER: FaCylinderConfig = FaCylinderConfig { a1: 4.91e-4, a2: 3.78e-4, l10: 0.12, l20: 0.12, beta: 1.0e9, p_s: 6.895e6, p_t: 0.0, k_v: 8.9e-8 };
 
-/// Writes a default configuration into the caller's storage `out` (nothing if null).
+/// Writes `value` into the caller's storage `out` (nothing if null).
 fn fill<T>(out: *mut T, value: T) {
     if !out.is_null() {
         // SAFETY: non-null; the caller passes storage for one T.
@@ -759,19 +767,23 @@ fn write_error(err: *mut FaParamError, r: &Rejected) {
     unsafe { err.write(FaParamError { field, value: r.e.value }) };
 }
 
-/// Writes a built law into the caller's block, or reports why it was refused.
-fn init_with(ctrl: *mut FaController, first: *const FaSensed, err: *mut FaParamError, law: impl FnOnce(&Sensed) -> Result<Law, Rejected>) -> i32 {
-    if ctrl.is_null() || first.is_null() {
+/// An init call: builds the slot `S` from the configuration `cfg` and the
+/// first sample `first` with `build`, and writes it into the caller's block
+/// `ctrl`, or reports in `err` why it was refused (then the block is left
+/// unmarked, so unusable rather than half-written).
+fn init_block<B, S: Marked, C: Copy, X>(ctrl: *mut B, cfg: *const C, first: *const X, err: *mut FaParamError, build: impl FnOnce(&C, &X) -> Result<S, Rejected>) -> i32 {
+    let () = Holds::<B, S>::CHECK;
+    if ctrl.is_null() || cfg.is_null() || first.is_null() {
         return FLUIDAMP_ERR_NULL;
     }
-    // SAFETY: non-null; the caller passes a valid, readable sample.
-    let s0 = Sensed::from(unsafe { &*first });
-    // SAFETY: non-null, caller-owned block; clearing the magic first means a
-    // failed init leaves it unusable rather than half-written.
-    unsafe { (*ctrl).opaque[0] = 0 };
-    match law(&s0) {
-        Ok(law) => {
-            write_marked(ctrl, Slot { magic: MAGIC, law });
+    // SAFETY: non-null; the caller passes a valid, readable configuration and sample.
+    let (c, s0) = unsafe { (*cfg, &*first) };
+    // SAFETY: non-null, caller-owned block holding an S (checked above),
+    // whose marker is the u64 at its start (`Marked`): cleared first.
+    unsafe { (ctrl as *mut u64).write(0) };
+    match build(&c, s0) {
+        Ok(slot) => {
+            write_marked(ctrl, slot);
             FLUIDAMP_OK
         }
         Err(r) => {
@@ -787,12 +799,7 @@ fn init_with(ctrl: *mut FaController, first: *const FaSensed, err: *mut FaParamE
 /// On error the block is left uninitialised (updates send the safe command).
 #[no_mangle]
 pub extern "C" fn fluidamp_hydraulic_init(ctrl: *mut FaController, cfg: *const FaHydraulicConfig, first: *const FaSensed, err: *mut FaParamError) -> i32 {
-    if cfg.is_null() {
-        return FLUIDAMP_ERR_NULL;
-    }
-    // SAFETY: non-null; the caller passes a valid, readable config.
-    let c = unsafe { *cfg };
-    init_with(ctrl, first, err, |s0| build_hydraulic(&c).map(|k| Law::Hydraulic(k, k.init(s0))))
+    init_block(ctrl, cfg, first, err, |c, s0| build_hydraulic(c).map(|k| Slot { magic: MAGIC, law: Law::Hydraulic(k, k.init(&s0.into())) }))
 }
 
 /// The pneumatic counterpart of `fluidamp_hydraulic_init`: the same block,
@@ -800,12 +807,7 @@ pub extern "C" fn fluidamp_hydraulic_init(ctrl: *mut FaController, cfg: *const F
 /// absolute chamber pressures.
 #[no_mangle]
 pub extern "C" fn fluidamp_pneumatic_init(ctrl: *mut FaController, cfg: *const FaPneumaticConfig, first: *const FaSensed, err: *mut FaParamError) -> i32 {
-    if cfg.is_null() {
-        return FLUIDAMP_ERR_NULL;
-    }
-    // SAFETY: non-null; the caller passes a valid, readable config.
-    let c = unsafe { *cfg };
-    init_with(ctrl, first, err, |s0| build_pneumatic(&c).map(|k| Law::Pneumatic(k, k.init(s0))))
+    init_block(ctrl, cfg, first, err, |c, s0| build_pneumatic(c).map(|k| Slot { magic: MAGIC, law: Law::Pneumatic(k, k.init(&s0.into())) }))
 }
 
 /// One update of a supervised law, with the law's own INVALID_OUTPUT latched.
@@ -866,10 +868,7 @@ pub extern "C" fn fluidamp_reenable(ctrl: *mut FaController, s: *const FaSensed,
     match r {
         Ok(()) => FLUIDAMP_OK,
         Err(v) => {
-            if !violations.is_null() {
-                // SAFETY: non-null; the caller passes storage for one u32.
-                unsafe { violations.write(v) };
-            }
+            fill(violations, v);
             FLUIDAMP_ERR_REFUSED
         }
     }

@@ -182,9 +182,7 @@ fn rig_facts(text: &str, fmt: &str, source: &str) -> PyResult<String> {
 /// them), whether a wall touches the tool (fluidamp-sim trace.rs `in_contact`).
 #[pyfunction]
 fn trace_contact(cols: std::collections::BTreeMap<String, numpy::PyReadonlyArray1<'_, f64>>) -> PyResult<Vec<bool>> {
-    let views = column_views(&cols)?;
-    let len = views.values().next().map_or(0, |v| v.len());
-    Ok(fluidamp_sim::trace::in_contact(views.iter().map(|(n, v)| (n.as_str(), *v)), 0, len))
+    Ok(contact_of(&column_views(&cols)?))
 }
 
 /// The stability verdict of a run from its columns (as `run_scenario`
@@ -198,8 +196,7 @@ fn stability_verdict_columns(cols: std::collections::BTreeMap<String, numpy::PyR
     if axes.is_empty() {
         return Err(PyValueError::new_err("axes: at least one axis name"));
     }
-    let len = views.values().next().map_or(0, |v| v.len());
-    let contact = fluidamp_sim::trace::in_contact(views.iter().map(|(n, v)| (n.as_str(), *v)), 0, len);
+    let contact = contact_of(&views);
     let names: Vec<&str> = axes.iter().map(String::as_str).collect();
     let v = fluidamp_sim::summary::column_verdicts(|n| views.get(n).copied(), &names, &contact, diverged, t_start, &r);
     let run = fluidamp_sim::summary::worst(&v);
@@ -213,6 +210,12 @@ fn stability_rules(rules: &str) -> PyResult<fluidamp_sim::stability::Rules> {
         return Err(PyValueError::new_err(format!("classification rules: `{key}` must be {what}")));
     }
     Ok(r)
+}
+
+/// Per row of checked columns, whether a wall touches the tool (trace.rs `in_contact`).
+fn contact_of(views: &std::collections::BTreeMap<String, &[f64]>) -> Vec<bool> {
+    let len = views.values().next().map_or(0, |v| v.len());
+    fluidamp_sim::trace::in_contact(views.iter().map(|(n, v)| (n.as_str(), *v)), 0, len)
 }
 
 /// Slices of a dict of 1-D float arrays, all of one length.

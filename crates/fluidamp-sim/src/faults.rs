@@ -865,10 +865,15 @@ fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Opti
     }
 }
 
+/// (key path, onset [s]) of each of a scenario's `[[sensors.fault]]`.
+pub fn injected_sensor_faults<Ch>(faults: &[SensorFaultSpec<Ch>]) -> Vec<(String, f64)> {
+    faults.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start)).collect()
+}
+
 /// The fault reports of a run of `sc` (one-axis rig).
 pub fn scenario_report(sc: &Scenario, tr: &crate::trace::Trace) -> Vec<FaultReport> {
     let Some(c) = FaultColumns::of_axis(tr) else { return Vec::new() };
-    let mut injected: Vec<(String, f64)> = sc.sensors.fault.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start)).collect();
+    let mut injected = injected_sensor_faults(&sc.sensors.fault);
     if let Some(d) = &sc.plant.supply_drop {
         injected.push(("plant.supply_drop".into(), d.start));
     }

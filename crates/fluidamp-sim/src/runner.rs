@@ -855,6 +855,17 @@ pub enum Rows<'a> {
     Stream { chunk_rows: usize, keep: bool, sink: &'a mut dyn FnMut(&Trace, usize) -> bool },
 }
 
+impl Rows<'_> {
+    /// The same, streamed rows kept whole besides as well when `needed`
+    /// (a run whose fault reports read its trace).
+    pub fn keeping(self, needed: bool) -> Self {
+        match self {
+            Rows::Stream { chunk_rows, keep, sink } => Rows::Stream { chunk_rows, keep: keep || needed, sink },
+            Rows::Keep => Rows::Keep,
+        }
+    }
+}
+
 /// Runs `rig` under `ctrl`, the rows going where `rows` says. Streamed, the
 /// run is [`Stepping::advance`]d in pieces of about `chunk_rows` rows that
 /// end on controller ticks, which gives the bits of one advance

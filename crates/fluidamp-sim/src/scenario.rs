@@ -659,10 +659,7 @@ impl Scenario {
                 self.0.run_with(rig, self.1)
             }
         }
-        let rows = match rows {
-            Rows::Stream { chunk_rows, sink, .. } => Rows::Stream { chunk_rows, keep: self.has_fault_reports(), sink },
-            Rows::Keep => Rows::Keep,
-        };
+        let rows = rows.keeping(self.has_fault_reports());
         self.visit_rig(Rig(self, rows))
     }
 

@@ -3,6 +3,7 @@ unstable (rules in :class:`Rules`, docs/sweeps.md "Classification")."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
@@ -141,8 +142,6 @@ def classify(
     """
     # One rule for a run's summary and a sweep's row: the Rust classifier
     # (fluidamp-sim stability.rs) through the extension.
-    import json
-
     from fluidamp import _fluidamp
 
     t = np.asarray(t, dtype=float)
@@ -150,9 +149,8 @@ def classify(
     r = np.asarray(rho_f_h, dtype=float) if rho_f_h is not None else np.zeros_like(e)
     st = None if status is None else [int(x) for x in np.asarray(status, dtype=np.int64)]
     ct = None if contact is None else [bool(x) for x in np.asarray(contact)]
-    rules_json = json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
     t0 = float(t[0]) if t.size else 0.0
-    return _verdict(json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, ct, diverged_at_s is not None, t0, rules_json)))
+    return _verdict(json.loads(_fluidamp.stability_verdict(t.tolist(), e.tolist(), r.tolist(), st, ct, diverged_at_s is not None, t0, _rules_json(rules))))
 
 
 def classify_run(cols: Mapping[str, Any], axes: list[str], *, t_start: float, diverged_at_s: float | None = None,
@@ -164,14 +162,20 @@ def classify_run(cols: Mapping[str, Any], axes: list[str], *, t_start: float, di
     ``axes`` their names as the summary lists them), its wall contacts and
     status bits, judged from ``t_start`` [s] when ``rules.tail_s`` is 0. The
     run's verdict is its worst axis'; returns it as :func:`classify` does."""
-    import json
-
     from fluidamp import _fluidamp
 
-    rules_json = json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
-    arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in cols.items()}
-    v = json.loads(_fluidamp.stability_verdict_columns(arrays, list(axes), diverged_at_s is not None, float(t_start), rules_json))
+    v = json.loads(_fluidamp.stability_verdict_columns(_arrays(cols), list(axes), diverged_at_s is not None, float(t_start), _rules_json(rules)))
     return _verdict(v["run"])
+
+
+def _rules_json(rules: Rules) -> str:
+    """The rules as the extension reads them (stability.rs `Rules`)."""
+    return json.dumps({f.name: getattr(rules, f.name) for f in fields(rules)})
+
+
+def _arrays(cols: Mapping[str, Any]) -> dict:
+    """A run's columns as the contiguous float arrays the extension takes."""
+    return {k: np.ascontiguousarray(v, dtype=float) for k, v in cols.items()}
 
 
 def _verdict(v: dict) -> dict:
@@ -188,4 +192,4 @@ def contact_of(cols: Mapping[str, Any]) -> np.ndarray:
     rule of the runs' own verdicts (fluidamp-sim trace.rs, through the extension)."""
     from fluidamp import _fluidamp
 
-    return np.asarray(_fluidamp.trace_contact({k: np.ascontiguousarray(v, dtype=float) for k, v in cols.items()}), dtype=bool)
+    return np.asarray(_fluidamp.trace_contact(_arrays(cols)), dtype=bool)

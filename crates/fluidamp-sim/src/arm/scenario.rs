@@ -717,11 +717,8 @@ impl ArmScenario {
     /// [`ArmScenario::run`] with the rows going where `rows` says.
     pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
         // A streamed run with injected faults keeps its trace whole besides:
-        // the fault reports read it (as a one-axis run's do).
-        let rows = match rows {
-            Rows::Stream { chunk_rows, keep, sink } => Rows::Stream { chunk_rows, keep: keep || !self.sensors.fault.is_empty(), sink },
-            Rows::Keep => Rows::Keep,
-        };
+        // the fault reports read it.
+        let rows = rows.keeping(!self.sensors.fault.is_empty());
         match &self.controller {
             ArmControllerSpec::Coordination(c) => self.run_with(&Coupled(CoordinationN::new(self.controller_params(c).expect("validated"))), rows),
             ArmControllerSpec::ForceTracking(ft) => self.run_with(&self.force_tracking(ft).expect("validated"), rows),
@@ -770,8 +767,7 @@ impl ArmScenario {
     /// What followed each injected fault (faults.rs `report`; no supervisor on the arm).
     fn fault_report(&self, tr: &crate::trace::Trace) -> Vec<crate::faults::FaultReport> {
         let Some(c) = FaultColumns::of_arm(tr) else { return Vec::new() };
-        let injected: Vec<(String, f64)> = self.sensors.fault.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start)).collect();
-        crate::faults::report(&c, &injected, None, 0.0)
+        crate::faults::report(&c, &crate::faults::injected_sensor_faults(&self.sensors.fault), None, 0.0)
     }
 
     /// Runs and returns (columns, summary as JSON).
