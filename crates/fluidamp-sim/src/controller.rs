@@ -13,7 +13,7 @@
 
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::arm::Mechanism;
-use fluidamp_core::control::{status, Controller, ControllerN, SensedN};
+use fluidamp_core::control::{status, Controller, ControllerN, OutputN, ReenableN, SensedN, SupervisedN};
 use fluidamp_core::linalg::{solve, transpose};
 
 /// What one controller update returns, per axis where per axis: what the
@@ -55,6 +55,12 @@ pub trait RigController<const N: usize> {
     fn rho(&self) -> f64;
     /// Virtual inertia matrix M_v (joint space; one axis: [[M_v]]).
     fn m_v(&self) -> [[f64; N]; N];
+    /// The amplification the last update applied [-] (ρ but for a
+    /// supervisor's ramp or hold; fluidamp-core `Controller::rho_applied`):
+    /// the ledger's supply rate uses it.
+    fn rho_applied(&self, _st: &Self::State) -> f64 {
+        self.rho()
+    }
     /// Fluid-spring storage of actuator `i` at its own (x_a, F_a) [J] (eq. 24, 28).
     fn fluid_storage(&self, i: usize, s: &Sensed) -> f64;
     /// γ1 of actuator `i` (eq. 27, 31) [m/s per unit command].
@@ -79,6 +85,10 @@ impl<const N: usize, C: RigController<N>> RigController<N> for &C {
     #[inline(always)]
     fn m_v(&self) -> [[f64; N]; N] {
         (**self).m_v()
+    }
+    #[inline(always)]
+    fn rho_applied(&self, st: &C::State) -> f64 {
+        (**self).rho_applied(st)
     }
     #[inline(always)]
     fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
@@ -114,6 +124,10 @@ impl<C: Controller> RigController<1> for Single<C> {
         [[self.0.m_v()]]
     }
     #[inline]
+    fn rho_applied(&self, st: &C::State) -> f64 {
+        self.0.rho_applied(st)
+    }
+    #[inline]
     fn fluid_storage(&self, _i: usize, s: &Sensed) -> f64 {
         self.0.fluid_storage(s)
     }
@@ -128,21 +142,21 @@ impl<C: Controller> RigController<1> for Single<C> {
 #[derive(Debug, Clone, Copy)]
 pub struct Coupled<C>(pub C);
 
+/// What the runner reads of an n-DOF output.
 #[inline]
-fn sensed_n<const N: usize>(s: &[Sensed; N]) -> SensedN<N> {
-    SensedN { q: s.map(|a| a.x_p), f_a: s.map(|a| a.f_a), f_h: s.map(|a| a.f_h) }
+fn command_n<const N: usize>(o: OutputN<N>) -> Command<N> {
+    Command { u: o.u, status: o.status, x_v: o.q_v, v_v: o.v_v, v_hat: o.v_hat, f_d: o.f_d, c_v: [0.0; N], e_port: [0.0; N] }
 }
 
 impl<const N: usize, C: ControllerN<N>> RigController<N> for Coupled<C> {
     type State = C::State;
     #[inline]
     fn init(&self, s: &[Sensed; N]) -> C::State {
-        self.0.init(&sensed_n(s))
+        self.0.init(&SensedN::of_axes(s))
     }
     #[inline]
     fn update(&self, st: &mut C::State, s: &[Sensed; N], dt: f64) -> Command<N> {
-        let o = self.0.update(st, &sensed_n(s), dt);
-        Command { u: o.u, status: o.status, x_v: o.q_v, v_v: o.v_v, v_hat: o.v_hat, f_d: o.f_d, c_v: [0.0; N], e_port: [0.0; N] }
+        command_n(self.0.update(st, &SensedN::of_axes(s), dt))
     }
     #[inline]
     fn rho(&self) -> f64 {
@@ -159,6 +173,36 @@ impl<const N: usize, C: ControllerN<N>> RigController<N> for Coupled<C> {
     #[inline(always)]
     fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
         self.0.gamma_1(i, u_nonneg, s)
+    }
+}
+
+/// An n-DOF law under fluidamp-core's supervisor: it sees every axis'
+/// whole reading (pressures and supply among them), as the one-axis
+/// supervisor does.
+impl<const N: usize, C: ReenableN<N>> RigController<N> for SupervisedN<C, N> {
+    type State = fluidamp_core::control::SupervisedNState<C::State, N>;
+    #[inline]
+    fn init(&self, s: &[Sensed; N]) -> Self::State {
+        SupervisedN::init(self, s)
+    }
+    #[inline]
+    fn update(&self, st: &mut Self::State, s: &[Sensed; N], dt: f64) -> Command<N> {
+        command_n(SupervisedN::update(self, st, s, dt))
+    }
+    fn rho(&self) -> f64 {
+        self.inner().rho()
+    }
+    fn m_v(&self) -> [[f64; N]; N] {
+        self.inner().m_v()
+    }
+    fn rho_applied(&self, st: &Self::State) -> f64 {
+        SupervisedN::rho_applied(self, st)
+    }
+    fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
+        self.inner().fluid_storage(i, s)
+    }
+    fn gamma_1(&self, i: usize, u_nonneg: bool, s: &Sensed) -> f64 {
+        self.inner().gamma_1(i, u_nonneg, s)
     }
 }
 

@@ -15,8 +15,8 @@
 //! Order of the signal path: sensors (noise, quantisation) → injected
 //! faults → supervisor → control law. The runner is unchanged: faults sit
 //! in a [`Controller`] wrapper ([`Injected`]; [`InjectedRig`] on a rig of
-//! several axes, the arm, whose channels are [`ArmChannel`]s and which has
-//! no supervisor) that sees every sample and knows the time
+//! several axes, the arm, whose channels are [`ArmChannel`]s and whose
+//! supervisor is fluidamp-core's `SupervisedN`) that sees every sample and knows the time
 //! from the periods it is handed (the first update is at t = 0, each one
 //! T_s after the last). A late sample is modelled as what the controller
 //! measures (dt = T_s + lateness, then T_s − lateness): its command still
@@ -28,7 +28,7 @@ use crate::rig::AxisRig;
 use crate::runner::{run, run_rows, Rows, RunConfig, RunResult};
 use crate::scenario::{Scenario, ScenarioError};
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, Supervised, SupervisorParams};
+use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, ReenableN, Supervised, SupervisedN, SupervisorParams};
 use fluidamp_core::ParamError;
 use serde::{Deserialize, Serialize};
 
@@ -272,8 +272,27 @@ impl SupervisorSpec {
     }
 }
 
-/// Scenario-key name of a core supervisor field.
-fn spec_key(field: &str) -> String {
+impl SupervisorSpec {
+    /// Checks the table `table` (its key path) for controller period `ts`
+    /// and the load-cell check's geometry (see [`SupervisorSpec::params`]).
+    pub fn validate(&self, table: &str, ts: f64, geometry: (f64, f64, f64), src: &str) -> Result<(), ScenarioError> {
+        let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
+        if let Err(e) = self.params(ts, geometry) {
+            return err(spec_key(table, e.field), format!("must be {}, got {}", e.requirement, e.value));
+        }
+        if self.reenable_at.len() > MAX_REENABLES {
+            return err(format!("{table}.reenable_at"), format!("at most {MAX_REENABLES} times"));
+        }
+        if self.reenable_at.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
+            return err(format!("{table}.reenable_at"), "times must be finite and >= 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// Scenario-key name of a core supervisor field, in the table `table`
+/// (`supervisor`, or an arm axis' `supervisor.pitch`).
+fn spec_key(table: &str, field: &str) -> String {
     let k = match field {
         "x_p" | "f_a" | "f_h" | "pressure" => format!("{field}_range"),
         "force_check.tolerance" => "force_tolerance".into(),
@@ -281,23 +300,14 @@ fn spec_key(field: &str) -> String {
         "ts" => return "controller.rate_hz".into(),
         f => f.into(),
     };
-    format!("supervisor.{k}")
+    format!("{table}.{k}")
 }
 
 /// Checks the fault and supervisor tables (called by `Scenario::validate`).
 pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
     let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
     if let Some(s) = &sc.supervisor {
-        let ts = sc.controller_period();
-        if let Err(e) = s.params(ts, sc.force_check_geometry()) {
-            return err(spec_key(e.field), format!("must be {}, got {}", e.requirement, e.value));
-        }
-        if s.reenable_at.len() > MAX_REENABLES {
-            return err("supervisor.reenable_at".into(), format!("at most {MAX_REENABLES} times"));
-        }
-        if s.reenable_at.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
-            return err("supervisor.reenable_at".into(), "times must be finite and >= 0".into());
-        }
+        s.validate("supervisor", sc.controller_period(), sc.force_check_geometry(), src)?;
     }
     validate_sensor_faults(&sc.sensors.fault, "x_p, f_a, f_h, p1, p2 or p_s", src)?;
     if let Some(d) = &sc.plant.supply_drop {
@@ -374,19 +384,23 @@ pub struct Injection {
 impl Injection {
     /// From a validated scenario.
     pub fn new(sc: &Scenario) -> Self {
-        let mut reenable_at = [f64::INFINITY; MAX_REENABLES];
         let times = sc.supervisor.as_ref().map_or(&[][..], |s| &s.reenable_at[..]);
-        for (slot, t) in reenable_at.iter_mut().zip(times) {
-            *slot = *t;
-        }
-        let faults = Self::sensor_faults(&sc.sensors.fault, |c| (0, c));
-        Self { faults, supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)), reenable_at, n_reenable: times.len() }
+        Self { supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)), ..Self::of_sensors(&sc.sensors.fault, |c| (0, c), times) }
     }
 
     /// Sensor and timing faults only (validated), each channel placed by
-    /// `place` in an axis' sensor bank.
-    pub fn of_sensors<Ch: Copy>(faults: &[SensorFaultSpec<Ch>], place: impl Fn(Ch) -> (usize, ChannelName)) -> Self {
-        Self { faults: Self::sensor_faults(faults, place), supply: None, reenable_at: [f64::INFINITY; MAX_REENABLES], n_reenable: 0 }
+    /// `place` in an axis' sensor bank, and the operator's re-enable
+    /// presses at `reenable_at` [s] (at most MAX_REENABLES, validated).
+    pub fn of_sensors<Ch: Copy>(faults: &[SensorFaultSpec<Ch>], place: impl Fn(Ch) -> (usize, ChannelName), reenable_at: &[f64]) -> Self {
+        Self { faults: Self::sensor_faults(faults, place), supply: None, reenable_at: Self::presses(reenable_at), n_reenable: reenable_at.len() }
+    }
+
+    fn presses(times: &[f64]) -> [f64; MAX_REENABLES] {
+        let mut at = [f64::INFINITY; MAX_REENABLES];
+        for (slot, t) in at.iter_mut().zip(times) {
+            *slot = *t;
+        }
+        at
     }
 
     fn sensor_faults<Ch: Copy>(specs: &[SensorFaultSpec<Ch>], place: impl Fn(Ch) -> (usize, ChannelName)) -> [Option<Fault>; MAX_FAULTS] {
@@ -517,6 +531,9 @@ impl<C: Controller> Controller for Bare<C> {
     fn m_v(&self) -> f64 {
         self.0.m_v()
     }
+    fn rho_applied(&self, st: &C::State) -> f64 {
+        self.0.rho_applied(st)
+    }
     fn fluid_storage(&self, s: &Sensed) -> f64 {
         self.0.fluid_storage(s)
     }
@@ -552,6 +569,9 @@ impl<C: Operated> Controller for Injected<C> {
     fn m_v(&self) -> f64 {
         self.inner.m_v()
     }
+    fn rho_applied(&self, st: &Self::State) -> f64 {
+        self.inner.rho_applied(&st.inner)
+    }
     fn fluid_storage(&self, s: &Sensed) -> f64 {
         self.inner.fluid_storage(s)
     }
@@ -560,30 +580,62 @@ impl<C: Operated> Controller for Injected<C> {
     }
 }
 
+/// What the operator can do with an N-axis rig's controller: press
+/// re-enable (nothing, for a controller without a supervisor).
+pub trait OperatedRig<const N: usize>: RigController<N> {
+    fn press_reenable(&self, _st: &mut Self::State, _s: &[Sensed; N]) {}
+}
+
+impl<const N: usize, C: OperatedRig<N>> OperatedRig<N> for &C {
+    fn press_reenable(&self, st: &mut Self::State, s: &[Sensed; N]) {
+        (**self).press_reenable(st, s)
+    }
+}
+
+impl<const N: usize, C: fluidamp_core::control::ControllerN<N>> OperatedRig<N> for crate::controller::Coupled<C> {}
+
+impl<M: fluidamp_core::arm::Mechanism<N>, C: Controller, const N: usize> OperatedRig<N> for crate::controller::PerActuator<M, C, N> {}
+
+impl<const N: usize, C: ReenableN<N>> OperatedRig<N> for SupervisedN<C, N> {
+    fn press_reenable(&self, st: &mut Self::State, s: &[Sensed; N]) {
+        // Refused while a check still fails, as on one axis.
+        let _ = self.reenable(st, s);
+    }
+}
+
 /// A controller of an N-axis rig whose samples pass through injected
-/// sensor and timing faults first (no supervisor: the law meets them as
-/// they are).
+/// sensor and timing faults first, and whose operator presses re-enable
+/// at the scenario's times (as [`Injected`] on one axis).
 #[derive(Debug, Clone, Copy)]
 pub struct InjectedRig<C> {
     pub inner: C,
     pub inj: Injection,
 }
 
-impl<C: RigController<N>, const N: usize> RigController<N> for InjectedRig<C> {
-    type State = (C::State, Samples);
+impl<C: OperatedRig<N>, const N: usize> RigController<N> for InjectedRig<C> {
+    type State = InjectedState<C::State>;
     fn init(&self, s: &[Sensed; N]) -> Self::State {
-        (self.inner.init(s), Samples::new())
+        InjectedState { inner: self.inner.init(s), samples: Samples::new(), next_reenable: 0 }
     }
     fn update(&self, st: &mut Self::State, s: &[Sensed; N], dt: f64) -> Command<N> {
+        let t = st.samples.t;
         let mut s = *s;
-        let dt_seen = self.inj.apply(&mut st.1, &mut s, dt);
-        self.inner.update(&mut st.0, &s, dt_seen)
+        let dt_seen = self.inj.apply(&mut st.samples, &mut s, dt);
+        let out = self.inner.update(&mut st.inner, &s, dt_seen);
+        while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t {
+            self.inner.press_reenable(&mut st.inner, &s);
+            st.next_reenable += 1;
+        }
+        out
     }
     fn rho(&self) -> f64 {
         self.inner.rho()
     }
     fn m_v(&self) -> [[f64; N]; N] {
         self.inner.m_v()
+    }
+    fn rho_applied(&self, st: &Self::State) -> f64 {
+        self.inner.rho_applied(&st.inner)
     }
     fn fluid_storage(&self, i: usize, s: &Sensed) -> f64 {
         self.inner.fluid_storage(i, s)
@@ -770,10 +822,10 @@ impl<'a> FaultColumns<'a> {
 }
 
 /// The fault reports of a run: `injected` = (key path, onset [s]) of every
-/// injected fault, `u_safe` the supervisor's safe command (None: no
-/// supervisor), `mass` the rig's own moving mass [kg] (the payload's comes
+/// injected fault, `u_safe` the supervisor's safe command of each valve
+/// (None: no supervisor), `mass` the rig's own moving mass [kg] (the payload's comes
 /// from the trace; for the kinetic energy).
-pub fn report(c: &FaultColumns, injected: &[(String, f64)], u_safe: Option<f64>, mass: f64) -> Vec<FaultReport> {
+pub fn report(c: &FaultColumns, injected: &[(String, f64)], u_safe: Option<&[f64]>, mass: f64) -> Vec<FaultReport> {
     use fluidamp_core::control::status;
     let n = c.t.len();
     if n == 0 {
@@ -821,7 +873,7 @@ pub fn report(c: &FaultColumns, injected: &[(String, f64)], u_safe: Option<f64>,
 
 /// The report of rows `i0..end` (`rise`: the detection row, if any).
 #[allow(clippy::too_many_arguments)]
-fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Option<usize>, i0: usize, end: usize, u_safe: Option<f64>, mass: f64) -> FaultReport {
+fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Option<usize>, i0: usize, end: usize, u_safe: Option<&[f64]>, mass: f64) -> FaultReport {
     let t = c.t;
     let speed = |i: usize| c.handle.iter().map(|h| h.1[i] * h.1[i]).sum::<f64>().sqrt();
     let power = |i: usize| c.handle.iter().map(|h| -h.2[i] * h.1[i]).sum::<f64>();
@@ -846,7 +898,7 @@ fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Opti
         first.map(|i| t[i])
     };
     let safe = match (rise, u_safe) {
-        (Some(r), Some(us)) => settled(r, &|i| c.u.iter().all(|u| u[i] == us)),
+        (Some(r), Some(us)) => settled(r, &|i| c.u.iter().zip(us).all(|(u, us)| u[i] == *us)),
         _ => None,
     };
     let v0 = speed(i0);
@@ -877,5 +929,5 @@ pub fn scenario_report(sc: &Scenario, tr: &crate::trace::Trace) -> Vec<FaultRepo
     if let Some(d) = &sc.plant.supply_drop {
         injected.push(("plant.supply_drop".into(), d.start));
     }
-    report(&c, &injected, sc.supervisor.as_ref().map(|s| s.u_safe), sc.plant.m_p)
+    report(&c, &injected, sc.supervisor.as_ref().map(|s| std::slice::from_ref(&s.u_safe)), sc.plant.m_p)
 }

@@ -2,7 +2,10 @@
 //! docs/theory.md §8 for N > 1).
 //!
 //! Supply S = ∫ q̇ᵀ((1 + ρ) τ_h + τ_env) (eq. 3; one axis: ∫P_total =
-//! ∫((1 + ρ)F_h + F_env) ẋ_p), storage
+//! ∫((1 + ρ)F_h + F_env) ẋ_p), ρ the amplification the controller applied
+//! at its last update (`rho_applied`: a supervisor's re-enable ramp scales
+//! it, a latched fault makes it 0, the law not running; the supply, D and
+//! E_disc below all use it, so the balance holds through both), storage
 //!   W = ½ q̇ᵀ M(q) q̇ + ½ q̇_vᵀ M_v q̇_v + Σ_i W_fluid,i
 //! (eq. 34; M the rig's own inertia, payloads excluded: they are
 //! environment; W_fluid,i the controller's model of actuator i at its true

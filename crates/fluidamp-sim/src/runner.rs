@@ -131,6 +131,10 @@ pub struct RunResult<const N: usize> {
 struct Held<const N: usize> {
     u: [f64; N],
     v_v: [f64; N],
+    /// The amplification the controller applied at its last update (the
+    /// ledger's supply rate, eq. 3: a re-enable ramp or a supervisor's hold
+    /// changes it).
+    rho: f64,
     /// The middle of the (sub-)step being integrated: it picks the payload set
     /// (a step ends at every switch, events.rs).
     t_event: f64,
@@ -147,7 +151,6 @@ struct StepCtx<'a, R: RigModel<N, K>, const N: usize, const K: usize> {
     rig: &'a R,
     st: &'a R::Step,
     held: Held<N>,
-    rho: f64,
 }
 
 /// The ledger integrands at one evaluation (eq. 35 with the shape term
@@ -156,7 +159,8 @@ struct StepCtx<'a, R: RigModel<N, K>, const N: usize, const K: usize> {
 /// of D, Σ γ1 F_a u, is included with `gamma_1` = γ1 and left out with
 /// `gamma_1` = 0 (RK4: [`valve_port_energy`] integrates it apart).
 #[inline(always)]
-fn ledger_integrands<const N: usize>(rho: f64, e: &Eval<N>, held: &Held<N>, gamma_1: &[f64; N]) -> [f64; N_INT] {
+fn ledger_integrands<const N: usize>(e: &Eval<N>, held: &Held<N>, gamma_1: &[f64; N]) -> [f64; N_INT] {
+    let rho = held.rho;
     let v_v_a = mat_vec(&e.jac_a, &held.v_v);
     let supply = |i: usize| fluidamp_core::energy::supply_rate(rho, e.tau_h[i], e.tau_env[i], e.qd[i]);
     let ctrl = |i: usize| gamma_1[i] * e.f_a[i] * held.u[i] - e.f_a[i] * v_v_a[i] - rho * e.f_h_a[i] * (e.v_a[i] - v_v_a[i]);
@@ -196,24 +200,24 @@ fn rk4_step<R: RigModel<N, K>, const N: usize, const K: usize>(c: &StepCtx<R, N,
     let x0 = *x;
     let mut y = *x;
     let r1 = c.rig.eval(c.st, &dr(0), x, &c.held.u, Some(&mut k1));
-    let g1 = ledger_integrands(c.rho, &r1, &c.held, &z);
+    let g1 = ledger_integrands(&r1, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + 0.5 * h * k1[i];
     }
     let mut y23 = y;
     let r2 = c.rig.eval(c.st, &dr(1), &y, &c.held.u, Some(&mut k2));
-    let g2 = ledger_integrands(c.rho, &r2, &c.held, &z);
+    let g2 = ledger_integrands(&r2, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + 0.5 * h * k2[i];
         y23[i] = 0.5 * (y23[i] + y[i]);
     }
     let r3 = c.rig.eval(c.st, &dr(1), &y, &c.held.u, Some(&mut k3));
-    let g3 = ledger_integrands(c.rho, &r3, &c.held, &z);
+    let g3 = ledger_integrands(&r3, &c.held, &z);
     for i in 0..np {
         y[i] = x[i] + h * k3[i];
     }
     let r4 = c.rig.eval(c.st, &dr(2), &y, &c.held.u, Some(&mut k4));
-    let g4 = ledger_integrands(c.rho, &r4, &c.held, &z);
+    let g4 = ledger_integrands(&r4, &c.held, &z);
     for i in 0..np {
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
@@ -276,7 +280,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Rhs
         let n = R::N_PLANT;
         let e = self.c.rig.eval(self.c.st, &hd, x, &self.c.held.u, Some(d));
         let g: [f64; N] = core::array::from_fn(|i| self.ctrl.gamma_1(i, self.c.held.u[i] >= 0.0, &self.c.rig.model_view(i, x)));
-        d[n..n + N_INT].copy_from_slice(&ledger_integrands(self.c.rho, &e, &self.c.held, &g));
+        d[n..n + N_INT].copy_from_slice(&ledger_integrands(&e, &self.c.held, &g));
     }
 }
 
@@ -290,7 +294,6 @@ struct PlantSteps<'a, R: RigModel<N, K>, C, const N: usize, const K: usize> {
     held: &'a mut Held<N>,
     stepper: &'a mut Stepper,
     rk4: bool,
-    rho: f64,
     /// The drives at the stage times of the whole runner step.
     drive: &'a [[Drive; 3]; N],
 }
@@ -322,7 +325,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> cra
             part = core::array::from_fn(|i| human[i].drive_stages(t, h));
             &part
         };
-        let c = StepCtx { rig, st: self.st, held: *self.held, rho: self.rho };
+        let c = StepCtx { rig, st: self.st, held: *self.held };
         if self.rk4 {
             let ps = rk4_step(&c, drive, x, h);
             for i in 0..N {
@@ -594,7 +597,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
         let spans = rig.spans();
 
         let u_applied = [0.0; N];
-        let mut held = Held { u: u_applied, v_v: [0.0; N], t_event: 0.5 * h };
+        let mut held = Held { u: u_applied, v_v: [0.0; N], rho, t_event: 0.5 * h };
         let cur = snapshot(&rig, &ctrl, 0.0, &x, &held, drive_at(&rig, 0.0), None);
         let s0 = read_sensors(&mut banks, &cur, &x, p_s);
         let cst = ctrl.init(&s0);
@@ -719,6 +722,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
                 };
                 let v_before = self.out.v_v;
                 self.out = self.ctrl.update(&mut self.cst, &s, self.ts);
+                self.held.rho = self.ctrl.rho_applied(&self.cst);
                 self.ledger.virtual_jump(&v_before, &self.out.v_v);
                 self.queue.push(n, self.out.u);
                 if t >= cfg.metric_start {
@@ -759,7 +763,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Ste
                 None => self.rig.contacts(&self.st, &self.x),
             };
             let contacts = {
-                let mut s = PlantSteps { rig: &self.rig, ctrl: &self.ctrl, st: &mut self.st, held: &mut self.held, stepper: &mut self.stepper, rk4: self.rk4, rho, drive: &drive };
+                let mut s = PlantSteps { rig: &self.rig, ctrl: &self.ctrl, st: &mut self.st, held: &mut self.held, stepper: &mut self.stepper, rk4: self.rk4, drive: &drive };
                 crate::events::advance(&mut s, t, hs, &mut self.x, contacts)
             };
             self.contacts = Some(contacts);
@@ -975,15 +979,15 @@ impl<const N: usize> Judges<N> {
 /// velocity `v_v` held: d/dt of [S, D, E_disc (continuous part), friction
 /// loss, ∫|P_total|] (what the runner integrates; for derivation checks).
 pub fn ledger_rates<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, t: f64, x: &[f64; K], u: [f64; N], v_v: [f64; N]) -> [f64; 5] {
-    let held = Held { u, v_v, t_event: t };
+    let held = Held { u, v_v, rho: ctrl.rho(), t_event: t };
     let e = rig.eval(&rig.step(t), &drive_at(rig, t), x, &u, None);
     let g: [f64; N] = core::array::from_fn(|i| ctrl.gamma_1(i, u[i] >= 0.0, &rig.model_view(i, x)));
-    ledger_integrands(ctrl.rho(), &e, &held, &g)
+    ledger_integrands(&e, &held, &g)
 }
 
 /// The storage W at state `x` with virtual velocity `v_v` [J] (eq. 34).
 pub fn storage_at<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, t: f64, x: &[f64; K], v_v: [f64; N]) -> f64 {
-    let held = Held { u: [0.0; N], v_v, t_event: t };
+    let held = Held { u: [0.0; N], v_v, rho: ctrl.rho(), t_event: t };
     storage(&snapshot(rig, ctrl, t, x, &held, drive_at(rig, t), None), &Ledger::new(ctrl.m_v()), &v_v)
 }
 
@@ -1039,9 +1043,9 @@ mod tests {
             x0[1] = v_p;
             x0[2..6].copy_from_slice(&[3.1e6, 3.4e6, 0.1, -2.0]);
             let t = 0.37 + k as f64;
-            let held = Held { u: [u], v_v: [0.02], t_event: t + 0.5 * h };
+            let held = Held { u: [u], v_v: [0.02], rho: 3.0, t_event: t + 0.5 * h };
             let st = r.step(held.t_event);
-            let c = StepCtx { rig: &r, st: &st, held, rho: 3.0 };
+            let c = StepCtx { rig: &r, st: &st, held };
             let drive = [r.human.drive_stages(t, h)];
             let mut a = x0;
             rk4_step(&c, &drive, &mut a, h);
@@ -1051,7 +1055,7 @@ mod tests {
                 |tt, y, d| {
                     let hd = [drive[0][if tt == t { 0 } else if tt == t + 0.5 * h { 1 } else { 2 }]];
                     let e = r.eval(c.st, &hd, y, &c.held.u, Some(d));
-                    let g = ledger_integrands(c.rho, &e, &c.held, &[0.0]);
+                    let g = ledger_integrands(&e, &c.held, &[0.0]);
                     d[np..np + N_INT].copy_from_slice(&g);
                 },
                 t,

@@ -504,6 +504,7 @@ impl<M: Mechanism<N>, A: ActuatorModel, const N: usize> ControllerN<N> for Coord
             p.axes[i].send(&mut st.valve[i], u);
             (out.u[i], out.u1[i]) = (u, u1);
             (out.f_d[i], out.stiffness[i], out.gamma_ratio[i]) = (terms[i].f_d, terms[i].k, terms[i].ratio);
+            out.xd_i[i] = u1 + v_a[i] / terms[i].ratio;
         }
         if saturated {
             out.status |= status::SATURATED;

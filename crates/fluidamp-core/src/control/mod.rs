@@ -12,7 +12,7 @@ pub mod supervisor;
 pub use coordination::{Coordination, CoordinationParams, CoordinationState, Discretisation};
 pub use coordination_nd::{AxisGains, CoordinationN, CoordinationNParams, CoordinationNState};
 pub use force_tracking::{ForceTracking, ForceTrackingParams, ForceTrackingState};
-pub use supervisor::{ForceCheck, Range, Reenable, Supervised, SupervisedState, SupervisorParams};
+pub use supervisor::{AxisMonitor, ForceCheck, Range, Reenable, ReenableN, Supervised, SupervisedN, SupervisedNState, SupervisedState, SupervisorParams};
 
 use crate::actuator::Sensed;
 
@@ -28,6 +28,12 @@ pub trait Controller {
     fn rho(&self) -> f64;
     /// Virtual inertia M_v [kg] (0 for a controller without one).
     fn m_v(&self) -> f64;
+    /// The amplification the last update applied [-]: ρ, but ρ scaled
+    /// by a re-enable ramp and 0 while a supervisor holds the safe
+    /// command (what an energy ledger's supply rate (1 + ρ)F_h ẋ_p must use).
+    fn rho_applied(&self, _st: &Self::State) -> f64 {
+        self.rho()
+    }
     /// Fluid-spring storage the controller's model assigns to a state [J] (eq. 24, 28).
     fn fluid_storage(&self, s: &Sensed) -> f64;
     /// γ1 at a state (eq. 27, 31) [m/s per unit command].
@@ -131,6 +137,15 @@ pub struct SensedN<const N: usize> {
     pub f_h: [f64; N],
 }
 
+impl<const N: usize> SensedN<N> {
+    /// From each axis' readings: its encoder in `x_p`, its actuator's load
+    /// cell, and its component of the handle load cell.
+    #[inline]
+    pub fn of_axes(s: &[Sensed; N]) -> Self {
+        Self { q: s.map(|a| a.x_p), f_a: s.map(|a| a.f_a), f_h: s.map(|a| a.f_h) }
+    }
+}
+
 /// What an n-DOF controller update returns. Per-actuator signals are in the
 /// actuators' own coordinates; virtual-system signals in joint coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -152,12 +167,16 @@ pub struct OutputN<const N: usize> {
     pub gamma_ratio: [f64; N],
     /// Fluid-spring stiffness used per actuator [N/m].
     pub stiffness: [f64; N],
+    /// Ideal-actuator speed the command implies per actuator,
+    /// γ_q u = u1 + v_v,a/(γ1/γ_q) [m/s] (eq. 32): what the supervisor's
+    /// stuck-encoder check integrates.
+    pub xd_i: [f64; N],
 }
 
 impl<const N: usize> Default for OutputN<N> {
     fn default() -> Self {
         let z = [0.0; N];
-        Self { u: z, status: status::OK, q_v: z, v_v: z, v_hat: z, f_d: z, u1: z, gamma_ratio: z, stiffness: z }
+        Self { u: z, status: status::OK, q_v: z, v_v: z, v_hat: z, f_d: z, u1: z, gamma_ratio: z, stiffness: z, xd_i: z }
     }
 }
 

@@ -1,9 +1,10 @@
-//! What the supervisor needs from the coordination controller
+//! What the supervisor needs from the coordination controllers
 //! (supervisor.rs): a restart from measured values and a scaled ρ.
 
-use super::supervisor::Reenable;
-use super::{Controller, Coordination, CoordinationState, Output};
+use super::supervisor::{Reenable, ReenableN};
+use super::{Controller, ControllerN, Coordination, CoordinationN, CoordinationNState, CoordinationState, Output, OutputN, SensedN};
 use crate::actuator::{ActuatorModel, Sensed};
+use crate::arm::Mechanism;
 
 impl<A: ActuatorModel + Copy> Reenable for Coordination<A> {
     /// The state a fresh start gives (virtual mass on the tool, filters at
@@ -22,6 +23,28 @@ impl<A: ActuatorModel + Copy> Reenable for Coordination<A> {
     /// true F_h (scaling the measurement instead would corrupt its force
     /// model), so the scale goes into a copy of the parameters.
     fn update_scaled(&self, st: &mut CoordinationState, s: &Sensed, dt: f64, rho_scale: f64) -> Output {
+        let mut c = *self;
+        c.p.rho *= rho_scale;
+        c.update(st, s, dt)
+    }
+}
+
+impl<M: Mechanism<N> + Copy, A: ActuatorModel + Copy, const N: usize> ReenableN<N> for CoordinationN<M, A, N> {
+    /// A fresh start at `s` with the virtual system and the joint observers
+    /// moving at the measured joint velocities `v` (v_E = 0, as above).
+    fn reset_to(&self, st: &mut CoordinationNState<N>, s: &SensedN<N>, v: &[f64; N]) {
+        *st = self.init(s);
+        st.v_v = *v;
+        for (o, vj) in st.obs.iter_mut().zip(v) {
+            o.v = *vj;
+        }
+        for (vs, axis) in st.valve.iter_mut().zip(&self.p.axes) {
+            *vs = axis.valve.at_rest(axis.gains.u_safe);
+        }
+    }
+
+    /// ρ scaled in a copy of the parameters, as for one axis.
+    fn update_scaled(&self, st: &mut CoordinationNState<N>, s: &SensedN<N>, dt: f64, rho_scale: f64) -> OutputN<N> {
         let mut c = *self;
         c.p.rho *= rho_scale;
         c.update(st, s, dt)

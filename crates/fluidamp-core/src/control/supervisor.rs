@@ -35,11 +35,16 @@
 //! ([`Supervised::reenable`]): refused while the latest sample still fails a
 //! check; otherwise the wrapped state restarts from the measured position
 //! and velocity ([`Reenable::reset_to`]) and ρ ramps from `rho_start`·ρ to ρ
-//! over `ramp_time`. A time-varying ρ(t) ≥ 0 keeps eq. 4's passivity (the
-//! storage W of eq. 34 does not depend on ρ), so the ramp adds no energy;
-//! it only spares the operator a step in the amplified force.
+//! over `ramp_time`. A time-varying ρ(t) ≥ 0 keeps eq. 4's passivity with
+//! the supply rate of the ρ(t) in effect (the storage W of eq. 34 does not
+//! depend on ρ), so the ramp adds no energy; it only spares the operator a
+//! step in the amplified force. [`Controller::rho_applied`] reports that
+//! ρ(t): 0 while latched, the ramp's scale times ρ during it.
+//!
+//! [`SupervisedN`] is the same for an n-DOF law: each axis' readings
+//! checked by that axis' parameters, one latch for every valve.
 
-use super::{status, Controller, Output};
+use super::{status, Controller, ControllerN, Output, OutputN, SensedN};
 use crate::actuator::Sensed;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
@@ -238,23 +243,14 @@ const SANE_X: f64 = 1e3;
 const SANE_F: f64 = 1e8;
 const SANE_P: f64 = 1e10;
 
-/// Supervisor state around the wrapped controller's state.
+/// What one axis' checks remember between samples: the previous sample,
+/// the stale counters, the stuck-encoder window, the force-agreement count
+/// and the differenced-encoder velocity. [`Supervised`] keeps one,
+/// [`SupervisedN`] one per axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SupervisedState<S> {
-    /// The wrapped controller's state (frozen while a fault is latched).
-    pub inner: S,
-    /// Latched cause bits (0: running). Kept until a re-enable.
-    pub cause: u32,
-    /// Channels that caused the latched fault ([`channel`] bits).
-    pub channels: u8,
-    /// Violations found in the latest sample (what a re-enable is judged on).
-    pub last_violations: u32,
-    /// Time since the last re-enable while ρ ramps [s]; ≥ ramp_time when done.
-    pub ramp: f64,
-    /// Differenced-encoder velocity [m/s].
+pub struct AxisMonitor {
+    /// Differenced-encoder velocity [m/s, or rad/s on a revolute joint].
     pub v_meas: f64,
-    /// Last output of the wrapped controller (x_v, v_v are the frozen values).
-    pub last: Output,
     prev: Sensed,
     prev_ok: bool,
     stale: [u32; N_STALE],
@@ -262,16 +258,27 @@ pub struct SupervisedState<S> {
     enc_x: f64,
     enc_f_a: f64,
     enc_disp: f64,
-    /// `last` is the law's output for the command now applied (not a
-    /// latched fault's): the commanded ideal-actuator speed follows from it.
-    cmd_valid: bool,
     mismatch: u32,
 }
 
-/// A controller with fault supervision. Implements [`Controller`] itself.
+impl AxisMonitor {
+    fn new(s: &Sensed, ok: bool) -> Self {
+        Self { v_meas: 0.0, prev: *s, prev_ok: ok, stale: [0; N_STALE], enc_x: s.x_p, enc_f_a: s.f_a, enc_disp: 0.0, mismatch: 0 }
+    }
+
+    /// After a re-enable: the stuck-encoder window and the force-agreement
+    /// count start again at `s`.
+    fn restart(&mut self, s: &Sensed) {
+        self.mismatch = 0;
+        self.enc_x = s.x_p;
+        self.enc_f_a = s.f_a;
+        self.enc_disp = 0.0;
+    }
+}
+
+/// One axis' checks: its parameters and what follows from them.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Supervised<C> {
-    inner: C,
+struct AxisChecks {
     p: SupervisorParams,
     // At the nominal period: 1/T_s and the velocity filter's gain
     // T_s/(τ + T_s), so that an on-time sample costs no division.
@@ -293,63 +300,50 @@ fn finite3(s: &Sensed) -> bool {
     s.x_p.is_finite() && s.f_a.is_finite() && s.f_h.is_finite()
 }
 
-impl<C: Reenable> Supervised<C> {
-    /// Validates the supervisor parameters.
-    pub fn new(inner: C, p: SupervisorParams) -> Result<Self, ParamError> {
+impl AxisChecks {
+    fn new(p: SupervisorParams) -> Result<Self, ParamError> {
         p.validate()?;
         let lim = [within(p.x_p, SANE_X), within(p.f_a, SANE_F), within(p.f_h, SANE_F), within(p.pressure, SANE_P), within(Range::ANY, SANE_P)];
-        Ok(Self { inner, p, inv_ts: 1.0 / p.ts, alpha_ts: p.ts / (p.velocity_tau + p.ts), lim })
+        Ok(Self { p, inv_ts: 1.0 / p.ts, alpha_ts: p.ts / (p.velocity_tau + p.ts), lim })
     }
 
-    pub fn inner(&self) -> &C {
-        &self.inner
-    }
-
-    pub fn params(&self) -> &SupervisorParams {
-        &self.p
-    }
-
-    /// Is a fault latched?
-    pub fn faulted(&self, st: &SupervisedState<C::State>) -> bool {
-        st.cause != 0
-    }
-
-    /// Leaves the safe state, if the latest sample `s` (the one the last
-    /// update saw) passes every check: the wrapped controller restarts from
-    /// `s` and the measured velocity, and ρ ramps up. Returns the violations
-    /// that refuse it otherwise. Nothing happens when no fault is latched.
-    pub fn reenable(&self, st: &mut SupervisedState<C::State>, s: &Sensed) -> Result<(), u32> {
-        if st.cause == 0 {
-            return Ok(());
-        }
-        if !finite3(s) {
-            return Err(st.last_violations | status::NONFINITE_INPUT);
-        }
-        if st.last_violations != 0 {
-            return Err(st.last_violations);
-        }
-        let v = if st.v_meas.is_finite() { st.v_meas } else { 0.0 };
-        self.inner.reset_to(&mut st.inner, s, v);
-        st.cause = 0;
-        st.channels = 0;
-        st.ramp = 0.0;
-        st.mismatch = 0;
-        st.enc_x = s.x_p;
-        st.enc_f_a = s.f_a;
-        st.enc_disp = 0.0;
-        st.cmd_valid = false;
-        st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
-        Ok(())
-    }
-
-    /// Every check on one sample; updates the history it needs. Returns the
-    /// violated cause bits and the channels involved.
+    /// The re-enable ramp after `dt` more seconds of it: (time into the
+    /// ramp, ρ scale), the scale 1 once it is over.
     #[inline]
-    fn check(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> (u32, u8) {
-        if self.screen(st, s, dt) {
+    fn ramp(&self, ramp: f64, dt: f64) -> (f64, f64) {
+        if ramp < self.p.ramp_time {
+            let ramp = ramp + dt;
+            (ramp, self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0))
+        } else {
+            (ramp, 1.0)
+        }
+    }
+
+    /// The ρ scale the last update applied, from the latched cause and the
+    /// time into the ramp after it: 0 while latched (the law is not run),
+    /// the ramp's scale during it, 1 after.
+    #[inline]
+    fn rho_scale(&self, cause: u32, ramp: f64) -> f64 {
+        if cause != 0 {
+            0.0
+        } else if ramp < self.p.ramp_time {
+            self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time)
+        } else {
+            1.0
+        }
+    }
+
+    /// Every check on one sample; updates the history it needs. `xd` gives
+    /// the ideal-actuator speed the command now applied implies (0 when no
+    /// law command is applied), `k` the fluid-spring stiffness the law
+    /// used [N/m]: the stuck-encoder check's inputs. Returns the violated
+    /// cause bits and the channels involved.
+    #[inline]
+    fn check(&self, m: &mut AxisMonitor, s: &Sensed, dt: f64, xd: impl Fn() -> f64, k: f64) -> (u32, u8) {
+        if self.screen(m, s, dt, &xd, k) {
             (0, 0)
         } else {
-            self.check_each(st, s, dt)
+            self.check_each(m, s, dt, &xd, k)
         }
     }
 
@@ -362,12 +356,12 @@ impl<C: Reenable> Supervised<C> {
     /// Conservative by construction: any doubt (a non-finite value, the first
     /// sample after one, a bad period) goes to `check_each`.
     #[inline]
-    fn screen(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> bool {
+    fn screen(&self, m: &mut AxisMonitor, s: &Sensed, dt: f64, xd: &impl Fn() -> f64, k: f64) -> bool {
         let p = &self.p;
         // Period: finite, positive, on time (NaN and ±∞ fail the comparison).
-        let mut ok = st.prev_ok & (dt > 0.0) & ((dt - p.ts).abs() <= p.deadline_tolerance * p.ts);
+        let mut ok = m.prev_ok & (dt > 0.0) & ((dt - p.ts).abs() <= p.deadline_tolerance * p.ts);
         let h = dt;
-        let q = &st.prev;
+        let q = &m.prev;
         let n = p.stale_samples;
         // In range and sane (which also means finite), at a plausible rate.
         #[inline(always)]
@@ -383,7 +377,7 @@ impl<C: Reenable> Supervised<C> {
         ok &= fine(s.x_p, q.x_p, self.lim[0], p.max_rate_x_p * h);
         ok &= fine(s.f_a, q.f_a, self.lim[1], p.max_rate_f_a * h);
         ok &= fine(s.f_h, q.f_h, self.lim[2], p.max_rate_f_h * h);
-        let [n_fa, n_fh, n_p1, n_p2, n_ps] = st.stale;
+        let [n_fa, n_fh, n_p1, n_p2, n_ps] = m.stale;
         let (c_fa, ok_fa) = count(s.f_a, q.f_a, n_fa, n);
         let (c_fh, ok_fh) = count(s.f_h, q.f_h, n_fh, n);
         ok &= ok_fa & ok_fh;
@@ -403,21 +397,20 @@ impl<C: Reenable> Supervised<C> {
             ok &= ok_ps;
             stale[4] = c_ps;
         }
-        let mut mismatch = st.mismatch;
+        let mut mismatch = m.mismatch;
         if let Some(fc) = p.force_check {
             let f_p = (s.p1 - fc.p_ref) * fc.a1 - (s.p2 - fc.p_ref) * fc.a2;
             mismatch = if (s.f_a - f_p).abs() > fc.tolerance { mismatch.saturating_add(1) } else { 0 };
             ok &= mismatch < fc.samples;
         }
         // Stuck encoder (see `check_each`).
-        let still = s.x_p.to_bits() == st.enc_x.to_bits();
+        let still = s.x_p.to_bits() == m.enc_x.to_bits();
         let mut enc_disp = 0.0;
         if still {
-            let xd = if st.cmd_valid { st.last.u1 + st.last.v_v / st.last.gamma_ratio } else { 0.0 };
-            enc_disp = st.enc_disp + if xd.is_finite() { xd * h } else { 0.0 };
-            let k = st.last.stiffness;
+            let xd = xd();
+            enc_disp = m.enc_disp + if xd.is_finite() { xd * h } else { 0.0 };
             if k.is_finite() && k > 0.0 {
-                let r = enc_disp * k - (s.f_a - st.enc_f_a);
+                let r = enc_disp * k - (s.f_a - m.enc_f_a);
                 ok &= !(r.abs() > p.stuck_displacement * k);
             }
         }
@@ -425,25 +418,25 @@ impl<C: Reenable> Supervised<C> {
             return false;
         }
         // Passed: the history as `check_each` leaves it for such a sample.
-        st.stale = stale;
-        st.mismatch = mismatch;
+        m.stale = stale;
+        m.mismatch = mismatch;
         if still {
-            st.enc_disp = enc_disp;
+            m.enc_disp = enc_disp;
         } else {
-            st.enc_x = s.x_p;
-            st.enc_f_a = s.f_a;
-            st.enc_disp = 0.0;
+            m.enc_x = s.x_p;
+            m.enc_f_a = s.f_a;
+            m.enc_disp = 0.0;
         }
         let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
-        let raw = (s.x_p - st.prev.x_p) * inv_h;
-        st.v_meas += a * (raw - st.v_meas);
-        st.prev = *s;
+        let raw = (s.x_p - m.prev.x_p) * inv_h;
+        m.v_meas += a * (raw - m.v_meas);
+        m.prev = *s;
         true
     }
 
     /// Every check on one sample, one by one, with its cause bits and
     /// channels; updates the history it needs.
-    fn check_each(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> (u32, u8) {
+    fn check_each(&self, m: &mut AxisMonitor, s: &Sensed, dt: f64, xd: &impl Fn() -> f64, k: f64) -> (u32, u8) {
         use channel::*;
         let p = &self.p;
         let mut v = 0u32;
@@ -463,7 +456,7 @@ impl<C: Reenable> Supervised<C> {
         // One channel: finite, in range, plausible rate, not stale.
         // Written out per channel (no table to walk) to keep the update short.
         let stale_n = p.stale_samples;
-        let prev_ok = st.prev_ok;
+        let prev_ok = m.prev_ok;
         let mut all_finite = true;
         #[allow(clippy::too_many_arguments)]
         #[inline(always)]
@@ -491,8 +484,8 @@ impl<C: Reenable> Supervised<C> {
             }
             true
         }
-        let q = st.prev;
-        let [s_fa, s_fh, s_p1, s_p2, s_ps] = &mut st.stale;
+        let q = m.prev;
+        let [s_fa, s_fh, s_p1, s_p2, s_ps] = &mut m.stale;
         all_finite &= one(s.x_p, q.x_p, p.x_p, SANE_X, p.max_rate_x_p * h, prev_ok, None, X_P, &mut v, &mut ch);
         all_finite &= one(s.f_a, q.f_a, p.f_a, SANE_F, p.max_rate_f_a * h, prev_ok, Some((s_fa, stale_n)), F_A, &mut v, &mut ch);
         all_finite &= one(s.f_h, q.f_h, p.f_h, SANE_F, p.max_rate_f_h * h, prev_ok, Some((s_fh, stale_n)), F_H, &mut v, &mut ch);
@@ -514,8 +507,8 @@ impl<C: Reenable> Supervised<C> {
         if let Some(fc) = p.force_check {
             if s.p1.is_finite() && s.p2.is_finite() && s.f_a.is_finite() {
                 let f_p = (s.p1 - fc.p_ref) * fc.a1 - (s.p2 - fc.p_ref) * fc.a2;
-                st.mismatch = if (s.f_a - f_p).abs() > fc.tolerance { st.mismatch.saturating_add(1) } else { 0 };
-                if st.mismatch >= fc.samples {
+                m.mismatch = if (s.f_a - f_p).abs() > fc.tolerance { m.mismatch.saturating_add(1) } else { 0 };
+                if m.mismatch >= fc.samples {
                     v |= status::FORCE_MISMATCH;
                     ch |= F_A | P1 | P2;
                 }
@@ -525,55 +518,136 @@ impl<C: Reenable> Supervised<C> {
         // Stuck encoder: the valve moved the ideal actuator by enc_disp since
         // the encoder last changed; the fluid spring must account for it.
         if s.x_p.is_finite() && s.f_a.is_finite() {
-            if s.x_p.to_bits() == st.enc_x.to_bits() {
-                // ẋ_I the last command implied: γ_q u = u1 + (γ_q/γ1) v_v (eq. 32).
-                let xd = if st.cmd_valid { st.last.u1 + st.last.v_v / st.last.gamma_ratio } else { 0.0 };
-                st.enc_disp += if xd.is_finite() { xd * h } else { 0.0 };
-                let k = st.last.stiffness;
+            if s.x_p.to_bits() == m.enc_x.to_bits() {
+                let xd = xd();
+                m.enc_disp += if xd.is_finite() { xd * h } else { 0.0 };
                 if k.is_finite() && k > 0.0 {
                     // |∫ẋ_I dt − ΔF_a/K| > limit, times K (> 0): no division.
-                    let r = st.enc_disp * k - (s.f_a - st.enc_f_a);
+                    let r = m.enc_disp * k - (s.f_a - m.enc_f_a);
                     if r.abs() > p.stuck_displacement * k {
                         v |= status::STUCK;
                         ch |= X_P;
                     }
                 }
             } else {
-                st.enc_x = s.x_p;
-                st.enc_f_a = s.f_a;
-                st.enc_disp = 0.0;
+                m.enc_x = s.x_p;
+                m.enc_f_a = s.f_a;
+                m.enc_disp = 0.0;
             }
         }
 
         // Differenced-encoder velocity for a re-enable.
-        if st.prev_ok && s.x_p.is_finite() {
+        if m.prev_ok && s.x_p.is_finite() {
             let (inv_h, a) = if h == p.ts { (self.inv_ts, self.alpha_ts) } else { (1.0 / h, h / (p.velocity_tau + h)) };
-            let raw = (s.x_p - st.prev.x_p) * inv_h;
+            let raw = (s.x_p - m.prev.x_p) * inv_h;
             // A degenerate period (dt ≈ 5e-324: 1/dt = ∞) must not leave the
             // filter NaN for good; that sample simply does not update it.
-            let next = st.v_meas + a * (raw - st.v_meas);
+            let next = m.v_meas + a * (raw - m.v_meas);
             if next.is_finite() {
-                st.v_meas = next;
+                m.v_meas = next;
             }
         }
         if all_finite {
-            st.prev = *s;
-            st.prev_ok = true;
+            m.prev = *s;
+            m.prev_ok = true;
         } else {
-            st.prev_ok = false;
+            m.prev_ok = false;
         }
         (v, ch)
+    }
+}
+
+/// Supervisor state around the wrapped controller's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisedState<S> {
+    /// The wrapped controller's state (frozen while a fault is latched).
+    pub inner: S,
+    /// Latched cause bits (0: running). Kept until a re-enable.
+    pub cause: u32,
+    /// Channels that caused the latched fault ([`channel`] bits).
+    pub channels: u8,
+    /// Violations found in the latest sample (what a re-enable is judged on).
+    pub last_violations: u32,
+    /// Time since the last re-enable while ρ ramps [s]; ≥ ramp_time when done.
+    pub ramp: f64,
+    /// Last output of the wrapped controller (x_v, v_v are the frozen values).
+    pub last: Output,
+    /// The checks' history (the differenced-encoder velocity among it).
+    pub mon: AxisMonitor,
+    /// `last` is the law's output for the command now applied (not a
+    /// latched fault's): the commanded ideal-actuator speed follows from it.
+    cmd_valid: bool,
+}
+
+/// A controller with fault supervision. Implements [`Controller`] itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Supervised<C> {
+    inner: C,
+    c: AxisChecks,
+}
+
+impl<C: Reenable> Supervised<C> {
+    /// Validates the supervisor parameters.
+    pub fn new(inner: C, p: SupervisorParams) -> Result<Self, ParamError> {
+        Ok(Self { inner, c: AxisChecks::new(p)? })
+    }
+
+    pub fn inner(&self) -> &C {
+        &self.inner
+    }
+
+    pub fn params(&self) -> &SupervisorParams {
+        &self.c.p
+    }
+
+    /// Is a fault latched?
+    pub fn faulted(&self, st: &SupervisedState<C::State>) -> bool {
+        st.cause != 0
+    }
+
+    /// Leaves the safe state, if the latest sample `s` (the one the last
+    /// update saw) passes every check: the wrapped controller restarts from
+    /// `s` and the measured velocity, and ρ ramps up. Returns the violations
+    /// that refuse it otherwise. Nothing happens when no fault is latched.
+    pub fn reenable(&self, st: &mut SupervisedState<C::State>, s: &Sensed) -> Result<(), u32> {
+        if st.cause == 0 {
+            return Ok(());
+        }
+        if !finite3(s) {
+            return Err(st.last_violations | status::NONFINITE_INPUT);
+        }
+        if st.last_violations != 0 {
+            return Err(st.last_violations);
+        }
+        let v = if st.mon.v_meas.is_finite() { st.mon.v_meas } else { 0.0 };
+        self.inner.reset_to(&mut st.inner, s, v);
+        st.cause = 0;
+        st.channels = 0;
+        st.ramp = 0.0;
+        st.mon.restart(s);
+        st.cmd_valid = false;
+        st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
+        Ok(())
+    }
+
+    /// Every check on one sample (see [`AxisChecks::check`]).
+    #[inline]
+    fn check(&self, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> (u32, u8) {
+        let (last, valid) = (&st.last, st.cmd_valid);
+        // ẋ_I the last command implied: γ_q u = u1 + (γ_q/γ1) v_v (eq. 32).
+        let xd = || if valid { last.u1 + last.v_v / last.gamma_ratio } else { 0.0 };
+        self.c.check(&mut st.mon, s, dt, xd, last.stiffness)
     }
 
     #[inline]
     fn safe(&self, st: &SupervisedState<C::State>) -> Output {
         Output {
-            u: self.p.u_safe,
+            u: self.c.p.u_safe,
             status: status::FAULT | st.cause,
             f_d: 0.0,
             x_v: st.last.x_v,
             v_v: st.last.v_v,
-            v_p_hat: st.v_meas,
+            v_p_hat: st.mon.v_meas,
             u1: 0.0,
             gamma_ratio: st.last.gamma_ratio,
             stiffness: st.last.stiffness,
@@ -596,17 +670,10 @@ impl<C: Reenable> Controller for Supervised<C> {
             cause: if ok { 0 } else { status::NONFINITE_INPUT },
             channels: 0,
             last_violations: if ok { 0 } else { status::NONFINITE_INPUT },
-            ramp: self.p.ramp_time,
-            v_meas: 0.0,
+            ramp: self.c.p.ramp_time,
             last: Output { x_v: if ok { s.x_p } else { 0.0 }, gamma_ratio: 1.0, ..Output::default() },
-            prev: *s,
-            prev_ok: ok,
-            stale: [0; N_STALE],
-            enc_x: s.x_p,
-            enc_f_a: s.f_a,
-            enc_disp: 0.0,
+            mon: AxisMonitor::new(s, ok),
             cmd_valid: false,
-            mismatch: 0,
         }
     }
 
@@ -618,12 +685,7 @@ impl<C: Reenable> Controller for Supervised<C> {
             return self.safe(st);
         }
         // ρ scale of the re-enable ramp (1 once it is over).
-        let (ramp, k) = if st.ramp < self.p.ramp_time {
-            let ramp = st.ramp + dt;
-            (ramp, self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0))
-        } else {
-            (st.ramp, 1.0)
-        };
+        let (ramp, k) = self.c.ramp(st.ramp, dt);
         let ramping = k < 1.0;
         // Checks first, then the law on its own state in place: a copy of
         // the law's state (the valve model's command history is most of
@@ -658,11 +720,206 @@ impl<C: Reenable> Controller for Supervised<C> {
     fn m_v(&self) -> f64 {
         self.inner.m_v()
     }
+    fn rho_applied(&self, st: &Self::State) -> f64 {
+        self.c.rho_scale(st.cause, st.ramp) * self.inner.rho()
+    }
     fn fluid_storage(&self, s: &Sensed) -> f64 {
         self.inner.fluid_storage(s)
     }
     fn gamma_1(&self, u_nonneg: bool, s: &Sensed) -> f64 {
         self.inner.gamma_1(u_nonneg, s)
+    }
+}
+
+/// What the supervisor needs of an n-DOF controller, as [`Reenable`] of a
+/// one-axis one.
+pub trait ReenableN<const N: usize>: ControllerN<N> {
+    /// Restarts the state from the samples `s` and the measured joint
+    /// velocities `v`: the virtual system is put where the mechanism is and
+    /// moving with it, so it carries no energy of its own into the loop.
+    fn reset_to(&self, st: &mut Self::State, s: &SensedN<N>, v: &[f64; N]);
+    /// One update with the amplification scaled by `rho_scale` ∈ [0, 1].
+    fn update_scaled(&self, st: &mut Self::State, s: &SensedN<N>, dt: f64, rho_scale: f64) -> OutputN<N>;
+}
+
+/// An n-DOF controller with fault supervision: each axis' readings (joint
+/// encoder, the actuator's load cell, the handle load cell along the axis,
+/// the actuator's pressures and supply) are checked as [`Supervised`]
+/// checks its one axis, with that axis' [`SupervisorParams`]. A fault on
+/// any axis latches every valve at its own `u_safe`: the virtual system is
+/// one for all joints, so one bad channel leaves no axis' command to trust.
+/// Re-enable, ρ ramp and period are the rig's, and must agree across axes.
+///
+/// The stuck-encoder check of axis i compares joint i's encoder with
+/// actuator i's commanded motion and load cell: it assumes actuator i's
+/// coordinate depends on joint i alone (a diagonal J_a, as on the polar
+/// arm, arm.rs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisedN<C, const N: usize> {
+    inner: C,
+    axes: [AxisChecks; N],
+}
+
+/// [`SupervisedN`]'s state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisedNState<S, const N: usize> {
+    /// The wrapped controller's state (frozen while a fault is latched).
+    pub inner: S,
+    /// Latched cause bits of every axis (0: running).
+    pub cause: u32,
+    /// Channels of each axis that caused the latched fault ([`channel`] bits).
+    pub channels: [u8; N],
+    /// Violations found in the latest samples.
+    pub last_violations: u32,
+    /// Time into the ρ ramp after a re-enable [s].
+    pub ramp: f64,
+    /// Last output of the wrapped controller.
+    pub last: OutputN<N>,
+    /// Each axis' checks' history.
+    pub mon: [AxisMonitor; N],
+    cmd_valid: bool,
+}
+
+impl<C: ReenableN<N>, const N: usize> SupervisedN<C, N> {
+    /// Validates each axis' parameters; the error carries the axis index.
+    /// `ts`, `ramp_time` and `rho_start` must be those of axis 0.
+    pub fn new(inner: C, p: [SupervisorParams; N]) -> Result<Self, (usize, ParamError)> {
+        let mut axes = [AxisChecks::new(SupervisorParams::new(1.0)).expect("the default checks are valid"); N];
+        for (i, pi) in p.iter().enumerate() {
+            axes[i] = AxisChecks::new(*pi).map_err(|e| (i, e))?;
+            for (field, a, b) in [("ts", pi.ts, p[0].ts), ("ramp_time", pi.ramp_time, p[0].ramp_time), ("rho_start", pi.rho_start, p[0].rho_start)] {
+                if a != b {
+                    return Err((i, ParamError { field, requirement: "equal to axis 0's (it is the rig's)", value: a }));
+                }
+            }
+        }
+        Ok(Self { inner, axes })
+    }
+
+    pub fn inner(&self) -> &C {
+        &self.inner
+    }
+
+    /// Axis `i`'s parameters.
+    pub fn params(&self, i: usize) -> &SupervisorParams {
+        &self.axes[i].p
+    }
+
+    /// The amplification the last update applied (see [`Controller::rho_applied`]).
+    pub fn rho_applied(&self, st: &SupervisedNState<C::State, N>) -> f64 {
+        self.axes[0].rho_scale(st.cause, st.ramp) * self.inner.rho()
+    }
+
+    /// Is a fault latched?
+    pub fn faulted(&self, st: &SupervisedNState<C::State, N>) -> bool {
+        st.cause != 0
+    }
+
+    /// Starts running if every first sample is finite; otherwise latched.
+    pub fn init(&self, s: &[Sensed; N]) -> SupervisedNState<C::State, N> {
+        let ok = s.iter().all(finite3);
+        let sn = SensedN::of_axes(s);
+        let inner = self.inner.init(&if ok { sn } else { SensedN { q: [0.0; N], f_a: [0.0; N], f_h: [0.0; N] } });
+        let bad = if ok { 0 } else { status::NONFINITE_INPUT };
+        SupervisedNState {
+            inner,
+            cause: bad,
+            channels: [0; N],
+            last_violations: bad,
+            ramp: self.axes[0].p.ramp_time,
+            last: OutputN { q_v: if ok { sn.q } else { [0.0; N] }, gamma_ratio: [1.0; N], ..OutputN::default() },
+            mon: core::array::from_fn(|i| AxisMonitor::new(&s[i], ok)),
+            cmd_valid: false,
+        }
+    }
+
+    /// Every axis' checks on its sample.
+    #[inline]
+    fn check(&self, st: &mut SupervisedNState<C::State, N>, s: &[Sensed; N], dt: f64) -> (u32, [u8; N]) {
+        let mut v = 0;
+        let mut ch = [0; N];
+        for i in 0..N {
+            let (xd, valid) = (st.last.xd_i[i], st.cmd_valid);
+            let (vi, ci) = self.axes[i].check(&mut st.mon[i], &s[i], dt, || if valid { xd } else { 0.0 }, st.last.stiffness[i]);
+            v |= vi;
+            ch[i] = ci;
+        }
+        (v, ch)
+    }
+
+    fn safe(&self, st: &SupervisedNState<C::State, N>) -> OutputN<N> {
+        OutputN {
+            u: core::array::from_fn(|i| self.axes[i].p.u_safe),
+            status: status::FAULT | st.cause,
+            q_v: st.last.q_v,
+            v_v: st.last.v_v,
+            v_hat: st.mon.map(|m| m.v_meas),
+            gamma_ratio: st.last.gamma_ratio,
+            stiffness: st.last.stiffness,
+            ..OutputN::default()
+        }
+    }
+
+    /// One control period: the checks of every axis, then the law (see
+    /// [`Supervised`]'s update).
+    pub fn update(&self, st: &mut SupervisedNState<C::State, N>, s: &[Sensed; N], dt: f64) -> OutputN<N> {
+        if st.cause != 0 {
+            st.last_violations = self.check(st, s, dt).0;
+            st.cmd_valid = false;
+            return self.safe(st);
+        }
+        let (ramp, k) = self.axes[0].ramp(st.ramp, dt);
+        let ramping = k < 1.0;
+        let (viol, ch) = self.check(st, s, dt);
+        st.last_violations = viol;
+        if viol != 0 {
+            st.cause = viol;
+            st.channels = ch;
+            st.cmd_valid = false;
+            return self.safe(st);
+        }
+        let sn = SensedN::of_axes(s);
+        let mut out = if ramping { self.inner.update_scaled(&mut st.inner, &sn, dt, k) } else { self.inner.update(&mut st.inner, &sn, dt) };
+        st.ramp = ramp;
+        if !out.u.iter().all(|u| u.is_finite() && (-1.0..=1.0).contains(u)) {
+            st.cause = status::INVALID_OUTPUT;
+            st.channels = [0; N];
+            st.cmd_valid = false;
+            return self.safe(st);
+        }
+        st.last = out;
+        st.cmd_valid = true;
+        if ramping {
+            out.status |= status::RAMPING;
+        }
+        out
+    }
+
+    /// Leaves the safe state if the latest samples pass every check (see
+    /// [`Supervised::reenable`]); the law restarts from `s` and the
+    /// differenced-encoder joint velocities.
+    pub fn reenable(&self, st: &mut SupervisedNState<C::State, N>, s: &[Sensed; N]) -> Result<(), u32> {
+        if st.cause == 0 {
+            return Ok(());
+        }
+        if !s.iter().all(finite3) {
+            return Err(st.last_violations | status::NONFINITE_INPUT);
+        }
+        if st.last_violations != 0 {
+            return Err(st.last_violations);
+        }
+        let v = st.mon.map(|m| if m.v_meas.is_finite() { m.v_meas } else { 0.0 });
+        let sn = SensedN::of_axes(s);
+        self.inner.reset_to(&mut st.inner, &sn, &v);
+        st.cause = 0;
+        st.channels = [0; N];
+        st.ramp = 0.0;
+        for (m, si) in st.mon.iter_mut().zip(s) {
+            m.restart(si);
+        }
+        st.cmd_valid = false;
+        st.last = OutputN { q_v: sn.q, v_v: v, ..st.last };
+        Ok(())
     }
 }
 
@@ -765,7 +1022,7 @@ mod tests {
         for k in 52..60 {
             sup.update(&mut st, &healthy(k), TS);
         }
-        assert!(st.v_meas.is_finite(), "v_meas = {}", st.v_meas);
+        assert!(st.mon.v_meas.is_finite(), "v_meas = {}", st.mon.v_meas);
     }
 
     #[test]
@@ -850,7 +1107,7 @@ mod tests {
         assert!(!sup.faulted(&st));
         // Reset: the virtual mass sits on the tool, moving with the measured velocity.
         assert_eq!(st.inner.x_v, good.x_p);
-        assert!((st.inner.v_v - st.v_meas).abs() < 1e-15);
+        assert!((st.inner.v_v - st.mon.v_meas).abs() < 1e-15);
         // F_d ramps from 0 to ρ F_h over ramp_time.
         let n_ramp = (sup.params().ramp_time / TS).round() as u32;
         let mut last_ratio = -1.0;
@@ -942,6 +1199,34 @@ mod tests {
         assert!(Supervised::new(law(), SupervisorParams::new(TS)).is_ok());
     }
 
+    /// The amplification the ledger must use: ρ while running, 0 while a
+    /// fault holds the safe command, the ramp's share of ρ after a re-enable.
+    #[test]
+    fn the_applied_rho_follows_the_latch_and_the_ramp() {
+        let mut p = rig_params();
+        p.rho_start = 0.2;
+        p.ramp_time = 0.1;
+        let sup = Supervised::new(law(), p).unwrap();
+        let mut st = sup.init(&healthy(0));
+        run_to(&sup, 20, &mut st);
+        assert_eq!(sup.rho_applied(&st), 3.0);
+        let mut bad = healthy(21);
+        bad.f_a = f64::NAN;
+        sup.update(&mut st, &bad, TS);
+        assert_eq!(sup.rho_applied(&st), 0.0);
+        sup.update(&mut st, &healthy(22), TS);
+        sup.reenable(&mut st, &healthy(22)).unwrap();
+        for k in 23..=72 {
+            sup.update(&mut st, &healthy(k), TS);
+        }
+        // 50 periods into a 100-period ramp from 0.2: 0.6 of ρ.
+        assert!((sup.rho_applied(&st) - 0.6 * 3.0).abs() < 1e-9, "{}", sup.rho_applied(&st));
+        for k in 73..=130 {
+            sup.update(&mut st, &healthy(k), TS);
+        }
+        assert_eq!(sup.rho_applied(&st), 3.0);
+    }
+
     /// The branch-free screen of `check` against the one-by-one checks:
     /// the same verdict and the same history, bit for bit, on sequences
     /// that hit every check (and sometimes several at once), with the law
@@ -1013,14 +1298,17 @@ mod tests {
                 prev = s;
                 let (mut a, mut b) = (st, st);
                 let got = sup.check(&mut a, &s, dt);
-                let want = sup.check_each(&mut b, &s, dt);
+                let want = {
+                    let (last, valid) = (b.last, b.cmd_valid);
+                    sup.c.check_each(&mut b.mon, &s, dt, &|| if valid { last.u1 + last.v_v / last.gamma_ratio } else { 0.0 }, last.stiffness)
+                };
                 assert_eq!(got, want, "k={k} {s:?} dt={dt}");
                 // v_meas never goes NaN now, but keep the comparison NaN-safe.
                 let nan_free = |mut x: SupervisedState<crate::control::CoordinationState>| {
-                    x.v_meas = if x.v_meas.is_nan() { 0.0 } else { x.v_meas };
+                    x.mon.v_meas = if x.mon.v_meas.is_nan() { 0.0 } else { x.mon.v_meas };
                     x
                 };
-                assert!(a.v_meas.is_nan() == b.v_meas.is_nan() && nan_free(a) == nan_free(b), "k={k}: history differs\n{a:?}\n{b:?}");
+                assert!(a.mon.v_meas.is_nan() == b.mon.v_meas.is_nan() && nan_free(a) == nan_free(b), "k={k}: history differs\n{a:?}\n{b:?}");
                 screened += (got == (0, 0)) as u32;
                 sup.update(&mut st, &s, dt);
                 if (r >> 24) % 5 == 0 {

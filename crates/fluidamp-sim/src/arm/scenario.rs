@@ -17,7 +17,7 @@
 //! motions) take scenario.rs's defaults for omitted keys.
 
 use crate::controller::{Coupled, PerActuator, RigController};
-use crate::faults::{ArmChannel, FaultColumns, InjectedRig, Injection, SensorFaultSpec};
+use crate::faults::{ArmChannel, FaultColumns, InjectedRig, Injection, OperatedRig, SensorFaultSpec, SupervisorSpec};
 use crate::rig::polar::ARM_AXES;
 use crate::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
 use crate::runner::{run_rows, Rows, RunConfig, RunResult};
@@ -30,7 +30,7 @@ use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::{ActuatorModel, Sensed};
 use fluidamp_core::arm::{Mechanism, PolarArm};
 use fluidamp_core::config::{AxisConfig, ForceTrackingConfig, JointStops, RigValve};
-use fluidamp_core::control::{CoordinationN, CoordinationNParams, ForceTracking};
+use fluidamp_core::control::{CoordinationN, CoordinationNParams, ForceTracking, SupervisedN, SupervisorParams};
 use fluidamp_core::linalg::{quad_form, solve};
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
@@ -73,6 +73,32 @@ pub struct ArmScenario {
     /// Task-space walls (half-planes at the handle).
     #[serde(default)]
     pub wall: Vec<TaskWallSpec>,
+    /// Fault supervision of every axis' readings (faults.rs, docs/scenarios.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<ArmSupervisorSpec>,
+}
+
+/// `[supervisor]` of the arm: `[supervisor.pitch]` and `[supervisor.reach]`,
+/// each with the one-axis `[supervisor]` table's keys for that axis'
+/// readings: its joint encoder (rad for the pitch, m for the reach) as
+/// `x_p`, its actuator's load cell as `f_a`, the handle load cell's
+/// component along it as `f_h`, its actuator's chamber pressures, the
+/// supply; the stuck-encoder residual in the actuator's own coordinate [m].
+/// A fault on either axis closes both valves, each at its own `u_safe`.
+/// The operator's re-enable and the ρ ramp are the rig's: `reenable_at`,
+/// `ramp_time` and `rho_start` must be the same in both tables.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmSupervisorSpec {
+    pub pitch: SupervisorSpec,
+    pub reach: SupervisorSpec,
+}
+
+impl ArmSupervisorSpec {
+    /// The axes' tables with their key paths.
+    fn axes(&self) -> [(&'static str, &SupervisorSpec); 2] {
+        [("supervisor.pitch", &self.pitch), ("supervisor.reach", &self.reach)]
+    }
 }
 
 fn default_metric_start() -> f64 {
@@ -718,19 +744,52 @@ impl ArmScenario {
     pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
         // A streamed run with injected faults keeps its trace whole besides:
         // the fault reports read it.
-        let rows = rows.keeping(!self.sensors.fault.is_empty());
+        let rows = rows.keeping(!self.sensors.fault.is_empty() || self.supervisor.is_some());
         match &self.controller {
-            ArmControllerSpec::Coordination(c) => self.run_with(&Coupled(CoordinationN::new(self.controller_params(c).expect("validated"))), rows),
+            ArmControllerSpec::Coordination(c) => {
+                let law = CoordinationN::new(self.controller_params(c).expect("validated"));
+                match self.supervisor_params() {
+                    None => self.run_with(&Coupled(law), rows),
+                    Some(p) => self.run_with(&SupervisedN::new(law, p.expect("validated")).expect("validated"), rows),
+                }
+            }
             ArmControllerSpec::ForceTracking(ft) => self.run_with(&self.force_tracking(ft).expect("validated"), rows),
         }
     }
 
-    fn run_with<C: RigController<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
-        if self.sensors.fault.is_empty() {
+    fn run_with<C: OperatedRig<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
+        let presses = self.supervisor.as_ref().map_or(&[][..], |s| &s.pitch.reenable_at[..]);
+        let inj = Injection::of_sensors(&self.sensors.fault, ArmChannel::axis_channel, presses);
+        if inj.is_empty() {
             self.run_plants(ctrl, rows)
         } else {
-            self.run_plants(&InjectedRig { inner: ctrl, inj: Injection::of_sensors(&self.sensors.fault, ArmChannel::axis_channel) }, rows)
+            self.run_plants(&InjectedRig { inner: ctrl, inj }, rows)
         }
+    }
+
+    /// Each axis' supervisor parameters (None without `[supervisor]`); the
+    /// error names the axis' table.
+    pub fn supervisor_params(&self) -> Option<Result<[SupervisorParams; 2], (&'static str, fluidamp_core::ParamError)>> {
+        let sup = self.supervisor.as_ref()?;
+        let ts = self.controller_period();
+        let geometry = self.force_check_geometry();
+        let mut out = [SupervisorParams::new(ts); 2];
+        for (i, (table, spec)) in sup.axes().into_iter().enumerate() {
+            match spec.params(ts, geometry[i]) {
+                Ok(p) => out[i] = p,
+                Err(e) => return Some(Err((table, e))),
+            }
+        }
+        Some(Ok(out))
+    }
+
+    /// What each axis' load-cell check compares with: the pitch cylinder's
+    /// areas, the reach motor's equivalent rack area D_m/r_p on both
+    /// chambers (F_a = (p1 − p2) D_m/r_p), gauge pressures.
+    fn force_check_geometry(&self) -> [(f64, f64, f64); 2] {
+        let c = &self.pitch.cylinder;
+        let a = self.reach.displacement / self.reach.pinion_radius;
+        [(c.a1, c.a2, 0.0), (a, a, 0.0)]
     }
 
     fn run_plants<C: RigController<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
@@ -764,10 +823,11 @@ impl ArmScenario {
         s
     }
 
-    /// What followed each injected fault (faults.rs `report`; no supervisor on the arm).
+    /// What followed each injected fault and each supervisor fault (faults.rs `report`).
     fn fault_report(&self, tr: &crate::trace::Trace) -> Vec<crate::faults::FaultReport> {
         let Some(c) = FaultColumns::of_arm(tr) else { return Vec::new() };
-        crate::faults::report(&c, &crate::faults::injected_sensor_faults(&self.sensors.fault), None, 0.0)
+        let u_safe = self.supervisor.as_ref().map(|s| [s.pitch.u_safe, s.reach.u_safe]);
+        crate::faults::report(&c, &crate::faults::injected_sensor_faults(&self.sensors.fault), u_safe.as_ref().map(|u| &u[..]), 0.0)
     }
 
     /// Runs and returns (columns, summary as JSON).
@@ -886,6 +946,22 @@ impl ScenarioText for ArmScenario {
             ArmControllerSpec::ForceTracking(ft) => {
                 let key = |e: &fluidamp_core::ParamError| if e.field == "theta0" { "arm.theta0".to_string() } else { format!("controller.{}", e.field) };
                 self.force_tracking(ft).or_else(|e| v.err(&key(&e), &named(e)))?;
+            }
+        }
+        if let Some(sup) = &self.supervisor {
+            if !matches!(self.controller, ArmControllerSpec::Coordination(_)) {
+                return v.err("supervisor", "supervises controller.kind = \"coordination\" on the arm; leave it out for \"force_tracking\"");
+            }
+            let geometry = self.force_check_geometry();
+            for (i, (table, spec)) in sup.axes().into_iter().enumerate() {
+                spec.validate(table, ts, geometry[i], src)?;
+            }
+            // The re-enable is the operator's and the ramp the rig's: one for both axes.
+            let (p, r) = (&sup.pitch, &sup.reach);
+            for (k, same) in [("reenable_at", p.reenable_at == r.reenable_at), ("ramp_time", p.ramp_time == r.ramp_time), ("rho_start", p.rho_start == r.rho_start)] {
+                if !same {
+                    return v.err(&format!("supervisor.reach.{k}"), &format!("must equal supervisor.pitch.{k}: it is the rig's, not an axis'"));
+                }
             }
         }
         Ok(())

@@ -661,7 +661,7 @@ fn a_nan_sample_on_the_arm_sends_the_safe_commands_and_is_reported() {
         let rows: Vec<usize> = (0..t.len()).filter(|&i| t[i] >= 1.002 && t[i] < 1.049).collect();
         assert!(!rows.is_empty() && rows.iter().all(|&i| col[i] == 0.0), "{u}");
     }
-    // Reported, not detected: the arm has no supervisor to latch it.
+    // Reported, not detected: this run has no supervisor to latch it.
     assert_eq!(s.faults.len(), 1);
     let f = &s.faults[0];
     assert_eq!((f.injected.clone(), f.injected_at_s, f.detected_at_s), (vec!["sensors.fault[0]".to_string()], Some(1.0), None));
@@ -679,4 +679,112 @@ fn arm_fault_tables_are_validated_with_their_channels() {
     assert!(e.message.contains("f_h_y"), "{e}");
     let e = ArmScenario::from_toml(&FREE_LOAD.replace("\n[sim]", "\n[[sensors.fault]]\nkind = \"late\"\nchannel = \"r\"\nstart = 1.0\nvalue = 1e-4\n[sim]"), "f.toml").unwrap_err();
     assert_eq!(e.key, "sensors.fault[0].channel", "{e}");
+}
+
+const STUCK_REACH: &str = include_str!("../../../../scenarios/faults/hydraulic_2dof_stuck_reach_encoder.toml");
+
+/// The shipped supervised arm scenario with `from` replaced by `to`.
+fn supervised(from: &str, to: &str) -> ArmScenario {
+    assert!(STUCK_REACH.contains(from), "{from}");
+    ArmScenario::from_toml(&STUCK_REACH.replacen(from, to, 1), "supervised.toml").unwrap()
+}
+
+/// The `[supervisor.*]` tables of the shipped scenario (from its comment on).
+fn supervisor_tables() -> &'static str {
+    &STUCK_REACH[STUCK_REACH.find("# Each axis' checks").unwrap()..]
+}
+
+#[test]
+fn the_arm_supervisor_closes_both_valves_when_an_encoder_sticks() {
+    use fluidamp_core::control::status;
+    for (channel, cause) in [("r", "stuck"), ("theta", "stuck")] {
+        let sc = supervised("channel = \"r\"", &format!("channel = \"{channel}\""));
+        let r = sc.run();
+        let s = sc.summary(&r);
+        assert_eq!(s.faults.len(), 1, "{channel}: {:?}", s.faults);
+        let f = &s.faults[0];
+        assert_eq!((f.injected.clone(), f.cause.as_str()), (vec!["sensors.fault[0]".to_string()], cause), "{channel}");
+        // Found once the actuator has moved by the 0.5 mm residual limit
+        // (the rack at ~0.1 m/s within a few ms, the cylinder, slower, within
+        // tens), the valves closed a sample later, the handle held within
+        // 5 mm of where it was.
+        let latency = f.detection_latency_s.unwrap();
+        eprintln!("{channel}: latency {latency} s, travel {} m", f.travel_after_m);
+        assert!((0.0..0.1).contains(&latency), "{channel}: latency {latency} s");
+        let safe = f.safe_state_at_s.unwrap();
+        assert!(safe - f.detected_at_s.unwrap() <= 2e-3, "{channel}: safe at {safe}");
+        assert!(f.travel_after_m < 5e-3, "{channel}: travel {} m", f.travel_after_m);
+        let (t, bits) = (r.trace.column("t").unwrap(), r.trace.column("status").unwrap());
+        for u in ["u_pitch", "u_reach"] {
+            let col = r.trace.column(u).unwrap();
+            assert!((0..t.len()).filter(|&i| t[i] >= safe).all(|i| col[i] == 0.0 && (bits[i] as u32) & status::FAULT != 0), "{channel}: {u} not held at u_safe");
+        }
+        // Without the supervisor the same freeze goes unseen and the tool runs on.
+        let bare = ArmScenario::from_toml(&STUCK_REACH.replacen("channel = \"r\"", &format!("channel = \"{channel}\""), 1).replace(supervisor_tables(), ""), "bare.toml").unwrap();
+        let rb = bare.run();
+        let fb = &bare.summary(&rb).faults[0];
+        assert!(fb.detected_at_s.is_none() && fb.travel_after_m > 10.0 * f.travel_after_m.max(1e-3), "{channel}: unsupervised travel {} m", fb.travel_after_m);
+    }
+}
+
+#[test]
+fn the_arm_supervisor_changes_no_command_of_a_healthy_run() {
+    // The shipped free-load arm (payload attached and removed) and its
+    // 100 Hz-spool wall twin, with and without the supervisor tables.
+    for (name, text) in [("free load", FREE_LOAD.to_string()), ("wall 100 Hz", include_str!("../../../../scenarios/valves/hydraulic_2dof_wall_100hz_spool.toml").to_string())] {
+        let clean = ArmScenario::from_toml(&text, "clean.toml").unwrap();
+        let sup = ArmScenario::from_toml(&format!("{text}\n{}", supervisor_tables()), "sup.toml").unwrap();
+        let (a, b) = (clean.run(), sup.run());
+        assert_eq!(sup.summary(&b).fault_ticks, 0, "{name}");
+        for u in ["u_pitch", "u_reach"] {
+            assert_eq!(a.trace.column(u).unwrap(), b.trace.column(u).unwrap(), "{name}: {u}");
+        }
+    }
+}
+
+#[test]
+fn an_arm_fault_is_left_only_by_a_reenable_that_its_checks_allow() {
+    use fluidamp_core::control::status;
+    // A 50 ms NaN on the pitch load cell; the operator presses re-enable
+    // during it (refused) and after it (accepted).
+    let sc = supervised(
+        "kind = \"stuck\"\nchannel = \"r\"\nstart = 1.0                # s\nduration = 0.0",
+        "kind = \"nan\"\nchannel = \"f_a_pitch\"\nstart = 1.0\nduration = 0.05",
+    );
+    let mut sc = sc;
+    let sup = sc.supervisor.as_mut().unwrap();
+    for axis in [&mut sup.pitch, &mut sup.reach] {
+        axis.reenable_at = vec![1.02, 1.2];
+    }
+    sc.validate("reenable.toml").unwrap();
+    let r = sc.run();
+    let s = sc.summary(&r);
+    assert_eq!(s.faults.len(), 1, "{:?}", s.faults);
+    let f = &s.faults[0];
+    assert_eq!(f.cause, "nonfinite_input");
+    assert!((f.detected_at_s.unwrap() - 1.0).abs() < 2e-3, "{:?}", f.detected_at_s);
+    // Held through the refused press at 1.02 s, released by the one at 1.2 s.
+    assert!((f.episode_end_s - 1.2).abs() < 3e-3, "episode ended at {}", f.episode_end_s);
+    let (t, bits) = (r.trace.column("t").unwrap(), r.trace.column("status").unwrap());
+    let at = |x: f64| bits[t.iter().position(|&y| y >= x).unwrap()] as u32;
+    assert!(at(1.1) & status::FAULT != 0 && at(1.3) & status::FAULT == 0 && at(1.3) & status::RAMPING != 0, "{:#x} {:#x}", at(1.1), at(1.3));
+    // ρ back to its full value after the 0.5 s ramp, and the loop amplifying again.
+    assert_eq!(at(1.8) & (status::RAMPING | status::FAULTS), 0, "{:#x}", at(1.8));
+    assert!(r.diverged_at.is_none() && s.passive);
+}
+
+#[test]
+fn arm_supervisor_tables_are_validated_with_their_keys() {
+    let e = ArmScenario::from_toml(&STUCK_REACH.replacen("ramp_time = 0.5                 # s\nrho_start = 0.0                 # -\n", "ramp_time = 0.2\nrho_start = 0.0\n", 2).replacen("ramp_time = 0.2", "ramp_time = 0.5", 1), "s.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor.reach.ramp_time", "{e}");
+    let e = ArmScenario::from_toml(&STUCK_REACH.replacen("x_p_range = [0.4, 0.8]", "x_p_range = [0.8, 0.4]", 1), "s.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor.reach.x_p_range", "{e}");
+    let e = ArmScenario::from_toml(&STUCK_REACH.replacen("force_samples = 3", "force_samples = 0", 1), "s.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor.pitch.force_samples", "{e}");
+    let e = ArmScenario::from_toml(&STUCK_REACH.replacen("[supervisor.reach]", "[supervisor.reach]\nstuck_displacment = 1e-3", 1), "s.toml").unwrap_err();
+    assert!(e.key.starts_with("supervisor.reach"), "{e}");
+    let ft = STUCK_REACH.replacen("kind = \"coordination\"", "kind = \"force_tracking\"", 1);
+    let ft = ft[..ft.find("m_v = [[").unwrap()].to_string() + &ft[ft.find("[sensors]").unwrap()..];
+    let e = ArmScenario::from_toml(&ft, "s.toml").unwrap_err();
+    assert_eq!(e.key, "supervisor", "{e}");
 }
