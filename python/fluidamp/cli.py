@@ -76,6 +76,9 @@ def _run_one(sc: fluidamp.Scenario, out: Path) -> tuple[dict, bool]:
     if s.get("impacts"):
         # The verdict left each wall impact's ring-down out (docs/theory.md §4.7): how large it was.
         line += f", {s['impacts']} wall impacts (largest force error within 0.1 s of one: {_fmt(s.get('impact_peak_error_n'))} N)"
+    if s.get("fault_excused_s"):
+        # Under a fault the loop does not amplify: the verdict judged the rest (docs/sweeps.md).
+        line += f", verdict without the {_fmt(s['fault_excused_s'])} s under a fault and its recovery"
     if s.get("virtual_stop_fraction"):
         # Held at a virtual end stop the tool is not amplified: the force error says so, this says why.
         line += f", held at a virtual end stop {100 * s['virtual_stop_fraction']:.1f} % of the time"

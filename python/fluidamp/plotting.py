@@ -97,6 +97,8 @@ def plot_result(res, path: str | Path | None = None):
         verdict += f", {stab} (±{_g(s.get('max_oscillation_n'), '.3g')})"
     if s.get("impacts"):
         verdict += f", {s['impacts']} impacts (peak error {_g(s.get('impact_peak_error_n'), '.3g')} N)"
+    if s.get("fault_excused_s"):
+        verdict += f", judged without {_g(s['fault_excused_s'], '.2g')} s of fault"
     if s.get("virtual_stop_fraction"):
         verdict += f", held at a virtual end stop {100 * s['virtual_stop_fraction']:.0f} %"
     m_v = f", $m_v$ = {s['m_v']:g} kg" if n == 1 else ""

@@ -32,6 +32,17 @@
 //! `impact_peak_error_n` report what was excused. Without contact
 //! information (`contact` None) no row is excused.
 //!
+//! *Faults.* A row whose status carries a fault bit (`status::FAULTS`: a
+//! supervisor holding the safe command, a non-finite sample the law met
+//! with `u_safe`) is not the loop amplifying: F_a ≠ ρF_h by design, as at
+//! a virtual stop. Those rows, and the `impact_s` after the last of them
+//! (the loop's recovery, a ring-down like an impact's), are left out of the
+//! windows and of the peak in the same way, with the half moving-average
+//! span before a fault's onset (their trend reaches into it);
+//! `fault_excused_s` reports how long. A tail with no window left (a fault held through it) is not
+//! judged: unstable, its figures NaN. The summary's `faults` say what the
+//! fault was and what followed it.
+//!
 //! The sweeps classify with this function too (through the Python
 //! extension), so a run's `stable` and a sweep row's label are one rule.
 //! [`classify`] feeds the rows to a [`Judge`], which holds only the moving
@@ -136,6 +147,8 @@ pub struct Verdict {
     /// largest |e| over the excused rows [N] (0 without).
     pub impacts: usize,
     pub impact_peak_error_n: f64,
+    /// Time of the tail left out for faults and the recovery after them [s].
+    pub fault_excused_s: f64,
 }
 
 impl Verdict {
@@ -149,6 +162,7 @@ impl Verdict {
             peak_error_n: f64::NAN,
             impacts: 0,
             impact_peak_error_n: f64::NAN,
+            fault_excused_s: f64::NAN,
         }
     }
 }
@@ -180,8 +194,13 @@ pub struct Judge {
     c_base: usize,
     run_sum: f64,
     /// Rows pushed whose trend is not known yet: (t, e, r, saturated, held
-    /// at a virtual stop, excused as an impact's ring-down).
-    pending: VecDeque<(f64, f64, f64, bool, bool, bool)>,
+    /// at a virtual stop, excused: 0 no, 1 an impact's ring-down, 2 a fault).
+    pending: VecDeque<(f64, f64, f64, bool, bool, u8)>,
+    /// Row spacing [s], the end of the current fault excuse and the rows
+    /// of the judged span excused for faults.
+    dt: f64,
+    fault_until: f64,
+    fault_rows: usize,
     /// Impact tracking: the last row in contact, the previous row's
     /// contact, the end of the current excuse, the impacts begun in the
     /// judged span and the largest |e| excused.
@@ -270,6 +289,9 @@ impl Judge {
             c_base: 0,
             run_sum: 0.0,
             pending: VecDeque::with_capacity(nd + 1),
+            dt,
+            fault_until: f64::NEG_INFINITY,
+            fault_rows: 0,
             last_contact_t: f64::NEG_INFINITY,
             was_contact: false,
             excuse_until: f64::NEG_INFINITY,
@@ -308,7 +330,19 @@ impl Judge {
             self.last_contact_t = t;
         }
         self.was_contact = contact;
-        let excused = t < self.excuse_until;
+        if self.sat_known && bits & status::FAULTS != 0 {
+            self.fault_until = t + self.rules.impact_s;
+            // The rows whose trend is still open reach into this one: a
+            // fault's step in e would show in their detrended error.
+            for row in self.pending.iter_mut() {
+                row.5 = 2;
+            }
+        }
+        let excused = if self.sat_known && (bits & status::FAULTS != 0 || t < self.fault_until) {
+            2
+        } else {
+            u8::from(t < self.excuse_until)
+        };
         self.pending.push_back((t, e, r, bits & status::SATURATED != 0, bits & status::VIRTUAL_STOP != 0, excused));
         // Row i's trend needs c up to i + nd − nd/2.
         while self.next + self.nd - self.nd / 2 <= self.seen {
@@ -340,15 +374,16 @@ impl Judge {
         self.tail += 1;
         self.scale_sq += r * r;
         self.sat += saturated as usize;
-        if excused {
-            self.impact_peak = self.impact_peak.max(e.abs());
-        } else if !held {
-            self.peak = self.peak.max(e.abs());
+        match excused {
+            0 if !held => self.peak = self.peak.max(e.abs()),
+            1 => self.impact_peak = self.impact_peak.max(e.abs()),
+            2 => self.fault_rows += 1,
+            _ => {}
         }
         if self.tail <= self.skip {
             return;
         }
-        if !excused {
+        if excused == 0 {
             self.win_ms += (e - trend).powi(2);
             self.win_k += 1;
         }
@@ -405,7 +440,7 @@ impl Judge {
         };
         let sat = if self.sat_known { self.sat as f64 / self.tail as f64 } else { 0.0 };
         let (a, peak) = (self.a, self.peak);
-        out = Verdict { osc_amplitude_n: a, osc_threshold_n: thr, envelope_growth_per_s: g, tail_saturation_fraction: sat, peak_error_n: peak, impacts: self.impacts, impact_peak_error_n: self.impact_peak, ..out };
+        out = Verdict { osc_amplitude_n: a, osc_threshold_n: thr, envelope_growth_per_s: g, tail_saturation_fraction: sat, peak_error_n: peak, impacts: self.impacts, impact_peak_error_n: self.impact_peak, fault_excused_s: self.fault_rows as f64 * self.dt, ..out };
         out.stability = if diverged || peak > rules.runaway_rel * scale.max(rules.amplitude_floor_n) {
             Stability::Unstable
         } else if a <= thr {
@@ -584,5 +619,40 @@ mod tests {
         let v = classify(&t, &rebounds, &r, None, Some(&bouncing), false, 0.5, &rules);
         assert_ne!(v.stability, Stability::Stable, "{v:?}");
         assert_eq!(v.impacts, 3);
+    }
+
+    /// Rows under a fault bit and the `impact_s` after them are left out;
+    /// the same error judged without the bits (or with only a ramp bit,
+    /// not a fault) is not stable; a fault through the whole tail leaves
+    /// nothing to judge.
+    #[test]
+    fn fault_rows_and_their_recovery_are_excused_and_nothing_else() {
+        let dt = 1e-3;
+        let t = grid(2.0, dt);
+        let r = vec![300.0; t.len()];
+        let rules = Rules::default();
+        // 1.0-1.3 s: the valve held shut, F_a far from rho F_h with an 80 Hz
+        // ring; then a 60 ms recovery transient; quiet otherwise.
+        let w = 2.0 * std::f64::consts::PI * 80.0;
+        let e: Vec<f64> = t.iter().map(|&x| {
+            let quiet = 5.0 * (2.0 * std::f64::consts::PI * 130.0 * x).sin();
+            quiet + if (1.0..1.3).contains(&x) { 900.0 + 400.0 * (w * x).sin() } else if (1.3..1.36).contains(&x) { 300.0 * (w * x).sin() } else { 0.0 }
+        }).collect();
+        let held: Vec<u32> = t.iter().map(|&x| if (1.0..1.3).contains(&x) { status::FAULT | status::STUCK } else { 0 }).collect();
+        let ramp: Vec<u32> = t.iter().map(|&x| if (1.0..1.3).contains(&x) { status::RAMPING } else { 0 }).collect();
+        let v = classify(&t, &e, &r, Some(&held), None, false, 0.5, &rules);
+        assert_eq!(v.stability, Stability::Stable, "{v:?}");
+        // 0.3 s held, 0.1 s of recovery, the 25 ms before the onset.
+        assert!((v.fault_excused_s - 0.425).abs() < 2.5e-3, "{v:?}");
+        assert!(v.peak_error_n < 20.0, "{v:?}");
+        assert_eq!(classify(&t, &e, &r, None, None, false, 0.5, &rules).stability, Stability::Unstable);
+        let v = classify(&t, &e, &r, Some(&ramp), None, false, 0.5, &rules);
+        assert_eq!((v.stability, v.fault_excused_s), (Stability::Unstable, 0.0), "{v:?}");
+        // The recovery is excused for impact_s only: a ring lasting past it is judged.
+        let long: Vec<f64> = t.iter().zip(&e).map(|(&x, &y)| if (1.3..1.8).contains(&x) { 300.0 * (w * x).sin() } else { y }).collect();
+        assert_ne!(classify(&t, &long, &r, Some(&held), None, false, 0.5, &rules).stability, Stability::Stable);
+        let all: Vec<u32> = t.iter().map(|&x| if x >= 0.4 { status::FAULT } else { 0 }).collect();
+        let v = classify(&t, &e, &r, Some(&all), None, false, 0.5, &rules);
+        assert!(v.stability == Stability::Unstable && v.osc_amplitude_n.is_nan(), "{v:?}");
     }
 }

@@ -94,6 +94,9 @@ pub struct Summary {
     /// those rows [N] (0 without impacts).
     pub impacts: usize,
     pub impact_peak_error_n: f64,
+    /// Time of the judged tail the verdict left out for faults (rows with a
+    /// fault status bit) and the 0.1 s of recovery after each [s].
+    pub fault_excused_s: f64,
     /// max|S − (W − W0 − D − E_disc)| / max(|S|, |W − W0|, |D|, |E_disc|).
     pub ledger_closure_rel_error: f64,
     /// Final D, E_disc, friction loss, ∫P_total [J].
@@ -178,6 +181,7 @@ impl Summary {
             envelope_growth_per_s: v.envelope_growth_per_s,
             impacts: v.impacts,
             impact_peak_error_n: v.impact_peak_error_n,
+            fault_excused_s: v.fault_excused_s,
             ledger_closure_rel_error: l.closure_rel_error(),
             controller_energy_j: l.controller,
             discretisation_energy_j: l.discretisation,

@@ -132,7 +132,8 @@ def classify(
         ``stability`` (stable / oscillating / unstable), ``osc_amplitude_n``
         (A, the largest window's), ``osc_threshold_n`` (A*), ``envelope_growth_per_s`` (g),
         ``tail_saturation_fraction``, ``peak_error_n`` (max |e| in the tail
-        outside impacts), ``impacts`` and ``impact_peak_error_n``.
+        outside impacts and faults), ``impacts``, ``impact_peak_error_n`` and
+        ``fault_excused_s`` (tail time left out for faults and their recovery).
 
     Examples
     --------
@@ -183,7 +184,7 @@ def _verdict(v: dict) -> dict:
     v["stability"] = str(v["stability"]).lower()
     return {k: (math.nan if v.get(k) is None else v[k]) if k != "stability" else v[k]
             for k in ("stability", "osc_amplitude_n", "osc_threshold_n", "envelope_growth_per_s", "tail_saturation_fraction", "peak_error_n",
-                      "impacts", "impact_peak_error_n")}
+                      "impacts", "impact_peak_error_n", "fault_excused_s")}
 
 
 def contact_of(cols: Mapping[str, Any]) -> np.ndarray:
