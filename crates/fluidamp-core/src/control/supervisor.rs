@@ -557,26 +557,107 @@ impl AxisChecks {
     }
 }
 
-/// Supervisor state around the wrapped controller's state.
+/// Supervisor state around the wrapped controller's state: one axis'
+/// (`Output`, one channel set, one monitor) by default; [`SupervisedNState`]
+/// is the same for N axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SupervisedState<S> {
+pub struct SupervisedState<S, O = Output, Ch = u8, M = AxisMonitor> {
     /// The wrapped controller's state (frozen while a fault is latched).
     pub inner: S,
     /// Latched cause bits (0: running). Kept until a re-enable.
     pub cause: u32,
-    /// Channels that caused the latched fault ([`channel`] bits).
-    pub channels: u8,
+    /// Channels that caused the latched fault ([`channel`] bits; per axis on N axes).
+    pub channels: Ch,
     /// Violations found in the latest sample (what a re-enable is judged on).
     pub last_violations: u32,
     /// Time since the last re-enable while ρ ramps [s]; ≥ ramp_time when done.
     pub ramp: f64,
     /// Last output of the wrapped controller (x_v, v_v are the frozen values).
-    pub last: Output,
-    /// The checks' history (the differenced-encoder velocity among it).
-    pub mon: AxisMonitor,
+    pub last: O,
+    /// The checks' history (the differenced-encoder velocity among it), per axis.
+    pub mon: M,
     /// `last` is the law's output for the command now applied (not a
     /// latched fault's): the commanded ideal-actuator speed follows from it.
     cmd_valid: bool,
+}
+
+/// [`SupervisedN`]'s state.
+pub type SupervisedNState<S, const N: usize> = SupervisedState<S, OutputN<N>, [u8; N], [AxisMonitor; N]>;
+
+impl<S, O: Copy, Ch: Copy, M> SupervisedState<S, O, Ch, M> {
+    /// One update of the latch around the law, both supervisors' flow:
+    /// latched, only the checks run (a re-enable is judged on them);
+    /// otherwise the checks, then the law (`law` gets the ramp's ρ scale
+    /// while it lasts), whose command must pass `valid`. None: send the
+    /// safe command. `none` is "no channel"; `bits` reaches an output's status.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn step(
+        &mut self,
+        c: &AxisChecks,
+        dt: f64,
+        none: Ch,
+        check: impl Fn(&mut Self) -> (u32, Ch),
+        law: impl FnOnce(&mut S, Option<f64>) -> O,
+        valid: impl FnOnce(&O) -> bool,
+        bits: impl FnOnce(&mut O) -> &mut u32,
+    ) -> Option<O> {
+        // Checks first (one call: it inlines), then the law on its own
+        // state in place: a copy of the law's state (the valve model's
+        // command history is most of it) would double the update's stack
+        // on a small target.
+        let (viol, ch) = check(self);
+        self.last_violations = viol;
+        if self.cause != 0 {
+            // Latched: the valve stays safe and the law is not run.
+            self.cmd_valid = false;
+            return None;
+        }
+        // ρ scale of the re-enable ramp (1 once it is over).
+        let (ramp, k) = c.ramp(self.ramp, dt);
+        let ramping = k < 1.0;
+        if viol != 0 {
+            self.cause = viol;
+            self.channels = ch;
+            self.cmd_valid = false;
+            return None;
+        }
+        let mut out = law(&mut self.inner, ramping.then_some(k));
+        self.ramp = ramp;
+        if !valid(&out) {
+            self.cause = status::INVALID_OUTPUT;
+            self.channels = none;
+            self.cmd_valid = false;
+            return None;
+        }
+        self.last = out;
+        self.cmd_valid = true;
+        if ramping {
+            *bits(&mut out) |= status::RAMPING;
+        }
+        Some(out)
+    }
+
+    /// A re-enable: refused while the latest sample is not `finite` or
+    /// failed a check; otherwise `restart` puts the law and the checks'
+    /// history at the sample, and the ramp begins.
+    fn release(&mut self, finite: bool, none: Ch, restart: impl FnOnce(&mut Self)) -> Result<(), u32> {
+        if self.cause == 0 {
+            return Ok(());
+        }
+        if !finite {
+            return Err(self.last_violations | status::NONFINITE_INPUT);
+        }
+        if self.last_violations != 0 {
+            return Err(self.last_violations);
+        }
+        restart(self);
+        self.cause = 0;
+        self.channels = none;
+        self.ramp = 0.0;
+        self.cmd_valid = false;
+        Ok(())
+    }
 }
 
 /// A controller with fault supervision. Implements [`Controller`] itself.
@@ -610,24 +691,12 @@ impl<C: Reenable> Supervised<C> {
     /// `s` and the measured velocity, and ρ ramps up. Returns the violations
     /// that refuse it otherwise. Nothing happens when no fault is latched.
     pub fn reenable(&self, st: &mut SupervisedState<C::State>, s: &Sensed) -> Result<(), u32> {
-        if st.cause == 0 {
-            return Ok(());
-        }
-        if !finite3(s) {
-            return Err(st.last_violations | status::NONFINITE_INPUT);
-        }
-        if st.last_violations != 0 {
-            return Err(st.last_violations);
-        }
-        let v = if st.mon.v_meas.is_finite() { st.mon.v_meas } else { 0.0 };
-        self.inner.reset_to(&mut st.inner, s, v);
-        st.cause = 0;
-        st.channels = 0;
-        st.ramp = 0.0;
-        st.mon.restart(s);
-        st.cmd_valid = false;
-        st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
-        Ok(())
+        st.release(finite3(s), 0, |st| {
+            let v = if st.mon.v_meas.is_finite() { st.mon.v_meas } else { 0.0 };
+            self.inner.reset_to(&mut st.inner, s, v);
+            st.mon.restart(s);
+            st.last = Output { x_v: s.x_p, v_v: v, ..st.last };
+        })
     }
 
     /// Every check on one sample (see [`AxisChecks::check`]).
@@ -678,40 +747,12 @@ impl<C: Reenable> Controller for Supervised<C> {
     }
 
     fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
-        if st.cause != 0 {
-            // Latched: the valve stays safe and the law is not run.
-            st.last_violations = self.check(st, s, dt).0;
-            st.cmd_valid = false;
-            return self.safe(st);
-        }
-        // ρ scale of the re-enable ramp (1 once it is over).
-        let (ramp, k) = self.c.ramp(st.ramp, dt);
-        let ramping = k < 1.0;
-        // Checks first, then the law on its own state in place: a copy of
-        // the law's state (the valve model's command history is most of
-        // it) would double the update's stack on a small target.
-        let (viol, ch) = self.check(st, s, dt);
-        st.last_violations = viol;
-        if viol != 0 {
-            st.cause = viol;
-            st.channels = ch;
-            st.cmd_valid = false;
-            return self.safe(st);
-        }
-        let mut out = if ramping { self.inner.update_scaled(&mut st.inner, s, dt, k) } else { self.inner.update(&mut st.inner, s, dt) };
-        st.ramp = ramp;
-        if !(out.u.is_finite() && (-1.0..=1.0).contains(&out.u)) {
-            st.cause = status::INVALID_OUTPUT;
-            st.channels = 0;
-            st.cmd_valid = false;
-            return self.safe(st);
-        }
-        st.last = out;
-        st.cmd_valid = true;
-        if ramping {
-            out.status |= status::RAMPING;
-        }
-        out
+        let law = |inner: &mut C::State, k: Option<f64>| match k {
+            Some(k) => self.inner.update_scaled(inner, s, dt, k),
+            None => self.inner.update(inner, s, dt),
+        };
+        let out = st.step(&self.c, dt, 0, |st| self.check(st, s, dt), law, |o| o.u.is_finite() && (-1.0..=1.0).contains(&o.u), |o| &mut o.status);
+        out.unwrap_or_else(|| self.safe(st))
     }
 
     fn rho(&self) -> f64 {
@@ -758,26 +799,6 @@ pub trait ReenableN<const N: usize>: ControllerN<N> {
 pub struct SupervisedN<C, const N: usize> {
     inner: C,
     axes: [AxisChecks; N],
-}
-
-/// [`SupervisedN`]'s state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SupervisedNState<S, const N: usize> {
-    /// The wrapped controller's state (frozen while a fault is latched).
-    pub inner: S,
-    /// Latched cause bits of every axis (0: running).
-    pub cause: u32,
-    /// Channels of each axis that caused the latched fault ([`channel`] bits).
-    pub channels: [u8; N],
-    /// Violations found in the latest samples.
-    pub last_violations: u32,
-    /// Time into the ρ ramp after a re-enable [s].
-    pub ramp: f64,
-    /// Last output of the wrapped controller.
-    pub last: OutputN<N>,
-    /// Each axis' checks' history.
-    pub mon: [AxisMonitor; N],
-    cmd_valid: bool,
 }
 
 impl<C: ReenableN<N>, const N: usize> SupervisedN<C, N> {
@@ -863,63 +884,29 @@ impl<C: ReenableN<N>, const N: usize> SupervisedN<C, N> {
     /// One control period: the checks of every axis, then the law (see
     /// [`Supervised`]'s update).
     pub fn update(&self, st: &mut SupervisedNState<C::State, N>, s: &[Sensed; N], dt: f64) -> OutputN<N> {
-        if st.cause != 0 {
-            st.last_violations = self.check(st, s, dt).0;
-            st.cmd_valid = false;
-            return self.safe(st);
-        }
-        let (ramp, k) = self.axes[0].ramp(st.ramp, dt);
-        let ramping = k < 1.0;
-        let (viol, ch) = self.check(st, s, dt);
-        st.last_violations = viol;
-        if viol != 0 {
-            st.cause = viol;
-            st.channels = ch;
-            st.cmd_valid = false;
-            return self.safe(st);
-        }
         let sn = SensedN::of_axes(s);
-        let mut out = if ramping { self.inner.update_scaled(&mut st.inner, &sn, dt, k) } else { self.inner.update(&mut st.inner, &sn, dt) };
-        st.ramp = ramp;
-        if !out.u.iter().all(|u| u.is_finite() && (-1.0..=1.0).contains(u)) {
-            st.cause = status::INVALID_OUTPUT;
-            st.channels = [0; N];
-            st.cmd_valid = false;
-            return self.safe(st);
-        }
-        st.last = out;
-        st.cmd_valid = true;
-        if ramping {
-            out.status |= status::RAMPING;
-        }
-        out
+        let law = |inner: &mut C::State, k: Option<f64>| match k {
+            Some(k) => self.inner.update_scaled(inner, &sn, dt, k),
+            None => self.inner.update(inner, &sn, dt),
+        };
+        let valid = |o: &OutputN<N>| o.u.iter().all(|u| u.is_finite() && (-1.0..=1.0).contains(u));
+        let out = st.step(&self.axes[0], dt, [0; N], |st| self.check(st, s, dt), law, valid, |o| &mut o.status);
+        out.unwrap_or_else(|| self.safe(st))
     }
 
     /// Leaves the safe state if the latest samples pass every check (see
     /// [`Supervised::reenable`]); the law restarts from `s` and the
     /// differenced-encoder joint velocities.
     pub fn reenable(&self, st: &mut SupervisedNState<C::State, N>, s: &[Sensed; N]) -> Result<(), u32> {
-        if st.cause == 0 {
-            return Ok(());
-        }
-        if !s.iter().all(finite3) {
-            return Err(st.last_violations | status::NONFINITE_INPUT);
-        }
-        if st.last_violations != 0 {
-            return Err(st.last_violations);
-        }
-        let v = st.mon.map(|m| if m.v_meas.is_finite() { m.v_meas } else { 0.0 });
-        let sn = SensedN::of_axes(s);
-        self.inner.reset_to(&mut st.inner, &sn, &v);
-        st.cause = 0;
-        st.channels = [0; N];
-        st.ramp = 0.0;
-        for (m, si) in st.mon.iter_mut().zip(s) {
-            m.restart(si);
-        }
-        st.cmd_valid = false;
-        st.last = OutputN { q_v: sn.q, v_v: v, ..st.last };
-        Ok(())
+        st.release(s.iter().all(finite3), [0; N], |st| {
+            let v = st.mon.map(|m| if m.v_meas.is_finite() { m.v_meas } else { 0.0 });
+            let sn = SensedN::of_axes(s);
+            self.inner.reset_to(&mut st.inner, &sn, &v);
+            for (m, si) in st.mon.iter_mut().zip(s) {
+                m.restart(si);
+            }
+            st.last = OutputN { q_v: sn.q, v_v: v, ..st.last };
+        })
     }
 }
 
