@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -344,6 +345,32 @@ def rust_sim_figures():
             b = after(sc, bare=True)
             bp = [after(perturbed(sc, k), bare=True) for k in KS]
             bound_row(f"{t}::without_the_supervisor…", f"{name}, bare law: v_end [m/s] (or travel {b[2]:.4g} m > 5e-3)", b[1], max(abs(p[1] - b[1]) for p in bp), 1e-3, ">")
+    # The 2-DOF arm's supervisor (tests/sim/arm.rs): the first fault report.
+    t = "sim tests/sim/arm.rs"
+    arm = fluidamp.load_scenario(D / "faults" / "hydraulic_2dof_stuck_reach_encoder.toml")
+
+    def first_fault(s):
+        f = fluidamp.simulate(s).summary["faults"][0]
+        return f["detection_latency_s"], f["travel_after_m"]
+
+    cases = [(f"stuck {c}", "the_arm_supervisor_closes…", arm.with_overrides({"sensors.fault": [{"kind": "stuck", "channel": c, "start": 1.0, "duration": 0.0}]}), 0.1) for c in ("r", "theta")]
+    with tempfile.TemporaryDirectory() as tmp:
+        # A new table cannot come in as an override: the supply drop is written out.
+        text = (D / "faults" / "hydraulic_2dof_stuck_reach_encoder.toml").read_text()
+        text = text.replace('[[sensors.fault]]\nkind = "stuck"\nchannel = "r"', '[[sensors.fault]]\nkind = "offset"\nchannel = "r"\nvalue = 0.0', 1)
+        path = Path(tmp) / "supply.toml"
+        path.write_text(text + "\n[supply_drop]\nstart = 1.0\npressure = 1.0e6\ntime_constant = 0.02\n")
+        drop = fluidamp.load_scenario(path).with_overrides({"sensors.fault": []})
+        for what, test, sc, latency in cases + [("supply drop", "a_supply_drop_on_the_arm…", drop, None)]:
+            base = first_fault(sc)
+            pert = [first_fault(perturbed(sc, k)) for k in KS]
+            sp = lambda i: max(abs(p[i] - base[i]) for p in pert)  # noqa: E731
+            if latency is None:
+                bound_row(f"{t}::{test}", f"{what}: detection latency [s] > 6.8 ms", base[0], sp(0), 0.0068, ">")
+                bound_row(f"{t}::{test}", f"{what}: detection latency [s] < 9.2 ms", base[0], sp(0), 0.0092, "<")
+            else:
+                bound_row(f"{t}::{test}", f"{what}: detection latency [s]", base[0], sp(0), latency, "<")
+            bound_row(f"{t}::{test}", f"{what}: travel [m]", base[1], sp(1), 5e-3, "<")
 
 
 def rust_closures():

@@ -22,7 +22,7 @@
 //! measures (dt = T_s + lateness, then T_s − lateness): its command still
 //! reaches the valve on the runner's schedule.
 
-use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicPlant};
+use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicMotorPlant, HydraulicPlant};
 use crate::controller::{Command, RigController, Single};
 use crate::rig::AxisRig;
 use crate::runner::{run, run_rows, Rows, RunConfig, RunResult};
@@ -305,23 +305,32 @@ fn spec_key(table: &str, field: &str) -> String {
 
 /// Checks the fault and supervisor tables (called by `Scenario::validate`).
 pub fn validate(sc: &Scenario, src: &str) -> Result<(), ScenarioError> {
-    let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
     if let Some(s) = &sc.supervisor {
         s.validate("supervisor", sc.controller_period(), sc.force_check_geometry(), src)?;
     }
     validate_sensor_faults(&sc.sensors.fault, "x_p, f_a, f_h, p1, p2 or p_s", src)?;
     if let Some(d) = &sc.plant.supply_drop {
-        if !(d.start.is_finite() && d.start >= 0.0) {
-            return err("plant.supply_drop.start".into(), format!("must be >= 0, got {}", d.start));
-        }
-        if !(d.pressure.is_finite() && d.pressure >= sc.plant.valve.p_t && d.pressure < sc.plant.valve.p_s) {
-            return err("plant.supply_drop.pressure".into(), "must be at least plant.valve.p_t and below plant.valve.p_s".into());
-        }
-        if !(d.time_constant.is_finite() && d.time_constant >= 0.0) {
-            return err("plant.supply_drop.time_constant".into(), "must be >= 0".into());
-        }
+        d.validate("plant.supply_drop", (sc.plant.valve.p_t, sc.plant.valve.p_s), "plant.valve.p_t and below plant.valve.p_s", src)?;
     }
     Ok(())
+}
+
+impl SupplyDropSpec {
+    /// Checks the table at `key`: the pressure it falls to must lie in
+    /// [p_t, p_s) of `(p_t, p_s)`, which `bounds` names for the message.
+    pub fn validate(&self, key: &str, (p_t, p_s): (f64, f64), bounds: &str, src: &str) -> Result<(), ScenarioError> {
+        let err = |k: &str, message: String| Err(ScenarioError { source_name: src.into(), key: format!("{key}.{k}"), message });
+        if !(self.start.is_finite() && self.start >= 0.0) {
+            return err("start", format!("must be >= 0, got {}", self.start));
+        }
+        if !(self.pressure.is_finite() && self.pressure >= p_t && self.pressure < p_s) {
+            return err("pressure", format!("must be at least {bounds}"));
+        }
+        if !(self.time_constant.is_finite() && self.time_constant >= 0.0) {
+            return err("time_constant", "must be >= 0".into());
+        }
+        Ok(())
+    }
 }
 
 /// Checks a `[[sensors.fault]]` list (`channels`: the rig's channel names, for the message).
@@ -385,7 +394,7 @@ impl Injection {
     /// From a validated scenario.
     pub fn new(sc: &Scenario) -> Self {
         let times = sc.supervisor.as_ref().map_or(&[][..], |s| &s.reenable_at[..]);
-        Self { supply: sc.plant.supply_drop.map(|d| (d, sc.plant.valve.p_s)), ..Self::of_sensors(&sc.sensors.fault, |c| (0, c), times) }
+        Self::of_sensors(&sc.sensors.fault, |c| (0, c), times).with_supply_drop(sc.plant.supply_drop, sc.plant.valve.p_s)
     }
 
     /// Sensor and timing faults only (validated), each channel placed by
@@ -393,6 +402,11 @@ impl Injection {
     /// presses at `reenable_at` [s] (at most MAX_REENABLES, validated).
     pub fn of_sensors<Ch: Copy>(faults: &[SensorFaultSpec<Ch>], place: impl Fn(Ch) -> (usize, ChannelName), reenable_at: &[f64]) -> Self {
         Self { faults: Self::sensor_faults(faults, place), supply: None, reenable_at: Self::presses(reenable_at), n_reenable: reenable_at.len() }
+    }
+
+    /// The supply sensor reading a supply that falls from `p_s` [Pa] as `drop` says.
+    pub fn with_supply_drop(self, drop: Option<SupplyDropSpec>, p_s: f64) -> Self {
+        Self { supply: drop.map(|d| (d, p_s)), ..self }
     }
 
     fn presses(times: &[f64]) -> [f64; MAX_REENABLES] {
@@ -645,35 +659,61 @@ impl<C: OperatedRig<N>, const N: usize> RigController<N> for InjectedRig<C> {
     }
 }
 
-/// The hydraulic truth plant with a falling supply. The extra state is the
-/// plant's clock (derivative 1), which the ActuatorPlant interface does not
-/// pass: it rides in the ODE state after the plant's own states, so the
-/// integrator advances it exactly.
+/// A truth plant fed from a supply whose pressure [`SupplyDropPlant`] can change.
+pub trait Supplied: ActuatorPlant + Copy {
+    /// The same plant at supply pressure `p_s` [Pa].
+    fn with_supply(&self, p_s: f64) -> Self;
+    /// Its nominal supply pressure [Pa].
+    fn supply(&self) -> f64;
+}
+
+impl Supplied for HydraulicPlant {
+    fn with_supply(&self, p_s: f64) -> Self {
+        HydraulicPlant { p_s, ..*self }
+    }
+    fn supply(&self) -> f64 {
+        self.p_s
+    }
+}
+
+impl Supplied for HydraulicMotorPlant {
+    fn with_supply(&self, p_s: f64) -> Self {
+        HydraulicMotorPlant { p_s, ..*self }
+    }
+    fn supply(&self) -> f64 {
+        self.p_s
+    }
+}
+
+/// A hydraulic truth plant (cylinder or motor) with a falling supply. The
+/// extra state is the plant's clock (derivative 1), which the
+/// ActuatorPlant interface does not pass: it rides in the ODE state after
+/// the plant's own states, so the integrator advances it exactly.
 #[derive(Debug, Clone, Copy)]
-pub struct SupplyDropPlant {
-    pub plant: HydraulicPlant,
+pub struct SupplyDropPlant<P = HydraulicPlant> {
+    pub plant: P,
     pub drop: SupplyDropSpec,
 }
 
-/// The hydraulic plant's own states, before the clock.
-const NH: usize = <HydraulicPlant as ActuatorPlant>::N;
+impl<P: Supplied> SupplyDropPlant<P> {
+    /// The plant's own states, before the clock.
+    const NH: usize = P::N;
 
-impl SupplyDropPlant {
     #[inline]
-    fn at(&self, xa: &[f64]) -> HydraulicPlant {
-        HydraulicPlant { p_s: self.drop.at(self.plant.p_s, xa[NH]), ..self.plant }
+    fn at(&self, xa: &[f64]) -> P {
+        self.plant.with_supply(self.drop.at(self.plant.supply(), xa[Self::NH]))
     }
 }
 
-impl ActuatorPlant for SupplyDropPlant {
-    const N: usize = NH + 1;
+impl<P: Supplied> ActuatorPlant for SupplyDropPlant<P> {
+    const N: usize = P::N + 1;
 
     fn init(&self, x_p: f64, f_a: f64, xa: &mut [f64]) {
         self.plant.init(x_p, f_a, xa);
-        xa[NH] = 0.0;
+        xa[Self::NH] = 0.0;
     }
     fn readout(&self, x_p: f64, xa: &[f64], u: f64) -> ActuatorReadout {
-        self.at(xa).readout(x_p, &xa[..NH], u)
+        self.at(xa).readout(x_p, &xa[..Self::NH], u)
     }
     #[inline]
     fn force(&self, x_p: f64, xa: &[f64]) -> f64 {
@@ -681,15 +721,15 @@ impl ActuatorPlant for SupplyDropPlant {
     }
     #[inline]
     fn derivatives(&self, x_p: f64, v_p: f64, xa: &[f64], u: f64, d: &mut [f64]) {
-        self.at(xa).derivatives(x_p, v_p, &xa[..NH], u, &mut d[..NH]);
-        d[NH] = 1.0;
+        self.at(xa).derivatives(x_p, v_p, &xa[..Self::NH], u, &mut d[..Self::NH]);
+        d[Self::NH] = 1.0;
     }
     fn project(&self, xa: &mut [f64]) {
-        self.plant.project(&mut xa[..NH]);
+        self.plant.project(&mut xa[..Self::NH]);
     }
     /// The hydraulic bound at the supply pressure of this instant.
     fn max_stable_step(&self, x_p: f64, xa: &[f64], u: f64) -> f64 {
-        self.at(xa).max_stable_step(x_p, &xa[..NH], u)
+        self.at(xa).max_stable_step(x_p, &xa[..Self::NH], u)
     }
 }
 

@@ -17,7 +17,7 @@
 //! motions) take scenario.rs's defaults for omitted keys.
 
 use crate::controller::{Coupled, PerActuator, RigController};
-use crate::faults::{ArmChannel, FaultColumns, InjectedRig, Injection, OperatedRig, SensorFaultSpec, SupervisorSpec};
+use crate::faults::{ArmChannel, FaultColumns, InjectedRig, Injection, OperatedRig, SensorFaultSpec, SupervisorSpec, SupplyDropPlant, SupplyDropSpec};
 use crate::rig::polar::ARM_AXES;
 use crate::rig::{ArmRig, ArmSensors, TaskWall, MAX_TASK_WALLS};
 use crate::runner::{run_rows, Rows, RunConfig, RunResult};
@@ -76,6 +76,10 @@ pub struct ArmScenario {
     /// Fault supervision of every axis' readings (faults.rs, docs/scenarios.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub supervisor: Option<ArmSupervisorSpec>,
+    /// The supply both actuators share falls (faults.rs; truth plants only):
+    /// each valve's supply from its own `p_s`, the supply sensor from the pitch valve's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supply_drop: Option<SupplyDropSpec>,
 }
 
 /// `[supervisor]` of the arm: `[supervisor.pitch]` and `[supervisor.reach]`,
@@ -744,7 +748,7 @@ impl ArmScenario {
     pub fn run_rows(&self, rows: Rows) -> RunResult<2> {
         // A streamed run with injected faults keeps its trace whole besides:
         // the fault reports read it.
-        let rows = rows.keeping(!self.sensors.fault.is_empty() || self.supervisor.is_some());
+        let rows = rows.keeping(!self.sensors.fault.is_empty() || self.supervisor.is_some() || self.supply_drop.is_some());
         match &self.controller {
             ArmControllerSpec::Coordination(c) => {
                 let law = CoordinationN::new(self.controller_params(c).expect("validated"));
@@ -759,7 +763,7 @@ impl ArmScenario {
 
     fn run_with<C: OperatedRig<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
         let presses = self.supervisor.as_ref().map_or(&[][..], |s| &s.pitch.reenable_at[..]);
-        let inj = Injection::of_sensors(&self.sensors.fault, ArmChannel::axis_channel, presses);
+        let inj = Injection::of_sensors(&self.sensors.fault, ArmChannel::axis_channel, presses).with_supply_drop(self.supply_drop, self.pitch.valve.p_s);
         if inj.is_empty() {
             self.run_plants(ctrl, rows)
         } else {
@@ -799,6 +803,10 @@ impl ArmScenario {
             HydraulicDrive::Motor(_) => unreachable!("pitch is a cylinder"),
         } };
         let ideal_reach = IdealMotorPlant { model: self.motor_model() };
+        if let Some(drop) = self.supply_drop {
+            // Validated: only on the truth plants.
+            return run_rows(self.rig(SupplyDropPlant { plant: self.pitch_plant(), drop }, SupplyDropPlant { plant: self.reach_plant(), drop }), ctrl, &cfg, rows);
+        }
         match (self.pitch.kind, self.reach.kind) {
             (PitchKind::Hydraulic, ReachKind::Motor) => run_rows(self.rig(self.pitch_plant(), self.reach_plant()), ctrl, &cfg, rows),
             (PitchKind::Hydraulic, ReachKind::MotorIdeal) => run_rows(self.rig(self.pitch_plant(), ideal_reach), ctrl, &cfg, rows),
@@ -827,7 +835,11 @@ impl ArmScenario {
     fn fault_report(&self, tr: &crate::trace::Trace) -> Vec<crate::faults::FaultReport> {
         let Some(c) = FaultColumns::of_arm(tr) else { return Vec::new() };
         let u_safe = self.supervisor.as_ref().map(|s| [s.pitch.u_safe, s.reach.u_safe]);
-        crate::faults::report(&c, &crate::faults::injected_sensor_faults(&self.sensors.fault), u_safe.as_ref().map(|u| &u[..]), 0.0)
+        let mut injected = crate::faults::injected_sensor_faults(&self.sensors.fault);
+        if let Some(d) = &self.supply_drop {
+            injected.push(("supply_drop".into(), d.start));
+        }
+        crate::faults::report(&c, &injected, u_safe.as_ref().map(|u| &u[..]), 0.0)
     }
 
     /// Runs and returns (columns, summary as JSON).
@@ -947,6 +959,13 @@ impl ScenarioText for ArmScenario {
                 let key = |e: &fluidamp_core::ParamError| if e.field == "theta0" { "arm.theta0".to_string() } else { format!("controller.{}", e.field) };
                 self.force_tracking(ft).or_else(|e| v.err(&key(&e), &named(e)))?;
             }
+        }
+        if let Some(d) = &self.supply_drop {
+            if (self.pitch.kind, self.reach.kind) != (PitchKind::Hydraulic, ReachKind::Motor) {
+                return v.err("supply_drop", "needs the truth plants: pitch.kind = \"hydraulic\" and reach.kind = \"motor\"");
+            }
+            let (p, r) = (&self.pitch.valve, &self.reach.valve);
+            d.validate("supply_drop", (p.p_t.max(r.p_t), p.p_s.min(r.p_s)), "both valves' p_t and below both valves' p_s", src)?;
         }
         if let Some(sup) = &self.supervisor {
             if !matches!(self.controller, ArmControllerSpec::Coordination(_)) {

@@ -788,3 +788,60 @@ fn arm_supervisor_tables_are_validated_with_their_keys() {
     let e = ArmScenario::from_toml(&ft, "s.toml").unwrap_err();
     assert_eq!(e.key, "supervisor", "{e}");
 }
+
+/// The supervised arm with its encoder fault replaced by a supply that
+/// falls from 6.9 MPa towards 1 MPa (20 ms) at t = 1 s.
+fn supply_dropping(supervised: bool) -> ArmScenario {
+    let fault = "[[sensors.fault]]\nkind = \"stuck\"\nchannel = \"r\"\nstart = 1.0                # s\nduration = 0.0             # s, 0 = to the end\n";
+    assert!(STUCK_REACH.contains(fault));
+    let mut text = STUCK_REACH.replacen(fault, "", 1);
+    if !supervised {
+        text = text.replace(supervisor_tables(), "");
+    }
+    text.push_str("\n[supply_drop]\nstart = 1.0\npressure = 1.0e6\ntime_constant = 0.02\n");
+    ArmScenario::from_toml(&text, "supply.toml").unwrap()
+}
+
+#[test]
+fn a_supply_drop_on_the_arm_is_caught_by_the_supply_check_and_closes_both_valves() {
+    let sc = supply_dropping(true);
+    let r = sc.run();
+    let s = sc.summary(&r);
+    assert_eq!(s.faults.len(), 1, "{:?}", s.faults);
+    let f = &s.faults[0];
+    assert_eq!((f.injected.clone(), f.cause.as_str()), (vec!["supply_drop".to_string()], "supply_lost"));
+    // The sensor reads 5 MPa (p_s_min) τ ln(5.9/4) = 7.8 ms after the onset.
+    let latency = f.detection_latency_s.unwrap();
+    assert!((0.0068..0.0092).contains(&latency), "latency {latency} s");
+    let safe = f.safe_state_at_s.unwrap();
+    let t = r.trace.column("t").unwrap();
+    for u in ["u_pitch", "u_reach"] {
+        let col = r.trace.column(u).unwrap();
+        assert!((0..t.len()).filter(|&i| t[i] >= safe).all(|i| col[i] == 0.0), "{u}");
+    }
+    assert!(f.travel_after_m < 5e-3 && s.passive, "{f:?}");
+    // Unsupervised, the truth plants feel it: with the valves open the
+    // chambers follow the supply down to about 1 MPa.
+    let bare = supply_dropping(false);
+    let rb = bare.run();
+    let fb = &bare.summary(&rb).faults[0];
+    assert!(fb.detected_at_s.is_none() && fb.injected == vec!["supply_drop".to_string()], "{fb:?}");
+    let tb = rb.trace.column("t").unwrap();
+    let late: Vec<usize> = (0..tb.len()).filter(|&i| tb[i] >= 1.5).collect();
+    let top = ["p1_pitch", "p2_pitch", "p1_reach", "p2_reach"].iter().flat_map(|c| late.iter().map(move |&i| (c, i))).map(|(c, i)| rb.trace.column(c).unwrap()[i]).fold(f64::MIN, f64::max);
+    assert!(top < 1.3e6, "chamber pressure {top} Pa with a 1 MPa supply");
+    let top_before = ["p1_pitch", "p2_pitch"].iter().flat_map(|c| (0..tb.len()).filter(|&i| tb[i] < 1.0).map(move |i| (c, i))).map(|(c, i)| rb.trace.column(c).unwrap()[i]).fold(f64::MIN, f64::max);
+    assert!(top_before > 2.0e6, "{top_before}");
+}
+
+#[test]
+fn an_arm_supply_drop_is_validated() {
+    let text = |extra: &str, from: &str, to: &str| STUCK_REACH.replacen(from, to, 1) + extra;
+    let table = "\n[supply_drop]\nstart = 1.0\npressure = 1.0e6\n";
+    let e = ArmScenario::from_toml(&text(table, "kind = \"motor\"", "kind = \"motor_ideal\""), "s.toml").unwrap_err();
+    assert_eq!(e.key, "supply_drop", "{e}");
+    let e = ArmScenario::from_toml(&text("\n[supply_drop]\nstart = 1.0\npressure = 8.0e6\n", "", ""), "s.toml").unwrap_err();
+    assert_eq!(e.key, "supply_drop.pressure", "{e}");
+    let e = ArmScenario::from_toml(&text("\n[supply_drop]\nstart = -1.0\npressure = 1.0e6\n", "", ""), "s.toml").unwrap_err();
+    assert_eq!(e.key, "supply_drop.start", "{e}");
+}
