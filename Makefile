@@ -18,11 +18,16 @@ $(VENV)/.deps: requirements-dev.txt
 venv: $(VENV)/.deps
 
 # The FMU binary the extension carries (crates/fluidamp-py/build.rs), built
-# here in the workspace's target folder, which `cargo test` shares; a plain
-# `pip install .` builds it inside the extension's build instead.
-FMU_LIB = $(abspath $(CARGO_OUT))/release/libfluidamp_fmu.so
+# beforehand in a target folder of its own; a plain `pip install .` builds
+# it inside the extension's build instead. Its own folder because the
+# extension's build compiles fluidamp-fmu too (its model description), with
+# other features in the proc-macro crates (pyo3's), into file names without
+# a hash: in one folder each build overwrote the other's and every `make`
+# after a `make build` rebuilt the extension (3 minutes).
+FMU_TARGET = $(abspath $(CARGO_OUT))/fmu
+FMU_LIB = $(FMU_TARGET)/release/libfluidamp_fmu.so
 fmu-lib:
-	cargo build --release -q -p fluidamp-fmu
+	CARGO_TARGET_DIR=$(FMU_TARGET) cargo build --release -q -p fluidamp-fmu
 
 build: venv fmu-lib
 	FLUIDAMP_FMU_LIB=$(FMU_LIB) $(VENV)/bin/maturin develop --release -q

@@ -10,9 +10,8 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn main() {
-    // A binary built beforehand (the Makefile builds it in the workspace's
-    // target folder, where `cargo test` builds the same crate) saves the
-    // second build.
+    // A binary built beforehand (the Makefile's `fmu-lib`) saves the
+    // nested build below.
     println!("cargo:rerun-if-env-changed=FLUIDAMP_FMU_LIB");
     if let Ok(lib) = env::var("FLUIDAMP_FMU_LIB") {
         assert!(PathBuf::from(&lib).is_file(), "FLUIDAMP_FMU_LIB={lib}: no such file");

@@ -25,7 +25,7 @@
 use crate::plant::{ActuatorPlant, ActuatorReadout, HydraulicMotorPlant, HydraulicPlant};
 use crate::controller::{Command, RigController, Single};
 use crate::rig::AxisRig;
-use crate::runner::{run, run_rows, Rows, RunConfig, RunResult};
+use crate::runner::{run_rows, Rows, RunConfig, RunResult};
 use crate::scenario::{Scenario, ScenarioError};
 use fluidamp_core::actuator::Sensed;
 use fluidamp_core::control::{Controller, ForceCheck, Output, Range, Reenable, ReenableN, Supervised, SupervisedN, SupervisorParams};
@@ -270,9 +270,7 @@ impl SupervisorSpec {
         p.validate()?;
         Ok(p)
     }
-}
 
-impl SupervisorSpec {
     /// Checks the table `table` (its key path) for controller period `ts`
     /// and the load-cell check's geometry (see [`SupervisorSpec::params`]).
     pub fn validate(&self, table: &str, ts: f64, geometry: (f64, f64, f64), src: &str) -> Result<(), ScenarioError> {
@@ -432,6 +430,14 @@ impl Injection {
     pub fn is_empty(&self) -> bool {
         self.faults.iter().all(Option::is_none) && self.supply.is_none() && self.n_reenable == 0
     }
+
+    /// [`Injection::is_empty`] in two comparisons (faults fill the slots
+    /// from the first), for every update: the wrappers then pass the
+    /// readings and the period through untouched, as `apply` would.
+    #[inline]
+    fn passes(&self) -> bool {
+        self.faults[0].is_none() && self.supply.is_none() && self.n_reenable == 0
+    }
 }
 
 /// What the injection remembers between samples.
@@ -453,6 +459,24 @@ impl Samples {
 }
 
 impl Injection {
+    /// One update of the wrapped controller (`update` on its state) through
+    /// the injection: the readings `s` with this sample's faults, the period
+    /// it measures, then the operator's re-enable presses now due (`press`).
+    /// Out of line, so that the pass-through the wrappers take without
+    /// faults stays small enough to inline into the runner.
+    #[inline(never)]
+    fn inject<S, O, const N: usize>(&self, st: &mut InjectedState<S>, s: &[Sensed; N], dt: f64, update: impl FnOnce(&mut S, &[Sensed; N], f64) -> O, press: impl Fn(&mut S, &[Sensed; N])) -> O {
+        let t = st.samples.t;
+        let mut s = *s;
+        let dt_seen = self.apply(&mut st.samples, &mut s, dt);
+        let out = update(&mut st.inner, &s, dt_seen);
+        while st.next_reenable < self.n_reenable && self.reenable_at[st.next_reenable] <= t {
+            press(&mut st.inner, &s);
+            st.next_reenable += 1;
+        }
+        out
+    }
+
     /// Applies the faults active at this sample to the axes' readings `s`
     /// and returns the period the controller measures; advances the clock
     /// by the nominal `dt`.
@@ -566,15 +590,11 @@ impl<C: Operated> Controller for Injected<C> {
     }
 
     fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
-        let t = st.samples.t;
-        let mut s = [*s];
-        let dt_seen = self.inj.apply(&mut st.samples, &mut s, dt);
-        let out = self.inner.update(&mut st.inner, &s[0], dt_seen);
-        while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t {
-            self.inner.press_reenable(&mut st.inner, &s[0]);
-            st.next_reenable += 1;
+        if self.inj.passes() {
+            return self.inner.update(&mut st.inner, s, dt);
         }
-        out
+        let c = &self.inner;
+        self.inj.inject(st, &[*s], dt, |k, s, dt| c.update(k, &s[0], dt), |k, s| c.press_reenable(k, &s[0]))
     }
 
     fn rho(&self) -> f64 {
@@ -632,15 +652,11 @@ impl<C: OperatedRig<N>, const N: usize> RigController<N> for InjectedRig<C> {
         InjectedState { inner: self.inner.init(s), samples: Samples::new(), next_reenable: 0 }
     }
     fn update(&self, st: &mut Self::State, s: &[Sensed; N], dt: f64) -> Command<N> {
-        let t = st.samples.t;
-        let mut s = *s;
-        let dt_seen = self.inj.apply(&mut st.samples, &mut s, dt);
-        let out = self.inner.update(&mut st.inner, &s, dt_seen);
-        while st.next_reenable < self.inj.n_reenable && self.inj.reenable_at[st.next_reenable] <= t {
-            self.inner.press_reenable(&mut st.inner, &s);
-            st.next_reenable += 1;
+        if self.inj.passes() {
+            return self.inner.update(&mut st.inner, s, dt);
         }
-        out
+        let c = &self.inner;
+        self.inj.inject(st, s, dt, |k, s, dt| c.update(k, s, dt), |k, s| c.press_reenable(k, s))
     }
     fn rho(&self) -> f64 {
         self.inner.rho()
@@ -733,14 +749,15 @@ impl<P: Supplied> ActuatorPlant for SupplyDropPlant<P> {
     }
 }
 
-/// Runs a controller that can be supervised: plain when the scenario has
-/// no faults and no `[supervisor]`, else through the injection and (if
-/// configured) the supervisor. `a1`, `a2` feed the force-agreement check;
+/// Runs a controller that can be supervised: through the injection of the
+/// scenario's faults (none: a pass-through) and, if configured, the
+/// supervisor. `a1`, `a2` feed the force-agreement check;
 /// the rows go where `rows` says.
 pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: AxisRig<P>, ctrl: C, cfg: &RunConfig<1>, rows: Rows) -> RunResult<1> {
+    // Always through the injection (a pass-through when it is empty): one
+    // runner per controller and plant, not two.
     let inj = Injection::new(sc);
     match &sc.supervisor {
-        None if inj.is_empty() => run_rows(rig, &Single(ctrl), cfg, rows),
         None => run_rows(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg, rows),
         Some(spec) => {
             let ts = cfg.ctrl_every as f64 * cfg.h;
@@ -748,17 +765,6 @@ pub fn run_supervisable<P: ActuatorPlant, C: Reenable>(sc: &Scenario, rig: AxisR
             let sup = Supervised::new(ctrl, p).expect("validated");
             run_rows(rig, &Single(Injected { inner: sup, inj }), cfg, rows)
         }
-    }
-}
-
-/// Runs a controller that has no supervisor support: faults are injected,
-/// a `[supervisor]` table is rejected at validation.
-pub fn run_unsupervised<P: ActuatorPlant, C: Controller>(sc: &Scenario, rig: AxisRig<P>, ctrl: C, cfg: &RunConfig<1>) -> RunResult<1> {
-    let inj = Injection::new(sc);
-    if inj.is_empty() {
-        run(rig, &Single(ctrl), cfg)
-    } else {
-        run(rig, &Single(Injected { inner: Bare(ctrl), inj }), cfg)
     }
 }
 

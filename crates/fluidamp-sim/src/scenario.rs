@@ -27,10 +27,12 @@ mod controllers;
 mod pneumatic;
 pub use self::controllers::{ControllerKind, ControllerSpec, CoordinationSpec, ForceTrackingSpec};
 
-/// Receives a scenario's one-axis rig, whatever its plant ([`Scenario::visit_rig`]).
+/// Receives a scenario's one-axis rig, whatever its plant, with the
+/// actuator model its controller uses ([`Scenario::visit_rig`]): the pair
+/// comes as one, so only the pairs a scenario can build are compiled.
 pub trait RigVisitor {
     type Out;
-    fn visit<P: ActuatorPlant + 'static>(self, rig: AxisRig<P>) -> Self::Out;
+    fn visit<P: ActuatorPlant + 'static, A: ActuatorModel + Copy + 'static>(self, rig: AxisRig<P>, model: A) -> Self::Out;
 }
 
 /// Receives a scenario's controller, whatever its type ([`Scenario::visit_controller`]).
@@ -615,9 +617,10 @@ impl ScenarioText for Scenario {
 
 impl Scenario {
 
-    /// The scenario's rig, whatever its plant kind, handed to `v`: plant
-    /// kind → truth plant (with its supply drop), mechanics, operator and
-    /// sensors. A new plant adds one arm here.
+    /// The scenario's rig, whatever its plant kind, handed to `v` with the
+    /// controller's actuator model (as [`Scenario::visit_controller`] picks
+    /// it): plant kind → truth plant (with its supply drop), mechanics,
+    /// operator and sensors. A new plant adds one arm here.
     pub fn visit_rig<V: RigVisitor>(&self, v: V) -> V::Out {
         let p = &self.plant;
         let (axis, human, sensors) = self.mechanics();
@@ -625,19 +628,19 @@ impl Scenario {
             PlantKind::Hydraulic => {
                 let actuator = self.hydraulic_plant();
                 match p.supply_drop {
-                    Some(drop) => v.visit(AxisRig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }),
-                    None => v.visit(AxisRig { axis, actuator, human, sensors, p_s: p.valve.p_s }),
+                    Some(drop) => v.visit(AxisRig { axis, actuator: SupplyDropPlant { plant: actuator, drop }, human, sensors, p_s: p.valve.p_s }, self.hydraulic_model()),
+                    None => v.visit(AxisRig { axis, actuator, human, sensors, p_s: p.valve.p_s }, self.hydraulic_model()),
                 }
             }
-            PlantKind::HydraulicIdeal => v.visit(AxisRig { axis, actuator: IdealHydraulicPlant { model: self.hydraulic_model() }, human, sensors, p_s: p.valve.p_s }),
+            PlantKind::HydraulicIdeal => v.visit(AxisRig { axis, actuator: IdealHydraulicPlant { model: self.hydraulic_model() }, human, sensors, p_s: p.valve.p_s }, self.hydraulic_model()),
             // F_a from the chamber pressures, as on the paper's rig (eq. 11).
             PlantKind::Pneumatic => {
                 let sensors = Sensors { f_a_from_pressures: Some(self.pressure_force()), ..sensors };
-                v.visit(AxisRig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s })
+                v.visit(AxisRig { axis, actuator: self.pneumatic_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model())
             }
             // The model's spring force is not eq. 11 of its pressures (eq. 19):
             // here F_a is read from a load cell on the model's force.
-            PlantKind::PneumaticIdeal => v.visit(AxisRig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }),
+            PlantKind::PneumaticIdeal => v.visit(AxisRig { axis, actuator: self.pneumatic_ideal_plant(), human, sensors, p_s: p.pneumatic.valve.p_s }, self.pneumatic_model()),
         }
     }
 
@@ -655,8 +658,8 @@ impl Scenario {
         struct Rig<'a, 'b>(&'a Scenario, Rows<'b>);
         impl RigVisitor for Rig<'_, '_> {
             type Out = RunResult<1>;
-            fn visit<P: ActuatorPlant + 'static>(self, rig: AxisRig<P>) -> RunResult<1> {
-                self.0.run_with(rig, self.1)
+            fn visit<P: ActuatorPlant + 'static, A: ActuatorModel + Copy + 'static>(self, rig: AxisRig<P>, model: A) -> RunResult<1> {
+                self.0.run_with(rig, model, self.1)
             }
         }
         let rows = rows.keeping(self.has_fault_reports());
@@ -753,8 +756,8 @@ impl Scenario {
         }
     }
 
-    /// Builds the scenario's controller and runs it on `rig`.
-    fn run_with<P: ActuatorPlant>(&self, rig: AxisRig<P>, rows: Rows) -> RunResult<1> {
+    /// Builds the scenario's controller on the actuator model `model` and runs it on `rig`.
+    fn run_with<P: ActuatorPlant, A: ActuatorModel + Copy + 'static>(&self, rig: AxisRig<P>, model: A, rows: Rows) -> RunResult<1> {
         struct Run<'a, 'b, P> {
             sc: &'a Scenario,
             rig: AxisRig<P>,
@@ -767,7 +770,7 @@ impl Scenario {
                 crate::faults::run_supervisable(self.sc, self.rig, ctrl, &self.cfg, self.rows)
             }
         }
-        self.visit_controller(Run { sc: self, rig, cfg: self.run_config(), rows })
+        self.controller_with(model, self.controller_period(), Run { sc: self, rig, cfg: self.run_config(), rows })
     }
 
     /// The scenario's controller (its `[controller]` table on the actuator
@@ -784,7 +787,7 @@ impl Scenario {
     }
 
     /// The controller for the actuator model `model` at period `ts`, handed to `v`.
-    fn controller_with<A: ActuatorModel + Copy + 'static, V: ControllerVisitor>(&self, model: A, ts: f64, v: V) -> V::Out {
+    pub(crate) fn controller_with<A: ActuatorModel + Copy + 'static, V: ControllerVisitor>(&self, model: A, ts: f64, v: V) -> V::Out {
         self.controller.visit(model, self.plant.m_p, &self.rig_valve(), ts, v).expect("validated")
     }
 

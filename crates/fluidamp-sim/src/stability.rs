@@ -331,12 +331,15 @@ impl Judge {
         }
         self.was_contact = contact;
         if self.sat_known && bits & status::FAULTS != 0 {
-            self.fault_until = t + self.rules.impact_s;
-            // The rows whose trend is still open reach into this one: a
-            // fault's step in e would show in their detrended error.
-            for row in self.pending.iter_mut() {
-                row.5 = 2;
+            // At an onset, the rows whose trend is still open reach into this
+            // one: a fault's step in e would show in their detrended error.
+            // (Later faulted rows find them marked already.)
+            if t >= self.fault_until {
+                for row in self.pending.iter_mut() {
+                    row.5 = 2;
+                }
             }
+            self.fault_until = t + self.rules.impact_s;
         }
         let excused = if self.sat_known && (bits & status::FAULTS != 0 || t < self.fault_until) {
             2

@@ -28,6 +28,7 @@ use crate::runner::Stepping;
 use crate::scenario::{ControllerVisitor, HumanSpec, ImpedanceSpec, RigVisitor, Scenario};
 use crate::stability::{classify, Rules, Verdict};
 use crate::trace::Trace;
+use fluidamp_core::actuator::ActuatorModel;
 use fluidamp_core::control::Reenable;
 use serde::{Deserialize, Serialize};
 
@@ -156,8 +157,8 @@ pub fn start(sc: &Scenario) -> Box<dyn Bench> {
     struct Rig<'a>(&'a Scenario);
     impl RigVisitor for Rig<'_> {
         type Out = Box<dyn Bench>;
-        fn visit<P: ActuatorPlant + 'static>(self, rig: AxisRig<P>) -> Box<dyn Bench> {
-            self.0.visit_controller(Begin { sc: self.0, rig })
+        fn visit<P: ActuatorPlant + 'static, A: ActuatorModel + Copy + 'static>(self, rig: AxisRig<P>, model: A) -> Box<dyn Bench> {
+            self.0.controller_with(model, self.0.controller_period(), Begin { sc: self.0, rig })
         }
     }
     struct Begin<'a, P> {

@@ -313,10 +313,17 @@ impl AxisChecks {
     fn ramp(&self, ramp: f64, dt: f64) -> (f64, f64) {
         if ramp < self.p.ramp_time {
             let ramp = ramp + dt;
-            (ramp, self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0))
+            (ramp, self.scale_at(ramp))
         } else {
             (ramp, 1.0)
         }
+    }
+
+    /// The ramp's ρ scale `ramp` seconds into it: from `rho_start` to 1
+    /// over `ramp_time`, then 1.
+    #[inline]
+    fn scale_at(&self, ramp: f64) -> f64 {
+        self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time).min(1.0)
     }
 
     /// The ρ scale the last update applied, from the latched cause and the
@@ -327,7 +334,7 @@ impl AxisChecks {
         if cause != 0 {
             0.0
         } else if ramp < self.p.ramp_time {
-            self.p.rho_start + (1.0 - self.p.rho_start) * (ramp / self.p.ramp_time)
+            self.scale_at(ramp)
         } else {
             1.0
         }

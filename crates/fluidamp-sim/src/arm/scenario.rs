@@ -754,7 +754,7 @@ impl ArmScenario {
                 let law = CoordinationN::new(self.controller_params(c).expect("validated"));
                 match self.supervisor_params() {
                     None => self.run_with(&Coupled(law), rows),
-                    Some(p) => self.run_with(&SupervisedN::new(law, p.expect("validated")).expect("validated"), rows),
+                    Some(p) => self.run_with(&SupervisedN::new(law, p).expect("validated"), rows),
                 }
             }
             ArmControllerSpec::ForceTracking(ft) => self.run_with(&self.force_tracking(ft).expect("validated"), rows),
@@ -764,27 +764,19 @@ impl ArmScenario {
     fn run_with<C: OperatedRig<2>>(&self, ctrl: &C, rows: Rows) -> RunResult<2> {
         let presses = self.supervisor.as_ref().map_or(&[][..], |s| &s.pitch.reenable_at[..]);
         let inj = Injection::of_sensors(&self.sensors.fault, ArmChannel::axis_channel, presses).with_supply_drop(self.supply_drop, self.pitch.valve.p_s);
-        if inj.is_empty() {
-            self.run_plants(ctrl, rows)
-        } else {
-            self.run_plants(&InjectedRig { inner: ctrl, inj }, rows)
-        }
+        // Always through the injection (a pass-through when it is empty):
+        // one runner per controller and plant, not two.
+        self.run_plants(&InjectedRig { inner: ctrl, inj }, rows)
     }
 
-    /// Each axis' supervisor parameters (None without `[supervisor]`); the
-    /// error names the axis' table.
-    pub fn supervisor_params(&self) -> Option<Result<[SupervisorParams; 2], (&'static str, fluidamp_core::ParamError)>> {
+    /// Each axis' supervisor parameters (None without `[supervisor]`), from
+    /// tables that validation has accepted.
+    pub fn supervisor_params(&self) -> Option<[SupervisorParams; 2]> {
         let sup = self.supervisor.as_ref()?;
         let ts = self.controller_period();
         let geometry = self.force_check_geometry();
-        let mut out = [SupervisorParams::new(ts); 2];
-        for (i, (table, spec)) in sup.axes().into_iter().enumerate() {
-            match spec.params(ts, geometry[i]) {
-                Ok(p) => out[i] = p,
-                Err(e) => return Some(Err((table, e))),
-            }
-        }
-        Some(Ok(out))
+        let [(_, pitch), (_, reach)] = sup.axes();
+        Some([pitch.params(ts, geometry[0]).expect("validated"), reach.params(ts, geometry[1]).expect("validated")])
     }
 
     /// What each axis' load-cell check compares with: the pitch cylinder's
