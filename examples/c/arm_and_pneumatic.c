@@ -9,8 +9,9 @@
  * slow handle motion at the start configuration (no plant: the closed loop
  * on the arm is the simulator's, whose law this is bit for bit, as the
  * crate's tests check), then a NaN load-cell sample that must latch the
- * safe commands until a re-enable, and an uninitialised block that must
- * get them too. Exit status 0 on success. Build: see `make c-example`.
+ * safe commands until a re-enable, a pitch angle beyond the joint's range
+ * that the supervisor's range check must catch, and an uninitialised
+ * block that must get the safe commands too. Exit status 0 on success. Build: see `make c-example`.
  */
 #include <math.h>
 #include <stdio.h>
@@ -24,7 +25,10 @@
 static FaArmSensed sample(double t) {
     FaArmSensed s = {{1.1345 + 0.05 * sin(2.0 * PI * 0.3 * t), 0.6 + 0.04 * sin(2.0 * PI * 0.5 * t)},
                      {2400.0, 40.0},
-                     {10.0 * cos(2.0 * PI * 0.3 * t), 30.0}};
+                     {10.0 * cos(2.0 * PI * 0.3 * t), 30.0},
+                     {NAN, NAN}, /* no pressure transducers: p1, p2, supply */
+                     {NAN, NAN},
+                     {NAN, NAN}};
     return s;
 }
 
@@ -127,6 +131,14 @@ int main(void) {
                 again.status);
         return 1;
     }
-    printf("arm c-example: %d updates, max|u| = %.3f, NaN latched and re-enabled; block %zu bytes\n", n, max_u, sizeof ctrl);
+    /* The default supervisor checks each joint's range: 95 deg is beyond the pitch joint's 90. */
+    FaArmSensed beyond = s;
+    beyond.q[0] = 95.0 * PI / 180.0;
+    o = fluidamp_arm_update(&ctrl, &beyond, cfg.ts);
+    if (!(o.status & FLUIDAMP_STATUS_OUT_OF_RANGE) || !(o.status & FLUIDAMP_STATUS_FAULT) || o.u[1] != cfg.reach.u_safe) {
+        fprintf(stderr, "pitch beyond its range: status %#x\n", o.status);
+        return 1;
+    }
+    printf("arm c-example: %d updates, max|u| = %.3f, NaN latched and re-enabled, joint range checked; block %zu bytes\n", n, max_u, sizeof ctrl);
     return max_u > 0.0 ? 0 : 1;
 }

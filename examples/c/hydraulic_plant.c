@@ -53,10 +53,10 @@ int main(void) {
     }
     FaHydraulicConfig cfg;
     fluidamp_hydraulic_config_default(&cfg);
-    cfg.law.x_p_min = -0.1;            /* stroke limits as a supervised range */
-    cfg.law.x_p_max = 0.1;
-    cfg.law.max_rate_x_p = 2.0;        /* m/s */
-    cfg.law.deadline_tolerance = 0.25;
+    cfg.law.supervisor.x_p_min = -0.1;            /* stroke limits as a supervised range */
+    cfg.law.supervisor.x_p_max = 0.1;
+    cfg.law.supervisor.max_rate_x_p = 2.0;        /* m/s */
+    cfg.law.supervisor.deadline_tolerance = 0.25;
 
     /* Caller-owned: a static block, no allocation anywhere. */
     static FaController ctrl;

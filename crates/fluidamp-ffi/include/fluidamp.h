@@ -9,7 +9,10 @@
 
 // Version of this interface: bumped whenever `FaHydraulicConfig`, the
 // default configuration or the status bits change, so a caller can check it
-// was built against the header of the library it links (6:
+// was built against the header of the library it links (7: the
+// supervisor's fields became `FaSupervisorConfig`, `law.supervisor` and
+// each arm axis' `supervisor`, with the arm's own checks, and
+// `FaArmSensed` gained the actuators' pressures and supply; 6:
 // `FaHydraulicConfig` became `{ cylinder, law }` and refused fields are
 // named with their place, `law.m_v`; the pneumatic rig's
 // `fluidamp_pneumatic_init` and the 2-DOF arm's `fluidamp_arm_*`; 5: the status bit
@@ -18,7 +21,7 @@
 // joined the configuration, and the default carries the designed ones; 3:
 // the lead and horizon fields gave way to the controller's valve model,
 // plan and prediction settings and the position fusion).
-#define FLUIDAMP_ABI_VERSION 6
+#define FLUIDAMP_ABI_VERSION 7
 
 // Size of a controller block in 64-bit words (2 KiB: room for the
 // parameters and state to grow without changing the ABI).
@@ -91,6 +94,54 @@ typedef struct {
   double k_v;
 } FaCylinderConfig;
 
+// The fault supervisor's checks on one axis (docs/realtime.md), SI: the
+// one-axis rig's `law.supervisor` and each arm axis' `supervisor`. On the
+// arm, the position is the axis' joint coordinate q (rad or m), the
+// forces its actuator's and the handle's component along the world axis
+// of the same index. +/-INFINITY switches a limit off; pressures are gauge
+// on a hydraulic rig and absolute on a pneumatic one.
+typedef struct {
+  // Deadline tolerance (fraction of T_s) in (0, 1].
+  double deadline_tolerance;
+  // Ranges, min < max, each finite or -INFINITY / +INFINITY (off):
+  // position [m or rad] within +/-100, actuator and human force [N]
+  // within +/-1e8, chamber pressures [Pa] within +/-1e9.
+  double x_p_min;
+  double x_p_max;
+  double f_a_min;
+  double f_a_max;
+  double f_h_min;
+  double f_h_max;
+  double pressure_min;
+  double pressure_max;
+  // Largest plausible rates, > 0 and at most 1e4 m/s (or rad/s),
+  // 1e12 N/s, 1e12 N/s, 1e15 Pa/s, or +INFINITY (off).
+  double max_rate_x_p;
+  double max_rate_f_a;
+  double max_rate_f_h;
+  double max_rate_pressure;
+  // Bit-identical repeats that make a noisy channel stale (0 = off).
+  uint32_t stale_samples;
+  // Stuck-encoder residual [m of actuator travel], in (0, 100], or
+  // INFINITY (off).
+  double stuck_displacement;
+  // Nonzero if p1 and p2 are measured (checked for finiteness, range,
+  // rate); required on a pneumatic rig, whose law reads them.
+  uint32_t has_pressures;
+  // Minimum supply pressure [Pa], in [0, the actuator's p_s]; 0 = no supply sensor.
+  double p_s_min;
+  // Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
+  // (0 = off), consecutive samples.
+  double force_tolerance;
+  uint32_t force_samples;
+  // Velocity filter for re-enable [s] in [0, 10]; rho ramp duration [s]
+  // in [0, 100] and starting fraction [-] in [0, 1] (on the arm the
+  // ramp is the rig's: both axes must give the same).
+  double velocity_tau;
+  double ramp_time;
+  double rho_start;
+} FaSupervisorConfig;
+
 // The controller and its supervisor, for any one-axis actuator, SI. In
 // the supervisor fields, +/-INFINITY switches a limit off. Pressures are
 // gauge on a hydraulic rig and absolute on a pneumatic one.
@@ -140,45 +191,10 @@ typedef struct {
   // Time constant of the approach to a virtual end stop [s] in [0, 10]
   // (0 = one period).
   double x_v_stop_tau;
-  // Supervisor: safe valve command [-] in [-1, 1] and deadline tolerance
-  // (fraction of T_s) in (0, 1].
+  // Command on a bad sample or a latched fault [-] in [-1, 1].
   double u_safe;
-  double deadline_tolerance;
-  // Ranges, min < max, each finite or -INFINITY / +INFINITY (off):
-  // position [m] within +/-100, actuator and human force [N] within
-  // +/-1e8, chamber pressures [Pa] within +/-1e9.
-  double x_p_min;
-  double x_p_max;
-  double f_a_min;
-  double f_a_max;
-  double f_h_min;
-  double f_h_max;
-  double pressure_min;
-  double pressure_max;
-  // Largest plausible rates, > 0 and at most 1e4 m/s, 1e12 N/s, 1e12 N/s,
-  // 1e15 Pa/s, or +INFINITY (off).
-  double max_rate_x_p;
-  double max_rate_f_a;
-  double max_rate_f_h;
-  double max_rate_pressure;
-  // Bit-identical repeats that make a noisy channel stale (0 = off).
-  uint32_t stale_samples;
-  // Stuck-encoder residual [m], in (0, 100], or INFINITY (off).
-  double stuck_displacement;
-  // Nonzero if p1 and p2 are measured (checked for finiteness, range,
-  // rate); required on a pneumatic rig, whose law reads them.
-  uint32_t has_pressures;
-  // Minimum supply pressure [Pa], in [0, the cylinder's p_s]; 0 = no supply sensor.
-  double p_s_min;
-  // Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
-  // (0 = off), consecutive samples.
-  double force_tolerance;
-  uint32_t force_samples;
-  // Velocity filter for re-enable [s] in [0, 10]; rho ramp duration [s]
-  // in [0, 100] and starting fraction [-] in [0, 1].
-  double velocity_tau;
-  double ramp_time;
-  double rho_start;
+  // The fault supervisor's checks.
+  FaSupervisorConfig supervisor;
   // Share of the measured F_h + F_a fed to the velocity observer as known
   // acceleration [-], in [0, 1].
   double observer_force_weight;
@@ -229,7 +245,7 @@ typedef struct {
 // Everything a pneumatic rig's controller needs (the hydraulic one's law
 // on the pneumatic actuator model, docs/theory.md): start from
 // `fluidamp_pneumatic_config_default` (the rig of Figs. 7-8). The law reads
-// both chamber pressures (absolute, `law.has_pressures` = 1); on a rig
+// both chamber pressures (absolute, `law.supervisor.has_pressures` = 1); on a rig
 // without a load cell pass F_a = p1 a1 - p2 a2 - p_atm (a1 - a2) (eq. 11).
 typedef struct {
   FaPneumaticCylinderConfig cylinder;
@@ -320,6 +336,11 @@ typedef struct {
   double loop_delay;
   uint32_t plan_periods;
   uint32_t horizon_periods;
+  // The fault supervisor's checks on this axis' readings: its joint
+  // encoder, its actuator's load cell and pressures, the handle load
+  // cell's component of the same index. The load-cell check compares
+  // with (p1 - p2) D_m / r_p on the reach motor.
+  FaSupervisorConfig supervisor;
 } FaArmAxisConfig;
 
 // Everything the arm controller needs, SI. Start from
@@ -383,6 +404,12 @@ typedef struct {
   double f_a[2];
   // Handle force f_h, world x (forward) and y (up) [N].
   double f_h[2];
+  // Each actuator's chamber pressures (cylinder cap / rod, motor port 1 /
+  // port 2) and its supply [Pa gauge]; NaN where not measured (checked
+  // only where the axis' supervisor says they are).
+  double p1[2];
+  double p2[2];
+  double p_s[2];
 } FaArmSensed;
 
 // What one update returns. Per-actuator values in the actuators' own
@@ -461,7 +488,9 @@ uint32_t fluidamp_fault_cause(FaController *ctrl);
 // Fills `cfg` with the shipped 2-DOF rig with 100 Hz spools and its
 // designed controller (scenarios/valves/hydraulic_2dof_free_load_100hz_spool.toml;
 // a test keeps the two equal): 25/12 mm pitch cylinder, 20 cm^3/rev reach
-// motor on a 25 mm pinion, 6.895 MPa, rho = 3, 1 kHz.
+// motor on a 25 mm pinion, 6.895 MPa, rho = 3, 1 kHz. The supervisor
+// checks non-finite values, each joint's range (40-90 deg, 0.4-0.8 m) and
+// the deadline (50 % of T_s); the other checks need rig data and are off.
 void fluidamp_arm_config_default(FaArmConfig *cfg);
 
 // Validates `cfg` and initialises the caller's block `ctrl` for an arm at
@@ -478,15 +507,18 @@ int32_t fluidamp_arm_init(FaArmController *ctrl,
 // previous update [s] (a non-finite or non-positive one is replaced by
 // T_s and reported as BAD_PERIOD). Never fails: a null or uninitialised
 // block returns zero commands with FAULT | NOT_INITIALISED; a null sample
-// counts as a non-finite one. A fault (NONFINITE_INPUT, INVALID_OUTPUT)
-// sends each axis its `u_safe` and stays latched, FAULT set with its
-// cause, until `fluidamp_arm_reenable`.
+// counts as a non-finite one. A fault (any axis' check, or INVALID_OUTPUT
+// when the law itself could not compute a command) sends each axis its
+// `u_safe` and stays latched, FAULT set with its cause, until
+// `fluidamp_arm_reenable`.
 FaArmOutput fluidamp_arm_update(FaArmController *ctrl, const FaArmSensed *s, double dt);
 
-// Leaves a latched fault (operator action, with the arm at rest): refused
-// with FLUIDAMP_ERR_REFUSED while the sample `s` has a non-finite channel
-// (NONFINITE_INPUT goes to `violations`, which may be null). On success
-// the controller restarts as at init, at rest at `s`.
+// Leaves a latched fault (operator action): refused with
+// FLUIDAMP_ERR_REFUSED while the latest update's sample, or `s`, still
+// fails a check of any axis (the failing bits go to `violations`, which
+// may be null). On
+// success the virtual system restarts on the measured joint motion and
+// rho ramps up.
 int32_t fluidamp_arm_reenable(FaArmController *ctrl, const FaArmSensed *s, uint32_t *violations);
 
 // The latched cause bits (0 when running, or for a null/uninitialised block).

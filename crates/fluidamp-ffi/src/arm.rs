@@ -7,11 +7,11 @@
 //! [`FaArmController`] is a block of `FLUIDAMP_ARM_CONTROLLER_WORDS` 64-bit
 //! words that [`fluidamp_arm_init`] writes. Nothing allocates or panics.
 //!
-//! Supervision is the law's own: a sample with a non-finite channel, or an
-//! update whose arithmetic fails, sends every axis its safe command and
-//! latches FAULT with the cause until [`fluidamp_arm_reenable`]. The
-//! one-axis supervisor's rig checks (ranges, rates, stuck encoder, supply,
-//! force agreement, deadline, ρ ramp) are not offered on the arm.
+//! The law runs inside the n-axis fault supervisor (fluidamp-core
+//! `SupervisedN`): each axis' readings are checked as the one-axis
+//! supervisor checks its axis, with that axis' `supervisor` settings, and a
+//! fault on any axis sends every valve its `u_safe` and latches FAULT with
+//! the cause until [`fluidamp_arm_reenable`], after which ρ ramps up.
 //!
 //! Every update, at the controller's period:
 //! ```c
@@ -19,14 +19,15 @@
 //! set_valves(o.u[0], o.u[1]);
 //! ```
 
+use fluidamp_core::actuator::Sensed;
 use fluidamp_core::arm::PolarArm;
 use fluidamp_core::config::{coordination_n, AxisConfig, JointStops, RigValve, ValveModelConfig};
-use fluidamp_core::control::{status, ControllerN, CoordinationN, SensedN};
+use fluidamp_core::control::{status, ControllerN, CoordinationN, OutputN, SupervisedN, SupervisedNState};
 use fluidamp_core::error::ParamError;
 use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
 
-use crate::{at, Rejected, FLUIDAMP_ERR_NULL, FLUIDAMP_ERR_REFUSED, FLUIDAMP_OK};
+use crate::{at, check_supervisor, supervisor_params, supervisor_rejected, FaSupervisorConfig, Rejected, FLUIDAMP_ERR_NULL, FLUIDAMP_ERR_REFUSED, FLUIDAMP_OK, SUPERVISOR_DEFAULT};
 
 /// Size of an arm controller block in 64-bit words (8 KiB).
 pub const FLUIDAMP_ARM_CONTROLLER_WORDS: usize = 1024;
@@ -47,6 +48,12 @@ pub struct FaArmSensed {
     pub f_a: [f64; 2],
     /// Handle force f_h, world x (forward) and y (up) [N].
     pub f_h: [f64; 2],
+    /// Each actuator's chamber pressures (cylinder cap / rod, motor port 1 /
+    /// port 2) and its supply [Pa gauge]; NaN where not measured (checked
+    /// only where the axis' supervisor says they are).
+    pub p1: [f64; 2],
+    pub p2: [f64; 2],
+    pub p_s: [f64; 2],
 }
 
 /// What one update returns. Per-actuator values in the actuators' own
@@ -114,6 +121,11 @@ pub struct FaArmAxisConfig {
     pub loop_delay: f64,
     pub plan_periods: u32,
     pub horizon_periods: u32,
+    /// The fault supervisor's checks on this axis' readings: its joint
+    /// encoder, its actuator's load cell and pressures, the handle load
+    /// cell's component of the same index. The load-cell check compares
+    /// with (p1 - p2) D_m / r_p on the reach motor.
+    pub supervisor: FaSupervisorConfig,
 }
 
 /// Everything the arm controller needs, SI. Start from
@@ -166,8 +178,9 @@ pub struct FaArmConfig {
     pub reach: FaArmAxisConfig,
 }
 
-type Ctrl = CoordinationN<PolarArm, HydraulicDrive, 2>;
-type State = <Ctrl as ControllerN<2>>::State;
+type Law = CoordinationN<PolarArm, HydraulicDrive, 2>;
+type Ctrl = SupervisedN<Law, 2>;
+type State = SupervisedNState<<Law as ControllerN<2>>::State, 2>;
 
 /// "fluidarm" in ASCII: marks a block that `fluidamp_arm_init` wrote.
 const MAGIC: u64 = 0x666c_7569_6461_726d;
@@ -177,8 +190,6 @@ struct Slot {
     magic: u64,
     ctrl: Ctrl,
     st: State,
-    /// Latched fault cause bits (0 = running).
-    cause: u32,
 }
 
 // SAFETY: Slot is repr(C) with `magic: u64` first.
@@ -186,10 +197,9 @@ unsafe impl crate::Marked for Slot {
     const MAGIC: u64 = MAGIC;
 }
 
-impl From<&FaArmSensed> for SensedN<2> {
-    fn from(s: &FaArmSensed) -> Self {
-        SensedN { q: s.q, f_a: s.f_a, f_h: s.f_h }
-    }
+/// Each axis' readings: its joint, its actuator, the handle force's component.
+fn axes(s: &FaArmSensed) -> [Sensed; 2] {
+    core::array::from_fn(|i| Sensed { x_p: s.q[i], f_a: s.f_a[i], f_h: s.f_h[i], p1: s.p1[i], p2: s.p2[i], p_s: s.p_s[i] })
 }
 
 fn slot<'a>(c: *mut FaArmController) -> Option<&'a mut Slot> {
@@ -212,12 +222,15 @@ const AXIS_DEFAULT: FaArmAxisConfig = FaArmAxisConfig {
     loop_delay: 1e-4,
     plan_periods: 0,
     horizon_periods: 0,
+    supervisor: SUPERVISOR_DEFAULT,
 };
 
 /// Fills `cfg` with the shipped 2-DOF rig with 100 Hz spools and its
 /// designed controller (scenarios/valves/hydraulic_2dof_free_load_100hz_spool.toml;
 /// a test keeps the two equal): 25/12 mm pitch cylinder, 20 cm^3/rev reach
-/// motor on a 25 mm pinion, 6.895 MPa, rho = 3, 1 kHz.
+/// motor on a 25 mm pinion, 6.895 MPa, rho = 3, 1 kHz. The supervisor
+/// checks non-finite values, each joint's range (40-90 deg, 0.4-0.8 m) and
+/// the deadline (50 % of T_s); the other checks need rig data and are off.
 #[no_mangle]
 pub extern "C" fn fluidamp_arm_config_default(cfg: *mut FaArmConfig) {
     crate::fill(cfg, FaArmConfig {
@@ -246,8 +259,8 @@ pub extern "C" fn fluidamp_arm_config_default(cfg: *mut FaArmConfig) {
         q_v_min: [0.741765, 0.42],
         q_v_max: [1.527163, 0.78],
         q_v_stop_tau: 0.2,
-        pitch: FaArmAxisConfig { k_e: 144000.0, ..AXIS_DEFAULT },
-        reach: FaArmAxisConfig { k_e: 25900.0, ..AXIS_DEFAULT },
+        pitch: FaArmAxisConfig { k_e: 144000.0, supervisor: FaSupervisorConfig { x_p_min: 0.6981317007977318, x_p_max: 1.5707963267948966, ..SUPERVISOR_DEFAULT }, ..AXIS_DEFAULT },
+        reach: FaArmAxisConfig { k_e: 25900.0, supervisor: FaSupervisorConfig { x_p_min: 0.4, x_p_max: 0.8, ..SUPERVISOR_DEFAULT }, ..AXIS_DEFAULT },
     });
 }
 
@@ -288,6 +301,8 @@ fn check_physical(c: &FaArmConfig) -> Result<(), Rejected> {
     within("q_v_stop_tau", c.q_v_stop_tau, 0.0, 10.0, "in [0, 10] s").map_err(&top)?;
     axis(&c.pitch, c.ts).map_err(at("pitch."))?;
     axis(&c.reach, c.ts).map_err(at("reach."))?;
+    check_supervisor(&c.pitch.supervisor, c.pitch_cylinder.p_s).map_err(at("pitch.supervisor."))?;
+    check_supervisor(&c.reach.supervisor, mo.p_s).map_err(at("reach.supervisor."))?;
     Ok(())
 }
 
@@ -332,12 +347,15 @@ fn build(c: &FaArmConfig) -> Result<Ctrl, Rejected> {
     // the simulator build one law.
     let p = coordination_n(arm, [HydraulicDrive::Cylinder(cylinder), HydraulicDrive::Motor(motor)], c.rho, c.m_v, c.c_v, [&pitch, &reach], [pitch_valve, reach_valve], c.ts, true, c.po_damping, c.po_energy, c.observer_spring_fusion_hz, &stops)
         .map_err(at(""))?;
-    Ok(CoordinationN::new(p))
+    // Each axis' load-cell check: the cylinder's areas, the motor's rack
+    // area D_m/r_p on both ports (F_a = (p1 - p2) D_m/r_p).
+    let a_m = m.displacement / m.pinion_radius;
+    let sup = [supervisor_params(&c.pitch.supervisor, c.ts, c.pitch.u_safe, (y.a1, y.a2, 0.0)), supervisor_params(&c.reach.supervisor, c.ts, c.reach.u_safe, (a_m, a_m, 0.0))];
+    SupervisedN::new(CoordinationN::new(p), sup).map_err(|(i, e)| if i == 0 { supervisor_rejected("pitch.", "pitch.supervisor.")(e) } else { supervisor_rejected("reach.", "reach.supervisor.")(e) })
 }
 
-fn safe(ctrl: &Ctrl, st: &State, bits: u32) -> FaArmOutput {
-    let u = core::array::from_fn(|i| ctrl.p.axes[i].gains.u_safe);
-    FaArmOutput { u, status: bits, f_d: [0.0; 2], q_v: st.q_v, v_v: st.v_v, v_hat: [0.0; 2] }
+fn output(o: &OutputN<2>) -> FaArmOutput {
+    FaArmOutput { u: o.u, status: o.status, f_d: o.f_d, q_v: o.q_v, v_v: o.v_v, v_hat: o.v_hat }
 }
 
 /// Validates `cfg` and initialises the caller's block `ctrl` for an arm at
@@ -349,8 +367,8 @@ fn safe(ctrl: &Ctrl, st: &State, bits: u32) -> FaArmOutput {
 pub extern "C" fn fluidamp_arm_init(ctrl: *mut FaArmController, cfg: *const FaArmConfig, first: *const FaArmSensed, err: *mut crate::FaParamError) -> i32 {
     crate::init_block(ctrl, cfg, first, err, |c, s0| {
         let k = build(c)?;
-        let st = k.init(&s0.into());
-        Ok(Slot { magic: MAGIC, ctrl: k, st, cause: 0 })
+        let st = k.init(&axes(s0));
+        Ok(Slot { magic: MAGIC, ctrl: k, st })
     })
 }
 
@@ -358,36 +376,38 @@ pub extern "C" fn fluidamp_arm_init(ctrl: *mut FaArmController, cfg: *const FaAr
 /// previous update [s] (a non-finite or non-positive one is replaced by
 /// T_s and reported as BAD_PERIOD). Never fails: a null or uninitialised
 /// block returns zero commands with FAULT | NOT_INITIALISED; a null sample
-/// counts as a non-finite one. A fault (NONFINITE_INPUT, INVALID_OUTPUT)
-/// sends each axis its `u_safe` and stays latched, FAULT set with its
-/// cause, until `fluidamp_arm_reenable`.
+/// counts as a non-finite one. A fault (any axis' check, or INVALID_OUTPUT
+/// when the law itself could not compute a command) sends each axis its
+/// `u_safe` and stays latched, FAULT set with its cause, until
+/// `fluidamp_arm_reenable`.
 #[no_mangle]
 pub extern "C" fn fluidamp_arm_update(ctrl: *mut FaArmController, s: *const FaArmSensed, dt: f64) -> FaArmOutput {
     let Some(sl) = slot(ctrl) else {
         return FaArmOutput { u: [0.0; 2], status: status::FAULT | status::NOT_INITIALISED, f_d: [0.0; 2], q_v: [0.0; 2], v_v: [0.0; 2], v_hat: [0.0; 2] };
     };
     let sensed = if s.is_null() {
-        SensedN { q: [f64::NAN; 2], f_a: [f64::NAN; 2], f_h: [f64::NAN; 2] }
+        [Sensed::new(f64::NAN, f64::NAN, f64::NAN); 2]
     } else {
         // SAFETY: non-null; the caller passes a readable FaArmSensed.
-        SensedN::from(unsafe { &*s })
+        axes(unsafe { &*s })
     };
-    if sl.cause != 0 {
-        return safe(&sl.ctrl, &sl.st, status::FAULT | sl.cause);
-    }
     let o = sl.ctrl.update(&mut sl.st, &sensed, dt);
-    let cause = o.status & status::FAULTS & !status::FAULT;
-    if cause != 0 {
-        sl.cause = cause;
-        return safe(&sl.ctrl, &sl.st, status::FAULT | cause);
+    if o.status & status::INVALID_OUTPUT != 0 && o.status & status::FAULT == 0 {
+        // The law sent its safe command for a non-finite intermediate:
+        // latched like any other fault (as on one axis).
+        sl.st.cause = status::INVALID_OUTPUT;
+        let u = core::array::from_fn(|i| sl.ctrl.params(i).u_safe);
+        return FaArmOutput { u, status: status::FAULT | status::INVALID_OUTPUT, f_d: [0.0; 2], ..output(&o) };
     }
-    FaArmOutput { u: o.u, status: o.status, f_d: o.f_d, q_v: o.q_v, v_v: o.v_v, v_hat: o.v_hat }
+    output(&o)
 }
 
-/// Leaves a latched fault (operator action, with the arm at rest): refused
-/// with FLUIDAMP_ERR_REFUSED while the sample `s` has a non-finite channel
-/// (NONFINITE_INPUT goes to `violations`, which may be null). On success
-/// the controller restarts as at init, at rest at `s`.
+/// Leaves a latched fault (operator action): refused with
+/// FLUIDAMP_ERR_REFUSED while the latest update's sample, or `s`, still
+/// fails a check of any axis (the failing bits go to `violations`, which
+/// may be null). On
+/// success the virtual system restarts on the measured joint motion and
+/// rho ramps up.
 #[no_mangle]
 pub extern "C" fn fluidamp_arm_reenable(ctrl: *mut FaArmController, s: *const FaArmSensed, violations: *mut u32) -> i32 {
     let Some(sl) = slot(ctrl) else {
@@ -397,20 +417,20 @@ pub extern "C" fn fluidamp_arm_reenable(ctrl: *mut FaArmController, s: *const Fa
         return FLUIDAMP_ERR_NULL;
     }
     // SAFETY: non-null; the caller passes a readable FaArmSensed.
-    let sensed = SensedN::from(unsafe { &*s });
-    if !sensed.q.iter().chain(&sensed.f_a).chain(&sensed.f_h).all(|x| x.is_finite()) {
-        crate::fill(violations, status::NONFINITE_INPUT);
-        return FLUIDAMP_ERR_REFUSED;
+    let sensed = axes(unsafe { &*s });
+    match sl.ctrl.reenable(&mut sl.st, &sensed) {
+        Ok(()) => FLUIDAMP_OK,
+        Err(v) => {
+            crate::fill(violations, v);
+            FLUIDAMP_ERR_REFUSED
+        }
     }
-    sl.st = sl.ctrl.init(&sensed);
-    sl.cause = 0;
-    FLUIDAMP_OK
 }
 
 /// The latched cause bits (0 when running, or for a null/uninitialised block).
 #[no_mangle]
 pub extern "C" fn fluidamp_arm_fault_cause(ctrl: *mut FaArmController) -> u32 {
-    slot(ctrl).map_or(0, |sl| sl.cause)
+    slot(ctrl).map_or(0, |sl| sl.st.cause)
 }
 
 #[cfg(test)]
@@ -418,6 +438,7 @@ mod tests {
     use super::*;
     use crate::FLUIDAMP_ERR_PARAM;
     use fluidamp_sim::arm::ArmScenario;
+    use fluidamp_core::control::SensedN;
     use fluidamp_sim::ScenarioText;
 
     fn default_config() -> FaArmConfig {
@@ -442,7 +463,14 @@ mod tests {
             q: [1.134 + 0.05 * (3.0 * t).sin(), 0.6 + 0.04 * (2.0 * t).sin()],
             f_a: [2400.0 + 200.0 * r(), 40.0 + 20.0 * r()],
             f_h: [10.0 * (3.0 * t).cos() + 2.0 * r(), 30.0 + 5.0 * r()],
+            p1: [f64::NAN; 2],
+            p2: [f64::NAN; 2],
+            p_s: [f64::NAN; 2],
         }
+    }
+
+    fn sensed_n(s: &FaArmSensed) -> SensedN<2> {
+        SensedN::of_axes(&axes(s))
     }
 
     #[test]
@@ -450,7 +478,7 @@ mod tests {
         // The whole parameter set (mechanism, drives, gains, valve models,
         // stops, passivity controller) compares equal, not only the fields.
         let from_abi = build(&default_config()).ok().expect("the default builds");
-        assert_eq!(from_abi, shipped().controller().expect("a coordination file"));
+        assert_eq!(*from_abi.inner(), shipped().controller().expect("a coordination file"));
     }
 
     #[test]
@@ -461,12 +489,13 @@ mod tests {
         let first = sample(0, &mut seed);
         let mut block = FaArmController { opaque: [0; FLUIDAMP_ARM_CONTROLLER_WORDS] };
         assert_eq!(fluidamp_arm_init(&mut block, &cfg, &first, core::ptr::null_mut()), FLUIDAMP_OK);
-        let mut st = law.init(&SensedN::from(&first));
+        // The default supervisor passes healthy samples through: compare with the bare law.
+        let mut st = law.init(&sensed_n(&first));
         let mut moved = 0.0f64;
         for k in 1..2000 {
             let s = sample(k, &mut seed);
             let o = fluidamp_arm_update(&mut block, &s, cfg.ts);
-            let r = law.update(&mut st, &SensedN::from(&s), cfg.ts);
+            let r = law.update(&mut st, &sensed_n(&s), cfg.ts);
             for i in 0..2 {
                 assert_eq!((o.u[i].to_bits(), o.q_v[i].to_bits(), o.f_d[i].to_bits()), (r.u[i].to_bits(), r.q_v[i].to_bits(), r.f_d[i].to_bits()), "update {k}, axis {i}");
                 assert!(o.u[i].is_finite() && o.u[i].abs() <= 1.0);
@@ -543,16 +572,108 @@ mod tests {
         let mut v = 0;
         assert_eq!(fluidamp_arm_reenable(&mut block, &bad, &mut v), FLUIDAMP_ERR_REFUSED);
         assert_eq!(v, status::NONFINITE_INPUT);
+        // Judged on the latest update's checks: the null sample's until a good one.
+        assert_eq!(fluidamp_arm_reenable(&mut block, &good, &mut v), FLUIDAMP_ERR_REFUSED);
+        fluidamp_arm_update(&mut block, &good, 1e-3);
         assert_eq!(fluidamp_arm_reenable(&mut block, &good, &mut v), FLUIDAMP_OK);
         assert_eq!(fluidamp_arm_fault_cause(&mut block), 0);
-        // Running again, from rest at the sample: as a block just initialised there.
-        let mut fresh = FaArmController { opaque: [0; FLUIDAMP_ARM_CONTROLLER_WORDS] };
-        assert_eq!(fluidamp_arm_init(&mut fresh, &cfg, &good, core::ptr::null_mut()), FLUIDAMP_OK);
-        for k in 1..50 {
-            let s = sample(k, &mut seed);
-            let (a, b) = (fluidamp_arm_update(&mut block, &s, 1e-3), fluidamp_arm_update(&mut fresh, &s, 1e-3));
-            assert_eq!((a.u, a.q_v, a.status), (b.u, b.q_v, b.status), "update {k} after re-enable");
-            assert_eq!(a.status & status::FAULTS, 0);
+        // Running again, rho ramping up over ramp_time (0.5 s), then as before.
+        for k in 1..600 {
+            let o = fluidamp_arm_update(&mut block, &sample(k, &mut seed), 1e-3);
+            assert_eq!(o.status & status::FAULTS, 0, "update {k} after re-enable: {:#x}", o.status);
+            // (not judged within 10 updates of the ramp's end, where summing dt rounds)
+            if !(490..510).contains(&k) {
+                assert_eq!(o.status & status::RAMPING != 0, k < 500, "update {k}: {:#x}", o.status);
+            }
+            assert!(o.u.iter().all(|u| u.is_finite() && u.abs() <= 1.0));
+        }
+    }
+
+    /// The ABI's supervisor fields give the core the parameters the
+    /// simulator builds from an arm file's `[supervisor.pitch]` and
+    /// `[supervisor.reach]` tables (every check of both axes on).
+    #[test]
+    fn the_supervisor_fields_are_the_scenarios_tables() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/faults/hydraulic_2dof_stuck_reach_encoder.toml");
+        let sc = ArmScenario::from_toml(&std::fs::read_to_string(path).unwrap(), path).unwrap();
+        let want = sc.supervisor_params().expect("the file supervises both axes");
+        let mut cfg = default_config();
+        let set = |a: &mut FaArmAxisConfig, x: [f64; 2], f_a: f64, rate_x: f64, stuck: f64, force_tol: f64| {
+            a.u_safe = 0.0;
+            a.supervisor = FaSupervisorConfig {
+                deadline_tolerance: 0.25,
+                x_p_min: x[0],
+                x_p_max: x[1],
+                f_a_min: -f_a,
+                f_a_max: f_a,
+                f_h_min: -500.0,
+                f_h_max: 500.0,
+                pressure_min: -1.0e5,
+                pressure_max: 8.0e6,
+                max_rate_x_p: rate_x,
+                max_rate_f_a: 5.0e6,
+                max_rate_f_h: 2.0e5,
+                max_rate_pressure: 1.0e10,
+                stale_samples: 50,
+                stuck_displacement: stuck,
+                has_pressures: 1,
+                p_s_min: 5.0e6,
+                force_tolerance: force_tol,
+                force_samples: 3,
+                ..SUPERVISOR_DEFAULT
+            };
+        };
+        set(&mut cfg.pitch, [0.6981317007977318, 1.5707963267948966], 4000.0, 10.0, 2.0e-4, 200.0);
+        set(&mut cfg.reach, [0.4, 0.8], 1500.0, 2.0, 5.0e-4, 100.0);
+        let k = build(&cfg).ok().expect("builds");
+        for (i, w) in want.iter().enumerate() {
+            assert_eq!(k.params(i), w, "axis {i}");
+        }
+        // The rig's ramp must agree across the axes.
+        cfg.reach.supervisor.ramp_time = 0.25;
+        assert_eq!(build(&cfg).err().map(|e| format!("{}{}", e.prefix, e.e.field)).as_deref(), Some("reach.supervisor.ramp_time"));
+    }
+
+    /// The rig checks of each axis through the ABI: a joint out of its
+    /// range, and a pressure of the reach motor out of its transducer's
+    /// range, each latch both valves at their `u_safe` with the cause; a
+    /// re-enable is refused until the sample is back.
+    #[test]
+    fn each_axis_rig_checks_latch_both_valves() {
+        let mut cfg = default_config();
+        cfg.pitch.u_safe = -0.02;
+        cfg.reach.u_safe = 0.03;
+        cfg.reach.supervisor.has_pressures = 1;
+        cfg.reach.supervisor.pressure_min = -1.0e5;
+        cfg.reach.supervisor.pressure_max = 8.0e6;
+        let mut seed = 17u64;
+        let with_p = |mut s: FaArmSensed| {
+            s.p1[1] = 2.0e6;
+            s.p2[1] = 1.5e6;
+            s
+        };
+        type Spoil = fn(&mut FaArmSensed);
+        let cases: [(Spoil, u32); 3] = [(|s| s.q[0] = 1.6, status::OUT_OF_RANGE), (|s| s.q[1] = 0.35, status::OUT_OF_RANGE), (|s| s.p1[1] = 9.0e6, status::OUT_OF_RANGE)];
+        for (spoil, cause) in cases {
+            let mut block = FaArmController { opaque: [0; FLUIDAMP_ARM_CONTROLLER_WORDS] };
+            assert_eq!(fluidamp_arm_init(&mut block, &cfg, &with_p(sample(0, &mut seed)), core::ptr::null_mut()), FLUIDAMP_OK);
+            for k in 1..100 {
+                let o = fluidamp_arm_update(&mut block, &with_p(sample(k, &mut seed)), 1e-3);
+                assert_eq!(o.status & status::FAULTS, 0, "update {k}: {:#x}", o.status);
+            }
+            let mut bad = with_p(sample(100, &mut seed));
+            spoil(&mut bad);
+            let o = fluidamp_arm_update(&mut block, &bad, 1e-3);
+            assert_eq!((o.u, o.status & (status::FAULT | cause)), ([-0.02, 0.03], status::FAULT | cause), "{:#x}", o.status);
+            assert_eq!(fluidamp_arm_fault_cause(&mut block) & cause, cause);
+            let mut v = 0;
+            assert_eq!(fluidamp_arm_reenable(&mut block, &bad, &mut v), FLUIDAMP_ERR_REFUSED);
+            assert_eq!(v & cause, cause);
+            let good = with_p(sample(101, &mut seed));
+            fluidamp_arm_update(&mut block, &good, 1e-3);
+            assert_eq!(fluidamp_arm_reenable(&mut block, &good, &mut v), FLUIDAMP_OK);
+            let o = fluidamp_arm_update(&mut block, &with_p(sample(102, &mut seed)), 1e-3);
+            assert_eq!(o.status & (status::FAULTS | status::RAMPING), status::RAMPING, "{:#x}", o.status);
         }
     }
 

@@ -32,7 +32,10 @@ pub use arm::*;
 
 /// Version of this interface: bumped whenever `FaHydraulicConfig`, the
 /// default configuration or the status bits change, so a caller can check it
-/// was built against the header of the library it links (6:
+/// was built against the header of the library it links (7: the
+/// supervisor's fields became `FaSupervisorConfig`, `law.supervisor` and
+/// each arm axis' `supervisor`, with the arm's own checks, and
+/// `FaArmSensed` gained the actuators' pressures and supply; 6:
 /// `FaHydraulicConfig` became `{ cylinder, law }` and refused fields are
 /// named with their place, `law.m_v`; the pneumatic rig's
 /// `fluidamp_pneumatic_init` and the 2-DOF arm's `fluidamp_arm_*`; 5: the status bit
@@ -41,7 +44,7 @@ pub use arm::*;
 /// joined the configuration, and the default carries the designed ones; 3:
 /// the lead and horizon fields gave way to the controller's valve model,
 /// plan and prediction settings and the position fusion).
-pub const FLUIDAMP_ABI_VERSION: u32 = 6;
+pub const FLUIDAMP_ABI_VERSION: u32 = 7;
 
 /// The [`FLUIDAMP_ABI_VERSION`] the library was built with.
 #[no_mangle]
@@ -168,6 +171,56 @@ pub struct FaPneumaticCylinderConfig {
     pub laminar_ratio: f64,
 }
 
+/// The fault supervisor's checks on one axis (docs/realtime.md), SI: the
+/// one-axis rig's `law.supervisor` and each arm axis' `supervisor`. On the
+/// arm, the position is the axis' joint coordinate q (rad or m), the
+/// forces its actuator's and the handle's component along the world axis
+/// of the same index. +/-INFINITY switches a limit off; pressures are gauge
+/// on a hydraulic rig and absolute on a pneumatic one.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct FaSupervisorConfig {
+    /// Deadline tolerance (fraction of T_s) in (0, 1].
+    pub deadline_tolerance: f64,
+    /// Ranges, min < max, each finite or -INFINITY / +INFINITY (off):
+    /// position [m or rad] within +/-100, actuator and human force [N]
+    /// within +/-1e8, chamber pressures [Pa] within +/-1e9.
+    pub x_p_min: f64,
+    pub x_p_max: f64,
+    pub f_a_min: f64,
+    pub f_a_max: f64,
+    pub f_h_min: f64,
+    pub f_h_max: f64,
+    pub pressure_min: f64,
+    pub pressure_max: f64,
+    /// Largest plausible rates, > 0 and at most 1e4 m/s (or rad/s),
+    /// 1e12 N/s, 1e12 N/s, 1e15 Pa/s, or +INFINITY (off).
+    pub max_rate_x_p: f64,
+    pub max_rate_f_a: f64,
+    pub max_rate_f_h: f64,
+    pub max_rate_pressure: f64,
+    /// Bit-identical repeats that make a noisy channel stale (0 = off).
+    pub stale_samples: u32,
+    /// Stuck-encoder residual [m of actuator travel], in (0, 100], or
+    /// INFINITY (off).
+    pub stuck_displacement: f64,
+    /// Nonzero if p1 and p2 are measured (checked for finiteness, range,
+    /// rate); required on a pneumatic rig, whose law reads them.
+    pub has_pressures: u32,
+    /// Minimum supply pressure [Pa], in [0, the actuator's p_s]; 0 = no supply sensor.
+    pub p_s_min: f64,
+    /// Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
+    /// (0 = off), consecutive samples.
+    pub force_tolerance: f64,
+    pub force_samples: u32,
+    /// Velocity filter for re-enable [s] in [0, 10]; rho ramp duration [s]
+    /// in [0, 100] and starting fraction [-] in [0, 1] (on the arm the
+    /// ramp is the rig's: both axes must give the same).
+    pub velocity_tau: f64,
+    pub ramp_time: f64,
+    pub rho_start: f64,
+}
+
 /// The controller and its supervisor, for any one-axis actuator, SI. In
 /// the supervisor fields, +/-INFINITY switches a limit off. Pressures are
 /// gauge on a hydraulic rig and absolute on a pneumatic one.
@@ -219,45 +272,10 @@ pub struct FaLawConfig {
     /// Time constant of the approach to a virtual end stop [s] in [0, 10]
     /// (0 = one period).
     pub x_v_stop_tau: f64,
-    /// Supervisor: safe valve command [-] in [-1, 1] and deadline tolerance
-    /// (fraction of T_s) in (0, 1].
+    /// Command on a bad sample or a latched fault [-] in [-1, 1].
     pub u_safe: f64,
-    pub deadline_tolerance: f64,
-    /// Ranges, min < max, each finite or -INFINITY / +INFINITY (off):
-    /// position [m] within +/-100, actuator and human force [N] within
-    /// +/-1e8, chamber pressures [Pa] within +/-1e9.
-    pub x_p_min: f64,
-    pub x_p_max: f64,
-    pub f_a_min: f64,
-    pub f_a_max: f64,
-    pub f_h_min: f64,
-    pub f_h_max: f64,
-    pub pressure_min: f64,
-    pub pressure_max: f64,
-    /// Largest plausible rates, > 0 and at most 1e4 m/s, 1e12 N/s, 1e12 N/s,
-    /// 1e15 Pa/s, or +INFINITY (off).
-    pub max_rate_x_p: f64,
-    pub max_rate_f_a: f64,
-    pub max_rate_f_h: f64,
-    pub max_rate_pressure: f64,
-    /// Bit-identical repeats that make a noisy channel stale (0 = off).
-    pub stale_samples: u32,
-    /// Stuck-encoder residual [m], in (0, 100], or INFINITY (off).
-    pub stuck_displacement: f64,
-    /// Nonzero if p1 and p2 are measured (checked for finiteness, range,
-    /// rate); required on a pneumatic rig, whose law reads them.
-    pub has_pressures: u32,
-    /// Minimum supply pressure [Pa], in [0, the cylinder's p_s]; 0 = no supply sensor.
-    pub p_s_min: f64,
-    /// Load cell vs chamber-pressure force: tolerance [N] in [0, 1e8]
-    /// (0 = off), consecutive samples.
-    pub force_tolerance: f64,
-    pub force_samples: u32,
-    /// Velocity filter for re-enable [s] in [0, 10]; rho ramp duration [s]
-    /// in [0, 100] and starting fraction [-] in [0, 1].
-    pub velocity_tau: f64,
-    pub ramp_time: f64,
-    pub rho_start: f64,
+    /// The fault supervisor's checks.
+    pub supervisor: FaSupervisorConfig,
     /// Share of the measured F_h + F_a fed to the velocity observer as known
     /// acceleration [-], in [0, 1].
     pub observer_force_weight: f64,
@@ -287,7 +305,7 @@ pub struct FaHydraulicConfig {
 /// Everything a pneumatic rig's controller needs (the hydraulic one's law
 /// on the pneumatic actuator model, docs/theory.md): start from
 /// `fluidamp_pneumatic_config_default` (the rig of Figs. 7-8). The law reads
-/// both chamber pressures (absolute, `law.has_pressures` = 1); on a rig
+/// both chamber pressures (absolute, `law.supervisor.has_pressures` = 1); on a rig
 /// without a load cell pass F_a = p1 a1 - p2 a2 - p_atm (a1 - a2) (eq. 11).
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
@@ -390,11 +408,40 @@ fn slot<'a>(c: *mut FaController) -> Option<&'a mut Slot> {
     marked(c)
 }
 
+/// Non-finite samples and the deadline (50 % of T_s) checked; every
+/// check that needs rig data is off.
+const SUPERVISOR_DEFAULT: FaSupervisorConfig = {
+    let inf = f64::INFINITY;
+    FaSupervisorConfig {
+        deadline_tolerance: 0.5,
+        x_p_min: -inf,
+        x_p_max: inf,
+        f_a_min: -inf,
+        f_a_max: inf,
+        f_h_min: -inf,
+        f_h_max: inf,
+        pressure_min: -inf,
+        pressure_max: inf,
+        max_rate_x_p: inf,
+        max_rate_f_a: inf,
+        max_rate_f_h: inf,
+        max_rate_pressure: inf,
+        stale_samples: 0,
+        stuck_displacement: inf,
+        has_pressures: 0,
+        p_s_min: 0.0,
+        force_tolerance: 0.0,
+        force_samples: 3,
+        velocity_tau: 5e-3,
+        ramp_time: 0.5,
+        rho_start: 0.0,
+    }
+};
+
 /// The reference rig's law (scenarios/hydraulic_free_load.toml) and
 /// supervisor: non-finite values, the +/-0.1 m stroke and the deadline
 /// (50 % of T_s) checked; the other checks need rig data and are off.
 fn law_default() -> FaLawConfig {
-    let inf = f64::INFINITY;
     FaLawConfig {
         rho: 3.0,
         m_v: 0.2,
@@ -418,29 +465,8 @@ fn law_default() -> FaLawConfig {
         x_v_max: 0.09,
         x_v_stop_tau: 0.2,
         u_safe: 0.0,
-        deadline_tolerance: 0.5,
         // The reference stroke: the law's model is meaningless outside it.
-        x_p_min: -0.1,
-        x_p_max: 0.1,
-        f_a_min: -inf,
-        f_a_max: inf,
-        f_h_min: -inf,
-        f_h_max: inf,
-        pressure_min: -inf,
-        pressure_max: inf,
-        max_rate_x_p: inf,
-        max_rate_f_a: inf,
-        max_rate_f_h: inf,
-        max_rate_pressure: inf,
-        stale_samples: 0,
-        stuck_displacement: inf,
-        has_pressures: 0,
-        p_s_min: 0.0,
-        force_tolerance: 0.0,
-        force_samples: 3,
-        velocity_tau: 5e-3,
-        ramp_time: 0.5,
-        rho_start: 0.0,
+        supervisor: FaSupervisorConfig { x_p_min: -0.1, x_p_max: 0.1, ..SUPERVISOR_DEFAULT },
         observer_force_weight: 0.0,
         c_v: 0.0,
         po_damping: 400.0,
@@ -493,7 +519,7 @@ pub extern "C" fn fluidamp_pneumatic_config_default(cfg: *mut FaPneumaticConfig)
             x_v_min: f64::NEG_INFINITY,
             x_v_max: f64::INFINITY,
             x_v_stop_tau: 0.0,
-            has_pressures: 1,
+            supervisor: FaSupervisorConfig { has_pressures: 1, ..law_default().supervisor },
             po_damping: 0.0,
             po_energy: 1.0,
             ..law_default()
@@ -605,11 +631,11 @@ fn check_pneumatic_cylinder(c: &FaPneumaticCylinderConfig) -> Result<(), ParamEr
     Ok(())
 }
 
-/// The plausible range of every field of the law and its supervisor
-/// (stated with each field of [`FaLawConfig`]): refuses what the core would
-/// accept but not compute with (ts = 5e-324, loop_delay = 1e308).
+/// The plausible range of every field of the law (stated with each field
+/// of [`FaLawConfig`]): refuses what the core would accept but not compute
+/// with (ts = 5e-324, loop_delay = 1e308).
 fn check_law(c: &FaLawConfig) -> Result<(), ParamError> {
-    use bounds::{limit, rate, within};
+    use bounds::{limit, within};
     within("rho", c.rho, 0.0, 1000.0, "in [0, 1000]")?;
     within("m_v", c.m_v, 1e-6, 1e5, "in [1e-6, 1e5] kg")?;
     within("m_p", c.m_p, 1e-3, 1e5, "in [1e-3, 1e5] kg")?;
@@ -620,6 +646,16 @@ fn check_law(c: &FaLawConfig) -> Result<(), ParamError> {
     limit("x_v_min", c.x_v_min, 100.0, f64::NEG_INFINITY, "within +/-100 m, or -INFINITY")?;
     limit("x_v_max", c.x_v_max, 100.0, f64::INFINITY, "within +/-100 m, or +INFINITY")?;
     within("x_v_stop_tau", c.x_v_stop_tau, 0.0, 10.0, "in [0, 10] s")?;
+    within("c_v", c.c_v, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+    within("po_damping", c.po_damping, 0.0, 1e9, "in [0, 1e9] N s/m")?;
+    within("po_energy", c.po_energy, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] J")?;
+    Ok(())
+}
+
+/// The plausible range of every field of a supervisor (stated with each
+/// field of [`FaSupervisorConfig`]) on an actuator of supply `p_s` [Pa].
+fn check_supervisor(c: &FaSupervisorConfig, p_s: f64) -> Result<(), ParamError> {
+    use bounds::{limit, rate, within};
     limit("x_p_min", c.x_p_min, 100.0, f64::NEG_INFINITY, "within +/-100 m, or -INFINITY")?;
     limit("x_p_max", c.x_p_max, 100.0, f64::INFINITY, "within +/-100 m, or +INFINITY")?;
     limit("f_a_min", c.f_a_min, 1e8, f64::NEG_INFINITY, "within +/-1e8 N, or -INFINITY")?;
@@ -638,20 +674,53 @@ fn check_law(c: &FaLawConfig) -> Result<(), ParamError> {
     rate("max_rate_f_h", c.max_rate_f_h, 1e12, "in (0, 1e12] N/s, or +INFINITY")?;
     rate("max_rate_pressure", c.max_rate_pressure, 1e15, "in (0, 1e15] Pa/s, or +INFINITY")?;
     rate("stuck_displacement", c.stuck_displacement, 100.0, "in (0, 100] m, or +INFINITY")?;
-    within("p_s_min", c.p_s_min, 0.0, 1e8, "in [0, 1e8] Pa, at most the supply")?;
+    within("p_s_min", c.p_s_min, 0.0, p_s, "in [0, the supply p_s] Pa")?;
     within("force_tolerance", c.force_tolerance, 0.0, 1e8, "in [0, 1e8] N")?;
     within("velocity_tau", c.velocity_tau, 0.0, 10.0, "in [0, 10] s")?;
     within("ramp_time", c.ramp_time, 0.0, 100.0, "in [0, 100] s")?;
     within("rho_start", c.rho_start, 0.0, 1.0, "in [0, 1]")?;
-    within("c_v", c.c_v, 0.0, 1e9, "in [0, 1e9] N s/m")?;
-    within("po_damping", c.po_damping, 0.0, 1e9, "in [0, 1e9] N s/m")?;
-    within("po_energy", c.po_energy, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] J")?;
     Ok(())
+}
+
+/// The core's supervisor parameters of a configuration: period `ts` [s],
+/// safe command `u_safe`, and the load-cell check's areas `a1`, `a2` [m^2]
+/// and reference pressure `p_ref` [Pa].
+fn supervisor_params(c: &FaSupervisorConfig, ts: f64, u_safe: f64, (a1, a2, p_ref): (f64, f64, f64)) -> SupervisorParams {
+    let mut s = SupervisorParams::new(ts);
+    s.u_safe = u_safe;
+    s.deadline_tolerance = c.deadline_tolerance;
+    s.x_p = Range::new(c.x_p_min, c.x_p_max);
+    s.f_a = Range::new(c.f_a_min, c.f_a_max);
+    s.f_h = Range::new(c.f_h_min, c.f_h_max);
+    s.pressure = Range::new(c.pressure_min, c.pressure_max);
+    s.max_rate_x_p = c.max_rate_x_p;
+    s.max_rate_f_a = c.max_rate_f_a;
+    s.max_rate_f_h = c.max_rate_f_h;
+    s.max_rate_pressure = c.max_rate_pressure;
+    s.stale_samples = c.stale_samples;
+    s.stuck_displacement = c.stuck_displacement;
+    s.pressures = c.has_pressures != 0;
+    s.p_s_min = if c.p_s_min == 0.0 { None } else { Some(c.p_s_min) };
+    s.force_check = if c.force_tolerance == 0.0 { None } else { Some(ForceCheck { a1, a2, p_ref, tolerance: c.force_tolerance, samples: c.force_samples }) };
+    s.velocity_tau = c.velocity_tau;
+    s.ramp_time = c.ramp_time;
+    s.rho_start = c.rho_start;
+    s
+}
+
+/// Places a core supervisor error: the period and safe command are the
+/// law's fields (`law`), the rest the supervisor's (`sup`).
+fn supervisor_rejected(law: &'static str, sup: &'static str) -> impl Fn(ParamError) -> Rejected {
+    move |e| match e.field {
+        "ts" | "u_safe" => Rejected { prefix: law, e },
+        _ => Rejected { prefix: sup, e },
+    }
 }
 
 fn build_hydraulic(c: &FaHydraulicConfig) -> Result<Hydraulic, Rejected> {
     check_cylinder(&c.cylinder).map_err(at("cylinder."))?;
     check_law(&c.law).map_err(at("law."))?;
+    check_supervisor(&c.law.supervisor, c.cylinder.p_s).map_err(at("law.supervisor."))?;
     assemble_hydraulic(c)
 }
 
@@ -659,9 +728,6 @@ fn build_hydraulic(c: &FaHydraulicConfig) -> Result<Hydraulic, Rejected> {
 fn assemble_hydraulic(c: &FaHydraulicConfig) -> Result<Hydraulic, Rejected> {
     let y = &c.cylinder;
     let model = HydraulicModel::new(y.a1, y.a2, y.l10, y.l20, y.beta, y.p_s, y.p_t, y.k_v).map_err(at("cylinder."))?;
-    if !(c.law.p_s_min <= y.p_s) {
-        return Err(Rejected { prefix: "law.", e: ParamError { field: "p_s_min", requirement: "at most the supply cylinder.p_s", value: c.law.p_s_min } });
-    }
     assemble_law(model, &c.law, y.a1, y.a2, 0.0)
 }
 
@@ -669,11 +735,9 @@ fn build_pneumatic(c: &FaPneumaticConfig) -> Result<Pneumatic, Rejected> {
     check_pneumatic_cylinder(&c.cylinder).map_err(at("cylinder."))?;
     check_law(&c.law).map_err(at("law."))?;
     let y = &c.cylinder;
-    if c.law.has_pressures == 0 {
-        return Err(Rejected { prefix: "law.", e: ParamError { field: "has_pressures", requirement: "1 on a pneumatic rig (the law reads both chamber pressures)", value: 0.0 } });
-    }
-    if !(c.law.p_s_min <= y.p_s) {
-        return Err(Rejected { prefix: "law.", e: ParamError { field: "p_s_min", requirement: "at most the supply cylinder.p_s", value: c.law.p_s_min } });
+    check_supervisor(&c.law.supervisor, y.p_s).map_err(at("law.supervisor."))?;
+    if c.law.supervisor.has_pressures == 0 {
+        return Err(Rejected { prefix: "law.supervisor.", e: ParamError { field: "has_pressures", requirement: "1 on a pneumatic rig (the law reads both chamber pressures)", value: 0.0 } });
     }
     let valve = Iso6358::new(y.valve_c, y.valve_b, y.laminar_ratio).map_err(|e| Rejected { prefix: "cylinder.", e: ParamError { field: valve_field(e.field), ..e } })?;
     let model = PneumaticModel::new(y.a1, y.a2, y.l10, y.l20, y.temperature, y.p_atm, y.p_s, valve).map_err(at("cylinder."))?;
@@ -731,26 +795,8 @@ fn assemble_law<A: ActuatorModel + Copy>(model: A, c: &FaLawConfig, a1: f64, a2:
             ..e
         },
     })?;
-    let mut s = SupervisorParams::new(c.ts);
-    s.u_safe = c.u_safe;
-    s.deadline_tolerance = c.deadline_tolerance;
-    s.x_p = Range::new(c.x_p_min, c.x_p_max);
-    s.f_a = Range::new(c.f_a_min, c.f_a_max);
-    s.f_h = Range::new(c.f_h_min, c.f_h_max);
-    s.pressure = Range::new(c.pressure_min, c.pressure_max);
-    s.max_rate_x_p = c.max_rate_x_p;
-    s.max_rate_f_a = c.max_rate_f_a;
-    s.max_rate_f_h = c.max_rate_f_h;
-    s.max_rate_pressure = c.max_rate_pressure;
-    s.stale_samples = c.stale_samples;
-    s.stuck_displacement = c.stuck_displacement;
-    s.pressures = c.has_pressures != 0;
-    s.p_s_min = if c.p_s_min == 0.0 { None } else { Some(c.p_s_min) };
-    s.force_check = if c.force_tolerance == 0.0 { None } else { Some(ForceCheck { a1, a2, p_ref, tolerance: c.force_tolerance, samples: c.force_samples }) };
-    s.velocity_tau = c.velocity_tau;
-    s.ramp_time = c.ramp_time;
-    s.rho_start = c.rho_start;
-    Supervised::new(Coordination::new(p), s).map_err(at("law."))
+    let s = supervisor_params(&c.supervisor, c.ts, c.u_safe, (a1, a2, p_ref));
+    Supervised::new(Coordination::new(p), s).map_err(supervisor_rejected("law.", "law.supervisor."))
 }
 
 /// Writes the rejected field, named with its place, and its value.
@@ -966,7 +1012,7 @@ mod tests {
             (|c| c.law.x_v_stop_tau = -1.0, "law.x_v_stop_tau"),
             (|c| c.law.po_energy = 0.0, "law.po_energy"),
             (|c| c.law.observer_force_weight = 2.0, "law.observer_force_weight"),
-            (|c| c.law.p_s_min = 2.0 * c.cylinder.p_s, "law.p_s_min"),
+            (|c| c.law.supervisor.p_s_min = 2.0 * c.cylinder.p_s, "law.supervisor.p_s_min"),
             (|c| c.cylinder.a2 = 2.0 * c.cylinder.a1, "cylinder.a2"),
         ] {
             let mut bad = default_config();
@@ -1027,7 +1073,7 @@ mod tests {
             (|c| c.cylinder.laminar_ratio = c.cylinder.valve_b, "cylinder.laminar_ratio"),
             (|c| c.cylinder.temperature = 0.0, "cylinder.temperature"),
             (|c| c.cylinder.valve_c = f64::NAN, "cylinder.valve_c"),
-            (|c| c.law.has_pressures = 0, "law.has_pressures"),
+            (|c| c.law.supervisor.has_pressures = 0, "law.supervisor.has_pressures"),
             (|c| c.law.k_f = -1.0, "law.k_f"),
         ] {
             let mut bad = cfg;
@@ -1077,18 +1123,19 @@ mod tests {
 
     /// Every f64 field of the configuration, by its name, with a getter and a setter.
     macro_rules! setters {
-        ($($part:ident . $f:ident),* $(,)?) => {
-            vec![$((concat!(stringify!($part), ".", stringify!($f)), (|c: &FaHydraulicConfig| c.$part.$f) as Get, (|c: &mut FaHydraulicConfig, v: f64| c.$part.$f = v) as Set)),*]
+        ($($part:ident . $f:ident $(. $g:ident)?),* $(,)?) => {
+            vec![$((concat!(stringify!($part), ".", stringify!($f) $(, ".", stringify!($g))?), (|c: &FaHydraulicConfig| c.$part.$f $(.$g)?) as Get, (|c: &mut FaHydraulicConfig, v: f64| c.$part.$f $(.$g)? = v) as Set)),*]
         };
     }
     fn f64_fields() -> Vec<(&'static str, Get, Set)> {
         setters!(cylinder.a1, cylinder.a2, cylinder.l10, cylinder.l20, cylinder.beta, cylinder.p_s, cylinder.p_t, cylinder.k_v, law.rho, law.m_v,
             law.b, law.k_e, law.k_f, law.lambda, law.m_p, law.observer_bandwidth, law.ts, law.spool_bandwidth_hz, law.spool_damping, law.loop_delay,
             law.accel_weight, law.force_rate_hz, law.observer_spring_fusion_hz, law.x_v_min, law.x_v_max, law.x_v_stop_tau, law.u_safe,
-            law.deadline_tolerance, law.x_p_min, law.x_p_max, law.f_a_min, law.f_a_max, law.f_h_min, law.f_h_max, law.pressure_min,
-            law.pressure_max, law.max_rate_x_p, law.max_rate_f_a, law.max_rate_f_h, law.max_rate_pressure, law.stuck_displacement,
-            law.p_s_min, law.force_tolerance, law.velocity_tau, law.ramp_time, law.rho_start, law.observer_force_weight, law.c_v,
-            law.po_damping, law.po_energy)
+            law.supervisor.deadline_tolerance, law.supervisor.x_p_min, law.supervisor.x_p_max, law.supervisor.f_a_min, law.supervisor.f_a_max,
+            law.supervisor.f_h_min, law.supervisor.f_h_max, law.supervisor.pressure_min, law.supervisor.pressure_max, law.supervisor.max_rate_x_p,
+            law.supervisor.max_rate_f_a, law.supervisor.max_rate_f_h, law.supervisor.max_rate_pressure, law.supervisor.stuck_displacement,
+            law.supervisor.p_s_min, law.supervisor.force_tolerance, law.supervisor.velocity_tau, law.supervisor.ramp_time, law.supervisor.rho_start,
+            law.observer_force_weight, law.c_v, law.po_damping, law.po_energy)
     }
 
     fn default_config() -> FaHydraulicConfig {
