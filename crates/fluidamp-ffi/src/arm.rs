@@ -373,8 +373,9 @@ pub extern "C" fn fluidamp_arm_init(ctrl: *mut FaArmController, cfg: *const FaAr
 }
 
 /// One control period: `s` sampled now, `dt` the measured time since the
-/// previous update [s] (a non-finite or non-positive one is replaced by
-/// T_s and reported as BAD_PERIOD). Never fails: a null or uninitialised
+/// previous update [s] (one further from T_s than `deadline_tolerance`, or
+/// not finite and positive, is a DEADLINE fault; BAD_PERIOD as well for the
+/// latter). Never fails: a null or uninitialised
 /// block returns zero commands with FAULT | NOT_INITIALISED; a null sample
 /// counts as a non-finite one. A fault (any axis' check, or INVALID_OUTPUT
 /// when the law itself could not compute a command) sends each axis its
