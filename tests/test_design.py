@@ -10,7 +10,7 @@ import pytest
 
 import fluidamp
 from fluidamp.cli import main
-from fluidamp.design import design
+from fluidamp.design import design, report
 from fluidamp.scenario import SCENARIO_DIR
 
 WALLS = (1e5, 1e6)
@@ -118,6 +118,9 @@ def test_arm_with_100hz_spools_is_designed_per_actuator():
     assert "wall 1e+07 N/m" in res.case_names
     for ax in ("pitch", "reach"):
         assert res.best.settings[ax]["b"] == 0.0 and res.best.settings[ax]["valve_model"] == {}
+    # the report gives each actuator's margin
+    text = report(res)
+    assert "margin pitch: Π = M/(K H²)" in text and "margin reach: Π = M/(K H²)" in text, text
 
 
 def test_arm_rule_takes_each_actuators_stiffness_and_joint_ranges():
@@ -145,6 +148,23 @@ def test_arm_rule_takes_each_actuators_stiffness_and_joint_ranges():
             assert cand["q_v_min"][j] == pytest.approx(lo + 0.05 * (hi - lo), abs=1e-6)
             assert cand["q_v_max"][j] == pytest.approx(hi - 0.05 * (hi - lo), abs=1e-6)
         assert cand["q_v_stop_tau"] == 0.2
+    # Each actuator's effective inertia with the other held, [J_a^-T M J_a^-1]_ii,
+    # from the file's numbers: the reach rack moves the carriage alone (m_r);
+    # the pitch cylinder sees the boom and carriage inertia about the pivot
+    # over its moment arm squared, dL/dtheta = a (g_x sin - g_y cos)/L. And
+    # Pi = M/(K H^2) with those M and K and the valve model's horizon.
+    from fluidamp.design import facts
+
+    f = facts(sc.data, sc.source)
+    length = math.hypot(a["a"] * math.cos(th) - a["g_x"], a["a"] * math.sin(th) - a["g_y"])
+    arm_len = a["a"] * (a["g_x"] * math.sin(th) - a["g_y"] * math.cos(th)) / length
+    i_pivot = a["i_b"] + a["i_r"] + a["m_r"] * (a["r0"] ** 2 + a["d"] ** 2)
+    m_want = (i_pivot / arm_len**2, a["m_r"])
+    for i, (m, k) in enumerate(zip(m_want, (k_pitch, k_reach))):
+        assert f["moving_mass_kg"][i] == pytest.approx(m, rel=1e-9), (i, f["moving_mass_kg"], m)
+        h = f["horizon_s"][i]
+        assert 0.0 < h < 0.02
+        assert f["pi"][i] == pytest.approx(m / (k * h * h), rel=5e-3), (i, f["pi"], m / (k * h * h))
 
 
 def test_force_tracking_baseline_on_the_same_rig_by_one_override():

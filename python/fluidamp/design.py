@@ -506,19 +506,19 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
         best = max(tried, key=lambda c: (sum(r.ok for r in c.results), -c.worst_error))
     d = _base(sc.data, rate_hz)
     d["controller"] = best.settings
-    # The rig's figures (K, H, Π) are computed for one-axis rigs.
-    f = {} if arm else facts(d, sc.source)
-    if f and d.get("human", {}).get("kind") == "impedance":
+    # The rig's figures K, M, H, Π: per actuator on the arm.
+    f = facts(d, sc.source)
+    if not arm and d.get("human", {}).get("kind") == "impedance":
         f = {**f, "rho": float(d["controller"]["rho"]), "operator_stiffness_n_per_m": float(d["human"]["stiffness"])}
     if not passing:
-        if f and "end stop pressed" in best.failed:
+        if not arm and "end stop pressed" in best.failed:
             # Held at the lower virtual stop the tool sits on the fluid spring
             # there, stiffer than mid-stroke (a shorter cap chamber).
             at = copy.deepcopy(d)
             at["plant"]["x0"] = best.settings["x_v_min"]  # every candidate of the rule has its stops
             at["wall"], at["payload"] = [], []
             f = {**f, "stiffness_at_stop_n_per_m": facts(at, sc.source)["stiffness_n_per_m"], "stop_m": at["plant"]["x0"]}
-        reason = why(f, rate_hz, {"best": best.failed}) if f else f"best candidate fails {', '.join(best.failed)}"
+        reason = why(f, rate_hz, {"best": best.failed}) if not arm else f"best candidate fails {', '.join(best.failed)}"
     # What the operator feels means something only where free motion is stable.
     m, c = felt(cases[0][1], best.settings, sc.source) if best.results[0].ok and not arm else (math.nan, math.nan)
     return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0)
@@ -533,14 +533,21 @@ def report(res: Design) -> str:
     m_v = f"{s['m_v']:g} kg" if not isinstance(s["m_v"], list) else f"{s['m_v']} (joint space)"
     lines = [f"{head}: rate {res.rate_hz:g} Hz, m_v {m_v}, accel_weight {ax['accel_weight']:.3g}, observer {ax['observer_bandwidth']:g} rad/s"
              + ("" if ax is s else " on every axis")]
-    if f:
+    def pi_crit(w):
+        return PI_CRIT[min(PI_CRIT, key=lambda c: abs(c - w))]
+
+    if ax is s and "pi" in f:
         lines[0] += (f", valve model: plan {f['plan_periods']} and horizon {f['horizon_periods']} periods after the "
                      f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay "
                      f"(H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})")
-        lines.append(f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {PI_CRIT[min(PI_CRIT, key=lambda w: abs(w - ax['accel_weight']))]:.2f}), "
+        lines.append(f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {pi_crit(ax['accel_weight']):.2f}), "
                      f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg")
-    else:
+    elif ax is not s:
         lines[0] += ", each actuator's valve model from its own valve and the loop delay"
+        for i, name in enumerate(_ARM_AXES if "pi" in f else ()):
+            lines.append(f"margin {name}: Π = M/(K H²) = {f['pi'][i]:.3g} (robust above ≈ {pi_crit(s[name]['accel_weight']):.2f}), "
+                         f"K = {f['stiffness_n_per_m'][i] / 1e6:.3g} MN/m, M = {f['moving_mass_kg'][i]:.3g} kg (the other actuator held), "
+                         f"H = {f['horizon_s'][i] * 1e3:.2f} ms")
     if math.isfinite(res.felt_inertia_kg):
         lines.append(f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion"
                      + (f"; observer fed the encoder below {s['observer_spring_fusion_hz']:g} Hz and the fluid spring above" if s.get("observer_spring_fusion_hz") else ""))
@@ -583,20 +590,25 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
                      q_v_min=f"rad, m: virtual end stops, {STOP_MARGIN:.0%} of each joint's range inside it", q_v_max="rad, m: virtual end stops",
                      q_v_stop_tau="s, time constant of the approach to a virtual end stop")
     f = res.facts
-    vm_note = ("the controller's model of the valve: left-out values are the rig's own (plant.valve, sensors.loop_delay) and the rule's plan"
-               + (f"; here {f['plan_periods']} + {f['horizon_periods']} periods, H = {f['horizon_s'] * 1e3:.2f} ms" if f else ""))
 
-    def fill(table, values):
+    def vm_note(i):
+        """The valve model table's comment; `i` the actuator on the arm (None: one axis)."""
+        pick = (lambda key: f[key]) if i is None else (lambda key: f[key][i])
+        valve = "plant.valve" if i is None else f"{_ARM_AXES[i]}.valve"
+        return (f"the controller's model of the valve: left-out values are the rig's own ({valve}, sensors.loop_delay) and the rule's plan"
+                + (f"; here {pick('plan_periods')} + {pick('horizon_periods')} periods, H = {pick('horizon_s') * 1e3:.2f} ms" if "horizon_s" in f else ""))
+
+    def fill(table, values, axis=None):
         for k, v in values.items():
             if k == "valve_model":
                 vm = tomlkit.table()
-                vm.comment(vm_note)
+                vm.comment(vm_note(axis))
                 for kk, vv in v.items():
                     vm.add(kk, vv)
                 table.add(k, vm)
             elif isinstance(v, dict):  # an actuator's table (the arm)
                 sub = tomlkit.table()
-                fill(sub, v)
+                fill(sub, v, _ARM_AXES.index(k))
                 table.add(k, sub)
             else:
                 table.add(k, v)

@@ -572,31 +572,59 @@ impl ArmScenario {
     /// the actuator's effective one at the start configuration,
     /// [J_a⁻ᵀ M(q0) J_a⁻¹]_ii [kg].
     fn force_tracking(&self, ft: &ForceTrackingConfig) -> Result<PerActuator<PolarArm, ForceTracking<HydraulicDrive>, 2>, fluidamp_core::ParamError> {
+        let m_a = self.effective_inertias()?;
+        let models = self.actuator_models();
+        let ts = self.controller_period();
+        let law = |i: usize| -> Result<_, fluidamp_core::ParamError> { Ok(ForceTracking::new(ft.build(models[i], m_a[i], ts)?)) };
+        Ok(PerActuator { mechanism: self.polar_arm(), laws: [law(0)?, law(1)?] })
+    }
+
+    /// Each actuator's effective inertia at the start configuration, the
+    /// other actuator held: [J_a⁻ᵀ M(q0) J_a⁻¹]_ii [kg, actuator coordinates].
+    pub fn effective_inertias(&self) -> Result<[f64; 2], fluidamp_core::ParamError> {
         let arm = self.polar_arm();
         let q0 = [self.arm.theta0, self.arm.r0];
         let (m, j_a) = (arm.inertia(&q0), arm.actuator_jacobian(&q0));
-        let models = self.actuator_models();
-        let ts = self.controller_period();
-        let law = |i: usize| -> Result<_, fluidamp_core::ParamError> {
+        let mut out = [0.0; 2];
+        for (i, m_i) in out.iter_mut().enumerate() {
             let e: [f64; 2] = core::array::from_fn(|k| if k == i { 1.0 } else { 0.0 });
             let col = solve(&j_a, &e).ok_or(fluidamp_core::ParamError { field: "theta0", value: q0[0], requirement: "a start configuration where the actuator Jacobian is regular" })?;
-            Ok(ForceTracking::new(ft.build(models[i], quad_form(&m, &col), ts)?))
-        };
-        Ok(PerActuator { mechanism: arm, laws: [law(0)?, law(1)?] })
+            *m_i = quad_form(&m, &col);
+        }
+        Ok(out)
     }
 
-    /// What the rig says to the design rule: each actuator's fluid-spring
-    /// stiffness at the start configuration [N/m, actuator coordinates],
-    /// the joints' ranges [[rad], [m]] and the controller period [s].
+    /// What the rig says to the design rule, per actuator (pitch, reach)
+    /// at the start configuration in actuator coordinates: the fluid
+    /// spring's stiffness K [N/m], the effective inertia M with the other
+    /// actuator held [kg] ([`ArmScenario::effective_inertias`]); the joints'
+    /// ranges [[rad], [m]] and the controller period [s]; for the
+    /// coordination controller each valve model's horizon H [s], plan and
+    /// horizon periods, overdrive, and Π = M/(K H²) (docs/theory.md §4.4),
+    /// as the one-axis rig's facts give them for its one actuator.
     pub fn facts(&self) -> serde_json::Value {
         let x_a = self.polar_arm().actuator_positions(&[self.arm.theta0, self.arm.r0]);
         let k: Vec<f64> = self.actuator_models().iter().zip(x_a).map(|(m, x)| ActuatorModel::stiffness(m, &Sensed::new(x, 0.0, 0.0))).collect();
         let (pj, rj) = (&self.arm.pitch_joint, &self.arm.reach_joint);
-        serde_json::json!({
+        let ts = self.controller_period();
+        let mut out = serde_json::json!({
             "stiffness_n_per_m": k,
             "joint_ranges": [[pj.min, pj.max], [rj.min, rj.max]],
-            "controller_period_s": self.controller_period(),
-        })
+            "controller_period_s": ts,
+        });
+        let Ok(m) = self.effective_inertias() else { return out };
+        out["moving_mass_kg"] = m.to_vec().into();
+        if let ArmControllerSpec::Coordination(c) = &self.controller {
+            let vm: Vec<_> = [&c.pitch, &c.reach].iter().zip(self.rig_valves()).filter_map(|(a, rig)| a.valve_model.build(&rig, ts).ok()).collect();
+            if vm.len() == 2 {
+                out["horizon_s"] = vm.iter().map(|v| v.horizon).collect::<Vec<_>>().into();
+                out["plan_periods"] = vm.iter().map(|v| v.plan_periods).collect::<Vec<_>>().into();
+                out["horizon_periods"] = vm.iter().map(|v| v.horizon_periods).collect::<Vec<_>>().into();
+                out["overdrive"] = vm.iter().map(|v| v.overdrive()).collect::<Vec<_>>().into();
+                out["pi"] = (0..2).map(|i| m[i] / (k[i] * vm[i].horizon * vm[i].horizon)).collect::<Vec<_>>().into();
+            }
+        }
+        out
     }
 
     /// Each actuator's valve and the loop delay: the defaults of the controller's valve models.
