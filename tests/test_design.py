@@ -278,3 +278,22 @@ def test_a_pneumatic_rig_refused_for_its_amplified_grip_is_told_so():
     # (measured: oscillation at most 2.4 N against 50 N, min S -1.5e-6 J
     # against the -3.8e-3 J bound).
     assert design(sc.with_overrides({"controller.rho": 1.0}), 1000.0).passes
+
+
+def test_an_arm_refused_for_a_light_carriage_is_told_which_actuator_and_what_rate():
+    # A constructed cause: the shipped 100 Hz-spool arm with a 1 kg carriage
+    # (was 12 kg). The reach rack then moves 1 kg on a 1.3 MN/m fluid spring
+    # behind a 2.1 ms horizon, Π = 0.17, far below the bound; the pitch
+    # cylinder's Π stays above 1. At 1 kHz no candidate is passive: `why`
+    # names the reach actuator, not the pitch one, and the rate that clears
+    # the bound; at that rate the design passes every case (measured there:
+    # Π = 0.64, worst force error 0.067).
+    import re as _re
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "valves" / "hydraulic_2dof_free_load_100hz_spool.toml").with_overrides({"arm.m_r": 1.0})
+    res = design(sc, 1000.0, walls=(), operators=(2000.0,))
+    assert not res.passes
+    assert res.why.startswith("the reach actuator") and "the pitch actuator" not in res.why, res.why
+    rate = int(_re.search(r"a controller rate of (\d+) Hz would clear that bound", res.why).group(1))
+    assert rate == 2000, res.why
+    assert design(sc, float(rate), walls=(), operators=(2000.0,)).passes

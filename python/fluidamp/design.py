@@ -419,7 +419,27 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
                          f"Π = {pi_s:.2f}, below {need:.2f}" + (f"; a controller rate of {rate_s} Hz would clear that bound" if rate_s else ""))
     for name, cases in failed.items():
         lines.append(f"best candidate fails {', '.join(cases)}")
-    return "; ".join(lines) if lines else "no candidate passed every load case"
+    return "; ".join(lines) if lines else NO_REASON
+
+
+#: What :func:`why` says when it finds no cause in the rig's terms.
+NO_REASON = "no candidate passed every load case"
+
+#: The facts of one actuator that :func:`why` reads (per actuator on the arm).
+_AXIS_FACTS = ("stiffness_n_per_m", "moving_mass_kg", "horizon_s", "horizon_periods", "controller_period_s")
+
+
+def why_arm(f: dict, rate_hz: float, failed: dict) -> str:
+    """:func:`why` for the 2-DOF arm: each actuator's horizon against its
+    fluid spring and effective inertia (its Π against the bound, and the
+    rate or delay that would clear it), then the failing load cases."""
+    lines = []
+    for i, name in enumerate(_ARM_AXES if "horizon_s" in f else ()):
+        axis = {k: (f[k][i] if isinstance(f[k], list) else f[k]) for k in _AXIS_FACTS}
+        if (r := why(axis, rate_hz, {})) != NO_REASON:
+            lines.append(f"the {name} actuator (its moving mass: the effective inertia with the other actuator held): {r}")
+    lines += [f"best candidate fails {', '.join(cases)}" for cases in failed.values()]
+    return "; ".join(lines) if lines else NO_REASON
 
 
 _ARM_AXES = ("pitch", "reach")
@@ -518,7 +538,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             at["plant"]["x0"] = best.settings["x_v_min"]  # every candidate of the rule has its stops
             at["wall"], at["payload"] = [], []
             f = {**f, "stiffness_at_stop_n_per_m": facts(at, sc.source)["stiffness_n_per_m"], "stop_m": at["plant"]["x0"]}
-        reason = why(f, rate_hz, {"best": best.failed}) if not arm else f"best candidate fails {', '.join(best.failed)}"
+        reason = (why_arm if arm else why)(f, rate_hz, {"best": best.failed})
     # What the operator feels means something only where free motion is stable.
     m, c = felt(cases[0][1], best.settings, sc.source) if best.results[0].ok and not arm else (math.nan, math.nan)
     return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0)
