@@ -393,10 +393,7 @@ pub extern "C" fn fluidamp_arm_update(ctrl: *mut FaArmController, s: *const FaAr
         axes(unsafe { &*s })
     };
     let o = sl.ctrl.update(&mut sl.st, &sensed, dt);
-    if o.status & status::INVALID_OUTPUT != 0 && o.status & status::FAULT == 0 {
-        // The law sent its safe command for a non-finite intermediate:
-        // latched like any other fault (as on one axis).
-        sl.st.cause = status::INVALID_OUTPUT;
+    if crate::latch_law_invalid(&mut sl.st, o.status) {
         let u = core::array::from_fn(|i| sl.ctrl.params(i).u_safe);
         return FaArmOutput { u, status: status::FAULT | status::INVALID_OUTPUT, f_d: [0.0; 2], ..output(&o) };
     }

@@ -856,15 +856,23 @@ pub extern "C" fn fluidamp_pneumatic_init(ctrl: *mut FaController, cfg: *const F
     init_block(ctrl, cfg, first, err, |c, s0| build_pneumatic(c).map(|k| Slot { magic: MAGIC, law: Law::Pneumatic(k, k.init(&s0.into())) }))
 }
 
+/// The law could not compute a command (a non-finite intermediate) and
+/// sent its safe one, reported in the status `bits` without FAULT: latches
+/// that in the supervisor's state `st` as a fault like any other, so that
+/// the caller sees FAULT with its cause and the valves stay safe until a
+/// re-enable. True when it did (one axis and the arm alike).
+fn latch_law_invalid<S, O, Ch, M>(st: &mut SupervisedState<S, O, Ch, M>, bits: u32) -> bool {
+    let latch = bits & status::INVALID_OUTPUT != 0 && bits & status::FAULT == 0;
+    if latch {
+        st.cause = status::INVALID_OUTPUT;
+    }
+    latch
+}
+
 /// One update of a supervised law, with the law's own INVALID_OUTPUT latched.
 fn update_one<C: Reenable>(k: &Supervised<C>, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> FaOutput {
     let o = k.update(st, s, dt);
-    if o.status & status::INVALID_OUTPUT != 0 && o.status & status::FAULT == 0 {
-        // The law could not compute a command (a non-finite intermediate)
-        // and sent the safe one: latch that as a fault like any other, so the
-        // caller sees FAULT with its cause and the valve stays safe until a
-        // re-enable.
-        st.cause = status::INVALID_OUTPUT;
+    if latch_law_invalid(st, o.status) {
         return FaOutput { u: k.params().u_safe, status: status::FAULT | status::INVALID_OUTPUT, f_d: 0.0, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat };
     }
     FaOutput { u: o.u, status: o.status, f_d: o.f_d, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat }

@@ -426,16 +426,12 @@ impl Injection {
         faults
     }
 
-    /// Nothing to inject and nobody pressing re-enable.
-    pub fn is_empty(&self) -> bool {
-        self.faults.iter().all(Option::is_none) && self.supply.is_none() && self.n_reenable == 0
-    }
-
-    /// [`Injection::is_empty`] in two comparisons (faults fill the slots
-    /// from the first), for every update: the wrappers then pass the
-    /// readings and the period through untouched, as `apply` would.
+    /// Nothing to inject and nobody pressing re-enable: the wrappers then
+    /// pass the readings and the period through untouched, as `apply` would.
+    /// Asked at every update, so three comparisons (faults fill the slots
+    /// from the first).
     #[inline]
-    fn passes(&self) -> bool {
+    pub fn is_empty(&self) -> bool {
         self.faults[0].is_none() && self.supply.is_none() && self.n_reenable == 0
     }
 }
@@ -590,7 +586,7 @@ impl<C: Operated> Controller for Injected<C> {
     }
 
     fn update(&self, st: &mut Self::State, s: &Sensed, dt: f64) -> Output {
-        if self.inj.passes() {
+        if self.inj.is_empty() {
             return self.inner.update(&mut st.inner, s, dt);
         }
         let c = &self.inner;
@@ -652,7 +648,7 @@ impl<C: OperatedRig<N>, const N: usize> RigController<N> for InjectedRig<C> {
         InjectedState { inner: self.inner.init(s), samples: Samples::new(), next_reenable: 0 }
     }
     fn update(&self, st: &mut Self::State, s: &[Sensed; N], dt: f64) -> Command<N> {
-        if self.inj.passes() {
+        if self.inj.is_empty() {
             return self.inner.update(&mut st.inner, s, dt);
         }
         let c = &self.inner;
@@ -963,17 +959,17 @@ fn after(c: &FaultColumns, injected: Vec<String>, onset: Option<f64>, rise: Opti
     }
 }
 
-/// (key path, onset [s]) of each of a scenario's `[[sensors.fault]]`.
-pub fn injected_sensor_faults<Ch>(faults: &[SensorFaultSpec<Ch>]) -> Vec<(String, f64)> {
-    faults.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start)).collect()
+/// Every injected fault of a rig, (key path, onset [s]): its
+/// `[[sensors.fault]]` in order, then its supply drop under the key
+/// `drop_key`; for [`report`].
+pub fn injected_faults<Ch>(faults: &[SensorFaultSpec<Ch>], drop: Option<&SupplyDropSpec>, drop_key: &str) -> Vec<(String, f64)> {
+    let sensors = faults.iter().enumerate().map(|(i, f)| (format!("sensors.fault[{i}]"), f.start));
+    sensors.chain(drop.map(|d| (drop_key.to_string(), d.start))).collect()
 }
 
 /// The fault reports of a run of `sc` (one-axis rig).
 pub fn scenario_report(sc: &Scenario, tr: &crate::trace::Trace) -> Vec<FaultReport> {
     let Some(c) = FaultColumns::of_axis(tr) else { return Vec::new() };
-    let mut injected = injected_sensor_faults(&sc.sensors.fault);
-    if let Some(d) = &sc.plant.supply_drop {
-        injected.push(("plant.supply_drop".into(), d.start));
-    }
+    let injected = injected_faults(&sc.sensors.fault, sc.plant.supply_drop.as_ref(), "plant.supply_drop");
     report(&c, &injected, sc.supervisor.as_ref().map(|s| std::slice::from_ref(&s.u_safe)), sc.plant.m_p)
 }

@@ -855,10 +855,7 @@ impl ArmScenario {
     fn fault_report(&self, tr: &crate::trace::Trace) -> Vec<crate::faults::FaultReport> {
         let Some(c) = FaultColumns::of_arm(tr) else { return Vec::new() };
         let u_safe = self.supervisor.as_ref().map(|s| [s.pitch.u_safe, s.reach.u_safe]);
-        let mut injected = crate::faults::injected_sensor_faults(&self.sensors.fault);
-        if let Some(d) = &self.supply_drop {
-            injected.push(("supply_drop".into(), d.start));
-        }
+        let injected = crate::faults::injected_faults(&self.sensors.fault, self.supply_drop.as_ref(), "supply_drop");
         crate::faults::report(&c, &injected, u_safe.as_ref().map(|u| &u[..]), 0.0)
     }
 
