@@ -392,12 +392,7 @@ pub extern "C" fn fluidamp_arm_update(ctrl: *mut FaArmController, s: *const FaAr
         // SAFETY: non-null; the caller passes a readable FaArmSensed.
         axes(unsafe { &*s })
     };
-    let o = sl.ctrl.update(&mut sl.st, &sensed, dt);
-    if crate::latch_law_invalid(&mut sl.st, o.status) {
-        let u = core::array::from_fn(|i| sl.ctrl.params(i).u_safe);
-        return FaArmOutput { u, status: status::FAULT | status::INVALID_OUTPUT, f_d: [0.0; 2], ..output(&o) };
-    }
-    output(&o)
+    output(&sl.ctrl.update(&mut sl.st, &sensed, dt))
 }
 
 /// Leaves a latched fault (operator action): refused with

@@ -856,25 +856,10 @@ pub extern "C" fn fluidamp_pneumatic_init(ctrl: *mut FaController, cfg: *const F
     init_block(ctrl, cfg, first, err, |c, s0| build_pneumatic(c).map(|k| Slot { magic: MAGIC, law: Law::Pneumatic(k, k.init(&s0.into())) }))
 }
 
-/// The law could not compute a command (a non-finite intermediate) and
-/// sent its safe one, reported in the status `bits` without FAULT: latches
-/// that in the supervisor's state `st` as a fault like any other, so that
-/// the caller sees FAULT with its cause and the valves stay safe until a
-/// re-enable. True when it did (one axis and the arm alike).
-fn latch_law_invalid<S, O, Ch, M>(st: &mut SupervisedState<S, O, Ch, M>, bits: u32) -> bool {
-    let latch = bits & status::INVALID_OUTPUT != 0 && bits & status::FAULT == 0;
-    if latch {
-        st.cause = status::INVALID_OUTPUT;
-    }
-    latch
-}
-
-/// One update of a supervised law, with the law's own INVALID_OUTPUT latched.
+/// One update of a supervised law. The core's supervisor latches the law's
+/// own INVALID_OUTPUT (a non-finite intermediate) as a fault like any other.
 fn update_one<C: Reenable>(k: &Supervised<C>, st: &mut SupervisedState<C::State>, s: &Sensed, dt: f64) -> FaOutput {
     let o = k.update(st, s, dt);
-    if latch_law_invalid(st, o.status) {
-        return FaOutput { u: k.params().u_safe, status: status::FAULT | status::INVALID_OUTPUT, f_d: 0.0, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat };
-    }
     FaOutput { u: o.u, status: o.status, f_d: o.f_d, x_v: o.x_v, v_v: o.v_v, v_p_hat: o.v_p_hat }
 }
 
@@ -1272,14 +1257,16 @@ mod tests {
     fn invalid_output_of_the_law_latches_a_fault() {
         // What the ABI did with a1 = 1e308 before the bounds: the core's own
         // checks pass it, the law's arithmetic overflows on every update and
-        // it sends the safe command with INVALID_OUTPUT. Through the ABI
-        // that is now a latched fault with its cause, until a re-enable.
-        // (init refuses the config, so the block is written as init would.)
+        // it sends the safe command with INVALID_OUTPUT. The core's
+        // supervisor latches that as a fault with its cause, until a
+        // re-enable, and the ABI passes it on. (init refuses the config, so
+        // the block is written as init would.)
         let mut cfg = default_config();
         cfg.cylinder.a1 = 1e308;
         assert_eq!(build_hydraulic(&cfg).err().map(|e| name_of(&e)).as_deref(), Some("cylinder.a1"));
         let k = assemble_hydraulic(&cfg).ok().expect("the core alone accepts it");
-        let raw = k.update(&mut k.init(&sample().into_sensed()), &sample().into_sensed(), cfg.law.ts);
+        let (law, s0) = (k.inner(), sample().into_sensed());
+        let raw = law.update(&mut law.init(&s0), &s0, cfg.law.ts);
         assert_eq!(raw.status & (status::INVALID_OUTPUT | status::FAULT), status::INVALID_OUTPUT, "the law's guard, no FAULT");
         let mut block = FaController { opaque: [0; FLUIDAMP_CONTROLLER_WORDS] };
         let st = k.init(&sample().into_sensed());

@@ -595,7 +595,8 @@ impl<S, O: Copy, Ch: Copy, M> SupervisedState<S, O, Ch, M> {
     /// One update of the latch around the law, both supervisors' flow:
     /// latched, only the checks run (a re-enable is judged on them);
     /// otherwise the checks, then the law (`law` gets the ramp's ρ scale
-    /// while it lasts), whose command must pass `valid`. None: send the
+    /// while it lasts), whose command must pass `valid` and carry no
+    /// INVALID_OUTPUT of its own. None: send the
     /// safe command. `none` is "no channel"; `bits` reaches an output's status.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
@@ -607,7 +608,7 @@ impl<S, O: Copy, Ch: Copy, M> SupervisedState<S, O, Ch, M> {
         check: impl Fn(&mut Self) -> (u32, Ch),
         law: impl FnOnce(&mut S, Option<f64>) -> O,
         valid: impl FnOnce(&O) -> bool,
-        bits: impl FnOnce(&mut O) -> &mut u32,
+        bits: impl Fn(&mut O) -> &mut u32,
     ) -> Option<O> {
         // Checks first (one call: it inlines), then the law on its own
         // state in place: a copy of the law's state (the valve model's
@@ -631,7 +632,10 @@ impl<S, O: Copy, Ch: Copy, M> SupervisedState<S, O, Ch, M> {
         }
         let mut out = law(&mut self.inner, ramping.then_some(k));
         self.ramp = ramp;
-        if !valid(&out) {
+        // The law's own guard (a non-finite intermediate: it sent its safe
+        // command) latches like a command that fails `valid`.
+        let guarded = *bits(&mut out) & status::INVALID_OUTPUT != 0;
+        if guarded || !valid(&out) {
             self.cause = status::INVALID_OUTPUT;
             self.channels = none;
             self.cmd_valid = false;
@@ -1117,9 +1121,12 @@ mod tests {
         assert!((last_ratio - 1.0).abs() < 1e-12);
     }
 
-    /// A law that returns a NaN command once told to (a numerical failure).
+    /// A law that fails from its fourth update (a numerical failure): with
+    /// `false` it returns a NaN command; with `true` its own guard catches
+    /// it and it returns its safe command 0 with INVALID_OUTPUT, as the
+    /// coordination laws do.
     #[derive(Clone, Copy)]
-    struct Broken;
+    struct Broken(bool);
     impl Controller for Broken {
         type State = u32;
         fn init(&self, _: &Sensed) -> u32 {
@@ -1127,7 +1134,12 @@ mod tests {
         }
         fn update(&self, k: &mut u32, _: &Sensed, _: f64) -> Output {
             *k += 1;
-            Output { u: if *k > 3 { f64::NAN } else { 0.1 }, gamma_ratio: 1.0, stiffness: 1e7, ..Output::default() }
+            let out = Output { u: 0.1, gamma_ratio: 1.0, stiffness: 1e7, ..Output::default() };
+            match (*k > 3, self.0) {
+                (false, _) => out,
+                (true, false) => Output { u: f64::NAN, ..out },
+                (true, true) => Output { u: 0.0, status: status::INVALID_OUTPUT, ..out },
+            }
         }
         fn rho(&self) -> f64 {
             1.0
@@ -1153,14 +1165,23 @@ mod tests {
 
     #[test]
     fn an_invalid_command_from_the_law_latches_the_safe_one() {
-        let sup = Supervised::new(Broken, SupervisorParams::new(TS)).unwrap();
-        let mut st = sup.init(&healthy(0));
-        for k in 1..=3 {
-            assert_eq!(sup.update(&mut st, &healthy(k), TS).u, 0.1);
+        // Both a NaN command and the law's own guard (a finite safe command
+        // flagged INVALID_OUTPUT) latch: the law's state is not trusted
+        // again before a re-enable (the n-axis supervisor shares the step).
+        let mut p = SupervisorParams::new(TS);
+        p.u_safe = -0.05;
+        for guard in [false, true] {
+            let sup = Supervised::new(Broken(guard), p).unwrap();
+            let mut st = sup.init(&healthy(0));
+            for k in 1..=3 {
+                assert_eq!(sup.update(&mut st, &healthy(k), TS).u, 0.1);
+            }
+            for k in 4..=6 {
+                let o = sup.update(&mut st, &healthy(k), TS);
+                assert_eq!((o.u, o.status), (-0.05, status::FAULT | status::INVALID_OUTPUT), "guard {guard}, k = {k}");
+            }
+            assert_eq!(st.cause, status::INVALID_OUTPUT);
         }
-        let o = sup.update(&mut st, &healthy(4), TS);
-        assert_eq!(o.u, 0.0);
-        assert_eq!(o.status, status::FAULT | status::INVALID_OUTPUT);
     }
 
     #[test]
