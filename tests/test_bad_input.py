@@ -193,6 +193,11 @@ def invocation_cases() -> list[Case]:
         Case("cli/design_walls_not_numbers", ["design", "@good", "--rate", "1000", "--walls", "1e5,stiff"], 2, r"--walls '1e5,stiff': expected a comma-separated list of positive numbers"),
         Case("cli/design_operators_negative", ["design", "@good", "--rate", "1000", "--operators", "-500"], 2, r"--operators '-500': expected a comma-separated list of positive numbers"),
         Case("cli/design_without_rate", ["design", "@good"], 2, r"fluidamp design: Missing option '--rate'"),
+        # A load case the rig's schema refuses is the option's error, not a
+        # failed case of every candidate (it was reported as the rig's).
+        Case("cli/design_wall_beyond_the_arms_range", ["design", "@f", "--rate", "1000", "--walls", "1e6,1e9"], 2,
+             r"--walls: the load case `wall 1e\+09 N/m` is not a scenario this rig accepts: .*`wall\[0\]\.stiffness`: must be > 0 and at most 1e8 N/m, got 1e9",
+             file=(ROOT / "scenarios" / "hydraulic_2dof_wall.toml").read_text()),
         Case("cli/design_out_is_a_folder", ["design", "@good", "--rate", "1000", "--out", "@out"], 2, r"--out \S*out: is a folder, expected the scenario file to write", setup="out_exists"),
         Case("cli/design_missing_rig", ["design", "nope.toml", "--rate", "1000"], 2, r"nope\.toml: no such file, and no shipped scenario of that name"),
     ]

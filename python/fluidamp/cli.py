@@ -237,7 +237,7 @@ def _floats(text: str, option: str) -> tuple[float, ...]:
 
 @app.command()
 def design(
-    rig: Path = typer.Argument(..., help="rig scenario TOML file (one-axis `[plant]` or the 2-DOF `[arm]`)"),
+    rig: Path = typer.Argument(..., help="rig scenario TOML file (one-axis `\\[plant]` or the 2-DOF `\\[arm]`)"),
     rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz] > 0; 1/rate must be a whole number of plant steps"),
     out: Path = typer.Option(None, "--out", help="scenario file to write (default: the rig file itself when the design meets its load cases, else <rig>_best_<rate>hz.toml beside it)"),
     walls: str = typer.Option("1e5,1e6,1e7", "--walls", help="wall stiffnesses of the contact load cases [N/m], comma-separated"),

@@ -295,20 +295,42 @@ def _run(data: dict, source: str) -> dict:
     return s
 
 
+def _case_scenario(d: dict, settings: dict) -> dict:
+    """Load case `d` with `settings` as its controller table: the scenario it runs."""
+    dd = copy.deepcopy(d)
+    dd["controller"] = copy.deepcopy(settings)
+    vm = dd.pop("_valve_model", {})
+    dd.pop("_end_stop", None)
+    if "arm" in dd:  # the valve model is per actuator
+        for ax in _ARM_AXES:
+            dd["controller"][ax]["valve_model"] = {**dd["controller"][ax].get("valve_model", {}), **vm}
+    else:
+        dd["controller"]["valve_model"] = {**dd["controller"].get("valve_model", {}), **vm}
+    return dd
+
+
+#: The option that sets a load case, by the start of its name.
+_CASE_OPTIONS = {"wall": "--walls", "operator": "--operators"}
+
+
+def check_cases(cases: list[tuple[str, dict]], settings: dict, source: str) -> None:
+    """Every load case must be a scenario the rig accepts: a `walls` or
+    `operators` value outside what a scenario may hold would otherwise run
+    as a failed case of every candidate and be reported as the rig's
+    failure. Raises ValueError naming the option, the case and the key."""
+    for name, d in cases:
+        try:
+            _fluidamp.validate_scenario(json.dumps(_case_scenario(d, settings)), "json", source)
+        except ValueError as e:
+            opt = next((o for k, o in _CASE_OPTIONS.items() if name.startswith(k)), None)
+            raise ValueError(f"{opt + ': ' if opt else ''}the load case `{name}` is not a scenario this rig accepts: {str(e).removeprefix(source + ': ')}") from None
+
+
 def evaluate(cases: list[tuple[str, dict]], settings: dict, source: str, pool: ThreadPoolExecutor) -> Candidate:
     """Runs every load case with `settings` as the controller table."""
     runs = []
     for name, d in cases:
-        dd = copy.deepcopy(d)
-        dd["controller"] = copy.deepcopy(settings)
-        vm = dd.pop("_valve_model", {})
-        dd.pop("_end_stop", None)
-        if "arm" in dd:  # the valve model is per actuator
-            for ax in _ARM_AXES:
-                dd["controller"][ax]["valve_model"] = {**dd["controller"][ax].get("valve_model", {}), **vm}
-        else:
-            dd["controller"]["valve_model"] = {**dd["controller"].get("valve_model", {}), **vm}
-        runs.append((name, pool.submit(_run, dd, f"{source} [{name}]")))
+        runs.append((name, pool.submit(_run, _case_scenario(d, settings), f"{source} [{name}]")))
     cand = Candidate(settings)
     stops = {name: d["_end_stop"] for name, d in cases if "_end_stop" in d}
     for name, fut in runs:
@@ -508,6 +530,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
     arm = "arm" in sc.data
     cases = load_cases_arm(sc, rate_hz, walls, operators) if arm else load_cases(sc, rate_hz, walls, operators, end_stop)
     cands = (rule_arm if arm else rule)(sc, rate_hz)
+    check_cases(cases, cands[0], sc.source)
     tried = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for s in cands:

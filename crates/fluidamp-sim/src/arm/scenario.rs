@@ -939,7 +939,10 @@ impl ScenarioText for ArmScenario {
                 return v.err(&format!("wall[{i}].normal"), "must not be zero");
             }
             v.finite(&format!("wall[{i}].offset"), w.offset)?;
-            v.range(&format!("wall[{i}].stiffness"), w.stiffness, f64::MIN_POSITIVE, 1.0e8)?;
+            v.pos(&format!("wall[{i}].stiffness"), w.stiffness)?;
+            if w.stiffness > 1.0e8 {
+                return v.err(&format!("wall[{i}].stiffness"), &format!("must be > 0 and at most 1e8 N/m, got {:e}", w.stiffness));
+            }
             v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
             let tw = task_wall(w);
             if tw.offset - (tw.normal[0] * p0[0] + tw.normal[1] * p0[1]) >= 0.0 {
