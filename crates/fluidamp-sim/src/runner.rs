@@ -178,10 +178,12 @@ fn ledger_integrands<const N: usize>(e: &Eval<N>, held: &Held<N>, gamma_1: &[f64
 
 /// What [`valve_port_energy`] needs of an RK4 step: the first stage's
 /// state, the mean of the second and third stages' states, the fourth's,
-/// and each F_a at the first, the sum at the second and third, at the fourth.
+/// and each F_a at the first, the sum at the second and third, at the
+/// fourth; each x_a at the first and the fourth (the stages computed them).
 struct PortStages<const N: usize, const K: usize> {
     y: [[f64; K]; 3],
     f_a: [[f64; 3]; N],
+    x_a: [[f64; 2]; N],
 }
 
 /// One classical RK4 step of the plant and the ledger integrals (without
@@ -224,7 +226,7 @@ fn rk4_step<R: RigModel<N, K>, const N: usize, const K: usize>(c: &StepCtx<R, N,
     for j in 0..N_INT {
         x[np + j] += h / 6.0 * (g1[j] + 2.0 * g2[j] + 2.0 * g3[j] + g4[j]);
     }
-    PortStages { y: [x0, y23, y], f_a: core::array::from_fn(|i| [r1.f_a[i], r2.f_a[i] + r3.f_a[i], r4.f_a[i]]) }
+    PortStages { y: [x0, y23, y], f_a: core::array::from_fn(|i| [r1.f_a[i], r2.f_a[i] + r3.f_a[i], r4.f_a[i]]), x_a: core::array::from_fn(|i| [r1.x_a[i], r4.x_a[i]]) }
 }
 
 /// ∫ γ1 F_a u dt of actuator `i` over an RK4 step, its valve-port part of
@@ -241,8 +243,8 @@ fn valve_port_energy<R: RigModel<N, K>, C: RigController<N>, const N: usize, con
     if u == 0.0 {
         return 0.0;
     }
-    let g = |y: &[f64; K]| ctrl.gamma_1(i, u >= 0.0, &rig.model_view(i, y));
-    let (a, b, c) = (g(&st.y[0]), g(&st.y[1]), g(&st.y[2]));
+    let g = |x_a: f64, y: &[f64; K]| ctrl.gamma_1(i, u >= 0.0, &rig.model_view(i, x_a, y));
+    let (a, b, c) = (g(st.x_a[i][0], &st.y[0]), g(rig.actuator_position(i, &st.y[1]), &st.y[1]), g(st.x_a[i][1], &st.y[2]));
     let f = &st.f_a[i];
     u * (h / 6.0) * (a * f[0] + 2.0 * b * f[1] + c * f[2])
 }
@@ -279,7 +281,7 @@ impl<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize> Rhs
         });
         let n = R::N_PLANT;
         let e = self.c.rig.eval(self.c.st, &hd, x, &self.c.held.u, Some(d));
-        let g: [f64; N] = core::array::from_fn(|i| self.ctrl.gamma_1(i, self.c.held.u[i] >= 0.0, &self.c.rig.model_view(i, x)));
+        let g: [f64; N] = core::array::from_fn(|i| self.ctrl.gamma_1(i, self.c.held.u[i] >= 0.0, &self.c.rig.model_view(i, e.x_a[i], x)));
         d[n..n + N_INT].copy_from_slice(&ledger_integrands(&e, &self.c.held, &g));
     }
 }
@@ -981,7 +983,7 @@ impl<const N: usize> Judges<N> {
 pub fn ledger_rates<R: RigModel<N, K>, C: RigController<N>, const N: usize, const K: usize>(rig: &R, ctrl: &C, t: f64, x: &[f64; K], u: [f64; N], v_v: [f64; N]) -> [f64; 5] {
     let held = Held { u, v_v, rho: ctrl.rho(), t_event: t };
     let e = rig.eval(&rig.step(t), &drive_at(rig, t), x, &u, None);
-    let g: [f64; N] = core::array::from_fn(|i| ctrl.gamma_1(i, u[i] >= 0.0, &rig.model_view(i, x)));
+    let g: [f64; N] = core::array::from_fn(|i| ctrl.gamma_1(i, u[i] >= 0.0, &rig.model_view(i, e.x_a[i], x)));
     ledger_integrands(&e, &held, &g)
 }
 

@@ -757,6 +757,7 @@ impl ArmScenario {
             joints: [joint(&a.pitch_joint), joint(&a.reach_joint)],
             payloads,
             walls,
+            pose_memo: Default::default(),
             pitch,
             reach,
             human,

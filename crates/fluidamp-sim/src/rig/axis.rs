@@ -105,11 +105,16 @@ impl<P: ActuatorPlant> RigModel<1, AXIS_NX> for AxisRig<P> {
     }
 
     #[inline(always)]
-    fn model_view(&self, _i: usize, y: &[f64; AXIS_NX]) -> Sensed {
-        let f_a = self.actuator.force(y[0], &y[2..]);
+    fn model_view(&self, _i: usize, x_a: f64, y: &[f64; AXIS_NX]) -> Sensed {
+        let f_a = self.actuator.force(x_a, &y[2..]);
         // The pneumatic model's gains need the chamber pressures (NaN for hydraulic plants).
-        let (p1, p2) = self.actuator.pressures(y[0], &y[2..]);
-        Sensed { x_p: y[0], f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
+        let (p1, p2) = self.actuator.pressures(x_a, &y[2..]);
+        Sensed { x_p: x_a, f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
+    }
+
+    #[inline(always)]
+    fn actuator_position(&self, _i: usize, y: &[f64; AXIS_NX]) -> f64 {
+        y[0]
     }
 
     fn human(&self) -> &[Human; 1] {

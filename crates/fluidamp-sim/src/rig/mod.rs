@@ -86,7 +86,12 @@ pub trait RigModel<const N: usize, const K: usize>: StepEvents<K> {
     }
     /// What actuator `i`'s model needs at `x` for its γ1 (x_a, F_a and the
     /// chamber pressures; the handle force is not needed and is NaN).
-    fn model_view(&self, i: usize, x: &[f64; K]) -> fluidamp_core::actuator::Sensed;
+    /// `x_a` is actuator `i`'s coordinate at `x`, as an evaluation at `x`
+    /// gives it or [`RigModel::actuator_position`] (the runner has it from
+    /// its stages: on the arm it costs a sine and cosine).
+    fn model_view(&self, i: usize, x_a: f64, x: &[f64; K]) -> fluidamp_core::actuator::Sensed;
+    /// Actuator `i`'s coordinate x_a at `x` [m].
+    fn actuator_position(&self, i: usize, x: &[f64; K]) -> f64;
     /// The operators, one per handle coordinate.
     fn human(&self) -> &[Human; N];
     /// Actuator `i`'s force and readings at `x` with command `u` (x_a from `e`).

@@ -29,7 +29,8 @@ use crate::mechanics::{first_switch, Axis, AxisStep, Payload, CONTACTS_FROM_STAT
 use crate::plant::{ActuatorPlant, ActuatorReadout};
 use crate::sensors::Sensors;
 use fluidamp_core::actuator::Sensed;
-use fluidamp_core::arm::{Mechanism, PolarArm};
+use core::cell::Cell;
+use fluidamp_core::arm::{Mechanism, PolarArm, Pose};
 use fluidamp_core::linalg::{mat_t_vec, mat_vec, quad_form, solve};
 
 /// Length of the arm's ODE state (room for two 6-state actuators and the ledger).
@@ -148,8 +149,17 @@ pub struct ArmEval {
     pub m_payload: f64,
 }
 
+/// The last pose the rig computed, by the bits of θ. A step asks for the
+/// pose at its end state up to five times (the contact set, the closure
+/// sample, the tracking metrics, the next step's bound and its first
+/// stage): with this it is computed once, to the same bits. The geometry
+/// of [`ArmRig::arm`] must not change once the rig has evaluated
+/// (`equilibrium` clears it).
+#[derive(Debug, Clone, Default)]
+pub struct PoseMemo(Cell<Option<(u64, Pose)>>);
+
 /// The 2-DOF rig: arm, joints, payloads, walls, actuators, operator, sensors.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct ArmRig<P1, P2> {
     /// Truth geometry and inertias (the controller holds its own nominal copy).
     pub arm: PolarArm,
@@ -173,6 +183,7 @@ pub struct ArmRig<P1, P2> {
     pub p_s: f64,
     /// Joints held fixed (q̇_j = q̈_j = 0; the constraint torque is part of τ_env).
     pub locked: [bool; 2],
+    pub pose_memo: PoseMemo,
 }
 
 /// The arm's axes: the pitch joint θ (revolute; its operator and load-cell
@@ -262,8 +273,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2
     }
 
     #[inline(always)]
-    fn model_view(&self, i: usize, x: &[f64; ARM_NX]) -> Sensed {
-        let x_a = self.arm.actuator_position(i, &[x[0], x[1]]);
+    fn model_view(&self, i: usize, x_a: f64, x: &[f64; ARM_NX]) -> Sensed {
         let (xa, f_a, (p1, p2)) = if i == 0 {
             let xa = &x[X_ACT..X_ACT + P1::N];
             (x_a, self.pitch.force(x_a, xa), self.pitch.pressures(x_a, xa))
@@ -272,6 +282,15 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2
             (x_a, self.reach.force(x_a, xa), self.reach.pressures(x_a, xa))
         };
         Sensed { x_p: xa, f_a, f_h: f64::NAN, p1, p2, p_s: f64::NAN }
+    }
+
+    #[inline(always)]
+    fn actuator_position(&self, i: usize, x: &[f64; ARM_NX]) -> f64 {
+        if i == 0 {
+            self.arm.actuator_positions_at(&self.pose(&[x[0], x[1]]))[0]
+        } else {
+            self.arm.actuator_position(1, &[x[0], x[1]])
+        }
     }
 
     fn human(&self) -> &[Human; 2] {
@@ -300,7 +319,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> RigModel<2, ARM_NX> for ArmRig<P1, P2
     /// Both actuators' bounds at their own coordinates.
     #[inline]
     fn max_stable_step(&self, x: &[f64; ARM_NX], u: &[f64; 2]) -> f64 {
-        let x_a = self.arm.actuator_positions(&[x[0], x[1]]);
+        let x_a = self.arm.actuator_positions_at(&self.pose(&[x[0], x[1]]));
         let s1 = self.pitch.max_stable_step(x_a[0], &x[X_ACT..X_ACT + P1::N], u[0]);
         let s2 = self.reach.max_stable_step(x_a[1], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N], u[1]);
         s1.min(s2)
@@ -358,8 +377,22 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
 
     /// Each contact's switching function at `x` with its bit ([`ArmStep`]):
     /// the task walls at the handle, then each joint's stops.
+    /// [`PolarArm::pose`] at `q`, through [`PoseMemo`].
+    #[inline(always)]
+    fn pose(&self, q: &[f64; 2]) -> Pose {
+        let key = q[0].to_bits();
+        if let Some((k, p)) = self.pose_memo.0.get() {
+            if k == key {
+                return Pose { r: q[1], ..p };
+            }
+        }
+        let p = self.arm.pose(q);
+        self.pose_memo.0.set(Some((key, p)));
+        p
+    }
+
     fn switching(&self, x: &[f64], mut visit: impl FnMut(u32, f64)) {
-        let pose = self.arm.pose(&[x[0], x[1]]);
+        let pose = self.pose(&[x[0], x[1]]);
         let p = self.arm.handle_position_at(&pose);
         let pd = mat_vec(&self.arm.handle_jacobian_at(&pose), &[x[2], x[3]]);
         for (j, w) in self.walls.iter().enumerate() {
@@ -392,7 +425,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         let (xa1, xa2) = (&x[X_ACT..X_ACT + P1::N], &x[X_ACT + P1::N..X_ACT + P1::N + P2::N]);
 
         // Actuators in their own coordinates (one sine and cosine per evaluation).
-        let pose = arm.pose(&q);
+        let pose = self.pose(&q);
         let x_a = arm.actuator_positions_at(&pose);
         let jac_a = arm.actuator_jacobian_at(&pose);
         let v_a = mat_vec(&jac_a, &qd);
@@ -492,6 +525,7 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
     /// force profile) the actuators hold τ_s − J_hᵀ f_h(0) and impedance
     /// axes start without preload. Returns the state (ledger integrals 0).
     pub fn equilibrium_state<const K: usize>(&mut self, rho: f64, q0: [f64; 2]) -> [f64; K] {
+        self.pose_memo = PoseMemo::default();
         let tau_s = self.static_load(&q0);
         let p = self.arm.handle_position(&q0);
         let jh = self.arm.handle_jacobian(&q0);

@@ -86,6 +86,7 @@ fn rig<P1, P2>(pitch: P1, reach: P2, d: f64, gravity: f64) -> ArmRig<P1, P2> {
         sensors: ArmSensors::default(),
         p_s: 6.895e6,
         locked: [false, false],
+        pose_memo: Default::default(),
     }
 }
 
@@ -296,7 +297,7 @@ fn opening_the_pitch_valve_lifts_the_boom_and_the_reach_valve_extends_the_rack()
         let r = rig(cylinder_plant(spool), motor_plant(spool, 1e-13), 0.05, 0.0);
         let q0 = [60f64.to_radians(), 0.6];
         // Pitch valve open positively: cap pressure rises, θ increases, r stays.
-        let res = run(r, &Coupled(Fixed { u: [0.1, 0.0] }), &cfg(0.2, q0));
+        let res = run(r.clone(), &Coupled(Fixed { u: [0.1, 0.0] }), &cfg(0.2, q0));
         let tr = &res.trace;
         let (p1, th, rr) = (tr.column("p1_pitch").unwrap(), tr.column("x_p_pitch").unwrap(), tr.column("x_p_reach").unwrap());
         assert!(p1[5] > p1[0], "spool {spool}: p1 {} -> {}", p1[0], p1[5]);
@@ -304,7 +305,7 @@ fn opening_the_pitch_valve_lifts_the_boom_and_the_reach_valve_extends_the_rack()
         assert!((rr[rr.len() - 1] - q0[1]).abs() < 1e-4, "reach moved {}", rr[rr.len() - 1] - q0[1]);
         assert!(tr.column("tau_a_pitch").unwrap()[5] > 0.0);
         // Reach valve open positively: port-1 pressure rises, r increases.
-        let res = run(r, &Coupled(Fixed { u: [0.0, 0.1] }), &cfg(0.2, q0));
+        let res = run(r.clone(), &Coupled(Fixed { u: [0.0, 0.1] }), &cfg(0.2, q0));
         let tr = &res.trace;
         let (p1, rr) = (tr.column("p1_reach").unwrap(), tr.column("x_p_reach").unwrap());
         assert!(p1[5] > p1[0], "spool {spool}: motor p1 {} -> {}", p1[0], p1[5]);
