@@ -92,3 +92,38 @@ def test_run_says_when_the_tool_was_held_at_a_virtual_end_stop(tmp_path):
     assert held and 10.0 < float(held.group(1)) < 90.0, r.stdout
     r = _cli("run", "hydraulic_2dof_free_load", "--out", tmp_path / "quiet", "--set", "duration=2")
     assert r.returncode == 0 and "virtual end stop" not in r.stdout, r.stdout
+
+
+def test_mistakes_on_the_rig_and_plot_commands_are_one_line_errors(tmp_path):
+    """Each a user's mistake (exit 2, one line naming the option or file,
+    nothing left behind) where the command used to fail with an internal
+    error; and a diverged open-loop run exits 3 as `fluidamp run` does."""
+    table = _table(tmp_path / "in.csv")
+    folder = tmp_path / "a_folder"
+    folder.mkdir()
+
+    def one_line(r, code, pattern):
+        assert r.returncode == code and "Traceback" not in r.stderr, (r.returncode, r.stderr)
+        assert r.stderr.strip().count("\n") == 0 and re.search(pattern, r.stderr), r.stderr
+
+    one_line(_cli("plant", "hydraulic_free_load", "--input", tmp_path / "none.csv", "--out", tmp_path / "o"), 2, r"--input \S*none\.csv: no such file")
+    one_line(_cli("fit", "hydraulic_free_load", tmp_path / "none.csv", "--params", "plant.fluid.beta", "--out", tmp_path / "f.toml"), 2, r"none\.csv: no such file")
+    one_line(_cli("fit", "hydraulic_free_load", table, "--params", "plant.fluid.beta", "--out", folder), 2, r"--out \S*a_folder: is a folder")
+    one_line(_cli("export-fmu", "hydraulic_free_load", "--part", "controller", "--out", folder), 2, r"--out \S*a_folder: is a folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_folder", "in.csv"] and not any(folder.iterdir())
+    one_line(_cli("workbench", "--port", "99999", "--no-open"), 2, r"--port.*99999.*0<=x<=65535|--port.*65535")
+    # plot: a trace it cannot read, a folder without one, a figure format matplotlib lacks.
+    one_line(_cli("plot", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path / "p.png"), 2, r"hydraulic_free_load\.toml: not a (trace CSV|one-axis closed-loop trace)")
+    one_line(_cli("plot", folder), 2, r"a_folder: a folder without trace\.csv")
+    one_line(_cli("plot", table, "--out", tmp_path / "p.xyz"), 2, r"--out \S*p\.xyz: unknown figure format '\.xyz'; use one of .*\.png")
+    one_line(_cli("plot", table, "--out", tmp_path / "p.png"), 2, r"in\.csv: not a one-axis closed-loop trace \(missing x_p")
+    assert not (tmp_path / "p.png").exists()
+    # An end stop of 1e13 N/m struck at full opening: the explicit step diverges.
+    stiff = tmp_path / "stiff.toml"
+    text = (ROOT / "scenarios" / "hydraulic_free_load.toml").read_text()
+    stiff.write_text(re.sub(r"(\[plant\.end_stops\][^\[]*?)stiffness = [^\n]*", r"\1stiffness = 1.0e13", text, count=1, flags=re.S))
+    full = tmp_path / "full.csv"
+    pd.DataFrame({"t": [0.0, 0.5], "u": [1.0, 1.0]}).to_csv(full, index=False)
+    r = _cli("plant", stiff, "--input", full, "--out", tmp_path / "o")
+    one_line(r, 3, r"stiff\.toml: the state diverged at t = [0-9.]+ s \(results up to then in ")
+    assert (tmp_path / "o" / "hydraulic_free_load" / "trace.csv").is_file()

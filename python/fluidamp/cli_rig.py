@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 import fluidamp
+from fluidamp.errors import EXIT_DIVERGED
 
 
 def _fail(msg) -> None:
@@ -18,17 +19,19 @@ def _fail(msg) -> None:
 
 def plant(
     scenario: str = typer.Argument(..., help="rig scenario: a TOML file or a shipped scenario's name"),
-    input: Path = typer.Option(..., "--input", help="CSV table: t [s] and any of u [-], f_h [N], f_ext [N] (docs/your_rig.md)"),
+    input: Path = typer.Option(..., "--input", help="CSV table: t \\[s] and any of u [-], f_h [N], f_ext [N] (docs/your_rig.md)"),
     out: Path = typer.Option(Path("results"), "--out", help="output folder"),
     u_hold: str = typer.Option("zoh", "--u-hold", help="valve command between rows: zoh (held) or linear"),
     operator: bool = typer.Option(False, "--operator", help="add the scenario's operator model at the handle"),
     measure: bool = typer.Option(False, "--measure", help="also write what the scenario's sensors read (*_meas columns)"),
 ):
-    """Drive a rig open loop from a table; writes OUT/<name>/{trace.csv, summary.json, figure.png}."""
+    """Drive a rig open loop from a table; writes OUT/<name>/{trace.csv, summary.json, scenario.json, figure.png}."""
     from fluidamp.plant import InputTableError, simulate_plant
 
     if u_hold not in ("zoh", "linear"):
         _fail(f"--u-hold {u_hold!r}: use zoh or linear")
+    if not input.is_file():
+        _fail(f"--input {input}: no such file")
     try:
         res = simulate_plant(scenario, input, u_hold=u_hold, operator=operator, measure=measure)
     except (fluidamp.ScenarioError, InputTableError, FileNotFoundError) as e:
@@ -37,7 +40,8 @@ def plant(
     s = res.summary
     typer.echo(f"{s['scenario']}: open loop {s['t_start_s']:g}-{s['t_end_s']:g} s, x_p in [{s['x_p_range_m'][0]:.4g}, {s['x_p_range_m'][1]:.4g}] m -> {d}")
     if res.diverged_at is not None:
-        _fail(f"{scenario}: the state diverged at t = {res.diverged_at:.6g} s (results up to then in {d})")
+        typer.echo(f"error: {scenario}: the state diverged at t = {res.diverged_at:.6g} s (results up to then in {d})", err=True)
+        raise typer.Exit(EXIT_DIVERGED)
 
 
 def fit(
@@ -54,6 +58,12 @@ def fit(
     from fluidamp.plant import InputTableError
     from fluidamp.scenario import resolve_scenario
 
+    if u_hold not in ("zoh", "linear"):
+        _fail(f"--u-hold {u_hold!r}: use zoh or linear")
+    if not log.is_file():
+        _fail(f"{log}: no such file (the log to fit)")
+    if out.is_dir():
+        _fail(f"--out {out}: is a folder, expected the fitted scenario file to write")
     try:
         path = resolve_scenario(rig)
         res = run_fit(path, log, [p.strip() for p in params.split(",") if p.strip()], u_hold=u_hold,
@@ -77,6 +87,8 @@ def export_fmu(
     """Write an FMI 2.0 co-simulation FMU of the scenario's controller or plant."""
     from fluidamp.fmu import export_fmu as run_export
 
+    if out.is_dir():
+        _fail(f"--out {out}: is a folder, expected the FMU file to write")
     try:
         path = run_export(scenario, part, out)
     except (fluidamp.ScenarioError, FileNotFoundError, ValueError) as e:

@@ -49,7 +49,7 @@ def serve(scenario_json: str | None, port: int = 0) -> http.server.ThreadingHTTP
 def workbench(
     scenario: str = typer.Argument(None, help="one-axis scenario: a TOML file or a shipped scenario's name (default: hydraulic_free_load)"),
     sets: list[str] = typer.Option([], "--set", help="override a key, e.g. --set controller.rho=5 (repeatable)"),
-    port: int = typer.Option(8765, "--port", help="local port (0: any free one)"),
+    port: int = typer.Option(8765, "--port", min=0, max=65535, help="local port, 0 to 65535 (0: any free one)"),
     open_browser: bool = typer.Option(True, "--open/--no-open", help="open the page in the browser"),
 ):
     """Push the virtual handle in the browser: the closed loop live (force, motion, energy, verdict); Ctrl-C stops."""
@@ -76,14 +76,29 @@ def workbench(
 
 
 def plot(
-    trace: Path = typer.Argument(..., help="trace CSV: a results folder's trace.csv or a workbench recording"),
-    out: Path = typer.Option(None, "--out", help="figure to write (default: the CSV's name with .png)"),
+    trace: Path = typer.Argument(..., help="one-axis trace CSV: a results folder (or its trace.csv) of `fluidamp run`, or a workbench recording"),
+    out: Path = typer.Option(None, "--out", help="figure to write, .png/.pdf/.svg/... (default: the CSV's name with .png)"),
 ):
     """Plot a trace CSV (with the summary.json beside it, where there is one)."""
+    from matplotlib.figure import Figure
+
+    from fluidamp.errors import OutputError
+    from fluidamp.output import out_dir
     from fluidamp.workbench import Recording
 
+    if trace.is_dir() and (trace / "trace.csv").is_file():
+        trace = trace / "trace.csv"
+    elif trace.is_dir():
+        raise OutputError(f"{trace}: a folder without trace.csv; give a trace CSV or a results folder of `fluidamp run`")
     fig = out or trace.with_suffix(".png")
-    Recording(trace).plot(fig)
+    formats = Figure().canvas.get_supported_filetypes()
+    if fig.is_dir():
+        raise OutputError(f"--out {fig}: is a folder, expected the figure file to write")
+    if fig.suffix.lstrip(".").lower() not in formats:
+        raise OutputError(f"--out {fig}: unknown figure format {fig.suffix or '(none)'!r}; use one of {', '.join('.' + k for k in sorted(formats))}")
+    rec = Recording(trace)
+    out_dir(fig.parent, "--out")
+    rec.plot(fig)
     typer.echo(f"{trace} -> {fig}")
 
 
