@@ -121,7 +121,7 @@ def _load(path: Path, sets: list[str]) -> fluidamp.Scenario:
 
 @app.command()
 def run(
-    scenario: Path = typer.Argument(..., help="scenario TOML file"),
+    scenario: Path = typer.Argument(..., help="scenario: a TOML file or a shipped scenario's name (e.g. hydraulic_wall)"),
     out: Path = typer.Option(Path("results"), help="output folder; the run writes OUT/<name>/"),
     set_: list[str] = typer.Option([], "--set", help="override KEY=VALUE by dotted path, e.g. controller.rate_hz=2000 (repeatable)"),
 ):
@@ -238,7 +238,7 @@ def _floats(text: str, option: str) -> tuple[float, ...]:
 @app.command()
 def design(
     rig: Path = typer.Argument(..., help="rig scenario TOML file (one-axis `\\[plant]` or the 2-DOF `\\[arm]`)"),
-    rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz] > 0; 1/rate must be a whole number of plant steps"),
+    rate: float = typer.Option(..., "--rate", help="controller sample rate [Hz], 1 to 1e6; 1/rate must be a whole number of plant steps"),
     out: Path = typer.Option(None, "--out", help="scenario file to write (default: the rig file itself when the design meets its load cases, else <rig>_best_<rate>hz.toml beside it)"),
     walls: str = typer.Option("1e5,1e6,1e7", "--walls", help="wall stiffnesses of the contact load cases [N/m], comma-separated"),
     operators: str = typer.Option("500,10000", "--operators", help="operator arm stiffnesses of the operator load cases [N/m], comma-separated"),
@@ -250,6 +250,8 @@ def design(
     from fluidamp.design import report, write
 
     w, o = _floats(walls, "--walls"), _floats(operators, "--operators")
+    if not math.isfinite(rate):
+        raise UserError(f"--rate {rate}: must be a finite number [Hz]")
     if rig.suffix != ".toml":
         raise UserError(f"{rig}: `fluidamp design` rewrites a TOML rig file; expected a .toml path")
     sc = _load(rig, set_)

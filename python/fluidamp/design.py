@@ -513,7 +513,7 @@ def rule_arm(sc: Scenario, rate_hz: float) -> list[dict]:
             for scale in (1.0, 3.0):
                 gains = {**axis, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz, "observer_force_weight": 0.0, "valve_model": {}}
                 out.append({"kind": "coordination", "rate_hz": float(rate_hz), "rho": float(c.get("rho", 3.0)),
-                            "m_v": [[scale * v for v in row] for row in c["m_v"]], "c_v": list(c["c_v"]), "discretisation": "implicit",
+                            "m_v": [[float(f"{scale * v:.6g}") for v in row] for row in c["m_v"]], "c_v": list(c["c_v"]), "discretisation": "implicit",
                             **stops, **{ax: {**gains, "k_e": k_e[i]} for i, ax in enumerate(_ARM_AXES)}})
     return out
 
@@ -528,6 +528,8 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
     rate_hz = float(rate_hz)
     sc.with_overrides({"controller.rate_hz": rate_hz})  # a rate that is not a whole number of plant steps fails here
     arm = "arm" in sc.data
+    if arm and end_stop:
+        raise ValueError("--end-stop: the load case of the tool pressed onto an end stop is defined for one-axis rigs; the 2-DOF arm has none")
     cases = load_cases_arm(sc, rate_hz, walls, operators) if arm else load_cases(sc, rate_hz, walls, operators, end_stop)
     cands = (rule_arm if arm else rule)(sc, rate_hz)
     check_cases(cases, cands[0], sc.source)
@@ -584,28 +586,34 @@ def report(res: Design) -> str:
                      f"{(f['horizon_s'] - f['horizon_periods'] * f['controller_period_s']) * 1e3:.2f} ms loop delay "
                      f"(H = {f['horizon_s'] * 1e3:.2f} ms, overdrive {f['overdrive']:.2g})")
         lines.append(f"margin: Π = M/(K H²) = {f['pi']:.3g} (robust above ≈ {pi_crit(ax['accel_weight']):.2f}), "
-                     f"K = {f['stiffness_n_per_m'] / 1e6:.3g} MN/m, M = {f['moving_mass_kg']:g} kg")
+                     f"K = {_stiffness(f['stiffness_n_per_m'])}, M = {f['moving_mass_kg']:g} kg")
     elif ax is not s:
         lines[0] += ", each actuator's valve model from its own valve and the loop delay"
         for i, name in enumerate(_ARM_AXES if "pi" in f else ()):
             lines.append(f"margin {name}: Π = M/(K H²) = {f['pi'][i]:.3g} (robust above ≈ {pi_crit(s[name]['accel_weight']):.2f}), "
-                         f"K = {f['stiffness_n_per_m'][i] / 1e6:.3g} MN/m, M = {f['moving_mass_kg'][i]:.3g} kg (the other actuator held), "
+                         f"K = {_stiffness(f['stiffness_n_per_m'][i])}, M = {f['moving_mass_kg'][i]:.3g} kg (the other actuator held), "
                          f"H = {f['horizon_s'][i] * 1e3:.2f} ms")
     if math.isfinite(res.felt_inertia_kg):
         lines.append(f"the operator feels {res.felt_inertia_kg:.1f} kg of extra inertia and {res.felt_drag_n_s_per_m:.0f} N·s/m of drag in free motion"
                      + (f"; observer fed the encoder below {s['observer_spring_fusion_hz']:g} Hz and the fluid spring above" if s.get("observer_spring_fusion_hz") else ""))
     elif ax is s:
         lines.append("felt inertia and drag: not measured, free motion is not passive and stable")
-    lines.append("load case                 force error [-]  [N rms]  passive  stable")
+    w = max(22, *(len(r.name) for r in res.best.results))
+    lines.append(f"{'load case':{w + 3}s} force error [-]  [N rms]  passive  stable")
     for r in res.best.results:
         err = f"{r.force_error:14.4f} {r.force_error_n:8.1f}" if r.tracks else f"{'(held: n/a)':>14s} {'':8s}"
-        lines.append(f"  {r.name:22s} {err}  {str(r.passive):7s}  {r.stability}"
+        lines.append(f"  {r.name:{w}s} {err}  {str(r.passive):7s}  {r.stability}"
                      + (f" ({r.max_oscillation_n:.0f} N)" if r.stability != "stable" and not math.isnan(r.max_oscillation_n) else "")
                      + (f"; {r.held}" if r.held else "") + ("" if r.clear else "; STRUCK the cylinder's stop"))
     if res.why:
         lines.append(f"why: {res.why}")
     lines.append(f"{len(res.candidates)} candidates in {res.elapsed_s:.1f} s")
     return "\n".join(lines)
+
+
+def _stiffness(k: float) -> str:
+    """A stiffness in MN/m, or kN/m below 0.1 MN/m (an air spring's)."""
+    return f"{k / 1e6:.3g} MN/m" if k >= 1e5 else f"{k / 1e3:.3g} kN/m"
 
 
 def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | None = None) -> Path:
@@ -625,7 +633,7 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
              "accel_weight": "-, share of the estimated acceleration in the horizon's prediction",
              "observer_bandwidth": "rad/s", "observer_force_weight": "-", "c_v": "N s/m",
              "po_damping": "N s/m, passivity controller (safety net)", "po_energy": "J", "u_safe": "-",
-             "x_v_min": f"m, virtual end stop: {STOP_MARGIN:.0%} of the stroke inside the cylinder's", "x_v_max": "m, virtual end stop",
+             "x_v_min": f"m, virtual end stop: {STOP_MARGIN:.0%} of the stroke inside the cylinder's end stop", "x_v_max": "m, virtual end stop",
              "x_v_stop_tau": "s, time constant of the approach to a virtual end stop"}
     if "arm" in doc:
         units.update(m_v="joint space [[kg m^2, kg m], [kg m, kg]]", c_v="N m s/rad, N s/m: virtual dampers to ground",

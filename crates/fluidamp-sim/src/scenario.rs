@@ -520,14 +520,15 @@ impl SimSpec {
         let b = self.trace_format.bytes_per_value();
         let mb = rows * columns as f64 * b / 1e6;
         if mb > self.max_trace_mb {
-            let size = if mb < 10.0 { format!("{mb:.2}") } else { format!("{mb:.0}") };
+            let size = if mb < 10.0 { format!("{mb:.2}") } else if mb < 1e7 { format!("{mb:.0}") } else { format!("{mb:.3e}") };
             return v.err(
                 "duration",
                 &format!(
-                    "{duration} s at sim.record_rate_hz = {} Hz writes {rows:.3e} rows x {columns} columns x {b} B to {} = {size} MB, above the limit sim.max_trace_mb = {} MB; shorten `duration`, lower `sim.record_rate_hz`, or raise the limit (--set sim.max_trace_mb=...)",
-                    self.record_rate_hz,
+                    "{} s at sim.record_rate_hz = {} Hz writes {rows:.3e} rows x {columns} columns x {b} B to {} = {size} MB, above the limit sim.max_trace_mb = {} MB; shorten `duration`, lower `sim.record_rate_hz`, or raise the limit (--set sim.max_trace_mb=...)",
+                    num(duration),
+                    num(self.record_rate_hz),
                     self.trace_format.file_name(),
-                    self.max_trace_mb
+                    num(self.max_trace_mb)
                 ),
             );
         }
@@ -610,7 +611,7 @@ impl ScenarioText for Scenario {
         crate::faults::validate(self, src)?;
         // The controller's settings are validated where they are defined
         // (fluidamp-core config.rs), by building them for this rig.
-        self.controller_params_check().map_err(|e| ScenarioError { source_name: src.into(), key: format!("controller.{}", e.field), message: format!("must be {}, got {}", e.requirement, e.value) })?;
+        self.controller_params_check().map_err(|e| ScenarioError { source_name: src.into(), key: format!("controller.{}", e.field), message: format!("must be {}, got {}", e.requirement, num(e.value)) })?;
         Ok(())
     }
 }
@@ -1044,6 +1045,13 @@ fn path_error<E: std::fmt::Display>(src: &str, e: serde_path_to_error::Error<E>)
     ScenarioError { source_name: src.into(), key: if path == "." { String::from("<top level>") } else { path }, message }
 }
 
+/// A number as a message shows it: Rust's shortest form, in exponent
+/// notation outside [1e-4, 1e7) (`1e9`, not `1000000000`; `2.2e-308`, not
+/// 300 digits).
+pub(crate) fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e7).contains(&x.abs()) { format!("{x:e}") } else { format!("{x}") }
+}
+
 /// Range checks that name the key (shared with arm/scenario.rs).
 pub(crate) struct Validator<'a> {
     pub(crate) src: &'a str,
@@ -1054,13 +1062,13 @@ impl Validator<'_> {
         Err(ScenarioError { source_name: self.src.into(), key: key.into(), message: message.into() })
     }
     pub(crate) fn finite(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {x}")) }
+        if x.is_finite() { Ok(()) } else { self.err(key, &format!("must be a finite number, got {}", num(x))) }
     }
     pub(crate) fn pos(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {x}")) }
+        if x.is_finite() && x > 0.0 { Ok(()) } else { self.err(key, &format!("must be > 0, got {}", num(x))) }
     }
     pub(crate) fn nonneg(&mut self, key: &str, x: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {x}")) }
+        if x.is_finite() && x >= 0.0 { Ok(()) } else { self.err(key, &format!("must be >= 0, got {}", num(x))) }
     }
     /// A scenario name is the folder `<out>/<name>/` its results go to.
     pub(crate) fn name(&mut self, key: &str, s: &str) -> Result<(), ScenarioError> {
@@ -1068,12 +1076,12 @@ impl Validator<'_> {
         if ok { Ok(()) } else { self.err(key, &format!("must be 1 to 100 of the characters A-Z a-z 0-9 _ . - and not start with . (it names the folder <out>/<name>), got {s:?}")) }
     }
     pub(crate) fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-        if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{lo}, {hi}], got {x}")) }
+        if x.is_finite() && x >= lo && x <= hi { Ok(()) } else { self.err(key, &format!("must be in [{}, {}], got {}", num(lo), num(hi), num(x))) }
     }
     pub(crate) fn whole_ticks(&mut self, key: &str, period: f64, h: f64) -> Result<(), ScenarioError> {
         let n = period / h;
         if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
-            return self.err(key, &format!("{period} s is not a whole number of plant steps sim.step = {h} s"));
+            return self.err(key, &format!("{} s is not a whole number of plant steps sim.step = {} s", num(period), num(h)));
         }
         Ok(())
     }
@@ -1141,7 +1149,10 @@ impl Validator<'_> {
 
     /// The controller's rate and the loop delay, each a whole number of plant steps `h`.
     pub(crate) fn loop_timing(&mut self, rate_hz: f64, loop_delay: f64, h: f64) -> Result<(), ScenarioError> {
-        self.pos("controller.rate_hz", rate_hz)?;
+        // The core's bounds first (one definition), then the plant steps.
+        if let Err(e) = fluidamp_core::config::check_rate(rate_hz) {
+            return self.err("controller.rate_hz", &format!("must be {}, got {}", e.requirement, num(rate_hz)));
+        }
         self.whole_ticks("controller.rate_hz", 1.0 / rate_hz, h)?;
         self.nonneg("sensors.loop_delay", loop_delay)?;
         self.whole_ticks("sensors.loop_delay", loop_delay, h)

@@ -82,7 +82,8 @@ pub struct Summary {
     /// No sustained oscillation or growth of the force error after
     /// metric_start (stability.rs: the sweeps' rule), and not diverged.
     pub stable: bool,
-    /// stable / oscillating / unstable, and the figures of that verdict:
+    /// stable / oscillating / unstable (`not judged` when no row follows
+    /// metric_start: `stable` is then false), and the figures of that verdict:
     /// the largest 0.1 s window's rms of the detrended force error [N], the
     /// amplitude that counts [N], the envelope's growth rate [1/s].
     pub stability: String,
@@ -131,6 +132,9 @@ pub struct Summary {
     pub faults: Vec<crate::faults::FaultReport>,
 }
 
+/// The stability label of a run with no rows after metric_start.
+pub const NOT_JUDGED: &str = "not judged";
+
 impl Summary {
     /// The summary of run `r` on the rig `info` describes.
     pub fn of<const N: usize>(info: &RigInfo<N>, r: &RunResult<N>) -> Self {
@@ -138,6 +142,10 @@ impl Summary {
         let l = &r.ledger;
         let ticks = m.ctrl_ticks.max(1) as f64;
         let verdicts = r.stability(info);
+        // No rows after metric_start (and no divergence): there is nothing
+        // to judge, and `unstable` would be a verdict on nothing.
+        let unjudged = m.time == 0.0 && r.diverged_at.is_none();
+        let label = |v: &Verdict| if unjudged { NOT_JUDGED } else { v.stability.as_str() };
         let axes: Vec<AxisSummary> = (0..N)
             .map(|i| {
                 let ax = &info.axes[i];
@@ -153,7 +161,7 @@ impl Summary {
                     coordination_rms: m.rms(am.coord_sq),
                     max_abs_v_e: am.max_abs_v_e,
                     spool_bandwidth_hz: info.spool_bandwidth_hz[i],
-                    stability: verdicts[i].stability.as_str().into(),
+                    stability: label(&verdicts[i]).into(),
                     max_oscillation: verdicts[i].osc_amplitude_n,
                 }
             })
@@ -175,7 +183,7 @@ impl Summary {
             passivity_tolerance_j: l.tolerance(),
             passive: l.passive() && r.diverged_at.is_none(),
             stable: v.stability == Stability::Stable,
-            stability: v.stability.as_str().into(),
+            stability: label(&v).into(),
             max_oscillation_n: v.osc_amplitude_n,
             oscillation_threshold_n: v.osc_threshold_n,
             envelope_growth_per_s: v.envelope_growth_per_s,

@@ -876,7 +876,7 @@ impl ScenarioText for ArmScenario {
         v.header(&self.name, self.duration, self.metric_start)?;
         let a = &self.arm;
         let arm = PolarArm::new(a.i_b, a.m_b, a.l_b, a.m_r, a.i_r, a.d, a.a, a.g_x, a.g_y, a.l_mid, a.r_mid)
-            .or_else(|e| v.err(&format!("arm.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+            .or_else(|e| v.err(&format!("arm.{}", e.field), &format!("must be {}, got {}", e.requirement, crate::scenario::num(e.value))))?;
         v.finite("arm.gravity", a.gravity)?;
         for (k, j) in [("pitch_joint", &a.pitch_joint), ("reach_joint", &a.reach_joint)] {
             v.finite(&format!("arm.{k}.min"), j.min)?;
@@ -913,7 +913,7 @@ impl ScenarioText for ArmScenario {
         validate_fluid(&mut v, "pitch.fluid", &p.fluid)?;
         validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
         HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
-            .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, e.value)))?;
+            .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, crate::scenario::num(e.value))))?;
 
         let r = &self.reach;
         v.pos("reach.displacement", r.displacement)?;
@@ -942,7 +942,7 @@ impl ScenarioText for ArmScenario {
             v.finite(&format!("wall[{i}].offset"), w.offset)?;
             v.pos(&format!("wall[{i}].stiffness"), w.stiffness)?;
             if w.stiffness > 1.0e8 {
-                return v.err(&format!("wall[{i}].stiffness"), &format!("must be > 0 and at most 1e8 N/m, got {:e}", w.stiffness));
+                return v.err(&format!("wall[{i}].stiffness"), &format!("must be > 0 and at most 1e8 N/m, got {}", crate::scenario::num(w.stiffness)));
             }
             v.nonneg(&format!("wall[{i}].damping"), w.damping)?;
             let tw = task_wall(w);
@@ -967,7 +967,7 @@ impl ScenarioText for ArmScenario {
         v.channels(&[("theta", &s.theta), ("r", &s.r), ("f_a_pitch", &s.f_a_pitch), ("f_a_reach", &s.f_a_reach), ("f_h", &s.f_h), ("pressure", &s.pressure)])?;
         crate::faults::validate_sensor_faults(&s.fault, "theta, r, f_a_pitch, f_a_reach, f_h_x or f_h_y", src)?;
         let ts = self.controller_period();
-        let named = |e: fluidamp_core::ParamError| format!("must be {}, got {}", e.requirement, e.value);
+        let named = |e: fluidamp_core::ParamError| format!("must be {}, got {}", e.requirement, crate::scenario::num(e.value));
         match &self.controller {
             ArmControllerSpec::Coordination(c) => {
                 for (k, g, rig) in [("pitch", &c.pitch, self.rig_valves()[0]), ("reach", &c.reach, self.rig_valves()[1])] {
