@@ -218,7 +218,11 @@ def _sweep(spec: Path, out: Path, workers, scheduler, plots: bool, resume: bool,
         typer.echo(counts.to_string())
     if res.study is not None:
         s = res.study
-        typer.echo(f"max stable loop delay at {s['nominal']}: {s['max_stable_delay_s']}; delay_margin_ratio = {s['delay_margin_ratio']} ({s['delay_margin_note']})")
+        at = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in s["nominal"].items())
+        delays = ", ".join(f"{c} {'none' if d is None else f'{d * 1e3:g} ms'}" for c, d in s["max_stable_delay_s"].items())
+        ratio = s["delay_margin_ratio"]
+        shown = f"n/a ({s['delay_margin_note']})" if ratio is None else f"{ratio:.3g}"
+        typer.echo(f"max stable loop delay at {at}: {delays}; delay_margin_ratio = {shown}")
     if i["failed"]:
         more = " ..." if i["failed"] > 20 else ""
         typer.echo(f"error: {i['failed']} samples failed (see {out / 'failed.csv'}; --resume reruns them): {i['failed_samples'][:20]}{more}", err=True)

@@ -237,7 +237,7 @@ def _finished_rows(out: Path, fp: str, src: str) -> list[dict]:
                                   "(its fingerprint differs); use --force to replace it, or another --out")
             break
     else:
-        if any(out.iterdir()):
+        if any(p.name != ".sweep.lock" for p in out.iterdir()):  # the lock is this run's own
             raise OutputError(f"--resume: --out {out} holds no sweep to resume (no {STARTED} or sweep.json); use another --out")
         return []
     if (out / ROWS_JOURNAL).exists():
