@@ -311,6 +311,10 @@ def result_cases() -> list[Case]:
              r"warning: \S*good\.toml: `metric_start` = 0\.5 s is not below `duration` = 0\.3 s: the tracking metrics cover no time \(n/a\)",
              extra={"writes": ["hydraulic_free_load/figure.png", "hydraulic_free_load/scenario.json", "hydraulic_free_load/summary.json", "hydraulic_free_load/trace.csv"],
                     "stdout": r"force_tracking_rms_ratio=n/a, passive=True, .*, not judged \(max_oscillation_n=n/a\)"}),
+        # 50 ms after metric_start: less than one of the verdict's 0.1 s windows.
+        Case("result/tail_shorter_than_a_window", ["run", "@good", "--out", "@out", "--set", "duration=0.55"], 0, r"^$",
+             extra={"writes": ["hydraulic_free_load/figure.png", "hydraulic_free_load/scenario.json", "hydraulic_free_load/summary.json", "hydraulic_free_load/trace.csv"],
+                    "stdout": r"passive=True, .*, not judged \(max_oscillation_n=n/a\)"}),
         Case("result/rho_zero", ["run", "@good", "--out", "@out", "--set", "controller.rho=0"], 0, r"^$",
              extra={"writes": ["hydraulic_free_load/figure.png", "hydraulic_free_load/scenario.json", "hydraulic_free_load/summary.json", "hydraulic_free_load/trace.csv"],
                     "stdout": r"hydraulic_free_load: force_tracking_rms_ratio=n/a, passive="}),

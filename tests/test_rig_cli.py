@@ -113,10 +113,10 @@ def test_mistakes_on_the_rig_and_plot_commands_are_one_line_errors(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_folder", "in.csv"] and not any(folder.iterdir())
     one_line(_cli("workbench", "--port", "99999", "--no-open"), 2, r"--port.*99999.*0<=x<=65535|--port.*65535")
     # plot: a trace it cannot read, a folder without one, a figure format matplotlib lacks.
-    one_line(_cli("plot", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path / "p.png"), 2, r"hydraulic_free_load\.toml: not a (trace CSV|one-axis closed-loop trace)")
+    one_line(_cli("plot", ROOT / "scenarios" / "hydraulic_free_load.toml", "--out", tmp_path / "p.png"), 2, r"hydraulic_free_load\.toml: not a (trace CSV|one-axis trace)")
     one_line(_cli("plot", folder), 2, r"a_folder: a folder without trace\.csv")
     one_line(_cli("plot", table, "--out", tmp_path / "p.xyz"), 2, r"--out \S*p\.xyz: unknown figure format '\.xyz'; use one of .*\.png")
-    one_line(_cli("plot", table, "--out", tmp_path / "p.png"), 2, r"in\.csv: not a one-axis closed-loop trace \(missing x_p")
+    one_line(_cli("plot", table, "--out", tmp_path / "p.png"), 2, r"in\.csv: not a one-axis trace \(missing x_p")
     assert not (tmp_path / "p.png").exists()
     # An end stop of 1e13 N/m struck at full opening: the explicit step diverges.
     stiff = tmp_path / "stiff.toml"

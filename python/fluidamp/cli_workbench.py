@@ -91,7 +91,7 @@ def plot(
     elif trace.is_dir():
         raise OutputError(f"{trace}: a folder without trace.csv; give a trace CSV or a results folder of `fluidamp run`")
     fig = out or trace.with_suffix(".png")
-    formats = Figure().canvas.get_supported_filetypes()
+    formats = {k: v for k, v in Figure().canvas.get_supported_filetypes().items() if k != "pgf"}  # pgf needs LaTeX
     if fig.is_dir():
         raise OutputError(f"--out {fig}: is a folder, expected the figure file to write")
     if fig.suffix.lstrip(".").lower() not in formats:

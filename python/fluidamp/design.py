@@ -313,14 +313,16 @@ def _case_scenario(d: dict, settings: dict) -> dict:
 _CASE_OPTIONS = {"wall": "--walls", "operator": "--operators"}
 
 
-def check_cases(cases: list[tuple[str, dict]], settings: dict, source: str) -> None:
+def check_cases(cases: list[tuple[str, dict]], source: str) -> None:
     """Every load case must be a scenario the rig accepts: a `walls` or
     `operators` value outside what a scenario may hold would otherwise run
     as a failed case of every candidate and be reported as the rig's
-    failure. Raises ValueError naming the option, the case and the key."""
+    failure. Each is checked with the rig's own controller table (which
+    loaded), so a refusal is the load case's. Raises ValueError naming the
+    option, the case and the key."""
     for name, d in cases:
         try:
-            _fluidamp.validate_scenario(json.dumps(_case_scenario(d, settings)), "json", source)
+            _fluidamp.validate_scenario(json.dumps(_case_scenario(d, d["controller"])), "json", source)
         except ValueError as e:
             opt = next((o for k, o in _CASE_OPTIONS.items() if name.startswith(k)), None)
             raise ValueError(f"{opt + ': ' if opt else ''}the load case `{name}` is not a scenario this rig accepts: {str(e).removeprefix(source + ': ')}") from None
@@ -513,7 +515,7 @@ def rule_arm(sc: Scenario, rate_hz: float) -> list[dict]:
             for scale in (1.0, 3.0):
                 gains = {**axis, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz, "observer_force_weight": 0.0, "valve_model": {}}
                 out.append({"kind": "coordination", "rate_hz": float(rate_hz), "rho": float(c.get("rho", 3.0)),
-                            "m_v": [[float(f"{scale * v:.6g}") for v in row] for row in c["m_v"]], "c_v": list(c["c_v"]), "discretisation": "implicit",
+                            "m_v": [[float(f"{scale * v:.6g}") if scale != 1.0 else v for v in row] for row in c["m_v"]], "c_v": list(c["c_v"]), "discretisation": "implicit",
                             **stops, **{ax: {**gains, "k_e": k_e[i]} for i, ax in enumerate(_ARM_AXES)}})
     return out
 
@@ -532,7 +534,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
         raise ValueError("--end-stop: the load case of the tool pressed onto an end stop is defined for one-axis rigs; the 2-DOF arm has none")
     cases = load_cases_arm(sc, rate_hz, walls, operators) if arm else load_cases(sc, rate_hz, walls, operators, end_stop)
     cands = (rule_arm if arm else rule)(sc, rate_hz)
-    check_cases(cases, cands[0], sc.source)
+    check_cases(cases, sc.source)
     tried = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for s in cands:

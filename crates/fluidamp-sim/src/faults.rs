@@ -276,7 +276,7 @@ impl SupervisorSpec {
     pub fn validate(&self, table: &str, ts: f64, geometry: (f64, f64, f64), src: &str) -> Result<(), ScenarioError> {
         let err = |key: String, message: String| Err(ScenarioError { source_name: src.into(), key, message });
         if let Err(e) = self.params(ts, geometry) {
-            return err(spec_key(table, e.field), format!("must be {}, got {}", e.requirement, e.value));
+            return err(spec_key(table, e.field), format!("must be {}, got {}", e.requirement, crate::scenario::num(e.value)));
         }
         if self.reenable_at.len() > MAX_REENABLES {
             return err(format!("{table}.reenable_at"), format!("at most {MAX_REENABLES} times"));
@@ -319,7 +319,7 @@ impl SupplyDropSpec {
     pub fn validate(&self, key: &str, (p_t, p_s): (f64, f64), bounds: &str, src: &str) -> Result<(), ScenarioError> {
         let err = |k: &str, message: String| Err(ScenarioError { source_name: src.into(), key: format!("{key}.{k}"), message });
         if !(self.start.is_finite() && self.start >= 0.0) {
-            return err("start", format!("must be >= 0, got {}", self.start));
+            return err("start", format!("must be >= 0, got {}", crate::scenario::num(self.start)));
         }
         if !(self.pressure.is_finite() && self.pressure >= p_t && self.pressure < p_s) {
             return err("pressure", format!("must be at least {bounds}"));
@@ -340,10 +340,10 @@ pub fn validate_sensor_faults<Ch>(faults: &[SensorFaultSpec<Ch>], channels: &str
     for (i, f) in faults.iter().enumerate() {
         let key = |k: &str| format!("sensors.fault[{i}].{k}");
         if !(f.start.is_finite() && f.start >= 0.0) {
-            return err(key("start"), format!("must be >= 0, got {}", f.start));
+            return err(key("start"), format!("must be >= 0, got {}", crate::scenario::num(f.start)));
         }
         if !(f.duration.is_finite() && f.duration >= 0.0) {
-            return err(key("duration"), format!("must be >= 0, got {}", f.duration));
+            return err(key("duration"), format!("must be >= 0, got {}", crate::scenario::num(f.duration)));
         }
         if !f.value.is_finite() {
             return err(key("value"), "must be finite".into());

@@ -149,6 +149,10 @@ pub struct Verdict {
     pub impact_peak_error_n: f64,
     /// Time of the tail left out for faults and the recovery after them [s].
     pub fault_excused_s: f64,
+    /// The tail held no window to judge and nothing was excused from it
+    /// (fewer rows than a window, e.g. none after `metric_start`): the
+    /// label is `unstable` for the sweeps, a run's summary says `not judged`.
+    pub no_window: bool,
 }
 
 impl Verdict {
@@ -163,6 +167,7 @@ impl Verdict {
             impacts: 0,
             impact_peak_error_n: f64::NAN,
             fault_excused_s: f64::NAN,
+            no_window: false,
         }
     }
 }
@@ -427,6 +432,7 @@ impl Judge {
         let mut out = Verdict::unjudged();
         let k = self.folded.map_or(0.0, |m| m.n) as usize + self.amps.len();
         if len < 4 || !self.finite || k == 0 {
+            out.no_window = self.finite && self.fault_rows == 0 && !diverged;
             return out;
         }
         let rules = &self.rules;

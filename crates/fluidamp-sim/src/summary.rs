@@ -132,7 +132,8 @@ pub struct Summary {
     pub faults: Vec<crate::faults::FaultReport>,
 }
 
-/// The stability label of a run with no rows after metric_start.
+/// The stability label of a run whose tail after metric_start holds no
+/// window to judge ([`Verdict::no_window`]).
 pub const NOT_JUDGED: &str = "not judged";
 
 impl Summary {
@@ -142,10 +143,9 @@ impl Summary {
         let l = &r.ledger;
         let ticks = m.ctrl_ticks.max(1) as f64;
         let verdicts = r.stability(info);
-        // No rows after metric_start (and no divergence): there is nothing
-        // to judge, and `unstable` would be a verdict on nothing.
-        let unjudged = m.time == 0.0 && r.diverged_at.is_none();
-        let label = |v: &Verdict| if unjudged { NOT_JUDGED } else { v.stability.as_str() };
+        // No window after metric_start (and no divergence or fault): there
+        // is nothing to judge, and `unstable` would be a verdict on nothing.
+        let label = |v: &Verdict| if v.no_window && r.diverged_at.is_none() { NOT_JUDGED } else { v.stability.as_str() };
         let axes: Vec<AxisSummary> = (0..N)
             .map(|i| {
                 let ax = &info.axes[i];

@@ -43,19 +43,15 @@ def load_trace(path: str | Path) -> pd.DataFrame:
     try:
         df = pd.read_csv(path)
     except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as e:
-        raise InputFileError(f"{path}: not a trace CSV ({_one_line(e)})") from None
+        raise InputFileError(f"{path}: not a trace CSV ({' '.join(str(e).split())})") from None
     want = [name for name, _ in _fluidamp.trace_columns()]
     if list(df.columns) != want:
         have = [str(c) for c in df.columns]
         missing, extra = [c for c in want if c not in have], [c for c in have if c not in want]
         what = "; ".join(p for p in (f"missing {', '.join(missing[:4])}" + ("..." if len(missing) > 4 else "") if missing else "",
                                      f"unexpected {', '.join(extra[:4])}" + ("..." if len(extra) > 4 else "") if extra else "") if p) or "columns out of order"
-        raise InputFileError(f"{path}: not a one-axis closed-loop trace ({what}); plot draws `fluidamp run`'s one-axis trace.csv or a workbench recording")
+        raise InputFileError(f"{path}: not a one-axis trace ({what}); plot draws `fluidamp run`'s one-axis trace.csv or a workbench recording")
     return df
-
-
-def _one_line(e: Exception) -> str:
-    return " ".join(str(e).split())
 
 
 class Recording:

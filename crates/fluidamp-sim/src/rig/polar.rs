@@ -375,8 +375,6 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         m
     }
 
-    /// Each contact's switching function at `x` with its bit ([`ArmStep`]):
-    /// the task walls at the handle, then each joint's stops.
     /// [`PolarArm::pose`] at `q`, through [`PoseMemo`].
     #[inline(always)]
     fn pose(&self, q: &[f64; 2]) -> Pose {
@@ -391,6 +389,8 @@ impl<P1: ActuatorPlant, P2: ActuatorPlant> ArmRig<P1, P2> {
         p
     }
 
+    /// Each contact's switching function at `x` with its bit ([`ArmStep`]):
+    /// the task walls at the handle, then each joint's stops.
     fn switching(&self, x: &[f64], mut visit: impl FnMut(u32, f64)) {
         let pose = self.pose(&[x[0], x[1]]);
         let p = self.arm.handle_position_at(&pose);
