@@ -200,6 +200,8 @@ def invocation_cases() -> list[Case]:
         Case("cli/design_wall_beyond_the_arms_range", ["design", "@f", "--rate", "1000", "--walls", "1e6,1e9"], 2,
              r"--walls: the load case `wall 1e\+09 N/m` is not a scenario this rig accepts: .*`wall\[0\]\.stiffness`: must be > 0 and at most 1e8 N/m, got 1e9",
              file=(ROOT / "scenarios" / "hydraulic_2dof_wall.toml").read_text()),
+        Case("cli/design_arm_without_its_virtual_inertia", ["design", "@f", "--rate", "1000", "--set", "controller.kind=force_tracking"], 2,
+             r"case\.toml: `fluidamp design` on the arm keeps the file's virtual inertia `controller.m_v` \(joint space\), and this file's `controller` \(kind = 'force_tracking'\) has none", file=ARM),
         Case("cli/design_end_stop_on_the_arm", ["design", "@f", "--rate", "1000", "--end-stop"], 2,
              r"--end-stop: the load case of the tool pressed onto an end stop is defined for one-axis rigs; the 2-DOF arm has none", file=ARM),
         Case("cli/design_out_is_a_folder", ["design", "@good", "--rate", "1000", "--out", "@out"], 2, r"--out \S*out: is a folder, expected the scenario file to write", setup="out_exists"),

@@ -322,7 +322,7 @@ def check_cases(cases: list[tuple[str, dict]], source: str) -> None:
     option, the case and the key."""
     for name, d in cases:
         try:
-            _fluidamp.validate_scenario(json.dumps(_case_scenario(d, d["controller"])), "json", source)
+            _fluidamp.validate_scenario(json.dumps({k: v for k, v in d.items() if not k.startswith("_")}), "json", source)
         except ValueError as e:
             opt = next((o for k, o in _CASE_OPTIONS.items() if name.startswith(k)), None)
             raise ValueError(f"{opt + ': ' if opt else ''}the load case `{name}` is not a scenario this rig accepts: {str(e).removeprefix(source + ': ')}") from None
@@ -501,6 +501,9 @@ def rule_arm(sc: Scenario, rate_hz: float) -> list[dict]:
     actuator's valve), the file's virtual inertia and dampers to ground, and
     the same w and observer candidates on both axes."""
     c = sc.data["controller"]
+    if "m_v" not in c:
+        raise ValueError(f"`fluidamp design` on the arm keeps the file's virtual inertia `controller.m_v` (joint space), and this file's "
+                         f"`controller` (kind = {c.get('kind')!r}) has none: design a copy with a coordination table")
     f = facts(_base(sc.data, rate_hz), sc.source)
     axis = {"b": 0.0, "k_f": 50.0, "lambda": 0.0}
     # Per actuator, the one-axis k_E = (b + K(1 − λ)/k_f)/τ_E with its own K,
