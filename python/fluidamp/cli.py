@@ -25,7 +25,7 @@ except ImportError:  # older typer: click itself
 import fluidamp
 from fluidamp import errors
 from fluidamp.errors import EXIT_CODES, EXIT_DIVERGED, EXIT_FAILED_SAMPLES, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NOT_MET, UserError
-from fluidamp.output import atomic_dir, atomic_write, lock_for, out_dir
+from fluidamp.output import atomic_dir, atomic_write, lock_for, out_dir, out_file
 from fluidamp.scenario import PAPER_SCENARIOS, SCENARIO_DIR
 
 EPILOG = "Exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()) + ". Add --debug anywhere to see a traceback instead of the one-line error (docs/cli.md)."
@@ -267,8 +267,7 @@ def design(
         raise UserError(f"{rig}: {e}") from None
     if out is None:
         out = rig if res.passes else rig.with_name(f"{rig.stem}_best_{rate:g}hz.toml".replace("+", ""))
-    if out.is_dir():
-        raise errors.OutputError(f"--out {out}: is a folder, expected the scenario file to write")
+    out_file(out, "scenario file")
     out_dir(out.parent, "--out")
     typer.echo(report(res))
     # set_ overrides are for the design's runs; the file written keeps the rig's own values.

@@ -10,6 +10,12 @@ import typer
 
 import fluidamp
 from fluidamp.errors import EXIT_DIVERGED
+from fluidamp.output import out_file
+
+
+def _check_u_hold(u_hold: str) -> None:
+    if u_hold not in ("zoh", "linear"):
+        _fail(f"--u-hold {u_hold!r}: use zoh or linear")
 
 
 def _fail(msg) -> None:
@@ -28,8 +34,7 @@ def plant(
     """Drive a rig open loop from a table; writes OUT/<name>/{trace.csv, summary.json, scenario.json, figure.png}."""
     from fluidamp.plant import InputTableError, simulate_plant
 
-    if u_hold not in ("zoh", "linear"):
-        _fail(f"--u-hold {u_hold!r}: use zoh or linear")
+    _check_u_hold(u_hold)
     if not input.is_file():
         _fail(f"--input {input}: no such file")
     try:
@@ -58,12 +63,10 @@ def fit(
     from fluidamp.plant import InputTableError
     from fluidamp.scenario import resolve_scenario
 
-    if u_hold not in ("zoh", "linear"):
-        _fail(f"--u-hold {u_hold!r}: use zoh or linear")
+    _check_u_hold(u_hold)
     if not log.is_file():
         _fail(f"{log}: no such file (the log to fit)")
-    if out.is_dir():
-        _fail(f"--out {out}: is a folder, expected the fitted scenario file to write")
+    out_file(out, "fitted scenario file")
     try:
         path = resolve_scenario(rig)
         res = run_fit(path, log, [p.strip() for p in params.split(",") if p.strip()], u_hold=u_hold,
@@ -87,8 +90,7 @@ def export_fmu(
     """Write an FMI 2.0 co-simulation FMU of the scenario's controller or plant."""
     from fluidamp.fmu import export_fmu as run_export
 
-    if out.is_dir():
-        _fail(f"--out {out}: is a folder, expected the FMU file to write")
+    out_file(out, "FMU file")
     try:
         path = run_export(scenario, part, out)
     except (fluidamp.ScenarioError, FileNotFoundError, ValueError) as e:

@@ -83,7 +83,7 @@ def plot(
     from matplotlib.figure import Figure
 
     from fluidamp.errors import OutputError
-    from fluidamp.output import out_dir
+    from fluidamp.output import out_dir, out_file
     from fluidamp.workbench import Recording
 
     if trace.is_dir() and (trace / "trace.csv").is_file():
@@ -92,8 +92,7 @@ def plot(
         raise OutputError(f"{trace}: a folder without trace.csv; give a trace CSV or a results folder of `fluidamp run`")
     fig = out or trace.with_suffix(".png")
     formats = {k: v for k, v in Figure().canvas.get_supported_filetypes().items() if k != "pgf"}  # pgf needs LaTeX
-    if fig.is_dir():
-        raise OutputError(f"--out {fig}: is a folder, expected the figure file to write")
+    out_file(fig, "figure file")
     if fig.suffix.lstrip(".").lower() not in formats:
         raise OutputError(f"--out {fig}: unknown figure format {fig.suffix or '(none)'!r}; use one of {', '.join('.' + k for k in sorted(formats))}")
     rec = Recording(trace)

@@ -295,12 +295,16 @@ def _run(data: dict, source: str) -> dict:
     return s
 
 
+def _scenario_of(d: dict) -> dict:
+    """Load case `d` without the rule's own keys (`_valve_model`, `_end_stop`): a scenario."""
+    return {k: v for k, v in d.items() if not k.startswith("_")}
+
+
 def _case_scenario(d: dict, settings: dict) -> dict:
     """Load case `d` with `settings` as its controller table: the scenario it runs."""
-    dd = copy.deepcopy(d)
+    dd = copy.deepcopy(_scenario_of(d))
     dd["controller"] = copy.deepcopy(settings)
-    vm = dd.pop("_valve_model", {})
-    dd.pop("_end_stop", None)
+    vm = d.get("_valve_model", {})
     if "arm" in dd:  # the valve model is per actuator
         for ax in _ARM_AXES:
             dd["controller"][ax]["valve_model"] = {**dd["controller"][ax].get("valve_model", {}), **vm}
@@ -322,7 +326,7 @@ def check_cases(cases: list[tuple[str, dict]], source: str) -> None:
     option, the case and the key."""
     for name, d in cases:
         try:
-            _fluidamp.validate_scenario(json.dumps({k: v for k, v in d.items() if not k.startswith("_")}), "json", source)
+            _fluidamp.validate_scenario(json.dumps(_scenario_of(d)), "json", source)
         except ValueError as e:
             opt = next((o for k, o in _CASE_OPTIONS.items() if name.startswith(k)), None)
             raise ValueError(f"{opt + ': ' if opt else ''}the load case `{name}` is not a scenario this rig accepts: {str(e).removeprefix(source + ': ')}") from None

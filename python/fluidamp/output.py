@@ -1,6 +1,7 @@
 """Output folders that are never partial and never shared by two runs.
 
-* :func:`out_dir` checks ``--out`` (a folder, or creatable, and writable).
+* :func:`out_dir` checks ``--out`` (a folder, or creatable, and writable);
+  :func:`out_file` a ``--out`` that names a file.
 * :class:`Lock` holds ``<out>/.<name>.lock`` for one process: an exclusive
   ``flock`` on a file holding the holder's pid. A second process is refused
   with that pid. The kernel drops the lock when its process dies, so a lock
@@ -22,6 +23,14 @@ from pathlib import Path
 from typing import Iterator
 
 from fluidamp.errors import OutputBusyError, OutputError
+
+
+def out_file(out: str | Path, what: str, option: str = "--out") -> Path:
+    """``out`` as a file to write (``what`` names it), or an :class:`OutputError` if it is a folder."""
+    out = Path(out)
+    if out.is_dir():
+        raise OutputError(f"{option} {out}: is a folder, expected the {what} to write")
+    return out
 
 
 def out_dir(out: str | Path, option: str = "--out") -> Path:

@@ -82,8 +82,9 @@ pub struct Summary {
     /// No sustained oscillation or growth of the force error after
     /// metric_start (stability.rs: the sweeps' rule), and not diverged.
     pub stable: bool,
-    /// stable / oscillating / unstable (`not judged` when no row follows
-    /// metric_start: `stable` is then false), and the figures of that verdict:
+    /// stable / oscillating / unstable (`not judged` when the tail after
+    /// metric_start holds no window: `stable` is then false), and the
+    /// figures of that verdict:
     /// the largest 0.1 s window's rms of the detrended force error [N], the
     /// amplitude that counts [N], the envelope's growth rate [1/s].
     pub stability: String,
@@ -145,7 +146,7 @@ impl Summary {
         let verdicts = r.stability(info);
         // No window after metric_start (and no divergence or fault): there
         // is nothing to judge, and `unstable` would be a verdict on nothing.
-        let label = |v: &Verdict| if v.no_window && r.diverged_at.is_none() { NOT_JUDGED } else { v.stability.as_str() };
+        let label = |v: &Verdict| if v.no_window { NOT_JUDGED } else { v.stability.as_str() };
         let axes: Vec<AxisSummary> = (0..N)
             .map(|i| {
                 let ax = &info.axes[i];

@@ -47,9 +47,12 @@ def load_trace(path: str | Path) -> pd.DataFrame:
     want = [name for name, _ in _fluidamp.trace_columns()]
     if list(df.columns) != want:
         have = [str(c) for c in df.columns]
-        missing, extra = [c for c in want if c not in have], [c for c in have if c not in want]
-        what = "; ".join(p for p in (f"missing {', '.join(missing[:4])}" + ("..." if len(missing) > 4 else "") if missing else "",
-                                     f"unexpected {', '.join(extra[:4])}" + ("..." if len(extra) > 4 else "") if extra else "") if p) or "columns out of order"
+
+        def listed(label: str, names: list[str]) -> list[str]:
+            return [f"{label} {', '.join(names[:4])}{'...' if len(names) > 4 else ''}"] if names else []
+
+        parts = listed("missing", [c for c in want if c not in have]) + listed("unexpected", [c for c in have if c not in want])
+        what = "; ".join(parts) or "columns out of order"
         raise InputFileError(f"{path}: not a one-axis trace ({what}); plot draws `fluidamp run`'s one-axis trace.csv or a workbench recording")
     return df
 
