@@ -297,3 +297,28 @@ def test_an_arm_refused_for_a_light_carriage_is_told_which_actuator_and_what_rat
     rate = int(_re.search(r"a controller rate of (\d+) Hz would clear that bound", res.why).group(1))
     assert rate == 2000, res.why
     assert design(sc, float(rate), walls=(), operators=(2000.0,)).passes
+
+
+def test_a_slow_spool_at_a_fast_rate_gets_the_gentle_plan():
+    # A rig of the family study: 23 kg on a 35 mm bore at 16 MPa, a 177 Hz
+    # spool, 0.3 ms of loop delay, 5 kHz. The default plan puts the spool at
+    # rest on its target in two periods, with a first command 24 times the
+    # target opening: the valve saturates, and every candidate rings in some
+    # load case (measured 1.6-3.3 kN, force errors 3-20), although
+    # Π = M/(K H²) = 3.4. The rule's fallback plan (6 periods, overdrive 3.4)
+    # passes every case.
+    from fluidamp.design import GENTLE_OVERDRIVE
+
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml").with_overrides({
+        "plant.m_p": 23.2, "plant.cylinder.a1": 9.594e-4, "plant.cylinder.a2": 7.196e-4,
+        "plant.valve.p_s": 1.602e7, "plant.valve.k_v": 1.017e-7, "plant.valve.p2_init": 8.01e6,
+        "plant.valve.spool_bandwidth_hz": 176.6, "sensors.loop_delay": 3e-4, "controller.rho": 3.74,
+        "human.stiffness": 1014.8, "human.damping": 71.2})
+    res = design(sc, 5000.0, walls=(9.58e5,), operators=())
+    default = [c for c in res.candidates if c.settings["valve_model"] == {}]
+    assert len(default) == 24 and not any(c.passes for c in default)
+    assert all(max(r.force_error for r in c.results) > 1.0 for c in default)
+    assert res.passes, res.best.failed
+    assert res.best.settings["valve_model"] == {"plan_periods": 6}
+    assert res.facts["overdrive"] <= GENTLE_OVERDRIVE
+    assert all(r.passive and r.stable and r.force_error < 0.15 for r in res.best.results)

@@ -10,7 +10,8 @@ acceleration the horizon's prediction uses (w: felt inertia K H²(1 − w)/2,
 robust while the moving mass M stays above Π*(w)·K H², Π*(0) = 0.28,
 Π*(1/3) = 0.26, Π*(2/3) = 0.38), the observer's bandwidth and the virtual
 inertia. Candidates are tried in that order of preference, each on every
-load case:
+load case, first with the rig's default spool plan and, where none passes,
+again with a gentler plan (GENTLE_OVERDRIVE):
 
 * free motion with the file's operator;
 * a payload attached and removed (the file's, else half the moving mass);
@@ -38,6 +39,7 @@ best candidate found is returned, marked as not meeting the load cases.
 from __future__ import annotations
 
 import copy
+import itertools
 import json
 import math
 import re
@@ -69,6 +71,14 @@ OBSERVER_PER_RATE = (2.0, 4.0)
 SPRING_FUSION_HZ = (5.0, 0.0)
 #: Virtual inertias tried [kg].
 VIRTUAL_MASSES = (0.2, 1.0)
+#: Overdrive of the fallback spool plan: when no candidate passes with the
+#: rig's default plan (overdrive up to 30, docs/theory.md §4.3), the rule
+#: tries them all again with the shortest plan of two or more periods whose
+#: first command is at most this multiple of its target opening. A plan
+#: that overdrives a slow spool 20-fold at a fast rate saturates the valve
+#: (±1) at a twentieth of full flow, and the prediction, which assumes the
+#: plan is sent, is then wrong; a gentler plan costs a longer horizon.
+GENTLE_OVERDRIVE = 4.0
 #: Passivity observer/controller of every candidate, a safety net, not the
 #: mechanism: damping and energy credit per kg of the moving mass [N·s/m/kg,
 #: J/kg] (the damper's time constant M/c = 50 ms whatever the tool; 400 N·s/m
@@ -279,13 +289,35 @@ def rule(sc: Scenario, rate_hz: float) -> list[dict]:
     ws = sorted(ACCEL_WEIGHTS, key=lambda w: (pi < 1.2 * PI_CRIT[w], -w))
     out = []
     hydraulic = d["plant"]["kind"] in ("hydraulic", "hydraulic_ideal")
-    for w in ws:
-        for fu in SPRING_FUSION_HZ if hydraulic else (0.0,):
-            for k in OBSERVER_PER_RATE:
-                for m_v in VIRTUAL_MASSES:
-                    out.append({**base, "m_v": m_v, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz,
-                                "observer_spring_fusion_hz": fu, "valve_model": dict(valve)})
+    gentle = gentle_plan(d, sc.source)
+    for valve in ({},) + (({"plan_periods": gentle},) if gentle else ()):
+        for w in ws:
+            for fu in SPRING_FUSION_HZ if hydraulic else (0.0,):
+                for k in OBSERVER_PER_RATE:
+                    for m_v in VIRTUAL_MASSES:
+                        out.append({**base, "m_v": m_v, "accel_weight": round(w, 4), "observer_bandwidth": k * rate_hz,
+                                    "observer_spring_fusion_hz": fu, "valve_model": dict(valve)})
     return out
+
+
+def gentle_plan(d: dict, source: str) -> int | None:
+    """Periods of the rule's fallback spool plan for rig data `d` (a
+    controller table with an empty valve model): the shortest plan of two
+    or more periods with an overdrive of at most GENTLE_OVERDRIVE, where it
+    differs from the rig's default plan; None where that plan is already
+    gentle or none is."""
+    f = facts(d, source)
+    if "overdrive" not in f or (f["overdrive"] <= GENTLE_OVERDRIVE and f["plan_periods"] >= 2):
+        return None
+    for n in itertools.count(2):
+        dd = copy.deepcopy(d)
+        dd["controller"]["valve_model"] = {"plan_periods": n}
+        try:
+            g = facts(dd, source)
+        except _fluidamp.ScenarioError:  # past the core's longest plan
+            return None
+        if g.get("overdrive", math.inf) <= GENTLE_OVERDRIVE:
+            return n
 
 
 def _run(data: dict, source: str) -> dict:
@@ -527,8 +559,11 @@ def rule_arm(sc: Scenario, rate_hz: float) -> list[dict]:
     return out
 
 
-def _weight(settings: dict) -> float:
-    return settings["accel_weight"] if "accel_weight" in settings else settings[_ARM_AXES[0]]["accel_weight"]
+def _group(settings: dict) -> tuple:
+    """The rule's preference group of a candidate: its spool plan, then its w."""
+    if "accel_weight" in settings:
+        return (json.dumps(settings["valve_model"], sort_keys=True), settings["accel_weight"])
+    return ("{}", settings[_ARM_AXES[0]]["accel_weight"])
 
 
 def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, end_stop: bool = False, workers: int = 2) -> Design:
@@ -547,10 +582,10 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
         for s in cands:
             c = evaluate(cases, s, sc.source, pool)
             tried.append(c)
-            # The rule's order is its preference: stop at the first w whose
-            # candidates pass, once all of that w have been tried.
-            same_w = [t for t in tried if _weight(t.settings) == _weight(s)]
-            if any(t.passes for t in same_w) and len(same_w) == len([x for x in cands if _weight(x) == _weight(s)]):
+            # The rule's order is its preference: stop at the first group
+            # (plan, then w) whose candidates pass, once all of it has been tried.
+            same = [t for t in tried if _group(t.settings) == _group(s)]
+            if any(t.passes for t in same) and len(same) == len([x for x in cands if _group(x) == _group(s)]):
                 break
     passing = [c for c in tried if c.passes]
     if passing:
@@ -665,6 +700,8 @@ def write(res: Design, rig: Path, out: Path | None = None, designed_on: str | No
                 vm.comment(vm_note(axis))
                 for kk, vv in v.items():
                     vm.add(kk, vv)
+                    if kk == "plan_periods":
+                        vm[kk].comment(f"-, the rule's fallback plan: its first command at most {GENTLE_OVERDRIVE:g}x the target opening (docs/theory.md 4.6)")
                 table.add(k, vm)
             elif isinstance(v, dict):  # an actuator's table (the arm)
                 sub = tomlkit.table()

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,10 +190,13 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def _count(xs):
+    """Failed load cases per kind (`wall`, `payload`, `operator` of any
+    stiffness or mass, `free`, the unmodelled delay), most frequent first."""
     out = {}
     for x in xs:
         for part in (x or "none").split(";"):
-            out[part] = out.get(part, 0) + 1
+            kind = re.sub(r" \S+ (N/m|kg)$", "", part)
+            out[kind] = out.get(kind, 0) + 1
     return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
 
