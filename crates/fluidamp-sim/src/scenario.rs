@@ -85,7 +85,8 @@ pub struct Scenario {
     pub supervisor: Option<SupervisorSpec>,
 }
 
-fn default_metric_start() -> f64 {
+/// `metric_start` when the file leaves it out [s] (one axis and the arm).
+pub(crate) fn default_metric_start() -> f64 {
     0.5
 }
 
@@ -368,6 +369,18 @@ pub struct ChannelSpec {
     pub quantum: f64,
 }
 
+impl ChannelSpec {
+    /// The reference rig's channels, the defaults of one axis and the arm
+    /// (docs/reference_rig.md): an actuator load cell [N], the handle's [N]
+    /// and a pressure transducer [Pa].
+    pub(crate) const LOAD_CELL: ChannelSpec = ChannelSpec { noise_std: 0.5, quantum: 0.0 };
+    pub(crate) const HANDLE_CELL: ChannelSpec = ChannelSpec { noise_std: 0.2, quantum: 0.0 };
+    pub(crate) const PRESSURE: ChannelSpec = ChannelSpec { noise_std: 1.0e3, quantum: 0.0 };
+}
+
+/// The reference rig's sampling-to-actuation delay, the default [s].
+pub(crate) const LOOP_DELAY: f64 = 1.0e-4;
+
 /// Sensors and loop timing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -390,11 +403,11 @@ pub struct SensorSpec {
 impl Default for SensorSpec {
     fn default() -> Self {
         Self {
-            loop_delay: 1.0e-4,
+            loop_delay: LOOP_DELAY,
             x_p: ChannelSpec { noise_std: 0.0, quantum: 1.0e-6 },
-            f_a: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
-            f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
-            pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
+            f_a: ChannelSpec::LOAD_CELL,
+            f_h: ChannelSpec::HANDLE_CELL,
+            pressure: ChannelSpec::PRESSURE,
             fault: Vec::new(),
         }
     }
@@ -479,7 +492,60 @@ impl IntegratorSpec {
     }
 }
 
+/// The controller's model of a hydraulic cylinder (eq. 5-10) from its
+/// schema tables: one axis' `plant` and the arm's `pitch` actuator.
+pub(crate) fn cylinder_model(c: &CylinderSpec, fluid: &FluidSpec, valve: &ValveSpec) -> Result<HydraulicModel, fluidamp_core::ParamError> {
+    HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, fluid.beta, valve.p_s, valve.p_t, valve.k_v)
+}
+
+/// The truth plant of that cylinder (validated tables).
+pub(crate) fn cylinder_plant(c: &CylinderSpec, fluid: &FluidSpec, valve: &ValveSpec) -> HydraulicPlant {
+    HydraulicPlant {
+        a1: c.a1,
+        a2: c.a2,
+        l10: c.l10,
+        l20: c.l20,
+        beta: fluid.beta,
+        air_fraction: fluid.air_fraction,
+        p_s: valve.p_s,
+        p_t: valve.p_t,
+        p_cav: fluid.p_cav,
+        valve: valve.valve().expect("validated"),
+        p2_init: valve.p2_init,
+    }
+}
+
 impl SimSpec {
+    /// Plant steps per controller period at `rate_hz` [Hz].
+    pub(crate) fn ctrl_every(&self, rate_hz: f64) -> usize {
+        ((1.0 / rate_hz) / self.step).round() as usize
+    }
+
+    /// Controller period T_s [s] at `rate_hz`: the whole number of plant
+    /// steps nearest 1/`rate_hz`.
+    pub(crate) fn controller_period(&self, rate_hz: f64) -> f64 {
+        self.ctrl_every(rate_hz) as f64 * self.step
+    }
+
+    /// Timing and bookkeeping of a run of `duration` [s] from the joint
+    /// coordinates `q0`, with a controller at `rate_hz` [Hz] behind
+    /// `loop_delay` [s] (one axis and the arm).
+    pub(crate) fn run_config<const N: usize>(&self, duration: f64, seed: u64, metric_start: f64, rate_hz: f64, loop_delay: f64, q0: [f64; N]) -> RunConfig<N> {
+        let h = self.step;
+        RunConfig {
+            duration,
+            h,
+            integrator: self.integrator.integrator(),
+            ctrl_every: self.ctrl_every(rate_hz),
+            delay_ticks: (loop_delay / h).round() as usize,
+            record_every: ((1.0 / self.record_rate_hz) / h).round().max(1.0) as usize,
+            seed,
+            metric_start,
+            q0,
+            max_ticks: self.max_ticks(),
+        }
+    }
+
     /// The whole `[sim]` table of a run of `duration` [s] whose trace has
     /// `columns` columns: step, record rate, merged steps, trace size.
     pub(crate) fn validate(&self, v: &mut Validator, duration: f64, columns: usize) -> Result<(), ScenarioError> {
@@ -708,53 +774,23 @@ impl Scenario {
     /// The controller's model of the hydraulic actuator (eq. 5-10).
     pub(crate) fn hydraulic_model(&self) -> HydraulicModel {
         let p = &self.plant;
-        HydraulicModel::new(p.cylinder.a1, p.cylinder.a2, p.cylinder.l10, p.cylinder.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
-            .expect("validated")
+        cylinder_model(&p.cylinder, &p.fluid, &p.valve).expect("validated")
     }
 
     /// The hydraulic truth plant.
     pub(crate) fn hydraulic_plant(&self) -> HydraulicPlant {
         let p = &self.plant;
-        HydraulicPlant {
-            a1: p.cylinder.a1,
-            a2: p.cylinder.a2,
-            l10: p.cylinder.l10,
-            l20: p.cylinder.l20,
-            beta: p.fluid.beta,
-            air_fraction: p.fluid.air_fraction,
-            p_s: p.valve.p_s,
-            p_t: p.valve.p_t,
-            p_cav: p.fluid.p_cav,
-            valve: p.valve.valve().expect("validated"),
-            p2_init: p.valve.p2_init,
-        }
-    }
-
-    /// Controller period in plant ticks.
-    fn ctrl_every(&self) -> usize {
-        ((1.0 / self.controller.rate_hz()) / self.sim.step).round() as usize
+        cylinder_plant(&p.cylinder, &p.fluid, &p.valve)
     }
 
     /// Controller period T_s [s].
     pub fn controller_period(&self) -> f64 {
-        self.ctrl_every() as f64 * self.sim.step
+        self.sim.controller_period(self.controller.rate_hz())
     }
 
     /// Timing and bookkeeping of the run.
     pub(crate) fn run_config(&self) -> RunConfig<1> {
-        let h = self.sim.step;
-        RunConfig {
-            duration: self.duration,
-            h,
-            integrator: self.sim.integrator.integrator(),
-            ctrl_every: self.ctrl_every(),
-            delay_ticks: (self.sensors.loop_delay / h).round() as usize,
-            record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
-            seed: self.seed,
-            metric_start: self.metric_start,
-            q0: [self.plant.x0],
-            max_ticks: self.sim.max_ticks(),
-        }
+        self.sim.run_config(self.duration, self.seed, self.metric_start, self.controller.rate_hz(), self.sensors.loop_delay, [self.plant.x0])
     }
 
     /// Builds the scenario's controller on the actuator model `model` and runs it on `rig`.

@@ -25,14 +25,13 @@ use crate::summary::{RigInfo, Summary};
 use crate::human::{Human, Motion, MAX_PROFILE};
 use crate::mechanics::{Axis, Payload, MAX_PAYLOADS, MAX_WALLS};
 use crate::plant::{ActuatorPlant, HydraulicMotorPlant, HydraulicPlant, IdealHydraulicPlant, IdealMotorPlant};
-use crate::scenario::{validate_cylinder, ScenarioText, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
+use crate::scenario::{cylinder_model, cylinder_plant, validate_cylinder, LOOP_DELAY, ScenarioText, validate_fluid, validate_valve, ChannelSpec, CylinderSpec, FluidSpec, PayloadSpec, ScenarioError, SimSpec, Validator, ValveSpec};
 use crate::sensors::{Channel, Sensors};
 use fluidamp_core::actuator::{ActuatorModel, Sensed};
 use fluidamp_core::arm::{Mechanism, PolarArm};
 use fluidamp_core::config::{AxisConfig, ForceTrackingConfig, JointStops, RigValve};
 use fluidamp_core::control::{CoordinationN, CoordinationNParams, ForceTracking, SupervisedN, SupervisorParams};
 use fluidamp_core::linalg::{quad_form, solve};
-use fluidamp_core::hydraulic::HydraulicModel;
 use fluidamp_core::motor::{HydraulicDrive, HydraulicMotorModel};
 use serde::{Deserialize, Serialize};
 
@@ -51,7 +50,7 @@ pub struct ArmScenario {
     #[serde(default)]
     pub seed: u64,
     /// Metrics ignore the first `metric_start` seconds [s].
-    #[serde(default = "default_metric_start")]
+    #[serde(default = "crate::scenario::default_metric_start")]
     pub metric_start: f64,
     /// The polar arm: geometry, inertias, joints, start (the 2-DOF marker).
     pub arm: ArmSpec,
@@ -103,10 +102,6 @@ impl ArmSupervisorSpec {
     fn axes(&self) -> [(&'static str, &SupervisorSpec); 2] {
         [("supervisor.pitch", &self.pitch), ("supervisor.reach", &self.reach)]
     }
-}
-
-fn default_metric_start() -> f64 {
-    0.5
 }
 
 /// The polar arm of fluidamp-core arm.rs, q = (θ, r).
@@ -473,13 +468,13 @@ pub struct ArmSensorSpec {
 impl Default for ArmSensorSpec {
     fn default() -> Self {
         Self {
-            loop_delay: 1.0e-4,
+            loop_delay: LOOP_DELAY,
             theta: ChannelSpec { noise_std: 0.0, quantum: 5.0e-6 },
             r: ChannelSpec { noise_std: 0.0, quantum: 1.0e-6 },
-            f_a_pitch: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
-            f_a_reach: ChannelSpec { noise_std: 0.5, quantum: 0.0 },
-            f_h: ChannelSpec { noise_std: 0.2, quantum: 0.0 },
-            pressure: ChannelSpec { noise_std: 1.0e3, quantum: 0.0 },
+            f_a_pitch: ChannelSpec::LOAD_CELL,
+            f_a_reach: ChannelSpec::LOAD_CELL,
+            f_h: ChannelSpec::HANDLE_CELL,
+            pressure: ChannelSpec::PRESSURE,
             fault: Vec::new(),
         }
     }
@@ -539,9 +534,8 @@ impl ArmScenario {
     /// The controller's models of the two actuators (no leakage, no spool).
     pub fn actuator_models(&self) -> [HydraulicDrive; 2] {
         let p = &self.pitch;
-        let c = &p.cylinder;
         [
-            HydraulicDrive::Cylinder(HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v).expect("validated")),
+            HydraulicDrive::Cylinder(cylinder_model(&p.cylinder, &p.fluid, &p.valve).expect("validated")),
             HydraulicDrive::Motor(self.motor_model()),
         ]
     }
@@ -636,48 +630,20 @@ impl ArmScenario {
         ]
     }
 
-    fn ctrl_every(&self) -> usize {
-        ((1.0 / self.controller.rate_hz()) / self.sim.step).round() as usize
-    }
-
     /// Controller period T_s [s].
     pub fn controller_period(&self) -> f64 {
-        self.ctrl_every() as f64 * self.sim.step
+        self.sim.controller_period(self.controller.rate_hz())
     }
 
     /// Timing and bookkeeping of the run.
     pub fn run_config(&self) -> RunConfig<2> {
-        let h = self.sim.step;
-        RunConfig {
-            duration: self.duration,
-            h,
-            integrator: self.sim.integrator.integrator(),
-            ctrl_every: self.ctrl_every(),
-            delay_ticks: (self.sensors.loop_delay / h).round() as usize,
-            record_every: ((1.0 / self.sim.record_rate_hz) / h).round().max(1.0) as usize,
-            seed: self.seed,
-            metric_start: self.metric_start,
-            q0: [self.arm.theta0, self.arm.r0],
-            max_ticks: self.sim.max_ticks(),
-        }
+        self.sim.run_config(self.duration, self.seed, self.metric_start, self.controller.rate_hz(), self.sensors.loop_delay, [self.arm.theta0, self.arm.r0])
     }
 
     /// The truth pitch cylinder.
     pub fn pitch_plant(&self) -> HydraulicPlant {
         let p = &self.pitch;
-        HydraulicPlant {
-            a1: p.cylinder.a1,
-            a2: p.cylinder.a2,
-            l10: p.cylinder.l10,
-            l20: p.cylinder.l20,
-            beta: p.fluid.beta,
-            air_fraction: p.fluid.air_fraction,
-            p_s: p.valve.p_s,
-            p_t: p.valve.p_t,
-            p_cav: p.fluid.p_cav,
-            valve: p.valve.valve().expect("validated"),
-            p2_init: p.valve.p2_init,
-        }
+        cylinder_plant(&p.cylinder, &p.fluid, &p.valve)
     }
 
     /// The truth reach motor.
@@ -912,7 +878,7 @@ impl ScenarioText for ArmScenario {
         }
         validate_fluid(&mut v, "pitch.fluid", &p.fluid)?;
         validate_valve(&mut v, "pitch.valve", &p.valve, p.fluid.p_cav)?;
-        HydraulicModel::new(c.a1, c.a2, c.l10, c.l20, p.fluid.beta, p.valve.p_s, p.valve.p_t, p.valve.k_v)
+        cylinder_model(c, &p.fluid, &p.valve)
             .or_else(|e| v.err(&format!("pitch.{}", e.field), &format!("must be {}, got {}", e.requirement, crate::scenario::num(e.value))))?;
 
         let r = &self.reach;
