@@ -43,7 +43,7 @@ def test_too_slow_a_controller_is_refused_with_the_rate_that_would_do(tmp_path):
     slow = design(sc, 500.0, walls=WALLS)
     assert not slow.passes and slow.why
     assert "K·H²" in slow.why and "moving mass" in slow.why
-    m = re.search(r"a controller rate of (\d+) Hz would clear that bound", slow.why)
+    m = re.search(r"a controller rate of (\d+) Hz", slow.why)
     assert m, slow.why
     fast = design(sc, float(m.group(1)), walls=WALLS)
     assert fast.passes, fast.best.failed
@@ -53,7 +53,7 @@ def test_a_wall_stiffer_than_the_spring_is_explained_by_its_own_mass_ratio():
     # The reference rig's figures at 1 kHz (K = 7.24 MN/m, M = 20 kg,
     # H = 2.1 ms: Π = 0.63, clear of the bound 0.32): free motion passes;
     # pressed on a 1e7 N/m wall the mode is that of K + k_w, Π = 0.26.
-    from fluidamp.design import PI_CRIT, why
+    from fluidamp.design import PI_CRIT, REMEDY_PI, why
 
     f = {"stiffness_n_per_m": 7.24e6, "moving_mass_kg": 20.0, "horizon_s": 2.1e-3, "controller_period_s": 1e-3, "horizon_periods": 2}
     text = why(f, 1000.0, {"best": ["wall 1e+07 N/m"]})
@@ -63,7 +63,7 @@ def test_a_wall_stiffer_than_the_spring_is_explained_by_its_own_mass_ratio():
     assert float(m.group(1)) == pytest.approx(20.0 / (17.24e6 * 2.1e-3 ** 2), abs=0.006)
     rate = int(m.group(3))
     need = 1.2 * min(PI_CRIT.values())
-    assert 20.0 / (17.24e6 * (1e-4 + 2 / rate) ** 2) >= need  # the named rate clears it ...
+    assert 20.0 / (17.24e6 * (1e-4 + 2 / rate) ** 2) >= REMEDY_PI  # the named rate brings it to the remedy's Π ...
     assert 20.0 / (17.24e6 * (1e-4 + 2 / 1000) ** 2) < need  # ... the given one does not
     # A 1e6 N/m wall keeps Π = 0.55 above the bound: not blamed on the ratio.
     assert "wall the tool's mode" not in why(f, 1000.0, {"best": ["wall 1e+06 N/m"]})
@@ -191,6 +191,7 @@ def test_rig_family_study_writes_its_outputs(tmp_path):
         f = s["families"][kind]
         assert f["rigs"] == 2 and f["designed"] + f["invalid"] == 2
         assert 0.0 <= f["passive_and_stable_fraction"] <= 1.0
+        assert f["remedies"]["pass_with_it"] <= f["remedies"]["proposed"] <= f["remedies"]["refused"] <= 2
     import pandas as pd
 
     rows = pd.read_csv(out / "rows.csv")
@@ -294,9 +295,18 @@ def test_an_arm_refused_for_a_light_carriage_is_told_which_actuator_and_what_rat
     res = design(sc, 1000.0, walls=(), operators=(2000.0,))
     assert not res.passes
     assert res.why.startswith("the reach actuator") and "the pitch actuator" not in res.why, res.why
-    rate = int(_re.search(r"a controller rate of (\d+) Hz would clear that bound", res.why).group(1))
+    rate = int(_re.search(r"a controller rate of (\d+) Hz", res.why).group(1))
     assert rate == 2000, res.why
     assert design(sc, float(rate), walls=(), operators=(2000.0,)).passes
+
+
+def _family_rig(*, m_p, a1, a2, p_s, k_v, spool_hz, delay, rho, k_h, c_h):
+    """A rig of the hydraulic family study (python/fluidamp/family.py): the
+    reference rig with these [kg, m², Pa, m³/(s·√Pa), Hz, s, -, N/m, N·s/m]."""
+    return fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml").with_overrides({
+        "plant.m_p": m_p, "plant.cylinder.a1": a1, "plant.cylinder.a2": a2, "plant.valve.p_s": p_s, "plant.valve.k_v": k_v,
+        "plant.valve.p2_init": 0.5 * p_s, "plant.valve.spool_bandwidth_hz": spool_hz, "sensors.loop_delay": delay,
+        "controller.rho": rho, "human.stiffness": k_h, "human.damping": c_h})
 
 
 def test_a_slow_spool_at_a_fast_rate_gets_the_gentle_plan():
@@ -309,11 +319,8 @@ def test_a_slow_spool_at_a_fast_rate_gets_the_gentle_plan():
     # passes every case.
     from fluidamp.design import GENTLE_OVERDRIVE
 
-    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml").with_overrides({
-        "plant.m_p": 23.2, "plant.cylinder.a1": 9.594e-4, "plant.cylinder.a2": 7.196e-4,
-        "plant.valve.p_s": 1.602e7, "plant.valve.k_v": 1.017e-7, "plant.valve.p2_init": 8.01e6,
-        "plant.valve.spool_bandwidth_hz": 176.6, "sensors.loop_delay": 3e-4, "controller.rho": 3.74,
-        "human.stiffness": 1014.8, "human.damping": 71.2})
+    sc = _family_rig(m_p=23.2, a1=9.594e-4, a2=7.196e-4, p_s=1.602e7, k_v=1.017e-7, spool_hz=176.6, delay=3e-4,
+                     rho=3.74, k_h=1014.8, c_h=71.2)
     res = design(sc, 5000.0, walls=(9.58e5,), operators=())
     default = [c for c in res.candidates if c.settings["valve_model"] == {}]
     assert len(default) == 24 and not any(c.passes for c in default)
@@ -322,3 +329,25 @@ def test_a_slow_spool_at_a_fast_rate_gets_the_gentle_plan():
     assert res.best.settings["valve_model"] == {"plan_periods": 6}
     assert res.facts["overdrive"] <= GENTLE_OVERDRIVE
     assert all(r.passive and r.stable and r.force_error < 0.15 for r in res.best.results)
+
+
+def test_a_slow_spool_is_told_to_get_a_faster_valve_not_a_faster_loop():
+    # A rig of the family study: 11 kg on a 43 mm bore (K = 21.5 MN/m), a
+    # 69.5 Hz spool, 0.2 ms of loop delay, 2 kHz. The plan the spool can
+    # follow takes 6 periods (H = 3.2 ms, Π = 0.05): every candidate rings.
+    # A faster controller does not help, since the slow spool's plan then
+    # takes more periods (H stays at 3.1-3.2 ms up to 10 kHz); `why` must not
+    # name a rate (the plan's periods held, 10 kHz would seem to clear it)
+    # but a valve. With the spool it names, the design passes (measured:
+    # ideal, worst force error 0.26, oscillation at most 25 N of 50).
+    sc = _family_rig(m_p=10.98, a1=1.4728e-3, a2=1.1046e-3, p_s=8.442e6, k_v=2.1506e-7, spool_hz=69.5, delay=2e-4,
+                     rho=4.51, k_h=1504.4, c_h=86.7)
+    res = design(sc, 2000.0, walls=(4.23e5,), operators=())
+    assert not res.passes
+    assert "a controller rate of" not in res.why, res.why
+    m = re.search(r"(a spool of ([0-9.]+) Hz or faster|an ideal spool) would bring Π to 0\.6", res.why)
+    assert m, res.why
+    spool = float(m.group(2)) if m.group(2) else 0.0
+    fixed = design(sc.with_overrides({"plant.valve.spool_bandwidth_hz": spool}), 2000.0, walls=(4.23e5,), operators=())
+    assert fixed.passes, fixed.best.failed
+    assert all(r.max_oscillation_n < 40.0 for r in fixed.best.results)

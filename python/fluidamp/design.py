@@ -31,7 +31,8 @@ each judged passive (eq. 4) and stable (no sustained oscillation or growth,
 fluidamp-sim stability.rs). The 2-DOF arm gets the same rule per actuator
 (:func:`rule_arm`, :func:`load_cases_arm`). The recommendation is the passing candidate
 with the least worst-case force error. When none passes, the report says
-why in the rig's terms (Π against Π*, what rate or delay would do; the
+why in the rig's terms (Π against Π*, what rate, spool or delay would
+bring it to REMEDY_PI; the
 operator's amplified grip against the fluid spring) and the
 best candidate found is returned, marked as not meeting the load cases.
 """
@@ -162,6 +163,10 @@ class Design:
     felt_inertia_kg: float
     felt_drag_n_s_per_m: float
     elapsed_s: float
+    #: What `why` proposes for free motion, as scenario overrides
+    #: (`controller.rate_hz`, `plant.valve.spool_bandwidth_hz`,
+    #: `sensors.loop_delay`: the largest delay [s]), most direct first.
+    remedies: list = field(default_factory=list)
 
     def controller_table(self) -> dict:
         """The ``[controller]`` table the design writes."""
@@ -416,32 +421,127 @@ def felt(data: dict, settings: dict, source: str) -> tuple[float, float]:
     return float(coef[0]), float(coef[1])
 
 
-def why(f: dict, rate_hz: float, failed: dict) -> str:
-    """The reason no candidate passes, in the rig's terms."""
+#: The mass ratio Π (with a plan the spool can follow) that `why`'s
+#: remedies aim for: of the sampled hydraulic rigs (docs/results.md) 90 %
+#: pass at 0.6-1 and 99 % above 1, against 62 % at 0.3-0.45.
+REMEDY_PI = 0.6
+#: Share of the sampled hydraulic rigs with Π between the bound and
+#: REMEDY_PI that pass (docs/results.md, 60 of 85).
+REMEDY_BAND_PASS = 0.71
+#: Spool bandwidths `why` tries for a faster valve [Hz] (0 = an ideal spool).
+FASTER_SPOOLS_HZ = (100.0, 200.0, 300.0, 500.0, 1000.0, 0.0)
+#: Controller rates `why` tries [Hz] (whole numbers of the usual 1e-4 s plant step).
+FASTER_RATES_HZ = (1000.0, 2000.0, 2500.0, 5000.0, 10000.0)
+
+
+def followed_horizon(sc: Scenario, rate_hz: float) -> float:
+    """The horizon H [s] of the rule's plan at `rate_hz` that the rig's spool
+    can follow: the default plan's, or the fallback plan's where the
+    default one overdrives the spool more than GENTLE_OVERDRIVE-fold
+    (docs/results.md: the better predictor of a rig's outcome)."""
+    cands = rule(sc, rate_hz)
+    d = _base(sc.data, rate_hz)
+    d["controller"] = cands[0]  # the default plan
+    f = facts(d, sc.source)
+    if f["overdrive"] > GENTLE_OVERDRIVE:
+        d["controller"] = next((c for c in cands if c["valve_model"]), cands[0])
+        f = facts(d, sc.source)
+    return float(f["horizon_s"])
+
+
+def _horizon_at(sc: Scenario):
+    """`why`'s `horizon_at` for a one-axis hydraulic rig: H [s] at a rate
+    [Hz] with the rig's spool, or with a spool of `spool_hz` [Hz]."""
+    def at(rate_hz: float, spool_hz: float | None = None) -> float:
+        s = sc if spool_hz is None else sc.with_overrides({"plant.valve.spool_bandwidth_hz": spool_hz})
+        return followed_horizon(s.with_overrides({"controller.rate_hz": rate_hz}), rate_hz)
+    return at
+
+
+def why(f: dict, rate_hz: float, failed: dict, horizon_at=None, remedies: list | None = None) -> str:
+    """The reason no candidate passes, in the rig's terms. `horizon_at(rate,
+    spool_hz=None)`, where given, is the horizon [s] the rule's plans reach
+    at another rate or with another spool (:func:`_horizon_at`); without it
+    the plan keeps its periods at a faster rate. The changes it proposes for
+    free motion are appended to `remedies` as scenario overrides
+    (:attr:`Design.remedies`)."""
     k, m, h = f["stiffness_n_per_m"], f["moving_mass_kg"], f.get("horizon_s", math.nan)
+    ts = f.get("controller_period_s", math.nan)
+    delay = h - f.get("horizon_periods", 0) * ts
+    if horizon_at is not None:
+        # The best candidate may use a plan that overdrives the spool: judge
+        # the rig by the horizon of a plan its spool can follow.
+        try:
+            h_followed = horizon_at(rate_hz)
+        except (ValueError, _fluidamp.ScenarioError):
+            h_followed = h
+        if h_followed > h:
+            h, f = h_followed, {**f, "horizon_periods": round((h_followed - delay) / ts)}
     kh2 = k * h * h
     pi = m / kh2 if kh2 > 0 else math.inf
     lines = []
     need = min(PI_CRIT.values()) * 1.2
-    ts = f.get("controller_period_s", math.nan)
-    delay = h - f.get("horizon_periods", 0) * ts
+
+    def clears(k_eff: float, h_new: float | None) -> bool:
+        return h_new is not None and m / (k_eff * h_new**2) >= REMEDY_PI
+
+    def horizon(rate: float, spool_hz: float | None = None) -> float | None:
+        # At a faster rate the plan of a slow spool takes more periods
+        # (horizon_at); without it, the same periods, a shorter horizon.
+        if horizon_at is None:
+            return delay + f["horizon_periods"] / rate if spool_hz is None else None
+        try:
+            return horizon_at(rate, spool_hz)
+        except (ValueError, _fluidamp.ScenarioError):  # a rate or spool the rig's table refuses
+            return None
 
     def rate_clearing(k_eff: float):
-        # the rate at which Π reaches Π* (the horizon shrinks with the period)
-        return next((r for r in (1000, 2000, 3000, 5000, 10000) if r > rate_hz and m / (k_eff * (delay + f["horizon_periods"] * 1.0 / r) ** 2) >= need), None)
+        return next((int(r) for r in FASTER_RATES_HZ if r > rate_hz and clears(k_eff, horizon(r))), None)
 
-    if pi < need:
-        rate_ok = rate_clearing(k)
-        h_max = math.sqrt(m / (k * need))
+    def spool_clearing(k_eff: float):
+        now = f.get("spool_bandwidth_hz")
+        if not now:  # no spool, or an ideal one already
+            return None
+        return next((s for s in FASTER_SPOOLS_HZ if (s == 0.0 or s > now) and clears(k_eff, horizon(rate_hz, s))), None)
+
+    def both_clearing(k_eff: float):
+        # neither alone: the slowest spool with the slowest faster rate
+        if horizon_at is None or not f.get("spool_bandwidth_hz"):
+            return None
+        return next(((int(r), sp) for r in FASTER_RATES_HZ if r > rate_hz for sp in FASTER_SPOOLS_HZ
+                     if (sp == 0.0 or sp > f["spool_bandwidth_hz"]) and clears(k_eff, horizon(r, sp))), None)
+
+    def spool_name(sp: float) -> str:
+        return f"a spool of {sp:g} Hz or faster" if sp else "an ideal spool"
+
+    def options(k_eff: float, delay_ok: float = -1.0, found: list | None = None) -> str:
+        rate_ok, spool_ok = rate_clearing(k_eff), spool_clearing(k_eff)
+        opts = ([(f"a controller rate of {rate_ok} Hz", {"controller.rate_hz": float(rate_ok)})] if rate_ok else []) \
+            + ([(spool_name(spool_ok), {"plant.valve.spool_bandwidth_hz": spool_ok})] if spool_ok is not None else []) \
+            + ([(f"a loop delay of {delay_ok * 1e3:.2f} ms or less", {"sensors.loop_delay": delay_ok})] if delay_ok > 0 else [])
+        if not opts and (pair := both_clearing(k_eff)):
+            opts = [(f"{spool_name(pair[1])} with a controller rate of {pair[0]} Hz",
+                     {"plant.valve.spool_bandwidth_hz": pair[1], "controller.rate_hz": float(pair[0])})]
+        if found is not None:
+            found += [o for _, o in opts]
+        return f"; {' or '.join(t for t, _ in opts)} would bring Π to {REMEDY_PI:g} (docs/results.md: how often that sufficed on the sampled rigs)" if opts else ""
+
+    if pi < REMEDY_PI:
+        h_max = math.sqrt(m / (k * REMEDY_PI))
         delay_ok = h_max - f["horizon_periods"] * ts
-        lines.append(
-            f"the valve model's horizon H = {h * 1e3:.2f} ms (loop delay {delay * 1e3:.2f} ms + {f['horizon_periods']} periods of "
-            f"{ts * 1e3:.2f} ms to plan the spool) against the fluid spring K = {k / 1e6:.2f} MN/m makes K·H² = {kh2:.1f} kg: "
-            f"a passive coordination needs the moving mass above {need:.2f}·K·H² = {need * kh2:.1f} kg, and it is {m:.1f} kg"
-            + (f"; a controller rate of {rate_ok} Hz" if rate_ok else "")
-            + (f"{' or' if rate_ok else '; '} a loop delay of {delay_ok * 1e3:.2f} ms or less" if delay_ok > 0 else "")
-            + (" would clear that bound (a wall stiffer than the fluid spring lowers it further: its load cases say whether it is enough)" if rate_ok or delay_ok > 0 else "")
-        )
+        text = options(k, delay_ok, remedies)
+        if not text:
+            # Whatever the valve and the rate, the horizon is at least the delay.
+            text = (f"; no controller rate up to {FASTER_RATES_HZ[-1]:g} Hz or valve brings Π to {REMEDY_PI:g} behind the loop delay of "
+                    f"{delay * 1e3:.2f} ms: it would have to come under {h_max * 1e3:.2f} ms at the least")
+        head = (f"the valve model's horizon H = {h * 1e3:.2f} ms (loop delay {delay * 1e3:.2f} ms + {f['horizon_periods']} periods of "
+                f"{ts * 1e3:.2f} ms to plan the spool) against the fluid spring K = {k / 1e6:.2f} MN/m makes K·H² = {kh2:.1f} kg: ")
+        if pi < need:
+            head += f"a passive coordination needs the moving mass above {need:.2f}·K·H² = {need * kh2:.1f} kg, and it is {m:.1f} kg"
+        else:
+            head += (f"Π = M/(K·H²) = {pi:.2f} clears the bound {need:.2f}, not by much (of the sampled rigs with Π {need:.1f}-{REMEDY_PI:g}, "
+                     f"{REMEDY_BAND_PASS * 100:.0f} % pass, docs/results.md)")
+        lines.append(head + text + (" (a wall stiffer than the fluid spring lowers it further: its load cases say whether it is enough)" if text else ""))
     failing = [c for cases in failed.values() for c in cases]
     # The operator's grip, amplified: the tool is held by (1 + ρ)·k_h, which
     # the fluid spring must carry at that mode. Of the sampled pneumatic rigs
@@ -467,16 +567,14 @@ def why(f: dict, rate_hz: float, failed: dict) -> str:
         k_w = float(hit.group(1))
         pi_w = m / ((k + k_w) * h * h)
         if pi_w < need:
-            rate_w = rate_clearing(k + k_w)
             lines.append(f"in contact with the {k_w:.0e} N/m wall the tool's mode is that of K + k_w = {(k + k_w) / 1e6:.2f} MN/m: "
-                         f"Π = M/((K + k_w)·H²) = {pi_w:.2f}, below {need:.2f}" + (f"; a controller rate of {rate_w} Hz would clear that bound" if rate_w else ""))
+                         f"Π = M/((K + k_w)·H²) = {pi_w:.2f}, below {need:.2f}" + options(k + k_w))
     if "stiffness_at_stop_n_per_m" in f and pi >= need:
         k_s = f["stiffness_at_stop_n_per_m"]
         pi_s = m / (k_s * h * h)
         if pi_s < need:
-            rate_s = rate_clearing(k_s)
             lines.append(f"held at the virtual end stop ({f['stop_m'] * 1e3:.0f} mm) the tool sits on the fluid spring there, K = {k_s / 1e6:.2f} MN/m: "
-                         f"Π = {pi_s:.2f}, below {need:.2f}" + (f"; a controller rate of {rate_s} Hz would clear that bound" if rate_s else ""))
+                         f"Π = {pi_s:.2f}, below {need:.2f}" + options(k_s))
     for name, cases in failed.items():
         lines.append(f"best candidate fails {', '.join(cases)}")
     return "; ".join(lines) if lines else NO_REASON
@@ -492,7 +590,7 @@ _AXIS_FACTS = ("stiffness_n_per_m", "moving_mass_kg", "horizon_s", "horizon_peri
 def why_arm(f: dict, rate_hz: float, failed: dict) -> str:
     """:func:`why` for the 2-DOF arm: each actuator's horizon against its
     fluid spring and effective inertia (its Π against the bound, and the
-    rate or delay that would clear it), then the failing load cases."""
+    rate or delay that would bring it to REMEDY_PI), then the failing load cases."""
     lines = []
     for i, name in enumerate(_ARM_AXES if "horizon_s" in f else ()):
         axis = {k: (f[k][i] if isinstance(f[k], list) else f[k]) for k in _AXIS_FACTS}
@@ -599,6 +697,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
     f = facts(d, sc.source)
     if not arm and d.get("human", {}).get("kind") == "impedance":
         f = {**f, "rho": float(d["controller"]["rho"]), "operator_stiffness_n_per_m": float(d["human"]["stiffness"])}
+    remedies = []
     if not passing:
         if not arm and "end stop pressed" in best.failed:
             # Held at the lower virtual stop the tool sits on the fluid spring
@@ -607,10 +706,16 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             at["plant"]["x0"] = best.settings["x_v_min"]  # every candidate of the rule has its stops
             at["wall"], at["payload"] = [], []
             f = {**f, "stiffness_at_stop_n_per_m": facts(at, sc.source)["stiffness_n_per_m"], "stop_m": at["plant"]["x0"]}
-        reason = (why_arm if arm else why)(f, rate_hz, {"best": best.failed})
+        if arm:
+            reason = why_arm(f, rate_hz, {"best": best.failed})
+        else:
+            hydraulic = d["plant"]["kind"] == "hydraulic"
+            if hydraulic:
+                f = {**f, "spool_bandwidth_hz": float(d["plant"]["valve"]["spool_bandwidth_hz"])}
+            reason = why(f, rate_hz, {"best": best.failed}, _horizon_at(sc) if hydraulic else None, remedies)
     # What the operator feels means something only where free motion is stable.
     m, c = felt(cases[0][1], best.settings, sc.source) if best.results[0].ok and not arm else (math.nan, math.nan)
-    return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0)
+    return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0, remedies)
 
 
 def report(res: Design) -> str:

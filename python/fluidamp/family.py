@@ -164,10 +164,33 @@ def design_one(base_json: str, source: str, ov: dict) -> dict:
             why=d.why or "",
             error="",
         )
+        row["design_s"] = time.perf_counter() - t0  # the design alone, not the remedy's check
+        row.update(_try_remedy(sc, ov, d))
     except (ValueError, fluidamp.ScenarioError) as e:
-        row.update(passes=False, error=str(e))
-    row["design_s"] = time.perf_counter() - t0
+        row.update(passes=False, error=str(e), design_s=time.perf_counter() - t0)
     return row
+
+
+def _try_remedy(sc, ov: dict, d) -> dict:
+    """For a refused rig, the first change its `why` proposes (a rate, a
+    spool, a shorter loop delay) applied and the rig designed again: how
+    often `why`'s remedies suffice (study.json `remedies`)."""
+    from fluidamp.design import design
+
+    if d.passes or not d.remedies:
+        return {"remedy": "", "remedy_passes": None}
+    rem = dict(d.remedies[0])
+    rate = rem.pop("controller.rate_hz", ov["controller.rate_hz"])
+    if "sensors.loop_delay" in rem:  # a whole number of plant steps, at most the bound
+        step = float(sc.data["sim"]["step"])
+        rem["sensors.loop_delay"] = math.floor(rem["sensors.loop_delay"] / step + 1e-9) * step
+    import fluidamp
+
+    try:
+        passes = design(sc.with_overrides(rem), rate, walls=(ov["_wall"],), operators=(), workers=1).passes
+    except (ValueError, fluidamp.ScenarioError):  # a change this rig's file cannot take
+        passes = False
+    return {"remedy": json.dumps(d.remedies[0]), "remedy_passes": bool(passes)}
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -186,6 +209,9 @@ def summarise(rows: list[dict]) -> dict:
         "design_time_median_s": float(np.median(t)) if t.size else math.nan,
         "design_time_max_s": float(np.max(t)) if t.size else math.nan,
         "fail_reasons": _count([r["failed"] for r in ok if not r["passes"]]),
+        # refused rigs, those `why` proposes a change for, and those that pass with it
+        "remedies": {"refused": sum(not r["passes"] for r in ok), "proposed": sum(bool(r.get("remedy")) for r in ok),
+                     "pass_with_it": sum(bool(r.get("remedy_passes")) for r in ok)},
     }
 
 
