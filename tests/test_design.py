@@ -275,6 +275,9 @@ def test_a_pneumatic_rig_refused_for_its_amplified_grip_is_told_so():
     hit = re.search(r"\(1 \+ ρ\)·k_h = 1e\+05 N/m \(k_h = 10000 N/m\), is ([0-9.]+)× the fluid spring's K = .*ρ ≤ ([0-9.]+)", res.why)
     assert hit and float(hit.group(1)) == pytest.approx(1e5 / res.facts["stiffness_n_per_m"], abs=0.06), res.why
     assert float(hit.group(2)) == pytest.approx(5.0 * res.facts["stiffness_n_per_m"] / 1e4 - 1.0, abs=0.06), res.why
+    # ... and as a remedy the study can apply, ρ rounded down to a tenth
+    [rem] = [r for r in res.remedies if "controller.rho" in r]
+    assert float(hit.group(2)) - 0.15 < rem["controller.rho"] <= float(hit.group(2)) + 0.05, (rem, res.why)
     # The same rig at rho = 1: the grip is 3 K, and it passes every case
     # (measured: oscillation at most 2.4 N against 50 N, min S -1.5e-6 J
     # against the -3.8e-3 J bound).
@@ -351,3 +354,8 @@ def test_a_slow_spool_is_told_to_get_a_faster_valve_not_a_faster_loop():
     fixed = design(sc.with_overrides({"plant.valve.spool_bandwidth_hz": spool}), 2000.0, walls=(4.23e5,), operators=())
     assert fixed.passes, fixed.best.failed
     assert all(r.max_oscillation_n < 40.0 for r in fixed.best.results)
+    # The rig-family study's check of that proposal says the same.
+    from fluidamp.family import _try_remedy
+
+    tried = _try_remedy(sc, {"controller.rate_hz": 2000.0, "_wall": 4.23e5}, res)
+    assert json.loads(tried["remedy"]) == res.remedies[0] == {"plant.valve.spool_bandwidth_hz": spool} and tried["remedy_passes"]

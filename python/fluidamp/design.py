@@ -163,9 +163,10 @@ class Design:
     felt_inertia_kg: float
     felt_drag_n_s_per_m: float
     elapsed_s: float
-    #: What `why` proposes for free motion, as scenario overrides
-    #: (`controller.rate_hz`, `plant.valve.spool_bandwidth_hz`,
-    #: `sensors.loop_delay`: the largest delay [s]), most direct first.
+    #: What `why` proposes, as scenario overrides, most direct first: for
+    #: free motion `controller.rate_hz`, `plant.valve.spool_bandwidth_hz`,
+    #: `sensors.loop_delay` (the largest delay [s]); for the amplified grip
+    #: `controller.rho` (the largest ρ).
     remedies: list = field(default_factory=list)
 
     def controller_table(self) -> dict:
@@ -554,6 +555,9 @@ def why(f: dict, rate_hz: float, failed: dict, horizon_at=None, remedies: list |
         k_h = max(grips, default=0.0)
         amp = (1.0 + rho) * k_h
         if amp > OPERATOR_RATIO * k:
+            rho_max = math.floor(10.0 * (OPERATOR_RATIO * k / k_h - 1.0)) / 10.0
+            if remedies is not None and rho_max > 0.0:
+                remedies.append({"controller.rho": rho_max})
             lines.append(f"the operator's grip amplified, (1 + ρ)·k_h = {amp:.3g} N/m (k_h = {k_h:.0f} N/m), is {amp / k:.1f}× the fluid spring's "
                          f"K = {k:.3g} N/m; below {OPERATOR_RATIO:.0f}× (ρ ≤ {OPERATOR_RATIO * k / k_h - 1:.1f} with this grip, or a stiffer spring) "
                          f"97 % of the sampled pneumatic rigs pass")
