@@ -109,6 +109,7 @@ def scenario_cases() -> list[Case]:
         ("plan_too_long", sub(r"^\[controller\.valve_model\].*", "[controller.valve_model]\nplan_periods = 99"), rf"{f}: `controller.valve_model.plan_periods`: must be in 1 ..= 32, got 99"),
         ("fusion_negative", sub(r"^observer_spring_fusion_hz = .*", "observer_spring_fusion_hz = -1.0"), rf"{f}: `controller.observer_spring_fusion_hz`: must be finite and >= 0, got -1"),
         ("negative_step", sub(r"^step = .*", "step = -1e-4"), rf"{f}: `sim.step`: must be > 0"),
+        ("max_step_too_long", sub(r"^max_step = .*", "max_step = 0.1"), rf"{f}: `sim.max_step`: must be at most 64 plant steps, 0.0064 s with sim.step = 0.0001 s, got 0.1 s"),
         ("name_parent", sub(r"^name = .*", 'name = "../../x"'), rf"{f}: `name`: must be 1 to 100 of the characters A-Z a-z 0-9 _ . - .*got \"../../x\""),
         ("name_empty", sub(r"^name = .*", 'name = ""'), rf"{f}: `name`: must be 1 to 100 of the characters .*got \"\""),
         ("name_absolute", sub(r"^name = .*", 'name = "/tmp/x"'), rf"{f}: `name`: must be .*got \"/tmp/x\""),

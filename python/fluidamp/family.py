@@ -3,7 +3,9 @@
 A seeded random sample of rigs around a base scenario (ranges in the spec's
 ``[family]`` table, docs/sweeps.md), ``fluidamp design`` run on each on a
 Dask cluster, and what fraction of them get a passive and stable
-controller, with the force-error distribution and the design time.
+controller, with the force-error distribution and the design time; each
+refused rig is designed once more with the first change its `why`
+proposes, to measure how often that suffices.
 
 Each sampled rig is a user's rig: its own valve (spool bandwidth or an ideal
 spool), loop delay, controller rate, moving mass, bore (valve sized to the
@@ -173,8 +175,9 @@ def design_one(base_json: str, source: str, ov: dict) -> dict:
 
 def _try_remedy(sc, ov: dict, d) -> dict:
     """For a refused rig, the first change its `why` proposes (a rate, a
-    spool, a shorter loop delay) applied and the rig designed again: how
-    often `why`'s remedies suffice (study.json `remedies`)."""
+    spool, a shorter loop delay, a smaller ρ) applied and the rig designed
+    again: how often `why`'s remedies suffice (study.json `remedies`)."""
+    import fluidamp
     from fluidamp.design import design
 
     if d.passes or not d.remedies:
@@ -184,8 +187,6 @@ def _try_remedy(sc, ov: dict, d) -> dict:
     if "sensors.loop_delay" in rem:  # a whole number of plant steps, at most the bound
         step = float(sc.data["sim"]["step"])
         rem["sensors.loop_delay"] = math.floor(rem["sensors.loop_delay"] / step + 1e-9) * step
-    import fluidamp
-
     try:
         passes = design(sc.with_overrides(rem), rate, walls=(ov["_wall"],), operators=(), workers=1).passes
     except (ValueError, fluidamp.ScenarioError):  # a change this rig's file cannot take

@@ -566,7 +566,8 @@ impl SimSpec {
         if self.max_step > 0.0 {
             v.whole_ticks("sim.max_step", self.max_step, h)?;
             if self.max_step > crate::runner::MAX_TICKS as f64 * h * (1.0 + 1e-9) {
-                return v.err("sim.max_step", &format!("must be at most {} plant steps sim.step", crate::runner::MAX_TICKS));
+                let n = crate::runner::MAX_TICKS;
+                return v.err("sim.max_step", &format!("must be at most {n} plant steps, {} s with sim.step = {} s, got {} s", num(n as f64 * h), num(h), num(self.max_step)));
             }
         }
         Ok(())
