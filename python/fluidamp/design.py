@@ -496,21 +496,21 @@ def why(f: dict, rate_hz: float, failed: dict, horizon_at=None, remedies: list |
         except (ValueError, _fluidamp.ScenarioError):  # a rate or spool the rig's table refuses
             return None
 
+    faster_rates = [r for r in FASTER_RATES_HZ if r > rate_hz]
+    # A faster valve where the rig has a spool (not an ideal one already)
+    # and its horizon can be found (horizon_at).
+    now = f.get("spool_bandwidth_hz")
+    faster_spools = [sp for sp in FASTER_SPOOLS_HZ if sp == 0.0 or sp > now] if now and horizon_at is not None else []
+
     def rate_clearing(k_eff: float):
-        return next((int(r) for r in FASTER_RATES_HZ if r > rate_hz and clears(k_eff, horizon(r))), None)
+        return next((int(r) for r in faster_rates if clears(k_eff, horizon(r))), None)
 
     def spool_clearing(k_eff: float):
-        now = f.get("spool_bandwidth_hz")
-        if not now:  # no spool, or an ideal one already
-            return None
-        return next((s for s in FASTER_SPOOLS_HZ if (s == 0.0 or s > now) and clears(k_eff, horizon(rate_hz, s))), None)
+        return next((sp for sp in faster_spools if clears(k_eff, horizon(rate_hz, sp))), None)
 
     def both_clearing(k_eff: float):
         # neither alone: the slowest spool with the slowest faster rate
-        if horizon_at is None or not f.get("spool_bandwidth_hz"):
-            return None
-        return next(((int(r), sp) for r in FASTER_RATES_HZ if r > rate_hz for sp in FASTER_SPOOLS_HZ
-                     if (sp == 0.0 or sp > f["spool_bandwidth_hz"]) and clears(k_eff, horizon(r, sp))), None)
+        return next(((int(r), sp) for r in faster_rates for sp in faster_spools if clears(k_eff, horizon(r, sp))), None)
 
     def spool_name(sp: float) -> str:
         return f"a spool of {sp:g} Hz or faster" if sp else "an ideal spool"

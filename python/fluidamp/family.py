@@ -135,9 +135,17 @@ def sample_pneumatic(n: int, seed: int, r: PneumaticRanges = PneumaticRanges(), 
 SAMPLERS = {"hydraulic": (sample_hydraulic, Ranges), "pneumatic": (sample_pneumatic, PneumaticRanges)}
 
 
+def _design_rig(sc, rate_hz: float, ov: dict):
+    """`fluidamp design` of sampled rig `sc` at `rate_hz` with the rig's own
+    load cases: its operator (free motion, payload, unmodelled delay) and
+    its wall `ov["_wall"]`."""
+    from fluidamp.design import design
+
+    return design(sc, rate_hz, walls=(ov["_wall"],), operators=(), workers=1)
+
+
 def design_one(base_json: str, source: str, ov: dict) -> dict:
     """Design one sampled rig; a row of the study (runs on a Dask worker)."""
-    from fluidamp.design import design
     from fluidamp.scenario import Scenario
 
     import fluidamp
@@ -147,9 +155,7 @@ def design_one(base_json: str, source: str, ov: dict) -> dict:
     try:
         sc = Scenario(json.loads(base_json), source)
         sc = sc.with_overrides({k: v for k, v in ov.items() if not k.startswith("_")})
-        # the rig's own load cases: its operator (free motion, payload, its
-        # wall, unmodelled delay) and its wall
-        d = design(sc, ov["controller.rate_hz"], walls=(ov["_wall"],), operators=(), workers=1)
+        d = _design_rig(sc, ov["controller.rate_hz"], ov)
         res = {r.name.split(" ")[0]: r for r in d.best.results}
         row.update(
             passes=d.passes,
@@ -178,7 +184,6 @@ def _try_remedy(sc, ov: dict, d) -> dict:
     spool, a shorter loop delay, a smaller ρ) applied and the rig designed
     again: how often `why`'s remedies suffice (study.json `remedies`)."""
     import fluidamp
-    from fluidamp.design import design
 
     if d.passes or not d.remedies:
         return {"remedy": "", "remedy_passes": None}
@@ -188,7 +193,7 @@ def _try_remedy(sc, ov: dict, d) -> dict:
         step = float(sc.data["sim"]["step"])
         rem["sensors.loop_delay"] = math.floor(rem["sensors.loop_delay"] / step + 1e-9) * step
     try:
-        passes = design(sc.with_overrides(rem), rate, walls=(ov["_wall"],), operators=(), workers=1).passes
+        passes = _design_rig(sc.with_overrides(rem), rate, ov).passes
     except (ValueError, fluidamp.ScenarioError):  # a change this rig's file cannot take
         passes = False
     return {"remedy": json.dumps(d.remedies[0]), "remedy_passes": bool(passes)}
