@@ -359,3 +359,19 @@ def test_a_slow_spool_is_told_to_get_a_faster_valve_not_a_faster_loop():
 
     tried = _try_remedy(sc, {"controller.rate_hz": 2000.0, "_wall": 4.23e5}, res)
     assert json.loads(tried["remedy"]) == res.remedies[0] == {"plant.valve.spool_bandwidth_hz": spool} and tried["remedy_passes"]
+
+
+def test_an_overdriven_plan_that_holds_is_proposed_after_checking_it():
+    # The reference rig with 0.8 ms of loop delay at 1 kHz: H = 2.8 ms, every
+    # candidate rings (measured at least 1.15 kN in some case). With a plan
+    # the 100 Hz spool can follow, a faster rate does not shorten H enough,
+    # so `why` alone names no rate; but at 2 kHz the default plan, which
+    # overdrives the spool 13-fold, holds on this rig. The design checks that
+    # rate by designing there and proposes it first, marked as checked.
+    sc = fluidamp.load_scenario(SCENARIO_DIR / "hydraulic_free_load.toml").with_overrides({"sensors.loop_delay": 8e-4})
+    res = design(sc, 1000.0)
+    assert not res.passes
+    assert res.remedies[0] == {"controller.rate_hz": 2000.0} and res.remedy_checked, res.remedies
+    assert res.why.startswith("a controller rate of 2000 Hz passes every load case"), res.why
+    alone = design(sc, 1000.0, verify_rate=False)
+    assert not alone.remedy_checked and not any("controller.rate_hz" in r for r in alone.remedies), alone.remedies

@@ -168,6 +168,8 @@ class Design:
     #: `sensors.loop_delay` (the largest delay [s]); for the amplified grip
     #: `controller.rho` (the largest ρ).
     remedies: list = field(default_factory=list)
+    #: The first remedy is a rate `design` already checked (`verify_rate`).
+    remedy_checked: bool = False
 
     def controller_table(self) -> dict:
         """The ``[controller]`` table the design writes."""
@@ -435,16 +437,17 @@ FASTER_SPOOLS_HZ = (100.0, 200.0, 300.0, 500.0, 1000.0, 0.0)
 FASTER_RATES_HZ = (1000.0, 2000.0, 2500.0, 5000.0, 10000.0)
 
 
-def followed_horizon(sc: Scenario, rate_hz: float) -> float:
+def followed_horizon(sc: Scenario, rate_hz: float, follow: bool = True) -> float:
     """The horizon H [s] of the rule's plan at `rate_hz` that the rig's spool
     can follow: the default plan's, or the fallback plan's where the
     default one overdrives the spool more than GENTLE_OVERDRIVE-fold
-    (docs/results.md: the better predictor of a rig's outcome)."""
+    (docs/results.md: the better predictor of a rig's outcome). With
+    `follow` False, the default plan's, overdriven or not."""
     cands = rule(sc, rate_hz)
     d = _base(sc.data, rate_hz)
     d["controller"] = cands[0]  # the default plan
     f = facts(d, sc.source)
-    if f["overdrive"] > GENTLE_OVERDRIVE:
+    if follow and f["overdrive"] > GENTLE_OVERDRIVE:
         d["controller"] = next((c for c in cands if c["valve_model"]), cands[0])
         f = facts(d, sc.source)
     return float(f["horizon_s"])
@@ -668,8 +671,30 @@ def _group(settings: dict) -> tuple:
     return ("{}", settings[_ARM_AXES[0]]["accel_weight"])
 
 
-def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, end_stop: bool = False, workers: int = 2) -> Design:
-    """The rule's recommendation for `sc` at `rate_hz` (see the module header)."""
+def _overdriven_rate(sc: Scenario, rate_hz: float, m: float, k: float) -> float | None:
+    """The first faster rate of FASTER_RATES_HZ at which the default plan's
+    horizon, overdriven as it may be, brings Π = `m`/(`k` H²) to REMEDY_PI."""
+    for r in FASTER_RATES_HZ:
+        if r <= rate_hz:
+            continue
+        try:
+            h = followed_horizon(sc.with_overrides({"controller.rate_hz": r}), r, follow=False)
+        except (ValueError, _fluidamp.ScenarioError):  # a rate the rig's table refuses
+            continue
+        if m / (k * h * h) >= REMEDY_PI:
+            return r
+    return None
+
+
+def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAULT_OPERATORS, end_stop: bool = False, workers: int = 2,
+           verify_rate: bool = True) -> Design:
+    """The rule's recommendation for `sc` at `rate_hz` (see the module header).
+    With `verify_rate`, a refused one-axis hydraulic rig for which `why`
+    proposes no faster rate is designed once more at the first rate whose
+    default (overdriven) plan would bring Π to REMEDY_PI, and that rate is
+    proposed first if every load case passes there: an overdriven plan holds
+    on some rigs (the reference rig at 2 and 5 kHz), which `why`'s horizon
+    of a plan the spool can follow does not count on."""
     t0 = time.perf_counter()
     rate_hz = float(rate_hz)
     sc.with_overrides({"controller.rate_hz": rate_hz})  # a rate that is not a whole number of plant steps fails here
@@ -701,7 +726,7 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
     f = facts(d, sc.source)
     if not arm and d.get("human", {}).get("kind") == "impedance":
         f = {**f, "rho": float(d["controller"]["rho"]), "operator_stiffness_n_per_m": float(d["human"]["stiffness"])}
-    remedies = []
+    remedies, checked_rate = [], False
     if not passing:
         if not arm and "end stop pressed" in best.failed:
             # Held at the lower virtual stop the tool sits on the fluid spring
@@ -717,9 +742,17 @@ def design(sc: Scenario, rate_hz: float, *, walls=DEFAULT_WALLS, operators=DEFAU
             if hydraulic:
                 f = {**f, "spool_bandwidth_hz": float(d["plant"]["valve"]["spool_bandwidth_hz"])}
             reason = why(f, rate_hz, {"best": best.failed}, _horizon_at(sc) if hydraulic else None, remedies)
+            if hydraulic and verify_rate and not any("controller.rate_hz" in r for r in remedies):
+                r_try = _overdriven_rate(sc, rate_hz, float(f["moving_mass_kg"]), float(f["stiffness_n_per_m"]))
+                checked = design(sc, r_try, walls=walls, operators=operators, end_stop=end_stop, workers=workers, verify_rate=False) if r_try else None
+                if checked is not None and checked.passes:
+                    remedies.insert(0, {"controller.rate_hz": float(r_try)})
+                    checked_rate = True
+                    reason = (f"a controller rate of {r_try:g} Hz passes every load case (designed there: its spool plan overdrives the spool "
+                              f"{checked.facts['overdrive']:.0f}-fold and holds on this rig); " + reason)
     # What the operator feels means something only where free motion is stable.
     m, c = felt(cases[0][1], best.settings, sc.source) if best.results[0].ok and not arm else (math.nan, math.nan)
-    return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0, remedies)
+    return Design(sc.source, rate_hz, f, best, bool(passing), tried, [n for n, _ in cases], reason, m, c, time.perf_counter() - t0, remedies, checked_rate)
 
 
 def report(res: Design) -> str:

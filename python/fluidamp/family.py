@@ -186,7 +186,9 @@ def _try_remedy(sc, ov: dict, d) -> dict:
     import fluidamp
 
     if d.passes or not d.remedies:
-        return {"remedy": "", "remedy_passes": None}
+        return {"remedy": "", "remedy_passes": None, "remedy_checked": False}
+    if d.remedy_checked:  # a rate the design itself passed at
+        return {"remedy": json.dumps(d.remedies[0]), "remedy_passes": True, "remedy_checked": True}
     rem = dict(d.remedies[0])
     rate = rem.pop("controller.rate_hz", ov["controller.rate_hz"])
     if "sensors.loop_delay" in rem:  # a whole number of plant steps, at most the bound
@@ -196,7 +198,7 @@ def _try_remedy(sc, ov: dict, d) -> dict:
         passes = _design_rig(sc.with_overrides(rem), rate, ov).passes
     except (ValueError, fluidamp.ScenarioError):  # a change this rig's file cannot take
         passes = False
-    return {"remedy": json.dumps(d.remedies[0]), "remedy_passes": bool(passes)}
+    return {"remedy": json.dumps(d.remedies[0]), "remedy_passes": bool(passes), "remedy_checked": False}
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -215,9 +217,11 @@ def summarise(rows: list[dict]) -> dict:
         "design_time_median_s": float(np.median(t)) if t.size else math.nan,
         "design_time_max_s": float(np.max(t)) if t.size else math.nan,
         "fail_reasons": _count([r["failed"] for r in ok if not r["passes"]]),
-        # refused rigs, those `why` proposes a change for, and those that pass with it
+        # refused rigs, those `why` proposes a change for, those that pass
+        # with it, and of those the rates `design` itself checked
         "remedies": {"refused": sum(not r["passes"] for r in ok), "proposed": sum(bool(r.get("remedy")) for r in ok),
-                     "pass_with_it": sum(bool(r.get("remedy_passes")) for r in ok)},
+                     "pass_with_it": sum(bool(r.get("remedy_passes")) for r in ok),
+                     "checked_in_design": sum(bool(r.get("remedy_checked")) for r in ok)},
     }
 
 
